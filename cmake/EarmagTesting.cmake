@@ -1,0 +1,25 @@
+# earmag_add_gtest(NAME <name> SOURCES <files...> [LIBS <targets...>] [LABELS <labels...>])
+# Builds one GoogleTest binary and registers it with CTest under its own name.
+# Every test gets a distinct DDS domain id (EARMAG_TEST_DOMAIN) so tests that run
+# in parallel never discover each other.
+set_property(GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN 10)
+function(earmag_add_gtest)
+  cmake_parse_arguments(T "" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  find_package(GTest REQUIRED)
+  add_executable(${T_NAME} ${T_SOURCES})
+  get_property(domain GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN)
+  math(EXPR next "${domain} + 1")
+  set_property(GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN ${next})
+  target_compile_definitions(${T_NAME} PRIVATE
+    EARMAG_TEST_DOMAIN=${domain}
+    EARMAG_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    EARMAG_BINARY_DIR="${PROJECT_BINARY_DIR}"
+    EARMAG_PLUGIN_BUILD_DIR="${EARMAG_PLUGIN_DIR}")
+  target_link_libraries(${T_NAME} PRIVATE GTest::gtest GTest::gtest_main GTest::gmock
+    earmag_warnings ${T_LIBS})
+  add_test(NAME ${T_NAME} COMMAND ${T_NAME})
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 300)
+  endif()
+  set_tests_properties(${T_NAME} PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}")
+endfunction()

@@ -1,0 +1,40 @@
+# core/: the SDK, the DDS context, the plugin host, configuration and the CLI.
+add_subdirectory(sdk)
+add_subdirectory(wmm)
+
+# Message catalogue and JSON views (host side: needs the DDS type supports).
+add_library(earmag_msgs_catalog STATIC
+  msgs/message_catalog.cpp
+  msgs/message_json.cpp)
+target_include_directories(earmag_msgs_catalog PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(earmag_msgs_catalog PUBLIC earmag_sdk_headers earmag_msgs_dds
+  nlohmann_json::nlohmann_json PRIVATE earmag_warnings)
+
+add_library(earmag_dds STATIC
+  dds/cdr_passthrough_type.cpp
+  dds/dds_context.cpp
+  dds/qos.cpp
+  dds/topic_names.cpp)
+target_include_directories(earmag_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(earmag_dds PUBLIC earmag_msgs_catalog fastrtps PRIVATE earmag_warnings)
+
+add_library(earmag_config STATIC
+  config/host_config.cpp
+  config/yaml_check.cpp)
+target_include_directories(earmag_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(earmag_config PUBLIC earmag_sdk_headers yaml-cpp PRIVATE earmag_warnings)
+target_compile_definitions(earmag_config PRIVATE EARMAG_BUILD_PLUGIN_DIR="${EARMAG_PLUGIN_DIR}")
+
+add_library(earmag_host STATIC
+  host/diagnostics_message.cpp
+  host/dds_transport.cpp
+  host/host.cpp
+  host/plugin_instance.cpp
+  host/plugin_library.cpp
+  host/strand.cpp
+  host/timer_service.cpp)
+target_include_directories(earmag_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(earmag_host PUBLIC earmag_dds earmag_config spdlog::spdlog fmt::fmt
+  Threads::Threads ${CMAKE_DL_LIBS} PRIVATE earmag_warnings)
+
+add_subdirectory(cli)

@@ -1,0 +1,26 @@
+# The earmag command-line tool.
+add_library(earmag_util STATIC ../util/subprocess.cpp)
+target_include_directories(earmag_util PUBLIC ${PROJECT_SOURCE_DIR}/core)
+target_link_libraries(earmag_util PRIVATE earmag_warnings)
+
+add_library(earmag_demo_world STATIC ../demo/demo_world.cpp)
+target_include_directories(earmag_demo_world PUBLIC ${PROJECT_SOURCE_DIR}/core)
+target_link_libraries(earmag_demo_world PUBLIC earmag_sdk_headers earmag_msgs_dds Eigen3::Eigen PRIVATE earmag_warnings)
+
+add_executable(earmag
+  main.cpp
+  common.cpp
+  signals.cpp
+  cmd_run.cpp
+  cmd_plugins.cpp
+  cmd_echo.cpp
+  cmd_status.cpp
+  cmd_demo.cpp
+  cmd_field.cpp)
+target_link_libraries(earmag PRIVATE earmag_host earmag_wmm earmag_util earmag_demo_world
+  CLI11::CLI11 earmag_warnings)
+target_compile_definitions(earmag PRIVATE
+  EARMAG_VERSION="${PROJECT_VERSION}"
+  EARMAG_SOURCE_DEPLOY_DIR="${PROJECT_SOURCE_DIR}/deploy")
+install(TARGETS earmag RUNTIME DESTINATION bin)
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/deploy/profiles DESTINATION share/earmag)

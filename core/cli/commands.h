@@ -1,0 +1,16 @@
+// Each subcommand registers itself on the CLI11 app; its callback stores the
+// exit code in *exit_code.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace earmag::cli {
+
+void add_run_command(CLI::App& app, int* exit_code);
+void add_plugins_command(CLI::App& app, int* exit_code);
+void add_echo_command(CLI::App& app, int* exit_code);
+void add_status_command(CLI::App& app, int* exit_code);
+void add_demo_command(CLI::App& app, int* exit_code);
+void add_field_command(CLI::App& app, int* exit_code);
+
+}  // namespace earmag::cli

@@ -1,0 +1,54 @@
+#include "cli/common.h"
+
+#include <fastdds/dds/log/Log.hpp>
+#include <fastdds/dds/log/StdoutErrConsumer.hpp>
+
+#include <filesystem>
+
+#ifndef EARMAG_SOURCE_DEPLOY_DIR
+#define EARMAG_SOURCE_DEPLOY_DIR ""
+#endif
+
+namespace earmag::cli {
+namespace fs = std::filesystem;
+
+dds::ParticipantOptions DdsOptions::participant(const std::string& name) const {
+  dds::ParticipantOptions p;
+  p.domain_id = domain_id;
+  p.profile_file = profile_file.empty() ? default_profile_file() : profile_file;
+  p.profile_name = profile_name;
+  p.participant_name = name;
+  return p;
+}
+
+void add_dds_options(CLI::App& cmd, DdsOptions& o) {
+  cmd.add_option("--domain", o.domain_id, "DDS domain id")->check(CLI::Range(0, 232))->capture_default_str();
+  cmd.add_option("--profile", o.profile_file, "Fast DDS XML profile file (default: the UDP loopback profile)");
+  cmd.add_option("--profile-name", o.profile_name, "participant profile inside the file")->capture_default_str();
+  cmd.add_option("--namespace", o.topic_namespace, "topic namespace")->capture_default_str();
+}
+
+std::string deploy_dir() {
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const fs::path installed = exe.parent_path() / ".." / "share" / "earmag";
+    if (fs::is_directory(installed / "profiles", ec)) return installed.lexically_normal().string();
+  }
+  return EARMAG_SOURCE_DEPLOY_DIR;
+}
+
+std::string default_profile_file() {
+  return (fs::path(deploy_dir()) / "profiles" / "udp_loopback.xml").string();
+}
+
+void route_dds_log_to_stderr() {
+  using eprosima::fastdds::dds::Log;
+  Log::ClearConsumers();
+  auto consumer = std::make_unique<eprosima::fastdds::dds::StdoutErrConsumer>();
+  consumer->stderr_threshold(Log::Kind::Info);
+  Log::RegisterConsumer(std::move(consumer));
+  Log::SetVerbosity(Log::Kind::Warning);
+}
+
+}  // namespace earmag::cli

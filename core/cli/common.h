@@ -1,0 +1,36 @@
+// Options and helpers shared by the CLI commands.
+#pragma once
+
+#include "dds/dds_context.h"
+#include "dds/topic_names.h"
+
+#include <CLI/CLI.hpp>
+
+#include <cstdint>
+#include <string>
+
+namespace earmag::cli {
+
+// How a command that is not a host reaches the DDS domain.
+struct DdsOptions {
+  uint32_t domain_id = 0;
+  std::string profile_file;  // empty: default_profile_file()
+  std::string profile_name = "earmag";
+  std::string topic_namespace = "earmag";
+
+  dds::ParticipantOptions participant(const std::string& name) const;
+  dds::TopicNames topics() const { return dds::TopicNames(topic_namespace); }
+};
+
+void add_dds_options(CLI::App& cmd, DdsOptions& o);
+
+// The UDP loopback profile shipped with earmag: installed next to the binary
+// (<exe>/../share/earmag/profiles) or in the source tree of this build.
+std::string default_profile_file();
+// The installed/source deploy directory holding profiles and configs.
+std::string deploy_dir();
+
+// Sends Fast DDS's own log to stderr (stdout carries command output, e.g. JSON lines).
+void route_dds_log_to_stderr();
+
+}  // namespace earmag::cli

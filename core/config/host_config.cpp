@@ -1,0 +1,294 @@
+#include "config/host_config.h"
+
+#include "config/yaml_check.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#ifndef EARMAG_BUILD_PLUGIN_DIR
+#define EARMAG_BUILD_PLUGIN_DIR ""
+#endif
+
+namespace earmag::config {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string machine_host_name() {
+  char buf[256] = {0};
+  if (gethostname(buf, sizeof(buf) - 1) != 0 || buf[0] == '\0') return "earmag-host";
+  return buf;
+}
+
+std::string exe_dir() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string() : p.parent_path().string();
+}
+
+std::string absolute_from(const std::string& base_dir, const std::string& p) {
+  fs::path path(p);
+  if (path.is_relative()) path = fs::path(base_dir) / path;
+  return path.lexically_normal().string();
+}
+
+std::vector<std::string> split_path_list(const char* s) {
+  std::vector<std::string> out;
+  if (s == nullptr) return out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ':'))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const std::string& base,
+                          HostConfig& cfg) {
+  if (auto s = y.only_keys(host, "host", {"id", "domain_id", "profile_file", "profile", "namespace",
+                                            "diagnostics_period_s", "queue_capacity",
+                                            "plugin_path"});
+      !s)
+    return s;
+  if (host["id"]) {
+    auto v = y.string_value(host["id"], "host.id");
+    if (!v) return v.error();
+    if (v->empty() || v->size() > 64) return y.error_at(host["id"], "host.id must be 1..64 characters");
+    cfg.host_id = *v;
+  }
+  if (host["domain_id"]) {
+    auto v = y.int_value(host["domain_id"], "host.domain_id", 0, 232);
+    if (!v) return v.error();
+    cfg.domain_id = static_cast<uint32_t>(*v);
+  }
+  if (host["profile_file"]) {
+    auto v = y.string_value(host["profile_file"], "host.profile_file");
+    if (!v) return v.error();
+    cfg.profile_file = absolute_from(base, *v);
+    std::error_code ec;
+    if (!fs::is_regular_file(cfg.profile_file, ec))
+      return y.error_at(host["profile_file"], "DDS profile file not found: " + cfg.profile_file);
+  }
+  if (host["profile"]) {
+    auto v = y.string_value(host["profile"], "host.profile");
+    if (!v) return v.error();
+    cfg.profile_name = *v;
+  }
+  if (host["namespace"]) {
+    auto v = y.string_value(host["namespace"], "host.namespace");
+    if (!v) return v.error();
+    if (!v->empty() && (v->front() == '/' || v->back() == '/'))
+      return y.error_at(host["namespace"], "host.namespace must not start or end with '/'");
+    cfg.topic_namespace = *v;
+  }
+  if (host["diagnostics_period_s"]) {
+    auto v = y.double_value(host["diagnostics_period_s"], "host.diagnostics_period_s", 0.05, 60.0);
+    if (!v) return v.error();
+    cfg.diagnostics_period_s = *v;
+  }
+  if (host["queue_capacity"]) {
+    auto v = y.int_value(host["queue_capacity"], "host.queue_capacity", 16, 1 << 20);
+    if (!v) return v.error();
+    cfg.queue_capacity = static_cast<uint32_t>(*v);
+  }
+  if (host["plugin_path"]) {
+    auto v = y.string_list(host["plugin_path"], "host.plugin_path");
+    if (!v) return v.error();
+    for (const auto& d : *v) cfg.plugin_path.push_back(absolute_from(base, d));
+  }
+  return Status::Ok();
+}
+
+Status parse_plugin(const YamlChecker& y, const YAML::Node& node, size_t index,
+                    const std::string& base, const std::vector<std::string>& search,
+                    std::set<std::string>& names, HostConfig& cfg) {
+  const std::string label = "plugins[" + std::to_string(index) + "]";
+  if (!node.IsMap()) return y.error_at(node, label + " must be a map with at least 'plugin'");
+  if (auto s = y.only_keys(node, label, {"name", "plugin", "params", "remap"}); !s) return s;
+  PluginConfig p;
+  p.where = y.where(node);
+  if (!node["plugin"]) return y.error_at(node, label + ": missing required key 'plugin'");
+  auto plugin = y.string_value(node["plugin"], label + ".plugin");
+  if (!plugin) return plugin.error();
+  p.plugin = *plugin;
+  p.name = p.plugin;
+  if (node["name"]) {
+    auto n = y.string_value(node["name"], label + ".name");
+    if (!n) return n.error();
+    p.name = *n;
+  }
+  if (p.name.empty() || p.name.size() > 64 || p.name.find_first_of(" \t/") != std::string::npos)
+    return y.error_at(node["name"] ? node["name"] : node,
+                      "plugin instance name '" + p.name + "' must be 1..64 characters without spaces or '/'");
+  if (!names.insert(p.name).second)
+    return y.error_at(node["name"] ? node["name"] : node,
+                      "duplicate plugin instance name '" + p.name + "' (set a distinct 'name')");
+  auto lib = find_plugin_library(p.plugin, base, search);
+  if (!lib) return y.error_at(node["plugin"], lib.error().message);
+  p.library_path = *lib;
+  if (node["params"]) {
+    if (!node["params"].IsMap() && !node["params"].IsNull())
+      return y.error_at(node["params"], label + ".params must be a map of name: value");
+    p.params = node["params"];
+  }
+  if (node["remap"]) {
+    auto r = y.string_map(node["remap"], label + ".remap");
+    if (!r) return r.error();
+    p.remaps = *r;
+  }
+  cfg.plugins.push_back(std::move(p));
+  return Status::Ok();
+}
+
+}  // namespace
+
+std::vector<std::string> default_plugin_search_path() {
+  std::vector<std::string> dirs = split_path_list(std::getenv("EARMAG_PLUGIN_PATH"));
+  const std::string exe = exe_dir();
+  if (!exe.empty()) {
+    dirs.push_back((fs::path(exe) / ".." / "lib" / "earmag" / "plugins").lexically_normal().string());
+    dirs.push_back((fs::path(exe) / ".." / "plugins").lexically_normal().string());
+  }
+  if (std::string(EARMAG_BUILD_PLUGIN_DIR).size() > 0) dirs.push_back(EARMAG_BUILD_PLUGIN_DIR);
+  return dirs;
+}
+
+Result<std::string> find_plugin_library(const std::string& plugin, const std::string& base_dir,
+                                        const std::vector<std::string>& search_path) {
+  std::error_code ec;
+  const bool is_path = plugin.find('/') != std::string::npos ||
+                       (plugin.size() > 3 && plugin.compare(plugin.size() - 3, 3, ".so") == 0);
+  if (is_path) {
+    const std::string p = absolute_from(base_dir, plugin);
+    if (fs::is_regular_file(p, ec)) return p;
+    return make_error("plugin library not found: " + p);
+  }
+  std::string searched;
+  for (const auto& dir : search_path) {
+    for (const std::string& file : {"libearmag_" + plugin + ".so", plugin + ".so"}) {
+      const fs::path candidate = fs::path(dir) / file;
+      if (fs::is_regular_file(candidate, ec)) return candidate.lexically_normal().string();
+    }
+    searched += (searched.empty() ? "" : ", ") + dir;
+  }
+  return make_error("plugin '" + plugin + "' not found (looked for libearmag_" + plugin +
+                    ".so in: " + (searched.empty() ? "<no directories>" : searched) + ")");
+}
+
+Result<HostConfig> load_host_config(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return make_error(path + ": cannot open config file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return parse_host_config(ss.str(), path);
+}
+
+Result<HostConfig> parse_host_config(const std::string& text, const std::string& path) {
+  YamlChecker y(path);
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    return make_error(path + ":" + std::to_string(e.mark.line + 1) + ": invalid YAML: " + e.msg);
+  }
+  if (!root.IsMap()) return make_error(path + ":1: a host config must be a map with 'host' and 'plugins'");
+  if (auto s = y.only_keys(root, "top level", {"host", "plugins"}); !s) return s.error();
+
+  HostConfig cfg;
+  cfg.file = path;
+  cfg.host_id = machine_host_name().substr(0, 64);
+  const std::string base = fs::absolute(fs::path(path)).parent_path().string();
+  if (root["host"]) {
+    if (!root["host"].IsMap()) return y.error_at(root["host"], "'host' must be a map");
+    if (auto s = parse_host_section(y, root["host"], base, cfg); !s) return s.error();
+  }
+  if (cfg.profile_file.empty())
+    return y.error_at(root["host"] ? root["host"] : root,
+                      "host.profile_file is required (e.g. deploy/profiles/udp_loopback.xml)");
+  if (!root["plugins"]) return y.error_at(root, "missing required key 'plugins'");
+  const YAML::Node plugins = root["plugins"];
+  if (!plugins.IsSequence()) return y.error_at(plugins, "'plugins' must be a list");
+  if (plugins.size() == 0) return y.error_at(plugins, "'plugins' is empty: nothing to run");
+
+  std::vector<std::string> search = cfg.plugin_path;
+  for (auto& d : default_plugin_search_path()) search.push_back(d);
+  std::set<std::string> names;
+  for (size_t i = 0; i < plugins.size(); ++i)
+    if (auto s = parse_plugin(y, plugins[i], i, base, search, names, cfg); !s) return s.error();
+  return cfg;
+}
+
+Result<std::vector<std::pair<std::string, std::string>>> resolve_params(
+    const PluginConfig& plugin, const std::string& config_file, const earmag_plugin_v1& table) {
+  YamlChecker y(config_file);
+  std::map<std::string, const earmag_param_decl*> decls;
+  std::string declared;
+  for (uint32_t i = 0; i < table.param_count; ++i) {
+    decls[table.params[i].name] = &table.params[i];
+    declared += (declared.empty() ? "" : ", ") + std::string(table.params[i].name);
+  }
+  std::map<std::string, std::string> given;
+  if (plugin.params && plugin.params.IsMap()) {
+    for (const auto& kv : plugin.params) {
+      const std::string key = kv.first.as<std::string>();
+      auto it = decls.find(key);
+      if (it == decls.end())
+        return y.error_at(kv.first, "plugin '" + plugin.name + "' (" + table.name +
+                                        ") has no parameter '" + key + "' (declared: " +
+                                        (declared.empty() ? "none" : declared) + ")");
+      if (given.count(key)) return y.error_at(kv.first, "parameter '" + key + "' given twice");
+      const earmag_param_decl& d = *it->second;
+      const std::string label = plugin.name + "." + key;
+      const bool ranged = d.min_value <= d.max_value;
+      switch (d.type) {
+        case EARMAG_PARAM_BOOL: {
+          auto v = y.bool_value(kv.second, label);
+          if (!v) return v.error();
+          given[key] = *v ? "true" : "false";
+          break;
+        }
+        case EARMAG_PARAM_INT: {
+          auto v = ranged ? y.int_value(kv.second, label, static_cast<int64_t>(d.min_value),
+                                        static_cast<int64_t>(d.max_value))
+                          : y.int_value(kv.second, label, INT64_MIN, INT64_MAX);
+          if (!v) return v.error();
+          given[key] = std::to_string(*v);
+          break;
+        }
+        case EARMAG_PARAM_DOUBLE: {
+          auto v = ranged ? y.double_value(kv.second, label, d.min_value, d.max_value)
+                          : y.double_value(kv.second, label, -HUGE_VAL, HUGE_VAL);
+          if (!v) return v.error();
+          std::ostringstream os;
+          os.precision(17);
+          os << *v;
+          given[key] = os.str();
+          break;
+        }
+        case EARMAG_PARAM_STRING: {
+          auto v = y.string_value(kv.second, label);
+          if (!v) return v.error();
+          given[key] = *v;
+          break;
+        }
+        default:
+          return make_error(plugin.where + ": plugin '" + plugin.name + "' declares parameter '" +
+                            key + "' with an unknown type");
+      }
+    }
+  }
+  std::vector<std::pair<std::string, std::string>> out;
+  for (uint32_t i = 0; i < table.param_count; ++i) {
+    const auto& d = table.params[i];
+    auto it = given.find(d.name);
+    out.emplace_back(d.name, it != given.end() ? it->second : std::string(d.default_value ? d.default_value : ""));
+  }
+  return out;
+}
+
+}  // namespace earmag::config

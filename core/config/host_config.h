@@ -1,0 +1,77 @@
+// The host configuration file: what `earmag run --config FILE` reads.
+//
+// A host config is YAML and is validated completely before anything starts:
+// unknown keys, wrong types, bad values, duplicate instance names and plugins
+// that cannot be found are errors naming the file and line
+// ("gateway.yaml:14: plugin 'headng' not found (...)"). Plugin parameters are
+// checked against the plugin's own declarations once its library is loaded
+// (resolve_params). docs/configuration.md describes every key.
+//
+//   host:
+//     id: gateway-1
+//     domain_id: 0
+//     profile_file: profiles/udp_loopback.xml   # relative to this file
+//     namespace: earmag
+//   plugins:
+//     - name: heading
+//       plugin: heading                         # or a path to a .so
+//       params: { gravity_time_constant_s: 0.5 }
+//       remap: { raw/mag: bridge/raw/mag }
+#pragma once
+
+#include "earmag/plugin_abi.h"
+#include "util/result.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace earmag::config {
+
+struct PluginConfig {
+  std::string name;          // instance name, unique in the host
+  std::string plugin;        // as written in the config
+  std::string library_path;  // resolved, existing file
+  YAML::Node params;         // map (possibly empty); values checked by resolve_params
+  std::map<std::string, std::string> remaps;
+  std::string where;         // "file:line" of the entry, for messages
+};
+
+struct HostConfig {
+  std::string file;            // the config file as given
+  std::string host_id;         // default: the machine's host name
+  uint32_t domain_id = 0;
+  std::string profile_file;    // absolute
+  std::string profile_name = "earmag";
+  std::string topic_namespace = "earmag";
+  double diagnostics_period_s = 1.0;
+  uint32_t queue_capacity = 4096;  // per plugin instance
+  std::vector<std::string> plugin_path;  // absolute directories searched for plugins
+  std::vector<PluginConfig> plugins;
+};
+
+// Where plugins are looked for when the config does not name a path: the
+// config's plugin_path, $EARMAG_PLUGIN_PATH, <exe>/../lib/earmag/plugins and
+// the build tree's plugin directory.
+std::vector<std::string> default_plugin_search_path();
+
+// Finds a plugin library by name ("heading" -> libearmag_heading.so) or path.
+// base_dir resolves relative paths. The error lists the places searched.
+Result<std::string> find_plugin_library(const std::string& plugin, const std::string& base_dir,
+                                        const std::vector<std::string>& search_path);
+
+// Parses and validates a host config file.
+Result<HostConfig> load_host_config(const std::string& path);
+// Same, from text (path is used in messages and to resolve relative paths).
+Result<HostConfig> parse_host_config(const std::string& text, const std::string& path);
+
+// Checks a plugin's params against its declarations and returns every
+// declared parameter with its value (config or default), in declaration order.
+Result<std::vector<std::pair<std::string, std::string>>> resolve_params(
+    const PluginConfig& plugin, const std::string& config_file, const earmag_plugin_v1& table);
+
+}  // namespace earmag::config

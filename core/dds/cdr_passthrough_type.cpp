@@ -1,0 +1,66 @@
+#include "dds/cdr_passthrough_type.h"
+
+#include <fastdds/rtps/common/SerializedPayload.h>
+
+#include <cstring>
+
+namespace earmag::dds {
+
+using eprosima::fastrtps::rtps::InstanceHandle_t;
+using eprosima::fastrtps::rtps::SerializedPayload_t;
+
+CdrPassthroughType::CdrPassthroughType(
+    std::unique_ptr<eprosima::fastdds::dds::TopicDataType> generated)
+    : generated_(std::move(generated)) {
+  setName(generated_->getName());
+  m_typeSize = generated_->m_typeSize;
+  m_isGetKeyDefined = generated_->m_isGetKeyDefined;
+}
+
+CdrPassthroughType::~CdrPassthroughType() = default;
+
+bool CdrPassthroughType::serialize(void* data, SerializedPayload_t* payload) {
+  const auto* sample = static_cast<const CdrSample*>(data);
+  if (sample->bytes.size() < 4 || sample->bytes.size() > payload->max_size) return false;
+  std::memcpy(payload->data, sample->bytes.data(), sample->bytes.size());
+  payload->length = static_cast<uint32_t>(sample->bytes.size());
+  // Encapsulation id 0x0001 is little-endian CDR, 0x0000 big-endian.
+  payload->encapsulation = sample->bytes[1] == 1 ? CDR_LE : CDR_BE;
+  return true;
+}
+
+bool CdrPassthroughType::deserialize(SerializedPayload_t* payload, void* data) {
+  auto* sample = static_cast<CdrSample*>(data);
+  sample->bytes.assign(payload->data, payload->data + payload->length);
+  return true;
+}
+
+std::function<uint32_t()> CdrPassthroughType::getSerializedSizeProvider(void* data) {
+  const auto size = static_cast<uint32_t>(static_cast<CdrSample*>(data)->bytes.size());
+  return [size] { return size; };
+}
+
+void* CdrPassthroughType::createData() { return new CdrSample(); }
+
+void CdrPassthroughType::deleteData(void* data) { delete static_cast<CdrSample*>(data); }
+
+bool CdrPassthroughType::getKey(void* data, InstanceHandle_t* handle, bool force_md5) {
+  if (!m_isGetKeyDefined) return false;
+  const auto* sample = static_cast<const CdrSample*>(data);
+  SerializedPayload_t payload(static_cast<uint32_t>(sample->bytes.size()));
+  std::memcpy(payload.data, sample->bytes.data(), sample->bytes.size());
+  payload.length = static_cast<uint32_t>(sample->bytes.size());
+  payload.encapsulation = sample->bytes.size() > 1 && sample->bytes[1] == 1 ? CDR_LE : CDR_BE;
+  std::lock_guard<std::mutex> lock(key_mutex_);
+  void* object = generated_->createData();
+  bool ok = false;
+  try {
+    ok = generated_->deserialize(&payload, object) && generated_->getKey(object, handle, force_md5);
+  } catch (...) {
+    ok = false;  // malformed bytes: no key, the write is refused
+  }
+  generated_->deleteData(object);
+  return ok;
+}
+
+}  // namespace earmag::dds

@@ -1,0 +1,218 @@
+#include "dds/dds_context.h"
+
+#include "dds/cdr_passthrough_type.h"
+#include "dds/qos.h"
+#include "msgs/message_catalog.h"
+
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/DataReaderListener.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+
+#include <cstdlib>
+#include <filesystem>
+
+namespace earmag::dds {
+
+namespace fdds = eprosima::fastdds::dds;
+using ReturnCode = eprosima::fastrtps::types::ReturnCode_t;
+
+namespace {
+
+int64_t to_ns(const eprosima::fastrtps::rtps::Time_t& t) {
+  return static_cast<int64_t>(t.seconds()) * 1000000000LL + static_cast<int64_t>(t.nanosec());
+}
+
+// Profiles are loaded explicitly; a DEFAULT_FASTRTPS_PROFILES.xml lying in the
+// working directory (or named by FASTRTPS_DEFAULT_PROFILES_FILE) must never
+// change a deployment silently. Must run before the factory first loads.
+void forbid_implicit_profiles() {
+  static const bool done = [] {
+    setenv("SKIP_DEFAULT_XML_FILE", "1", 1);
+    return true;
+  }();
+  (void)done;
+}
+
+}  // namespace
+
+// ---- reader -----------------------------------------------------------------
+
+class DdsReader::Listener : public fdds::DataReaderListener {
+ public:
+  explicit Listener(DdsReader* owner) : owner_(owner) {}
+
+  void on_data_available(fdds::DataReader* reader) override {
+    CdrSample sample;
+    fdds::SampleInfo info;
+    while (reader->take_next_sample(&sample, &info) == ReturnCode::RETCODE_OK) {
+      if (!info.valid_data) continue;  // disposal / unregistration notices carry no data
+      owner_->callback_(Sample{sample.bytes, to_ns(info.source_timestamp)});
+    }
+  }
+  void on_sample_lost(fdds::DataReader*, const fdds::SampleLostStatus& s) override {
+    owner_->lost_ += static_cast<uint64_t>(s.total_count_change);
+  }
+  void on_sample_rejected(fdds::DataReader*, const fdds::SampleRejectedStatus& s) override {
+    owner_->rejected_ += static_cast<uint64_t>(s.total_count_change);
+  }
+
+ private:
+  DdsReader* owner_;
+};
+
+DdsReader::DdsReader(DdsContext* ctx, std::string topic, Callback cb)
+    : ctx_(ctx), listener_(std::make_unique<Listener>(this)), topic_(std::move(topic)),
+      callback_(std::move(cb)) {}
+
+DdsReader::~DdsReader() {
+  if (reader_ != nullptr) ctx_->delete_reader(reader_);
+}
+
+int DdsReader::matched_writers() const {
+  fdds::SubscriptionMatchedStatus s;
+  reader_->get_subscription_matched_status(s);
+  return s.current_count;
+}
+
+// ---- writer -----------------------------------------------------------------
+
+DdsWriter::~DdsWriter() { ctx_->delete_writer(writer_); }
+
+Status DdsWriter::write(const uint8_t* cdr, size_t size) {
+  CdrSample sample;
+  sample.bytes.assign(cdr, cdr + size);
+  if (!writer_->write(&sample))
+    return make_error("DDS write on '" + topic_ + "' failed (" + std::to_string(size) +
+                      " bytes; malformed CDR or resources exhausted)");
+  return Status::Ok();
+}
+
+int DdsWriter::matched_readers() const {
+  fdds::PublicationMatchedStatus s;
+  writer_->get_publication_matched_status(s);
+  return s.current_count;
+}
+
+// ---- context ----------------------------------------------------------------
+
+Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions& options) {
+  if (options.domain_id > 232)
+    return make_error("DDS domain id " + std::to_string(options.domain_id) +
+                      " is out of range (0..232)");
+  if (options.profile_file.empty())
+    return make_error("no DDS profile file given (deploy/profiles/udp_loopback.xml is the default)");
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(options.profile_file, ec))
+    return make_error("DDS profile file not found: " + options.profile_file);
+
+  forbid_implicit_profiles();
+  auto* factory = fdds::DomainParticipantFactory::get_instance();
+  if (factory->load_XML_profiles_file(options.profile_file) != ReturnCode::RETCODE_OK)
+    return make_error("cannot load DDS profile file " + options.profile_file +
+                      " (invalid Fast DDS XML; see the Fast DDS log above)");
+  fdds::DomainParticipantQos qos;
+  if (factory->get_participant_qos_from_profile(options.profile_name, qos) !=
+      ReturnCode::RETCODE_OK)
+    return make_error("DDS profile file " + options.profile_file +
+                      " has no participant profile named '" + options.profile_name + "'");
+  qos.name(options.participant_name.empty() ? "earmag" : options.participant_name);
+
+  std::unique_ptr<DdsContext> ctx(new DdsContext(options));
+  ctx->participant_ = factory->create_participant(options.domain_id, qos);
+  if (ctx->participant_ == nullptr)
+    return make_error("cannot create a DDS participant on domain " +
+                      std::to_string(options.domain_id) + " with profile '" +
+                      options.profile_name + "' from " + options.profile_file);
+  ctx->publisher_ = ctx->participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
+  ctx->subscriber_ = ctx->participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
+  if (ctx->publisher_ == nullptr || ctx->subscriber_ == nullptr)
+    return make_error("cannot create DDS publisher/subscriber");
+  ctx->description_ = "domain " + std::to_string(options.domain_id) + ", profile '" +
+                      options.profile_name + "' from " +
+                      std::filesystem::absolute(options.profile_file).lexically_normal().string();
+  msgs::register_type_objects();
+  return ctx;
+}
+
+DdsContext::~DdsContext() {
+  if (participant_ == nullptr) return;
+  // Endpoints still alive here are a programming error of the owner; delete
+  // everything anyway so Fast DDS does not crash at exit.
+  if (live_endpoints_ != 0)
+    std::fprintf(stderr, "earmag: %d DDS endpoints outlived their context\n", live_endpoints_);
+  participant_->delete_contained_entities();
+  fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+}
+
+Result<fdds::Topic*> DdsContext::topic_for(const std::string& topic, const std::string& type_name) {
+  auto it = topics_.find(topic);
+  if (it != topics_.end()) {
+    if (it->second->get_type_name() != type_name)
+      return make_error("topic '" + topic + "' already carries " + it->second->get_type_name() +
+                        ", not " + type_name);
+    return it->second;
+  }
+  const msgs::MessageType* info = msgs::find_type(type_name);
+  if (info == nullptr) return make_error("unknown message type '" + type_name + "'");
+  if (participant_->find_type(type_name).empty()) {
+    fdds::TypeSupport ts(new CdrPassthroughType(info->make_type_support()));
+    if (ts.register_type(participant_) != ReturnCode::RETCODE_OK)
+      return make_error("cannot register DDS type " + type_name);
+  }
+  fdds::Topic* t = participant_->create_topic(topic, type_name, fdds::TOPIC_QOS_DEFAULT);
+  if (t == nullptr) return make_error("cannot create DDS topic '" + topic + "'");
+  topics_[topic] = t;
+  return t;
+}
+
+Result<std::unique_ptr<DdsWriter>> DdsContext::create_writer(const std::string& topic,
+                                                             const std::string& type_name) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto t = topic_for(topic, type_name);
+  if (!t) return t.error();
+  const auto qos = writer_qos(msgs::find_type(type_name)->qos, publisher_->get_default_datawriter_qos());
+  fdds::DataWriter* w = publisher_->create_datawriter(*t, qos);
+  if (w == nullptr) return make_error("cannot create DDS writer on '" + topic + "'");
+  ++live_endpoints_;
+  return std::unique_ptr<DdsWriter>(new DdsWriter(this, w, topic));
+}
+
+Result<std::unique_ptr<DdsReader>> DdsContext::create_reader(const std::string& topic,
+                                                             const std::string& type_name,
+                                                             DdsReader::Callback callback) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto t = topic_for(topic, type_name);
+  if (!t) return t.error();
+  std::unique_ptr<DdsReader> reader(new DdsReader(this, topic, std::move(callback)));
+  const auto qos = reader_qos(msgs::find_type(type_name)->qos, subscriber_->get_default_datareader_qos());
+  fdds::StatusMask mask = fdds::StatusMask::data_available() << fdds::StatusMask::sample_lost()
+                          << fdds::StatusMask::sample_rejected();
+  reader->reader_ = subscriber_->create_datareader(*t, qos, reader->listener_.get(), mask);
+  if (reader->reader_ == nullptr) return make_error("cannot create DDS reader on '" + topic + "'");
+  ++live_endpoints_;
+  return reader;
+}
+
+void DdsContext::delete_writer(fdds::DataWriter* w) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  publisher_->delete_datawriter(w);
+  --live_endpoints_;
+}
+
+void DdsContext::delete_reader(fdds::DataReader* r) {
+  // Detach the listener first: delete_datareader then cannot race a callback
+  // into a half-destroyed DdsReader.
+  r->set_listener(nullptr);
+  std::lock_guard<std::mutex> lock(mutex_);
+  subscriber_->delete_datareader(r);
+  --live_endpoints_;
+}
+
+}  // namespace earmag::dds

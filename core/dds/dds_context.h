@@ -1,0 +1,142 @@
+// The DDS context of one earmag process: one participant, typed by topic name.
+//
+// Every earmag process (a host, `earmag echo`, the simulator, a test) talks to
+// DDS through exactly one DdsContext. It creates the participant from a Fast
+// DDS XML profile file that is named explicitly (never an implicit file in the
+// working directory: SKIP_DEFAULT_XML_FILE is forced), registers each earmag
+// type once, and hands out readers and writers by DDS topic name and IDL type
+// name, with the QoS the type's class prescribes (docs/topics.md).
+//
+// Readers and writers move CDR bytes; use dds/typed_endpoints.h for C++
+// messages. Both must be destroyed before their context: the context deletes
+// the participant, and Fast DDS crashes when entities outlive it.
+//
+//   auto ctx = DdsContext::create({.domain_id = 7, .profile_file = "deploy/profiles/udp_loopback.xml"});
+//   if (!ctx) return fail(ctx.error());
+//   auto w = (*ctx)->create_writer("earmag/raw/mag", "earmag::msg::MagBatch");
+#pragma once
+
+#include "util/result.h"
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+namespace eprosima::fastdds::dds {
+class DomainParticipant;
+class Publisher;
+class Subscriber;
+class Topic;
+class DataWriter;
+class DataReader;
+}  // namespace eprosima::fastdds::dds
+
+namespace earmag::dds {
+
+struct ParticipantOptions {
+  uint32_t domain_id = 0;            // 0..232 (the RTPS port formula overflows above)
+  std::string profile_file;          // Fast DDS XML profile file; required
+  std::string profile_name = "earmag";  // participant profile inside the file
+  std::string participant_name;      // shown by DDS tools; defaults to "earmag"
+};
+
+class DdsContext;
+
+// A writer of one topic. Not copyable; destroy before its context.
+class DdsWriter {
+ public:
+  ~DdsWriter();
+  DdsWriter(const DdsWriter&) = delete;
+  DdsWriter& operator=(const DdsWriter&) = delete;
+
+  // Publishes CDR bytes (with encapsulation header). Thread-safe.
+  Status write(const uint8_t* cdr, size_t size);
+  // Readers currently matched (discovery is asynchronous).
+  int matched_readers() const;
+  const std::string& topic() const { return topic_; }
+
+ private:
+  friend class DdsContext;
+  DdsWriter(DdsContext* ctx, eprosima::fastdds::dds::DataWriter* w, std::string topic)
+      : ctx_(ctx), writer_(w), topic_(std::move(topic)) {}
+  DdsContext* ctx_;
+  eprosima::fastdds::dds::DataWriter* writer_;
+  std::string topic_;
+};
+
+// A reader of one topic. The callback runs on a Fast DDS thread; it must be
+// quick (the host copies the bytes into the plugin's queue). Not copyable;
+// destroy before its context. Destruction waits for a running callback.
+class DdsReader {
+ public:
+  struct Sample {
+    const std::vector<uint8_t>& cdr;
+    int64_t source_time_ns;
+  };
+  using Callback = std::function<void(const Sample&)>;
+
+  ~DdsReader();
+  DdsReader(const DdsReader&) = delete;
+  DdsReader& operator=(const DdsReader&) = delete;
+
+  int matched_writers() const;
+  // Samples DDS reported lost (best-effort gaps) or rejected (resource limits).
+  uint64_t lost() const { return lost_.load(); }
+  uint64_t rejected() const { return rejected_.load(); }
+  const std::string& topic() const { return topic_; }
+
+ private:
+  friend class DdsContext;
+  class Listener;
+  DdsReader(DdsContext* ctx, std::string topic, Callback cb);
+  DdsContext* ctx_;
+  eprosima::fastdds::dds::DataReader* reader_ = nullptr;
+  std::unique_ptr<Listener> listener_;
+  std::string topic_;
+  Callback callback_;
+  std::atomic<uint64_t> lost_{0};
+  std::atomic<uint64_t> rejected_{0};
+};
+
+class DdsContext {
+ public:
+  static Result<std::unique_ptr<DdsContext>> create(const ParticipantOptions& options);
+  ~DdsContext();
+  DdsContext(const DdsContext&) = delete;
+  DdsContext& operator=(const DdsContext&) = delete;
+
+  Result<std::unique_ptr<DdsWriter>> create_writer(const std::string& topic,
+                                                   const std::string& type_name);
+  Result<std::unique_ptr<DdsReader>> create_reader(const std::string& topic,
+                                                   const std::string& type_name,
+                                                   DdsReader::Callback callback);
+
+  // "domain 12, profile 'earmag' from /path/udp_loopback.xml"
+  const std::string& description() const { return description_; }
+  uint32_t domain_id() const { return options_.domain_id; }
+
+ private:
+  friend class DdsWriter;
+  friend class DdsReader;
+  explicit DdsContext(ParticipantOptions options) : options_(std::move(options)) {}
+  Result<eprosima::fastdds::dds::Topic*> topic_for(const std::string& topic,
+                                                   const std::string& type_name);
+  void delete_writer(eprosima::fastdds::dds::DataWriter* w);
+  void delete_reader(eprosima::fastdds::dds::DataReader* r);
+
+  ParticipantOptions options_;
+  std::string description_;
+  eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
+  eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
+  eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
+  std::mutex mutex_;  // guards topics_ and entity creation/deletion
+  std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
+  int live_endpoints_ = 0;
+};
+
+}  // namespace earmag::dds

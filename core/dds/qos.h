@@ -1,0 +1,22 @@
+// QoS of each message class, in one place (docs/topics.md mirrors it).
+#pragma once
+
+#include "msgs/message_catalog.h"
+
+#include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+
+namespace earmag::dds {
+
+// Depths per instance (per device or user). Sensor streams keep a short
+// history: late samples are worth less than fresh ones. Reliable streams keep
+// enough to ride out a burst of references from many users.
+constexpr int kSensorDepth = 32;
+constexpr int kReliableDepth = 256;
+
+eprosima::fastdds::dds::DataWriterQos writer_qos(msgs::QosClass c,
+                                                 eprosima::fastdds::dds::DataWriterQos base);
+eprosima::fastdds::dds::DataReaderQos reader_qos(msgs::QosClass c,
+                                                 eprosima::fastdds::dds::DataReaderQos base);
+
+}  // namespace earmag::dds

@@ -1,0 +1,50 @@
+// Typed wrappers over DdsWriter/DdsReader for processes that hold C++
+// messages: the CLI, the simulator, the demo and tests.
+#pragma once
+
+#include "dds/dds_context.h"
+#include "earmag/messages.hpp"
+
+#include <functional>
+#include <memory>
+
+namespace earmag::dds {
+
+template <typename T>
+class TypedWriter {
+ public:
+  static Result<TypedWriter> create(DdsContext& ctx, const std::string& topic) {
+    auto w = ctx.create_writer(topic, sdk::MsgTraits<T>::type_name);
+    if (!w) return w.error();
+    return TypedWriter(std::move(*w));
+  }
+  Status write(const T& msg) {
+    sdk::cdr_encode(msg, buffer_);
+    return writer_->write(buffer_.data(), buffer_.size());
+  }
+  DdsWriter& raw() { return *writer_; }
+
+ private:
+  explicit TypedWriter(std::unique_ptr<DdsWriter> w) : writer_(std::move(w)) {}
+  std::unique_ptr<DdsWriter> writer_;
+  std::vector<uint8_t> buffer_;
+};
+
+// Calls on_sample with each decoded message (on a Fast DDS thread); malformed
+// samples go to on_malformed (counted by the caller).
+template <typename T>
+Result<std::unique_ptr<DdsReader>> make_typed_reader(
+    DdsContext& ctx, const std::string& topic, std::function<void(const T&, int64_t)> on_sample,
+    std::function<void()> on_malformed = [] {}) {
+  return ctx.create_reader(topic, sdk::MsgTraits<T>::type_name,
+                           [on_sample = std::move(on_sample),
+                            on_malformed = std::move(on_malformed)](const DdsReader::Sample& s) {
+                             T msg;
+                             if (sdk::cdr_decode(s.cdr.data(), s.cdr.size(), msg))
+                               on_sample(msg, s.source_time_ns);
+                             else
+                               on_malformed();
+                           });
+}
+
+}  // namespace earmag::dds

@@ -1,0 +1,109 @@
+#include "host/host.h"
+
+#include "host/diagnostics_message.h"
+
+#include <spdlog/spdlog.h>
+
+namespace earmag::host {
+
+Result<std::unique_ptr<Host>> Host::prepare(const config::HostConfig& config) {
+  std::unique_ptr<Host> host(new Host(config));
+  for (const auto& p : config.plugins) {
+    auto lib = PluginLibrary::open(p.library_path);
+    if (!lib) return make_error(p.where + ": plugin '" + p.name + "': " + lib.error().message);
+    auto params = config::resolve_params(p, config.file, (*lib)->table());
+    if (!params) return params.error();
+    host->prepared_.push_back(Prepared{std::move(*lib), std::move(*params)});
+  }
+  return host;
+}
+
+Host::~Host() { stop(); }
+
+Status Host::start() {
+  dds::ParticipantOptions opts;
+  opts.domain_id = config_.domain_id;
+  opts.profile_file = config_.profile_file;
+  opts.profile_name = config_.profile_name;
+  opts.participant_name = "earmag host " + config_.host_id;
+  auto ctx = dds::DdsContext::create(opts);
+  if (!ctx) {
+    failure_ = StartFailure::kDds;
+    return ctx.error();
+  }
+  dds_ = std::move(*ctx);
+  spdlog::info("host '{}': DDS participant on {}", config_.host_id, dds_->description());
+  transport_ = std::make_unique<DdsTransport>(*dds_);
+  timers_ = std::make_unique<TimerService>(clock_);
+  started_ns_ = clock_.now_ns();
+
+  const dds::TopicNames names(config_.topic_namespace);
+  auto diag = dds::TypedWriter<msg::Diagnostics>::create(*dds_, names.resolve("diagnostics"));
+  if (!diag) {
+    failure_ = StartFailure::kDds;
+    stop();
+    return diag.error();
+  }
+  diagnostics_ = std::make_unique<dds::TypedWriter<msg::Diagnostics>>(std::move(*diag));
+
+  HostServices services;
+  services.transport = transport_.get();
+  services.clock = &clock_;
+  services.timers = timers_.get();
+  services.topics = names;
+  services.queue_capacity = config_.queue_capacity;
+  for (size_t i = 0; i < config_.plugins.size(); ++i) {
+    const auto& pc = config_.plugins[i];
+    instances_.push_back(std::make_unique<PluginInstance>(pc.name, prepared_[i].library, services,
+                                                          pc.remaps));
+    if (Status s = instances_.back()->configure(prepared_[i].params); !s) {
+      failure_ = StartFailure::kPlugin;
+      stop();
+      return make_error(pc.where + ": " + s.message());
+    }
+  }
+  for (size_t i = 0; i < instances_.size(); ++i) {
+    if (Status s = instances_[i]->activate(); !s) {
+      failure_ = StartFailure::kPlugin;
+      stop();
+      return make_error(config_.plugins[i].where + ": " + s.message());
+    }
+  }
+  for (const auto& inst : instances_) {
+    const auto& t = inst->library().table();
+    spdlog::info("plugin '{}' ({} {}) active: reads [{}] writes [{}]", inst->name(), t.name,
+                 t.version, fmt::join(inst->input_topics(), ", "),
+                 fmt::join(inst->output_topics(), ", "));
+  }
+  return Status::Ok();
+}
+
+void Host::publish_diagnostics() {
+  if (!diagnostics_) return;
+  const int64_t now = clock_.now_ns();
+  for (const auto& inst : instances_) {
+    const msg::Diagnostics d =
+        make_diagnostics(config_.host_id, *inst, now, (now - started_ns_) / 1000000);
+    if (Status s = diagnostics_->write(d); !s) spdlog::warn("diagnostics: {}", s.message());
+  }
+}
+
+void Host::stop() {
+  if (stopped_) return;
+  stopped_ = true;
+  // 1. Plugins stop producing (deactivate, cleanup) and their endpoints close.
+  for (auto it = instances_.rbegin(); it != instances_.rend(); ++it) (*it)->shutdown();
+  if (timers_) timers_->stop();
+  // A last word on diagnostics: every plugin FINALIZED, with its final counters.
+  publish_diagnostics();
+  // 2. Every remaining DDS entity, then the participant.
+  diagnostics_.reset();
+  transport_.reset();
+  dds_.reset();
+  // 3. Plugin objects, then (with prepared_) the libraries.
+  for (auto& inst : instances_) inst->destroy_plugin();
+  instances_.clear();
+  prepared_.clear();
+}
+
+}  // namespace earmag::host

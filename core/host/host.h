@@ -1,0 +1,73 @@
+// The earmag host: one process, one DDS participant, many stage plugins.
+//
+// Host::prepare does everything that can fail because of the configuration —
+// loading every plugin library and checking its parameters — before any DDS
+// entity exists, so a bad config fails fast with file:line. Host::start then
+// creates the participant from the configured profile, configures and
+// activates each plugin in config order. While running, the host publishes
+// each instance's diagnostics every period. Host::stop shuts down in the one
+// safe order: deactivate and clean up every plugin, close every endpoint,
+// delete the participant, destroy the plugin objects, and only then unload
+// the libraries (Fast DDS crashes if code it calls is unloaded first).
+#pragma once
+
+#include "config/host_config.h"
+#include "dds/dds_context.h"
+#include "dds/typed_endpoints.h"
+#include "host/clock.h"
+#include "host/dds_transport.h"
+#include "host/plugin_instance.h"
+#include "host/plugin_library.h"
+#include "host/timer_service.h"
+#include "util/result.h"
+
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace earmag::host {
+
+// Why a host could not start; the CLI maps these to exit codes.
+enum class StartFailure { kNone, kPlugin, kDds };
+
+class Host {
+ public:
+  static Result<std::unique_ptr<Host>> prepare(const config::HostConfig& config);
+  ~Host();
+  Host(const Host&) = delete;
+  Host& operator=(const Host&) = delete;
+
+  // Creates the participant and brings every plugin to ACTIVE. On failure the
+  // host is stopped and failure() says which kind.
+  Status start();
+  StartFailure failure() const { return failure_; }
+  void publish_diagnostics();
+  void stop();
+
+  const config::HostConfig& config() const { return config_; }
+  const std::vector<std::unique_ptr<PluginInstance>>& instances() const { return instances_; }
+
+ private:
+  struct Prepared {
+    std::shared_ptr<PluginLibrary> library;
+    std::vector<std::pair<std::string, std::string>> params;
+  };
+  explicit Host(config::HostConfig config) : config_(std::move(config)) {}
+
+  config::HostConfig config_;
+  std::vector<Prepared> prepared_;  // parallel to config_.plugins
+  SystemClock clock_;
+  int64_t started_ns_ = 0;
+  StartFailure failure_ = StartFailure::kNone;
+  // Declaration order is destruction order in reverse: instances and the
+  // diagnostics writer go before the transport and the context.
+  std::unique_ptr<dds::DdsContext> dds_;
+  std::unique_ptr<DdsTransport> transport_;
+  std::unique_ptr<TimerService> timers_;
+  std::unique_ptr<dds::TypedWriter<msg::Diagnostics>> diagnostics_;
+  std::vector<std::unique_ptr<PluginInstance>> instances_;
+  bool stopped_ = false;
+};
+
+}  // namespace earmag::host

@@ -1,0 +1,446 @@
+#include "host/plugin_instance.h"
+
+#include <spdlog/spdlog.h>
+
+#include <cstring>
+
+namespace earmag::host {
+namespace {
+
+// Diagnostics carry at most this many reasons; the rest are summed into one.
+constexpr size_t kMaxReasons = 31;
+constexpr size_t kMaxReasonLength = 47;
+
+const char* state_name(int s) {
+  switch (s) {
+    case msg::PLUGIN_UNCONFIGURED: return "unconfigured";
+    case msg::PLUGIN_INACTIVE: return "inactive";
+    case msg::PLUGIN_ACTIVE: return "active";
+    case msg::PLUGIN_ERROR: return "error";
+    case msg::PLUGIN_FINALIZED: return "finalized";
+    default: return "unknown";
+  }
+}
+
+}  // namespace
+
+PluginInstance::PluginInstance(std::string name, std::shared_ptr<PluginLibrary> library,
+                               HostServices services, std::map<std::string, std::string> remaps)
+    : name_(std::move(name)),
+      library_(std::move(library)),
+      table_(library_->table()),
+      services_(std::move(services)),
+      topics_(services_.topics.with_remaps(remaps)),
+      strand_(services_.queue_capacity) {
+  api_.abi_version = EARMAG_PLUGIN_ABI_VERSION;
+  api_.struct_size = sizeof(earmag_host_api);
+  api_.ctx = this;
+  api_.open_reader = &api_open_reader;
+  api_.open_writer = &api_open_writer;
+  api_.write = &api_write;
+  api_.now_ns = &api_now_ns;
+  api_.add_timer = &api_add_timer;
+  api_.count_reject = &api_count_reject;
+  api_.log = &api_log;
+  api_.set_error = &api_set_error;
+  api_.instance_name = &api_instance_name;
+}
+
+PluginInstance::~PluginInstance() {
+  shutdown();
+  destroy_plugin();
+}
+
+std::string PluginInstance::take_pending_error() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::string e = std::move(pending_error_);
+  pending_error_.clear();
+  return e;
+}
+
+void PluginInstance::count(const std::string& reason) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::string r = reason.substr(0, kMaxReasonLength);
+  if (rejected_.count(r) == 0 && rejected_.size() >= kMaxReasons) r = "other";
+  ++rejected_[r];
+}
+
+Status PluginInstance::configure(const std::vector<std::pair<std::string, std::string>>& params) {
+  if (state() != msg::PLUGIN_UNCONFIGURED)
+    return make_error("plugin '" + name_ + "': configure in state " + state_name(state_));
+  Status result;
+  strand_.run_sync([&] {
+    if (plugin_ == nullptr) {
+      plugin_ = table_.create(&api_);
+      if (plugin_ == nullptr) {
+        const std::string why = take_pending_error();
+        result = make_error("plugin '" + name_ + "' (" + table_.name + "): create failed" +
+                            (why.empty() ? "" : ": " + why));
+        return;
+      }
+    }
+    std::vector<earmag_param> raw;
+    raw.reserve(params.size());
+    for (const auto& [k, v] : params) raw.push_back(earmag_param{k.c_str(), v.c_str()});
+    if (table_.configure(plugin_, raw.data(), static_cast<uint32_t>(raw.size())) != EARMAG_OK) {
+      const std::string why = take_pending_error();
+      result = make_error("plugin '" + name_ + "' (" + table_.name + "): configure failed" +
+                          (why.empty() ? "" : ": " + why));
+      return;
+    }
+    state_ = msg::PLUGIN_INACTIVE;
+  });
+  if (!result) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    last_error_ = result.message();
+  }
+  return result;
+}
+
+Status PluginInstance::lifecycle(const char* what, int (*call)(void*)) {
+  Status result;
+  strand_.run_sync([&] {
+    if (call(plugin_) != EARMAG_OK) {
+      const std::string why = take_pending_error();
+      result = make_error("plugin '" + name_ + "' (" + table_.name + "): " + what + " failed" +
+                          (why.empty() ? "" : ": " + why));
+    }
+  });
+  return result;
+}
+
+Status PluginInstance::activate() {
+  if (state() != msg::PLUGIN_INACTIVE)
+    return make_error("plugin '" + name_ + "': activate in state " + state_name(state_));
+  // Active before on_activate, so what the plugin publishes there (a restored
+  // calibration, say) goes out.
+  state_ = msg::PLUGIN_ACTIVE;
+  Status s = lifecycle("activate", table_.activate);
+  if (!s) {
+    state_ = msg::PLUGIN_ERROR;
+    ++errors_;
+    std::lock_guard<std::mutex> lock(mutex_);
+    last_error_ = s.message();
+  }
+  return s;
+}
+
+Status PluginInstance::deactivate() {
+  if (state() != msg::PLUGIN_ACTIVE)
+    return make_error("plugin '" + name_ + "': deactivate in state " + state_name(state_));
+  state_ = msg::PLUGIN_INACTIVE;  // outputs are suppressed from here on
+  if (services_.timers != nullptr) services_.timers->remove_owner(this);
+  return lifecycle("deactivate", table_.deactivate);
+}
+
+Status PluginInstance::cleanup() {
+  if (state() != msg::PLUGIN_INACTIVE)
+    return make_error("plugin '" + name_ + "': cleanup in state " + state_name(state_));
+  Status s = lifecycle("cleanup", table_.cleanup);
+  state_ = msg::PLUGIN_UNCONFIGURED;
+  return s;
+}
+
+void PluginInstance::shutdown() {
+  if (state() == msg::PLUGIN_FINALIZED) return;
+  if (state() == msg::PLUGIN_ACTIVE) {
+    if (Status s = deactivate(); !s) spdlog::warn("{}", s.message());
+  }
+  if (state() == msg::PLUGIN_INACTIVE) {
+    if (Status s = cleanup(); !s) spdlog::warn("{}", s.message());
+  }
+  state_ = msg::PLUGIN_FINALIZED;
+  if (services_.timers != nullptr) services_.timers->remove_owner(this);
+  const size_t discarded = strand_.stop();
+  if (discarded > 0) {
+    dropped_ += discarded;
+    std::lock_guard<std::mutex> lock(mutex_);
+    rejected_["host:shutdown"] += discarded;
+  }
+  // Endpoints go before the plugin object and long before the library.
+  std::map<earmag_handle, ReaderSlot> readers;
+  std::map<earmag_handle, WriterSlot> writers;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    readers.swap(readers_);
+    writers.swap(writers_);
+  }
+  readers.clear();
+  writers.clear();
+}
+
+void PluginInstance::destroy_plugin() {
+  if (plugin_ == nullptr) return;
+  if (state() != msg::PLUGIN_FINALIZED) shutdown();
+  table_.destroy(plugin_);
+  plugin_ = nullptr;
+}
+
+InstanceSnapshot PluginInstance::snapshot() const {
+  InstanceSnapshot s;
+  s.state = state();
+  s.received = received_;
+  s.published = published_;
+  s.suppressed = suppressed_;
+  s.dropped = dropped_;
+  s.errors = errors_;
+  std::lock_guard<std::mutex> lock(mutex_);
+  s.rejected = rejected_;
+  uint64_t lost = 0;
+  for (const auto& [id, slot] : readers_) lost += slot.reader ? slot.reader->lost() : 0;
+  if (lost > 0) s.rejected["host:dds_lost"] = lost;
+  s.last_error = last_error_;
+  return s;
+}
+
+std::vector<std::string> PluginInstance::input_topics() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<std::string> out;
+  for (const auto& [id, slot] : readers_) out.push_back(slot.topic);
+  return out;
+}
+
+std::vector<std::string> PluginInstance::output_topics() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<std::string> out;
+  for (const auto& [id, slot] : writers_) out.push_back(slot.topic);
+  return out;
+}
+
+void PluginInstance::on_callback_failure(const char* what) {
+  std::string why = take_pending_error();
+  if (why.empty()) why = std::string(what) + " failed without a message";
+  state_ = msg::PLUGIN_ERROR;
+  ++errors_;
+  if (services_.timers != nullptr) services_.timers->remove_owner(this);
+  spdlog::error("plugin '{}' ({}) isolated after a failing callback: {}", name_, table_.name, why);
+  std::lock_guard<std::mutex> lock(mutex_);
+  last_error_ = why;
+}
+
+void PluginInstance::deliver(earmag_handle reader, const std::vector<uint8_t>& cdr,
+                             int64_t source_time_ns) {
+  const int s = state_.load();
+  if (s != msg::PLUGIN_ACTIVE) {
+    ++dropped_;
+    count(s == msg::PLUGIN_ERROR ? "host:in_error" : "host:inactive");
+    return;
+  }
+  const int64_t received_at = services_.clock->now_ns();
+  const bool queued = strand_.post([this, reader, bytes = cdr, source_time_ns, received_at] {
+    if (state_.load() != msg::PLUGIN_ACTIVE) {
+      ++dropped_;
+      count(state_.load() == msg::PLUGIN_ERROR ? "host:in_error" : "host:inactive");
+      return;
+    }
+    ++received_;
+    const earmag_sample_info info{source_time_ns, received_at};
+    if (table_.on_data(plugin_, reader, bytes.data(), bytes.size(), &info) != EARMAG_OK)
+      on_callback_failure("on_data");
+  });
+  if (!queued) {
+    ++dropped_;
+    count("host:queue_full");
+  }
+}
+
+const earmag_port_decl* PluginInstance::find_port(bool output, const char* topic, const char* type,
+                                                  std::string* error) const {
+  const earmag_port_decl* ports = output ? table_.outputs : table_.inputs;
+  const uint32_t n = output ? table_.output_count : table_.input_count;
+  std::string declared;
+  for (uint32_t i = 0; i < n; ++i) {
+    if (std::strcmp(ports[i].topic, topic) == 0) {
+      if (std::strcmp(ports[i].type_name, type) == 0) return &ports[i];
+      *error = std::string("declared ") + (output ? "output '" : "input '") + topic +
+               "' carries " + ports[i].type_name + ", not " + type;
+      return nullptr;
+    }
+    declared += (declared.empty() ? "" : ", ") + std::string(ports[i].topic);
+  }
+  *error = std::string("'") + topic + "' is not a declared " + (output ? "output" : "input") +
+           " of " + table_.name + " (declared: " + (declared.empty() ? "none" : declared) + ")";
+  return nullptr;
+}
+
+// ---- earmag_host_api ---------------------------------------------------------
+// These run inside plugin calls, on the instance's strand. Nothing may throw
+// across the C boundary, hence the catch-alls.
+
+int PluginInstance::api_open_reader(void* ctx, const char* topic, const char* type,
+                                    earmag_handle* out) {
+  auto* self = static_cast<PluginInstance*>(ctx);
+  try {
+    if (topic == nullptr || type == nullptr || out == nullptr) {
+      api_set_error(ctx, "open_reader: null argument");
+      return EARMAG_FAILED;
+    }
+    std::string error;
+    if (self->find_port(false, topic, type, &error) == nullptr) {
+      api_set_error(ctx, error.c_str());
+      return EARMAG_FAILED;
+    }
+    const std::string resolved = self->topics_.resolve(topic);
+    earmag_handle id = 0;
+    {
+      std::lock_guard<std::mutex> lock(self->mutex_);
+      id = self->next_handle_++;
+    }
+    auto reader = self->services_.transport->open_reader(
+        resolved, type, [self, id](const std::vector<uint8_t>& cdr, int64_t t) {
+          self->deliver(id, cdr, t);
+        });
+    if (!reader) {
+      api_set_error(ctx, reader.error().message.c_str());
+      return EARMAG_FAILED;
+    }
+    std::lock_guard<std::mutex> lock(self->mutex_);
+    self->readers_[id] = ReaderSlot{resolved, std::move(*reader)};
+    *out = id;
+    return EARMAG_OK;
+  } catch (const std::exception& e) {
+    api_set_error(ctx, e.what());
+    return EARMAG_FAILED;
+  }
+}
+
+int PluginInstance::api_open_writer(void* ctx, const char* topic, const char* type,
+                                    earmag_handle* out) {
+  auto* self = static_cast<PluginInstance*>(ctx);
+  try {
+    if (topic == nullptr || type == nullptr || out == nullptr) {
+      api_set_error(ctx, "open_writer: null argument");
+      return EARMAG_FAILED;
+    }
+    std::string error;
+    if (self->find_port(true, topic, type, &error) == nullptr) {
+      api_set_error(ctx, error.c_str());
+      return EARMAG_FAILED;
+    }
+    const std::string resolved = self->topics_.resolve(topic);
+    auto writer = self->services_.transport->open_writer(resolved, type);
+    if (!writer) {
+      api_set_error(ctx, writer.error().message.c_str());
+      return EARMAG_FAILED;
+    }
+    std::lock_guard<std::mutex> lock(self->mutex_);
+    const earmag_handle id = self->next_handle_++;
+    self->writers_[id] = WriterSlot{resolved, std::move(*writer)};
+    *out = id;
+    return EARMAG_OK;
+  } catch (const std::exception& e) {
+    api_set_error(ctx, e.what());
+    return EARMAG_FAILED;
+  }
+}
+
+int PluginInstance::api_write(void* ctx, earmag_handle writer, const uint8_t* cdr, size_t size) {
+  auto* self = static_cast<PluginInstance*>(ctx);
+  try {
+    TransportWriter* w = nullptr;
+    {
+      std::lock_guard<std::mutex> lock(self->mutex_);
+      auto it = self->writers_.find(writer);
+      if (it != self->writers_.end()) w = it->second.writer.get();
+    }
+    if (w == nullptr) {
+      api_set_error(ctx, ("write on unknown writer handle " + std::to_string(writer)).c_str());
+      return EARMAG_FAILED;
+    }
+    if (self->state() != msg::PLUGIN_ACTIVE) {
+      ++self->suppressed_;
+      return EARMAG_OK;
+    }
+    if (cdr == nullptr || size < 4) {
+      api_set_error(ctx, "write: empty or truncated CDR buffer");
+      return EARMAG_FAILED;
+    }
+    if (Status s = w->write(cdr, size); !s) {
+      self->count("host:write_failed");
+      api_set_error(ctx, s.message().c_str());
+      return EARMAG_FAILED;
+    }
+    ++self->published_;
+    return EARMAG_OK;
+  } catch (const std::exception& e) {
+    api_set_error(ctx, e.what());
+    return EARMAG_FAILED;
+  }
+}
+
+int64_t PluginInstance::api_now_ns(void* ctx) {
+  return static_cast<PluginInstance*>(ctx)->services_.clock->now_ns();
+}
+
+int PluginInstance::api_add_timer(void* ctx, int64_t period_ns, earmag_handle* out) {
+  auto* self = static_cast<PluginInstance*>(ctx);
+  try {
+    if (period_ns <= 0 || out == nullptr) {
+      api_set_error(ctx, "add_timer: the period must be > 0 ns");
+      return EARMAG_FAILED;
+    }
+    if (self->services_.timers == nullptr) {
+      api_set_error(ctx, "add_timer: this host has no timer service");
+      return EARMAG_FAILED;
+    }
+    earmag_handle id = 0;
+    {
+      std::lock_guard<std::mutex> lock(self->mutex_);
+      id = self->next_handle_++;
+    }
+    self->services_.timers->add(self, period_ns, [self, id](int64_t now) {
+      if (self->state_.load() != msg::PLUGIN_ACTIVE) return;
+      const bool queued = self->strand_.post([self, id, now] {
+        if (self->state_.load() != msg::PLUGIN_ACTIVE) return;
+        if (self->table_.on_timer(self->plugin_, id, now) != EARMAG_OK)
+          self->on_callback_failure("on_timer");
+      });
+      if (!queued) self->count("host:timer_queue_full");
+    });
+    *out = id;
+    return EARMAG_OK;
+  } catch (const std::exception& e) {
+    api_set_error(ctx, e.what());
+    return EARMAG_FAILED;
+  }
+}
+
+void PluginInstance::api_count_reject(void* ctx, const char* reason) {
+  try {
+    static_cast<PluginInstance*>(ctx)->count(reason != nullptr && reason[0] != '\0' ? reason : "unspecified");
+  } catch (...) {
+    // Counting must never take the plugin down.
+  }
+}
+
+void PluginInstance::api_log(void* ctx, int level, const char* message) {
+  auto* self = static_cast<PluginInstance*>(ctx);
+  try {
+    const char* m = message != nullptr ? message : "";
+    switch (level) {
+      case EARMAG_LOG_DEBUG: spdlog::debug("[{}] {}", self->name_, m); break;
+      case EARMAG_LOG_INFO: spdlog::info("[{}] {}", self->name_, m); break;
+      case EARMAG_LOG_WARN: spdlog::warn("[{}] {}", self->name_, m); break;
+      default: spdlog::error("[{}] {}", self->name_, m); break;
+    }
+  } catch (...) {
+  }
+}
+
+void PluginInstance::api_set_error(void* ctx, const char* message) {
+  auto* self = static_cast<PluginInstance*>(ctx);
+  try {
+    std::lock_guard<std::mutex> lock(self->mutex_);
+    // Several layers may add detail to one failure (the host's reason, then the
+    // SDK's "configure: ..."); keep them all, innermost last.
+    const std::string m = message != nullptr ? message : "";
+    self->pending_error_ = self->pending_error_.empty() ? m : m + ": " + self->pending_error_;
+  } catch (...) {
+  }
+}
+
+const char* PluginInstance::api_instance_name(void* ctx) {
+  return static_cast<PluginInstance*>(ctx)->name_.c_str();
+}
+
+}  // namespace earmag::host

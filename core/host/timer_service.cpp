@@ -1,0 +1,54 @@
+#include "host/timer_service.h"
+
+#include <algorithm>
+#include <chrono>
+
+namespace earmag::host {
+
+TimerService::TimerService(const Clock& clock) : clock_(clock), thread_([this] { loop(); }) {}
+
+TimerService::~TimerService() { stop(); }
+
+void TimerService::add(const void* owner, int64_t period_ns, Fire fire) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    timers_.push_back(Timer{owner, period_ns, clock_.now_ns() + period_ns, std::move(fire)});
+  }
+  cv_.notify_all();
+}
+
+void TimerService::remove_owner(const void* owner) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  timers_.erase(std::remove_if(timers_.begin(), timers_.end(),
+                               [owner](const Timer& t) { return t.owner == owner; }),
+                timers_.end());
+}
+
+void TimerService::stop() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stopping_ = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void TimerService::loop() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  while (!stopping_) {
+    const int64_t now = clock_.now_ns();
+    int64_t next = now + 1000000000LL;  // re-check at least every second
+    for (auto& t : timers_) {
+      if (t.next_ns <= now) {
+        t.fire(now);  // only posts to a strand: cheap, safe under the lock
+        // Skip missed periods instead of bursting after a stall.
+        const int64_t missed = (now - t.next_ns) / t.period_ns;
+        t.next_ns += (missed + 1) * t.period_ns;
+      }
+      next = std::min(next, t.next_ns);
+    }
+    cv_.wait_for(lock, std::chrono::nanoseconds(std::max<int64_t>(next - clock_.now_ns(), 0)));
+  }
+}
+
+}  // namespace earmag::host

@@ -1,0 +1,44 @@
+// How plugin instances reach their topics.
+//
+// Live, a host moves samples over DDS (DdsTransport). Lockstep replay moves
+// them in process, in timestamp order, with no network. Plugin instances only
+// see this interface, so the same instance code runs in both.
+#pragma once
+
+#include "util/result.h"
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace earmag::host {
+
+class TransportWriter {
+ public:
+  virtual ~TransportWriter() = default;
+  virtual Status write(const uint8_t* cdr, size_t size) = 0;
+};
+
+class TransportReader {
+ public:
+  virtual ~TransportReader() = default;
+  // Samples the transport lost before they reached the host (DDS gaps).
+  virtual uint64_t lost() const = 0;
+};
+
+class Transport {
+ public:
+  // Called for every sample, possibly on a transport thread; must be quick.
+  using Delivery = std::function<void(const std::vector<uint8_t>& cdr, int64_t source_time_ns)>;
+  virtual ~Transport() = default;
+  // topic is the resolved (namespaced, remapped) name.
+  virtual Result<std::unique_ptr<TransportWriter>> open_writer(const std::string& topic,
+                                                               const std::string& type_name) = 0;
+  virtual Result<std::unique_ptr<TransportReader>> open_reader(const std::string& topic,
+                                                               const std::string& type_name,
+                                                               Delivery delivery) = 0;
+};
+
+}  // namespace earmag::host

@@ -1,0 +1,87 @@
+// Every earmag message type, and the traits that name them on the wire.
+//
+// A plugin includes this (through earmag/plugin.hpp) to get the generated C++
+// classes of the IDL in idl/. MsgTraits<T>::type_name is the IDL type name the
+// host uses to find the DDS type support; cdr_encode/cdr_decode turn a message
+// into the CDR bytes that cross the plugin ABI.
+#pragma once
+
+#include <calibration.h>
+#include <diagnostics.h>
+#include <heading.h>
+#include <phone.h>
+#include <sensors.h>
+#include <truth.h>
+
+#include <fastcdr/Cdr.h>
+#include <fastcdr/FastBuffer.h>
+#include <fastcdr/exceptions/Exception.h>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace earmag::sdk {
+
+template <typename T>
+struct MsgTraits;  // undefined for non-earmag types: a compile error names the type
+
+#define EARMAG_MSG_TRAIT(T)                                          \
+  template <>                                                        \
+  struct MsgTraits<::earmag::msg::T> {                               \
+    static constexpr const char* type_name = "earmag::msg::" #T;     \
+  }
+EARMAG_MSG_TRAIT(MagBatch);
+EARMAG_MSG_TRAIT(ImuBatch);
+EARMAG_MSG_TRAIT(PhoneState);
+EARMAG_MSG_TRAIT(PhoneEvent);
+EARMAG_MSG_TRAIT(AlignmentCandidate);
+EARMAG_MSG_TRAIT(CalibrationReference);
+EARMAG_MSG_TRAIT(Calibration);
+EARMAG_MSG_TRAIT(CalibrationHealth);
+EARMAG_MSG_TRAIT(Heading);
+EARMAG_MSG_TRAIT(FusedHeading);
+EARMAG_MSG_TRAIT(GroundTruth);
+EARMAG_MSG_TRAIT(Diagnostics);
+#undef EARMAG_MSG_TRAIT
+
+// Serializes msg as XCDR1 with the encapsulation header into out (resized).
+template <typename T>
+void cdr_encode(const T& msg, std::vector<uint8_t>& out) {
+  out.resize(T::getCdrSerializedSize(msg) + 4);
+  eprosima::fastcdr::FastBuffer buffer(reinterpret_cast<char*>(out.data()), out.size());
+  eprosima::fastcdr::Cdr ser(buffer, eprosima::fastcdr::Cdr::DEFAULT_ENDIAN,
+                             eprosima::fastcdr::Cdr::DDS_CDR);
+  ser.serialize_encapsulation();
+  msg.serialize(ser);
+  out.resize(ser.getSerializedDataLength());
+}
+
+template <typename T>
+std::vector<uint8_t> cdr_encode(const T& msg) {
+  std::vector<uint8_t> out;
+  cdr_encode(msg, out);
+  return out;
+}
+
+// Deserializes CDR bytes (with encapsulation header). Returns false, leaving
+// msg unspecified, when the bytes are truncated or malformed.
+template <typename T>
+bool cdr_decode(const uint8_t* data, size_t size, T& msg) {
+  if (data == nullptr || size < 4) return false;
+  // Fast CDR reads through a non-const buffer but does not write to it.
+  eprosima::fastcdr::FastBuffer buffer(const_cast<char*>(reinterpret_cast<const char*>(data)), size);
+  eprosima::fastcdr::Cdr deser(buffer, eprosima::fastcdr::Cdr::DEFAULT_ENDIAN,
+                               eprosima::fastcdr::Cdr::DDS_CDR);
+  try {
+    deser.read_encapsulation();
+    msg.deserialize(deser);
+  } catch (const eprosima::fastcdr::exception::Exception&) {
+    return false;
+  } catch (const std::exception&) {  // e.g. a bounded sequence longer than its bound
+    return false;
+  }
+  return true;
+}
+
+}  // namespace earmag::sdk

@@ -1,0 +1,2 @@
+# Stage plugins, one folder each.
+add_subdirectory(heading)

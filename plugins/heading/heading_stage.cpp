@@ -1,0 +1,174 @@
+#include "heading_stage.h"
+
+#include <cmath>
+
+namespace earmag::heading {
+namespace {
+
+constexpr double kRadToDeg = 180.0 / M_PI;
+constexpr double kDegToRad = M_PI / 180.0;
+
+bool finite3(float a, float b, float c) {
+  return std::isfinite(a) && std::isfinite(b) && std::isfinite(c);
+}
+
+}  // namespace
+
+bool is_valid_device_id(const std::string& id) {
+  const auto slash = id.find('/');
+  if (slash == std::string::npos || slash == 0) return false;
+  const std::string side = id.substr(slash + 1);
+  return side == "left" || side == "right";
+}
+
+HeadingStage::Device* HeadingStage::device(const std::string& id) {
+  auto it = devices_.find(id);
+  if (it != devices_.end()) return &it->second;
+  if (!is_valid_device_id(id)) {
+    reject_("bad_device_id");
+    return nullptr;
+  }
+  if (devices_.size() >= options_.max_devices) {
+    reject_("too_many_devices");
+    return nullptr;
+  }
+  return &devices_.emplace(id, Device(options_.gravity)).first->second;
+}
+
+void HeadingStage::on_imu(const msg::ImuBatch& batch) {
+  Device* d = device(batch.device_id().to_string());
+  if (d == nullptr) return;
+  for (const auto& s : batch.samples()) {
+    if (!finite3(s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2()) ||
+        !finite3(s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps())) {
+      reject_("imu_not_finite");
+      continue;
+    }
+    const Eigen::Vector3d a(s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2());
+    const Eigen::Vector3d g(s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps());
+    if (a.norm() > options_.max_accel_mps2 || g.norm() > options_.max_gyro_radps) {
+      reject_("imu_out_of_range");
+      continue;
+    }
+    if (d->gravity.initialized() && s.sample_time_ns() <= d->gravity.last_time_ns()) {
+      reject_("imu_time_backwards");
+      continue;
+    }
+    d->gravity.update(a, g, s.sample_time_ns());
+  }
+}
+
+void HeadingStage::on_calibration(const msg::Calibration& cal) {
+  if (!finite3(cal.offset_x_ut(), cal.offset_y_ut(), cal.offset_z_ut()) ||
+      !std::isfinite(cal.scale_ratio()) || cal.scale_ratio() < 0.5f || cal.scale_ratio() > 2.0f) {
+    reject_("calibration_invalid_values");
+    return;
+  }
+  Device* d = device(cal.device_id().to_string());
+  if (d == nullptr) return;
+  // Versions only grow per device; an older one is a late duplicate.
+  if (d->calibration && cal.version() < d->calibration->version()) {
+    reject_("calibration_stale_version");
+    return;
+  }
+  d->calibration = cal;
+}
+
+void HeadingStage::on_health(const msg::CalibrationHealth& health) {
+  Device* d = device(health.device_id().to_string());
+  if (d == nullptr) return;
+  d->health = health.state();
+  d->health_version = health.calibration_version();
+}
+
+std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
+  std::vector<msg::Heading> out;
+  Device* d = device(batch.device_id().to_string());
+  if (d == nullptr) return out;
+  out.reserve(batch.samples().size());
+  for (const auto& s : batch.samples()) {
+    if (!finite3(s.x_ut(), s.y_ut(), s.z_ut())) {
+      reject_("mag_not_finite");
+      continue;
+    }
+    if (std::abs(s.x_ut()) > options_.max_field_ut || std::abs(s.y_ut()) > options_.max_field_ut ||
+        std::abs(s.z_ut()) > options_.max_field_ut) {
+      reject_("mag_out_of_range");
+      continue;
+    }
+    if (s.sample_time_ns() <= d->last_mag_ns) {
+      reject_("mag_time_backwards");
+      continue;
+    }
+    d->last_mag_ns = s.sample_time_ns();
+    out.push_back(make_heading(*d, batch, s, now_ns));
+  }
+  return out;
+}
+
+msg::Heading HeadingStage::make_heading(const Device& d, const msg::MagBatch& batch,
+                                        const msg::MagSample& s, int64_t now_ns) const {
+  msg::Heading h;
+  h.device_id(batch.device_id());
+  h.user_id(batch.user_id());
+  h.sample_time_ns(s.sample_time_ns());
+  h.receive_time_ns(now_ns);
+  h.valid(false);
+  h.heading_deg(0.0f);
+  h.uncertainty_deg(180.0f);
+
+  FieldCalibration cal;
+  if (d.calibration) {
+    cal.offset_ut = {d.calibration->offset_x_ut(), d.calibration->offset_y_ut(),
+                     d.calibration->offset_z_ut()};
+    cal.scale_ratio = d.calibration->scale_ratio();
+    h.calibration_version(d.calibration->version());
+  }
+  const bool gravity_fresh =
+      d.gravity.initialized() &&
+      std::abs(static_cast<double>(s.sample_time_ns() - d.gravity.last_time_ns())) * 1e-9 <=
+          options_.max_gravity_age_s;
+  if (!gravity_fresh) {
+    h.invalid_reason(msg::HEADING_NO_GRAVITY);
+    return h;
+  }
+  const Eigen::Vector3d field = apply_calibration(Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()), cal);
+  const double min_level = std::cos(options_.max_tilt_deg * kDegToRad);
+  const auto tc = tilt_compensated_heading(field, d.gravity.up(), min_level);
+  if (!tc) {
+    h.invalid_reason(msg::HEADING_DEGENERATE_TILT);
+    return h;
+  }
+  h.heading_deg(static_cast<float>(tc->heading_deg));
+  h.pitch_deg(static_cast<float>(tc->pitch_deg));
+  h.roll_deg(static_cast<float>(tc->roll_deg));
+
+  // 1σ budget: calibration residual, magnetometer noise over the horizontal
+  // field, and tilt error coupling the vertical field into the horizontal
+  // (δψ ≈ δtilt · |B_v| / |B_h|), larger while the head accelerates.
+  const double horizontal = std::max(tc->horizontal_ut, 1e-3);
+  double cal_sigma = options_.default_calibration_uncertainty_deg;
+  if (d.calibration && d.calibration->residual_deg() > 0 && std::isfinite(d.calibration->residual_deg()))
+    cal_sigma = std::max<double>(d.calibration->residual_deg(), 0.1);
+  const double noise_sigma = std::atan(options_.mag_noise_ut / horizontal) * kRadToDeg;
+  const double tilt_rad = options_.tilt_uncertainty_deg * kDegToRad + 0.5 * d.gravity.accel_disagreement_rad();
+  const double tilt_sigma =
+      std::atan(tilt_rad * std::abs(tc->vertical_ut) / horizontal) * kRadToDeg / std::max(tc->forward_level, 0.1);
+  const double sigma = std::sqrt(cal_sigma * cal_sigma + noise_sigma * noise_sigma + tilt_sigma * tilt_sigma);
+  h.uncertainty_deg(static_cast<float>(std::min(sigma, 180.0)));
+
+  if (!d.calibration) {
+    h.invalid_reason(msg::HEADING_NO_CALIBRATION);
+  } else if (d.calibration->state() == msg::CALIBRATION_DROPPED) {
+    h.invalid_reason(msg::HEADING_CALIBRATION_DROPPED);
+  } else if (d.health == msg::HEALTH_INVALID && d.health_version >= d.calibration->version()) {
+    // Health judged this calibration (or a newer one the stage has not seen yet).
+    h.invalid_reason(msg::HEADING_HEALTH_INVALID);
+  } else {
+    h.invalid_reason(msg::HEADING_OK);
+    h.valid(true);
+  }
+  return h;
+}
+
+}  // namespace earmag::heading

@@ -1,0 +1,74 @@
+// The heading stage: per-device state and the rules for valid headings.
+//
+// For every raw magnetometer sample of a device it applies the device's latest
+// calibration, tilt-compensates with the gravity estimated from the device's
+// IMU and produces a Heading. A heading is marked invalid (with its reason)
+// when there is no calibration, when the calibration was DROPPED, when the
+// drift monitor says the calibration is INVALID, when there is no recent
+// gravity, or when the x axis is too close to vertical for a heading to mean
+// anything. Bad samples (NaN, out of range, time going backwards) are
+// rejected and counted, never turned into headings.
+//
+// Kept apart from the plugin glue so the rules are unit-tested directly.
+#pragma once
+
+#include "earmag/messages.hpp"
+#include "heading_math.h"
+
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace earmag::heading {
+
+struct StageOptions {
+  GravityEstimator::Options gravity;
+  double max_gravity_age_s = 0.5;
+  double mag_noise_ut = 0.4;                     // 1σ white noise of the magnetometer
+  double default_calibration_uncertainty_deg = 2.0;
+  double tilt_uncertainty_deg = 1.0;             // 1σ of the gravity estimate when still
+  double max_tilt_deg = 75.0;                    // x axis beyond this from level: undefined
+  double max_field_ut = 1000.0;                  // a sample above this is not a sensor reading
+  double max_accel_mps2 = 160.0;                 // 16 g: the usual accelerometer range
+  double max_gyro_radps = 35.0;                  // 2000 °/s
+  uint32_t max_devices = 1024;
+};
+
+class HeadingStage {
+ public:
+  using Reject = std::function<void(const char* reason)>;
+  HeadingStage(StageOptions options, Reject reject)
+      : options_(options), reject_(std::move(reject)) {}
+
+  void on_imu(const msg::ImuBatch& batch);
+  void on_calibration(const msg::Calibration& cal);
+  void on_health(const msg::CalibrationHealth& health);
+  // Headings for every accepted sample of the batch, in order.
+  std::vector<msg::Heading> on_mag(const msg::MagBatch& batch, int64_t now_ns);
+
+  size_t device_count() const { return devices_.size(); }
+
+ private:
+  struct Device {
+    explicit Device(const GravityEstimator::Options& o) : gravity(o) {}
+    GravityEstimator gravity;
+    std::optional<msg::Calibration> calibration;
+    msg::HealthState health = msg::HEALTH_VALID;
+    uint32_t health_version = 0;
+    int64_t last_mag_ns = INT64_MIN;
+  };
+  Device* device(const std::string& id);
+  msg::Heading make_heading(const Device& d, const msg::MagBatch& batch, const msg::MagSample& s,
+                            int64_t now_ns) const;
+
+  StageOptions options_;
+  Reject reject_;
+  std::map<std::string, Device> devices_;
+};
+
+// "<user>/<left|right>", user non-empty without '/'.
+bool is_valid_device_id(const std::string& id);
+
+}  // namespace earmag::heading

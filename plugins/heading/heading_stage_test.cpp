@@ -1,0 +1,172 @@
+// The heading stage's validity rules and input rejections.
+#include "heading_stage.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <map>
+
+namespace earmag::heading {
+namespace {
+
+class StageTest : public ::testing::Test {
+ protected:
+  StageTest() : stage_(StageOptions{}, [this](const char* r) { ++rejects_[r]; }) {}
+
+  static msg::ImuBatch level_imu(const std::string& dev, int64_t t0, int n = 5) {
+    msg::ImuBatch b;
+    b.device_id(dev);
+    for (int i = 0; i < n; ++i) {
+      msg::ImuSample s;
+      s.sample_time_ns(t0 + i * 10'000'000LL);
+      s.accel_z_mps2(9.81f);
+      b.samples().push_back(s);
+    }
+    return b;
+  }
+  // Level, facing heading h, with offset b added to the reading.
+  static msg::MagBatch mag(const std::string& dev, int64_t t, double h_deg,
+                           Eigen::Vector3d b = Eigen::Vector3d::Zero()) {
+    const double h = h_deg * M_PI / 180;
+    msg::MagBatch m;
+    m.device_id(dev);
+    m.user_id("u");
+    msg::MagSample s;
+    s.sample_time_ns(t);
+    s.x_ut(static_cast<float>(19 * std::cos(h) + b.x()));
+    s.y_ut(static_cast<float>(19 * std::sin(h) + b.y()));
+    s.z_ut(static_cast<float>(-46 + b.z()));
+    m.samples().push_back(s);
+    return m;
+  }
+  static msg::Calibration cal(const std::string& dev, uint32_t version, msg::CalibrationState st,
+                              Eigen::Vector3d b = Eigen::Vector3d::Zero()) {
+    msg::Calibration c;
+    c.device_id(dev);
+    c.version(version);
+    c.state(st);
+    c.offset_x_ut(static_cast<float>(b.x()));
+    c.offset_y_ut(static_cast<float>(b.y()));
+    c.offset_z_ut(static_cast<float>(b.z()));
+    c.scale_ratio(1.0f);
+    c.residual_deg(1.0f);
+    return c;
+  }
+
+  std::map<std::string, int> rejects_;
+  HeadingStage stage_;
+};
+
+TEST_F(StageTest, NoGravityYetIsInvalid) {
+  auto out = stage_.on_mag(mag("u/left", 1000, 30), 0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_FALSE(out[0].valid());
+  EXPECT_EQ(out[0].invalid_reason(), msg::HEADING_NO_GRAVITY);
+}
+
+TEST_F(StageTest, NoCalibrationIsInvalidButStillComputed) {
+  stage_.on_imu(level_imu("u/left", 0));
+  auto out = stage_.on_mag(mag("u/left", 40'000'000, 30), 0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_FALSE(out[0].valid());
+  EXPECT_EQ(out[0].invalid_reason(), msg::HEADING_NO_CALIBRATION);
+  EXPECT_NEAR(out[0].heading_deg(), 30, 1e-3);
+  EXPECT_EQ(out[0].calibration_version(), 0u);
+}
+
+TEST_F(StageTest, CommittedCalibrationRemovesOffsets) {
+  const Eigen::Vector3d b(30, -20, 10);
+  stage_.on_imu(level_imu("u/left", 0));
+  stage_.on_calibration(cal("u/left", 3, msg::CALIBRATION_COMMITTED, b));
+  auto out = stage_.on_mag(mag("u/left", 40'000'000, 123, b), 0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].valid());
+  EXPECT_NEAR(out[0].heading_deg(), 123, 1e-3);
+  EXPECT_EQ(out[0].calibration_version(), 3u);
+  EXPECT_GT(out[0].uncertainty_deg(), 0.9f);  // at least the calibration residual
+  EXPECT_LT(out[0].uncertainty_deg(), 5.0f);
+}
+
+TEST_F(StageTest, DroppedCalibrationAndInvalidHealthInvalidate) {
+  stage_.on_imu(level_imu("u/left", 0));
+  stage_.on_calibration(cal("u/left", 1, msg::CALIBRATION_COMMITTED));
+  msg::CalibrationHealth h;
+  h.device_id("u/left");
+  h.state(msg::HEALTH_INVALID);
+  h.calibration_version(1);
+  stage_.on_health(h);
+  auto out = stage_.on_mag(mag("u/left", 40'000'000, 10), 0);
+  EXPECT_EQ(out.at(0).invalid_reason(), msg::HEADING_HEALTH_INVALID);
+  // A newer calibration supersedes the verdict on the old one.
+  stage_.on_calibration(cal("u/left", 2, msg::CALIBRATION_COMMITTED));
+  out = stage_.on_mag(mag("u/left", 41'000'000, 10), 0);
+  EXPECT_TRUE(out.at(0).valid());
+  stage_.on_calibration(cal("u/left", 3, msg::CALIBRATION_DROPPED));
+  out = stage_.on_mag(mag("u/left", 42'000'000, 10), 0);
+  EXPECT_EQ(out.at(0).invalid_reason(), msg::HEADING_CALIBRATION_DROPPED);
+}
+
+TEST_F(StageTest, StaleCalibrationVersionIgnored) {
+  stage_.on_calibration(cal("u/left", 5, msg::CALIBRATION_COMMITTED));
+  stage_.on_calibration(cal("u/left", 4, msg::CALIBRATION_DROPPED));
+  EXPECT_EQ(rejects_["calibration_stale_version"], 1);
+}
+
+TEST_F(StageTest, NanAndOutOfRangeSamplesRejected) {
+  stage_.on_imu(level_imu("u/left", 0));
+  msg::MagBatch m = mag("u/left", 40'000'000, 10);
+  m.samples()[0].x_ut(std::numeric_limits<float>::quiet_NaN());
+  EXPECT_TRUE(stage_.on_mag(m, 0).empty());
+  m.samples()[0].x_ut(5000.0f);
+  EXPECT_TRUE(stage_.on_mag(m, 0).empty());
+  EXPECT_EQ(rejects_["mag_not_finite"], 1);
+  EXPECT_EQ(rejects_["mag_out_of_range"], 1);
+
+  msg::ImuBatch imu = level_imu("u/left", 100'000'000, 1);
+  imu.samples()[0].gyro_x_radps(std::numeric_limits<float>::infinity());
+  stage_.on_imu(imu);
+  EXPECT_EQ(rejects_["imu_not_finite"], 1);
+}
+
+TEST_F(StageTest, TimeGoingBackwardsRejected) {
+  stage_.on_imu(level_imu("u/left", 0));
+  EXPECT_EQ(stage_.on_mag(mag("u/left", 40'000'000, 10), 0).size(), 1u);
+  EXPECT_TRUE(stage_.on_mag(mag("u/left", 30'000'000, 10), 0).empty());
+  EXPECT_TRUE(stage_.on_mag(mag("u/left", 40'000'000, 10), 0).empty());  // duplicate
+  EXPECT_EQ(rejects_["mag_time_backwards"], 2);
+  stage_.on_imu(level_imu("u/left", 0, 1));
+  EXPECT_EQ(rejects_["imu_time_backwards"], 1);
+}
+
+TEST_F(StageTest, UnknownDeviceIdsRejected) {
+  EXPECT_TRUE(stage_.on_mag(mag("nobody", 1, 10), 0).empty());
+  EXPECT_TRUE(stage_.on_mag(mag("u/middle", 1, 10), 0).empty());
+  EXPECT_TRUE(stage_.on_mag(mag("/left", 1, 10), 0).empty());
+  EXPECT_EQ(rejects_["bad_device_id"], 3);
+  EXPECT_EQ(stage_.device_count(), 0u);
+}
+
+TEST_F(StageTest, DeviceBoundHolds) {
+  StageOptions o;
+  o.max_devices = 2;
+  HeadingStage small(o, [this](const char* r) { ++rejects_[r]; });
+  small.on_imu(level_imu("a/left", 0));
+  small.on_imu(level_imu("b/left", 0));
+  small.on_imu(level_imu("c/left", 0));
+  EXPECT_EQ(small.device_count(), 2u);
+  EXPECT_EQ(rejects_["too_many_devices"], 1);
+}
+
+TEST_F(StageTest, InvalidCalibrationValuesRejected) {
+  msg::Calibration c = cal("u/left", 1, msg::CALIBRATION_COMMITTED);
+  c.scale_ratio(std::numeric_limits<float>::quiet_NaN());
+  stage_.on_calibration(c);
+  c.scale_ratio(1.0f);
+  c.offset_y_ut(std::numeric_limits<float>::infinity());
+  stage_.on_calibration(c);
+  EXPECT_EQ(rejects_["calibration_invalid_values"], 2);
+}
+
+}  // namespace
+}  // namespace earmag::heading
