@@ -1,6 +1,7 @@
 # core/: the SDK, the DDS context, the plugin host, configuration and the CLI.
 add_subdirectory(sdk)
 add_subdirectory(wmm)
+add_subdirectory(mcap)
 
 # Message catalogue and JSON views (host side: needs the DDS type supports).
 add_library(earmag_msgs_catalog STATIC

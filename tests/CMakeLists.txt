@@ -1,1 +1,21 @@
 # Cross-process and host-level tests (unit tests live next to their code).
+add_subdirectory(plugins)
+
+add_library(earmag_test_support INTERFACE)
+target_include_directories(earmag_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+
+earmag_add_gtest(NAME config_errors_test SOURCES config/config_errors_test.cpp
+  LIBS earmag_host earmag_test_support LABELS unit)
+earmag_add_gtest(NAME plugin_loader_test SOURCES host/plugin_loader_test.cpp
+  LIBS earmag_host earmag_test_support LABELS unit)
+earmag_add_gtest(NAME lifecycle_test SOURCES host/lifecycle_test.cpp
+  LIBS earmag_host earmag_test_support LABELS dds)
+earmag_add_gtest(NAME host_process_test SOURCES integration/host_process_test.cpp
+  LIBS earmag_host earmag_util earmag_test_support Eigen3::Eigen LABELS "dds;process")
+earmag_add_gtest(NAME cli_test SOURCES cli/cli_test.cpp
+  LIBS earmag_host earmag_util earmag_test_support LABELS "dds;process")
+
+# The tests load the test plugins and run the earmag binary: build them first.
+foreach(t config_errors_test plugin_loader_test lifecycle_test host_process_test cli_test)
+  add_dependencies(${t} earmag_test_plugins earmag_heading earmag)
+endforeach()

@@ -48,6 +48,14 @@ std::vector<std::string> split_path_list(const char* s) {
   return out;
 }
 
+// "heading" -> "heading"; "../x/libearmag_probe.so" -> "probe".
+std::string default_instance_name(const std::string& plugin) {
+  std::string n = fs::path(plugin).filename().string();
+  if (n.size() > 3 && n.compare(n.size() - 3, 3, ".so") == 0) n.resize(n.size() - 3);
+  if (n.rfind("libearmag_", 0) == 0) n = n.substr(10);
+  return n;
+}
+
 Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const std::string& base,
                           HostConfig& cfg) {
   if (auto s = y.only_keys(host, "host", {"id", "domain_id", "profile_file", "profile", "namespace",
@@ -116,7 +124,7 @@ Status parse_plugin(const YamlChecker& y, const YAML::Node& node, size_t index,
   auto plugin = y.string_value(node["plugin"], label + ".plugin");
   if (!plugin) return plugin.error();
   p.plugin = *plugin;
-  p.name = p.plugin;
+  p.name = default_instance_name(p.plugin);
   if (node["name"]) {
     auto n = y.string_value(node["name"], label + ".name");
     if (!n) return n.error();

@@ -15,6 +15,10 @@ CdrPassthroughType::CdrPassthroughType(
   setName(generated_->getName());
   m_typeSize = generated_->m_typeSize;
   m_isGetKeyDefined = generated_->m_isGetKeyDefined;
+  // No type objects in discovery (see idl/CMakeLists.txt): matching is by
+  // type name, which the IDL version pins.
+  auto_fill_type_object(false);
+  auto_fill_type_information(false);
 }
 
 CdrPassthroughType::~CdrPassthroughType() = default;

@@ -137,7 +137,6 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
   ctx->description_ = "domain " + std::to_string(options.domain_id) + ", profile '" +
                       options.profile_name + "' from " +
                       std::filesystem::absolute(options.profile_file).lexically_normal().string();
-  msgs::register_type_objects();
   return ctx;
 }
 

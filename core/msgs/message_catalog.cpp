@@ -3,20 +3,12 @@
 #include "msgs/message_json.h"
 
 #include <calibrationPubSubTypes.h>
-#include <calibrationTypeObject.h>
-#include <commonTypeObject.h>
 #include <diagnosticsPubSubTypes.h>
-#include <diagnosticsTypeObject.h>
 #include <headingPubSubTypes.h>
-#include <headingTypeObject.h>
 #include <phonePubSubTypes.h>
-#include <phoneTypeObject.h>
 #include <sensorsPubSubTypes.h>
-#include <sensorsTypeObject.h>
 #include <truthPubSubTypes.h>
-#include <truthTypeObject.h>
 
-#include <mutex>
 
 namespace earmag::msgs {
 namespace {
@@ -85,19 +77,6 @@ const char* type_of_standard_topic(const std::string& logical_topic) {
   for (const auto& t : standard_topics())
     if (logical_topic == t.topic) return t.type_name;
   return nullptr;
-}
-
-void register_type_objects() {
-  static std::once_flag once;
-  std::call_once(once, [] {
-    registercommonTypes();
-    registersensorsTypes();
-    registerphoneTypes();
-    registercalibrationTypes();
-    registerheadingTypes();
-    registertruthTypes();
-    registerdiagnosticsTypes();
-  });
 }
 
 }  // namespace earmag::msgs

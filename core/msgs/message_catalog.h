@@ -56,8 +56,4 @@ const std::vector<StandardTopic>& standard_topics();
 // The type carried by a standard logical topic, or nullptr.
 const char* type_of_standard_topic(const std::string& logical_topic);
 
-// Registers the generated type objects with Fast DDS (idempotent); needed so
-// participants announce full type information.
-void register_type_objects();
-
 }  // namespace earmag::msgs

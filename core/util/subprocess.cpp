@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -34,6 +35,10 @@ Result<Subprocess> Subprocess::start(const Options& options) {
     sigset_t all;
     sigemptyset(&all);
     pthread_sigmask(SIG_SETMASK, &all, nullptr);  // the child starts with a clean mask
+    // A child never outlives its parent: a crashed test or demo must not leave
+    // a host running on the domain.
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (getppid() == 1) _exit(127);  // the parent died before prctl took effect
     auto redirect = [](const std::string& file, int fd) {
       if (file.empty()) return;
       const int out = open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);

@@ -35,6 +35,18 @@
         </userTransports>
         <useBuiltinTransports>false</useBuiltinTransports>
         <builtin>
+          <!-- Announce every second (Fast DDS default: 3 s) so a short-lived
+               tool such as `earmag status` or `earmag echo` discovers running
+               hosts within about a second; a participant that vanishes
+               without saying goodbye is dropped after 10 s. -->
+          <discovery_config>
+            <leaseDuration>
+              <sec>10</sec>
+            </leaseDuration>
+            <leaseAnnouncement>
+              <sec>1</sec>
+            </leaseAnnouncement>
+          </discovery_config>
           <metatrafficUnicastLocatorList>
             <locator>
               <udpv4>

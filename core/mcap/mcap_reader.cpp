@@ -1,0 +1,802 @@
+#include "mcap/mcap_reader.h"
+
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <set>
+#include <unordered_map>
+#include <utility>
+
+#include "mcap/crc32.h"
+
+namespace earmag::mcap {
+namespace {
+
+std::string hex8(std::uint32_t v) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "0x%08x", v);
+  return buf;
+}
+
+std::string opcode_text(std::uint8_t opcode) {
+  char buf[8];
+  std::snprintf(buf, sizeof buf, "0x%02x", opcode);
+  return std::string(buf) + " " + opcode_name(opcode);
+}
+
+std::string at(std::uint64_t offset) { return "at byte " + std::to_string(offset); }
+
+// Whole-record size for messages; a corrupt length may be near 2^64.
+std::string record_size_text(std::uint64_t content_length) {
+  if (content_length > std::numeric_limits<std::uint64_t>::max() - kRecordPrefixSize)
+    return "more than " + std::to_string(std::numeric_limits<std::uint64_t>::max());
+  return std::to_string(content_length + kRecordPrefixSize);
+}
+
+bool is_unknown_opcode(std::uint8_t opcode) { return opcode > op(Opcode::kDataEnd); }
+
+Result<std::vector<std::uint8_t>> read_file(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) {
+    const int err = errno;
+    std::string msg = path + ": cannot open: " + std::strerror(err);
+    struct stat st {};
+    if (err == ENOENT && ::stat((path + ".part").c_str(), &st) == 0)
+      msg += " (but " + path +
+             ".part exists: an interrupted recording; read it with "
+             "ReadOptions::recovering())";
+    return make_error(msg);
+  }
+  std::vector<std::uint8_t> bytes;
+  struct stat st {};
+  if (::fstat(::fileno(f), &st) == 0 && st.st_size > 0)
+    bytes.reserve(static_cast<std::size_t>(st.st_size));
+  std::uint8_t buf[1 << 16];
+  for (;;) {
+    const std::size_t n = std::fread(buf, 1, sizeof buf, f);
+    bytes.insert(bytes.end(), buf, buf + n);
+    if (n < sizeof buf) break;
+  }
+  const bool failed = std::ferror(f) != 0;
+  const int err = errno;
+  std::fclose(f);
+  if (failed) return make_error(path + ": read failed: " + std::strerror(err));
+  return bytes;
+}
+
+}  // namespace
+
+// One validating pass over a file image. Each check that fails produces the Error
+// that becomes either the read's result or the Reader's damage().
+//
+// Recovery rests on knowing which messages can be trusted when a later check fails.
+// A chunk's messages are trusted when its CRC matched (or its writer computed none)
+// *and* the parse reached it aligned, i.e. every record length before it was
+// confirmed: a known record's length must equal what its fields occupy, because a
+// corrupt length that points past the real end would otherwise send the parse into
+// the middle of the next chunk, where inner Message records look like top-level ones.
+// Unknown records, records with trailing bytes, and Message records outside chunks
+// (their length is the payload size, so nothing can confirm it) end the aligned
+// stretch; what follows them is kept only if the file validates to the end or the
+// DataEnd CRC vouches for it. On damage, messages_ is cut back to the trusted prefix.
+class Scanner {
+ public:
+  explicit Scanner(Reader& r) : r_(r), d_(r.bytes_.data()), n_(r.bytes_.size()) {}
+
+  // True when the bytes are not an MCAP file at all (no recovery makes sense).
+  bool not_mcap() const { return not_mcap_; }
+
+  Status run() {
+    Status s = magic_and_header();
+    if (s) s = data_section();
+    if (s) s = summary_and_footer();
+    if (!s) {
+      r_.messages_.resize(trusted_);
+      for (std::uint16_t id : untrusted_schemas_) r_.schemas_.erase(id);
+      for (std::uint16_t id : untrusted_channels_) r_.channels_.erase(id);
+    }
+    return s;
+  }
+
+ private:
+  struct Record {
+    std::uint8_t opcode = 0;
+    std::uint64_t pos = 0;  // file offset of the opcode byte
+    const std::uint8_t* content = nullptr;
+    std::uint64_t length = 0;  // content length
+    std::uint64_t end() const { return pos + kRecordPrefixSize + length; }
+    std::uint64_t total() const { return kRecordPrefixSize + length; }
+  };
+
+  // What the data section said about one chunk, to check the summary against.
+  struct ChunkInfo {
+    std::uint64_t start_time = 0, end_time = 0, length = 0, records_size = 0, uncompressed_size = 0;
+    std::string compression;
+    std::map<std::uint16_t, std::uint64_t> index_offsets;
+    std::uint64_t index_length = 0;
+  };
+
+  // The chunk the following MessageIndex records describe.
+  struct LastChunk {
+    std::uint64_t pos = 0;
+    // offset in records -> (channel, log_time)
+    std::unordered_map<std::uint64_t, std::pair<std::uint16_t, std::uint64_t>> by_offset;
+    std::map<std::uint16_t, std::uint64_t> per_channel;  // message counts
+    std::set<std::uint16_t> indexed;                     // channels with a MessageIndex
+  };
+
+  Error problem(const std::string& what) const { return make_error(r_.name_ + ": " + what); }
+
+  // Reads the record prefix at `pos`, checking that the content fits before `limit`.
+  // `where` is appended to messages for records inside a chunk.
+  Status record_at(std::uint64_t pos, std::uint64_t limit, const std::string& where,
+                   Record& rec) const {
+    const std::uint64_t left = limit - pos;
+    rec.pos = pos;
+    rec.opcode = d_[pos];
+    if (left < kRecordPrefixSize)
+      return problem("truncated record " + at(pos) + where + " (opcode " + opcode_text(rec.opcode) +
+                     ", needs at least " + std::to_string(kRecordPrefixSize) + " bytes, " +
+                     std::to_string(left) + " left)");
+    rec.length = load_u64(d_ + pos + 1);
+    if (rec.length > left - kRecordPrefixSize)
+      return problem("truncated record " + at(pos) + where + " (opcode " + opcode_text(rec.opcode) +
+                     ", needs " + record_size_text(rec.length) + " bytes, " + std::to_string(left) +
+                     " left)");
+    if (rec.opcode == 0) return problem("invalid opcode 0x00 " + at(pos) + where);
+    rec.content = d_ + pos + kRecordPrefixSize;
+    return Status::Ok();
+  }
+
+  Error bad_record(const Record& rec, const Error& why, const std::string& where = "") const {
+    return problem("bad " + std::string(opcode_name(rec.opcode)) + " record " + at(rec.pos) +
+                   where + ": " + why.message);
+  }
+
+  Error not_allowed(const Record& rec, const char* section) const {
+    return problem(std::string(opcode_name(rec.opcode)) + " record " + at(rec.pos) +
+                   " is not allowed in " + section);
+  }
+
+  Status magic_and_header() {
+    const std::size_t m = static_cast<std::size_t>(std::min<std::uint64_t>(n_, kMagicSize));
+    if (m > 0 && std::memcmp(d_, kMagic, m) != 0) {
+      not_mcap_ = true;
+      return problem("not an MCAP file (bad magic at byte 0)");
+    }
+    if (n_ < kMagicSize)
+      return problem("truncated in the leading magic " + at(n_) + " (file is " +
+                     std::to_string(n_) + " bytes)");
+    if (n_ == kMagicSize) return problem("file ends " + at(n_) + ", before the Header record");
+    Record rec;
+    Status s = record_at(kMagicSize, n_, "", rec);
+    if (!s) return s;
+    if (rec.opcode != op(Opcode::kHeader))
+      return problem("first record " + at(rec.pos) + " is opcode " + opcode_text(rec.opcode) +
+                     ", expected 0x01 Header");
+    std::size_t used = 0;
+    Result<Header> h = decode_header(rec.content, rec.length, &used);
+    if (!h) return bad_record(rec, h.error());
+    if (used != rec.length) aligned_ = false;
+    r_.header_ = std::move(*h);
+    pos_ = rec.end();
+    return Status::Ok();
+  }
+
+  // A second record with an id already seen must be identical (spec: "Any two schema
+  // records sharing a common ID must be identical"); summary copies are staged apart
+  // until the summary validated.
+  Status add_schema(const Record& rec, const std::string& where, bool in_summary,
+                    std::size_t* used = nullptr) {
+    Result<Schema> s = decode_schema(rec.content, rec.length, used);
+    if (!s) return bad_record(rec, s.error(), where);
+    if (s->id == 0) return Status::Ok();  // invalid id: ignored, as the spec says
+    const Schema* known = find(r_.schemas_, s->id);
+    if (known == nullptr) known = find(summary_schemas_, s->id);
+    if (known != nullptr) {
+      if (*known != *s)
+        return problem("Schema " + std::to_string(s->id) + " " + at(rec.pos) + where +
+                       " differs from an earlier Schema record with the same id");
+      return Status::Ok();
+    }
+    if (!in_summary && !aligned_) untrusted_schemas_.push_back(s->id);
+    auto& into = in_summary ? summary_schemas_ : r_.schemas_;
+    into.emplace(s->id, std::move(*s));
+    return Status::Ok();
+  }
+
+  template <typename Map>
+  static const typename Map::mapped_type* find(const Map& m, std::uint16_t id) {
+    auto it = m.find(id);
+    return it == m.end() ? nullptr : &it->second;
+  }
+
+  bool schema_known(std::uint16_t id) const {
+    return id == 0 || r_.schemas_.count(id) != 0 || summary_schemas_.count(id) != 0;
+  }
+
+  Status add_channel(const Record& rec, const std::string& where, bool in_summary,
+                     std::size_t* used = nullptr) {
+    Result<Channel> c = decode_channel(rec.content, rec.length, used);
+    if (!c) return bad_record(rec, c.error(), where);
+    if (!schema_known(c->schema_id))
+      return problem("Channel " + std::to_string(c->id) + " " + at(rec.pos) + where +
+                     " refers to unknown schema " + std::to_string(c->schema_id));
+    const Channel* known = find(r_.channels_, c->id);
+    if (known == nullptr) known = find(summary_channels_, c->id);
+    if (known != nullptr) {
+      if (*known != *c)
+        return problem("Channel " + std::to_string(c->id) + " " + at(rec.pos) + where +
+                       " differs from an earlier Channel record with the same id");
+      return Status::Ok();
+    }
+    if (!in_summary && !aligned_) untrusted_channels_.push_back(c->id);
+    auto& into = in_summary ? summary_channels_ : r_.channels_;
+    into.emplace(c->id, std::move(*c));
+    return Status::Ok();
+  }
+
+  Status decode_message_record(const Record& rec, const std::string& where, MessageView& out) {
+    Result<MessageView> m = decode_message(rec.content, rec.length);
+    if (!m) return bad_record(rec, m.error(), where);
+    if (r_.channels_.count(m->channel_id) == 0)
+      return problem("Message " + at(rec.pos) + where + " is on unknown channel " +
+                     std::to_string(m->channel_id));
+    out = *m;
+    return Status::Ok();
+  }
+
+  Status chunk(const Record& rec, std::size_t* used) {
+    Result<Chunk> c = decode_chunk(rec.content, rec.length, used);
+    if (!c) return bad_record(rec, c.error());
+    const std::string name = "Chunk " + at(rec.pos);
+    if (!c->compression.empty())
+      return problem(name + " is compressed with '" + c->compression +
+                     "'; only uncompressed chunks can be read");
+    if (c->uncompressed_size != c->records_size)
+      return problem(name + ": uncompressed_size " + std::to_string(c->uncompressed_size) +
+                     " differs from its " + std::to_string(c->records_size) + " bytes of records");
+    if (c->uncompressed_crc != 0) {
+      const std::uint32_t actual = crc32(c->records, static_cast<std::size_t>(c->records_size));
+      if (actual != c->uncompressed_crc)
+        return problem(name + ": CRC mismatch (stored " + hex8(c->uncompressed_crc) +
+                       ", computed " + hex8(actual) + ")");
+    }
+
+    const std::uint64_t base = static_cast<std::uint64_t>(c->records - d_);
+    const std::uint64_t limit = base + c->records_size;
+    const std::string where = " inside the " + name;
+    LastChunk info;
+    info.pos = rec.pos;
+    std::vector<MessageView> staged;
+    std::uint64_t min_time = 0, max_time = 0;
+    for (std::uint64_t p = base; p < limit;) {
+      Record inner;
+      Status s = record_at(p, limit, where, inner);
+      if (!s) return s;
+      switch (inner.opcode) {
+        case op(Opcode::kSchema):
+          s = add_schema(inner, where, false);
+          break;
+        case op(Opcode::kChannel):
+          s = add_channel(inner, where, false);
+          break;
+        case op(Opcode::kMessage): {
+          MessageView m;
+          s = decode_message_record(inner, where, m);
+          if (!s) break;
+          if (staged.empty()) min_time = max_time = m.log_time;
+          min_time = std::min(min_time, m.log_time);
+          max_time = std::max(max_time, m.log_time);
+          info.by_offset[p - base] = {m.channel_id, m.log_time};
+          ++info.per_channel[m.channel_id];
+          staged.push_back(m);
+          break;
+        }
+        default:
+          if (!is_unknown_opcode(inner.opcode))
+            return problem(std::string(opcode_name(inner.opcode)) + " record " + at(p) + where +
+                           " is not allowed inside a chunk");
+          break;  // unknown record: skipped
+      }
+      if (!s) return s;
+      p = inner.end();
+    }
+    if (c->message_start_time != min_time || c->message_end_time != max_time)
+      return problem(name + ": message time range [" + std::to_string(c->message_start_time) +
+                     ", " + std::to_string(c->message_end_time) +
+                     "] does not match its messages [" + std::to_string(min_time) + ", " +
+                     std::to_string(max_time) + "]");
+
+    const bool trusted = aligned_ && trusted_ == r_.messages_.size();
+    r_.messages_.insert(r_.messages_.end(), staged.begin(), staged.end());
+    if (trusted) trusted_ = r_.messages_.size();
+    ++r_.chunk_count_;
+    ChunkInfo ci;
+    ci.start_time = c->message_start_time;
+    ci.end_time = c->message_end_time;
+    ci.length = rec.total();
+    ci.records_size = c->records_size;
+    ci.uncompressed_size = c->uncompressed_size;
+    ci.compression = c->compression;
+    chunks_[rec.pos] = std::move(ci);
+    last_chunk_ = std::move(info);
+    return Status::Ok();
+  }
+
+  Status message_index(const Record& rec, std::size_t* used) {
+    if (!last_chunk_ || !index_run_open_)
+      return problem("MessageIndex record " + at(rec.pos) +
+                     " does not follow a Chunk and its MessageIndex records");
+    Result<MessageIndex> mi = decode_message_index(rec.content, rec.length, used);
+    if (!mi) return bad_record(rec, mi.error());
+    LastChunk& lc = *last_chunk_;
+    const std::string name =
+        "MessageIndex " + at(rec.pos) + " (channel " + std::to_string(mi->channel_id) + ")";
+    if (!lc.indexed.insert(mi->channel_id).second)
+      return problem(name + " repeats the channel for the Chunk " + at(lc.pos));
+    std::set<std::uint64_t> offsets;
+    for (const MessageIndexEntry& e : mi->records) {
+      auto it = lc.by_offset.find(e.offset);
+      if (it == lc.by_offset.end() || it->second.first != mi->channel_id ||
+          it->second.second != e.log_time || !offsets.insert(e.offset).second)
+        return problem(name + ": entry (log_time " + std::to_string(e.log_time) + ", offset " +
+                       std::to_string(e.offset) +
+                       ") does not point at a distinct Message on that channel in the Chunk " +
+                       at(lc.pos));
+    }
+    auto expected = lc.per_channel.find(mi->channel_id);
+    const std::uint64_t want = expected == lc.per_channel.end() ? 0 : expected->second;
+    if (offsets.size() != want)
+      return problem(name + " lists " + std::to_string(offsets.size()) + " of the " +
+                     std::to_string(want) + " messages on that channel in the Chunk " + at(lc.pos));
+    ChunkInfo& ci = chunks_[lc.pos];
+    ci.index_offsets[mi->channel_id] = rec.pos;
+    ci.index_length += rec.total();
+    return Status::Ok();
+  }
+
+  // Called at the first record after a chunk's MessageIndex run: a chunk is either
+  // not indexed at all, or indexed for every channel it holds.
+  Status end_index_run() {
+    if (!index_run_open_) return Status::Ok();
+    index_run_open_ = false;
+    const LastChunk& lc = *last_chunk_;
+    if (lc.indexed.empty()) return Status::Ok();
+    for (const auto& [channel, count] : lc.per_channel) {
+      if (lc.indexed.count(channel) == 0)
+        return problem("Chunk " + at(lc.pos) + " has MessageIndex records but none for channel " +
+                       std::to_string(channel));
+    }
+    return Status::Ok();
+  }
+
+  Status data_section() {
+    for (;;) {
+      if (pos_ == n_)
+        return problem("file ends " + at(pos_) +
+                       " without DataEnd, summary and Footer (the recording was not closed)");
+      Record rec;
+      Status s = record_at(pos_, n_, "", rec);
+      if (!s) return s;
+      if (rec.opcode != op(Opcode::kMessageIndex)) {
+        s = end_index_run();
+        if (!s) return s;
+      }
+      std::size_t used = 0;   // content bytes the known fields took
+      bool confirmed = true;  // whether rec's length is confirmed by its fields
+      switch (rec.opcode) {
+        case op(Opcode::kSchema):
+          s = add_schema(rec, "", false, &used);
+          break;
+        case op(Opcode::kChannel):
+          s = add_channel(rec, "", false, &used);
+          break;
+        case op(Opcode::kMessage): {
+          MessageView m;
+          s = decode_message_record(rec, "", m);
+          if (s) r_.messages_.push_back(m);
+          confirmed = false;
+          break;
+        }
+        case op(Opcode::kChunk):
+          s = chunk(rec, &used);
+          index_run_open_ = s.ok();
+          break;
+        case op(Opcode::kMessageIndex):
+          s = message_index(rec, &used);
+          break;
+        case op(Opcode::kAttachment):
+          s = attachment(rec, &used);
+          break;
+        case op(Opcode::kMetadata):
+          s = metadata(rec, &used);
+          break;
+        case op(Opcode::kDataEnd):
+          return data_end(rec);
+        case op(Opcode::kHeader):
+          return problem("second Header record " + at(rec.pos));
+        case op(Opcode::kFooter):
+          return problem("Footer record " + at(rec.pos) + " before the DataEnd record");
+        default:
+          if (!is_unknown_opcode(rec.opcode)) return not_allowed(rec, "the data section");
+          confirmed = false;  // unknown record: skipped, its length taken on trust
+          break;
+      }
+      if (!s) return s;
+      if (!confirmed || used != rec.length) aligned_ = false;
+      pos_ = rec.end();
+    }
+  }
+
+  Status attachment(const Record& rec, std::size_t* used) {
+    Result<Attachment> a = decode_attachment(rec.content, rec.length, used);
+    if (!a) return bad_record(rec, a.error());
+    if (a->crc != 0) {
+      const std::uint32_t actual = crc32(rec.content, *used - 4);
+      if (actual != a->crc)
+        return problem("Attachment '" + a->name + "' " + at(rec.pos) + ": CRC mismatch (stored " +
+                       hex8(a->crc) + ", computed " + hex8(actual) + ")");
+    }
+    ++attachments_;
+    return Status::Ok();
+  }
+
+  Status metadata(const Record& rec, std::size_t* used) {
+    Result<Metadata> m = decode_metadata(rec.content, rec.length, used);
+    if (!m) return bad_record(rec, m.error());
+    ++metadata_;
+    return Status::Ok();
+  }
+
+  Status data_end(const Record& rec) {
+    Result<DataEnd> de = decode_data_end(rec.content, rec.length);
+    if (!de) return bad_record(rec, de.error());
+    if (de->data_section_crc != 0) {
+      const std::uint32_t actual = crc32(d_, static_cast<std::size_t>(rec.pos));
+      if (actual != de->data_section_crc)
+        return problem("data section CRC mismatch " + at(rec.pos) + " (DataEnd stores " +
+                       hex8(de->data_section_crc) + ", computed " + hex8(actual) + ")");
+      // Every byte before DataEnd is now vouched for, whatever the parse went through.
+      trusted_ = r_.messages_.size();
+      untrusted_schemas_.clear();
+      untrusted_channels_.clear();
+    }
+    pos_ = rec.end();
+    return Status::Ok();
+  }
+
+  struct Group {
+    std::uint8_t opcode;
+    std::uint64_t start, length;
+  };
+
+  Status summary_and_footer() {
+    const std::uint64_t summary_begin = pos_;
+    std::uint64_t offsets_begin = 0;  // 0: no Summary Offset section
+    std::vector<Group> groups;
+    std::vector<std::pair<std::uint64_t, ChunkIndex>> chunk_indexes;
+    std::vector<std::pair<std::uint64_t, SummaryOffset>> summary_offsets;
+    std::optional<Statistics> statistics;
+    std::uint64_t statistics_pos = 0;
+    Record rec;
+    for (;;) {
+      if (pos_ == n_)
+        return problem("file ends " + at(pos_) + " inside the summary, before the Footer");
+      Status s = record_at(pos_, n_, "", rec);
+      if (!s) return s;
+      if (rec.opcode == op(Opcode::kFooter)) break;
+      const bool is_offset = rec.opcode == op(Opcode::kSummaryOffset);
+      if (offsets_begin != 0 && !is_offset)
+        return problem(std::string(opcode_name(rec.opcode)) + " record " + at(rec.pos) +
+                       " follows the Summary Offset section");
+      if (!is_offset) {
+        if (!groups.empty() && groups.back().opcode == rec.opcode) {
+          groups.back().length += rec.total();
+        } else {
+          for (const Group& g : groups)
+            if (g.opcode == rec.opcode)
+              return problem("summary is not grouped by opcode: a second run of " +
+                             std::string(opcode_name(rec.opcode)) + " records starts " +
+                             at(rec.pos));
+          groups.push_back({rec.opcode, rec.pos, rec.total()});
+        }
+      }
+      switch (rec.opcode) {
+        case op(Opcode::kSchema):
+          s = add_schema(rec, " in the summary", true);
+          break;
+        case op(Opcode::kChannel):
+          s = add_channel(rec, " in the summary", true);
+          break;
+        case op(Opcode::kChunkIndex): {
+          Result<ChunkIndex> ci = decode_chunk_index(rec.content, rec.length);
+          if (!ci) return bad_record(rec, ci.error());
+          chunk_indexes.emplace_back(rec.pos, std::move(*ci));
+          break;
+        }
+        case op(Opcode::kStatistics): {
+          if (statistics) return problem("second Statistics record " + at(rec.pos));
+          Result<Statistics> st = decode_statistics(rec.content, rec.length);
+          if (!st) return bad_record(rec, st.error());
+          statistics = std::move(*st);
+          statistics_pos = rec.pos;
+          break;
+        }
+        case op(Opcode::kSummaryOffset): {
+          if (offsets_begin == 0) offsets_begin = rec.pos;
+          Result<SummaryOffset> so = decode_summary_offset(rec.content, rec.length);
+          if (!so) return bad_record(rec, so.error());
+          summary_offsets.emplace_back(rec.pos, *so);
+          break;
+        }
+        case op(Opcode::kAttachmentIndex):
+        case op(Opcode::kMetadataIndex):
+          break;  // not used by earmag; their records were bounds-checked above
+        default:
+          if (!is_unknown_opcode(rec.opcode)) return not_allowed(rec, "the summary section");
+          break;
+      }
+      if (!s) return s;
+      pos_ = rec.end();
+    }
+
+    // Footer and closing magic.
+    const std::uint64_t footer_pos = rec.pos;
+    if (rec.length != kFooterContentSize)
+      return problem("Footer " + at(footer_pos) + " has length " + std::to_string(rec.length) +
+                     ", expected " + std::to_string(kFooterContentSize));
+    Result<Footer> footer = decode_footer(rec.content, rec.length);
+    if (!footer) return bad_record(rec, footer.error());
+    const std::uint64_t magic_pos = rec.end();
+    const std::uint64_t tail = n_ - magic_pos;
+    if (tail < kMagicSize || std::memcmp(d_ + magic_pos, kMagic, kMagicSize) != 0)
+      return problem(tail < kMagicSize ? "truncated in the closing magic " + at(magic_pos)
+                                       : "bad closing magic " + at(magic_pos));
+    if (tail > kMagicSize)
+      return problem(std::to_string(tail - kMagicSize) +
+                     " unexpected bytes after the closing magic " + at(magic_pos + kMagicSize));
+
+    const std::uint64_t summary_end = offsets_begin != 0 ? offsets_begin : footer_pos;
+    const std::uint64_t want_start = summary_end > summary_begin ? summary_begin : 0;
+    if (footer->summary_start != want_start)
+      return problem("Footer " + at(footer_pos) + ": summary_start is " +
+                     std::to_string(footer->summary_start) + ", but " +
+                     (want_start != 0 ? "the summary starts " + at(want_start)
+                                      : std::string("there is no summary section")));
+    if (footer->summary_offset_start != offsets_begin)
+      return problem("Footer " + at(footer_pos) + ": summary_offset_start is " +
+                     std::to_string(footer->summary_offset_start) + ", but " +
+                     (offsets_begin != 0 ? "the Summary Offset section starts " + at(offsets_begin)
+                                         : std::string("there is no Summary Offset section")));
+    if (footer->summary_crc != 0) {
+      const std::uint64_t crc_end = footer_pos + kRecordPrefixSize + 8 + 8;
+      const std::uint32_t actual =
+          crc32(d_ + summary_begin, static_cast<std::size_t>(crc_end - summary_begin));
+      if (actual != footer->summary_crc)
+        return problem("summary CRC mismatch " + at(footer_pos) + " (Footer stores " +
+                       hex8(footer->summary_crc) + ", computed " + hex8(actual) + ")");
+    }
+
+    Status s = check_summary_offsets(summary_offsets, groups);
+    if (s) s = check_chunk_indexes(chunk_indexes);
+    if (s && statistics) s = check_statistics(*statistics, statistics_pos);
+    if (!s) return s;
+
+    // Everything validated: the summary may now be trusted and exposed.
+    r_.schemas_.merge(summary_schemas_);
+    r_.channels_.merge(summary_channels_);
+    r_.statistics_ = std::move(statistics);
+    for (auto& [p, ci] : chunk_indexes) r_.chunk_indexes_.push_back(std::move(ci));
+    for (auto& [p, so] : summary_offsets) r_.summary_offsets_.push_back(so);
+    r_.footer_ = *footer;
+    return Status::Ok();
+  }
+
+  Status check_summary_offsets(const std::vector<std::pair<std::uint64_t, SummaryOffset>>& offsets,
+                               const std::vector<Group>& groups) const {
+    std::set<std::uint8_t> seen;
+    for (const auto& [p, so] : offsets) {
+      const std::string name = "SummaryOffset " + at(p) + " for " + opcode_text(so.group_opcode);
+      if (!seen.insert(so.group_opcode).second) return problem(name + " repeats that opcode");
+      auto g = std::find_if(groups.begin(), groups.end(),
+                            [&](const Group& x) { return x.opcode == so.group_opcode; });
+      if (g == groups.end()) return problem(name + ": the summary has no records with that opcode");
+      if (g->start != so.group_start || g->length != so.group_length)
+        return problem(name + " says the group is " + std::to_string(so.group_length) + " bytes " +
+                       at(so.group_start) + ", but it is " + std::to_string(g->length) + " bytes " +
+                       at(g->start));
+    }
+    return Status::Ok();
+  }
+
+  Status check_chunk_indexes(
+      const std::vector<std::pair<std::uint64_t, ChunkIndex>>& indexes) const {
+    if (indexes.empty()) return Status::Ok();
+    std::set<std::uint64_t> seen;
+    for (const auto& [p, ci] : indexes) {
+      const std::string name = "ChunkIndex " + at(p);
+      auto it = chunks_.find(ci.chunk_start_offset);
+      if (it == chunks_.end())
+        return problem(name + " points " + at(ci.chunk_start_offset) + ", where no Chunk starts");
+      if (!seen.insert(ci.chunk_start_offset).second)
+        return problem(name + " indexes the Chunk " + at(ci.chunk_start_offset) + " a second time");
+      const ChunkInfo& c = it->second;
+      auto field = [&](const char* what, std::uint64_t index_value, std::uint64_t actual) {
+        return problem(name + ": " + what + " is " + std::to_string(index_value) +
+                       ", but the Chunk " + at(ci.chunk_start_offset) + " has " +
+                       std::to_string(actual));
+      };
+      if (ci.chunk_length != c.length) return field("chunk_length", ci.chunk_length, c.length);
+      if (ci.message_start_time != c.start_time)
+        return field("message_start_time", ci.message_start_time, c.start_time);
+      if (ci.message_end_time != c.end_time)
+        return field("message_end_time", ci.message_end_time, c.end_time);
+      if (ci.compressed_size != c.records_size)
+        return field("compressed_size", ci.compressed_size, c.records_size);
+      if (ci.uncompressed_size != c.uncompressed_size)
+        return field("uncompressed_size", ci.uncompressed_size, c.uncompressed_size);
+      if (ci.compression != c.compression)
+        return problem(name + ": compression '" + ci.compression + "' differs from the Chunk's");
+      if (ci.message_index_length != c.index_length)
+        return field("message_index_length", ci.message_index_length, c.index_length);
+      if (ci.message_index_offsets != c.index_offsets)
+        return problem(name +
+                       ": message_index_offsets do not match the MessageIndex records "
+                       "after the Chunk " +
+                       at(ci.chunk_start_offset));
+      for (const auto& [channel, offset] : ci.message_index_offsets)
+        if (summary_channels_.count(channel) == 0 && r_.channels_.count(channel) == 0)
+          return problem(name + " refers to channel " + std::to_string(channel) +
+                         ", which has no Channel record");
+    }
+    if (seen.size() != chunks_.size())
+      return problem("summary has ChunkIndex records for " + std::to_string(seen.size()) +
+                     " of the " + std::to_string(chunks_.size()) + " chunks");
+    return Status::Ok();
+  }
+
+  Status check_statistics(const Statistics& st, std::uint64_t p) const {
+    std::map<std::uint16_t, std::uint64_t> counts;
+    std::uint64_t first = 0, last = 0;
+    for (const MessageView& m : r_.messages_) {
+      if (counts.empty()) first = last = m.log_time;
+      ++counts[m.channel_id];
+      first = std::min(first, m.log_time);
+      last = std::max(last, m.log_time);
+    }
+    std::set<std::uint16_t> schema_ids, channel_ids;
+    for (const auto& [id, s] : r_.schemas_) schema_ids.insert(id);
+    for (const auto& [id, s] : summary_schemas_) schema_ids.insert(id);
+    for (const auto& [id, c] : r_.channels_) channel_ids.insert(id);
+    for (const auto& [id, c] : summary_channels_) channel_ids.insert(id);
+    const std::string name = "Statistics " + at(p);
+    auto field = [&](const char* what, std::uint64_t stated, std::uint64_t actual) {
+      return problem(name + ": " + what + " is " + std::to_string(stated) + ", but the file has " +
+                     std::to_string(actual));
+    };
+    if (st.message_count != r_.messages_.size())
+      return field("message_count", st.message_count, r_.messages_.size());
+    if (st.schema_count != schema_ids.size())
+      return field("schema_count", st.schema_count, schema_ids.size());
+    if (st.channel_count != channel_ids.size())
+      return field("channel_count", st.channel_count, channel_ids.size());
+    if (st.chunk_count != chunks_.size())
+      return field("chunk_count", st.chunk_count, chunks_.size());
+    if (st.attachment_count != attachments_)
+      return field("attachment_count", st.attachment_count, attachments_);
+    if (st.metadata_count != metadata_)
+      return field("metadata_count", st.metadata_count, metadata_);
+    if (st.message_start_time != first)
+      return field("message_start_time", st.message_start_time, first);
+    if (st.message_end_time != last) return field("message_end_time", st.message_end_time, last);
+    if (!st.channel_message_counts.empty()) {
+      // Channels without messages may be listed with 0 or left out.
+      for (const auto& [channel, count] : st.channel_message_counts) {
+        auto it = counts.find(channel);
+        const std::uint64_t actual = it == counts.end() ? 0 : it->second;
+        if (count != actual)
+          return problem(name + ": channel " + std::to_string(channel) + " has " +
+                         std::to_string(count) + " messages listed, but " + std::to_string(actual) +
+                         " in the file");
+      }
+      for (const auto& [channel, count] : counts)
+        if (st.channel_message_counts.count(channel) == 0)
+          return problem(name + ": channel " + std::to_string(channel) + " with " +
+                         std::to_string(count) +
+                         " messages is missing from channel_message_counts");
+    }
+    return Status::Ok();
+  }
+
+  Reader& r_;
+  const std::uint8_t* d_;
+  std::uint64_t n_;
+  std::uint64_t pos_ = 0;
+  bool not_mcap_ = false;
+  bool index_run_open_ = false;
+  bool aligned_ = true;      // every record length so far was confirmed
+  std::size_t trusted_ = 0;  // leading messages_ that survive damage
+  std::vector<std::uint16_t> untrusted_schemas_, untrusted_channels_;
+  std::optional<LastChunk> last_chunk_;
+  std::map<std::uint64_t, ChunkInfo> chunks_;
+  std::map<std::uint16_t, Schema> summary_schemas_;
+  std::map<std::uint16_t, Channel> summary_channels_;
+  std::uint32_t attachments_ = 0;
+  std::uint32_t metadata_ = 0;
+};
+
+Result<Reader> Reader::scan(Reader r, ReadOptions options) {
+  Scanner scanner(r);
+  Status s = scanner.run();
+  if (!s) {
+    if (!options.recover || scanner.not_mcap()) return s.error();
+    r.damage_ = s.error();
+  }
+  return Result<Reader>(std::move(r));
+}
+
+Result<Reader> Reader::open(const std::string& path, ReadOptions options) {
+  Result<std::vector<std::uint8_t>> bytes = read_file(path);
+  if (!bytes) return bytes.error();
+  return from_memory(std::move(*bytes), path, options);
+}
+
+Result<Reader> Reader::from_memory(std::vector<std::uint8_t> bytes, std::string name,
+                                   ReadOptions options) {
+  Reader r;
+  r.name_ = std::move(name);
+  r.bytes_ = std::move(bytes);
+  return scan(std::move(r), options);
+}
+
+std::vector<MessageView> Reader::messages_by_log_time() const {
+  std::vector<MessageView> sorted = messages_;
+  std::stable_sort(sorted.begin(), sorted.end(), [](const MessageView& a, const MessageView& b) {
+    return a.log_time < b.log_time;
+  });
+  return sorted;
+}
+
+std::map<std::uint16_t, std::uint64_t> Reader::message_counts() const {
+  std::map<std::uint16_t, std::uint64_t> counts;
+  for (const MessageView& m : messages_) ++counts[m.channel_id];
+  return counts;
+}
+
+std::vector<Message> Recording::sorted_by_log_time() const {
+  std::vector<Message> sorted = messages;
+  std::stable_sort(sorted.begin(), sorted.end(),
+                   [](const Message& a, const Message& b) { return a.log_time < b.log_time; });
+  return sorted;
+}
+
+Recording Recording::copy_of(const Reader& reader) {
+  Recording rec;
+  rec.header = reader.header();
+  rec.schemas = reader.schemas();
+  rec.channels = reader.channels();
+  rec.messages.reserve(reader.messages().size());
+  for (const MessageView& m : reader.messages()) rec.messages.push_back(Message::copy_of(m));
+  rec.statistics = reader.statistics();
+  rec.damage = reader.damage();
+  return rec;
+}
+
+Result<Recording> read_all(const std::string& path, ReadOptions options) {
+  Result<Reader> r = Reader::open(path, options);
+  if (!r) return r.error();
+  return Recording::copy_of(*r);
+}
+
+Result<Recording> read_all(std::vector<std::uint8_t> bytes, std::string name, ReadOptions options) {
+  Result<Reader> r = Reader::from_memory(std::move(bytes), std::move(name), options);
+  if (!r) return r.error();
+  return Recording::copy_of(*r);
+}
+
+}  // namespace earmag::mcap

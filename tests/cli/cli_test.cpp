@@ -1,0 +1,174 @@
+// The earmag command as a user runs it: exit codes, one-line errors, output.
+#include "dds/typed_endpoints.h"
+#include "support/cli_runner.h"
+#include "support/test_env.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <atomic>
+#include <thread>
+
+namespace earmag {
+namespace {
+
+using test::run_cli;
+
+std::string bad(const std::string& name) { return test::source_dir() + "/tests/config/bad/" + name; }
+
+class Cli : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() { test::add_test_plugins_to_search_path(); }
+};
+
+TEST_F(Cli, VersionAndHelp) {
+  auto v = run_cli({"--version"});
+  EXPECT_EQ(v.exit_code, 0);
+  EXPECT_EQ(v.out.rfind("earmag 0.1.0 (plugin ABI 1)", 0), 0u) << v.out;
+  for (const char* sub : {"run", "plugins", "echo", "status", "demo", "field"}) {
+    auto h = run_cli({sub, "--help"});
+    EXPECT_EQ(h.exit_code, 0) << sub;
+    EXPECT_NE(h.out.find("Usage"), std::string::npos) << sub << ": " << h.out;
+  }
+}
+
+TEST_F(Cli, UsageErrorsExit2) {
+  EXPECT_EQ(run_cli({}).exit_code, 2);
+  EXPECT_EQ(run_cli({"frobnicate"}).exit_code, 2);
+  EXPECT_EQ(run_cli({"run"}).exit_code, 2);  // --config is required
+  EXPECT_EQ(run_cli({"echo", "raw/mag", "--domain", "999"}).exit_code, 2);
+}
+
+TEST_F(Cli, RunWithMissingPluginFailsWithOneLine) {
+  auto r = run_cli({"run", "--config", bad("plugin_not_found.yaml")});
+  EXPECT_EQ(r.exit_code, 3);
+  EXPECT_EQ(r.err.rfind("earmag run: " + bad("plugin_not_found.yaml") + ":5: plugin 'headng' not found", 0), 0u)
+      << r.err;
+  EXPECT_EQ(test::line_count(r.err), 1u) << r.err;
+}
+
+TEST_F(Cli, RunWithUnknownKeyFailsWithOneLine) {
+  auto r = run_cli({"run", "--config", bad("unknown_host_key.yaml")});
+  EXPECT_EQ(r.exit_code, 3);
+  EXPECT_EQ(r.err, "earmag run: " + bad("unknown_host_key.yaml") +
+                       ":3: unknown key 'domian_id' in host (allowed: id, domain_id, profile_file, "
+                       "profile, namespace, diagnostics_period_s, queue_capacity, plugin_path)\n");
+}
+
+TEST_F(Cli, RunWithWrongAbiPluginFailsWithOneLine) {
+  auto r = run_cli({"run", "--config", bad("plugin_wrong_abi.yaml")});
+  EXPECT_EQ(r.exit_code, 4);
+  EXPECT_NE(r.err.find(":4: plugin 'abi_wrong_version': "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("plugin ABI mismatch: built for ABI 99, this host speaks ABI 1"), std::string::npos);
+  EXPECT_EQ(test::line_count(r.err), 1u) << r.err;
+}
+
+TEST_F(Cli, RunWithThrowingConfigureFailsWithOneLine) {
+  test::TempDir dir;
+  const std::string cfg = dir.write("c.yaml", "host:\n  domain_id: " + std::to_string(test::kDomain) +
+                                                  "\n  profile_file: " + test::loopback_profile() +
+                                                  "\nplugins:\n  - plugin: throwing_configure\n");
+  auto r = run_cli({"--log-level", "warn", "run", "--config", cfg});
+  EXPECT_EQ(r.exit_code, 4);
+  EXPECT_EQ(r.err, "earmag run: " + cfg + ":5: plugin 'throwing_configure' (throwing_configure): configure "
+                   "failed: configure: calibration store /nonexistent is not writable\n");
+}
+
+TEST_F(Cli, RunForADurationExitsZero) {
+  test::TempDir dir;
+  const std::string cfg = dir.write("c.yaml", "host:\n  domain_id: " + std::to_string(test::kDomain) +
+                                                  "\n  profile_file: " + test::loopback_profile() +
+                                                  "\nplugins:\n  - plugin: heading\n");
+  auto r = run_cli({"run", "--config", cfg, "--duration", "1"});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("DDS participant on domain " + std::to_string(test::kDomain) + ", profile 'earmag' from " +
+                       test::loopback_profile()), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("stopped cleanly"), std::string::npos);
+}
+
+TEST_F(Cli, PluginsListsNameVersionAbiAndPorts) {
+  auto r = run_cli({"plugins", "--json", "--dir", test::plugin_dir()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j.size(), 1u);
+  EXPECT_EQ(j[0]["name"], "heading");
+  EXPECT_EQ(j[0]["version"], "1.0.0");
+  EXPECT_EQ(j[0]["abi"], 1);
+  EXPECT_EQ(j[0]["inputs"][0]["topic"], "raw/mag");
+  EXPECT_EQ(j[0]["outputs"][0]["type"], "earmag::msg::Heading");
+
+  auto broken = run_cli({"plugins", "--json", "--dir", test::test_plugin_dir()});
+  ASSERT_EQ(broken.exit_code, 0);
+  const auto b = nlohmann::json::parse(broken.out);
+  int errors = 0, ok = 0;
+  for (const auto& p : b) (p.contains("error") ? errors : ok)++;
+  EXPECT_EQ(ok, 2);      // probe, throwing_configure
+  EXPECT_EQ(errors, 5);  // the deliberately broken ones, each with its reason
+
+  auto cfg = run_cli({"plugins", "--config", bad("plugin_missing_symbols.yaml")});
+  EXPECT_EQ(cfg.exit_code, 4);
+  EXPECT_NE(cfg.err.find("missing: activate, on_data, on_timer"), std::string::npos) << cfg.err;
+}
+
+TEST_F(Cli, EchoPrintsJsonLines) {
+  dds::ParticipantOptions o;
+  o.domain_id = test::kDomain;
+  o.profile_file = test::loopback_profile();
+  auto ctx = dds::DdsContext::create(o);
+  ASSERT_TRUE(ctx);
+  auto w = dds::TypedWriter<msg::MagBatch>::create(**ctx, "echo-ns/raw/mag");
+  ASSERT_TRUE(w);
+  std::atomic<bool> stop{false};
+  std::thread pub([&] {
+    uint32_t seq = 0;
+    while (!stop) {
+      msg::MagBatch b;
+      b.device_id("u9/left");
+      b.packet_sequence(seq++);
+      msg::MagSample s;
+      s.sample_time_ns(123);
+      s.x_ut(1.5f);
+      b.samples().push_back(s);
+      (void)w->write(b);
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+  });
+  auto r = run_cli({"echo", "raw/mag", "--count", "2", "--timeout", "30", "--domain",
+                    std::to_string(test::kDomain), "--namespace", "echo-ns"});
+  stop = true;
+  pub.join();
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  ASSERT_EQ(test::line_count(r.out), 2u) << r.out;
+  const auto j = nlohmann::json::parse(r.out.substr(0, r.out.find('\n')));
+  EXPECT_EQ(j["device_id"], "u9/left");
+  EXPECT_EQ(j["samples"][0]["x_ut"], 1.5);
+  EXPECT_EQ(j["samples"][0]["sample_time_ns"], 123);
+}
+
+TEST_F(Cli, EchoNeedsATypeForUnknownTopics) {
+  auto r = run_cli({"echo", "some/private/topic", "--timeout", "0.1"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("pass --type"), std::string::npos);
+}
+
+TEST_F(Cli, StatusWithoutHostsExits6) {
+  auto r = run_cli({"status", "--domain", std::to_string(test::kDomain), "--namespace", "nobody-here",
+                    "--wait", "0.5"});
+  EXPECT_EQ(r.exit_code, 6);
+  EXPECT_NE(r.err.find("no host published diagnostics"), std::string::npos) << r.err;
+}
+
+TEST_F(Cli, FieldPrintsTheWorldMagneticModel) {
+  auto r = run_cli({"field", "--lat", "52.2", "--lon", "0.12", "--date", "2026.5", "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["model"], "WMM-2025");
+  // Cambridge, UK: about 49 µT total, 66-67° inclination, declination near 1° E.
+  EXPECT_NEAR(j["total_nt"].get<double>(), 49000, 1000);
+  EXPECT_NEAR(j["inclination_deg"].get<double>(), 66.5, 1.5);
+  EXPECT_NEAR(j["declination_deg"].get<double>(), 1.0, 1.5);
+  EXPECT_EQ(run_cli({"field", "--lat", "52", "--lon", "0", "--date", "2031"}).exit_code, 2);
+}
+
+}  // namespace
+}  // namespace earmag

@@ -1,0 +1,5 @@
+host:
+  profile_file: ../../../deploy/profiles/udp_loopback.xml
+  diagnostics_period_s: often
+plugins:
+  - plugin: heading

@@ -1,0 +1,4 @@
+host:
+  profile_file: ../../../deploy/profiles/udp_loopback.xml
+plugins:
+  - plugin: missing_symbols

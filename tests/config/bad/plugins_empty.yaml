@@ -1,0 +1,3 @@
+host:
+  profile_file: ../../../deploy/profiles/udp_loopback.xml
+plugins: []

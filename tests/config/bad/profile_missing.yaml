@@ -1,0 +1,4 @@
+host:
+  profile_file: no/such/profile.xml
+plugins:
+  - plugin: heading

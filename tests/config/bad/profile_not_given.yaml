@@ -1,0 +1,4 @@
+host:
+  id: gw
+plugins:
+  - plugin: heading

@@ -1,0 +1,4 @@
+host:
+  profile_file: ../../../deploy/profiles/udp_loopback.xml
+plugin:
+  - plugin: heading

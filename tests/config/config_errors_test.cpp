@@ -1,0 +1,144 @@
+// One bad config file per error case (tests/config/bad/), each expecting its
+// message with file and line. Plugin-level checks (parameters, loading) go
+// through Host::prepare, the same path `earmag run` takes.
+#include "config/host_config.h"
+#include "host/host.h"
+#include "support/test_env.h"
+
+#include <gtest/gtest.h>
+
+namespace earmag {
+namespace {
+
+struct BadCase {
+  const char* file;
+  const char* expected;  // substring of the message, starting with ":line: "
+};
+
+std::string bad(const std::string& name) { return test::source_dir() + "/tests/config/bad/" + name; }
+
+// Loads through the whole pre-start path: parse, then load plugins and check params.
+std::string first_error(const std::string& path) {
+  auto cfg = config::load_host_config(path);
+  if (!cfg) return cfg.error().message;
+  auto host = host::Host::prepare(*cfg);
+  if (!host) return host.error().message;
+  return "";
+}
+
+class BadConfig : public ::testing::TestWithParam<BadCase> {
+ protected:
+  static void SetUpTestSuite() { test::add_test_plugins_to_search_path(); }
+};
+
+TEST_P(BadConfig, FailsWithFileLineAndReason) {
+  const BadCase& c = GetParam();
+  const std::string path = bad(c.file);
+  const std::string message = first_error(path);
+  ASSERT_FALSE(message.empty()) << c.file << " was accepted";
+  EXPECT_EQ(message.find(path + c.expected), 0u) << "got: " << message;
+  EXPECT_EQ(message.find('\n'), std::string::npos) << "not one line: " << message;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    EveryCase, BadConfig,
+    ::testing::Values(
+        BadCase{"unknown_top_level_key.yaml", ":3: unknown key 'plugin' in top level (allowed: host, plugins)"},
+        BadCase{"unknown_host_key.yaml", ":3: unknown key 'domian_id' in host"},
+        BadCase{"domain_not_integer.yaml", ":3: host.domain_id must be an integer, got 'three'"},
+        BadCase{"domain_out_of_range.yaml", ":3: host.domain_id = 300 is out of range [0, 232]"},
+        BadCase{"profile_missing.yaml", ":2: DDS profile file not found: "},
+        BadCase{"profile_not_given.yaml", ":2: host.profile_file is required"},
+        BadCase{"plugin_not_found.yaml", ":5: plugin 'headng' not found (looked for libearmag_headng.so in: "},
+        BadCase{"plugin_key_missing.yaml", ":4: plugins[0]: missing required key 'plugin'"},
+        BadCase{"plugins_not_a_list.yaml", ":4: 'plugins' must be a list"},
+        BadCase{"plugins_empty.yaml", ":3: 'plugins' is empty: nothing to run"},
+        BadCase{"duplicate_instance_name.yaml", ":5: duplicate plugin instance name 'heading'"},
+        BadCase{"duplicate_key.yaml", ":4: duplicate key 'domain_id' in host"},
+        BadCase{"invalid_yaml.yaml", ":6: invalid YAML: "},
+        BadCase{"period_not_number.yaml", ":3: host.diagnostics_period_s must be a number, got 'often'"},
+        BadCase{"namespace_slash.yaml", ":3: host.namespace must not start or end with '/'"},
+        BadCase{"remap_not_a_map.yaml", ":5: plugins[0].remap must be a map"},
+        BadCase{"unknown_plugin_key.yaml", ":5: unknown key 'parameters' in plugins[0] (allowed: name, plugin, params, remap)"},
+        BadCase{"param_unknown.yaml", ":7: plugin 'heading' (heading) has no parameter 'gravity_tau' (declared: "},
+        BadCase{"param_wrong_type.yaml", ":6: heading.max_tilt_deg must be a number, got 'steep'"},
+        BadCase{"param_out_of_range.yaml", ":6: heading.max_tilt_deg = 95 is out of range [10, 89]"},
+        BadCase{"param_bool_wrong.yaml", ":6: heading.use_gyro must be true or false"},
+        BadCase{"param_int_not_integer.yaml", ":6: heading.max_devices must be an integer, got '10.5'"},
+        BadCase{"plugin_wrong_abi.yaml", ":4: plugin 'abi_wrong_version': "},
+        BadCase{"plugin_missing_symbols.yaml", ":4: plugin 'missing_symbols': "},
+        BadCase{"plugin_not_earmag.yaml", ":4: plugin 'not_a_plugin': "}),
+    [](const ::testing::TestParamInfo<BadCase>& param_info) {
+      std::string n = param_info.param.file;
+      return n.substr(0, n.find('.'));
+    });
+
+TEST(BadConfigDetail, LoaderReasonsReachTheMessage) {
+  test::add_test_plugins_to_search_path();
+  EXPECT_NE(first_error(bad("plugin_wrong_abi.yaml")).find("plugin ABI mismatch: built for ABI 99, this host speaks ABI 1"),
+            std::string::npos);
+  EXPECT_NE(first_error(bad("plugin_missing_symbols.yaml")).find("missing: activate, on_data, on_timer"),
+            std::string::npos);
+  EXPECT_NE(first_error(bad("plugin_not_earmag.yaml")).find("is not an earmag plugin"), std::string::npos);
+}
+
+TEST(BadConfigDetail, EveryBadFileHasACase) {
+  // A bad file without an expectation would be dead weight; keep the two in step.
+  size_t files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(test::source_dir() + "/tests/config/bad"))
+    files += e.path().extension() == ".yaml";
+  EXPECT_EQ(files, 25u);
+}
+
+TEST(GoodConfig, EveryKeyIsRead) {
+  auto cfg = config::load_host_config(test::source_dir() + "/tests/config/good/full.yaml");
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  EXPECT_EQ(cfg->host_id, "gateway-7");
+  EXPECT_EQ(cfg->domain_id, 42u);
+  EXPECT_EQ(cfg->profile_name, "earmag");
+  EXPECT_EQ(cfg->topic_namespace, "site-a");
+  EXPECT_DOUBLE_EQ(cfg->diagnostics_period_s, 0.5);
+  EXPECT_EQ(cfg->queue_capacity, 128u);
+  ASSERT_EQ(cfg->plugin_path.size(), 1u);
+  EXPECT_EQ(cfg->plugin_path[0], test::source_dir() + "/tests/plugins");
+  ASSERT_EQ(cfg->plugins.size(), 1u);
+  const auto& p = cfg->plugins[0];
+  EXPECT_EQ(p.name, "heading-left");
+  EXPECT_EQ(p.library_path, test::plugin_dir() + "/libearmag_heading.so");
+  EXPECT_EQ(p.remaps.at("raw/mag"), "bridge/raw/mag");
+  EXPECT_EQ(p.where, test::source_dir() + "/tests/config/good/full.yaml:12");
+
+  auto lib = host::PluginLibrary::open(p.library_path);
+  ASSERT_TRUE(lib) << lib.error().message;
+  auto params = config::resolve_params(p, cfg->file, (*lib)->table());
+  ASSERT_TRUE(params) << params.error().message;
+  std::map<std::string, std::string> m(params->begin(), params->end());
+  EXPECT_EQ(m.at("use_gyro"), "false");
+  EXPECT_EQ(m.at("max_tilt_deg"), "60");
+  EXPECT_EQ(m.at("max_devices"), "16");
+  EXPECT_EQ(m.at("gravity_time_constant_s"), "2");
+  EXPECT_EQ(m.at("mag_noise_ut"), "0.4");  // a default
+  EXPECT_EQ(params->size(), (*lib)->table().param_count);
+}
+
+TEST(ConfigText, DefaultsApply) {
+  test::TempDir dir;
+  const std::string path = dir.write("c.yaml", "host:\n  profile_file: " + test::loopback_profile() +
+                                                   "\nplugins:\n  - plugin: heading\n");
+  auto cfg = config::load_host_config(path);
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  EXPECT_EQ(cfg->domain_id, 0u);
+  EXPECT_EQ(cfg->topic_namespace, "earmag");
+  EXPECT_EQ(cfg->profile_name, "earmag");
+  EXPECT_FALSE(cfg->host_id.empty());
+  EXPECT_EQ(cfg->plugins.at(0).name, "heading");
+}
+
+TEST(ConfigText, MissingFileNamed) {
+  auto cfg = config::load_host_config("/nonexistent/gateway.yaml");
+  ASSERT_FALSE(cfg);
+  EXPECT_EQ(cfg.error().message, "/nonexistent/gateway.yaml: cannot open config file");
+}
+
+}  // namespace
+}  // namespace earmag

@@ -1,0 +1,21 @@
+# Every key, with non-default values.
+host:
+  id: gateway-7
+  domain_id: 42
+  profile_file: ../../../deploy/profiles/udp_loopback.xml
+  profile: earmag
+  namespace: site-a
+  diagnostics_period_s: 0.5
+  queue_capacity: 128
+  plugin_path: [ ../../plugins ]
+plugins:
+  - name: heading-left
+    plugin: heading
+    params:
+      use_gyro: false
+      max_tilt_deg: 60
+      max_devices: 16
+      gravity_time_constant_s: 2
+    remap:
+      raw/mag: bridge/raw/mag
+      heading: /global/heading

@@ -1,0 +1,263 @@
+// The host's guarantees, checked from inside a plugin (the probe) over real
+// DDS on this test's own domain: outputs suppressed until active, callbacks
+// serialized, failures isolated, the host clock, and the shutdown order.
+#include "dds/typed_endpoints.h"
+#include "host/host.h"
+#include "host/plugin_instance.h"
+#include "support/test_env.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace earmag::host {
+namespace {
+
+class Lifecycle : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dds::ParticipantOptions o;
+    o.domain_id = test::kDomain;
+    o.profile_file = test::loopback_profile();
+    auto ctx = dds::DdsContext::create(o);
+    ASSERT_TRUE(ctx) << ctx.error().message;
+    ctx_ = std::move(*ctx);
+    transport_ = std::make_unique<DdsTransport>(*ctx_);
+    timers_ = std::make_unique<TimerService>(clock_);
+    auto reader = dds::make_typed_reader<msg::Heading>(
+        *ctx_, "t/heading", [this](const msg::Heading& h, int64_t) {
+          std::lock_guard<std::mutex> lock(m_);
+          outputs_.push_back(h);
+        });
+    ASSERT_TRUE(reader) << reader.error().message;
+    reader_ = std::move(*reader);
+  }
+  void TearDown() override {
+    instances_.clear();
+    reader_.reset();
+    timers_.reset();
+    transport_.reset();
+    ctx_.reset();
+  }
+
+  PluginInstance& make(const std::string& plugin, const std::string& name,
+                       std::vector<std::pair<std::string, std::string>> params = {},
+                       const Clock* clock = nullptr, uint32_t capacity = 4096) {
+    auto lib = PluginLibrary::open(test::test_plugin(plugin));
+    EXPECT_TRUE(lib) << lib.error().message;
+    HostServices s;
+    s.transport = transport_.get();
+    s.clock = clock ? clock : &clock_;
+    s.timers = timers_.get();
+    s.topics = dds::TopicNames("t");
+    s.queue_capacity = capacity;
+    instances_.push_back(std::make_unique<PluginInstance>(name, *lib, s, std::map<std::string, std::string>{}));
+    params_[instances_.back().get()] = std::move(params);
+    return *instances_.back();
+  }
+  // Every declared param with its default, overridden by `over`.
+  static std::vector<std::pair<std::string, std::string>> probe_params(
+      std::map<std::string, std::string> over = {}) {
+    std::map<std::string, std::string> p = {
+        {"poison_sequence", "-1"}, {"timer_period_ms", "0"}, {"work_us", "0"}, {"label", "probe"},
+        {"gain", "1"},             {"enabled", "true"},      {"subscribe_also", ""}};
+    for (auto& [k, v] : over) p[k] = v;
+    return {p.begin(), p.end()};
+  }
+  static std::vector<uint8_t> batch(uint32_t seq, int samples = 1) {
+    msg::MagBatch b;
+    b.device_id("u/left");
+    b.packet_sequence(seq);
+    for (int i = 0; i < samples; ++i) b.samples().push_back(msg::MagSample());
+    return sdk::cdr_encode(b);
+  }
+  size_t outputs() {
+    std::lock_guard<std::mutex> lock(m_);
+    return outputs_.size();
+  }
+  // The probe advertises (handle 1) before it subscribes (handle 2).
+  static constexpr earmag_handle kProbeReader = 2;
+
+  SystemClock clock_;
+  std::unique_ptr<dds::DdsContext> ctx_;
+  std::unique_ptr<DdsTransport> transport_;
+  std::unique_ptr<TimerService> timers_;
+  std::unique_ptr<dds::DdsReader> reader_;
+  std::vector<std::unique_ptr<PluginInstance>> instances_;
+  std::map<PluginInstance*, std::vector<std::pair<std::string, std::string>>> params_;
+  std::mutex m_;
+  std::vector<msg::Heading> outputs_;
+};
+
+TEST_F(Lifecycle, StatesFollowTheLifecycle) {
+  PluginInstance& p = make("probe", "p");
+  EXPECT_EQ(p.state(), msg::PLUGIN_UNCONFIGURED);
+  EXPECT_FALSE(p.activate());  // not configured yet
+  ASSERT_TRUE(p.configure(probe_params()));
+  EXPECT_EQ(p.state(), msg::PLUGIN_INACTIVE);
+  EXPECT_FALSE(p.configure(probe_params()));  // only once
+  ASSERT_TRUE(p.activate());
+  EXPECT_EQ(p.state(), msg::PLUGIN_ACTIVE);
+  ASSERT_TRUE(p.deactivate());
+  EXPECT_EQ(p.state(), msg::PLUGIN_INACTIVE);
+  ASSERT_TRUE(p.cleanup());
+  EXPECT_EQ(p.state(), msg::PLUGIN_UNCONFIGURED);
+  p.shutdown();
+  EXPECT_EQ(p.state(), msg::PLUGIN_FINALIZED);
+}
+
+TEST_F(Lifecycle, OutputsSuppressedUntilActive) {
+  PluginInstance& p = make("probe", "p");
+  ASSERT_TRUE(p.configure(probe_params()));
+  // The probe published once from on_configure: counted, not sent.
+  EXPECT_EQ(p.snapshot().suppressed, 1u);
+  // Inputs while inactive are dropped with a reason, not delivered.
+  p.deliver(kProbeReader, batch(1), 0);
+  EXPECT_EQ(p.snapshot().dropped, 1u);
+  EXPECT_EQ(p.snapshot().rejected.at("host:inactive"), 1u);
+  ASSERT_TRUE(p.activate());
+  ASSERT_TRUE(test::wait_until([&] { return reader_->matched_writers() > 0; }, 10));
+  p.deliver(kProbeReader, batch(2), 0);
+  ASSERT_TRUE(test::wait_until([&] { return outputs() == 1; }, 10));
+  {
+    std::lock_guard<std::mutex> lock(m_);
+    EXPECT_EQ(outputs_[0].user_id().to_string(), "probe");  // not the configure-time sample
+  }
+  EXPECT_EQ(p.snapshot().published, 1u);
+  EXPECT_EQ(p.snapshot().received, 1u);
+  ASSERT_TRUE(p.deactivate());
+  p.deliver(kProbeReader, batch(3), 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_EQ(outputs(), 1u);
+}
+
+TEST_F(Lifecycle, CallbacksAreSerialized) {
+  // Eight threads deliver at once, timers fire meanwhile, each callback busy
+  // for 50 µs: the probe would notice any overlap.
+  PluginInstance& p = make("probe", "p");
+  ASSERT_TRUE(p.configure(probe_params({{"timer_period_ms", "1"}, {"work_us", "50"}})));
+  ASSERT_TRUE(p.activate());
+  ASSERT_TRUE(test::wait_until([&] { return reader_->matched_writers() > 0; }, 10));
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 8; ++t)
+    threads.emplace_back([&] {
+      for (int i = 0; i < 50; ++i) {
+        p.deliver(kProbeReader, batch(static_cast<uint32_t>(i)), 0);
+        // Paced, so timer firings queue up between deliveries, not behind all of them.
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+    });
+  for (auto& t : threads) t.join();
+  ASSERT_TRUE(test::wait_until([&] { return p.snapshot().received == 400; }, 20));
+  ASSERT_TRUE(test::wait_until([&] { return outputs() >= 390; }, 10));  // best effort over loopback
+  std::lock_guard<std::mutex> lock(m_);
+  uint32_t timers = 0;
+  for (const auto& h : outputs_) {
+    EXPECT_EQ(h.pitch_deg(), 0.0f) << "two callbacks ran at once";
+    timers = std::max(timers, h.calibration_version());
+  }
+  EXPECT_GT(timers, 0u);  // the timer did fire in between
+  EXPECT_EQ(p.snapshot().errors, 0u);
+}
+
+TEST_F(Lifecycle, FailingCallbackIsolatesOnlyThatPlugin) {
+  PluginInstance& bad = make("probe", "bad", probe_params({{"poison_sequence", "7"}, {"label", "bad"}}));
+  PluginInstance& good = make("probe", "good", probe_params({{"label", "good"}}));
+  ASSERT_TRUE(bad.configure(params_[&bad]));
+  ASSERT_TRUE(good.configure(params_[&good]));
+  ASSERT_TRUE(bad.activate());
+  ASSERT_TRUE(good.activate());
+  bad.deliver(kProbeReader, batch(7), 0);
+  ASSERT_TRUE(test::wait_until([&] { return bad.state() == msg::PLUGIN_ERROR; }, 5));
+  const InstanceSnapshot s = bad.snapshot();
+  EXPECT_EQ(s.errors, 1u);
+  EXPECT_EQ(s.last_error, "on_data: poisoned batch 7");
+  // Isolated: further input is dropped with a reason; its neighbour carries on.
+  bad.deliver(kProbeReader, batch(8), 0);
+  EXPECT_EQ(bad.snapshot().rejected.at("host:in_error"), 1u);
+  good.deliver(kProbeReader, batch(7), 0);
+  ASSERT_TRUE(test::wait_until([&] { return good.snapshot().received == 1; }, 5));
+  EXPECT_EQ(good.state(), msg::PLUGIN_ACTIVE);
+  EXPECT_EQ(good.snapshot().errors, 0u);
+}
+
+TEST_F(Lifecycle, FailingConfigureReported) {
+  PluginInstance& p = make("throwing_configure", "tc");
+  Status s = p.configure({});
+  ASSERT_FALSE(s);
+  EXPECT_EQ(s.message(), "plugin 'tc' (throwing_configure): configure failed: configure: "
+                         "calibration store /nonexistent is not writable");
+  EXPECT_EQ(p.state(), msg::PLUGIN_UNCONFIGURED);
+  EXPECT_EQ(p.snapshot().last_error, s.message());
+}
+
+TEST_F(Lifecycle, PluginReadsOnlyTheHostClock) {
+  ManualClock manual;
+  manual.advance_to(1'700'000'000'123'456'789);
+  PluginInstance& p = make("probe", "p", {}, &manual);
+  ASSERT_TRUE(p.configure(probe_params()));
+  ASSERT_TRUE(p.activate());
+  ASSERT_TRUE(test::wait_until([&] { return reader_->matched_writers() > 0; }, 10));
+  p.deliver(kProbeReader, batch(1), 0);
+  ASSERT_TRUE(test::wait_until([&] { return outputs() == 1; }, 10));
+  std::lock_guard<std::mutex> lock(m_);
+  EXPECT_EQ(outputs_[0].sample_time_ns(), 1'700'000'000'123'456'789);
+}
+
+TEST_F(Lifecycle, FullQueueDropsAreCounted) {
+  PluginInstance& p = make("probe", "p", {}, nullptr, /*capacity=*/16);
+  ASSERT_TRUE(p.configure(probe_params({{"work_us", "2000"}})));
+  ASSERT_TRUE(p.activate());
+  for (int i = 0; i < 200; ++i) p.deliver(kProbeReader, batch(static_cast<uint32_t>(i)), 0);
+  const InstanceSnapshot s = p.snapshot();
+  ASSERT_GT(s.rejected.count("host:queue_full"), 0u);
+  p.shutdown();
+  const InstanceSnapshot after = p.snapshot();
+  // Nothing vanishes: every sample was processed or counted as dropped.
+  EXPECT_EQ(after.received + after.dropped, 200u);
+}
+
+TEST_F(Lifecycle, RejectionsCountedByReason) {
+  PluginInstance& p = make("probe", "p");
+  ASSERT_TRUE(p.configure(probe_params()));
+  ASSERT_TRUE(p.activate());
+  p.deliver(kProbeReader, batch(1, /*samples=*/0), 0);
+  p.deliver(kProbeReader, {0x00, 0x01, 0x00, 0x00, 0xff}, 0);  // truncated CDR
+  ASSERT_TRUE(test::wait_until([&] { return p.snapshot().received == 2; }, 5));
+  const InstanceSnapshot s = p.snapshot();
+  EXPECT_EQ(s.rejected.at("empty_batch"), 1u);
+  EXPECT_EQ(s.rejected.at("malformed_cdr"), 1u);
+  EXPECT_EQ(p.state(), msg::PLUGIN_ACTIVE);
+}
+
+TEST_F(Lifecycle, UndeclaredTopicRefusedAtConfigure) {
+  PluginInstance& p = make("probe", "p");
+  Status s = p.configure(probe_params({{"subscribe_also", "raw/imu"}}));
+  ASSERT_FALSE(s);
+  EXPECT_EQ(s.message(), "plugin 'p' (probe): configure failed: configure: cannot subscribe to "
+                         "'raw/imu': 'raw/imu' is not a declared input of probe (declared: raw/mag)");
+}
+
+TEST_F(Lifecycle, RemapsApplyToDeclaredTopics) {
+  auto lib = PluginLibrary::open(test::plugin_dir() + "/libearmag_heading.so");
+  ASSERT_TRUE(lib);
+  HostServices s;
+  s.transport = transport_.get();
+  s.clock = &clock_;
+  s.topics = dds::TopicNames("t");
+  PluginInstance heading("h", *lib, s, {{"raw/mag", "other/raw/mag"}});
+  std::vector<std::pair<std::string, std::string>> params;
+  for (uint32_t i = 0; i < (*lib)->table().param_count; ++i)
+    params.emplace_back((*lib)->table().params[i].name, (*lib)->table().params[i].default_value);
+  ASSERT_TRUE(heading.configure(params));
+  const auto inputs = heading.input_topics();
+  EXPECT_NE(std::find(inputs.begin(), inputs.end(), "t/other/raw/mag"), inputs.end());
+  EXPECT_NE(std::find(inputs.begin(), inputs.end(), "t/raw/imu"), inputs.end());
+  heading.shutdown();
+}
+
+}  // namespace
+}  // namespace earmag::host
