@@ -18,39 +18,16 @@
 
 #include "mcap/crc32.h"
 #include "mcap/mcap_format.h"
+#include "mcap_test_support.h"
 #include "mcap/mcap_reader.h"
 #include "mcap/mcap_writer.h"
 
 namespace earmag::mcap {
 namespace {
 
-class ScratchDir {
- public:
-  ScratchDir() {
-    const char* tmp = std::getenv("TMPDIR");
-    std::string tmpl =
-        std::string(tmp != nullptr && *tmp != '\0' ? tmp : "/tmp") + "/earmag_mcap_damage_XXXXXX";
-    std::vector<char> buf(tmpl.begin(), tmpl.end());
-    buf.push_back('\0');
-    if (::mkdtemp(buf.data()) == nullptr) ADD_FAILURE() << "mkdtemp failed for " << tmpl;
-    path_ = buf.data();
-  }
-  ~ScratchDir() {
-    const std::string cmd = "rm -rf '" + path_ + "'";
-    if (std::system(cmd.c_str()) != 0) ADD_FAILURE() << "could not remove " << path_;
-  }
-  ScratchDir(const ScratchDir&) = delete;
-  ScratchDir& operator=(const ScratchDir&) = delete;
-  std::string file(const std::string& name) const { return path_ + "/" + name; }
+using testing_support::ScratchDir;
+using testing_support::slurp;
 
- private:
-  std::string path_;
-};
-
-std::vector<std::uint8_t> slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::vector<std::uint8_t>(std::istreambuf_iterator<char>(in), {});
-}
 
 bool contains(const std::string& haystack, const std::string& needle) {
   return haystack.find(needle) != std::string::npos;
@@ -116,7 +93,7 @@ void expect_prefix(const std::vector<MessageView>& got, const std::vector<Messag
 }
 
 TEST(McapDamage, IntactSampleIsComplete) {
-  ScratchDir dir;
+  ScratchDir dir("damage");
   Sample s = make_sample(dir);
   auto r = Reader::from_memory(s.bytes, "sample.mcap");
   ASSERT_TRUE(r) << r.error().message;
@@ -127,7 +104,7 @@ TEST(McapDamage, IntactSampleIsComplete) {
 // Cut the file after every possible byte count: recovery keeps exactly the messages
 // of the chunks that end within the cut; strict reading fails with an offset.
 TEST(McapDamage, TruncationAtEveryOffsetRecoversEveryCompleteChunk) {
-  ScratchDir dir;
+  ScratchDir dir("damage");
   Sample s = make_sample(dir);
   for (std::size_t cut = 0; cut < s.bytes.size(); ++cut) {
     const std::vector<std::uint8_t> prefix(s.bytes.begin(), s.bytes.begin() + cut);
@@ -151,7 +128,7 @@ TEST(McapDamage, TruncationAtEveryOffsetRecoversEveryCompleteChunk) {
 }
 
 TEST(McapDamage, TruncationMessagesNameTheRecordAndTheBytesLeft) {
-  ScratchDir dir;
+  ScratchDir dir("damage");
   Sample s = make_sample(dir);
   const ChunkIndex& first = s.chunks.front();
   const std::size_t cut = first.chunk_start_offset + 100;
@@ -181,7 +158,7 @@ TEST(McapDamage, TruncationMessagesNameTheRecordAndTheBytesLeft) {
 // Every single-byte change anywhere in the file is detected (the CRCs and structural
 // checks together cover every byte), and recovery still yields a prefix.
 TEST(McapDamage, EverySingleByteFlipIsDetectedAndRecoveryIsAPrefix) {
-  ScratchDir dir;
+  ScratchDir dir("damage");
   Sample s = make_sample(dir);
   for (std::uint8_t mask : {0x01, 0x80, 0xFF, 0x5A}) {
     for (std::size_t pos = 0; pos < s.bytes.size(); ++pos) {
@@ -210,7 +187,7 @@ TEST(McapDamage, EverySingleByteFlipIsDetectedAndRecoveryIsAPrefix) {
 }
 
 TEST(McapDamage, RandomMultiByteCorruptionNeverCrashesAndRecoversAPrefix) {
-  ScratchDir dir;
+  ScratchDir dir("damage");
   Sample s = make_sample(dir, 60, 200);
   std::mt19937 rng(20240611);
   std::uniform_int_distribution<std::size_t> where(0, s.bytes.size() - 1);
@@ -236,7 +213,7 @@ TEST(McapDamage, RandomMultiByteCorruptionNeverCrashesAndRecoversAPrefix) {
 
 // Lengths near 2^64 or 2^32 must be refused by bounds checks before any allocation.
 TEST(McapDamage, AbsurdLengthsAreRefusedWithoutAllocating) {
-  ScratchDir dir;
+  ScratchDir dir("damage");
   Sample s = make_sample(dir);
   const std::uint64_t chunk = s.chunks.front().chunk_start_offset;
   {
@@ -278,7 +255,7 @@ TEST(McapDamage, AbsurdLengthsAreRefusedWithoutAllocating) {
 }
 
 TEST(McapDamage, CrcFailuresAreReportedWithBothValues) {
-  ScratchDir dir;
+  ScratchDir dir("damage");
   Sample s = make_sample(dir);
   const ChunkIndex& second = s.chunks[1];
   {
@@ -322,7 +299,7 @@ TEST(McapDamage, CrcFailuresAreReportedWithBothValues) {
 // A recorder killed without closing (no destructor runs) leaves a .part holding every
 // chunk it had written; the reader recovers them all.
 TEST(McapDamage, KilledRecorderLeavesARecoverablePart) {
-  ScratchDir dir;
+  ScratchDir dir("damage");
   const std::string path = dir.file("killed.mcap");
   const pid_t child = ::fork();
   ASSERT_GE(child, 0);
@@ -361,7 +338,7 @@ TEST(McapDamage, KilledRecorderLeavesARecoverablePart) {
 }
 
 TEST(McapDamage, StructuralProblemsAreNamed) {
-  ScratchDir dir;
+  ScratchDir dir("damage");
   Sample s = make_sample(dir);
   {
     std::vector<std::uint8_t> bad = s.bytes;

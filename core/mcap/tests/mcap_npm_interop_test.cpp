@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "mcap/mcap_reader.h"
+#include "mcap_test_support.h"
 #include "mcap/mcap_writer.h"
 
 #ifndef EARMAG_SOURCE_DIR
@@ -36,28 +37,8 @@ namespace {
 
 using nlohmann::json;
 
-class ScratchDir {
- public:
-  ScratchDir() {
-    const char* tmp = std::getenv("TMPDIR");
-    std::string tmpl =
-        std::string(tmp != nullptr && *tmp != '\0' ? tmp : "/tmp") + "/earmag_mcap_npm_XXXXXX";
-    std::vector<char> buf(tmpl.begin(), tmpl.end());
-    buf.push_back('\0');
-    if (::mkdtemp(buf.data()) == nullptr) ADD_FAILURE() << "mkdtemp failed for " << tmpl;
-    path_ = buf.data();
-  }
-  ~ScratchDir() {
-    const std::string cmd = "rm -rf '" + path_ + "'";
-    if (std::system(cmd.c_str()) != 0) ADD_FAILURE() << "could not remove " << path_;
-  }
-  ScratchDir(const ScratchDir&) = delete;
-  ScratchDir& operator=(const ScratchDir&) = delete;
-  std::string file(const std::string& name) const { return path_ + "/" + name; }
-
- private:
-  std::string path_;
-};
+using testing_support::ScratchDir;
+using testing_support::slurp;
 
 bool on_path(const std::string& exe) {
   const char* path = std::getenv("PATH");
@@ -210,7 +191,7 @@ TEST(McapNpmInterop, ReferenceReadersSeeExactlyWhatEarmagWrote) {
   const std::string prefix = npm_prefix();
   ASSERT_FALSE(::testing::Test::HasFailure());
 
-  ScratchDir dir;
+  ScratchDir dir("npm");
   const std::string path = dir.file("interop.mcap");
   const Written written = write_recording(path);
   auto ours = Reader::open(path);
@@ -281,7 +262,7 @@ TEST(McapNpmInterop, EarmagReaderAcceptsTheReferenceWriter) {
   const std::string prefix = npm_prefix();
   ASSERT_FALSE(::testing::Test::HasFailure());
 
-  ScratchDir dir;
+  ScratchDir dir("npm");
   const std::string script = dir.file("write_reference.mjs");
   std::ofstream(script) << kReferenceWriter;
   const std::string path = dir.file("reference.mcap");

@@ -15,41 +15,18 @@
 
 #include "mcap/crc32.h"
 #include "mcap/mcap_format.h"
+#include "mcap_test_support.h"
 #include "mcap/mcap_reader.h"
 #include "mcap/mcap_writer.h"
 
 namespace earmag::mcap {
 namespace {
 
-class ScratchDir {
- public:
-  ScratchDir() {
-    const char* tmp = std::getenv("TMPDIR");
-    std::string tmpl = std::string(tmp != nullptr && *tmp != '\0' ? tmp : "/tmp") +
-                       "/earmag_mcap_roundtrip_XXXXXX";
-    std::vector<char> buf(tmpl.begin(), tmpl.end());
-    buf.push_back('\0');
-    if (::mkdtemp(buf.data()) == nullptr) ADD_FAILURE() << "mkdtemp failed for " << tmpl;
-    path_ = buf.data();
-  }
-  ~ScratchDir() {
-    const std::string cmd = "rm -rf '" + path_ + "'";
-    if (std::system(cmd.c_str()) != 0) ADD_FAILURE() << "could not remove " << path_;
-  }
-  ScratchDir(const ScratchDir&) = delete;
-  ScratchDir& operator=(const ScratchDir&) = delete;
-  std::string file(const std::string& name) const { return path_ + "/" + name; }
-
- private:
-  std::string path_;
-};
+using testing_support::ScratchDir;
+using testing_support::slurp;
 
 bool exists(const std::string& path) { return ::access(path.c_str(), F_OK) == 0; }
 
-std::vector<std::uint8_t> slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::vector<std::uint8_t>(std::istreambuf_iterator<char>(in), {});
-}
 
 std::vector<std::uint8_t> payload(std::size_t i, std::size_t size) {
   std::vector<std::uint8_t> p(size);
@@ -126,7 +103,7 @@ TEST(Crc32, MatchesZlibCheckValue) {
 }
 
 TEST(McapRoundtrip, MessagesSchemasChannelsComeBackExactly) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("session.mcap");
   Written written;
   {
@@ -169,7 +146,7 @@ TEST(McapRoundtrip, MessagesSchemasChannelsComeBackExactly) {
 }
 
 TEST(McapRoundtrip, StatisticsCountWhatWasWritten) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("stats.mcap");
   Written written;
   {
@@ -203,7 +180,7 @@ TEST(McapRoundtrip, StatisticsCountWhatWasWritten) {
 
 // Walks the raw bytes: the layout must be exactly the documented one.
 TEST(McapRoundtrip, FileLayoutAndSummaryMatchTheSpec) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("layout.mcap");
   {
     auto w = Writer::open(path, small_chunks(200));
@@ -301,7 +278,7 @@ TEST(McapRoundtrip, FileLayoutAndSummaryMatchTheSpec) {
 }
 
 TEST(McapRoundtrip, DefaultChunkSizeKeepsSmallRecordingsInOneChunk) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("one_chunk.mcap");
   {
     auto w = Writer::open(path);
@@ -316,7 +293,7 @@ TEST(McapRoundtrip, DefaultChunkSizeKeepsSmallRecordingsInOneChunk) {
 }
 
 TEST(McapRoundtrip, MessageLargerThanChunkSizeIsWrittenWhole) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("big.mcap");
   const std::vector<std::uint8_t> big = payload(1, 5000);
   {
@@ -338,7 +315,7 @@ TEST(McapRoundtrip, MessageLargerThanChunkSizeIsWrittenWhole) {
 }
 
 TEST(McapRoundtrip, EmptyRecordingIsValid) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("empty.mcap");
   {
     auto w = Writer::open(path);
@@ -355,7 +332,7 @@ TEST(McapRoundtrip, EmptyRecordingIsValid) {
 }
 
 TEST(McapRoundtrip, DestructorFinalisesAForgottenWriter) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("forgot.mcap");
   {
     auto w = Writer::open(path, small_chunks());
@@ -369,7 +346,7 @@ TEST(McapRoundtrip, DestructorFinalisesAForgottenWriter) {
 }
 
 TEST(McapRoundtrip, MovedWriterKeepsRecordingAndMovedFromIsClosed) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("moved.mcap");
   const std::string other_path = dir.file("other.mcap");
   auto opened = Writer::open(path, small_chunks());
@@ -397,7 +374,7 @@ TEST(McapRoundtrip, MovedWriterKeepsRecordingAndMovedFromIsClosed) {
 }
 
 TEST(McapRoundtrip, FlushChunkMakesTheRecordingRecoverableMidway) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("long.mcap");
   auto w = Writer::open(path);  // 1 MiB chunks: nothing is written without a flush
   ASSERT_TRUE(w);
@@ -424,7 +401,7 @@ TEST(McapRoundtrip, FlushChunkMakesTheRecordingRecoverableMidway) {
 }
 
 TEST(McapRoundtrip, ReaderHintsAtAPartFileWhenTheFinalNameIsMissing) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("hint.mcap");
   auto w = Writer::open(path);
   ASSERT_TRUE(w);
@@ -436,7 +413,7 @@ TEST(McapRoundtrip, ReaderHintsAtAPartFileWhenTheFinalNameIsMissing) {
 }
 
 TEST(McapRoundtrip, RefusesToOverwriteAnInterruptedRecording) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("busy.mcap");
   auto first = Writer::open(path);
   ASSERT_TRUE(first);
@@ -449,7 +426,7 @@ TEST(McapRoundtrip, RefusesToOverwriteAnInterruptedRecording) {
 }
 
 TEST(McapRoundtrip, ApiMisuseIsReportedNotFatal) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("misuse.mcap");
   auto w = Writer::open(path);
   ASSERT_TRUE(w);
@@ -472,7 +449,7 @@ TEST(McapRoundtrip, ApiMisuseIsReportedNotFatal) {
 // back as a Status naming the file, close the writer, and leave a .part that recovers
 // to the last complete chunk.
 TEST(McapRoundtrip, WriteFailureIsReportedWithThePathAndLeavesARecoverablePart) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("full.mcap");
   struct sigaction ignore {
   }, old{};
@@ -518,7 +495,7 @@ TEST(McapRoundtrip, WriteFailureIsReportedWithThePathAndLeavesARecoverablePart) 
 }
 
 TEST(McapRoundtrip, CloseFailureKeepsThePartAndTheFinalNameUntouched) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("late.mcap");
   struct sigaction ignore {
   }, old{};
@@ -548,7 +525,7 @@ TEST(McapRoundtrip, CloseFailureKeepsThePartAndTheFinalNameUntouched) {
 }
 
 TEST(McapRoundtrip, ReadsFromMemoryAndIdentifiesTheBufferByName) {
-  ScratchDir dir;
+  ScratchDir dir("roundtrip");
   const std::string path = dir.file("mem.mcap");
   Written written;
   {
