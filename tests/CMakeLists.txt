@@ -4,6 +4,8 @@ add_subdirectory(plugins)
 add_library(earmag_test_support INTERFACE)
 target_include_directories(earmag_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 
+earmag_add_gtest(NAME cdr_decode_test SOURCES sdk/cdr_decode_test.cpp
+  LIBS earmag_sdk_headers earmag_msgs LABELS unit)
 earmag_add_gtest(NAME config_errors_test SOURCES config/config_errors_test.cpp
   LIBS earmag_host earmag_test_support LABELS unit)
 earmag_add_gtest(NAME plugin_loader_test SOURCES host/plugin_loader_test.cpp

@@ -21,7 +21,7 @@ struct PluginsOptions {
   bool verbose = false;
 };
 
-const char* type_name(earmag_param_type t) {
+const char* type_name(uint32_t t) {
   switch (t) {
     case EARMAG_PARAM_BOOL: return "bool";
     case EARMAG_PARAM_INT: return "int";

@@ -1,14 +1,20 @@
 // `earmag run --config FILE`: run a host until SIGINT/SIGTERM (or --duration).
 #include "cli/commands.h"
 #include "cli/exit_codes.h"
-#include "cli/signals.h"
 #include "config/host_config.h"
 #include "host/host.h"
 
 #include <spdlog/spdlog.h>
 
-#include <csignal>
+#include <pthread.h>
+
 #include <chrono>
+#include <condition_variable>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <mutex>
+#include <thread>
 #include <iostream>
 
 namespace earmag::cli {
@@ -21,19 +27,91 @@ struct RunOptions {
   int domain_id = -1;
 };
 
+// Takes SIGINT/SIGTERM on its own thread for the whole run, so a signal that
+// arrives while the host is still starting (a slow configure, a DDS stall)
+// is not lost; a second signal, or a shutdown that hangs, ends the process.
+class StopSignals {
+ public:
+  StopSignals() : thread_([this] { loop(); }) {}
+  ~StopSignals() {
+    {
+      std::lock_guard<std::mutex> lock(m_);
+      done_ = true;
+    }
+    cv_.notify_all();
+    // Wake the sigwait with a signal meant only for this thread.
+    pthread_kill(thread_.native_handle(), SIGUSR1);
+    thread_.join();
+  }
+  // Waits up to timeout_s for a stop request; returns the signal or 0.
+  int wait(double timeout_s) {
+    std::unique_lock<std::mutex> lock(m_);
+    cv_.wait_for(lock, std::chrono::duration<double>(timeout_s), [this] { return signal_ != 0; });
+    return signal_;
+  }
+  int received() {
+    std::lock_guard<std::mutex> lock(m_);
+    return signal_;
+  }
+
+ private:
+  void loop() {
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGINT);
+    sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGUSR1);
+    pthread_sigmask(SIG_BLOCK, &set, nullptr);
+    for (;;) {
+      int sig = 0;
+      if (sigwait(&set, &sig) != 0) continue;
+      std::unique_lock<std::mutex> lock(m_);
+      if (done_) return;
+      if (sig == SIGUSR1) continue;
+      if (signal_ != 0) {
+        std::fprintf(stderr, "earmag run: second stop signal, exiting without cleanup\n");
+        std::_Exit(kExitInterrupted);
+      }
+      signal_ = sig;
+      cv_.notify_all();
+      // Shutdown is bounded: a plugin stuck in on_deactivate must not keep a
+      // service manager waiting forever.
+      if (!cv_.wait_for(lock, std::chrono::seconds(30), [this] { return done_; })) {
+        std::fprintf(stderr, "earmag run: shutdown did not finish within 30 s, exiting\n");
+        std::_Exit(kExitFailure);
+      }
+      return;
+    }
+  }
+
+  std::mutex m_;
+  std::condition_variable cv_;
+  int signal_ = 0;
+  bool done_ = false;
+  std::thread thread_;
+};
+
 int run(const RunOptions& o) {
   auto cfg = config::load_host_config(o.config);
   if (!cfg) {
     std::cerr << "earmag run: " << cfg.error().message << "\n";
     return kExitConfig;
   }
-  if (!o.host_id.empty()) cfg->host_id = o.host_id;
+  if (!o.host_id.empty()) {
+    if (o.host_id.size() > 64 || o.host_id.find_first_of(" \t/") != std::string::npos) {
+      std::cerr << "earmag run: --host-id must be 1..64 characters without spaces or '/'\n";
+      return kExitUsage;
+    }
+    cfg->host_id = o.host_id;
+  }
   if (o.domain_id >= 0) cfg->domain_id = static_cast<uint32_t>(o.domain_id);
-  auto host = host::Host::prepare(*cfg);
+  auto failure = host::StartFailure::kNone;
+  auto host = host::Host::prepare(*cfg, &failure);
   if (!host) {
     std::cerr << "earmag run: " << host.error().message << "\n";
-    return kExitPlugin;
+    return failure == host::StartFailure::kConfig ? kExitConfig : kExitPlugin;
   }
+  StopSignals signals;
   if (Status s = (*host)->start(); !s) {
     std::cerr << "earmag run: " << s.message() << "\n";
     return (*host)->failure() == host::StartFailure::kDds ? kExitDds : kExitPlugin;
@@ -41,8 +119,8 @@ int run(const RunOptions& o) {
   spdlog::info("host '{}' running {} plugin(s) from {}; stop with Ctrl-C", cfg->host_id,
                cfg->plugins.size(), cfg->file);
   const auto start = std::chrono::steady_clock::now();
-  int sig = 0;
-  for (;;) {
+  int sig = signals.received();
+  while (sig == 0) {
     double wait = cfg->diagnostics_period_s;
     if (o.duration_s > 0) {
       const double left =
@@ -50,9 +128,8 @@ int run(const RunOptions& o) {
       if (left <= 0) break;
       wait = std::min(wait, left);
     }
-    sig = wait_for_stop(wait);
+    sig = signals.wait(wait);
     (*host)->publish_diagnostics();
-    if (sig != 0) break;
   }
   spdlog::info("host '{}' stopping ({})", cfg->host_id,
                sig != 0 ? (sig == SIGINT ? "SIGINT" : "SIGTERM") : "duration reached");

@@ -148,6 +148,13 @@ Status parse_plugin(const YamlChecker& y, const YAML::Node& node, size_t index,
     auto r = y.string_map(node["remap"], label + ".remap");
     if (!r) return r.error();
     p.remaps = *r;
+    for (const auto& kv : node["remap"]) {
+      const std::string target = kv.second.Scalar();
+      const std::string bare = target.front() == '/' ? target.substr(1) : target;
+      if (bare.empty() || bare.back() == '/' || bare.find_first_of(" \t") != std::string::npos)
+        return y.error_at(kv.second, "remap target '" + target + "' is not a topic name");
+      p.remap_where[kv.first.Scalar()] = y.where(kv.first);
+    }
   }
   cfg.plugins.push_back(std::move(p));
   return Status::Ok();
@@ -231,6 +238,28 @@ Result<HostConfig> parse_host_config(const std::string& text, const std::string&
   return cfg;
 }
 
+Status check_remaps(const PluginConfig& plugin, const earmag_plugin_v1& table) {
+  for (const auto& [from, to] : plugin.remaps) {
+    bool declared = false;
+    std::string ports;
+    for (uint32_t i = 0; i < table.input_count; ++i) {
+      declared = declared || from == table.inputs[i].topic;
+      ports += (ports.empty() ? "" : ", ") + std::string(table.inputs[i].topic);
+    }
+    for (uint32_t i = 0; i < table.output_count; ++i) {
+      declared = declared || from == table.outputs[i].topic;
+      ports += (ports.empty() ? "" : ", ") + std::string(table.outputs[i].topic);
+    }
+    if (!declared) {
+      auto it = plugin.remap_where.find(from);
+      return make_error((it != plugin.remap_where.end() ? it->second : plugin.where) +
+                        ": plugin '" + plugin.name + "' (" + table.name + ") has no topic '" +
+                        from + "' to remap (its topics: " + (ports.empty() ? "none" : ports) + ")");
+    }
+  }
+  return Status::Ok();
+}
+
 Result<std::vector<std::pair<std::string, std::string>>> resolve_params(
     const PluginConfig& plugin, const std::string& config_file, const earmag_plugin_v1& table) {
   YamlChecker y(config_file);
@@ -243,7 +272,9 @@ Result<std::vector<std::pair<std::string, std::string>>> resolve_params(
   std::map<std::string, std::string> given;
   if (plugin.params && plugin.params.IsMap()) {
     for (const auto& kv : plugin.params) {
-      const std::string key = kv.first.as<std::string>();
+      auto key_value = y.string_value(kv.first, "parameter name");
+      if (!key_value) return key_value.error();
+      const std::string key = *key_value;
       auto it = decls.find(key);
       if (it == decls.end())
         return y.error_at(kv.first, "plugin '" + plugin.name + "' (" + table.name +

@@ -38,6 +38,7 @@ struct PluginConfig {
   std::string library_path;  // resolved, existing file
   YAML::Node params;         // map (possibly empty); values checked by resolve_params
   std::map<std::string, std::string> remaps;
+  std::map<std::string, std::string> remap_where;  // remap key -> "file:line"
   std::string where;         // "file:line" of the entry, for messages
 };
 
@@ -68,6 +69,9 @@ Result<std::string> find_plugin_library(const std::string& plugin, const std::st
 Result<HostConfig> load_host_config(const std::string& path);
 // Same, from text (path is used in messages and to resolve relative paths).
 Result<HostConfig> parse_host_config(const std::string& text, const std::string& path);
+
+// Checks that every remap key is a port the plugin declares.
+Status check_remaps(const PluginConfig& plugin, const earmag_plugin_v1& table);
 
 // Checks a plugin's params against its declarations and returns every
 // declared parameter with its value (config or default), in declaration order.

@@ -15,6 +15,7 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 
@@ -35,6 +36,11 @@ int64_t to_ns(const eprosima::fastrtps::rtps::Time_t& t) {
 void forbid_implicit_profiles() {
   static const bool done = [] {
     setenv("SKIP_DEFAULT_XML_FILE", "1", 1);
+    // Fast DDS would still load the file this variable names.
+    if (const char* f = std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE")) {
+      std::fprintf(stderr, "earmag: ignoring FASTRTPS_DEFAULT_PROFILES_FILE=%s (profiles are named explicitly)\n", f);
+      unsetenv("FASTRTPS_DEFAULT_PROFILES_FILE");
+    }
     return true;
   }();
   (void)done;
@@ -73,6 +79,12 @@ DdsReader::DdsReader(DdsContext* ctx, std::string topic, Callback cb)
 
 DdsReader::~DdsReader() {
   if (reader_ != nullptr) ctx_->delete_reader(reader_);
+}
+
+Status DdsReader::enable() {
+  if (reader_->enable() != ReturnCode::RETCODE_OK)
+    return make_error("cannot enable DDS reader on '" + topic_ + "'");
+  return Status::Ok();
 }
 
 int DdsReader::matched_writers() const {
@@ -131,7 +143,11 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
                       std::to_string(options.domain_id) + " with profile '" +
                       options.profile_name + "' from " + options.profile_file);
   ctx->publisher_ = ctx->participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
-  ctx->subscriber_ = ctx->participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
+  // Readers start disabled when asked (DdsReader::enable), so a host can open
+  // a plugin's inputs at configure and let samples in only once it is active.
+  fdds::SubscriberQos sub_qos = fdds::SUBSCRIBER_QOS_DEFAULT;
+  sub_qos.entity_factory().autoenable_created_entities = false;
+  ctx->subscriber_ = ctx->participant_->create_subscriber(sub_qos);
   if (ctx->publisher_ == nullptr || ctx->subscriber_ == nullptr)
     return make_error("cannot create DDS publisher/subscriber");
   ctx->description_ = "domain " + std::to_string(options.domain_id) + ", profile '" +
@@ -142,10 +158,13 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
 
 DdsContext::~DdsContext() {
   if (participant_ == nullptr) return;
-  // Endpoints still alive here are a programming error of the owner; delete
-  // everything anyway so Fast DDS does not crash at exit.
-  if (live_endpoints_ != 0)
-    std::fprintf(stderr, "earmag: %d DDS endpoints outlived their context\n", live_endpoints_);
+  // Endpoints still alive here would later delete entities through a freed
+  // context: a programming error of the owner, stopped here where it is visible.
+  if (live_endpoints_ != 0) {
+    std::fprintf(stderr, "earmag: programming error: %d DDS endpoints outlive their context\n",
+                 live_endpoints_);
+    std::abort();
+  }
   participant_->delete_contained_entities();
   fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
 }
@@ -185,7 +204,8 @@ Result<std::unique_ptr<DdsWriter>> DdsContext::create_writer(const std::string& 
 
 Result<std::unique_ptr<DdsReader>> DdsContext::create_reader(const std::string& topic,
                                                              const std::string& type_name,
-                                                             DdsReader::Callback callback) {
+                                                             DdsReader::Callback callback,
+                                                             bool enabled) {
   std::lock_guard<std::mutex> lock(mutex_);
   auto t = topic_for(topic, type_name);
   if (!t) return t.error();
@@ -196,6 +216,8 @@ Result<std::unique_ptr<DdsReader>> DdsContext::create_reader(const std::string& 
   reader->reader_ = subscriber_->create_datareader(*t, qos, reader->listener_.get(), mask);
   if (reader->reader_ == nullptr) return make_error("cannot create DDS reader on '" + topic + "'");
   ++live_endpoints_;
+  if (enabled && reader->reader_->enable() != ReturnCode::RETCODE_OK)
+    return make_error("cannot enable DDS reader on '" + topic + "'");
   return reader;
 }
 

@@ -85,6 +85,8 @@ class DdsReader {
   DdsReader& operator=(const DdsReader&) = delete;
 
   int matched_writers() const;
+  // Starts delivery of a reader created disabled (idempotent).
+  Status enable();
   // Samples DDS reported lost (best-effort gaps) or rejected (resource limits).
   uint64_t lost() const { return lost_.load(); }
   uint64_t rejected() const { return rejected_.load(); }
@@ -112,9 +114,12 @@ class DdsContext {
 
   Result<std::unique_ptr<DdsWriter>> create_writer(const std::string& topic,
                                                    const std::string& type_name);
+  // A reader created with enabled = false receives nothing (and does not
+  // match writers) until DdsReader::enable(); durable samples arrive then.
   Result<std::unique_ptr<DdsReader>> create_reader(const std::string& topic,
                                                    const std::string& type_name,
-                                                   DdsReader::Callback callback);
+                                                   DdsReader::Callback callback,
+                                                   bool enabled = true);
 
   // "domain 12, profile 'earmag' from /path/udp_loopback.xml"
   const std::string& description() const { return description_; }

@@ -16,6 +16,7 @@ class Reader final : public TransportReader {
  public:
   explicit Reader(std::unique_ptr<dds::DdsReader> r) : r_(std::move(r)) {}
   uint64_t lost() const override { return r_->lost() + r_->rejected(); }
+  Status enable() override { return r_->enable(); }
 
  private:
   std::unique_ptr<dds::DdsReader> r_;
@@ -35,7 +36,7 @@ Result<std::unique_ptr<TransportReader>> DdsTransport::open_reader(const std::st
                                                                    Delivery delivery) {
   auto r = ctx_.create_reader(topic, type_name, [d = std::move(delivery)](const dds::DdsReader::Sample& s) {
     d(s.cdr, s.source_time_ns);
-  });
+  }, /*enabled=*/false);
   if (!r) return r.error();
   return std::unique_ptr<TransportReader>(new Reader(std::move(*r)));
 }

@@ -1,5 +1,8 @@
 #include "host/diagnostics_message.h"
 
+#include <utility>
+#include <vector>
+
 namespace earmag::host {
 
 msg::Diagnostics make_diagnostics(const std::string& host_id, const PluginInstance& instance,
@@ -19,8 +22,21 @@ msg::Diagnostics make_diagnostics(const std::string& host_id, const PluginInstan
   d.suppressed(s.suppressed);
   d.dropped(s.dropped);
   d.errors(s.errors);
-  for (const auto& [reason, count] : s.rejected) {
-    if (d.rejected().size() >= 32) break;  // the instance already caps reasons below this
+  // The IDL bounds the list at 32: the host's own drop reasons first (they
+  // say data was lost), then the plugin's; whatever does not fit is summed
+  // into "other" so no count disappears.
+  std::vector<std::pair<std::string, uint64_t>> ordered;
+  for (const auto& kv : s.rejected)
+    if (kv.first.rfind("host:", 0) == 0) ordered.push_back(kv);
+  for (const auto& kv : s.rejected)
+    if (kv.first.rfind("host:", 0) != 0 && kv.first != "other") ordered.push_back(kv);
+  uint64_t other = s.rejected.count("other") ? s.rejected.at("other") : 0;
+  constexpr size_t kSlots = 32;
+  const size_t keep = ordered.size() + (other > 0 ? 1 : 0) > kSlots ? kSlots - 1 : ordered.size();
+  for (size_t i = keep; i < ordered.size(); ++i) other += ordered[i].second;
+  ordered.resize(keep);
+  if (other > 0) ordered.emplace_back("other", other);
+  for (const auto& [reason, count] : ordered) {
     msg::ReasonCount rc;
     rc.reason(reason.substr(0, 48));
     rc.count(count);

@@ -6,13 +6,22 @@
 
 namespace earmag::host {
 
-Result<std::unique_ptr<Host>> Host::prepare(const config::HostConfig& config) {
+Result<std::unique_ptr<Host>> Host::prepare(const config::HostConfig& config,
+                                            StartFailure* failure) {
+  auto fail = [&](StartFailure kind, Error e) {
+    if (failure != nullptr) *failure = kind;
+    return e;
+  };
   std::unique_ptr<Host> host(new Host(config));
   for (const auto& p : config.plugins) {
     auto lib = PluginLibrary::open(p.library_path);
-    if (!lib) return make_error(p.where + ": plugin '" + p.name + "': " + lib.error().message);
+    if (!lib)
+      return fail(StartFailure::kPlugin,
+                  make_error(p.where + ": plugin '" + p.name + "': " + lib.error().message));
+    if (Status s = config::check_remaps(p, (*lib)->table()); !s)
+      return fail(StartFailure::kConfig, s.error());
     auto params = config::resolve_params(p, config.file, (*lib)->table());
-    if (!params) return params.error();
+    if (!params) return fail(StartFailure::kConfig, params.error());
     host->prepared_.push_back(Prepared{std::move(*lib), std::move(*params)});
   }
   return host;

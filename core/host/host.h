@@ -29,11 +29,14 @@
 namespace earmag::host {
 
 // Why a host could not start; the CLI maps these to exit codes.
-enum class StartFailure { kNone, kPlugin, kDds };
+enum class StartFailure { kNone, kConfig, kPlugin, kDds };
 
 class Host {
  public:
-  static Result<std::unique_ptr<Host>> prepare(const config::HostConfig& config);
+  // failure (optional) says whether the config (kConfig: parameters, remaps)
+  // or a plugin library (kPlugin) was at fault.
+  static Result<std::unique_ptr<Host>> prepare(const config::HostConfig& config,
+                                               StartFailure* failure = nullptr);
   ~Host();
   Host(const Host&) = delete;
   Host& operator=(const Host&) = delete;

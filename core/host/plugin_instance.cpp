@@ -10,6 +10,7 @@ namespace {
 // Diagnostics carry at most this many reasons; the rest are summed into one.
 constexpr size_t kMaxReasons = 31;
 constexpr size_t kMaxReasonLength = 47;
+constexpr size_t kMaxErrorLength = 1024;
 
 const char* state_name(int s) {
   switch (s) {
@@ -65,13 +66,58 @@ void PluginInstance::count(const std::string& reason) {
   ++rejected_[r];
 }
 
+template <typename Fn>
+int PluginInstance::call_plugin(const char* what, Fn&& fn) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    pending_error_.clear();  // this call's detail only, never an earlier one's
+  }
+  // The SDK catches its own exceptions; a plugin written against the C ABI in
+  // C++ might not, and nothing may unwind through the host's threads.
+  try {
+    return fn();
+  } catch (const std::exception& e) {
+    api_set_error(this, (std::string(what) + ": " + e.what()).c_str());
+  } catch (...) {
+    api_set_error(this, (std::string(what) + ": unknown exception").c_str());
+  }
+  return EARMAG_FAILED;
+}
+
+void PluginInstance::close_endpoints() {
+  if (services_.timers != nullptr) services_.timers->remove_owner(this);
+  std::map<earmag_handle, ReaderSlot> readers;
+  std::map<earmag_handle, WriterSlot> writers;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    readers.swap(readers_);
+    writers.swap(writers_);
+  }
+  // Destroyed outside the lock: a reader's destructor waits for its callback.
+  readers.clear();
+  writers.clear();
+}
+
+void PluginInstance::release_plugin() {
+  if (plugin_ == nullptr) return;
+  void* p = plugin_;
+  plugin_ = nullptr;
+  call_plugin("destroy", [&] {
+    table_.destroy(p);
+    return EARMAG_OK;
+  });
+}
+
 Status PluginInstance::configure(const std::vector<std::pair<std::string, std::string>>& params) {
   if (state() != msg::PLUGIN_UNCONFIGURED)
     return make_error("plugin '" + name_ + "': configure in state " + state_name(state_));
   Status result;
   strand_.run_sync([&] {
     if (plugin_ == nullptr) {
-      plugin_ = table_.create(&api_);
+      call_plugin("create", [&] {
+        plugin_ = table_.create(&api_);
+        return plugin_ != nullptr ? EARMAG_OK : EARMAG_FAILED;
+      });
       if (plugin_ == nullptr) {
         const std::string why = take_pending_error();
         result = make_error("plugin '" + name_ + "' (" + table_.name + "): create failed" +
@@ -82,10 +128,16 @@ Status PluginInstance::configure(const std::vector<std::pair<std::string, std::s
     std::vector<earmag_param> raw;
     raw.reserve(params.size());
     for (const auto& [k, v] : params) raw.push_back(earmag_param{k.c_str(), v.c_str()});
-    if (table_.configure(plugin_, raw.data(), static_cast<uint32_t>(raw.size())) != EARMAG_OK) {
+    const int rc = call_plugin("configure", [&] {
+      return table_.configure(plugin_, raw.data(), static_cast<uint32_t>(raw.size()));
+    });
+    if (rc != EARMAG_OK) {
       const std::string why = take_pending_error();
       result = make_error("plugin '" + name_ + "' (" + table_.name + "): configure failed" +
                           (why.empty() ? "" : ": " + why));
+      // Nothing of a refused configuration survives: endpoints, timers, object.
+      close_endpoints();
+      release_plugin();
       return;
     }
     state_ = msg::PLUGIN_INACTIVE;
@@ -98,45 +150,62 @@ Status PluginInstance::configure(const std::vector<std::pair<std::string, std::s
 }
 
 Status PluginInstance::lifecycle(const char* what, int (*call)(void*)) {
-  Status result;
-  strand_.run_sync([&] {
-    if (call(plugin_) != EARMAG_OK) {
-      const std::string why = take_pending_error();
-      result = make_error("plugin '" + name_ + "' (" + table_.name + "): " + what + " failed" +
-                          (why.empty() ? "" : ": " + why));
-    }
-  });
-  return result;
+  const int rc = call_plugin(what, [&] { return call(plugin_); });
+  if (rc == EARMAG_OK) return Status::Ok();
+  const std::string why = take_pending_error();
+  return make_error("plugin '" + name_ + "' (" + table_.name + "): " + what + " failed" +
+                    (why.empty() ? "" : ": " + why));
 }
 
 Status PluginInstance::activate() {
   if (state() != msg::PLUGIN_INACTIVE)
     return make_error("plugin '" + name_ + "': activate in state " + state_name(state_));
-  // Active before on_activate, so what the plugin publishes there (a restored
-  // calibration, say) goes out.
-  state_ = msg::PLUGIN_ACTIVE;
-  Status s = lifecycle("activate", table_.activate);
+  Status s;
+  strand_.run_sync([&] {
+    // Active before on_activate, so what the plugin publishes there (a restored
+    // calibration, say) goes out; on the strand, so no sample overtakes it.
+    state_ = msg::PLUGIN_ACTIVE;
+    s = lifecycle("activate", table_.activate);
+  });
   if (!s) {
     state_ = msg::PLUGIN_ERROR;
     ++errors_;
     std::lock_guard<std::mutex> lock(mutex_);
     last_error_ = s.message();
+    return s;
   }
-  return s;
+  // Only now let samples in: those published while this plugin was configured
+  // but not yet active (durable calibrations, above all) arrive on enable.
+  std::vector<TransportReader*> readers;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (auto& [id, slot] : readers_) readers.push_back(slot.reader.get());
+  }
+  for (TransportReader* r : readers)
+    if (Status e = r->enable(); !e) return e;
+  return Status::Ok();
 }
 
 Status PluginInstance::deactivate() {
   if (state() != msg::PLUGIN_ACTIVE)
     return make_error("plugin '" + name_ + "': deactivate in state " + state_name(state_));
-  state_ = msg::PLUGIN_INACTIVE;  // outputs are suppressed from here on
-  if (services_.timers != nullptr) services_.timers->remove_owner(this);
-  return lifecycle("deactivate", table_.deactivate);
+  Status s;
+  strand_.run_sync([&] {
+    state_ = msg::PLUGIN_INACTIVE;  // outputs suppressed, timers idle, inputs dropped from here on
+    s = lifecycle("deactivate", table_.deactivate);
+  });
+  return s;
 }
 
 Status PluginInstance::cleanup() {
   if (state() != msg::PLUGIN_INACTIVE)
     return make_error("plugin '" + name_ + "': cleanup in state " + state_name(state_));
-  Status s = lifecycle("cleanup", table_.cleanup);
+  Status s;
+  strand_.run_sync([&] { s = lifecycle("cleanup", table_.cleanup); });
+  // Back to a fresh start: a later configure opens its endpoints anew and
+  // finds a new plugin object, not the old one's subscriptions.
+  close_endpoints();
+  strand_.run_sync([&] { release_plugin(); });
   state_ = msg::PLUGIN_UNCONFIGURED;
   return s;
 }
@@ -150,7 +219,6 @@ void PluginInstance::shutdown() {
     if (Status s = cleanup(); !s) spdlog::warn("{}", s.message());
   }
   state_ = msg::PLUGIN_FINALIZED;
-  if (services_.timers != nullptr) services_.timers->remove_owner(this);
   const size_t discarded = strand_.stop();
   if (discarded > 0) {
     dropped_ += discarded;
@@ -158,22 +226,12 @@ void PluginInstance::shutdown() {
     rejected_["host:shutdown"] += discarded;
   }
   // Endpoints go before the plugin object and long before the library.
-  std::map<earmag_handle, ReaderSlot> readers;
-  std::map<earmag_handle, WriterSlot> writers;
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    readers.swap(readers_);
-    writers.swap(writers_);
-  }
-  readers.clear();
-  writers.clear();
+  close_endpoints();
 }
 
 void PluginInstance::destroy_plugin() {
-  if (plugin_ == nullptr) return;
   if (state() != msg::PLUGIN_FINALIZED) shutdown();
-  table_.destroy(plugin_);
-  plugin_ = nullptr;
+  release_plugin();  // the strand is stopped: this thread is the only one left
 }
 
 InstanceSnapshot PluginInstance::snapshot() const {
@@ -235,7 +293,9 @@ void PluginInstance::deliver(earmag_handle reader, const std::vector<uint8_t>& c
     }
     ++received_;
     const earmag_sample_info info{source_time_ns, received_at};
-    if (table_.on_data(plugin_, reader, bytes.data(), bytes.size(), &info) != EARMAG_OK)
+    if (call_plugin("on_data", [&] {
+          return table_.on_data(plugin_, reader, bytes.data(), bytes.size(), &info);
+        }) != EARMAG_OK)
       on_callback_failure("on_data");
   });
   if (!queued) {
@@ -375,8 +435,9 @@ int64_t PluginInstance::api_now_ns(void* ctx) {
 int PluginInstance::api_add_timer(void* ctx, int64_t period_ns, earmag_handle* out) {
   auto* self = static_cast<PluginInstance*>(ctx);
   try {
-    if (period_ns <= 0 || out == nullptr) {
-      api_set_error(ctx, "add_timer: the period must be > 0 ns");
+    if (out == nullptr || period_ns < TimerService::kMinPeriodNs || period_ns > TimerService::kMaxPeriodNs) {
+      api_set_error(ctx, ("add_timer: period " + std::to_string(period_ns) +
+                          " ns is outside [1 ms, 1 day]").c_str());
       return EARMAG_FAILED;
     }
     if (self->services_.timers == nullptr) {
@@ -392,7 +453,8 @@ int PluginInstance::api_add_timer(void* ctx, int64_t period_ns, earmag_handle* o
       if (self->state_.load() != msg::PLUGIN_ACTIVE) return;
       const bool queued = self->strand_.post([self, id, now] {
         if (self->state_.load() != msg::PLUGIN_ACTIVE) return;
-        if (self->table_.on_timer(self->plugin_, id, now) != EARMAG_OK)
+        if (self->call_plugin("on_timer", [&] { return self->table_.on_timer(self->plugin_, id, now); }) !=
+            EARMAG_OK)
           self->on_callback_failure("on_timer");
       });
       if (!queued) self->count("host:timer_queue_full");
@@ -407,7 +469,9 @@ int PluginInstance::api_add_timer(void* ctx, int64_t period_ns, earmag_handle* o
 
 void PluginInstance::api_count_reject(void* ctx, const char* reason) {
   try {
-    static_cast<PluginInstance*>(ctx)->count(reason != nullptr && reason[0] != '\0' ? reason : "unspecified");
+    std::string r = reason != nullptr && reason[0] != '\0' ? reason : "unspecified";
+    if (r.rfind("host:", 0) == 0) r = "plugin:" + r;  // "host:" names the host's own drops
+    static_cast<PluginInstance*>(ctx)->count(r);
   } catch (...) {
     // Counting must never take the plugin down.
   }
@@ -435,6 +499,7 @@ void PluginInstance::api_set_error(void* ctx, const char* message) {
     // SDK's "configure: ..."); keep them all, innermost last.
     const std::string m = message != nullptr ? message : "";
     self->pending_error_ = self->pending_error_.empty() ? m : m + ": " + self->pending_error_;
+    if (self->pending_error_.size() > kMaxErrorLength) self->pending_error_.resize(kMaxErrorLength);
   } catch (...) {
   }
 }

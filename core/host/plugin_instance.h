@@ -96,8 +96,14 @@ class PluginInstance {
     std::unique_ptr<TransportWriter> writer;
   };
 
-  // Runs one lifecycle call on the strand; on failure returns the plugin's message.
+  // Calls into the plugin, turning an escaping exception into EARMAG_FAILED
+  // with its message pending. Clears the pending error first.
+  template <typename Fn>
+  int call_plugin(const char* what, Fn&& fn);
+  // One lifecycle call (on the strand); on failure returns the plugin's message.
   Status lifecycle(const char* what, int (*call)(void*));
+  void close_endpoints();
+  void release_plugin();
   void on_callback_failure(const char* what);
   void count(const std::string& reason);
   std::string take_pending_error();

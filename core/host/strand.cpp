@@ -1,6 +1,8 @@
 #include "host/strand.h"
 
+#include <cstdio>
 #include <future>
+#include <memory>
 
 namespace earmag::host {
 
@@ -19,12 +21,11 @@ bool Strand::post(Task task) {
 }
 
 void Strand::run_sync(const Task& fn) {
-  std::promise<void> done;
-  auto future = done.get_future();
-  Task task = [&] {
-    fn();
-    done.set_value();
-  };
+  // A packaged task always completes its future: with fn's result, with fn's
+  // exception, or with broken_promise if stop() discards it unrun.
+  auto job = std::make_shared<std::packaged_task<void()>>(fn);
+  std::future<void> future = job->get_future();
+  Task task = [job] { (*job)(); };
   // Lifecycle calls must not be lost to a full data queue: bypass the bound.
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -67,7 +68,15 @@ void Strand::loop() {
       task = std::move(queue_.front());
       queue_.pop_front();
     }
-    task();
+    // Tasks catch plugin failures themselves; this is the last line that keeps
+    // one escaping exception from terminating the whole host.
+    try {
+      task();
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "earmag: strand task threw: %s\n", e.what());
+    } catch (...) {
+      std::fprintf(stderr, "earmag: strand task threw a non-standard exception\n");
+    }
   }
 }
 

@@ -4,6 +4,13 @@
 #include <chrono>
 
 namespace earmag::host {
+namespace {
+int64_t steady_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+}  // namespace
 
 TimerService::TimerService(const Clock& clock) : clock_(clock), thread_([this] { loop(); }) {}
 
@@ -12,7 +19,7 @@ TimerService::~TimerService() { stop(); }
 void TimerService::add(const void* owner, int64_t period_ns, Fire fire) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    timers_.push_back(Timer{owner, period_ns, clock_.now_ns() + period_ns, std::move(fire)});
+    timers_.push_back(Timer{owner, period_ns, steady_ns() + period_ns, std::move(fire)});
   }
   cv_.notify_all();
 }
@@ -36,18 +43,18 @@ void TimerService::stop() {
 void TimerService::loop() {
   std::unique_lock<std::mutex> lock(mutex_);
   while (!stopping_) {
-    const int64_t now = clock_.now_ns();
+    const int64_t now = steady_ns();
     int64_t next = now + 1000000000LL;  // re-check at least every second
     for (auto& t : timers_) {
       if (t.next_ns <= now) {
-        t.fire(now);  // only posts to a strand: cheap, safe under the lock
+        t.fire(clock_.now_ns());  // only posts to a strand: cheap, safe under the lock
         // Skip missed periods instead of bursting after a stall.
         const int64_t missed = (now - t.next_ns) / t.period_ns;
         t.next_ns += (missed + 1) * t.period_ns;
       }
       next = std::min(next, t.next_ns);
     }
-    cv_.wait_for(lock, std::chrono::nanoseconds(std::max<int64_t>(next - clock_.now_ns(), 0)));
+    cv_.wait_for(lock, std::chrono::nanoseconds(std::max<int64_t>(next - steady_ns(), 0)));
   }
 }
 

@@ -24,7 +24,12 @@ class TimerService {
   TimerService(const TimerService&) = delete;
   TimerService& operator=(const TimerService&) = delete;
 
-  // owner identifies the instance for remove_owner; period_ns > 0.
+  static constexpr int64_t kMinPeriodNs = 1'000'000;               // 1 ms
+  static constexpr int64_t kMaxPeriodNs = 86'400'000'000'000LL;    // 1 day
+  // owner identifies the instance for remove_owner; period_ns within
+  // [kMinPeriodNs, kMaxPeriodNs] (the caller checks). fire receives the host
+  // clock's time; scheduling itself runs on the monotonic clock, so a step of
+  // the wall clock neither stalls nor bursts timers.
   void add(const void* owner, int64_t period_ns, Fire fire);
   void remove_owner(const void* owner);
   void stop();

@@ -26,6 +26,8 @@ class TransportReader {
   virtual ~TransportReader() = default;
   // Samples the transport lost before they reached the host (DDS gaps).
   virtual uint64_t lost() const = 0;
+  // Readers are opened paused; nothing is delivered before enable().
+  virtual Status enable() = 0;
 };
 
 class Transport {
@@ -33,7 +35,7 @@ class Transport {
   // Called for every sample, possibly on a transport thread; must be quick.
   using Delivery = std::function<void(const std::vector<uint8_t>& cdr, int64_t source_time_ns)>;
   virtual ~Transport() = default;
-  // topic is the resolved (namespaced, remapped) name.
+  // topic is the resolved (namespaced, remapped) name. Readers open paused.
   virtual Result<std::unique_ptr<TransportWriter>> open_writer(const std::string& topic,
                                                                const std::string& type_name) = 0;
   virtual Result<std::unique_ptr<TransportReader>> open_reader(const std::string& topic,

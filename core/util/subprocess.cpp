@@ -28,6 +28,7 @@ Result<Subprocess> Subprocess::start(const Options& options) {
   // A pipe closed on exec tells the parent whether exec worked.
   int fds[2];
   if (pipe2(fds, O_CLOEXEC) != 0) return make_error(std::string("pipe: ") + std::strerror(errno));
+  const pid_t parent = getpid();
   const pid_t pid = fork();
   if (pid < 0) return make_error(std::string("fork: ") + std::strerror(errno));
   if (pid == 0) {
@@ -37,8 +38,10 @@ Result<Subprocess> Subprocess::start(const Options& options) {
     pthread_sigmask(SIG_SETMASK, &all, nullptr);  // the child starts with a clean mask
     // A child never outlives its parent: a crashed test or demo must not leave
     // a host running on the domain.
+    // (PDEATHSIG follows the thread that forked: start children from a thread
+    // that lives as long as they should.)
     prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (getppid() == 1) _exit(127);  // the parent died before prctl took effect
+    if (getppid() != parent) _exit(127);  // the parent died before prctl took effect
     auto redirect = [](const std::string& file, int fd) {
       if (file.empty()) return;
       const int out = open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
@@ -49,6 +52,10 @@ Result<Subprocess> Subprocess::start(const Options& options) {
     };
     redirect(options.stdout_file, STDOUT_FILENO);
     redirect(options.stderr_file, STDERR_FILENO);
+    // The parent's sockets (DDS) and files are not the child's business; the
+    // exec-status pipe is close-on-exec and stays open until exec.
+    for (int fd = 3; fd < 1024; ++fd)
+      if (fd != fds[1]) close(fd);
     execv(argv[0], argv.data());
     const int err = errno;
     (void)!write(fds[1], &err, sizeof(err));
@@ -93,6 +100,12 @@ bool Subprocess::running() {
     status_ = st;
     return false;
   }
+  if (r < 0 && errno == ECHILD) {
+    // Reaped elsewhere: the PID may already belong to someone else; never signal it again.
+    reaped_ = true;
+    status_ = -1;
+    return false;
+  }
   return true;
 }
 
@@ -106,7 +119,7 @@ int Subprocess::wait(double timeout_s) {
     if (std::chrono::steady_clock::now() >= deadline) return -1;
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  if (pid_ <= 0) return -1;
+  if (pid_ <= 0 || status_ == -1) return -1;
   if (WIFEXITED(status_)) return WEXITSTATUS(status_);
   if (WIFSIGNALED(status_)) return 128 + WTERMSIG(status_);
   return -1;

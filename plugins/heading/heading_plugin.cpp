@@ -30,6 +30,12 @@ const earmag_param_decl kParams[] = {
      "Magnetometer samples with a component beyond this are rejected as not a reading."},
     {"max_devices", EARMAG_PARAM_INT, "1024", 1, 1000000, "",
      "Bound on tracked devices; samples of further devices are rejected (too_many_devices)."},
+    {"device_idle_timeout_s", EARMAG_PARAM_DOUBLE, "600", 1, 1e7, "s",
+     "When the device table is full, a device silent this long makes room for a new one."},
+    {"max_clock_skew_s", EARMAG_PARAM_DOUBLE, "600", 1, 1e9, "s",
+     "Samples whose time is further than this from the host clock are rejected (implausible)."},
+    {"time_reset_after", EARMAG_PARAM_INT, "40", 2, 100000, "",
+     "After this many samples in a row going backwards, the device's clock is taken as reset."},
 };
 
 const earmag_port_decl kInputs[] = {
@@ -57,19 +63,24 @@ class HeadingPlugin : public sdk::Plugin {
     o.max_tilt_deg = p.get_double("max_tilt_deg");
     o.max_field_ut = p.get_double("max_field_ut");
     o.max_devices = static_cast<uint32_t>(p.get_int("max_devices"));
+    o.device_idle_timeout_s = p.get_double("device_idle_timeout_s");
+    o.max_clock_skew_s = p.get_double("max_clock_skew_s");
+    o.time_reset_after = static_cast<uint32_t>(p.get_int("time_reset_after"));
     ctx_ = &ctx;
     stage_ = std::make_unique<HeadingStage>(o, [&ctx](const char* r) { ctx.reject(r); });
     out_ = ctx.advertise<msg::Heading>("heading");
     ctx.subscribe<msg::ImuBatch>("raw/imu", [this](const msg::ImuBatch& m, const sdk::SampleInfo&) {
-      stage_->on_imu(m);
+      stage_->on_imu(m, ctx_->now_ns());
     });
     ctx.subscribe<msg::Calibration>("calibration",
                                     [this](const msg::Calibration& m, const sdk::SampleInfo&) {
-                                      stage_->on_calibration(m);
+                                      stage_->on_calibration(m, ctx_->now_ns());
                                     });
     ctx.subscribe<msg::CalibrationHealth>(
         "calibration/health",
-        [this](const msg::CalibrationHealth& m, const sdk::SampleInfo&) { stage_->on_health(m); });
+        [this](const msg::CalibrationHealth& m, const sdk::SampleInfo&) {
+          stage_->on_health(m, ctx_->now_ns());
+        });
     ctx.subscribe<msg::MagBatch>("raw/mag", [this](const msg::MagBatch& m, const sdk::SampleInfo&) {
       for (const auto& h : stage_->on_mag(m, ctx_->now_ns())) out_.publish(h);
     });

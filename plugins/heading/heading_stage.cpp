@@ -21,23 +21,48 @@ bool is_valid_device_id(const std::string& id) {
   return side == "left" || side == "right";
 }
 
-HeadingStage::Device* HeadingStage::device(const std::string& id) {
+HeadingStage::Device* HeadingStage::device(const std::string& id, int64_t now_ns) {
   auto it = devices_.find(id);
-  if (it != devices_.end()) return &it->second;
+  if (it != devices_.end()) {
+    it->second.last_seen_ns = now_ns;
+    return &it->second;
+  }
   if (!is_valid_device_id(id)) {
     reject_("bad_device_id");
     return nullptr;
   }
   if (devices_.size() >= options_.max_devices) {
-    reject_("too_many_devices");
-    return nullptr;
+    // Make room from the longest-silent device, if it has been silent long
+    // enough; otherwise the table is genuinely full.
+    auto oldest = devices_.begin();
+    for (auto d = devices_.begin(); d != devices_.end(); ++d)
+      if (d->second.last_seen_ns < oldest->second.last_seen_ns) oldest = d;
+    if (static_cast<double>(now_ns - oldest->second.last_seen_ns) * 1e-9 < options_.device_idle_timeout_s) {
+      reject_("too_many_devices");
+      return nullptr;
+    }
+    devices_.erase(oldest);
+    reject_("device_evicted_idle");
   }
-  return &devices_.emplace(id, Device(options_.gravity)).first->second;
+  Device& d = devices_.emplace(id, Device(options_.gravity)).first->second;
+  d.last_seen_ns = now_ns;
+  return &d;
 }
 
-void HeadingStage::on_imu(const msg::ImuBatch& batch) {
-  Device* d = device(batch.device_id().to_string());
-  if (d == nullptr) return;
+bool HeadingStage::user_matches(const std::string& device_id, const std::string& user_id) {
+  if (user_id.empty() || device_id.compare(0, user_id.size() + 1, user_id + "/") == 0) return true;
+  reject_("user_mismatch");
+  return false;
+}
+
+bool HeadingStage::plausible_time(int64_t sample_ns, int64_t now_ns) const {
+  return std::abs(static_cast<double>(sample_ns - now_ns)) * 1e-9 <= options_.max_clock_skew_s;
+}
+
+void HeadingStage::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
+  const std::string id = batch.device_id().to_string();
+  Device* d = device(id, now_ns);
+  if (d == nullptr || !user_matches(id, batch.user_id().to_string())) return;
   for (const auto& s : batch.samples()) {
     if (!finite3(s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2()) ||
         !finite3(s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps())) {
@@ -50,21 +75,32 @@ void HeadingStage::on_imu(const msg::ImuBatch& batch) {
       reject_("imu_out_of_range");
       continue;
     }
-    if (d->gravity.initialized() && s.sample_time_ns() <= d->gravity.last_time_ns()) {
-      reject_("imu_time_backwards");
+    if (!plausible_time(s.sample_time_ns(), now_ns)) {
+      reject_("imu_time_implausible");
       continue;
     }
+    if (d->gravity.initialized() && s.sample_time_ns() <= d->gravity.last_time_ns()) {
+      // A run of backward samples is the bridge's clock being reset, not noise.
+      if (++d->imu_backwards_run < options_.time_reset_after) {
+        reject_("imu_time_backwards");
+        continue;
+      }
+      reject_("imu_time_reset");
+      d->gravity = GravityEstimator(options_.gravity);
+    }
+    d->imu_backwards_run = 0;
     d->gravity.update(a, g, s.sample_time_ns());
   }
 }
 
-void HeadingStage::on_calibration(const msg::Calibration& cal) {
+void HeadingStage::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
   if (!finite3(cal.offset_x_ut(), cal.offset_y_ut(), cal.offset_z_ut()) ||
-      !std::isfinite(cal.scale_ratio()) || cal.scale_ratio() < 0.5f || cal.scale_ratio() > 2.0f) {
+      !std::isfinite(cal.scale_ratio()) || cal.scale_ratio() < 0.5f || cal.scale_ratio() > 2.0f ||
+      static_cast<uint32_t>(cal.state()) > msg::CALIBRATION_DROPPED) {
     reject_("calibration_invalid_values");
     return;
   }
-  Device* d = device(cal.device_id().to_string());
+  Device* d = device(cal.device_id().to_string(), now_ns);
   if (d == nullptr) return;
   // Versions only grow per device; an older one is a late duplicate.
   if (d->calibration && cal.version() < d->calibration->version()) {
@@ -74,8 +110,12 @@ void HeadingStage::on_calibration(const msg::Calibration& cal) {
   d->calibration = cal;
 }
 
-void HeadingStage::on_health(const msg::CalibrationHealth& health) {
-  Device* d = device(health.device_id().to_string());
+void HeadingStage::on_health(const msg::CalibrationHealth& health, int64_t now_ns) {
+  if (static_cast<uint32_t>(health.state()) > msg::HEALTH_INVALID) {
+    reject_("health_invalid");
+    return;
+  }
+  Device* d = device(health.device_id().to_string(), now_ns);
   if (d == nullptr) return;
   d->health = health.state();
   d->health_version = health.calibration_version();
@@ -83,8 +123,9 @@ void HeadingStage::on_health(const msg::CalibrationHealth& health) {
 
 std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
   std::vector<msg::Heading> out;
-  Device* d = device(batch.device_id().to_string());
-  if (d == nullptr) return out;
+  const std::string id = batch.device_id().to_string();
+  Device* d = device(id, now_ns);
+  if (d == nullptr || !user_matches(id, batch.user_id().to_string())) return out;
   out.reserve(batch.samples().size());
   for (const auto& s : batch.samples()) {
     if (!finite3(s.x_ut(), s.y_ut(), s.z_ut())) {
@@ -96,10 +137,18 @@ std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64
       reject_("mag_out_of_range");
       continue;
     }
-    if (s.sample_time_ns() <= d->last_mag_ns) {
-      reject_("mag_time_backwards");
+    if (!plausible_time(s.sample_time_ns(), now_ns)) {
+      reject_("mag_time_implausible");
       continue;
     }
+    if (s.sample_time_ns() <= d->last_mag_ns) {
+      if (++d->mag_backwards_run < options_.time_reset_after) {
+        reject_("mag_time_backwards");
+        continue;
+      }
+      reject_("mag_time_reset");
+    }
+    d->mag_backwards_run = 0;
     d->last_mag_ns = s.sample_time_ns();
     out.push_back(make_heading(*d, batch, s, now_ns));
   }
@@ -110,7 +159,8 @@ msg::Heading HeadingStage::make_heading(const Device& d, const msg::MagBatch& ba
                                         const msg::MagSample& s, int64_t now_ns) const {
   msg::Heading h;
   h.device_id(batch.device_id());
-  h.user_id(batch.user_id());
+  const std::string device_id = batch.device_id().to_string();
+  h.user_id(device_id.substr(0, device_id.find('/')));
   h.sample_time_ns(s.sample_time_ns());
   h.receive_time_ns(now_ns);
   h.valid(false);
@@ -139,7 +189,10 @@ msg::Heading HeadingStage::make_heading(const Device& d, const msg::MagBatch& ba
     h.invalid_reason(msg::HEADING_DEGENERATE_TILT);
     return h;
   }
-  h.heading_deg(static_cast<float>(tc->heading_deg));
+  // A double just below 360 can round up to 360.0f; keep [0, 360).
+  float heading = static_cast<float>(tc->heading_deg);
+  if (heading >= 360.0f) heading = 0.0f;
+  h.heading_deg(heading);
   h.pitch_deg(static_cast<float>(tc->pitch_deg));
   h.roll_deg(static_cast<float>(tc->roll_deg));
 
@@ -161,6 +214,8 @@ msg::Heading HeadingStage::make_heading(const Device& d, const msg::MagBatch& ba
     h.invalid_reason(msg::HEADING_NO_CALIBRATION);
   } else if (d.calibration->state() == msg::CALIBRATION_DROPPED) {
     h.invalid_reason(msg::HEADING_CALIBRATION_DROPPED);
+  } else if (d.calibration->state() != msg::CALIBRATION_COMMITTED) {
+    h.invalid_reason(msg::HEADING_CALIBRATION_PROVISIONAL);
   } else if (d.health == msg::HEALTH_INVALID && d.health_version >= d.calibration->version()) {
     // Health judged this calibration (or a newer one the stage has not seen yet).
     h.invalid_reason(msg::HEADING_HEALTH_INVALID);

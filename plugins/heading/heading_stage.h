@@ -34,6 +34,9 @@ struct StageOptions {
   double max_accel_mps2 = 160.0;                 // 16 g: the usual accelerometer range
   double max_gyro_radps = 35.0;                  // 2000 °/s
   uint32_t max_devices = 1024;
+  double device_idle_timeout_s = 600;            // a full table evicts devices silent this long
+  double max_clock_skew_s = 600;                 // sample time this far from the host clock: implausible
+  uint32_t time_reset_after = 40;                // this many samples in a row going backwards: a clock reset
 };
 
 class HeadingStage {
@@ -42,9 +45,10 @@ class HeadingStage {
   HeadingStage(StageOptions options, Reject reject)
       : options_(options), reject_(std::move(reject)) {}
 
-  void on_imu(const msg::ImuBatch& batch);
-  void on_calibration(const msg::Calibration& cal);
-  void on_health(const msg::CalibrationHealth& health);
+  // now_ns is the host clock (ctx.now_ns()): sample times are checked against it.
+  void on_imu(const msg::ImuBatch& batch, int64_t now_ns);
+  void on_calibration(const msg::Calibration& cal, int64_t now_ns);
+  void on_health(const msg::CalibrationHealth& health, int64_t now_ns);
   // Headings for every accepted sample of the batch, in order.
   std::vector<msg::Heading> on_mag(const msg::MagBatch& batch, int64_t now_ns);
 
@@ -58,8 +62,14 @@ class HeadingStage {
     msg::HealthState health = msg::HEALTH_VALID;
     uint32_t health_version = 0;
     int64_t last_mag_ns = INT64_MIN;
+    int64_t last_seen_ns = 0;       // host clock
+    uint32_t mag_backwards_run = 0;
+    uint32_t imu_backwards_run = 0;
   };
-  Device* device(const std::string& id);
+  Device* device(const std::string& id, int64_t now_ns);
+  // Accepts a batch's user id (filled from the device id when empty).
+  bool user_matches(const std::string& device_id, const std::string& user_id);
+  bool plausible_time(int64_t sample_ns, int64_t now_ns) const;
   msg::Heading make_heading(const Device& d, const msg::MagBatch& batch, const msg::MagSample& s,
                             int64_t now_ns) const;
 

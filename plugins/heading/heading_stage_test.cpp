@@ -31,7 +31,7 @@ class StageTest : public ::testing::Test {
     const double h = h_deg * M_PI / 180;
     msg::MagBatch m;
     m.device_id(dev);
-    m.user_id("u");
+    m.user_id(dev.substr(0, dev.find('/')));
     msg::MagSample s;
     s.sample_time_ns(t);
     s.x_ut(static_cast<float>(19 * std::cos(h) + b.x()));
@@ -66,7 +66,7 @@ TEST_F(StageTest, NoGravityYetIsInvalid) {
 }
 
 TEST_F(StageTest, NoCalibrationIsInvalidButStillComputed) {
-  stage_.on_imu(level_imu("u/left", 0));
+  stage_.on_imu(level_imu("u/left", 0), 0);
   auto out = stage_.on_mag(mag("u/left", 40'000'000, 30), 0);
   ASSERT_EQ(out.size(), 1u);
   EXPECT_FALSE(out[0].valid());
@@ -77,8 +77,8 @@ TEST_F(StageTest, NoCalibrationIsInvalidButStillComputed) {
 
 TEST_F(StageTest, CommittedCalibrationRemovesOffsets) {
   const Eigen::Vector3d b(30, -20, 10);
-  stage_.on_imu(level_imu("u/left", 0));
-  stage_.on_calibration(cal("u/left", 3, msg::CALIBRATION_COMMITTED, b));
+  stage_.on_imu(level_imu("u/left", 0), 0);
+  stage_.on_calibration(cal("u/left", 3, msg::CALIBRATION_COMMITTED, b), 0);
   auto out = stage_.on_mag(mag("u/left", 40'000'000, 123, b), 0);
   ASSERT_EQ(out.size(), 1u);
   EXPECT_TRUE(out[0].valid());
@@ -89,32 +89,117 @@ TEST_F(StageTest, CommittedCalibrationRemovesOffsets) {
 }
 
 TEST_F(StageTest, DroppedCalibrationAndInvalidHealthInvalidate) {
-  stage_.on_imu(level_imu("u/left", 0));
-  stage_.on_calibration(cal("u/left", 1, msg::CALIBRATION_COMMITTED));
+  stage_.on_imu(level_imu("u/left", 0), 0);
+  stage_.on_calibration(cal("u/left", 1, msg::CALIBRATION_COMMITTED), 0);
   msg::CalibrationHealth h;
   h.device_id("u/left");
   h.state(msg::HEALTH_INVALID);
   h.calibration_version(1);
-  stage_.on_health(h);
+  stage_.on_health(h, 0);
   auto out = stage_.on_mag(mag("u/left", 40'000'000, 10), 0);
   EXPECT_EQ(out.at(0).invalid_reason(), msg::HEADING_HEALTH_INVALID);
   // A newer calibration supersedes the verdict on the old one.
-  stage_.on_calibration(cal("u/left", 2, msg::CALIBRATION_COMMITTED));
+  stage_.on_calibration(cal("u/left", 2, msg::CALIBRATION_COMMITTED), 0);
   out = stage_.on_mag(mag("u/left", 41'000'000, 10), 0);
   EXPECT_TRUE(out.at(0).valid());
-  stage_.on_calibration(cal("u/left", 3, msg::CALIBRATION_DROPPED));
+  stage_.on_calibration(cal("u/left", 3, msg::CALIBRATION_DROPPED), 0);
   out = stage_.on_mag(mag("u/left", 42'000'000, 10), 0);
   EXPECT_EQ(out.at(0).invalid_reason(), msg::HEADING_CALIBRATION_DROPPED);
 }
 
 TEST_F(StageTest, StaleCalibrationVersionIgnored) {
-  stage_.on_calibration(cal("u/left", 5, msg::CALIBRATION_COMMITTED));
-  stage_.on_calibration(cal("u/left", 4, msg::CALIBRATION_DROPPED));
+  stage_.on_imu(level_imu("u/left", 0), 0);
+  stage_.on_calibration(cal("u/left", 5, msg::CALIBRATION_COMMITTED), 0);
+  stage_.on_calibration(cal("u/left", 4, msg::CALIBRATION_DROPPED), 0);
   EXPECT_EQ(rejects_["calibration_stale_version"], 1);
+  // The late DROPPED of version 4 was not applied: version 5 still holds.
+  auto out = stage_.on_mag(mag("u/left", 40'000'000, 10), 0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].valid());
+  EXPECT_EQ(out[0].calibration_version(), 5u);
+}
+
+TEST_F(StageTest, ProvisionalCalibrationIsNotValid) {
+  stage_.on_imu(level_imu("u/left", 0), 0);
+  stage_.on_calibration(cal("u/left", 1, msg::CALIBRATION_PROVISIONAL), 0);
+  auto out = stage_.on_mag(mag("u/left", 40'000'000, 10), 0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_FALSE(out[0].valid());
+  EXPECT_EQ(out[0].invalid_reason(), msg::HEADING_CALIBRATION_PROVISIONAL);
+}
+
+TEST_F(StageTest, OutOfRangeEnumsRejected) {
+  msg::Calibration c = cal("u/left", 1, msg::CALIBRATION_COMMITTED);
+  c.state(static_cast<msg::CalibrationState>(7));
+  stage_.on_calibration(c, 0);
+  msg::CalibrationHealth h;
+  h.device_id("u/left");
+  h.state(static_cast<msg::HealthState>(9));
+  stage_.on_health(h, 0);
+  EXPECT_EQ(rejects_["calibration_invalid_values"], 1);
+  EXPECT_EQ(rejects_["health_invalid"], 1);
+}
+
+TEST_F(StageTest, HeadingJustBelow360StaysBelow360) {
+  stage_.on_imu(level_imu("u/left", 0), 0);
+  stage_.on_calibration(cal("u/left", 1, msg::CALIBRATION_COMMITTED), 0);
+  // -1e-6 degrees: the double is 359.999999, which rounds to 360.0f.
+  auto out = stage_.on_mag(mag("u/left", 40'000'000, -1e-6), 0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_GE(out[0].heading_deg(), 0.0f);
+  EXPECT_LT(out[0].heading_deg(), 360.0f);
+}
+
+TEST_F(StageTest, FarFutureSampleDoesNotWedgeTheDevice) {
+  const int64_t now = 1'000'000'000'000'000'000LL;  // 2001-09-09
+  stage_.on_imu(level_imu("u/left", now), now);
+  stage_.on_calibration(cal("u/left", 1, msg::CALIBRATION_COMMITTED), now);
+  EXPECT_TRUE(stage_.on_mag(mag("u/left", now + 3'000'000'000'000'000'000LL, 10), now).empty());
+  EXPECT_EQ(rejects_["mag_time_implausible"], 1);
+  EXPECT_EQ(stage_.on_mag(mag("u/left", now + 40'000'000, 10), now).size(), 1u);
+}
+
+TEST_F(StageTest, ClockResetAcceptedAfterARunOfBackwardSamples) {
+  StageOptions o;
+  o.time_reset_after = 3;
+  HeadingStage st(o, [this](const char* r) { ++rejects_[r]; });
+  st.on_imu(level_imu("u/left", 100'000'000'000LL), 100'000'000'000LL);
+  EXPECT_EQ(st.on_mag(mag("u/left", 100'040'000'000LL, 10), 0).size(), 1u);
+  EXPECT_TRUE(st.on_mag(mag("u/left", 1'000'000, 10), 0).empty());
+  EXPECT_TRUE(st.on_mag(mag("u/left", 2'000'000, 10), 0).empty());
+  EXPECT_EQ(st.on_mag(mag("u/left", 3'000'000, 10), 0).size(), 1u);  // third in a row: reset
+  EXPECT_EQ(rejects_["mag_time_backwards"], 2);
+  EXPECT_EQ(rejects_["mag_time_reset"], 1);
+}
+
+TEST_F(StageTest, UserIdMustMatchTheDevice) {
+  msg::MagBatch m = mag("u/left", 1, 10);
+  m.user_id("someone-else");
+  EXPECT_TRUE(stage_.on_mag(m, 0).empty());
+  EXPECT_EQ(rejects_["user_mismatch"], 1);
+  m.user_id("");  // filled in from the device id
+  stage_.on_imu(level_imu("u/left", 0), 0);
+  m.samples()[0].sample_time_ns(40'000'000);
+  auto out = stage_.on_mag(m, 0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].user_id().to_string(), "u");
+}
+
+TEST_F(StageTest, IdleDevicesMakeRoomWhenTheTableIsFull) {
+  StageOptions o;
+  o.max_devices = 1;
+  o.device_idle_timeout_s = 10;
+  HeadingStage st(o, [this](const char* r) { ++rejects_[r]; });
+  st.on_imu(level_imu("a/left", 0), 0);
+  st.on_imu(level_imu("b/left", 0), 5'000'000'000LL);  // a silent 5 s: not yet
+  EXPECT_EQ(rejects_["too_many_devices"], 1);
+  st.on_imu(level_imu("b/left", 20'000'000'000LL), 20'000'000'000LL);  // a silent 20 s: evicted
+  EXPECT_EQ(rejects_["device_evicted_idle"], 1);
+  EXPECT_EQ(st.device_count(), 1u);
 }
 
 TEST_F(StageTest, NanAndOutOfRangeSamplesRejected) {
-  stage_.on_imu(level_imu("u/left", 0));
+  stage_.on_imu(level_imu("u/left", 0), 0);
   msg::MagBatch m = mag("u/left", 40'000'000, 10);
   m.samples()[0].x_ut(std::numeric_limits<float>::quiet_NaN());
   EXPECT_TRUE(stage_.on_mag(m, 0).empty());
@@ -125,17 +210,17 @@ TEST_F(StageTest, NanAndOutOfRangeSamplesRejected) {
 
   msg::ImuBatch imu = level_imu("u/left", 100'000'000, 1);
   imu.samples()[0].gyro_x_radps(std::numeric_limits<float>::infinity());
-  stage_.on_imu(imu);
+  stage_.on_imu(imu, 0);
   EXPECT_EQ(rejects_["imu_not_finite"], 1);
 }
 
 TEST_F(StageTest, TimeGoingBackwardsRejected) {
-  stage_.on_imu(level_imu("u/left", 0));
+  stage_.on_imu(level_imu("u/left", 0), 0);
   EXPECT_EQ(stage_.on_mag(mag("u/left", 40'000'000, 10), 0).size(), 1u);
   EXPECT_TRUE(stage_.on_mag(mag("u/left", 30'000'000, 10), 0).empty());
   EXPECT_TRUE(stage_.on_mag(mag("u/left", 40'000'000, 10), 0).empty());  // duplicate
   EXPECT_EQ(rejects_["mag_time_backwards"], 2);
-  stage_.on_imu(level_imu("u/left", 0, 1));
+  stage_.on_imu(level_imu("u/left", 0, 1), 0);
   EXPECT_EQ(rejects_["imu_time_backwards"], 1);
 }
 
@@ -151,9 +236,9 @@ TEST_F(StageTest, DeviceBoundHolds) {
   StageOptions o;
   o.max_devices = 2;
   HeadingStage small(o, [this](const char* r) { ++rejects_[r]; });
-  small.on_imu(level_imu("a/left", 0));
-  small.on_imu(level_imu("b/left", 0));
-  small.on_imu(level_imu("c/left", 0));
+  small.on_imu(level_imu("a/left", 0), 0);
+  small.on_imu(level_imu("b/left", 0), 0);
+  small.on_imu(level_imu("c/left", 0), 0);
   EXPECT_EQ(small.device_count(), 2u);
   EXPECT_EQ(rejects_["too_many_devices"], 1);
 }
@@ -161,10 +246,10 @@ TEST_F(StageTest, DeviceBoundHolds) {
 TEST_F(StageTest, InvalidCalibrationValuesRejected) {
   msg::Calibration c = cal("u/left", 1, msg::CALIBRATION_COMMITTED);
   c.scale_ratio(std::numeric_limits<float>::quiet_NaN());
-  stage_.on_calibration(c);
+  stage_.on_calibration(c, 0);
   c.scale_ratio(1.0f);
   c.offset_y_ut(std::numeric_limits<float>::infinity());
-  stage_.on_calibration(c);
+  stage_.on_calibration(c, 0);
   EXPECT_EQ(rejects_["calibration_invalid_values"], 2);
 }
 

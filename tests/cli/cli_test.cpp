@@ -55,6 +55,13 @@ TEST_F(Cli, RunWithUnknownKeyFailsWithOneLine) {
                        "profile, namespace, diagnostics_period_s, queue_capacity, plugin_path)\n");
 }
 
+TEST_F(Cli, RunWithBadParameterIsAConfigError) {
+  auto r = run_cli({"run", "--config", bad("param_out_of_range.yaml")});
+  EXPECT_EQ(r.exit_code, 3);
+  EXPECT_EQ(r.err, "earmag run: " + bad("param_out_of_range.yaml") +
+                       ":6: heading.max_tilt_deg = 95 is out of range [10, 89]\n");
+}
+
 TEST_F(Cli, RunWithWrongAbiPluginFailsWithOneLine) {
   auto r = run_cli({"run", "--config", bad("plugin_wrong_abi.yaml")});
   EXPECT_EQ(r.exit_code, 4);
@@ -103,7 +110,7 @@ TEST_F(Cli, PluginsListsNameVersionAbiAndPorts) {
   int errors = 0, ok = 0;
   for (const auto& p : b) (p.contains("error") ? errors : ok)++;
   EXPECT_EQ(ok, 2);      // probe, throwing_configure
-  EXPECT_EQ(errors, 5);  // the deliberately broken ones, each with its reason
+  EXPECT_EQ(errors, 6);  // the deliberately broken ones, each with its reason
 
   auto cfg = run_cli({"plugins", "--config", bad("plugin_missing_symbols.yaml")});
   EXPECT_EQ(cfg.exit_code, 4);

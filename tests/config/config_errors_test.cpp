@@ -67,7 +67,10 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"param_int_not_integer.yaml", ":6: heading.max_devices must be an integer, got '10.5'"},
         BadCase{"plugin_wrong_abi.yaml", ":4: plugin 'abi_wrong_version': "},
         BadCase{"plugin_missing_symbols.yaml", ":4: plugin 'missing_symbols': "},
-        BadCase{"plugin_not_earmag.yaml", ":4: plugin 'not_a_plugin': "}),
+        BadCase{"plugin_not_earmag.yaml", ":4: plugin 'not_a_plugin': "},
+        BadCase{"remap_unknown_topic.yaml", ":6: plugin 'heading' (heading) has no topic 'raw/mgg' to remap (its topics: raw/mag, "},
+        BadCase{"remap_bad_target.yaml", ":6: remap target '/' is not a topic name"},
+        BadCase{"param_key_not_scalar.yaml", ":6: parameter name must be a string"}),
     [](const ::testing::TestParamInfo<BadCase>& param_info) {
       std::string n = param_info.param.file;
       return n.substr(0, n.find('.'));
@@ -87,7 +90,7 @@ TEST(BadConfigDetail, EveryBadFileHasACase) {
   size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(test::source_dir() + "/tests/config/bad"))
     files += e.path().extension() == ".yaml";
-  EXPECT_EQ(files, 25u);
+  EXPECT_EQ(files, 28u);
 }
 
 TEST(GoodConfig, EveryKeyIsRead) {

@@ -134,6 +134,115 @@ TEST_F(Lifecycle, OutputsSuppressedUntilActive) {
   EXPECT_EQ(outputs(), 1u);
 }
 
+TEST_F(Lifecycle, SuppressedAgainAfterDeactivate) {
+  PluginInstance& p = make("probe", "p");
+  ASSERT_TRUE(p.configure(probe_params()));
+  ASSERT_TRUE(p.activate());
+  ASSERT_TRUE(p.deactivate());  // the probe publishes from on_deactivate
+  EXPECT_EQ(p.snapshot().suppressed, 2u);
+  EXPECT_EQ(p.snapshot().published, 0u);
+}
+
+TEST_F(Lifecycle, ReactivationKeepsTimers) {
+  PluginInstance& p = make("probe", "p");
+  ASSERT_TRUE(p.configure(probe_params({{"timer_period_ms", "5"}})));
+  ASSERT_TRUE(p.activate());
+  ASSERT_TRUE(test::wait_until([&] { return reader_->matched_writers() > 0; }, 10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  p.deliver(kProbeReader, batch(1), 0);
+  ASSERT_TRUE(test::wait_until([&] { return outputs() == 1; }, 10));
+  ASSERT_TRUE(p.deactivate());
+  ASSERT_TRUE(p.activate());
+  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  p.deliver(kProbeReader, batch(2), 0);
+  ASSERT_TRUE(test::wait_until([&] { return outputs() == 2; }, 10));
+  std::lock_guard<std::mutex> lock(m_);
+  EXPECT_GT(outputs_[0].calibration_version(), 0u);
+  EXPECT_GT(outputs_[1].calibration_version(), outputs_[0].calibration_version());
+}
+
+TEST_F(Lifecycle, CleanupThenConfigureStartsFresh) {
+  // A reconfigured instance has one reader per input and a new plugin object:
+  // a sample published once over DDS arrives once, counted from 1 again.
+  auto w = dds::TypedWriter<msg::MagBatch>::create(*ctx_, "t/raw/mag");
+  ASSERT_TRUE(w);
+  PluginInstance& p = make("probe", "p");
+  ASSERT_TRUE(p.configure(probe_params()));
+  ASSERT_TRUE(p.activate());
+  ASSERT_TRUE(p.deactivate());
+  ASSERT_TRUE(p.cleanup());
+  EXPECT_TRUE(p.input_topics().empty());
+  ASSERT_TRUE(p.configure(probe_params()));
+  ASSERT_TRUE(p.activate());
+  ASSERT_EQ(p.input_topics().size(), 1u);
+  ASSERT_TRUE(test::wait_until([&] { return w->raw().matched_readers() == 1 && reader_->matched_writers() > 0; }, 10));
+  msg::MagBatch b;
+  b.device_id("u/left");
+  b.samples().push_back(msg::MagSample());
+  ASSERT_TRUE(w->write(b));
+  ASSERT_TRUE(test::wait_until([&] { return outputs() == 1; }, 10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_EQ(outputs(), 1u);
+  EXPECT_EQ(p.snapshot().received, 1u);
+  std::lock_guard<std::mutex> lock(m_);
+  EXPECT_EQ(outputs_[0].heading_deg(), 1.0f);
+}
+
+TEST_F(Lifecycle, DurableInputPublishedBeforeActivationArrives) {
+  // A calibration published while the heading stage is configured but not
+  // yet active (another plugin restoring it) must reach it once active.
+  auto cal = dds::TypedWriter<msg::Calibration>::create(*ctx_, "t/calibration");
+  auto imu = dds::TypedWriter<msg::ImuBatch>::create(*ctx_, "t/raw/imu");
+  auto mag = dds::TypedWriter<msg::MagBatch>::create(*ctx_, "t/raw/mag");
+  ASSERT_TRUE(cal && imu && mag);
+  auto lib = PluginLibrary::open(test::plugin_dir() + "/libearmag_heading.so");
+  ASSERT_TRUE(lib);
+  HostServices s;
+  s.transport = transport_.get();
+  s.clock = &clock_;
+  s.timers = timers_.get();
+  s.topics = dds::TopicNames("t");
+  PluginInstance heading("h", *lib, s, {});
+  std::vector<std::pair<std::string, std::string>> params;
+  for (uint32_t i = 0; i < (*lib)->table().param_count; ++i)
+    params.emplace_back((*lib)->table().params[i].name, (*lib)->table().params[i].default_value);
+  ASSERT_TRUE(heading.configure(params));
+  msg::Calibration c;
+  c.device_id("u/left");
+  c.version(9);
+  c.state(msg::CALIBRATION_COMMITTED);
+  c.scale_ratio(1.0f);
+  ASSERT_TRUE(cal->write(c));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ASSERT_TRUE(heading.activate());
+  ASSERT_TRUE(test::wait_until([&] {
+    return imu->raw().matched_readers() == 1 && mag->raw().matched_readers() == 1 && reader_->matched_writers() > 0;
+  }, 10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the durable sample's delivery
+  const int64_t t0 = clock_.now_ns();
+  msg::ImuBatch ib;
+  ib.device_id("u/left");
+  msg::ImuSample is;
+  is.sample_time_ns(t0);
+  is.accel_z_mps2(9.81f);
+  ib.samples().push_back(is);
+  ASSERT_TRUE(imu->write(ib));
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  msg::MagBatch mb;
+  mb.device_id("u/left");
+  msg::MagSample ms;
+  ms.sample_time_ns(t0 + 10'000'000);
+  ms.x_ut(19.0f);
+  ms.z_ut(-46.0f);
+  mb.samples().push_back(ms);
+  ASSERT_TRUE(mag->write(mb));
+  ASSERT_TRUE(test::wait_until([&] { return outputs() >= 1; }, 10));
+  std::lock_guard<std::mutex> lock(m_);
+  EXPECT_TRUE(outputs_.back().valid()) << "reason " << outputs_.back().invalid_reason();
+  EXPECT_EQ(outputs_.back().calibration_version(), 9u);
+  heading.shutdown();
+}
+
 TEST_F(Lifecycle, CallbacksAreSerialized) {
   // Eight threads deliver at once, timers fire meanwhile, each callback busy
   // for 50 µs: the probe would notice any overlap.

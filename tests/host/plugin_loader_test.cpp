@@ -62,6 +62,16 @@ TEST(PluginLoader, AllMissingSymbolsInOneMessage) {
                            ": incomplete earmag plugin, missing: activate, on_data, on_timer");
 }
 
+TEST(PluginLoader, BrokenDeclarationsAllReported) {
+  const auto e = load_error(test::test_plugin("bad_declarations"));
+  EXPECT_EQ(e.kind, LoadFailure::kMissingSymbols);
+  EXPECT_EQ(e.message, test::test_plugin("bad_declarations") +
+                           ": incomplete earmag plugin, missing: inputs[0].topic; invalid: "
+                           "params[0] (gain): unknown type 17, params[1] (limit): default '5' is "
+                           "outside the declared range, params[2]: duplicate name 'limit', "
+                           "outputs[0]: unknown type 'earmag::msg::NoSuchType'");
+}
+
 TEST(PluginLoader, RealPluginLoadsWithItsDeclarations) {
   auto lib = PluginLibrary::open(test::plugin_dir() + "/libearmag_heading.so");
   ASSERT_TRUE(lib) << lib.error().message;

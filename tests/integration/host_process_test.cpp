@@ -124,8 +124,9 @@ class HostProcess : public ::testing::Test {
     const int64_t t0 = next_t0_;
     next_t0_ += 1'000'000'000LL;
     msg::ImuBatch imu;
+    const std::string user = device.substr(0, device.find('/'));
     imu.device_id(device);
-    imu.user_id("u1");
+    imu.user_id(user);
     const Eigen::Vector3d up = r.transpose() * Eigen::Vector3d(0, 0, 9.81);
     for (int k = 0; k < 5; ++k) {
       msg::ImuSample s;
@@ -142,7 +143,7 @@ class HostProcess : public ::testing::Test {
     raw += kOffset;
     msg::MagBatch mag;
     mag.device_id(device);
-    mag.user_id("u1");
+    mag.user_id(user);
     mag.packet_sequence(seq);
     std::vector<int64_t> times;
     for (int k = 0; k < 4; ++k) {

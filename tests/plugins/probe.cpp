@@ -51,6 +51,13 @@ class Probe : public earmag::sdk::Plugin {
     out_.publish(h);  // must be suppressed: not active yet
   }
 
+  void on_deactivate() override {
+    earmag::msg::Heading h;
+    h.device_id("probe/left");
+    h.user_id(label_ + ":deactivate");
+    out_.publish(h);  // must be suppressed: no longer active
+  }
+
  private:
   void enter() {
     if (busy_.exchange(true)) concurrent_ = true;

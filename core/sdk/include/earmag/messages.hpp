@@ -45,6 +45,14 @@ EARMAG_MSG_TRAIT(GroundTruth);
 EARMAG_MSG_TRAIT(Diagnostics);
 #undef EARMAG_MSG_TRAIT
 
+// Sequence bounds of the IDL, which the generated code does not enforce on
+// decode (idl/sensors.idl, idl/diagnostics.idl).
+inline bool within_sequence_bounds(const msg::MagBatch& m) { return m.samples().size() <= 32; }
+inline bool within_sequence_bounds(const msg::ImuBatch& m) { return m.samples().size() <= 32; }
+inline bool within_sequence_bounds(const msg::Diagnostics& m) { return m.rejected().size() <= 32; }
+template <typename T>
+bool within_sequence_bounds(const T&) { return true; }
+
 // Serializes msg as XCDR1 with the encapsulation header into out (resized).
 template <typename T>
 void cdr_encode(const T& msg, std::vector<uint8_t>& out) {
@@ -65,10 +73,12 @@ std::vector<uint8_t> cdr_encode(const T& msg) {
 }
 
 // Deserializes CDR bytes (with encapsulation header). Returns false, leaving
-// msg unspecified, when the bytes are truncated or malformed.
+// msg unspecified, when the bytes are truncated or malformed, or break the
+// IDL's bounds: a string longer than its bound (the generated code would cut
+// it silently), a sequence longer than its bound, or trailing bytes.
 template <typename T>
 bool cdr_decode(const uint8_t* data, size_t size, T& msg) {
-  if (data == nullptr || size < 4) return false;
+  if (data == nullptr || size < 4 || size > T::getMaxCdrSerializedSize() + 4) return false;
   // Fast CDR reads through a non-const buffer but does not write to it.
   eprosima::fastcdr::FastBuffer buffer(const_cast<char*>(reinterpret_cast<const char*>(data)), size);
   eprosima::fastcdr::Cdr deser(buffer, eprosima::fastcdr::Cdr::DEFAULT_ENDIAN,
@@ -78,10 +88,16 @@ bool cdr_decode(const uint8_t* data, size_t size, T& msg) {
     msg.deserialize(deser);
   } catch (const eprosima::fastcdr::exception::Exception&) {
     return false;
-  } catch (const std::exception&) {  // e.g. a bounded sequence longer than its bound
+  } catch (const std::exception&) {
     return false;
   }
-  return true;
+  // Re-measuring the decoded message catches what decoding let through: a
+  // truncated string or an over-long sequence changes the size. Up to 3 bytes
+  // of final alignment padding are allowed (other DDS vendors add them).
+  const size_t consumed = deser.getSerializedDataLength();
+  const size_t expected = T::getCdrSerializedSize(msg) + 4;
+  if (consumed != expected || size - consumed > 3) return false;
+  return within_sequence_bounds(msg);
 }
 
 }  // namespace earmag::sdk

@@ -215,6 +215,11 @@ earmag_plugin_v1 make_table(const char* name, const char* version, const char* d
   t.outputs = outputs;
   t.output_count = output_count;
   t.create = [](const earmag_host_api* host) noexcept -> void* {
+    // A host of another ABI, or one whose table is shorter than ours, cannot be
+    // called safely; refuse before touching it further.
+    if (host == nullptr || host->abi_version != EARMAG_PLUGIN_ABI_VERSION ||
+        host->struct_size < sizeof(earmag_host_api))
+      return nullptr;
     try {
       auto inst = std::make_unique<Instance>(host);
       inst->plugin = std::make_unique<P>();
@@ -278,6 +283,6 @@ constexpr uint32_t count_of(std::nullptr_t) { return 0; }
     static const earmag_plugin_v1 table = d::make_table<PluginClass>(                       \
         name, version, description, d::data_of(params), d::count_of(params),               \
         d::data_of(inputs), d::count_of(inputs), d::data_of(outputs), d::count_of(outputs)); \
-    (void)host_abi_version; /* the host checks table.abi_version */                         \
-    return &table;                                                                           \
+    /* A host of another ABI gets nothing; it reports the mismatch. */                       \
+    return host_abi_version == EARMAG_PLUGIN_ABI_VERSION ? &table : nullptr;                 \
   }

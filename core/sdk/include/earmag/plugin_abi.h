@@ -58,7 +58,7 @@ typedef enum earmag_param_type {
  * configuration errors naming file and line. */
 typedef struct earmag_param_decl {
   const char* name;
-  earmag_param_type type;
+  uint32_t type;             /* an earmag_param_type; a fixed-size field, whatever the enum size */
   const char* default_value; /* textual: "true", "42", "0.5", "text" */
   double min_value;          /* numeric types only; ignored when min > max */
   double max_value;

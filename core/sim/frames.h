@@ -1,0 +1,47 @@
+// The simulator's rotation and heading conventions, in one place.
+//
+// World frame: x magnetic north, y west, z up. Body frames: FLU (x forward,
+// y left, z up). An orientation given as heading (clockwise from north),
+// pitch (nose up) and roll (right ear down), all in degrees, is the rotation
+// Rz(-heading) Ry(-pitch) Rx(roll), which maps body vectors into the world
+// frame (the demo world's convention, docs/conventions.md). The same form
+// gives a bud's mounting on the head and the phone's attitude.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <cmath>
+
+namespace earmag::sim {
+
+inline constexpr double kDegToRad = M_PI / 180.0;
+inline constexpr double kRadToDeg = 180.0 / M_PI;
+
+inline double wrap360(double deg) {
+  const double w = std::fmod(deg, 360.0);
+  return w < 0.0 ? w + 360.0 : w;
+}
+
+// Wrapped to (-180, 180].
+inline double wrap180(double deg) {
+  const double w = wrap360(deg);
+  return w > 180.0 ? w - 360.0 : w;
+}
+
+inline Eigen::Matrix3d rotation_hpr(double heading_deg, double pitch_deg, double roll_deg) {
+  const double a = -heading_deg * kDegToRad, b = -pitch_deg * kDegToRad, c = roll_deg * kDegToRad;
+  const double ca = std::cos(a), sa = std::sin(a), cb = std::cos(b), sb = std::sin(b);
+  const double cc = std::cos(c), sc = std::sin(c);
+  Eigen::Matrix3d r;
+  r << ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc,  //
+      sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc,   //
+      -sb, cb * sc, cb * cc;
+  return r;
+}
+
+// Heading of a body's x axis (clockwise from north; east is -y), [0, 360).
+inline double heading_of(const Eigen::Matrix3d& body_to_world) {
+  return wrap360(std::atan2(-body_to_world(1, 0), body_to_world(0, 0)) * kRadToDeg);
+}
+
+}  // namespace earmag::sim

@@ -1,0 +1,6 @@
+host:
+  profile_file: ../../../deploy/profiles/udp_loopback.xml
+plugins:
+  - plugin: heading
+    remap:
+      raw/mgg: bridge/raw/mag
