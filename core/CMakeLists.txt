@@ -39,3 +39,9 @@ target_link_libraries(earmag_host PUBLIC earmag_dds earmag_config spdlog::spdlog
   Threads::Threads ${CMAKE_DL_LIBS} PRIVATE earmag_warnings)
 
 add_subdirectory(cli)
+
+# Recordings: earmag topics onto MCAP channels with omgidl schemas.
+add_library(earmag_recording STATIC recording/recording_writer.cpp)
+target_include_directories(earmag_recording PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(earmag_recording PUBLIC earmag_mcap earmag_msgs_catalog earmag_idl_text
+  PRIVATE earmag_warnings)

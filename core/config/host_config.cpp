@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -170,7 +171,13 @@ std::vector<std::string> default_plugin_search_path() {
     dirs.push_back((fs::path(exe) / ".." / "plugins").lexically_normal().string());
   }
   if (std::string(EARMAG_BUILD_PLUGIN_DIR).size() > 0) dirs.push_back(EARMAG_BUILD_PLUGIN_DIR);
-  return dirs;
+  // The build tree is both <exe>/../plugins and the compiled-in directory: list each once.
+  std::vector<std::string> unique;
+  for (const auto& d : dirs) {
+    const std::string norm = fs::path(d).lexically_normal().string();
+    if (std::find(unique.begin(), unique.end(), norm) == unique.end()) unique.push_back(norm);
+  }
+  return unique;
 }
 
 Result<std::string> find_plugin_library(const std::string& plugin, const std::string& base_dir,

@@ -109,9 +109,11 @@ Scenario small_angles_preset() {
   s.head.max_yaw_deg = 10.0;  // stay within a few degrees of the start
   s.head.dips.rate_per_min = 0.0;
   s.head.wander = WanderParams{1.0, 1.0, 0.0};
-  // chosen to reproduce Fig. 8's uncalibrated error at this heading (see sim_test).
+  // chosen: offsets of ~10-14 uT across the horizontal field (19.2 uT at
+  // Cambridge) turn the uncalibrated heading ~30 deg at this heading, the
+  // left bud one way and the right the other (measured in sim_test).
   s.buds.left.offset_ut = Vec3{-4.0, -13.0, 8.0};
-  s.buds.right.offset_ut = Vec3{-11.0, -9.0, -6.0};
+  s.buds.right.offset_ut = Vec3{8.0, -10.0, -4.0};
   s.buds.left.roll_deg = Range{-10.0, -10.0};
   s.buds.right.roll_deg = Range{10.0, 10.0};
   return s;
