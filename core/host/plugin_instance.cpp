@@ -168,10 +168,12 @@ Status PluginInstance::activate() {
     s = lifecycle("activate", table_.activate);
   });
   if (!s) {
-    state_ = msg::PLUGIN_ERROR;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      last_error_ = s.message();
+    }
     ++errors_;
-    std::lock_guard<std::mutex> lock(mutex_);
-    last_error_ = s.message();
+    state_ = msg::PLUGIN_ERROR;
     return s;
   }
   // Only now let samples in: those published while this plugin was configured
@@ -268,12 +270,15 @@ std::vector<std::string> PluginInstance::output_topics() const {
 void PluginInstance::on_callback_failure(const char* what) {
   std::string why = take_pending_error();
   if (why.empty()) why = std::string(what) + " failed without a message";
-  state_ = msg::PLUGIN_ERROR;
+  // The record first, the state last: whoever sees ERROR also sees why.
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    last_error_ = why;
+  }
   ++errors_;
   if (services_.timers != nullptr) services_.timers->remove_owner(this);
   spdlog::error("plugin '{}' ({}) isolated after a failing callback: {}", name_, table_.name, why);
-  std::lock_guard<std::mutex> lock(mutex_);
-  last_error_ = why;
+  state_ = msg::PLUGIN_ERROR;
 }
 
 void PluginInstance::deliver(earmag_handle reader, const std::vector<uint8_t>& cdr,
