@@ -2,6 +2,7 @@
 add_subdirectory(sdk)
 add_subdirectory(wmm)
 add_subdirectory(mcap)
+add_subdirectory(sim)
 
 # Message catalogue and JSON views (host side: needs the DDS type supports).
 add_library(earmag_msgs_catalog STATIC

@@ -16,8 +16,11 @@ add_executable(earmag
   cmd_echo.cpp
   cmd_status.cpp
   cmd_demo.cpp
-  cmd_field.cpp)
+  cmd_field.cpp
+  cmd_sim.cpp
+  cmd_record.cpp)
 target_link_libraries(earmag PRIVATE earmag_host earmag_wmm earmag_util earmag_demo_world
+  earmag_sim earmag_recording
   CLI11::CLI11 earmag_warnings)
 target_compile_definitions(earmag PRIVATE
   EARMAG_VERSION="${PROJECT_VERSION}"

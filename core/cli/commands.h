@@ -12,5 +12,7 @@ void add_echo_command(CLI::App& app, int* exit_code);
 void add_status_command(CLI::App& app, int* exit_code);
 void add_demo_command(CLI::App& app, int* exit_code);
 void add_field_command(CLI::App& app, int* exit_code);
+void add_sim_command(CLI::App& app, int* exit_code);
+void add_record_command(CLI::App& app, int* exit_code);
 
 }  // namespace earmag::cli

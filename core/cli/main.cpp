@@ -38,6 +38,8 @@ int main(int argc, char** argv) {
   add_status_command(app, &exit_code);
   add_demo_command(app, &exit_code);
   add_field_command(app, &exit_code);
+  add_sim_command(app, &exit_code);
+  add_record_command(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -19,7 +19,7 @@ DriftTimeline::DriftTimeline(const std::vector<DriftEvent>& events, DriftDevice 
     if (e.device != side && e.device != DriftDevice::kBoth) continue;
     Change c;
     c.kind = e.kind;
-    c.start_s = e.time_s >= 0.0 ? e.time_s : e.time_fraction * duration_s;
+    c.start_s = e.time_s ? *e.time_s : e.time_fraction.value_or(0.0) * duration_s;
     c.duration_s = e.duration_s;
     c.offset_ut = e.offset_ut ? Eigen::Vector3d((*e.offset_ut)[0], (*e.offset_ut)[1], (*e.offset_ut)[2])
                               : Eigen::Vector3d(e.magnitude_ut * direction);

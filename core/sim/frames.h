@@ -1,4 +1,4 @@
-// The simulator's rotation and heading conventions, in one place.
+// The simulator's rotation and heading conventions (and gravity), in one place.
 //
 // World frame: x magnetic north, y west, z up. Body frames: FLU (x forward,
 // y left, z up). An orientation given as heading (clockwise from north),
@@ -16,6 +16,10 @@ namespace earmag::sim {
 
 inline constexpr double kDegToRad = M_PI / 180.0;
 inline constexpr double kRadToDeg = 180.0 / M_PI;
+
+// Standard gravity, m/s^2 (the conventional value, CGPM 1901): what an
+// accelerometer at rest reads on its up axis.
+inline constexpr double kStandardGravityMps2 = 9.80665;
 
 inline double wrap360(double deg) {
   const double w = std::fmod(deg, 360.0);

@@ -1,7 +1,6 @@
 #include "sim/phone_model.h"
 
 #include "sim/frames.h"
-#include "sim/sensor_model.h"
 
 #include <algorithm>
 #include <cmath>

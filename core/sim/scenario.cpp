@@ -24,6 +24,9 @@ class Validator {
     path_.pop_back();
   }
   void number(const char* key, const double& v, double min, double max) { bounds(key, v, min, max); }
+  void number(const char* key, const std::optional<double>& v, double min, double max) {
+    if (v) bounds(key, *v, min, max);
+  }
   void integer(const char* key, const int& v, int min, int max) { bounds(key, v, min, max); }
   void boolean(const char*, const bool&) {}
   void text(const char*, const std::string&) {}

@@ -168,7 +168,7 @@ struct RadioParams {
   // chosen: BLE delivery 8-25 ms after the last sample of a packet (a
   // connection interval of 7.5-15 ms plus the bridge).
   Range latency_ms{8.0, 25.0};
-  double packet_loss = 0.0;  // chosen: lossless by default; wild presets lose 1 %
+  double packet_loss = 0.0;  // chosen: lossless by default; the wild and adversarial presets lose 0.5-1 %
 };
 
 // ---------------------------------------------------------- radio and audio
@@ -206,14 +206,14 @@ struct AudioSession {
   double start_s = 0.0;
   double duration_s = 0.0;
   AudioKind kind = AudioKind::kMusic;
-  double volume = 0.7;    // 0..1
+  double volume = 0.7;    // 0..1; chosen: a moderate listening level
   double tone_hz = 20.0;  // paper §III-B: e.g. a 20 Hz tone gives a 20 Hz spike
 };
 
 // Streaming switched on and off repeatedly (music on and off in the wild).
 struct AlternatingAudio {
   bool enabled = false;
-  double first_on_s = 20.0;
+  double first_on_s = 20.0;  // chosen: after the first unlocks, so a calibration can exist first
   Range on_s{30.0, 90.0};   // chosen: a few songs
   Range off_s{30.0, 90.0};
   Range volume{0.3, 0.9};   // chosen: quiet to loud listening
@@ -249,7 +249,7 @@ struct UnlockParams {
   double rate_per_min = 2.0;
   double min_spacing_s = 12.0;  // chosen: one interaction ends before the next starts
   double first_s = 5.0;         // chosen: no unlock before the streams have settled
-  std::vector<double> times_s;  // explicit unlock times; when given, rate_per_min is unused
+  std::vector<double> times_s;  // explicit unlock times, min_spacing_s apart; when given, rate_per_min is unused
   // Shares of unlocks that are bad references (exact counts, random order):
   double landscape_share = 0.0;  // phone in landscape: its heading is 90 deg off (paper §IV-C)
   double anomaly_share = 0.0;    // phone in a magnetic anomaly (paper §IV-C data check)
@@ -274,8 +274,8 @@ enum class DriftKind {
 enum class DriftDevice { kLeft, kRight, kBoth };
 
 struct DriftEvent {
-  double time_s = -1.0;         // start; exactly one of time_s / time_fraction is >= 0
-  double time_fraction = -1.0;  // start as a fraction of the run's duration
+  std::optional<double> time_s;         // start, s; exactly one of time_s / time_fraction
+  std::optional<double> time_fraction;  // start as a fraction of the run's duration
   DriftDevice device = DriftDevice::kLeft;
   DriftKind kind = DriftKind::kJump;
   std::optional<Vec3> offset_ut;  // the change, bud frame; or ...

@@ -10,6 +10,7 @@
 // A visitor V provides:
 //   section(key, body)                  a nested map; body() visits its fields
 //   number(key, double&, min, max)      integer(key, int&, min, max)
+//   number(key, std::optional<double>&, min, max)   absent (null) or a number
 //   boolean(key, bool&)                 text(key, std::string&)
 //   range(key, Range&, min, max)        min <= max, both within [min, max]
 //   vec3(key, std::optional<Vec3>&, min, max)
@@ -23,9 +24,19 @@
 
 #include "sim/scenario.h"
 
+#include <algorithm>
 #include <string>
+#include <vector>
 
 namespace earmag::sim {
+
+// True when the values, in any order, are pairwise at least `spacing` apart.
+inline bool spaced_at_least(std::vector<double> values, double spacing) {
+  std::sort(values.begin(), values.end());
+  for (size_t i = 1; i < values.size(); ++i)
+    if (values[i] - values[i - 1] < spacing) return false;
+  return true;
+}
 
 template <class V, class M>
 void describe_yaw_moves(V& v, M& m) {
@@ -197,11 +208,12 @@ void describe(V& v, S& s) {
             "quiet_before_s, so that one interaction ends before the next begins");
     v.check(u.quiet_before_s >= 0.5 * u.head_turn_duration_s && u.quiet_after_s >= 0.5 * u.head_turn_duration_s,
             "quiet_before_s and quiet_after_s must each cover half of head_turn_duration_s");
+    v.check(spaced_at_least(u.times_s, u.min_spacing_s), "times_s must be at least min_spacing_s apart");
   });
 
   v.list("drift", s.drift, [&](auto& e) {
-    v.number("time_s", e.time_s, -1.0, 1e7);
-    v.number("time_fraction", e.time_fraction, -1.0, 1.0);
+    v.number("time_s", e.time_s, 0.0, 1e7);
+    v.number("time_fraction", e.time_fraction, 0.0, 1.0);
     v.choice("device", e.device,
              {{"left", DriftDevice::kLeft}, {"right", DriftDevice::kRight}, {"both", DriftDevice::kBoth}});
     v.choice("kind", e.kind,
@@ -210,7 +222,7 @@ void describe(V& v, S& s) {
     v.number("magnitude_ut", e.magnitude_ut, 0.0, 500.0);
     v.number("duration_s", e.duration_s, 0.0, 1e6);
     v.number("gap_s", e.gap_s, 0.0, 1e5);
-    v.check((e.time_s >= 0.0) != (e.time_fraction >= 0.0),
+    v.check(e.time_s.has_value() != e.time_fraction.has_value(),
             "a drift event needs exactly one of time_s and time_fraction");
     v.check(e.offset_ut.has_value() != (e.magnitude_ut > 0.0),
             "a drift event needs exactly one of offset_ut and magnitude_ut (> 0)");

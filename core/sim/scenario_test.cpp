@@ -111,6 +111,9 @@ TEST(Scenario, ValidateCatchesProgrammaticMistakes) {
   s.phone.interaction_s = Range{3.0, 30.0};  // longer than the unlock spacing
   EXPECT_NE(validate(s).message().find("min_spacing_s"), std::string::npos);
   s = *preset("static");
+  s.unlocks.times_s = {30.0, 10.0, 35.0};  // 30 and 35 are closer than min_spacing_s
+  EXPECT_NE(validate(s).message().find("times_s must be at least min_spacing_s apart"), std::string::npos);
+  s = *preset("static");
   s.head.dips.depth_deg = Range{10.0, 5.0};
   EXPECT_EQ(validate(s).message(), "scenario 'static': head.dips.depth_deg: min must not exceed max");
 }

@@ -12,6 +12,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -49,6 +50,18 @@ class Reader {
 
   void number(const char* key, double& out, double min, double max) {
     if (YAML::Node n = present(key)) set(check_.double_value(n, label(key), min, max), out);
+  }
+  // An optional number: null (or ~) clears it.
+  void number(const char* key, std::optional<double>& out, double min, double max) {
+    YAML::Node n = present(key);
+    if (!n) return;
+    if (n.IsNull()) {
+      out.reset();
+      return;
+    }
+    auto r = check_.double_value(n, label(key), min, max);
+    if (!r) return fail(r.error());
+    out = *r;
   }
   void integer(const char* key, int& out, int min, int max) {
     if (YAML::Node n = present(key)) {
@@ -198,9 +211,14 @@ class Reader {
   Status status_;
 };
 
-// Shortest decimal that reads back to the same double.
+// The shortest decimal that reads back to the same double; integers
+// without an exponent (40, not 4e+01).
 std::string shortest(double v) {
-  char buf[32];
+  char buf[40];
+  if (v == std::floor(v) && std::abs(v) < 1e15) {
+    std::snprintf(buf, sizeof buf, "%.0f", v);
+    return buf;
+  }
   for (int precision = 1; precision <= 17; ++precision) {
     std::snprintf(buf, sizeof buf, "%.*g", precision, v);
     if (std::strtod(buf, nullptr) == v) break;
@@ -220,6 +238,13 @@ class Writer {
     out_ << YAML::EndMap;
   }
   void number(const char* key, double v, double, double) { out_ << YAML::Key << key << YAML::Value << shortest(v); }
+  void number(const char* key, const std::optional<double>& v, double, double) {
+    out_ << YAML::Key << key << YAML::Value;
+    if (v)
+      out_ << shortest(*v);
+    else
+      out_ << YAML::Null;
+  }
   void integer(const char* key, int v, int, int) { out_ << YAML::Key << key << YAML::Value << v; }
   void boolean(const char* key, bool v) { out_ << YAML::Key << key << YAML::Value << v; }
   void text(const char* key, const std::string& v) {

@@ -80,8 +80,4 @@ class BudSensor {
   Eigen::Vector3d field_world_ut_;
 };
 
-// Standard gravity, m/s^2 (the conventional value, CGPM 1901); the
-// accelerometer at rest reads it on the up axis.
-inline constexpr double kStandardGravityMps2 = 9.80665;
-
 }  // namespace earmag::sim

@@ -2,7 +2,6 @@
 // physics shows what the paper measured (uncalibrated error, interference
 // build-up and recovery, unlock alignment, bad-unlock shares, drift).
 #include "sim/frames.h"
-#include "sim/sensor_model.h"
 #include "sim/simulator.h"
 
 #include "earmag/messages.hpp"
@@ -333,7 +332,14 @@ TEST(Simulator, UnlockPhoneHeadingsTrackTheHeadHeading) {
 TEST(Simulator, AdversarialBadUnlocksOccurAtTheConfiguredShares) {
   const Scenario scenario = *preset("adversarial");
   const UnlockParams& u = scenario.unlocks;
-  const auto msgs = run("adversarial", 3600.0, 4);
+  SimOptions o;
+  o.seed = 4;
+  o.duration_s = 3600.0;
+  auto sim = Simulator::create(scenario, o);
+  ASSERT_TRUE(sim.ok());
+  std::vector<OutMessage> msgs;
+  for (OutMessage m; sim->next(&m);) msgs.push_back(m);
+  const std::vector<UnlockTruth> answers = sim->unlock_truth();
   const TruthTrack head = truth_by_entity(msgs).at("u0/head");
   const auto states = decode_all<msg::PhoneState>(msgs, "phone/state");
   size_t n = 0, landscape = 0, anomaly = 0, turning = 0, state_i = 0;
@@ -357,7 +363,17 @@ TEST(Simulator, AdversarialBadUnlocksOccurAtTheConfiguredShares) {
     anomaly += is_anomaly;
     turning += is_turning;
     EXPECT_LE(is_landscape + is_anomaly + is_turning, 1);
+    // The answer key agrees with what the data shows.
+    ASSERT_LT(n - 1, answers.size());
+    const UnlockTruth& a = answers[n - 1];
+    EXPECT_EQ(a.time_ns, e.sample_time_ns());
+    const UnlockKind seen = is_landscape ? UnlockKind::kLandscape
+                            : is_anomaly ? UnlockKind::kAnomaly
+                            : is_turning ? UnlockKind::kHeadTurn
+                                         : UnlockKind::kNormal;
+    EXPECT_EQ(a.kind, seen) << seconds(a.time_ns);
   }
+  EXPECT_EQ(answers.size(), n);
   ASSERT_GT(n, 150u);  // 3 a minute for an hour
   const double tolerance = 1.0 / static_cast<double>(n) + 1e-9;
   EXPECT_NEAR(static_cast<double>(landscape) / static_cast<double>(n), u.landscape_share, tolerance);

@@ -26,6 +26,7 @@
 #pragma once
 
 #include "sim/scenario.h"
+#include "sim/unlock_plan.h"
 #include "util/result.h"
 
 #include <Eigen/Core>
@@ -51,6 +52,15 @@ struct SimOptions {
   int64_t start_time_ns = kDefaultStartTimeNs;
 };
 
+// What an unlock really was: the answer key for reference checks (the
+// messages only show what a phone would report).
+struct UnlockTruth {
+  std::string user_id;
+  int64_t time_ns = 0;                 // the PHONE_UNLOCK event's sample time
+  UnlockKind kind = UnlockKind::kNormal;
+  double facing_heading_deg = 0.0;     // where the held phone points (head heading + alignment error)
+};
+
 struct OutMessage {
   std::string topic;      // logical topic: "raw/mag", "raw/imu", "phone/state", "phone/event", "truth"
   std::string type_name;  // "earmag::msg::MagBatch", ...
@@ -70,6 +80,9 @@ class Simulator {
 
   // The next message in publication order; false when the run is over.
   bool next(OutMessage* out);
+
+  // Every unlock of every user, in user then time order.
+  std::vector<UnlockTruth> unlock_truth() const;
 
   // The Earth's field used, north-west-up, uT (WMM H and Z).
   const Eigen::Vector3d& field_world_ut() const;

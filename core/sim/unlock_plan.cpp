@@ -8,7 +8,8 @@ namespace {
 
 std::vector<double> unlock_times(const UnlockParams& u, double duration_s, Rng& rng) {
   std::vector<double> times;
-  // The last unlock leaves room for its quiet window inside the run.
+  // The last unlock leaves room for its quiet window inside the run, and a
+  // second of data after it.
   const double last = duration_s - u.quiet_after_s - 1.0;
   if (!u.times_s.empty()) {
     for (double t : u.times_s)
@@ -72,9 +73,6 @@ std::vector<PlannedUnlock> plan_unlocks(const UnlockParams& u, const PhoneParams
       p.turn_delta_deg = side * turn;
     }
   }
-  // Explicit times may be closer than an interaction: end each interaction
-  // before the next one's screen comes on.
-  for (size_t i = 0; i + 1 < n; ++i) plan[i].end_s = std::min(plan[i].end_s, plan[i + 1].screen_on_s - 0.1);
   return plan;
 }
 

@@ -1,0 +1,169 @@
+// `earmag sim`: the physically grounded simulator (docs/simulation.md), to a
+// recording (MCAP) and/or live on DDS at real time or N×.
+#include "cli/commands.h"
+#include "cli/common.h"
+#include "cli/exit_codes.h"
+#include "cli/signals.h"
+#include "dds/dds_context.h"
+#include "recording/recording_writer.h"
+#include "sim/scenario.h"
+#include "sim/simulator.h"
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <optional>
+#include <thread>
+
+namespace earmag::cli {
+namespace {
+using Clock = std::chrono::steady_clock;
+
+struct SimCliOptions {
+  DdsOptions dds;
+  std::string scenario = "small-angles";
+  sim::SimOptions sim;
+  std::string out;
+  bool live = false;
+  double rate = 1.0;  // live pacing: 1 = real time, 10 = ten times faster, 0 = as fast as possible
+  bool print_scenario = false;
+  bool quiet = false;
+};
+
+int simulate(SimCliOptions o) {
+  auto scenario = sim::resolve_scenario(o.scenario);
+  if (!scenario) {
+    std::cerr << "earmag sim: " << scenario.error().message << "\n";
+    return kExitUsage;
+  }
+  if (o.print_scenario) {
+    std::cout << sim::scenario_to_yaml(*scenario);
+    return kExitOk;
+  }
+  if (o.out.empty() && !o.live) {
+    std::cerr << "earmag sim: nothing to do: give --out FILE and/or --live\n";
+    return kExitUsage;
+  }
+  auto simulator = sim::Simulator::create(*scenario, o.sim);
+  if (!simulator) {
+    std::cerr << "earmag sim: " << simulator.error().message << "\n";
+    return kExitUsage;
+  }
+
+  std::optional<recording::RecordingWriter> rec;
+  if (!o.out.empty()) {
+    auto w = recording::RecordingWriter::open(o.out, "earmag sim", o.dds.topic_namespace);
+    if (!w) {
+      std::cerr << "earmag sim: " << w.error().message << "\n";
+      return kExitFailure;
+    }
+    rec.emplace(std::move(*w));
+  }
+  std::unique_ptr<dds::DdsContext> ctx;
+  std::map<std::string, std::unique_ptr<dds::DdsWriter>> writers;
+  if (o.live) {
+    auto c = dds::DdsContext::create(o.dds.participant("earmag sim"));
+    if (!c) {
+      std::cerr << "earmag sim: " << c.error().message << "\n";
+      return kExitDds;
+    }
+    ctx = std::move(*c);
+  }
+
+  const auto wall_start = Clock::now();
+  auto next_progress = wall_start + std::chrono::seconds(1);
+  sim::OutMessage m;
+  int64_t t0 = -1;
+  uint64_t count = 0;
+  bool interrupted = false;
+  while (simulator->next(&m)) {
+    if (t0 < 0) t0 = m.log_time_ns;
+    const double sim_s = static_cast<double>(m.log_time_ns - t0) * 1e-9;
+    if (rec) {
+      if (Status s = rec->write(m.topic, m.type_name, static_cast<uint64_t>(m.log_time_ns),
+                                static_cast<uint64_t>(m.log_time_ns), m.cdr);
+          !s) {
+        std::cerr << "earmag sim: " << s.message() << "\n";
+        return kExitFailure;
+      }
+    }
+    if (ctx) {
+      if (o.rate > 0)
+        std::this_thread::sleep_until(wall_start + std::chrono::duration_cast<Clock::duration>(
+                                                       std::chrono::duration<double>(sim_s / o.rate)));
+      auto it = writers.find(m.topic);
+      if (it == writers.end()) {
+        auto w = ctx->create_writer(o.dds.topics().resolve(m.topic), m.type_name);
+        if (!w) {
+          std::cerr << "earmag sim: " << w.error().message << "\n";
+          return kExitDds;
+        }
+        it = writers.emplace(m.topic, std::move(*w)).first;
+      }
+      (void)it->second->write(m.cdr.data(), m.cdr.size());  // best effort, as a bridge
+    }
+    ++count;
+    if ((count & 1023) == 0 || ctx) {
+      const auto now = Clock::now();
+      if (now >= next_progress) {
+        next_progress = now + std::chrono::seconds(1);
+        if (!o.quiet)
+          std::fprintf(stderr, "\rearmag sim: %7.1f / %.0f s simulated, %llu messages", sim_s,
+                       o.sim.duration_s, static_cast<unsigned long long>(count));
+        if (poll_stop() != 0) {
+          interrupted = true;
+          break;
+        }
+      }
+    }
+  }
+  writers.clear();
+  ctx.reset();
+  const double wall = std::chrono::duration<double>(Clock::now() - wall_start).count();
+  if (!o.quiet) std::fprintf(stderr, "\r%70s\r", "");
+  if (rec) {
+    const auto per_topic = rec->per_topic();
+    if (Status s = rec->close(); !s) {
+      std::cerr << "earmag sim: " << s.message() << "\n";
+      return kExitFailure;
+    }
+    std::printf("earmag sim: wrote %s: %llu messages in %.2f s wall\n", o.out.c_str(),
+                static_cast<unsigned long long>(count), wall);
+    for (const auto& [topic, n] : per_topic)
+      std::printf("  %-14s %10llu\n", topic.c_str(), static_cast<unsigned long long>(n));
+  } else {
+    std::printf("earmag sim: published %llu messages in %.2f s wall\n",
+                static_cast<unsigned long long>(count), wall);
+  }
+  return interrupted ? kExitInterrupted : kExitOk;
+}
+
+}  // namespace
+
+void add_sim_command(CLI::App& app, int* exit_code) {
+  auto o = std::make_shared<SimCliOptions>();
+  CLI::App* cmd = app.add_subcommand("sim", "Simulate users with two earbuds and a phone (docs/simulation.md)");
+  cmd->add_option("--scenario", o->scenario,
+                  "preset (static, small-angles, large-angles, wild-indoor, wild-outdoor, "
+                  "interference, adversarial) or a scenario YAML file")
+      ->capture_default_str();
+  cmd->add_option("--seed", o->sim.seed, "random seed: same seed, same bytes")->capture_default_str();
+  cmd->add_option("--duration", o->sim.duration_s, "simulated seconds")->check(CLI::Range(0.1, 86400.0))->capture_default_str();
+  cmd->add_option("--lat", o->sim.latitude_deg, "latitude, degrees north")->check(CLI::Range(-90.0, 90.0))->capture_default_str();
+  cmd->add_option("--lon", o->sim.longitude_deg, "longitude, degrees east")->check(CLI::Range(-180.0, 360.0))->capture_default_str();
+  cmd->add_option("--alt-km", o->sim.altitude_km, "altitude above the ellipsoid, km");
+  cmd->add_option("--date", o->sim.decimal_year, "decimal year for the field (2025.0-2030.0)")->capture_default_str();
+  cmd->add_option("--users", o->sim.users, "users (ids u0, u1, ...)")->check(CLI::Range(1, 10000))->capture_default_str();
+  cmd->add_option("--out", o->out, "write an MCAP recording here");
+  cmd->add_flag("--live", o->live, "publish on DDS");
+  cmd->add_option("--rate", o->rate, "live pacing: 1 real time, N times faster, 0 as fast as possible")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  cmd->add_flag("--print-scenario", o->print_scenario, "print the resolved scenario as YAML and exit");
+  cmd->add_flag("-q,--quiet", o->quiet, "no progress line");
+  add_dds_options(*cmd, o->dds);
+  cmd->callback([o, exit_code] { *exit_code = simulate(*o); });
+}
+
+}  // namespace earmag::cli
