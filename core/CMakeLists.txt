@@ -46,3 +46,8 @@ add_library(earmag_recording STATIC recording/recording_writer.cpp)
 target_include_directories(earmag_recording PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_recording PUBLIC earmag_mcap earmag_msgs_catalog earmag_idl_text
   PRIVATE earmag_warnings)
+
+# SVG charts for docs and reports.
+add_library(earmag_plot STATIC plot/svg_plot.cpp)
+target_include_directories(earmag_plot PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(earmag_plot PRIVATE earmag_warnings)

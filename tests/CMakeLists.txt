@@ -17,7 +17,10 @@ earmag_add_gtest(NAME host_process_test SOURCES integration/host_process_test.cp
 earmag_add_gtest(NAME cli_test SOURCES cli/cli_test.cpp
   LIBS earmag_host earmag_util earmag_test_support LABELS "dds;process")
 
+earmag_add_gtest(NAME sim_record_test SOURCES cli/sim_record_test.cpp
+  LIBS earmag_mcap earmag_msgs_catalog earmag_util earmag_test_support LABELS "dds;process")
+
 # The tests load the test plugins and run the earmag binary: build them first.
-foreach(t config_errors_test plugin_loader_test lifecycle_test host_process_test cli_test)
+foreach(t config_errors_test plugin_loader_test lifecycle_test host_process_test cli_test sim_record_test)
   add_dependencies(${t} earmag_test_plugins earmag_heading earmag)
 endforeach()

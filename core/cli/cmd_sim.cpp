@@ -4,6 +4,7 @@
 #include "cli/common.h"
 #include "cli/exit_codes.h"
 #include "cli/signals.h"
+#include "cli/sim_plot.h"
 #include "dds/dds_context.h"
 #include "recording/recording_writer.h"
 #include "sim/scenario.h"
@@ -30,6 +31,9 @@ struct SimCliOptions {
   double rate = 1.0;  // live pacing: 1 = real time, 10 = ten times faster, 0 = as fast as possible
   bool print_scenario = false;
   bool quiet = false;
+  std::string plot;           // SVG of one bud's headings and field
+  std::string plot_device = "u0/left";
+  double plot_seconds = 120;
 };
 
 int simulate(SimCliOptions o) {
@@ -42,8 +46,8 @@ int simulate(SimCliOptions o) {
     std::cout << sim::scenario_to_yaml(*scenario);
     return kExitOk;
   }
-  if (o.out.empty() && !o.live) {
-    std::cerr << "earmag sim: nothing to do: give --out FILE and/or --live\n";
+  if (o.out.empty() && !o.live && o.plot.empty()) {
+    std::cerr << "earmag sim: nothing to do: give --out FILE, --live and/or --plot FILE.svg\n";
     return kExitUsage;
   }
   auto simulator = sim::Simulator::create(*scenario, o.sim);
@@ -74,6 +78,8 @@ int simulate(SimCliOptions o) {
 
   const auto wall_start = Clock::now();
   auto next_progress = wall_start + std::chrono::seconds(1);
+  std::optional<SimPlot> plot;
+  if (!o.plot.empty()) plot.emplace(o.plot_device, o.plot_seconds);
   sim::OutMessage m;
   int64_t t0 = -1;
   uint64_t count = 0;
@@ -81,6 +87,7 @@ int simulate(SimCliOptions o) {
   while (simulator->next(&m)) {
     if (t0 < 0) t0 = m.log_time_ns;
     const double sim_s = static_cast<double>(m.log_time_ns - t0) * 1e-9;
+    if (plot) plot->observe(m);
     if (rec) {
       if (Status s = rec->write(m.topic, m.type_name, static_cast<uint64_t>(m.log_time_ns),
                                 static_cast<uint64_t>(m.log_time_ns), m.cdr);
@@ -123,6 +130,15 @@ int simulate(SimCliOptions o) {
   ctx.reset();
   const double wall = std::chrono::duration<double>(Clock::now() - wall_start).count();
   if (!o.quiet) std::fprintf(stderr, "\r%70s\r", "");
+  if (plot) {
+    if (Status s = plot->write(o.plot, "earmag sim --scenario " + o.scenario + " --seed " +
+                                           std::to_string(o.sim.seed) + ": " + o.plot_device);
+        !s) {
+      std::cerr << "earmag sim: " << s.message() << "\n";
+      return kExitFailure;
+    }
+    std::printf("earmag sim: plot of %s written to %s\n", o.plot_device.c_str(), o.plot.c_str());
+  }
   if (rec) {
     const auto per_topic = rec->per_topic();
     if (Status s = rec->close(); !s) {
@@ -134,7 +150,7 @@ int simulate(SimCliOptions o) {
     for (const auto& [topic, n] : per_topic)
       std::printf("  %-14s %10llu\n", topic.c_str(), static_cast<unsigned long long>(n));
   } else {
-    std::printf("earmag sim: published %llu messages in %.2f s wall\n",
+    std::printf(o.live ? "earmag sim: published %llu messages in %.2f s wall\n" : "earmag sim: generated %llu messages in %.2f s wall\n",
                 static_cast<unsigned long long>(count), wall);
   }
   return interrupted ? kExitInterrupted : kExitOk;
@@ -160,6 +176,9 @@ void add_sim_command(CLI::App& app, int* exit_code) {
   cmd->add_flag("--live", o->live, "publish on DDS");
   cmd->add_option("--rate", o->rate, "live pacing: 1 real time, N times faster, 0 as fast as possible")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
+  cmd->add_option("--plot", o->plot, "write an SVG of one bud: headings, raw field, rolling error");
+  cmd->add_option("--plot-device", o->plot_device, "the bud to plot")->capture_default_str();
+  cmd->add_option("--plot-seconds", o->plot_seconds, "how much of the run to plot")->capture_default_str();
   cmd->add_flag("--print-scenario", o->print_scenario, "print the resolved scenario as YAML and exit");
   cmd->add_flag("-q,--quiet", o->quiet, "no progress line");
   add_dds_options(*cmd, o->dds);

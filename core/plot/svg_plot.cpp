@@ -1,0 +1,152 @@
+#include "plot/svg_plot.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <sstream>
+
+namespace earmag::plot {
+namespace {
+
+constexpr int kLeft = 70, kRight = 20, kTop = 40, kGap = 50, kBottom = 45;
+
+std::string esc(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    switch (c) {
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '&': o += "&amp;"; break;
+      default: o += c;
+    }
+  }
+  return o;
+}
+
+std::string num(double v) {
+  if (std::abs(v) < 1e-9) v = 0;  // no "-0.0" tick labels
+  char b[32];
+  std::snprintf(b, sizeof b, "%.1f", v);
+  return b;
+}
+
+// A "nice" tick step for a range: 1, 2 or 5 times a power of ten.
+double tick_step(double range, int target) {
+  const double raw = range / std::max(target, 1);
+  const double p = std::pow(10.0, std::floor(std::log10(raw)));
+  for (double m : {1.0, 2.0, 5.0, 10.0})
+    if (m * p >= raw) return m * p;
+  return 10 * p;
+}
+
+}  // namespace
+
+std::string to_svg(const Figure& f) {
+  double x0 = std::numeric_limits<double>::infinity(), x1 = -x0;
+  for (const auto& p : f.panels)
+    for (const auto& s : p.series)
+      for (const auto& [x, y] : s.points) {
+        x0 = std::min(x0, x);
+        x1 = std::max(x1, x);
+      }
+  if (!(x1 > x0)) {
+    x0 = 0;
+    x1 = 1;
+  }
+  const int plot_w = f.width - kLeft - kRight;
+  const int height = kTop + static_cast<int>(f.panels.size()) * (f.panel_height + kGap) + kBottom - kGap;
+  std::ostringstream o;
+  o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << f.width << "\" height=\"" << height
+    << "\" font-family=\"sans-serif\" font-size=\"12\">\n"
+    << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+    << "<text x=\"" << f.width / 2 << "\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">"
+    << esc(f.title) << "</text>\n";
+  auto sx = [&](double x) { return kLeft + (x - x0) / (x1 - x0) * plot_w; };
+  for (size_t pi = 0; pi < f.panels.size(); ++pi) {
+    const Panel& p = f.panels[pi];
+    const int top = kTop + static_cast<int>(pi) * (f.panel_height + kGap);
+    double y0 = p.y_min, y1 = p.y_max;
+    if (!(y1 > y0)) {
+      y0 = std::numeric_limits<double>::infinity();
+      y1 = -y0;
+      for (const auto& s : p.series)
+        for (const auto& [x, y] : s.points)
+          if (std::isfinite(y)) {
+            y0 = std::min(y0, y);
+            y1 = std::max(y1, y);
+          }
+      if (!(y1 > y0)) {
+        y0 = 0;
+        y1 = 1;
+      }
+      const double pad = 0.05 * (y1 - y0);
+      y0 -= pad;
+      y1 += pad;
+    }
+    auto sy = [&](double y) { return top + f.panel_height - (y - y0) / (y1 - y0) * f.panel_height; };
+    for (const auto& [a, b] : p.shaded)
+      o << "<rect x=\"" << num(sx(a)) << "\" y=\"" << top << "\" width=\"" << num(sx(b) - sx(a))
+        << "\" height=\"" << f.panel_height << "\" fill=\"#2ca02c\" fill-opacity=\"0.12\"/>\n";
+    // Axes and ticks.
+    o << "<rect x=\"" << kLeft << "\" y=\"" << top << "\" width=\"" << plot_w << "\" height=\""
+      << f.panel_height << "\" fill=\"none\" stroke=\"#444\"/>\n";
+    const double ys = tick_step(y1 - y0, 5);
+    for (double y = std::ceil(y0 / ys) * ys; y <= y1; y += ys)
+      o << "<line x1=\"" << kLeft << "\" x2=\"" << kLeft + plot_w << "\" y1=\"" << num(sy(y))
+        << "\" y2=\"" << num(sy(y)) << "\" stroke=\"#ddd\"/><text x=\"" << kLeft - 6 << "\" y=\""
+        << num(sy(y) + 4) << "\" text-anchor=\"end\">" << num(y) << "</text>\n";
+    const double xs = tick_step(x1 - x0, 10);
+    for (double x = std::ceil(x0 / xs) * xs; x <= x1; x += xs)
+      o << "<text x=\"" << num(sx(x)) << "\" y=\"" << top + f.panel_height + 16
+        << "\" text-anchor=\"middle\">" << num(x) << "</text>\n";
+    o << "<text transform=\"translate(16," << top + f.panel_height / 2 << ") rotate(-90)\" "
+      << "text-anchor=\"middle\">" << esc(p.y_label) << "</text>\n";
+    // Series.
+    int legend_x = kLeft + 8;
+    for (const auto& s : p.series) {
+      if (s.dots) {
+        o << "<g fill=\"" << s.color << "\">";
+        for (const auto& [x, y] : s.points)
+          if (std::isfinite(y) && y >= y0 && y <= y1)
+            o << "<circle cx=\"" << num(sx(x)) << "\" cy=\"" << num(sy(y)) << "\" r=\"1.2\"/>";
+        o << "</g>\n";
+      } else {
+        o << "<path fill=\"none\" stroke=\"" << s.color << "\" stroke-width=\"1.3\" d=\"";
+        bool pen = false;
+        for (const auto& [x, y] : s.points) {
+          if (!std::isfinite(y)) {
+            pen = false;
+            continue;
+          }
+          o << (pen ? "L" : "M") << num(sx(x)) << " " << num(sy(std::clamp(y, y0, y1))) << " ";
+          pen = true;
+        }
+        o << "\"/>\n";
+      }
+      o << "<rect x=\"" << legend_x << "\" y=\"" << top + 8 << "\" width=\"12\" height=\"4\" fill=\""
+        << s.color << "\"/><text x=\"" << legend_x + 16 << "\" y=\"" << top + 14 << "\">"
+        << esc(s.label) << "</text>\n";
+      legend_x += 28 + 8 * static_cast<int>(s.label.size());
+    }
+    if (!p.shaded.empty() && !p.shaded_label.empty())
+      o << "<rect x=\"" << legend_x << "\" y=\"" << top + 6 << "\" width=\"12\" height=\"8\" fill=\"#2ca02c\" "
+        << "fill-opacity=\"0.3\"/><text x=\"" << legend_x + 16 << "\" y=\"" << top + 14 << "\">"
+        << esc(p.shaded_label) << "</text>\n";
+  }
+  o << "<text x=\"" << kLeft + plot_w / 2 << "\" y=\"" << height - 8 << "\" text-anchor=\"middle\">"
+    << esc(f.x_label) << "</text>\n</svg>\n";
+  return o.str();
+}
+
+Status write_svg(const Figure& figure, const std::string& path) {
+  std::ofstream out(path);
+  if (!out) return make_error(path + ": cannot open for writing");
+  out << to_svg(figure);
+  out.close();
+  if (!out) return make_error(path + ": write failed");
+  return Status::Ok();
+}
+
+}  // namespace earmag::plot
