@@ -51,3 +51,11 @@ target_link_libraries(earmag_recording PUBLIC earmag_mcap earmag_msgs_catalog ea
 add_library(earmag_plot STATIC plot/svg_plot.cpp)
 target_include_directories(earmag_plot PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_plot PRIVATE earmag_warnings)
+
+# Heading error statistics against ground truth (evaluation protocol).
+add_library(earmag_eval STATIC eval/heading_errors.cpp)
+target_include_directories(earmag_eval PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(earmag_eval PRIVATE earmag_warnings)
+if(EARMAG_BUILD_TESTS)
+  earmag_add_gtest(NAME heading_errors_test SOURCES eval/heading_errors_test.cpp LIBS earmag_eval LABELS unit)
+endif()

@@ -6,6 +6,7 @@
 #include "cli/signals.h"
 #include "cli/sim_plot.h"
 #include "dds/dds_context.h"
+#include "msgs/message_catalog.h"
 #include "recording/recording_writer.h"
 #include "sim/scenario.h"
 #include "sim/simulator.h"
@@ -29,6 +30,7 @@ struct SimCliOptions {
   std::string out;
   bool live = false;
   double rate = 1.0;  // live pacing: 1 = real time, 10 = ten times faster, 0 = as fast as possible
+  int wait_for = 0;   // live: wait for this many readers of raw/mag before the first message
   bool print_scenario = false;
   bool quiet = false;
   std::string plot;           // SVG of one bud's headings and field
@@ -74,6 +76,25 @@ int simulate(SimCliOptions o) {
       return kExitDds;
     }
     ctx = std::move(*c);
+    // Every topic the simulator emits gets its writer up front, so discovery
+    // runs while we wait for subscribers rather than while data is lost.
+    for (const char* topic : {"raw/mag", "raw/imu", "phone/state", "phone/event", "truth"}) {
+      auto w = ctx->create_writer(o.dds.topics().resolve(topic), msgs::type_of_standard_topic(topic));
+      if (!w) {
+        std::cerr << "earmag sim: " << w.error().message << "\n";
+        return kExitDds;
+      }
+      writers.emplace(topic, std::move(*w));
+    }
+    const auto wait_start = Clock::now();
+    while (writers.at("raw/mag")->matched_readers() < o.wait_for) {
+      if (Clock::now() - wait_start > std::chrono::seconds(60)) {
+        std::cerr << "earmag sim: fewer than " << o.wait_for << " readers of raw/mag after 60 s\n";
+        return kExitNoData;
+      }
+      if (poll_stop() != 0) return kExitInterrupted;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
   }
 
   const auto wall_start = Clock::now();
@@ -174,6 +195,8 @@ void add_sim_command(CLI::App& app, int* exit_code) {
   cmd->add_option("--users", o->sim.users, "users (ids u0, u1, ...)")->check(CLI::Range(1, 10000))->capture_default_str();
   cmd->add_option("--out", o->out, "write an MCAP recording here");
   cmd->add_flag("--live", o->live, "publish on DDS");
+  cmd->add_option("--wait-for", o->wait_for, "live: wait for this many readers of raw/mag first")
+      ->check(CLI::Range(0, 1000));
   cmd->add_option("--rate", o->rate, "live pacing: 1 real time, N times faster, 0 as fast as possible")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
   cmd->add_option("--plot", o->plot, "write an SVG of one bud: headings, raw field, rolling error");

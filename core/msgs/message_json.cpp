@@ -124,7 +124,8 @@ nlohmann::json to_json(const msg::Calibration& m) {
           {"offset_y_ut", m.offset_y_ut()}, {"offset_z_ut", m.offset_z_ut()},
           {"scale_ratio", m.scale_ratio()}, {"scale_ratio_estimated", m.scale_ratio_estimated()},
           {"residual_deg", m.residual_deg()}, {"reference_count", m.reference_count()},
-          {"heading_spread_deg", m.heading_spread_deg()}, {"fitter", m.fitter().to_string()},
+          {"heading_spread_deg", m.heading_spread_deg()},
+          {"facing_offset_deg", m.facing_offset_deg()}, {"fitter", m.fitter().to_string()},
           {"reason", m.reason().to_string()}};
 }
 
@@ -138,7 +139,8 @@ nlohmann::json to_json(const msg::CalibrationHealth& m) {
 nlohmann::json to_json(const msg::Heading& m) {
   return {{"device_id", str(m.device_id())}, {"user_id", str(m.user_id())},
           {"sample_time_ns", m.sample_time_ns()}, {"receive_time_ns", m.receive_time_ns()},
-          {"heading_deg", m.heading_deg()}, {"uncertainty_deg", m.uncertainty_deg()},
+          {"heading_deg", m.heading_deg()}, {"facing_heading_deg", m.facing_heading_deg()},
+          {"uncertainty_deg", m.uncertainty_deg()},
           {"valid", m.valid()}, {"invalid_reason", name_of(m.invalid_reason())},
           {"calibration_version", m.calibration_version()}, {"pitch_deg", m.pitch_deg()},
           {"roll_deg", m.roll_deg()}};

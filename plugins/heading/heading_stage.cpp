@@ -193,6 +193,12 @@ msg::Heading HeadingStage::make_heading(const Device& d, const msg::MagBatch& ba
   float heading = static_cast<float>(tc->heading_deg);
   if (heading >= 360.0f) heading = 0.0f;
   h.heading_deg(heading);
+  // The facing direction: the phone references it, fusion fuses it.
+  const double offset = d.calibration && std::isfinite(d.calibration->facing_offset_deg())
+                            ? d.calibration->facing_offset_deg() : 0.0;
+  float facing = static_cast<float>(wrap_360(tc->heading_deg - offset));
+  if (facing >= 360.0f) facing = 0.0f;
+  h.facing_heading_deg(facing);
   h.pitch_deg(static_cast<float>(tc->pitch_deg));
   h.roll_deg(static_cast<float>(tc->roll_deg));
 

@@ -88,6 +88,17 @@ TEST_F(StageTest, CommittedCalibrationRemovesOffsets) {
   EXPECT_LT(out[0].uncertainty_deg(), 5.0f);
 }
 
+TEST_F(StageTest, FacingHeadingRemovesTheMountingYaw) {
+  stage_.on_imu(level_imu("u/left", 0), 0);
+  msg::Calibration c = cal("u/left", 1, msg::CALIBRATION_COMMITTED);
+  c.facing_offset_deg(4.0f);
+  stage_.on_calibration(c, 0);
+  auto out = stage_.on_mag(mag("u/left", 40'000'000, 2), 0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_NEAR(out[0].heading_deg(), 2.0, 1e-3);
+  EXPECT_NEAR(out[0].facing_heading_deg(), 358.0, 1e-3);
+}
+
 TEST_F(StageTest, DroppedCalibrationAndInvalidHealthInvalidate) {
   stage_.on_imu(level_imu("u/left", 0), 0);
   stage_.on_calibration(cal("u/left", 1, msg::CALIBRATION_COMMITTED), 0);

@@ -81,9 +81,8 @@ TEST(Record, LiveSimulationIsRecordedUntilSigint) {
                                  "--topics", "raw/mag,phone/event", "-q"},
                                 dir.path() + "/rec.out", dir.path() + "/rec.err"});
   ASSERT_TRUE(rec);
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // discovery
   auto sim = run_cli({"sim", "--scenario", "small-angles", "--duration", "40", "--live", "--rate", "20",
-                      "--domain", domain, "-q"});
+                      "--wait-for", "1", "--domain", domain, "-q"});
   ASSERT_EQ(sim.exit_code, 0) << sim.err;
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   rec->signal(SIGINT);
