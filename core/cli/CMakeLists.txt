@@ -19,9 +19,11 @@ add_executable(earmag
   cmd_field.cpp
   cmd_sim.cpp
   cmd_record.cpp
-  sim_plot.cpp)
+  cmd_replay.cpp
+  sim_plot.cpp
+  demo_pipeline.cpp)
 target_link_libraries(earmag PRIVATE earmag_host earmag_wmm earmag_util earmag_demo_world
-  earmag_sim earmag_recording earmag_plot earmag_heading_core
+  earmag_sim earmag_recording earmag_plot earmag_heading_core earmag_eval
   CLI11::CLI11 earmag_warnings)
 target_compile_definitions(earmag PRIVATE
   EARMAG_VERSION="${PROJECT_VERSION}"

@@ -8,6 +8,7 @@
 // uncalibrated error beside it. Exit 0 only if headings arrived and are right.
 #include "cli/commands.h"
 #include "cli/common.h"
+#include "cli/demo_pipeline.h"
 #include "cli/exit_codes.h"
 #include "cli/signals.h"
 #include "demo/demo_world.h"
@@ -267,6 +268,7 @@ int demo(const DemoOptions& o) {
 
 void add_demo_command(CLI::App& app, int* exit_code) {
   auto opts = std::make_shared<DemoOptions>();
+  auto pipeline = std::make_shared<PipelineDemoOptions>();
   CLI::App* cmd = app.add_subcommand(
       "demo", "Run the main job on the embedded default: a simulated user with two earbuds, a host over DDS");
   cmd->add_option("--duration", opts->duration_s, "seconds of simulated time (real time)")
@@ -277,8 +279,25 @@ void add_demo_command(CLI::App& app, int* exit_code) {
   cmd->add_option("--max-mean-error", opts->max_mean_error_deg, "fail above this mean error, degrees")
       ->capture_default_str();
   cmd->add_flag("-q,--quiet", opts->quiet, "only the summary");
+  cmd->add_option("--config", pipeline->config,
+                  "run this host config (e.g. deploy/gateway.yaml) against `earmag sim --live` instead");
+  cmd->add_option("--scenario", pipeline->scenario, "with --config: the simulator scenario")->capture_default_str();
+  cmd->add_option("--rate", pipeline->rate, "with --config: simulation speed, x real time")->capture_default_str();
+  cmd->add_option("--max-p95-error", pipeline->max_p95_error_deg, "with --config: fail above this fused p95, degrees")
+      ->capture_default_str();
   add_dds_options(*cmd, opts->dds);
-  cmd->callback([opts, exit_code] { *exit_code = demo(*opts); });
+  cmd->callback([opts, pipeline, cmd, exit_code] {
+    if (pipeline->config.empty()) {
+      *exit_code = demo(*opts);
+      return;
+    }
+    pipeline->dds = opts->dds;
+    pipeline->seed = opts->seed;
+    pipeline->quiet = opts->quiet;
+    pipeline->max_mean_error_deg = opts->max_mean_error_deg;
+    if (cmd->count("--duration") > 0) pipeline->duration_s = opts->duration_s;
+    *exit_code = run_pipeline_demo(*pipeline);
+  });
 }
 
 }  // namespace earmag::cli

@@ -14,5 +14,6 @@ void add_demo_command(CLI::App& app, int* exit_code);
 void add_field_command(CLI::App& app, int* exit_code);
 void add_sim_command(CLI::App& app, int* exit_code);
 void add_record_command(CLI::App& app, int* exit_code);
+void add_replay_command(CLI::App& app, int* exit_code);
 
 }  // namespace earmag::cli

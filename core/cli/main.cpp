@@ -40,6 +40,7 @@ int main(int argc, char** argv) {
   add_field_command(app, &exit_code);
   add_sim_command(app, &exit_code);
   add_record_command(app, &exit_code);
+  add_replay_command(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -98,6 +98,30 @@ TEST(Record, LiveSimulationIsRecordedUntilSigint) {
   EXPECT_NE(test::read_file(dir.path() + "/rec.out").find("messages"), std::string::npos);
 }
 
+TEST(Replay, ARecordingReplayedIsRecordedAgain) {
+  test::TempDir dir;
+  const std::string original = dir.path() + "/orig.mcap", copy = dir.path() + "/copy.mcap";
+  const std::string domain = std::to_string(test::kDomain);
+  ASSERT_EQ(run_cli({"sim", "--scenario", "static", "--duration", "20", "--out", original, "-q"}).exit_code, 0);
+  auto rec = Subprocess::start({{test::earmag_binary(), "record", "--out", copy, "--domain", domain,
+                                 "--namespace", "replayed", "--topics", "phone/event,calibration", "-q"},
+                                dir.path() + "/rec.out", dir.path() + "/rec.err"});
+  ASSERT_TRUE(rec);
+  // Reliable phone events, remapped to another namespace, as fast as possible.
+  auto r = run_cli({"replay", original, "--rate", "0", "--topics", "phone/event", "--wait-for", "1",
+                    "--namespace", "replayed", "--domain", domain, "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  rec->signal(SIGINT);
+  ASSERT_EQ(rec->wait(20), 0);
+  const auto before = decode_all(original);
+  const auto after = decode_all(copy);
+  ASSERT_TRUE(before.count("phone/event"));
+  ASSERT_TRUE(after.count("phone/event"));
+  EXPECT_EQ(after.at("phone/event"), before.at("phone/event"));
+  EXPECT_EQ(run_cli({"replay", original, "--topics", "no/such", "--domain", domain}).exit_code, 2);
+}
+
 TEST(Record, UnknownTopicIsAUsageError) {
   test::TempDir dir;
   auto r = run_cli({"record", "--out", dir.path() + "/x.mcap", "--topics", "raw/magg", "--duration", "1"});
