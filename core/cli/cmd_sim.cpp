@@ -52,6 +52,11 @@ int simulate(SimCliOptions o) {
     std::cerr << "earmag sim: nothing to do: give --out FILE, --live and/or --plot FILE.svg\n";
     return kExitUsage;
   }
+  // Live data must carry live times: every stage checks sample times against
+  // its clock. Recordings keep the fixed epoch, which makes them reproducible.
+  if (o.live)
+    o.sim.start_time_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                              std::chrono::system_clock::now().time_since_epoch()).count();
   auto simulator = sim::Simulator::create(*scenario, o.sim);
   if (!simulator) {
     std::cerr << "earmag sim: " << simulator.error().message << "\n";

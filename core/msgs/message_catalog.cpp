@@ -59,7 +59,7 @@ const std::vector<StandardTopic>& standard_topics() {
   static const std::vector<StandardTopic> topics = {
       {"raw/mag", "earmag::msg::MagBatch", "earbud bridge, simulator, replay", "reference_checks, heading, drift_monitor"},
       {"raw/imu", "earmag::msg::ImuBatch", "earbud bridge, simulator, replay", "reference_checks, heading, drift_monitor"},
-      {"phone/state", "earmag::msg::PhoneState", "phone bridge, simulator, replay", "event detection, reference_checks"},
+      {"phone/state", "earmag::msg::PhoneState", "phone bridge, simulator, replay", "event detection"},
       {"phone/event", "earmag::msg::PhoneEvent", "phone bridge, simulator, replay", "event detection, drift_monitor"},
       {"alignment/candidate", "earmag::msg::AlignmentCandidate", "event detection", "reference_checks"},
       {"calibration/reference", "earmag::msg::CalibrationReference", "reference_checks", "fitting, drift_monitor"},

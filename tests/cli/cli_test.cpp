@@ -96,13 +96,17 @@ TEST_F(Cli, RunForADurationExitsZero) {
 TEST_F(Cli, PluginsListsNameVersionAbiAndPorts) {
   auto r = run_cli({"plugins", "--json", "--dir", test::plugin_dir()});
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  const auto j = nlohmann::json::parse(r.out);
-  ASSERT_EQ(j.size(), 1u);
-  EXPECT_EQ(j[0]["name"], "heading");
-  EXPECT_EQ(j[0]["version"], "1.0.0");
-  EXPECT_EQ(j[0]["abi"], 1);
-  EXPECT_EQ(j[0]["inputs"][0]["topic"], "raw/mag");
-  EXPECT_EQ(j[0]["outputs"][0]["type"], "earmag::msg::Heading");
+  const auto all = nlohmann::json::parse(r.out);
+  nlohmann::json j;
+  for (const auto& p : all) {
+    EXPECT_FALSE(p.contains("error")) << p.dump();  // every installed plugin loads
+    if (p.value("name", "") == "heading") j = p;
+  }
+  ASSERT_FALSE(j.is_null()) << r.out;
+  EXPECT_EQ(j["version"], "1.0.0");
+  EXPECT_EQ(j["abi"], 1);
+  EXPECT_EQ(j["inputs"][0]["topic"], "raw/mag");
+  EXPECT_EQ(j["outputs"][0]["type"], "earmag::msg::Heading");
 
   auto broken = run_cli({"plugins", "--json", "--dir", test::test_plugin_dir()});
   ASSERT_EQ(broken.exit_code, 0);

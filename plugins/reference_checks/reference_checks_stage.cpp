@@ -1,0 +1,541 @@
+#include "reference_checks_stage.h"
+
+#include "wmm/wmm.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <ctime>
+
+namespace earmag::reference_checks {
+namespace {
+
+constexpr double kRadToDeg = 180.0 / M_PI;
+constexpr size_t kDetailMax = 128;  // the IDL bound of CalibrationReference.detail
+const char* const kSides[2] = {"left", "right"};
+
+int64_t to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1e9)); }
+
+bool valid_user_id(const std::string& id) {
+  if (id.empty() || id.size() > 64) return false;
+  for (const char ch : id) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c == '/' || c < 0x21 || c == 0x7f) return false;
+  }
+  return true;
+}
+
+bool plausible(int64_t t_ns, int64_t now_ns, double max_skew_s) {
+  return std::abs(static_cast<double>(t_ns) - static_cast<double>(now_ns)) * 1e-9 <= max_skew_s;
+}
+
+__attribute__((format(printf, 1, 2))) std::string format(const char* fmt, ...) {
+  char buf[256];
+  va_list args;
+  va_start(args, fmt);
+  std::vsnprintf(buf, sizeof buf, fmt, args);
+  va_end(args);
+  return buf;
+}
+
+// Why a stream of the bud has no data for the window, or an empty string:
+// nothing buffered, nothing since before the window, a window older than the
+// buffer, or a gap in the stream spanning the whole window (the bud in its
+// case, or a run of lost packets). Whether the verdict comes at the timeout
+// or when data resume after the gap, the reason is the same.
+template <typename P>
+std::string stream_gap(const SampleRing<P>& ring, const char* name, int64_t start_ns, int64_t end_ns) {
+  if (ring.newest_ns() == INT64_MIN) return format("no %s samples buffered", name);
+  if (ring.newest_ns() < start_ns)
+    return format("no %s samples since %.1f s before the window", name,
+                  static_cast<double>(start_ns - ring.newest_ns()) * 1e-9);
+  if (start_ns <= ring.trimmed_until_ns()) return format("window older than the buffered %s samples", name);
+  const auto& d = ring.samples();
+  auto next = std::lower_bound(d.begin(), d.end(), start_ns, [](const P& p, int64_t t) { return p.time_ns < t; });
+  if (next == d.end() || next->time_ns <= end_ns) return {};  // at least one sample in the window
+  if (next == d.begin())
+    return format("no %s samples in the window, the next %.1f s after it", name,
+                  static_cast<double>(next->time_ns - end_ns) * 1e-9);
+  return format("no %s samples from %.1f s before to %.1f s after the window", name,
+                static_cast<double>(start_ns - (next - 1)->time_ns) * 1e-9,
+                static_cast<double>(next->time_ns - end_ns) * 1e-9);
+}
+
+const char* counter_name(msg::RejectReason r) {
+  switch (r) {
+    case msg::REJECT_NONE: return "reference_none";
+    case msg::REJECT_FIELD_MAGNITUDE: return "reference_field_magnitude";
+    case msg::REJECT_LANDSCAPE: return "reference_landscape";
+    case msg::REJECT_HEAD_MOVEMENT: return "reference_head_movement";
+    case msg::REJECT_TOO_FEW_SAMPLES: return "reference_too_few_samples";
+    case msg::REJECT_RADIO_ACTIVE: return "reference_radio_active";
+    case msg::REJECT_PHONE_ACCURACY: return "reference_phone_accuracy";
+    case msg::REJECT_INVALID_INPUT: return "reference_invalid_input";
+    case msg::REJECT_STALE: return "reference_stale";
+    case msg::REJECT_OTHER: return "reference_other";
+  }
+  return "reference_other";
+}
+
+const char* short_name(msg::RejectReason r) { return counter_name(r) + 10; }  // without "reference_"
+
+struct Failure {
+  msg::RejectReason reason;
+  std::string detail;
+};
+
+// The first failure's detail, then the other failures' names, within the IDL bound.
+std::string compose_detail(const std::vector<Failure>& fs) {
+  std::string d = fs.front().detail;
+  if (fs.size() > 1) {
+    d += "; also:";
+    for (size_t i = 1; i < fs.size(); ++i) {
+      d += i == 1 ? " " : ", ";
+      d += short_name(fs[i].reason);
+    }
+  }
+  if (d.size() > kDetailMax) d.resize(kDetailMax);
+  return d;
+}
+
+}  // namespace
+
+Result<RadioPolicy> parse_radio_policy(const std::string& s) {
+  if (s == "reject") return RadioPolicy::kReject;
+  if (s == "accept") return RadioPolicy::kAccept;
+  if (s == "flag") return RadioPolicy::kFlag;
+  return make_error("radio_policy '" + s + "' is not one of: reject, accept, flag");
+}
+
+double decimal_year_of(int64_t unix_ns) {
+  const auto secs = static_cast<std::time_t>(unix_ns / 1'000'000'000LL);
+  std::tm tm{};
+  gmtime_r(&secs, &tm);
+  const int year = tm.tm_year + 1900;
+  const bool leap = (year % 4 == 0 && year % 100 != 0) || year % 400 == 0;
+  const double day_s = tm.tm_hour * 3600.0 + tm.tm_min * 60.0 + tm.tm_sec;
+  return year + (tm.tm_yday + day_s / 86400.0) / (leap ? 366.0 : 365.0);
+}
+
+Result<FieldReference> FieldReference::create(double latitude_deg, double longitude_deg, double altitude_km,
+                                              double decimal_year) {
+  FieldReference f;
+  f.latitude_deg_ = latitude_deg;
+  f.longitude_deg_ = longitude_deg;
+  f.altitude_km_ = altitude_km;
+  f.decimal_year_ = decimal_year;
+  const auto& wmm = wmm::Model::wmm2025();
+  // Check the place (and a fixed date) now, so a bad configuration is refused
+  // before anything runs rather than turning every candidate into REJECT_OTHER.
+  const double year = decimal_year > 0 ? decimal_year : wmm.epoch();
+  auto e = wmm.evaluate({latitude_deg, longitude_deg, altitude_km}, year);
+  if (!e) return Error{"World Magnetic Model: " + e.error().message};
+  f.fixed_ = {e->total_nt * 1e-3, e->horizontal_nt * 1e-3};
+  return f;
+}
+
+Result<ExpectedField> FieldReference::at(int64_t time_ns) const {
+  if (decimal_year_ > 0) return fixed_;
+  auto e = wmm::Model::wmm2025().evaluate({latitude_deg_, longitude_deg_, altitude_km_}, decimal_year_of(time_ns),
+                                          /*allow_extrapolation=*/true);
+  if (!e) return Error{e.error().message};
+  return ExpectedField{e->total_nt * 1e-3, e->horizontal_nt * 1e-3};
+}
+
+int device_side(const std::string& device_id) {
+  const auto slash = device_id.find('/');
+  if (slash == std::string::npos || !valid_user_id(device_id.substr(0, slash))) return -1;
+  const std::string side = device_id.substr(slash + 1);
+  if (side == "left") return 0;
+  if (side == "right") return 1;
+  return -1;
+}
+
+std::string candidate_problem(const msg::AlignmentCandidate& c, double max_window_s, double max_clock_skew_s,
+                              int64_t now_ns) {
+  const float vals[] = {c.phone_heading_deg(),       c.phone_heading_spread_deg(), c.phone_heading_accuracy_deg(),
+                        c.phone_field_magnitude_ut(), c.phone_gravity_x_mps2(),     c.phone_gravity_y_mps2(),
+                        c.phone_gravity_z_mps2()};
+  for (const float v : vals)
+    if (!std::isfinite(v)) return "candidate has a non-finite value";
+  if (c.candidate_id() == 0) return "candidate_id 0";
+  if (static_cast<uint32_t>(c.source()) > static_cast<uint32_t>(msg::CANDIDATE_GLANCE))
+    return format("unknown candidate source %u", static_cast<unsigned>(c.source()));
+  if (c.phone_heading_deg() < 0.0f || c.phone_heading_deg() >= 360.0f)
+    return format("phone heading %.1f deg outside [0, 360)", double(c.phone_heading_deg()));
+  if (c.phone_heading_spread_deg() < 0.0f) return "negative phone heading spread";
+  if (c.phone_field_magnitude_ut() < 0.0f || c.phone_field_magnitude_ut() > 10000.0f)
+    return format("phone |B| %.1f uT out of range", double(c.phone_field_magnitude_ut()));
+  if (c.phone_heading_accuracy_deg() > 360.0f) return "phone accuracy above 360 deg";
+  const double g = std::sqrt(double(c.phone_gravity_x_mps2()) * c.phone_gravity_x_mps2() +
+                             double(c.phone_gravity_y_mps2()) * c.phone_gravity_y_mps2() +
+                             double(c.phone_gravity_z_mps2()) * c.phone_gravity_z_mps2());
+  if (g > 160.0) return format("phone gravity %.1f m/s^2 out of range", g);
+  if (c.phone_sample_count() == 0) return "no phone samples";
+  if (c.window_end_ns() < c.window_start_ns() || c.sample_time_ns() < c.window_start_ns() ||
+      c.sample_time_ns() > c.window_end_ns())
+    return "window inverted or centre outside it";
+  if (static_cast<double>(c.window_end_ns() - c.window_start_ns()) * 1e-9 > max_window_s)
+    return format("window %.2f s longer than %.2f s",
+                  static_cast<double>(c.window_end_ns() - c.window_start_ns()) * 1e-9, max_window_s);
+  if (!plausible(c.sample_time_ns(), now_ns, max_clock_skew_s)) return "candidate time far from the host clock";
+  return {};
+}
+
+ReferenceChecksStage::Device* ReferenceChecksStage::device(const std::string& id, int64_t now_ns) {
+  auto it = devices_.find(id);
+  if (it != devices_.end()) {
+    it->second.last_seen_ns = now_ns;
+    return &it->second;
+  }
+  if (device_side(id) < 0) {
+    reject_("bad_device_id");
+    return nullptr;
+  }
+  if (devices_.size() >= o_.max_devices) {
+    auto oldest = devices_.begin();
+    for (auto d = devices_.begin(); d != devices_.end(); ++d)
+      if (d->second.last_seen_ns < oldest->second.last_seen_ns) oldest = d;
+    if (static_cast<double>(now_ns - oldest->second.last_seen_ns) * 1e-9 < o_.device_idle_timeout_s) {
+      reject_("too_many_devices");
+      return nullptr;
+    }
+    devices_.erase(oldest);
+    reject_("device_evicted_idle");
+  }
+  Device& d = devices_.emplace(id, Device(o_)).first->second;
+  d.last_seen_ns = now_ns;
+  return &d;
+}
+
+ReferenceChecksStage::User* ReferenceChecksStage::user(const std::string& id, int64_t now_ns) {
+  auto it = users_.find(id);
+  if (it != users_.end()) {
+    it->second.last_seen_ns = now_ns;
+    return &it->second;
+  }
+  if (users_.size() >= o_.max_users) {
+    // Only a user with nothing pending may make room: its state is just the
+    // memory of old candidate ids.
+    auto oldest = users_.end();
+    for (auto u = users_.begin(); u != users_.end(); ++u)
+      if (u->second.pending.empty() && (oldest == users_.end() || u->second.last_seen_ns < oldest->second.last_seen_ns))
+        oldest = u;
+    if (oldest == users_.end() ||
+        static_cast<double>(now_ns - oldest->second.last_seen_ns) * 1e-9 < o_.device_idle_timeout_s) {
+      reject_("too_many_users");
+      return nullptr;
+    }
+    users_.erase(oldest);
+    reject_("user_evicted_idle");
+  }
+  User& u = users_[id];
+  u.last_seen_ns = now_ns;
+  return &u;
+}
+
+std::vector<std::pair<int, std::string>> ReferenceChecksStage::buds_of(const std::string& user,
+                                                                       int64_t now_ns) const {
+  std::vector<std::pair<int, std::string>> r;
+  for (int side = 0; side < 2; ++side) {
+    const std::string id = user + "/" + kSides[side];
+    auto it = devices_.find(id);
+    if (it != devices_.end() &&
+        static_cast<double>(now_ns - it->second.last_seen_ns) * 1e-9 <= o_.device_idle_timeout_s)
+      r.emplace_back(side, id);
+  }
+  return r;
+}
+
+bool ReferenceChecksStage::batch_ids_ok(const std::string& device_id, const std::string& user_id) {
+  if (user_id.empty() || device_id.compare(0, user_id.size() + 1, user_id + "/") == 0) return true;
+  reject_("user_mismatch");
+  return false;
+}
+
+std::vector<msg::CalibrationReference> ReferenceChecksStage::on_mag(const msg::MagBatch& b, int64_t now_ns) {
+  std::vector<msg::CalibrationReference> out;
+  const std::string id = b.device_id().to_string();
+  Device* d = device(id, now_ns);
+  if (d == nullptr || !batch_ids_ok(id, b.user_id().to_string())) return out;
+  const bool radio = b.radio_active() || b.audio_active();
+  for (const auto& s : b.samples()) {
+    if (!std::isfinite(s.x_ut()) || !std::isfinite(s.y_ut()) || !std::isfinite(s.z_ut())) {
+      reject_("mag_not_finite");
+      continue;
+    }
+    if (std::abs(s.x_ut()) > o_.max_field_ut || std::abs(s.y_ut()) > o_.max_field_ut ||
+        std::abs(s.z_ut()) > o_.max_field_ut) {
+      reject_("mag_out_of_range");
+      continue;
+    }
+    if (!plausible(s.sample_time_ns(), now_ns, o_.max_clock_skew_s)) {
+      reject_("mag_time_implausible");
+      continue;
+    }
+    switch (d->mag.offer({s.sample_time_ns(), s.x_ut(), s.y_ut(), s.z_ut(), radio})) {
+      case SampleRing<MagPoint>::Offer::kBackwards: reject_("mag_time_backwards"); break;
+      case SampleRing<MagPoint>::Offer::kReset: reject_("mag_time_reset"); break;
+      case SampleRing<MagPoint>::Offer::kAccepted: break;
+    }
+  }
+  serve(id, now_ns, out);
+  return out;
+}
+
+std::vector<msg::CalibrationReference> ReferenceChecksStage::on_imu(const msg::ImuBatch& b, int64_t now_ns) {
+  std::vector<msg::CalibrationReference> out;
+  const std::string id = b.device_id().to_string();
+  Device* d = device(id, now_ns);
+  if (d == nullptr || !batch_ids_ok(id, b.user_id().to_string())) return out;
+  for (const auto& s : b.samples()) {
+    const float v[] = {s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2(),
+                       s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps()};
+    if (!std::all_of(std::begin(v), std::end(v), [](float x) { return std::isfinite(x); })) {
+      reject_("imu_not_finite");
+      continue;
+    }
+    const double a = std::sqrt(double(v[0]) * v[0] + double(v[1]) * v[1] + double(v[2]) * v[2]);
+    const double w = std::sqrt(double(v[3]) * v[3] + double(v[4]) * v[4] + double(v[5]) * v[5]);
+    if (a > o_.max_accel_mps2 || w > o_.max_gyro_range_radps) {
+      reject_("imu_out_of_range");
+      continue;
+    }
+    if (!plausible(s.sample_time_ns(), now_ns, o_.max_clock_skew_s)) {
+      reject_("imu_time_implausible");
+      continue;
+    }
+    switch (d->imu.offer({s.sample_time_ns(), v[0], v[1], v[2], static_cast<float>(w)})) {
+      case SampleRing<ImuPoint>::Offer::kBackwards: reject_("imu_time_backwards"); break;
+      case SampleRing<ImuPoint>::Offer::kReset: reject_("imu_time_reset"); break;
+      case SampleRing<ImuPoint>::Offer::kAccepted: break;
+    }
+  }
+  serve(id, now_ns, out);
+  return out;
+}
+
+std::vector<msg::CalibrationReference> ReferenceChecksStage::on_candidate(const msg::AlignmentCandidate& c,
+                                                                          int64_t now_ns) {
+  std::vector<msg::CalibrationReference> out;
+  const std::string uid = c.user_id().to_string();
+  if (!valid_user_id(uid)) {
+    reject_("bad_user_id");
+    return out;
+  }
+  User* u = user(uid, now_ns);
+  if (u == nullptr) return out;
+  const std::string problem = candidate_problem(c, o_.max_window_s, o_.max_clock_skew_s, now_ns);
+  if (!problem.empty()) {
+    reject_("candidate_invalid");
+    for (const auto& [side, id] : buds_of(uid, now_ns)) {
+      out.push_back(invalid(c, id, problem, now_ns));
+      count(out.back());
+    }
+    return out;
+  }
+  if (std::find(u->recent_ids.begin(), u->recent_ids.end(), c.candidate_id()) != u->recent_ids.end()) {
+    reject_("candidate_duplicate");
+    return out;
+  }
+  if (u->pending.size() >= o_.max_pending_per_user) {
+    reject_("too_many_pending_candidates");
+    return out;
+  }
+  u->recent_ids.push_back(c.candidate_id());
+  while (u->recent_ids.size() > o_.recent_candidates) u->recent_ids.pop_front();
+
+  Pending p;
+  p.candidate = c;
+  p.deadline_ns = now_ns + to_ns(o_.timeout_s);
+  auto f = field_.at(c.sample_time_ns());
+  if (!f) {
+    // Only reachable with an automatic date the model cannot evaluate.
+    for (const auto& [side, id] : buds_of(uid, now_ns)) {
+      msg::CalibrationReference r = invalid(c, id, "", now_ns);
+      r.reason(msg::REJECT_OTHER);
+      r.detail(("World Magnetic Model: " + f.error().message).substr(0, kDetailMax));
+      out.push_back(r);
+      count(r);
+    }
+    return out;
+  }
+  p.field = *f;
+  u->pending.push_back(p);
+  for (const auto& [side, id] : buds_of(uid, now_ns)) serve(id, now_ns, out);
+  return out;
+}
+
+std::vector<msg::CalibrationReference> ReferenceChecksStage::tick(int64_t now_ns) {
+  std::vector<msg::CalibrationReference> out;
+  for (auto& [uid, u] : users_) {
+    std::vector<Pending> keep;
+    for (Pending& p : u.pending) {
+      if (now_ns < p.deadline_ns) {
+        keep.push_back(p);
+        continue;
+      }
+      const auto buds = buds_of(uid, now_ns);
+      bool any = p.done[0] || p.done[1];
+      for (const auto& [side, id] : buds) {
+        if (p.done[side]) continue;
+        out.push_back(judge(p, id, devices_.at(id), now_ns));
+        count(out.back());
+        any = true;
+      }
+      if (!any) reject_("candidate_no_devices");
+    }
+    u.pending.swap(keep);
+  }
+  return out;
+}
+
+void ReferenceChecksStage::serve(const std::string& device_id, int64_t now_ns,
+                                 std::vector<msg::CalibrationReference>& out) {
+  const int side = device_side(device_id);
+  const std::string uid = device_id.substr(0, device_id.find('/'));
+  auto uit = users_.find(uid);
+  auto dit = devices_.find(device_id);
+  if (side < 0 || uit == users_.end() || dit == devices_.end()) return;
+  const Device& d = dit->second;
+  std::vector<Pending>& pending = uit->second.pending;
+  for (Pending& p : pending) {
+    const int64_t end = p.candidate.window_end_ns();
+    // Covered: both streams have reached the window's end, so nothing more can
+    // fall into it (samples of a device arrive in time order).
+    if (p.done[side] || d.mag.newest_ns() < end || d.imu.newest_ns() < end) continue;
+    out.push_back(judge(p, device_id, d, now_ns));
+    count(out.back());
+    p.done[side] = true;
+  }
+  pending.erase(std::remove_if(pending.begin(), pending.end(), [](const Pending& p) { return p.done[0] && p.done[1]; }),
+                pending.end());
+}
+
+msg::CalibrationReference ReferenceChecksStage::invalid(const msg::AlignmentCandidate& c,
+                                                        const std::string& device_id, const std::string& why,
+                                                        int64_t now_ns) {
+  msg::CalibrationReference r;
+  r.device_id(device_id);
+  r.user_id(c.user_id());
+  r.candidate_id(c.candidate_id());
+  r.sample_time_ns(c.sample_time_ns());
+  r.receive_time_ns(now_ns);
+  r.accepted(false);
+  r.reason(msg::REJECT_INVALID_INPUT);
+  r.detail(("invalid candidate: " + why).substr(0, kDetailMax));
+  r.radio_active(false);
+  r.phone_heading_deg(std::isfinite(c.phone_heading_deg()) ? c.phone_heading_deg() : 0.0f);
+  return r;
+}
+
+void ReferenceChecksStage::count(const msg::CalibrationReference& r) {
+  if (!r.accepted()) reject_(counter_name(r.reason()));
+}
+
+msg::CalibrationReference ReferenceChecksStage::judge(const Pending& p, const std::string& device_id,
+                                                      const Device& d, int64_t now_ns) {
+  const msg::AlignmentCandidate& c = p.candidate;
+  const WindowSummary w = summarize(d.mag, d.imu, c.window_start_ns(), c.window_end_ns(), o_.mag_smoothing_s,
+                                    p.field.horizontal_ut);
+  msg::CalibrationReference r;
+  r.device_id(device_id);
+  r.user_id(c.user_id());
+  r.candidate_id(c.candidate_id());
+  r.sample_time_ns(c.sample_time_ns());
+  r.receive_time_ns(now_ns);
+  r.phone_heading_deg(c.phone_heading_deg());
+  r.mean_field_x_ut(static_cast<float>(w.mean_field_ut[0]));
+  r.mean_field_y_ut(static_cast<float>(w.mean_field_ut[1]));
+  r.mean_field_z_ut(static_cast<float>(w.mean_field_ut[2]));
+  r.mean_gravity_x_mps2(static_cast<float>(w.mean_accel_mps2[0]));
+  r.mean_gravity_y_mps2(static_cast<float>(w.mean_accel_mps2[1]));
+  r.mean_gravity_z_mps2(static_cast<float>(w.mean_accel_mps2[2]));
+  r.sample_count(w.mag_count);
+  r.field_spread_ut(static_cast<float>(w.field_spread_ut));
+  r.max_gyro_radps(static_cast<float>(w.max_gyro_radps));
+
+  std::vector<Failure> fs;
+  // 1. The phone in an undisturbed field (§IV-C: "matches that of the Earth's field").
+  const double phone_b = c.phone_field_magnitude_ut();
+  const double off = p.field.total_ut > 0 ? std::abs(phone_b - p.field.total_ut) / p.field.total_ut : 1.0;
+  if (off > o_.field_tolerance)
+    fs.push_back({msg::REJECT_FIELD_MAGNITUDE,
+                  format("phone |B| %.1f uT vs WMM %.1f uT: %.0f%% off (tolerance %.0f%%)", phone_b,
+                         p.field.total_ut, off * 100, o_.field_tolerance * 100)});
+  // 2. Portrait (§IV-C: "a reference off by 90 deg").
+  const double gx = c.phone_gravity_x_mps2(), gy = c.phone_gravity_y_mps2(), gz = c.phone_gravity_z_mps2();
+  const double in_screen = std::hypot(gx, gy);
+  const double tilt_deg = std::atan2(std::abs(gz), in_screen) * kRadToDeg;
+  const double roll_deg = std::atan2(std::abs(gx), gy) * kRadToDeg;
+  if (tilt_deg > o_.max_flat_tilt_deg) {
+    fs.push_back({msg::REJECT_LANDSCAPE,
+                  format("phone lies flat (%.0f deg from vertical): portrait cannot be told", tilt_deg)});
+  } else if (roll_deg > o_.max_screen_roll_deg) {
+    fs.push_back({msg::REJECT_LANDSCAPE,
+                  roll_deg > 135 ? format("phone upside down (gravity %.0f deg from screen up)", roll_deg)
+                                 : format("phone in landscape: gravity %.0f deg from screen up, |gx| %.1f > |gy| %.1f",
+                                          roll_deg, std::abs(gx), std::abs(gy))});
+  }
+  // 3. The phone's own heading quality.
+  if (c.phone_heading_accuracy_deg() >= 0 && c.phone_heading_accuracy_deg() > o_.max_phone_accuracy_deg)
+    fs.push_back({msg::REJECT_PHONE_ACCURACY, format("phone reports accuracy %.1f deg > %.1f deg",
+                                                     double(c.phone_heading_accuracy_deg()), o_.max_phone_accuracy_deg)});
+  if (c.phone_heading_spread_deg() > o_.max_phone_spread_deg)
+    fs.push_back({msg::REJECT_PHONE_ACCURACY,
+                  format("phone heading spread %.1f deg > %.1f deg: the phone moved in the window",
+                         double(c.phone_heading_spread_deg()), o_.max_phone_spread_deg)});
+  // 4. The bud's data are there.
+  const double window_s = static_cast<double>(c.window_end_ns() - c.window_start_ns()) * 1e-9;
+  std::string gap = stream_gap(d.mag, "mag", c.window_start_ns(), c.window_end_ns());
+  if (gap.empty()) gap = stream_gap(d.imu, "imu", c.window_start_ns(), c.window_end_ns());
+  if (!gap.empty()) {
+    fs.push_back({msg::REJECT_STALE, gap});
+  } else if (w.mag_count < o_.min_mag_samples || w.imu_count < o_.min_imu_samples) {
+    fs.push_back({msg::REJECT_TOO_FEW_SAMPLES,
+                  format("%u mag / %u imu samples in %.2f s (need %u / %u)", w.mag_count, w.imu_count, window_s,
+                         o_.min_mag_samples, o_.min_imu_samples)});
+  } else {
+    // 5. The head held still (§IV-C: "no sharp head movements occurred").
+    if (w.max_gyro_radps > o_.max_gyro_radps)
+      fs.push_back({msg::REJECT_HEAD_MOVEMENT,
+                    format("head moved: gyro %.2f rad/s > %.2f rad/s", w.max_gyro_radps, o_.max_gyro_radps)});
+    else if (w.mag_heading_change_deg > o_.max_mag_heading_change_deg)
+      fs.push_back({msg::REJECT_HEAD_MOVEMENT,
+                    format("head moved: field changed %.1f uT (~%.0f deg) > %.0f deg", w.field_change_ut,
+                           w.mag_heading_change_deg, o_.max_mag_heading_change_deg)});
+  }
+  // 6. Radio and audio (§III: a streaming radio offsets the field by ~10 uT).
+  if (w.radio_active && o_.radio_policy == RadioPolicy::kReject)
+    fs.push_back({msg::REJECT_RADIO_ACTIVE, "radio/audio active during the window"});
+  r.radio_active(w.radio_active && o_.radio_policy != RadioPolicy::kAccept);
+
+  if (fs.empty()) {
+    r.accepted(true);
+    r.reason(msg::REJECT_NONE);
+    r.detail(r.radio_active() ? "accepted; radio/audio active during the window (flagged)" : "accepted");
+  } else {
+    r.accepted(false);
+    r.reason(fs.front().reason);
+    r.detail(compose_detail(fs));
+  }
+  return r;
+}
+
+size_t ReferenceChecksStage::mag_buffered(const std::string& device) const {
+  auto it = devices_.find(device);
+  return it == devices_.end() ? 0 : it->second.mag.size();
+}
+
+size_t ReferenceChecksStage::imu_buffered(const std::string& device) const {
+  auto it = devices_.find(device);
+  return it == devices_.end() ? 0 : it->second.imu.size();
+}
+
+size_t ReferenceChecksStage::pending(const std::string& user) const {
+  auto it = users_.find(user);
+  return it == users_.end() ? 0 : it->second.pending.size();
+}
+
+}  // namespace earmag::reference_checks

@@ -1,0 +1,163 @@
+// What both event detectors know about a phone: its validated state history and
+// the statistics of a time window of it.
+//
+// Why shared: `unlock_events` and `glance_events` are alternative detectors of
+// the same moment (the user facing the phone) and publish the same
+// AlignmentCandidate. If each validated phone states and averaged headings its
+// own way, swapping one for the other by configuration would also change which
+// inputs are rejected (and under which counter names) and what "phone heading
+// over the window" means. So both use this one definition; reference_checks
+// reads the numbers it produces.
+//
+// How: `validate_state` checks one PhoneState (id shape, finite values,
+// ranges, plausible time) and names the reason when it fails. `History` keeps
+// one user's accepted states in time order, bounded both by age and by count,
+// and refuses samples whose time goes backwards (a long run of them is taken
+// as the phone's clock being reset, which clears the history). `window_stats`
+// reduces the states inside [start, end] to the candidate's numbers: the
+// circular mean heading (so 359° and 1° average to 0°, not 180°), its circular
+// standard deviation, the mean reported accuracy, the mean |B| and the mean
+// gravity. `fill_candidate` copies them into the message.
+#pragma once
+
+#include "earmag/messages.hpp"
+
+#include <cstdint>
+#include <deque>
+#include <string>
+#include <vector>
+
+namespace earmag::phone {
+
+// Limits beyond which a phone state is not a reading but a fault.
+struct Limits {
+  double max_field_ut = 1000.0;     // per component; a phone magnetometer saturates well below
+  double max_gravity_mps2 = 160.0;  // 16 g, the usual accelerometer range
+  double max_accuracy_deg = 360.0;  // a reported 1-sigma accuracy beyond a full turn is nonsense
+  double max_clock_skew_s = 600.0;  // sample time this far from the host clock: implausible
+};
+
+// One accepted phone state, reduced to what the detectors use.
+struct Sample {
+  int64_t time_ns = 0;
+  double heading_deg = 0;   // [0, 360)
+  double accuracy_deg = -1;  // negative when unknown
+  double field_ut = 0;      // |B|
+  double gravity_x_mps2 = 0;
+  double gravity_y_mps2 = 0;
+  double gravity_z_mps2 = 0;
+  bool screen_on = false;
+  bool locked = true;
+};
+
+// "<user>": non-empty, at most 64 characters, printable, without '/'.
+bool is_valid_user_id(const std::string& id);
+
+// Returns nullptr when the state is usable, else the reject reason:
+// "bad_user_id", "phone_state_not_finite", "phone_state_out_of_range",
+// "phone_state_time_implausible".
+const char* validate_state(const msg::PhoneState& s, const Limits& limits, int64_t now_ns);
+
+Sample to_sample(const msg::PhoneState& s);
+
+// Whether `t_ns` is within max_clock_skew_s of the host clock.
+bool plausible_time(int64_t t_ns, int64_t now_ns, double max_clock_skew_s);
+
+// One user's phone states, in increasing time, bounded by age and count.
+class History {
+ public:
+  struct Options {
+    double keep_s = 10.0;          // states older than the newest by more than this are dropped
+    uint32_t max_samples = 512;    // hard bound whatever the rate
+    uint32_t time_reset_after = 40;  // this many backward samples in a row: a clock reset
+  };
+  enum class Offer { kAccepted, kBackwards, kReset };
+
+  explicit History(Options o) : o_(o) {}
+
+  // Appends s if its time is after the newest. A backward (or repeated) time
+  // is refused (kBackwards) unless it is the time_reset_after-th in a row, in
+  // which case the history is cleared and s starts it again (kReset).
+  Offer offer(const Sample& s);
+
+  bool empty() const { return samples_.empty(); }
+  size_t size() const { return samples_.size(); }
+  int64_t newest_ns() const { return samples_.empty() ? INT64_MIN : samples_.back().time_ns; }
+  const std::deque<Sample>& samples() const { return samples_; }
+
+ private:
+  Options o_;
+  std::deque<Sample> samples_;
+  int64_t last_ns_ = INT64_MIN;
+  uint32_t backwards_run_ = 0;
+};
+
+struct WindowStats {
+  uint32_t count = 0;
+  double heading_deg = 0;          // circular mean, [0, 360)
+  double heading_spread_deg = 0;   // circular standard deviation, capped at 180
+  double heading_span_deg = 0;     // largest deviation from the mean on either side, summed
+  double accuracy_deg = -1;        // mean of the reported accuracies; negative when none reported
+  double field_ut = 0;             // mean |B|
+  double gravity_x_mps2 = 0;
+  double gravity_y_mps2 = 0;
+  double gravity_z_mps2 = 0;
+  int64_t first_ns = 0;
+  int64_t last_ns = 0;
+  double max_gap_s = 0;            // largest interval between consecutive states in the window
+};
+
+// Statistics of the states with start_ns <= time <= end_ns (count 0 if none).
+WindowStats window_stats(const std::deque<Sample>& samples, int64_t start_ns, int64_t end_ns);
+
+// Circular mean of headings in degrees, [0, 360); and the circular standard
+// deviation sqrt(-2 ln R) in degrees, capped at 180 (R = mean resultant length).
+struct CircularMean {
+  double mean_deg = 0;
+  double std_deg = 0;
+};
+CircularMean circular_mean(const double* headings_deg, size_t n);
+
+// Wraps degrees into [0, 360) (a value rounding up to 360 becomes 0).
+double wrap_360(double deg);
+// a − b wrapped to (−180, 180].
+double angle_diff_deg(double a, double b);
+
+// Returns nullptr when the event is well formed, else the reject reason:
+// "bad_user_id", "phone_event_unknown_kind", "phone_event_time_implausible".
+const char* validate_event(const msg::PhoneEvent& e, const Limits& limits, int64_t now_ns);
+
+// One user's recent events, to refuse redeliveries and events going back in
+// time. A redelivered event has the id and time of one already seen; ids
+// alone do not identify an event, because a restarted phone bridge counts
+// from 1 again. Equal times are allowed: a phone locks and turns its screen
+// off at the same instant.
+class EventLog {
+ public:
+  explicit EventLog(uint32_t remember = 32) : remember_(remember) {}
+  // nullptr if accepted (and remembered), else "phone_event_duplicate" or
+  // "phone_event_time_backwards".
+  const char* offer(const msg::PhoneEvent& e);
+  // Forgets the order, after the phone's clock was reset.
+  void reset();
+
+ private:
+  struct Seen {
+    uint32_t id;
+    int64_t time_ns;
+  };
+  uint32_t remember_;
+  std::deque<Seen> seen_;
+  int64_t last_ns_ = INT64_MIN;
+};
+
+// Fills the window and phone fields of a candidate (ids, times and source are the caller's).
+void fill_candidate(const WindowStats& w, int64_t start_ns, int64_t end_ns, msg::AlignmentCandidate& c);
+
+// Next id for a user: strictly increasing within a run and, because it is at
+// least the window centre's time in ns, still increasing across a restart of
+// the detector (so reference_checks never sees a restarted detector's ids as
+// duplicates of old ones).
+uint64_t next_candidate_id(uint64_t last_id, int64_t centre_ns);
+
+}  // namespace earmag::phone

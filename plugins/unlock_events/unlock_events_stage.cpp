@@ -1,0 +1,140 @@
+#include "unlock_events_stage.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace earmag::unlock_events {
+namespace {
+
+int64_t to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1e9)); }
+
+}  // namespace
+
+UnlockStage::User* UnlockStage::user(const std::string& id, int64_t now_ns) {
+  auto it = users_.find(id);
+  if (it != users_.end()) {
+    it->second.last_seen_ns = now_ns;
+    return &it->second;
+  }
+  if (users_.size() >= o_.max_users) {
+    // Make room from the longest-silent user if it has been silent long
+    // enough; otherwise the table is genuinely full and the newcomer waits.
+    auto oldest = users_.begin();
+    for (auto u = users_.begin(); u != users_.end(); ++u)
+      if (u->second.last_seen_ns < oldest->second.last_seen_ns) oldest = u;
+    if (static_cast<double>(now_ns - oldest->second.last_seen_ns) * 1e-9 < o_.user_idle_timeout_s) {
+      reject_("too_many_users");
+      return nullptr;
+    }
+    users_.erase(oldest);
+    reject_("user_evicted_idle");
+  }
+  User& u = users_.emplace(id, User(o_.history, o_.recent_events)).first->second;
+  u.last_seen_ns = now_ns;
+  return &u;
+}
+
+std::vector<msg::AlignmentCandidate> UnlockStage::on_state(const msg::PhoneState& s, int64_t now_ns) {
+  std::vector<msg::AlignmentCandidate> out;
+  if (const char* reason = phone::validate_state(s, o_.limits, now_ns)) {
+    reject_(reason);
+    return out;
+  }
+  const std::string id = s.user_id().to_string();
+  User* u = user(id, now_ns);
+  if (u == nullptr) return out;
+  switch (u->history.offer(phone::to_sample(s))) {
+    case phone::History::Offer::kBackwards:
+      reject_("phone_state_time_backwards");
+      return out;
+    case phone::History::Offer::kReset:
+      // The phone's clock restarted: open windows and event order refer to
+      // the old timeline and can never be completed on the new one.
+      reject_("phone_state_time_reset");
+      u->pending.clear();
+      u->events.reset();
+      break;
+    case phone::History::Offer::kAccepted:
+      break;
+  }
+  const int64_t newest = u->history.newest_ns();
+  close(id, *u, now_ns, [newest](const Pending& p) { return newest > p.end_ns; }, out);
+  return out;
+}
+
+std::vector<msg::AlignmentCandidate> UnlockStage::on_event(const msg::PhoneEvent& e, int64_t now_ns) {
+  std::vector<msg::AlignmentCandidate> out;
+  if (const char* reason = phone::validate_event(e, o_.limits, now_ns)) {
+    reject_(reason);
+    return out;
+  }
+  const std::string id = e.user_id().to_string();
+  User* u = user(id, now_ns);
+  if (u == nullptr) return out;
+  if (const char* reason = u->events.offer(e)) {
+    reject_(reason);
+    return out;
+  }
+  if (e.kind() != msg::PHONE_UNLOCK) return out;
+
+  if (u->pending.size() >= o_.max_pending) {
+    reject_("too_many_pending_windows");
+    return out;
+  }
+  const int64_t t = e.sample_time_ns();
+  u->pending.push_back({t - to_ns(o_.before_s), t + to_ns(o_.after_s), now_ns + to_ns(o_.timeout_s)});
+  // The event may come after the states that close its window.
+  const int64_t newest = u->history.newest_ns();
+  close(id, *u, now_ns, [newest](const Pending& p) { return newest > p.end_ns; }, out);
+  return out;
+}
+
+std::vector<msg::AlignmentCandidate> UnlockStage::tick(int64_t now_ns) {
+  std::vector<msg::AlignmentCandidate> out;
+  for (auto& [id, u] : users_)
+    close(id, u, now_ns, [now_ns](const Pending& p) { return now_ns >= p.deadline_ns; }, out);
+  return out;
+}
+
+template <typename Ready>
+void UnlockStage::close(const std::string& id, User& u, int64_t now_ns, Ready ready,
+                        std::vector<msg::AlignmentCandidate>& out) {
+  std::vector<Pending> keep;
+  for (const Pending& p : u.pending) {
+    if (ready(p)) {
+      finish(id, u, p, now_ns, out);
+    } else {
+      keep.push_back(p);
+    }
+  }
+  u.pending.swap(keep);
+}
+
+void UnlockStage::finish(const std::string& id, User& u, const Pending& p, int64_t now_ns,
+                         std::vector<msg::AlignmentCandidate>& out) {
+  const phone::WindowStats w = phone::window_stats(u.history.samples(), p.start_ns, p.end_ns);
+  if (w.count < o_.min_samples || w.count == 0) {
+    reject_("too_few_phone_samples");
+    return;
+  }
+  msg::AlignmentCandidate c;
+  c.user_id(id);
+  c.source(msg::CANDIDATE_UNLOCK);
+  c.receive_time_ns(now_ns);
+  phone::fill_candidate(w, p.start_ns, p.end_ns, c);
+  u.last_candidate_id = phone::next_candidate_id(u.last_candidate_id, c.sample_time_ns());
+  c.candidate_id(u.last_candidate_id);
+  out.push_back(c);
+}
+
+size_t UnlockStage::buffered(const std::string& user) const {
+  auto it = users_.find(user);
+  return it == users_.end() ? 0 : it->second.history.size();
+}
+
+size_t UnlockStage::pending(const std::string& user) const {
+  auto it = users_.find(user);
+  return it == users_.end() ? 0 : it->second.pending.size();
+}
+
+}  // namespace earmag::unlock_events
