@@ -100,7 +100,7 @@ TEST_F(Cli, PluginsListsNameVersionAbiAndPorts) {
   nlohmann::json j;
   for (const auto& p : all) {
     EXPECT_FALSE(p.contains("error")) << p.dump();  // every installed plugin loads
-    if (p.value("name", "") == "heading") j = p;
+    if (p.contains("name") && p["name"] == "heading") j = p;
   }
   ASSERT_FALSE(j.is_null()) << r.out;
   EXPECT_EQ(j["version"], "1.0.0");

@@ -1,0 +1,486 @@
+#include "drift_monitor.h"
+
+#include "heading_stage.h"  // is_valid_device_id: one definition of a device id
+
+#include <algorithm>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+
+namespace earmag::drift {
+namespace {
+
+constexpr double kDegToRad = M_PI / 180.0;
+constexpr double kRadToDeg = 180.0 / M_PI;
+
+bool finite3(float a, float b, float c) {
+  return std::isfinite(a) && std::isfinite(b) && std::isfinite(c);
+}
+
+int64_t seconds_to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1e9)); }
+
+// A reason string; the attribute lets the compiler check every format.
+__attribute__((format(printf, 1, 2))) std::string format(const char* fmt, ...) {
+  char buf[128];  // the IDL bound of CalibrationHealth.reason
+  va_list args;
+  va_start(args, fmt);
+  std::vsnprintf(buf, sizeof buf, fmt, args);
+  va_end(args);
+  return buf;
+}
+
+// Headings the heading stage computed with a calibration: the ones that say
+// something about that calibration, valid or not.
+bool judges_calibration(msg::HeadingInvalidReason r) {
+  return r == msg::HEADING_OK || r == msg::HEADING_HEALTH_INVALID ||
+         r == msg::HEADING_CALIBRATION_PROVISIONAL;
+}
+
+}  // namespace
+
+DriftMonitor::DriftMonitor(MonitorOptions options, Reject reject)
+    : o_(options), reject_(std::move(reject)) {}
+
+DriftMonitor::Device* DriftMonitor::device(const std::string& id, int64_t now_ns) {
+  auto it = devices_.find(id);
+  if (it != devices_.end()) {
+    it->second.last_seen_ns = now_ns;
+    return &it->second;
+  }
+  if (!heading::is_valid_device_id(id)) {
+    reject_("bad_device_id");
+    return nullptr;
+  }
+  if (devices_.size() >= o_.max_devices) {
+    auto oldest = devices_.begin();
+    for (auto d = devices_.begin(); d != devices_.end(); ++d)
+      if (d->second.last_seen_ns < oldest->second.last_seen_ns) oldest = d;
+    if (static_cast<double>(now_ns - oldest->second.last_seen_ns) * 1e-9 < o_.device_idle_timeout_s) {
+      reject_("too_many_devices");
+      return nullptr;
+    }
+    devices_.erase(oldest);
+    reject_("device_evicted_idle");
+  }
+  Device& d = devices_.emplace(id, Device(o_.yaw)).first->second;
+  d.last_seen_ns = now_ns;
+  return &d;
+}
+
+void DriftMonitor::note_data(const std::string& id, Device& d, int64_t t, int64_t now_ns) {
+  const double gap_s = d.last_data_ns != 0 ? static_cast<double>(t - d.last_data_ns) * 1e-9 : 0.0;
+  d.last_data_ns = std::max(d.last_data_ns, t);
+  if (!d.has_calibration || d.cause == Cause::kPhone) return;
+  // Buds go silent in their charging case, whose magnets re-magnetise them:
+  // what comes back is unverified until the gyro or the phone confirms it.
+  if (o_.gap_invalid_s > 0 && gap_s >= o_.gap_invalid_s) {
+    reset_evidence(d);
+    set_state(id, d, msg::HEALTH_INVALID, Cause::kGap, 0.0,
+              format("no data for %.0f s (charging case?): unverified", gap_s), now_ns);
+  } else if (o_.gap_suspect_s > 0 && gap_s >= o_.gap_suspect_s && d.state == msg::HEALTH_VALID) {
+    reset_evidence(d);
+    set_state(id, d, msg::HEALTH_SUSPECT, Cause::kGap, 0.0,
+              format("no data for %.1f s: unverified", gap_s), now_ns);
+  }
+}
+
+void DriftMonitor::reset_evidence(Device& d) {
+  d.bad_run = d.good_run = d.jump_run = d.magnitude_run = d.bad_since_good = 0;
+  d.last_bad_end_ns = INT64_MIN;
+  d.span_started = false;
+}
+
+void DriftMonitor::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
+  const std::string id = batch.device_id().to_string();
+  Device* d = device(id, now_ns);
+  if (d == nullptr) return;
+  for (const auto& s : batch.samples()) {
+    if (!finite3(s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2()) ||
+        !finite3(s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps())) {
+      reject_("imu_not_finite");
+      continue;
+    }
+    const Eigen::Vector3d a(s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2());
+    const Eigen::Vector3d g(s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps());
+    if (a.norm() > o_.max_accel_mps2 || g.norm() > o_.max_gyro_radps) {
+      reject_("imu_out_of_range");
+      continue;
+    }
+    if (s.sample_time_ns() <= d->last_imu_ns) {
+      // A long run of backward samples is the bridge's clock being reset.
+      if (++d->imu_backwards_run < o_.time_reset_after) {
+        reject_("imu_time_backwards");
+        continue;
+      }
+      reject_("imu_time_reset");
+      d->yaw = YawConsistency(o_.yaw);
+    }
+    d->imu_backwards_run = 0;
+    d->last_imu_ns = s.sample_time_ns();
+    note_data(id, *d, s.sample_time_ns(), now_ns);
+    d->yaw.add_imu(a, g, s.sample_time_ns());
+  }
+  judge_windows(id, *d, now_ns);
+}
+
+void DriftMonitor::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
+  const std::string id = batch.device_id().to_string();
+  Device* d = device(id, now_ns);
+  if (d == nullptr) return;
+  const bool audio_changed = d->interference_known && batch.audio_active() != d->audio_active;
+  const bool radio_started = d->interference_known && batch.radio_active() && !d->radio_active;
+  d->interference_known = true;
+  d->audio_active = batch.audio_active();
+  d->radio_active = batch.radio_active();
+  if (o_.invalidate_on_audio_change && (audio_changed || radio_started) && d->has_calibration &&
+      d->cause != Cause::kPhone) {
+    // Streaming moves the offsets by ~10 uT, building up over seconds and
+    // returning as slowly after (paper §III-B): up to ~30 deg of heading. A
+    // calibration fitted in the other radio state is wrong until verified.
+    reset_evidence(*d);
+    set_state(id, *d, msg::HEALTH_INVALID, Cause::kRadio, 0.0,
+              audio_changed ? (batch.audio_active() ? "audio started: interference offset changing"
+                                                    : "audio stopped: interference offset changing")
+                            : "radio started: interference offset changing",
+              now_ns);
+  }
+  for (const auto& s : batch.samples()) {
+    if (!finite3(s.x_ut(), s.y_ut(), s.z_ut())) {
+      reject_("mag_not_finite");
+      continue;
+    }
+    if (std::abs(s.x_ut()) > o_.max_field_ut || std::abs(s.y_ut()) > o_.max_field_ut ||
+        std::abs(s.z_ut()) > o_.max_field_ut) {
+      reject_("mag_out_of_range");
+      continue;
+    }
+    if (s.sample_time_ns() <= d->last_mag_ns) {
+      if (++d->mag_backwards_run < o_.time_reset_after) {
+        reject_("mag_time_backwards");
+        continue;
+      }
+      reject_("mag_time_reset");
+      d->magnitudes.clear();
+    }
+    d->mag_backwards_run = 0;
+    d->last_mag_ns = s.sample_time_ns();
+    if (!d->field_cal_known) continue;
+    const Eigen::Vector3d c =
+        heading::apply_calibration(Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()), d->field_cal);
+    d->magnitudes.push_back({s.sample_time_ns(), c.norm(), d->version});
+  }
+  // Headings follow their magnetometer samples within a few packets.
+  while (!d->magnitudes.empty() && d->magnitudes.back().t - d->magnitudes.front().t > seconds_to_ns(5.0))
+    d->magnitudes.pop_front();
+}
+
+double DriftMonitor::magnitude_at(const Device& d, int64_t t, uint32_t version) const {
+  auto it = std::lower_bound(d.magnitudes.begin(), d.magnitudes.end(), t,
+                             [](const MagRecord& r, int64_t x) { return r.t < x; });
+  // The heading stage keeps the magnetometer sample's time, so the match is exact;
+  // a magnitude under another calibration version would fake a step.
+  if (it == d.magnitudes.end() || it->t != t || it->version != version) return -1.0;
+  return it->magnitude_ut;
+}
+
+void DriftMonitor::on_heading(const msg::Heading& h, int64_t now_ns) {
+  const std::string id = h.device_id().to_string();
+  if (!std::isfinite(h.heading_deg()) || !std::isfinite(h.facing_heading_deg())) {
+    reject_("heading_not_finite");
+    return;
+  }
+  if (h.heading_deg() < 0.0f || h.heading_deg() >= 360.0f || h.facing_heading_deg() < 0.0f ||
+      h.facing_heading_deg() >= 360.0f) {
+    reject_("heading_out_of_range");
+    return;
+  }
+  if (static_cast<uint32_t>(h.invalid_reason()) > msg::HEADING_CALIBRATION_PROVISIONAL) {
+    reject_("heading_bad_reason");
+    return;
+  }
+  Device* d = device(id, now_ns);
+  if (d == nullptr) return;
+  const int64_t t = h.sample_time_ns();
+  if (t <= d->last_heading_ns) {
+    if (++d->heading_backwards_run < o_.time_reset_after) {
+      reject_("heading_time_backwards");
+      return;
+    }
+    reject_("heading_time_reset");
+    d->history.clear();
+    d->yaw.reset_series();
+  }
+  d->heading_backwards_run = 0;
+  d->last_heading_ns = t;
+  note_data(id, *d, t, now_ns);
+  if (!judges_calibration(h.invalid_reason()) || h.calibration_version() == 0) return;
+  if (h.calibration_version() > d->version) {
+    // The heading stage already uses a calibration this monitor has not seen
+    // (it joined late or the calibration sample is still in flight).
+    adopt_version(id, *d, h.calibration_version(), now_ns);
+  } else if (h.calibration_version() < d->version) {
+    return;  // computed with a superseded calibration: says nothing about the current one
+  }
+  d->history.push_back({t, h.facing_heading_deg(), h.calibration_version()});
+  while (!d->history.empty() && t - d->history.front().t > seconds_to_ns(o_.history_s))
+    d->history.pop_front();
+  d->yaw.add_heading(t, h.heading_deg(), magnitude_at(*d, t, d->version));
+  judge_windows(id, *d, now_ns);
+}
+
+void DriftMonitor::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
+  if (!finite3(cal.offset_x_ut(), cal.offset_y_ut(), cal.offset_z_ut()) ||
+      !std::isfinite(cal.scale_ratio()) || cal.scale_ratio() < 0.5f || cal.scale_ratio() > 2.0f ||
+      static_cast<uint32_t>(cal.state()) > msg::CALIBRATION_DROPPED || cal.version() == 0) {
+    reject_("calibration_invalid_values");
+    return;
+  }
+  const std::string id = cal.device_id().to_string();
+  Device* d = device(id, now_ns);
+  if (d == nullptr) return;
+  if (d->has_calibration && cal.version() < d->version) {
+    reject_("calibration_stale_version");
+    return;
+  }
+  d->residual_deg = std::isfinite(cal.residual_deg()) ? std::max(0.0f, cal.residual_deg()) : 0.0;
+  d->field_cal.offset_ut = {cal.offset_x_ut(), cal.offset_y_ut(), cal.offset_z_ut()};
+  d->field_cal.scale_ratio = cal.scale_ratio();
+  if (!d->has_calibration || cal.version() > d->version) {
+    d->magnitudes.clear();
+    adopt_version(id, *d, cal.version(), now_ns);
+  }
+  d->field_cal_known = true;
+}
+
+void DriftMonitor::adopt_version(const std::string& id, Device& d, uint32_t version, int64_t now_ns) {
+  d.has_calibration = true;
+  d.version = version;
+  // Offsets are known only from the calibration sample of this version (the
+  // caller sets them); a version learnt from a heading has none yet.
+  d.field_cal_known = false;
+  d.state = msg::HEALTH_VALID;
+  d.cause = Cause::kNone;
+  d.discrepancy_deg = 0;
+  d.reason = "new calibration version";
+  reset_evidence(d);
+  d.yaw.reset_series();
+  d.history.clear();
+  d.magnitudes.clear();
+  queue(id, d, now_ns);
+}
+
+void DriftMonitor::on_reference(const msg::CalibrationReference& ref, int64_t now_ns) {
+  if (!ref.accepted()) return;  // the data checks refused it: nothing to compare
+  if (!std::isfinite(ref.phone_heading_deg()) || ref.phone_heading_deg() < 0.0f ||
+      ref.phone_heading_deg() >= 360.0f) {
+    reject_("reference_invalid_values");
+    return;
+  }
+  const std::string id = ref.device_id().to_string();
+  Device* d = device(id, now_ns);
+  if (d == nullptr) return;
+  if (d->any_reference && ref.candidate_id() == d->last_candidate_id) {
+    reject_("reference_duplicate");
+    return;
+  }
+  d->any_reference = true;
+  d->last_candidate_id = ref.candidate_id();
+  if (!d->has_calibration) return;  // nothing to judge yet; the fitter uses it
+
+  const int64_t half = seconds_to_ns(o_.reference_window_s / 2);
+  double s = 0, c = 0;
+  uint32_t n = 0;
+  bool older_version = false;
+  for (const auto& r : d->history) {
+    if (r.t < ref.sample_time_ns() - half || r.t > ref.sample_time_ns() + half) continue;
+    if (r.version != d->version) {
+      older_version = true;
+      continue;
+    }
+    s += std::sin(r.facing_deg * kDegToRad);
+    c += std::cos(r.facing_deg * kDegToRad);
+    ++n;
+  }
+  if (n == 0) {
+    // Headings of an older version around the reference: the fitter has
+    // already moved on (likely using this very reference), nothing to check.
+    if (!older_version) reject_("reference_without_heading");
+    return;
+  }
+  const double earbud = heading::wrap_360(std::atan2(s, c) * kRadToDeg);
+  const double diff = heading::angle_diff_deg(earbud, ref.phone_heading_deg());
+  const double limit = o_.phone_threshold_deg + o_.residual_factor * d->residual_deg;
+  const double confirm = o_.phone_confirm_deg + o_.residual_factor * d->residual_deg;
+  if (std::abs(diff) > limit) {
+    // Already INVALID from a known offset change: keep that cause, so a later
+    // agreeing phone check cannot clear what the gyro or the radio showed.
+    const bool keep = d->state == msg::HEALTH_INVALID && d->cause != Cause::kGap &&
+                      d->cause != Cause::kPhone && d->cause != Cause::kNone;
+    reset_evidence(*d);
+    set_state(id, *d, msg::HEALTH_INVALID, keep ? d->cause : Cause::kPhone, diff,
+              format("phone check: earbud %.1f deg from the phone (limit %.1f)", diff, limit), now_ns,
+              true);
+  } else if (std::abs(diff) <= confirm) {
+    // One orientation confirms what was merely unverified (a gap) or what the
+    // phone itself condemned. It cannot clear a known change of the offsets
+    // (the gyro saw it, or the radio switched): a wrong offset's heading error
+    // depends on the orientation and crosses zero, so the phone can agree at
+    // one heading while others are far off.
+    const bool clears = d->state != msg::HEALTH_INVALID || d->cause == Cause::kGap ||
+                        d->cause == Cause::kPhone;
+    if (clears) {
+      reset_evidence(*d);
+      set_state(id, *d, msg::HEALTH_VALID, Cause::kNone, diff,
+                format("phone check agrees: %.1f deg (limit %.1f)", diff, confirm), now_ns, true);
+    }
+  }
+}
+
+void DriftMonitor::judge_windows(const std::string& id, Device& d, int64_t now_ns) {
+  for (const YawWindow& w : d.yaw.take_windows()) {
+    if (!d.has_calibration) continue;
+    if (w.short_window) {
+      // A jump is a step the gyro did not turn for. Walking keeps the head
+      // nodding (a long gyro path) without turning it, so the heading step is
+      // gated on yaw; the magnitude step also on tilt, because an imperfect
+      // 3-D calibration (an unfitted z offset) makes |B| follow the tilt.
+      const bool no_turn = w.max_rotation_deg < o_.jump_max_rotation_deg;
+      const bool still = no_turn && w.max_tilt_deg < o_.magnitude_max_tilt_deg;
+      d.jump_run = no_turn && std::abs(w.discrepancy_deg) >= o_.jump_threshold_deg ? d.jump_run + 1 : 0;
+      d.magnitude_run = still && w.has_magnitude && o_.magnitude_step_ut > 0 &&
+                                std::abs(w.magnitude_change_ut) >= o_.magnitude_step_ut
+                            ? d.magnitude_run + 1
+                            : 0;
+      if (d.jump_run >= o_.jump_windows) {
+        d.good_run = 0;
+        d.span_started = false;
+        set_state(id, d, msg::HEALTH_INVALID, Cause::kJump, w.discrepancy_deg,
+                  format("heading jumped %.1f deg with %.1f deg of gyro yaw", w.discrepancy_deg,
+                         w.gyro_change_deg),
+                  now_ns);
+      } else if (d.magnitude_run >= o_.jump_windows) {
+        d.good_run = 0;
+        d.span_started = false;
+        set_state(id, d, msg::HEALTH_INVALID, Cause::kMagnitude, w.discrepancy_deg,
+                  format("field magnitude stepped %.1f uT with %.1f deg of tilt", w.magnitude_change_ut,
+                         w.max_tilt_deg),
+                  now_ns);
+      }
+      continue;
+    }
+
+    if (d.state == msg::HEALTH_SUSPECT && d.cause == Cause::kGyro && o_.suspect_timeout_s > 0 &&
+        w.end_ns - d.suspect_since_ns >= seconds_to_ns(o_.suspect_timeout_s)) {
+      // Probation over without a turn that clears it: a heading that drifted
+      // against a still gyro stays wrong while the head keeps still.
+      set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, d.discrepancy_deg,
+                format("suspect for %.0f s without confirmation (%.1f deg)", o_.suspect_timeout_s,
+                       d.discrepancy_deg),
+                now_ns);
+    }
+    // Judged on the largest block discrepancy and rotation inside the window,
+    // not just its ends: a turn out and back can end where it started.
+    const double rotation = w.max_rotation_deg;
+    const double tolerance = o_.abs_threshold_deg + o_.gyro_bias_allowance_dps * w.length_s +
+                             o_.rel_threshold * rotation;
+    const double disc = std::abs(w.max_discrepancy_deg);
+    if (disc > tolerance) {
+      // Bad windows form one episode unless a whole window length passed without one.
+      if (d.last_bad_end_ns != INT64_MIN && w.end_ns - d.last_bad_end_ns > seconds_to_ns(w.length_s))
+        d.bad_run = 0;
+      d.last_bad_end_ns = w.end_ns;
+      ++d.bad_run;
+      ++d.bad_since_good;
+      d.good_run = 0;
+      d.span_started = false;
+      const std::string why = format("gyro and magnetometer disagree by %.1f deg over %.1f deg of rotation",
+                                     w.max_discrepancy_deg, w.max_rotation_deg);
+      if (d.state == msg::HEALTH_VALID && d.bad_run >= o_.suspect_windows) {
+        d.suspect_since_ns = w.end_ns;
+        set_state(id, d, msg::HEALTH_SUSPECT, Cause::kGyro, w.max_discrepancy_deg, why, now_ns);
+      }
+      // Once suspect, bad windows add up until a good one: a wrong offset
+      // shows only while the head moves, in separate bursts.
+      if (d.state == msg::HEALTH_SUSPECT && d.bad_since_good >= o_.invalid_windows)
+        set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, w.max_discrepancy_deg, why, now_ns);
+      // INVALID because unverified (a gap) or condemned at one orientation (the
+      // phone) and now the gyro sees the offsets wrong too: no single phone
+      // agreement may clear that any more.
+      if (d.state == msg::HEALTH_INVALID && (d.cause == Cause::kGap || d.cause == Cause::kPhone) &&
+          d.bad_run >= o_.suspect_windows)
+        set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, w.max_discrepancy_deg, why, now_ns);
+    } else if (rotation >= o_.min_rotation_deg && disc <= o_.good_fraction * tolerance) {
+      d.bad_run = 0;
+      d.bad_since_good = 0;
+      ++d.good_run;
+      const double a = w.yaw_deg - w.gyro_change_deg, b = w.yaw_deg;
+      if (!d.span_started) {
+        d.span_min = std::min(a, b);
+        d.span_max = std::max(a, b);
+        d.span_started = true;
+      } else {
+        d.span_min = std::min({d.span_min, a, b});
+        d.span_max = std::max({d.span_max, a, b});
+      }
+      if (d.state == msg::HEALTH_VALID) {
+        d.discrepancy_deg = static_cast<float>(w.max_discrepancy_deg);
+      } else if ((d.state == msg::HEALTH_SUSPECT || (o_.gyro_recovers_invalid && d.cause != Cause::kPhone)) &&
+                 d.good_run >= o_.recover_windows && d.span_max - d.span_min >= o_.recover_span_deg) {
+        set_state(id, d, msg::HEALTH_VALID, Cause::kNone, w.max_discrepancy_deg,
+                  format("gyro and magnetometer agree again over %.0f deg of yaw", d.span_max - d.span_min),
+                  now_ns);
+      }
+    } else {
+      // Proof of a right calibration must be one continuous turn: spans
+      // pieced together from separate small turns can all sit where a wrong
+      // offset's error is flat.
+      d.good_run = 0;
+      d.span_started = false;
+      if (d.state == msg::HEALTH_VALID) d.discrepancy_deg = static_cast<float>(w.max_discrepancy_deg);
+    }
+  }
+}
+
+void DriftMonitor::set_state(const std::string& id, Device& d, msg::HealthState s, Cause cause,
+                             double discrepancy, const std::string& reason, int64_t now_ns,
+                             bool announce) {
+  const bool changed = s != d.state;
+  d.state = s;
+  d.cause = cause;
+  d.discrepancy_deg = static_cast<float>(discrepancy);
+  d.reason = reason;
+  if (changed || announce) queue(id, d, now_ns);
+}
+
+void DriftMonitor::queue(const std::string& id, const Device& d, int64_t now_ns) {
+  msg::CalibrationHealth h;
+  h.device_id(id);
+  h.sample_time_ns(d.last_data_ns);
+  h.receive_time_ns(now_ns);
+  h.state(d.state);
+  h.calibration_version(d.version);
+  h.discrepancy_deg(d.discrepancy_deg);
+  h.reason(d.reason.substr(0, 128));
+  out_.push_back(std::move(h));
+}
+
+void DriftMonitor::tick(int64_t now_ns) {
+  for (auto& [id, d] : devices_) {
+    if (!d.has_calibration) continue;
+    if (static_cast<double>(now_ns - d.last_seen_ns) * 1e-9 > o_.device_idle_timeout_s) continue;
+    queue(id, d, now_ns);
+  }
+}
+
+std::vector<msg::CalibrationHealth> DriftMonitor::take_health() {
+  std::vector<msg::CalibrationHealth> out;
+  out.swap(out_);
+  return out;
+}
+
+msg::HealthState DriftMonitor::state(const std::string& device_id) const {
+  auto it = devices_.find(device_id);
+  return it == devices_.end() ? msg::HEALTH_VALID : it->second.state;
+}
+
+}  // namespace earmag::drift

@@ -1,0 +1,206 @@
+// The drift monitor: is each earbud's current calibration still right?
+//
+// Why: a calibration fitted at phone unlocks stops being right when the
+// earbud's offsets change — back from the charging case re-magnetised (a
+// jump), slow magnetisation (creep), a magnet next to the ear (an anomaly), or
+// the radio/audio interference of §III-B. The heading stage marks headings
+// invalid when this monitor says INVALID, and the fitter drops or refits, so
+// a wrong calibration is never reported as a valid heading for long. The
+// checks are the paper's §IV-C "calibration check and update" and its §VII
+// remark that anomalies show up as gyro/magnetometer rotation discrepancies.
+//
+// How, per device and per calibration version (a new version starts VALID;
+// only INVALID makes the heading stage invalidate headings, SUSPECT is a
+// short probation that fusion down-weights):
+//  - Gyro vs magnetometer between unlocks (yaw_consistency.h): sliding windows
+//    of window_s, cut into blocks, compare the heading change of the heading
+//    topic (valid or not) with the gyro's yaw about the estimated up axis,
+//    bias removed. A window is *bad* when its largest block discrepancy
+//    exceeds abs_threshold_deg + gyro_bias_allowance_dps·window_s +
+//    rel_threshold·rotation (noise and residual bias set the absolute part,
+//    gyro scale and calibration residuals the relative part); *good* when the
+//    head turned at least min_rotation_deg and the discrepancy stayed within
+//    good_fraction of that tolerance; neutral otherwise (a still head proves
+//    nothing). suspect_windows bad windows in one episode make the calibration
+//    SUSPECT; invalid_windows bad windows since the last good one, or
+//    suspect_timeout_s of SUSPECT without a clearing turn, make it INVALID.
+//  - Jumps: over short windows (jump_window_s) in which the gyro saw almost no
+//    yaw (< jump_max_rotation_deg), a heading step of at least
+//    jump_threshold_deg in jump_windows consecutive windows is INVALID at
+//    once: an offset changed. So is a step of the calibrated field magnitude
+//    of at least magnitude_step_ut (raw/mag with the calibration's offsets)
+//    while the tilt also held (< magnitude_max_tilt_deg): it catches offset
+//    jumps along the field, which barely move the heading until the head
+//    turns, and the tilt gate keeps an imperfect 3-D calibration (an unfitted
+//    z offset, whose |B| follows the tilt) from reading a nod as a step.
+//  - Radio/audio (invalidate_on_audio_change): when audio starts or stops, or
+//    the radio starts, the interference offset of §III-B (~10 µT, up to ~30°
+//    of heading) moves over seconds; a calibration from the other radio state
+//    is INVALID until a new version.
+//  - No data for gap_invalid_s (the bud was in its charging case, whose
+//    magnets re-magnetise it): INVALID until the phone confirms it; a shorter
+//    gap of gap_suspect_s: SUSPECT.
+//  - Phone vs earbud at each new accepted CalibrationReference: the phone's
+//    heading against the circular mean of the device's facing heading around
+//    the reference time, computed with the current calibration (headings of
+//    an older version mean the fitter already moved on: no check). Beyond
+//    phone_threshold_deg + residual_factor·residual_deg (a coarse calibration
+//    is not condemned for its known residual) the calibration is INVALID;
+//    within phone_confirm_deg + residual_factor·residual_deg it is confirmed
+//    VALID — unless it is INVALID from a known offset change (gyro, jump,
+//    magnitude, radio): a wrong offset's heading error depends on the
+//    orientation and crosses zero, so one agreeing orientation proves little.
+//  - Hysteresis back to VALID: from SUSPECT after recover_windows good windows
+//    in one continuous run whose yaw spans recover_span_deg. A span is
+//    demanded because where a wrong offset's heading error peaks its rate of
+//    change is zero, so a short turn there agrees with the gyro although the
+//    heading is wrong; even a long span only bounds how the error varies, not
+//    its mean, which is why gyro evidence lifts INVALID only when
+//    gyro_recovers_invalid is set. Otherwise INVALID ends with a new version
+//    (the fitter refits) or, for gap and phone causes, an agreeing phone.
+//
+// Health is published on every change of state or version, with every phone
+// verdict, and every publish_period_s (by the plugin's timer, tick()) for
+// every device with a known calibration. Bad inputs (NaN, out of range, time
+// going backwards, malformed device ids, stale versions) are rejected through
+// the callback and counted, never used.
+#pragma once
+
+#include "earmag/messages.hpp"
+#include "heading_math.h"
+#include "yaw_consistency.h"
+
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace earmag::drift {
+
+struct MonitorOptions {
+  YawConsistency::Options yaw;
+  // Gyro vs magnetometer windows.
+  double abs_threshold_deg = 5.0;
+  double gyro_bias_allowance_dps = 0.75;
+  double rel_threshold = 0.05;
+  double min_rotation_deg = 15.0;
+  double good_fraction = 0.4;
+  uint32_t suspect_windows = 3;
+  uint32_t invalid_windows = 6;
+  uint32_t recover_windows = 4;
+  double suspect_timeout_s = 3.0;
+  double recover_span_deg = 120.0;
+  bool gyro_recovers_invalid = false;
+  // Jumps.
+  double jump_threshold_deg = 6.0;
+  double jump_max_rotation_deg = 5.0;
+  double magnitude_step_ut = 3.0;
+  double magnitude_max_tilt_deg = 3.0;
+  uint32_t jump_windows = 3;
+  // Phone vs earbud at references.
+  double phone_threshold_deg = 10.0;
+  double phone_confirm_deg = 5.0;
+  double residual_factor = 1.0;
+  double reference_window_s = 0.5;  // headings within ±half of it around the reference time
+  double history_s = 15.0;          // how long headings are kept for reference checks
+  // Other.
+  double gap_suspect_s = 3.0;
+  double gap_invalid_s = 10.0;
+  bool invalidate_on_audio_change = true;
+  double max_field_ut = 1000.0;
+  double max_accel_mps2 = 160.0;
+  double max_gyro_radps = 35.0;
+  uint32_t max_devices = 1024;
+  double device_idle_timeout_s = 600.0;
+  uint32_t time_reset_after = 40;
+};
+
+class DriftMonitor {
+ public:
+  using Reject = std::function<void(const char* reason)>;
+  DriftMonitor(MonitorOptions options, Reject reject);
+
+  // now_ns is the host clock; every call may queue health messages (take_health).
+  void on_imu(const msg::ImuBatch& batch, int64_t now_ns);
+  void on_mag(const msg::MagBatch& batch, int64_t now_ns);
+  void on_heading(const msg::Heading& heading, int64_t now_ns);
+  void on_calibration(const msg::Calibration& cal, int64_t now_ns);
+  void on_reference(const msg::CalibrationReference& ref, int64_t now_ns);
+  // Periodic publication: queues the current health of every device with a calibration.
+  void tick(int64_t now_ns);
+
+  std::vector<msg::CalibrationHealth> take_health();
+
+  // Current verdict on a device (VALID if unknown); for tests and diagnostics.
+  msg::HealthState state(const std::string& device_id) const;
+  size_t device_count() const { return devices_.size(); }
+
+ private:
+  enum class Cause { kNone, kGyro, kJump, kMagnitude, kPhone, kGap, kRadio };
+  struct HeadingRecord {
+    int64_t t;
+    double facing_deg;
+    uint32_t version;
+  };
+  struct MagRecord {
+    int64_t t;
+    double magnitude_ut;
+    uint32_t version;
+  };
+  struct Device {
+    explicit Device(const YawConsistency::Options& o) : yaw(o) {}
+    YawConsistency yaw;
+    bool has_calibration = false;
+    uint32_t version = 0;
+    double residual_deg = 0;
+    heading::FieldCalibration field_cal;
+    bool field_cal_known = false;
+    msg::HealthState state = msg::HEALTH_VALID;
+    Cause cause = Cause::kNone;
+    float discrepancy_deg = 0;
+    std::string reason = "new calibration";
+    uint32_t bad_run = 0;          // bad windows in the current chain
+    uint32_t bad_since_good = 0;   // bad windows since the last good one
+    int64_t suspect_since_ns = 0;  // data time the gyro check made it SUSPECT
+    uint32_t good_run = 0;
+    uint32_t jump_run = 0;
+    uint32_t magnitude_run = 0;
+    int64_t last_bad_end_ns = INT64_MIN;
+    double span_min = 0, span_max = 0;
+    bool span_started = false;
+    int64_t last_imu_ns = INT64_MIN;
+    int64_t last_heading_ns = INT64_MIN;
+    int64_t last_mag_ns = INT64_MIN;
+    int64_t last_data_ns = 0;      // newest sample time of any stream
+    int64_t last_seen_ns = 0;      // host clock
+    uint32_t imu_backwards_run = 0;
+    uint32_t heading_backwards_run = 0;
+    uint32_t mag_backwards_run = 0;
+    bool interference_known = false;
+    bool audio_active = false;
+    bool radio_active = false;
+    uint64_t last_candidate_id = 0;
+    bool any_reference = false;
+    std::deque<HeadingRecord> history;
+    std::deque<MagRecord> magnitudes;
+  };
+
+  Device* device(const std::string& id, int64_t now_ns);
+  void adopt_version(const std::string& id, Device& d, uint32_t version, int64_t now_ns);
+  void judge_windows(const std::string& id, Device& d, int64_t now_ns);
+  void set_state(const std::string& id, Device& d, msg::HealthState s, Cause cause, double discrepancy,
+                 const std::string& reason, int64_t now_ns, bool announce = false);
+  void queue(const std::string& id, const Device& d, int64_t now_ns);
+  double magnitude_at(const Device& d, int64_t t, uint32_t version) const;
+  void note_data(const std::string& id, Device& d, int64_t t, int64_t now_ns);
+  static void reset_evidence(Device& d);
+
+  MonitorOptions o_;
+  Reject reject_;
+  std::map<std::string, Device> devices_;
+  std::vector<msg::CalibrationHealth> out_;
+};
+
+}  // namespace earmag::drift

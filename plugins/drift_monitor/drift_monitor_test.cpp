@@ -1,0 +1,478 @@
+// The drift monitor on synthetic buds: what must stay VALID, what must go
+// INVALID and how fast, the phone check, version resets and bad inputs.
+#include "drift_monitor.h"
+#include "drift_test_util.h"
+#include "yaw_consistency.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <map>
+
+namespace earmag::drift {
+namespace {
+
+using testing::BudModel;
+using testing::kMs;
+using testing::kStart;
+using testing::SyntheticBud;
+
+msg::Calibration calibration(const std::string& dev, uint32_t version, float residual = 1.0f) {
+  msg::Calibration c;
+  c.device_id(dev);
+  c.version(version);
+  c.state(msg::CALIBRATION_COMMITTED);
+  c.scale_ratio(1.0f);
+  c.residual_deg(residual);
+  return c;
+}
+
+msg::CalibrationReference reference(const std::string& dev, uint64_t id, int64_t t, double phone_deg) {
+  msg::CalibrationReference r;
+  r.device_id(dev);
+  r.user_id(dev.substr(0, dev.find('/')));
+  r.candidate_id(id);
+  r.sample_time_ns(t);
+  r.accepted(true);
+  r.phone_heading_deg(static_cast<float>(phone_deg));
+  return r;
+}
+
+class MonitorTest : public ::testing::Test {
+ protected:
+  MonitorTest() { reset(MonitorOptions{}); }
+
+  void reset(MonitorOptions o) {
+    monitor_ = std::make_unique<DriftMonitor>(o, [this](const char* r) { ++rejects_[r]; });
+    rejects_.clear();
+    health_.clear();
+  }
+
+  // Feeds the bud for `seconds`, headings of a packet before its IMU (so they
+  // wait for gyro coverage, as they may on a network); returns nothing, health
+  // goes to health_ with the data time it came out at.
+  void run(SyntheticBud& bud, double seconds) {
+    const int packets = static_cast<int>(std::lround(seconds / 0.05));
+    for (int i = 0; i < packets; ++i) {
+      const int64_t now = bud.t_ns() + 60 * kMs;
+      for (const auto& h : bud.headings()) monitor_->on_heading(h, now);
+      monitor_->on_imu(bud.imu(), now);
+      collect(bud.t_ns());
+      bud.next();
+    }
+  }
+  void collect(int64_t t) {
+    for (auto& h : monitor_->take_health()) health_.push_back({t, h});
+  }
+  // Data time (s from start) of the first health message in state s after t0.
+  double first(msg::HealthState s, double after_s = 0) const {
+    for (const auto& [t, h] : health_)
+      if (h.state() == s && (t - kStart) * 1e-9 >= after_s) return (t - kStart) * 1e-9;
+    return -1;
+  }
+  const msg::CalibrationHealth* last() const { return health_.empty() ? nullptr : &health_.back().second; }
+
+  std::unique_ptr<DriftMonitor> monitor_;
+  std::map<std::string, int> rejects_;
+  std::vector<std::pair<int64_t, msg::CalibrationHealth>> health_;
+};
+
+TEST(YawConsistency, GyroYawSignMatchesHeading) {
+  // Turning right at 30 deg/s: heading grows, the gyro reads a negative rate
+  // about up. With the sign wrong the discrepancy would be twice the rotation.
+  BudModel m;
+  m.yaw_deg = [](double t) { return 10.0 + 30.0 * t; };
+  m.heading_noise_deg = 0;
+  m.gyro_noise_dps = 0;
+  SyntheticBud bud(m);
+  YawConsistency yc(YawConsistency::Options{});
+  std::vector<YawWindow> windows;
+  for (int i = 0; i < 200; ++i) {
+    const msg::ImuBatch imu = bud.imu();
+    for (const auto& s : imu.samples())
+      yc.add_imu({s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2()},
+                 {s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps()}, s.sample_time_ns());
+    for (const auto& h : bud.headings()) yc.add_heading(h.sample_time_ns(), h.heading_deg());
+    for (const auto& w : yc.take_windows()) windows.push_back(w);
+    bud.next();
+  }
+  ASSERT_FALSE(windows.empty());
+  int long_windows = 0;
+  for (const auto& w : windows) {
+    if (w.short_window) continue;
+    ++long_windows;
+    // 3 s window, blocks 0.5 s: first to last block centre is 2.5 s apart.
+    EXPECT_NEAR(w.gyro_change_deg, 75.0, 0.5);
+    EXPECT_NEAR(w.mag_change_deg, 75.0, 0.5);
+    EXPECT_NEAR(w.max_discrepancy_deg, 0.0, 0.5);
+  }
+  EXPECT_GT(long_windows, 10);
+}
+
+TEST(YawConsistency, WrappingHeadingIsUnwrapped) {
+  BudModel m;
+  m.yaw_deg = [](double t) { return 350.0 + 20.0 * t; };  // through north, 350 -> 30
+  m.heading_noise_deg = 0;
+  m.gyro_noise_dps = 0;
+  SyntheticBud bud(m);
+  YawConsistency yc(YawConsistency::Options{});
+  double worst = 0;
+  int long_windows = 0;
+  for (int i = 0; i < 120; ++i) {
+    for (const auto& h : bud.headings()) yc.add_heading(h.sample_time_ns(), h.heading_deg());
+    const msg::ImuBatch imu = bud.imu();
+    for (const auto& s : imu.samples())
+      yc.add_imu({0, 0, 9.81}, {0, 0, s.gyro_z_radps()}, s.sample_time_ns());
+    for (const auto& w : yc.take_windows()) {
+      worst = std::max(worst, std::abs(w.max_discrepancy_deg));
+      if (!w.short_window) ++long_windows;
+    }
+    bud.next();
+  }
+  EXPECT_GT(long_windows, 10);
+  EXPECT_LT(worst, 0.5);
+}
+
+TEST_F(MonitorTest, StaysValidOnSmoothRotationWithMatchingGyro) {
+  // Looking around ±60 deg every 8 s, gyro bias 0.5 deg/s, gyro and heading noise.
+  for (double bias : {0.5, -0.5}) {
+    reset(MonitorOptions{});
+    BudModel m;
+    m.yaw_deg = testing::swinging(200, 60, 8);
+    m.gyro_bias_dps = bias;
+    SyntheticBud bud(m);
+    monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+    run(bud, 120);
+    EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID) << "bias " << bias;
+    EXPECT_LT(first(msg::HEALTH_SUSPECT), 0) << "bias " << bias;
+    EXPECT_LT(first(msg::HEALTH_INVALID), 0) << "bias " << bias;
+  }
+}
+
+TEST_F(MonitorTest, StaysValidWhileStillWithGyroBias) {
+  // A still head and a biased gyro: the heading holds while the gyro drifts.
+  BudModel m;
+  m.gyro_bias_dps = 0.5;
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  run(bud, 120);
+  EXPECT_LT(first(msg::HEALTH_SUSPECT), 0);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+}
+
+TEST_F(MonitorTest, HeadingStepWithoutRotationIsInvalidWithinTwoSeconds) {
+  // An offset jump: the heading steps by 15 deg at 20 s while the gyro (and head) stay still.
+  BudModel m;
+  m.yaw_deg = [](double t) { return 40.0 + (t < 10 ? 0.0 : 0.0); };
+  m.error_deg = [](double t) { return t < 20 ? 0.0 : 15.0; };
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  run(bud, 30);
+  const double t = first(msg::HEALTH_INVALID);
+  ASSERT_GT(t, 0);
+  EXPECT_GE(t, 20.0);
+  // jump_window_s (1 s) + jump_windows·hop (0.75 s) + a packet.
+  EXPECT_LE(t, 22.0);
+  EXPECT_NE(last()->reason().to_string().find("jump"), std::string::npos) << last()->reason().to_string();
+  EXPECT_NEAR(last()->discrepancy_deg(), 15.0, 2.0);
+  EXPECT_EQ(last()->calibration_version(), 1u);
+}
+
+TEST_F(MonitorTest, SmallHeadingNoiseIsNoJump) {
+  BudModel m;
+  m.heading_noise_deg = 2.0;  // twice the magnetometer's
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  run(bud, 60);
+  EXPECT_LT(first(msg::HEALTH_SUSPECT), 0);
+  EXPECT_LT(first(msg::HEALTH_INVALID), 0);
+}
+
+TEST_F(MonitorTest, RotationTheMagnetometerOverstatesGoesSuspectThenInvalid) {
+  // A wrong offset: the magnetometer shows 1.4x the rotation the gyro measures.
+  BudModel m;
+  m.yaw_deg = testing::swinging(90, 40, 6);
+  m.error_deg = [](double t) { return t < 10 ? 0.0 : 0.4 * 40 * std::sin(2 * M_PI * t / 6); };
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  run(bud, 30);
+  const double suspect = first(msg::HEALTH_SUSPECT);
+  const double invalid = first(msg::HEALTH_INVALID);
+  ASSERT_GT(suspect, 10.0);
+  ASSERT_GT(invalid, suspect);
+  EXPECT_LT(invalid, 20.0);
+  EXPECT_NE(last()->reason().to_string().find("gyro and magnetometer disagree"), std::string::npos);
+}
+
+TEST_F(MonitorTest, SuspectClearsAfterAgreeingTurnSpanningEnough) {
+  // A brief disagreement (SUSPECT), then the error goes away and the head
+  // sweeps ±80 deg with the gyro agreeing: back to VALID.
+  MonitorOptions o;
+  o.suspect_timeout_s = 0;       // keep it SUSPECT while the head is still,
+  o.invalid_windows = 1000;      // and not escalate,
+  o.jump_threshold_deg = 90;     // and not take the step for a jump
+  reset(o);
+  BudModel m;
+  m.yaw_deg = [](double t) { return t < 20 ? 0.0 : 80 * std::sin(2 * M_PI * (t - 20) / 6); };
+  m.error_deg = [](double t) { return t > 10 && t < 10.7 ? 12.0 * (t - 10) / 0.7 : (t >= 10.7 && t < 12 ? 12.0 : 0.0); };
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  run(bud, 19);
+  ASSERT_EQ(monitor_->state("u/left"), msg::HEALTH_SUSPECT);
+  run(bud, 20);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+  EXPECT_NE(last()->reason().to_string().find("agree again"), std::string::npos) << last()->reason().to_string();
+}
+
+TEST_F(MonitorTest, PhoneCheckBeyondThresholdInvalidWithinValid) {
+  BudModel m;
+  m.yaw_deg = [](double) { return 120.0; };
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 1, 2.0f), bud.t_ns());
+  run(bud, 5);
+  const int64_t t_ref = kStart + 4 * 1'000'000'000LL;
+  // Limit 10 + 1·2 = 12 deg: 20 deg off condemns the calibration.
+  monitor_->on_reference(reference("u/left", 1, t_ref, 140.0), bud.t_ns());
+  collect(bud.t_ns());
+  ASSERT_NE(last(), nullptr);
+  EXPECT_EQ(last()->state(), msg::HEALTH_INVALID);
+  EXPECT_NEAR(last()->discrepancy_deg(), -20.0, 0.5);
+  EXPECT_NE(last()->reason().to_string().find("phone check"), std::string::npos);
+  // It stays so without the phone's word, whatever the gyro says.
+  run(bud, 5);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_INVALID);
+  // A later reference within 5 + 2 = 7 deg confirms the calibration again.
+  monitor_->on_reference(reference("u/left", 2, kStart + 9'000'000'000LL, 117.0), bud.t_ns());
+  collect(bud.t_ns());
+  EXPECT_EQ(last()->state(), msg::HEALTH_VALID);
+  EXPECT_NEAR(last()->discrepancy_deg(), 3.0, 0.5);
+}
+
+TEST_F(MonitorTest, PhoneCheckAccountsForTheResidualAndWrapsAroundNorth) {
+  BudModel m;
+  m.yaw_deg = [](double) { return 355.0; };
+  SyntheticBud bud(m);
+  // Residual 4 deg: limit 14, confirm 9.
+  monitor_->on_calibration(calibration("u/left", 1, 4.0f), bud.t_ns());
+  run(bud, 5);
+  monitor_->on_reference(reference("u/left", 1, kStart + 4'000'000'000LL, 8.0), bud.t_ns());  // 13 deg across north
+  collect(bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+  monitor_->on_reference(reference("u/left", 2, kStart + 4'500'000'000LL, 11.0), bud.t_ns());  // 16 deg
+  collect(bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_INVALID);
+}
+
+TEST_F(MonitorTest, RejectedOrStaleReferencesAreNotChecked) {
+  BudModel m;
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  run(bud, 5);
+  auto r = reference("u/left", 1, kStart + 4'000'000'000LL, 250.0);
+  r.accepted(false);
+  monitor_->on_reference(r, bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+  // No heading at that time (before the data): counted, not judged.
+  monitor_->on_reference(reference("u/left", 2, kStart - 60'000'000'000LL, 250.0), bud.t_ns());
+  EXPECT_EQ(rejects_["reference_without_heading"], 1);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+  // Headings around the reference were computed with version 1, the fitter
+  // has published version 2 since (using this reference): no verdict.
+  monitor_->on_calibration(calibration("u/left", 2), bud.t_ns());
+  monitor_->on_reference(reference("u/left", 3, kStart + 4'000'000'000LL, 250.0), bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+}
+
+TEST_F(MonitorTest, NewCalibrationVersionResetsToValid) {
+  BudModel m;
+  m.error_deg = [](double t) { return t < 10 ? 0.0 : 20.0; };
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  run(bud, 15);
+  ASSERT_EQ(monitor_->state("u/left"), msg::HEALTH_INVALID);
+  health_.clear();
+  monitor_->on_calibration(calibration("u/left", 2), bud.t_ns());
+  collect(bud.t_ns());
+  ASSERT_NE(last(), nullptr);
+  EXPECT_EQ(last()->state(), msg::HEALTH_VALID);
+  EXPECT_EQ(last()->calibration_version(), 2u);
+  // Headings still computed with version 1 say nothing about version 2.
+  run(bud, 5);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+  // The same version again (a republication) changes nothing.
+  monitor_->on_calibration(calibration("u/left", 2), bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+}
+
+TEST_F(MonitorTest, VersionSeenInHeadingsIsAdopted) {
+  // No calibration sample (late joiner): the headings' version is judged.
+  BudModel m;
+  m.calibration_version = 7;
+  m.error_deg = [](double t) { return t < 10 ? 0.0 : 20.0; };
+  SyntheticBud bud(m);
+  run(bud, 15);
+  ASSERT_NE(last(), nullptr);
+  EXPECT_EQ(last()->calibration_version(), 7u);
+  EXPECT_EQ(last()->state(), msg::HEALTH_INVALID);
+}
+
+TEST_F(MonitorTest, LongGapIsInvalidShortGapSuspect) {
+  BudModel m;
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  run(bud, 5);
+  for (int i = 0; i < 100; ++i) bud.next();  // 5 s of silence
+  run(bud, 1);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_SUSPECT);
+  for (int i = 0; i < 300; ++i) bud.next();  // 15 s in the case
+  run(bud, 1);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_INVALID);
+  EXPECT_NE(last()->reason().to_string().find("no data"), std::string::npos);
+  // A confirming phone check ends the doubt.
+  monitor_->on_reference(reference("u/left", 1, bud.t_ns() - 500 * kMs, 100.0), bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+}
+
+TEST_F(MonitorTest, AudioChangeInvalidatesAndPhoneCannotClearIt) {
+  BudModel m;
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  run(bud, 3);
+  msg::MagBatch b;
+  b.device_id("u/left");
+  monitor_->on_mag(b, bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+  b.audio_active(true);
+  b.radio_active(true);
+  monitor_->on_mag(b, bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_INVALID);
+  run(bud, 2);
+  monitor_->on_reference(reference("u/left", 1, bud.t_ns() - 500 * kMs, 100.0), bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_INVALID);
+  monitor_->on_calibration(calibration("u/left", 2), bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+
+  MonitorOptions o;
+  o.invalidate_on_audio_change = false;
+  reset(o);
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  b.audio_active(false);
+  monitor_->on_mag(b, bud.t_ns());
+  b.audio_active(true);
+  monitor_->on_mag(b, bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+}
+
+TEST_F(MonitorTest, FieldMagnitudeStepWithoutHeadingChangeIsInvalid) {
+  // An offset jump along the field: the heading holds, |B| steps by 8 uT.
+  BudModel m;
+  m.heading_noise_deg = 0.5;
+  SyntheticBud bud(m);
+  auto cal = calibration("u/left", 1);
+  cal.offset_x_ut(10);
+  monitor_->on_calibration(cal, bud.t_ns());
+  for (int i = 0; i < 400; ++i) {  // 20 s
+    const int64_t now = bud.t_ns() + 60 * kMs;
+    msg::MagBatch b;
+    b.device_id("u/left");
+    const double bz = bud.t_s() < 10 ? -46.0 : -54.0;
+    for (const auto& h : bud.headings()) {
+      msg::MagSample s;
+      s.sample_time_ns(h.sample_time_ns());
+      s.x_ut(10.0f + 19.0f);
+      s.z_ut(static_cast<float>(bz));
+      b.samples().push_back(s);
+    }
+    monitor_->on_mag(b, now);
+    for (const auto& h : bud.headings()) monitor_->on_heading(h, now);
+    monitor_->on_imu(bud.imu(), now);
+    collect(bud.t_ns());
+    bud.next();
+  }
+  const double t = first(msg::HEALTH_INVALID);
+  ASSERT_GT(t, 10.0);
+  EXPECT_LT(t, 12.0);
+  EXPECT_NE(last()->reason().to_string().find("magnitude"), std::string::npos) << last()->reason().to_string();
+}
+
+TEST_F(MonitorTest, PeriodicTickPublishesEveryCalibratedDevice) {
+  BudModel m;
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  monitor_->on_calibration(calibration("u/right", 3), bud.t_ns());
+  monitor_->take_health();
+  monitor_->tick(bud.t_ns());
+  auto out = monitor_->take_health();
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].device_id().to_string(), "u/left");
+  EXPECT_EQ(out[1].calibration_version(), 3u);
+  EXPECT_EQ(out[1].state(), msg::HEALTH_VALID);
+}
+
+TEST_F(MonitorTest, BadInputsAreCountedNotUsed) {
+  BudModel m;
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 2), bud.t_ns());
+  run(bud, 2);
+  const int64_t now = bud.t_ns();
+
+  auto h = bud.headings()[0];
+  h.heading_deg(std::numeric_limits<float>::quiet_NaN());
+  monitor_->on_heading(h, now);
+  EXPECT_EQ(rejects_["heading_not_finite"], 1);
+  h = bud.headings()[0];
+  h.heading_deg(400.0f);
+  monitor_->on_heading(h, now);
+  EXPECT_EQ(rejects_["heading_out_of_range"], 1);
+  h = bud.headings()[0];
+  h.sample_time_ns(kStart);  // long past
+  monitor_->on_heading(h, now);
+  EXPECT_EQ(rejects_["heading_time_backwards"], 1);
+
+  auto imu = bud.imu();
+  imu.samples()[0].gyro_z_radps(std::numeric_limits<float>::infinity());
+  imu.samples()[1].sample_time_ns(kStart);
+  monitor_->on_imu(imu, now);
+  EXPECT_EQ(rejects_["imu_not_finite"], 1);
+  EXPECT_EQ(rejects_["imu_time_backwards"], 1);
+
+  msg::MagBatch mag;
+  mag.device_id("u/left");
+  msg::MagSample s;
+  s.sample_time_ns(now);
+  s.x_ut(std::numeric_limits<float>::quiet_NaN());
+  mag.samples().push_back(s);
+  monitor_->on_mag(mag, now);
+  EXPECT_EQ(rejects_["mag_not_finite"], 1);
+
+  auto bad = bud.headings()[0];
+  bad.device_id("nobody");
+  monitor_->on_heading(bad, now);
+  bad.device_id("u/middle");
+  monitor_->on_heading(bad, now);
+  EXPECT_EQ(rejects_["bad_device_id"], 2);
+
+  monitor_->on_calibration(calibration("u/left", 1), now);
+  EXPECT_EQ(rejects_["calibration_stale_version"], 1);
+  auto nan_cal = calibration("u/left", 3);
+  nan_cal.offset_y_ut(std::numeric_limits<float>::quiet_NaN());
+  monitor_->on_calibration(nan_cal, now);
+  EXPECT_EQ(rejects_["calibration_invalid_values"], 1);
+
+  auto ref = reference("u/left", 1, now, std::numeric_limits<float>::quiet_NaN());
+  monitor_->on_reference(ref, now);
+  EXPECT_EQ(rejects_["reference_invalid_values"], 1);
+  monitor_->on_reference(reference("u/left", 5, now - 500 * kMs, 100.0), now);
+  monitor_->on_reference(reference("u/left", 5, now - 500 * kMs, 100.0), now);
+  EXPECT_EQ(rejects_["reference_duplicate"], 1);
+
+  // None of it disturbed the verdict or the version.
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+  run(bud, 5);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+  EXPECT_EQ(monitor_->device_count(), 1u);
+}
+
+}  // namespace
+}  // namespace earmag::drift
