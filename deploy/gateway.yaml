@@ -1,0 +1,33 @@
+# The whole calibration chain on one gateway (docs/architecture.md, docs/topics.md):
+#
+#   phone/event + phone/state -> unlock_events -> alignment/candidate
+#   candidate + raw/mag + raw/imu -> reference_checks -> calibration/reference
+#   references (+ health) -> offset_fit -> calibration
+#   raw/imu + raw/mag + heading + calibration + references -> drift_monitor -> calibration/health
+#   raw/mag + raw/imu + calibration + health -> heading -> heading
+#   heading + health -> lr_fusion -> heading/fused
+#
+# Run: build/bin/earmag run --config deploy/gateway.yaml
+# Try: build/bin/earmag demo --config deploy/gateway.yaml --scenario small-angles
+# Swap a stage by config alone: `plugin: glance_events` for unlock_events,
+# `plugin: paper_fit` for offset_fit (same topics, same types).
+host:
+  id: gateway
+  domain_id: 0
+  profile_file: profiles/udp_loopback.xml
+  namespace: earmag
+plugins:
+  - plugin: unlock_events
+  - plugin: reference_checks
+    params:
+      # The gateway's location, for the Earth's field the phone must measure.
+      latitude_deg: 52.2
+      longitude_deg: 0.12
+  - plugin: offset_fit
+    params:
+      latitude_deg: 52.2
+      longitude_deg: 0.12
+      # state_dir: /var/lib/earmag/calibrations   # persist committed calibrations here
+  - plugin: drift_monitor
+  - plugin: heading
+  - plugin: lr_fusion

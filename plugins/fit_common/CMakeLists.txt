@@ -1,0 +1,28 @@
+# fit_common: what the calibration fitters share — reference checks and
+# geometry, the paper's eq. (2) as linear least squares, per-device
+# publication bookkeeping with persisted state, the Earth's field — plus the
+# fitters' benchmark (it times all four, so it lives with what they share).
+add_library(earmag_fit_common STATIC
+  fit_reference.cpp
+  linear_heading_fit.cpp
+  calibration_book.cpp
+  expected_field.cpp)
+target_include_directories(earmag_fit_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(earmag_fit_common
+  PUBLIC earmag_heading_core earmag_sdk_headers earmag_msgs earmag_wmm Eigen3::Eigen
+         nlohmann_json::nlohmann_json
+  PRIVATE earmag_warnings)
+set_target_properties(earmag_fit_common PROPERTIES CXX_VISIBILITY_PRESET hidden
+  VISIBILITY_INLINES_HIDDEN ON)
+
+if(EARMAG_BUILD_TESTS)
+  earmag_add_gtest(NAME fit_common_test SOURCES fit_common_test.cpp
+    LIBS earmag_fit_common LABELS unit)
+endif()
+
+if(EARMAG_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_executable(fit_bench fit_bench.cpp)
+  target_link_libraries(fit_bench PRIVATE benchmark::benchmark earmag_offset_fit_core
+    earmag_sphere_fit_core earmag_fixed_heading_fit_core earmag_warnings)
+endif()

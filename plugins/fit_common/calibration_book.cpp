@@ -1,0 +1,456 @@
+#include "calibration_book.h"
+
+#include "heading_stage.h"  // is_valid_device_id
+
+#include <dirent.h>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+namespace earmag::fit {
+namespace {
+
+constexpr const char* kFormat = "earmag.fit_state";
+constexpr int kFormatVersion = 1;
+
+const char* state_name(msg::CalibrationState s) {
+  switch (s) {
+    case msg::CALIBRATION_PROVISIONAL: return "PROVISIONAL";
+    case msg::CALIBRATION_COMMITTED: return "COMMITTED";
+    case msg::CALIBRATION_DROPPED: return "DROPPED";
+  }
+  return "?";
+}
+
+// Typed getters that say what is wrong instead of throwing.
+bool get_number(const nlohmann::json& j, const char* key, double* out, std::string* error) {
+  auto it = j.find(key);
+  if (it == j.end() || !it->is_number()) {
+    *error = std::string("'") + key + "' missing or not a number";
+    return false;
+  }
+  *out = it->get<double>();
+  if (!std::isfinite(*out)) {
+    *error = std::string("'") + key + "' not finite";
+    return false;
+  }
+  return true;
+}
+
+bool get_int(const nlohmann::json& j, const char* key, int64_t min, int64_t max, int64_t* out,
+             std::string* error) {
+  auto it = j.find(key);
+  if (it == j.end() || !it->is_number_integer()) {
+    *error = std::string("'") + key + "' missing or not an integer";
+    return false;
+  }
+  // Unsigned values above INT64_MAX would wrap in get<int64_t>().
+  if (it->is_number_unsigned() && it->get<uint64_t>() > static_cast<uint64_t>(INT64_MAX)) {
+    *error = std::string("'") + key + "' out of range";
+    return false;
+  }
+  *out = it->get<int64_t>();
+  if (*out < min || *out > max) {
+    *error = std::string("'") + key + "' out of range";
+    return false;
+  }
+  return true;
+}
+
+bool get_string(const nlohmann::json& j, const char* key, size_t max_len, std::string* out,
+                std::string* error) {
+  auto it = j.find(key);
+  if (it == j.end() || !it->is_string()) {
+    *error = std::string("'") + key + "' missing or not a string";
+    return false;
+  }
+  *out = it->get<std::string>();
+  if (out->size() > max_len) {
+    *error = std::string("'") + key + "' too long";
+    return false;
+  }
+  return true;
+}
+
+bool get_bool(const nlohmann::json& j, const char* key, bool* out, std::string* error) {
+  auto it = j.find(key);
+  if (it == j.end() || !it->is_boolean()) {
+    *error = std::string("'") + key + "' missing or not a boolean";
+    return false;
+  }
+  *out = it->get<bool>();
+  return true;
+}
+
+std::string read_file(const std::string& path, bool* ok) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  *ok = static_cast<bool>(in) || in.eof();
+  return ss.str();
+}
+
+}  // namespace
+
+nlohmann::json calibration_to_json(const msg::Calibration& c) {
+  return nlohmann::json{
+      {"device_id", c.device_id().to_string()},
+      {"sample_time_ns", c.sample_time_ns()},
+      {"receive_time_ns", c.receive_time_ns()},
+      {"version", c.version()},
+      {"state", state_name(c.state())},
+      {"offset_x_ut", c.offset_x_ut()},
+      {"offset_y_ut", c.offset_y_ut()},
+      {"offset_z_ut", c.offset_z_ut()},
+      {"scale_ratio", c.scale_ratio()},
+      {"scale_ratio_estimated", c.scale_ratio_estimated()},
+      {"residual_deg", c.residual_deg()},
+      {"reference_count", c.reference_count()},
+      {"heading_spread_deg", c.heading_spread_deg()},
+      {"facing_offset_deg", c.facing_offset_deg()},
+      {"fitter", c.fitter().to_string()},
+      {"reason", c.reason().to_string()},
+  };
+}
+
+std::optional<msg::Calibration> calibration_from_json(const nlohmann::json& j, std::string* error) {
+  if (!j.is_object()) {
+    *error = "calibration is not an object";
+    return std::nullopt;
+  }
+  msg::Calibration c;
+  std::string s;
+  int64_t i = 0;
+  double d = 0;
+  bool b = false;
+  if (!get_string(j, "device_id", 64, &s, error)) return std::nullopt;
+  if (!heading::is_valid_device_id(s)) {
+    *error = "bad device_id '" + s + "'";
+    return std::nullopt;
+  }
+  c.device_id(s);
+  if (!get_int(j, "sample_time_ns", INT64_MIN, INT64_MAX, &i, error)) return std::nullopt;
+  c.sample_time_ns(i);
+  if (!get_int(j, "receive_time_ns", INT64_MIN, INT64_MAX, &i, error)) return std::nullopt;
+  c.receive_time_ns(i);
+  if (!get_int(j, "version", 1, UINT32_MAX, &i, error)) return std::nullopt;
+  c.version(static_cast<uint32_t>(i));
+  if (!get_string(j, "state", 16, &s, error)) return std::nullopt;
+  if (s == "PROVISIONAL") c.state(msg::CALIBRATION_PROVISIONAL);
+  else if (s == "COMMITTED") c.state(msg::CALIBRATION_COMMITTED);
+  else if (s == "DROPPED") c.state(msg::CALIBRATION_DROPPED);
+  else {
+    *error = "unknown state '" + s + "'";
+    return std::nullopt;
+  }
+  // Offsets beyond a magnetometer's full scale, or a ratio the heading stage
+  // refuses, are not a calibration anyone wrote.
+  const struct { const char* key; float& (msg::Calibration::*field)(); double lo, hi; } numbers[] = {
+      {"offset_x_ut", &msg::Calibration::offset_x_ut, -1000, 1000},
+      {"offset_y_ut", &msg::Calibration::offset_y_ut, -1000, 1000},
+      {"offset_z_ut", &msg::Calibration::offset_z_ut, -1000, 1000},
+      {"scale_ratio", &msg::Calibration::scale_ratio, 0.5, 2.0},
+      {"residual_deg", &msg::Calibration::residual_deg, 0, 180},
+      {"heading_spread_deg", &msg::Calibration::heading_spread_deg, 0, 360},
+      {"facing_offset_deg", &msg::Calibration::facing_offset_deg, -180, 180},
+  };
+  for (const auto& n : numbers) {
+    if (!get_number(j, n.key, &d, error)) return std::nullopt;
+    if (d < n.lo || d > n.hi) {
+      *error = std::string("'") + n.key + "' out of range";
+      return std::nullopt;
+    }
+    (c.*n.field)() = static_cast<float>(d);
+  }
+  if (!get_bool(j, "scale_ratio_estimated", &b, error)) return std::nullopt;
+  c.scale_ratio_estimated(b);
+  if (!get_int(j, "reference_count", 0, UINT32_MAX, &i, error)) return std::nullopt;
+  c.reference_count(static_cast<uint32_t>(i));
+  if (!get_string(j, "fitter", 32, &s, error)) return std::nullopt;
+  c.fitter(s);
+  if (!get_string(j, "reason", 128, &s, error)) return std::nullopt;
+  c.reason(s);
+  return c;
+}
+
+nlohmann::json reference_to_json(const Reference& r) {
+  return nlohmann::json{
+      {"candidate_id", r.candidate_id},
+      {"sample_time_ns", r.sample_time_ns},
+      {"phone_heading_deg", r.phone_heading_deg},
+      {"field_ut", {r.field_ut.x(), r.field_ut.y(), r.field_ut.z()}},
+      {"up", {r.up.x(), r.up.y(), r.up.z()}},
+      {"sample_count", r.sample_count},
+      {"radio_active", r.radio_active},
+  };
+}
+
+std::optional<Reference> reference_from_json(const nlohmann::json& j, std::string* error) {
+  if (!j.is_object()) {
+    *error = "reference is not an object";
+    return std::nullopt;
+  }
+  Reference r;
+  int64_t i = 0;
+  if (!get_int(j, "candidate_id", 0, INT64_MAX, &i, error)) return std::nullopt;
+  r.candidate_id = static_cast<uint64_t>(i);
+  if (!get_int(j, "sample_time_ns", INT64_MIN, INT64_MAX, &r.sample_time_ns, error)) return std::nullopt;
+  if (!get_number(j, "phone_heading_deg", &r.phone_heading_deg, error)) return std::nullopt;
+  if (r.phone_heading_deg < 0 || r.phone_heading_deg >= 360) {
+    *error = "'phone_heading_deg' out of range";
+    return std::nullopt;
+  }
+  for (const char* key : {"field_ut", "up"}) {
+    auto it = j.find(key);
+    if (it == j.end() || !it->is_array() || it->size() != 3) {
+      *error = std::string("'") + key + "' is not a 3-vector";
+      return std::nullopt;
+    }
+    Eigen::Vector3d v;
+    for (int k = 0; k < 3; ++k) {
+      if (!(*it)[k].is_number()) {
+        *error = std::string("'") + key + "' is not a 3-vector";
+        return std::nullopt;
+      }
+      v(k) = (*it)[k].get<double>();
+    }
+    if (!v.allFinite()) {
+      *error = std::string("'") + key + "' not finite";
+      return std::nullopt;
+    }
+    (std::string(key) == "up" ? r.up : r.field_ut) = v;
+  }
+  if (std::abs(r.up.norm() - 1.0) > 1e-3 || r.field_ut.cwiseAbs().maxCoeff() > 1000) {
+    *error = "implausible field or up vector";
+    return std::nullopt;
+  }
+  if (!get_int(j, "sample_count", 1, UINT32_MAX, &i, error)) return std::nullopt;
+  r.sample_count = static_cast<uint32_t>(i);
+  if (!get_bool(j, "radio_active", &r.radio_active, error)) return std::nullopt;
+  return r;
+}
+
+std::string state_file_name(const std::string& id) {
+  static const char* hex = "0123456789ABCDEF";
+  std::string out;
+  for (unsigned char ch : id) {
+    const bool plain = (ch >= 'A' && ch <= 'Z') || (ch >= 'a' && ch <= 'z') || (ch >= '0' && ch <= '9') ||
+                       ch == '_' || ch == '-' || (ch == '.' && !out.empty());
+    if (plain) {
+      out += static_cast<char>(ch);
+    } else {
+      out += '%';
+      out += hex[ch >> 4];
+      out += hex[ch & 15];
+    }
+  }
+  return out + ".json";
+}
+
+std::string atomic_write_file(const std::string& dir, const std::string& file_name, const std::string& text) {
+  // mkdir -p, one level at a time; EEXIST is fine.
+  for (size_t pos = 1; pos <= dir.size(); ++pos) {
+    if (pos == dir.size() || dir[pos] == '/') {
+      const std::string part = dir.substr(0, pos);
+      if (::mkdir(part.c_str(), 0755) != 0 && errno != EEXIST)
+        return "cannot create " + part + ": " + std::strerror(errno);
+    }
+  }
+  const std::string path = dir + "/" + file_name;
+  const std::string tmp = path + ".tmp";
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return "cannot open " + tmp + ": " + std::strerror(errno);
+  size_t done = 0;
+  while (done < text.size()) {
+    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const std::string e = "cannot write " + tmp + ": " + std::strerror(errno);
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      return e;
+    }
+    done += static_cast<size_t>(n);
+  }
+  // Data on disk before the rename makes it visible: otherwise a power cut
+  // can leave the new name pointing at an empty file.
+  if (::fsync(fd) != 0) {
+    const std::string e = "cannot fsync " + tmp + ": " + std::strerror(errno);
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    return e;
+  }
+  ::close(fd);
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    const std::string e = "cannot rename " + tmp + ": " + std::strerror(errno);
+    ::unlink(tmp.c_str());
+    return e;
+  }
+  // The rename itself lives in the directory; sync it too.
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+  return std::string();
+}
+
+CalibrationBook::CalibrationBook(Options options, RejectFn reject, LogFn warn)
+    : options_(std::move(options)), reject_(std::move(reject)), warn_(std::move(warn)) {}
+
+std::map<std::string, CalibrationBook::Loaded> CalibrationBook::load() {
+  std::map<std::string, Loaded> out;
+  if (options_.state_dir.empty()) return out;
+  DIR* d = ::opendir(options_.state_dir.c_str());
+  if (d == nullptr) {
+    // No directory yet is the normal first start; anything else is worth a line.
+    if (errno != ENOENT)
+      warn_("cannot read state directory " + options_.state_dir + ": " + std::strerror(errno));
+    return out;
+  }
+  std::vector<std::string> names;
+  while (dirent* e = ::readdir(d)) {
+    const std::string name = e->d_name;
+    if (name.size() > 5 && name.compare(name.size() - 5, 5, ".json") == 0) names.push_back(name);
+  }
+  ::closedir(d);
+  std::sort(names.begin(), names.end());  // deterministic order of logs and republication
+  for (const std::string& name : names) {
+    const std::string path = options_.state_dir + "/" + name;
+    auto corrupt = [&](const std::string& why) {
+      reject_("state_file_corrupt");
+      warn_("ignoring state file " + path + ": " + why);
+    };
+    bool ok = false;
+    const std::string text = read_file(path, &ok);
+    if (!ok) {
+      corrupt("unreadable");
+      continue;
+    }
+    const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+    if (j.is_discarded() || !j.is_object()) {
+      corrupt("not a JSON object");
+      continue;
+    }
+    std::string error, fitter;
+    int64_t version = 0;
+    auto fmt = j.find("format");
+    if (fmt == j.end() || !fmt->is_string() || fmt->get<std::string>() != kFormat ||
+        !get_int(j, "format_version", kFormatVersion, kFormatVersion, &version, &error)) {
+      corrupt("not an earmag fit state file (format, format_version)");
+      continue;
+    }
+    if (!get_string(j, "fitter", 32, &fitter, &error) || fitter != options_.fitter) {
+      // Another fitter's file in a shared directory is a configuration slip.
+      corrupt("written by fitter '" + fitter + "', not '" + options_.fitter + "'");
+      continue;
+    }
+    auto cal = j.find("calibration");
+    if (cal == j.end()) {
+      corrupt("no calibration");
+      continue;
+    }
+    std::optional<msg::Calibration> c = calibration_from_json(*cal, &error);
+    if (!c) {
+      corrupt(error);
+      continue;
+    }
+    const std::string id = c->device_id().to_string();
+    if (state_file_name(id) != name) {
+      corrupt("device id '" + id + "' does not match the file name");
+      continue;
+    }
+    Loaded l;
+    l.calibration = *c;
+    if (auto x = j.find("extra"); x != j.end()) l.extra = *x;
+    Device& dev = devices_[id];
+    dev.version = std::max(dev.version, c->version());
+    dev.current = *c;
+    out[id] = std::move(l);
+  }
+  return out;
+}
+
+msg::Calibration CalibrationBook::publish(msg::Calibration c, int64_t now_ns, const nlohmann::json& extra) {
+  const std::string id = c.device_id().to_string();
+  Device& d = devices_[id];
+  c.version(++d.version);
+  set_text(c.fitter(), options_.fitter);
+  c.receive_time_ns(now_ns);
+  d.current = c;
+  persist(id, c, extra);
+  return c;
+}
+
+void CalibrationBook::persist(const std::string& id, const msg::Calibration& c, const nlohmann::json& extra) {
+  if (options_.state_dir.empty()) return;
+  nlohmann::json j = {{"format", kFormat},
+                      {"format_version", kFormatVersion},
+                      {"fitter", options_.fitter},
+                      {"calibration", calibration_to_json(c)}};
+  if (!extra.is_null()) j["extra"] = extra;
+  const std::string error = atomic_write_file(options_.state_dir, state_file_name(id), j.dump(2) + "\n");
+  if (!error.empty()) {
+    ++write_failures_;
+    reject_("state_write_failed");
+    warn_("cannot persist the calibration of " + id + ": " + error);
+  }
+}
+
+const msg::Calibration* CalibrationBook::current(const std::string& id) const {
+  auto it = devices_.find(id);
+  return it != devices_.end() && it->second.current ? &*it->second.current : nullptr;
+}
+
+bool CalibrationBook::committed(const std::string& id) const {
+  const msg::Calibration* c = current(id);
+  return c != nullptr && c->state() == msg::CALIBRATION_COMMITTED;
+}
+
+std::vector<msg::Calibration> CalibrationBook::committed_calibrations() const {
+  std::vector<msg::Calibration> out;
+  for (const auto& [id, d] : devices_)
+    if (d.current && d.current->state() == msg::CALIBRATION_COMMITTED) out.push_back(*d.current);
+  return out;
+}
+
+bool CalibrationBook::invalidates(const msg::CalibrationHealth& h) const {
+  if (static_cast<uint32_t>(h.state()) > msg::HEALTH_INVALID) {
+    reject_("health_invalid_state");
+    return false;
+  }
+  if (!heading::is_valid_device_id(h.device_id().to_string())) {
+    reject_("bad_device_id");
+    return false;
+  }
+  if (h.state() != msg::HEALTH_INVALID) return false;  // VALID and SUSPECT change nothing here
+  const msg::Calibration* c = current(h.device_id().to_string());
+  if (c == nullptr || c->state() == msg::CALIBRATION_DROPPED) {
+    reject_("health_no_calibration");
+    return false;
+  }
+  // A verdict on an older version judged a calibration that is no longer in force.
+  if (h.calibration_version() < c->version()) {
+    reject_("health_stale_version");
+    return false;
+  }
+  return true;
+}
+
+msg::Calibration dropped_from(const msg::Calibration& in_force, int64_t sample_time_ns,
+                              const std::string& reason) {
+  msg::Calibration c = in_force;
+  c.state(msg::CALIBRATION_DROPPED);
+  c.sample_time_ns(sample_time_ns);
+  set_text(c.reason(), reason);
+  return c;
+}
+
+}  // namespace earmag::fit

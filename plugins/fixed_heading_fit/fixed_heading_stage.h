@@ -1,0 +1,90 @@
+// The fixed_heading_fit stage: a full 3-axis calibration from ONE phone
+// reference and the World Magnetic Model — ArduPilot's "fixed yaw"
+// calibration, transplanted to earbuds.
+//
+// Why it works: WMM gives the Earth's field at the gateway (horizontal H,
+// vertical Z) in the magnetic frame; the reference's gravity gives the bud's
+// tilt and the phone gives its heading. Tilt and heading together are the
+// bud's whole attitude, so the field the bud should have measured is known in
+// its own frame:
+//     b = H cos ψ · forward + H sin ψ · left − Z · up
+// (forward, left, up the reference's level frame, ψ the bud's heading — the
+// phone's plus the configured facing offset; this is heading_math's
+// convention m·f = |h| cos ψ, m·l = |h| sin ψ run backwards). What it did
+// measure is raw = b + offset, so
+//     offset = raw − b.
+// ArduPilot writes "offsets = expected − measured" because it ADDS its
+// offsets to the raw field; this project subtracts them (calibrated = diag(1,
+// R, 1)(raw − offset), docs/conventions.md), hence the opposite sign. R stays
+// 1: one reading cannot separate gains from offsets.
+//
+// The price of one reference: any error in the phone heading, the bud's
+// mounting yaw (facing_offset_deg), the tilt, or a gain away from 1 goes
+// straight into the offsets. So, like the paper's sanity check, a candidate
+// is COMMITTED only when it also predicts the previous reference's heading
+// within sanity_threshold_deg (require_confirmation, default on); otherwise
+// it is PROVISIONAL with the reason, unless a committed calibration is in
+// force, which then stays. CalibrationHealth INVALID drops the calibration.
+// One witness checks only part of a candidate: a heading error θ in the
+// candidate's reference shifts its offsets by about 2H sin(θ/2) across that
+// reference's field, which changes the witness's heading fully when the
+// witness faces the same way or the opposite, and hardly at all when it faces
+// 90° away (there the shift is along the witness's field). offset_fit, with
+// many references, has no such blind spot.
+#pragma once
+
+#include "calibration_book.h"
+#include "expected_field.h"
+#include "fit_reference.h"
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace earmag::fixed_heading_fit {
+
+// The field a bud facing bud_heading_deg with level frame f should measure.
+Eigen::Vector3d expected_body_field(const fit::LevelFrame& f, double bud_heading_deg, const fit::ExpectedField& e);
+
+// offset = raw − expected (see above). nullopt when the reference has no level frame.
+std::optional<Eigen::Vector3d> fixed_heading_offset(const fit::Reference& r, double bud_heading_deg,
+                                                    const fit::ExpectedField& e);
+
+struct StageOptions {
+  fit::ReferenceLimits limits;
+  fit::FieldSource field_source;
+  double facing_offset_deg = 0.0;    // bud heading minus phone heading, when known (e.g. from offset_fit)
+  bool require_confirmation = true;
+  double sanity_threshold_deg = 8.0;
+  double max_confirmation_age_s = 1800.0;  // an older previous reference cannot confirm
+  double max_reference_age_s = 6 * 3600.0;
+  double max_clock_skew_s = 600.0;
+  uint32_t max_devices = 1024;
+  std::string state_dir;
+};
+
+class FixedHeadingStage {
+ public:
+  FixedHeadingStage(StageOptions options, fit::RejectFn reject, fit::LogFn warn);
+
+  size_t restore();
+  std::vector<msg::Calibration> on_reference(const msg::CalibrationReference& r, int64_t now_ns);
+  std::vector<msg::Calibration> on_health(const msg::CalibrationHealth& h, int64_t now_ns);
+  std::vector<msg::Calibration> committed() const { return book_.committed_calibrations(); }
+
+ private:
+  struct Device {
+    std::optional<fit::Reference> previous;
+    int64_t last_time_ns = INT64_MIN;
+  };
+
+  StageOptions o_;
+  fit::RejectFn reject_;
+  fit::LogFn warn_;
+  fit::CalibrationBook book_;
+  std::map<std::string, Device> devices_;
+  bool wmm_warned_ = false;
+};
+
+}  // namespace earmag::fixed_heading_fit

@@ -1,0 +1,404 @@
+#include "offset_fit_stage.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace earmag::offset_fit {
+namespace {
+
+constexpr double kNsPerS = 1e9;
+
+// Why the device's references did not make a calibration, as a reject counter.
+enum class Failure { kNone, kNotObservable, kSanity, kResidual };
+
+const char* failure_counter(Failure f) {
+  switch (f) {
+    case Failure::kNone: return "";
+    case Failure::kNotObservable: return "fit_not_observable";
+    case Failure::kSanity: return "sanity_check_failed";
+    case Failure::kResidual: return "fit_residual_too_large";
+  }
+  return "";
+}
+
+}  // namespace
+
+OffsetFitStage::OffsetFitStage(StageOptions options, fit::RejectFn reject, fit::LogFn warn)
+    : o_(std::move(options)),
+      reject_(std::move(reject)),
+      warn_(std::move(warn)),
+      book_({"offset_fit", o_.state_dir}, reject_, warn_) {}
+
+size_t OffsetFitStage::restore() {
+  size_t restored = 0;
+  for (auto& [id, loaded] : book_.load()) {
+    Device& d = devices_[id];
+    ++restored;
+    const nlohmann::json& x = loaded.extra;
+    if (!x.is_object() || !x.contains("references") || !x.at("references").is_array()) continue;
+    for (const auto& j : x.at("references")) {
+      std::string error;
+      std::optional<fit::Reference> r = fit::reference_from_json(j, &error);
+      if (!r) {
+        // One bad entry costs that reference, not the device's calibration.
+        reject_("state_reference_corrupt");
+        warn_("offset_fit: ignoring a stored reference of " + id + ": " + error);
+        continue;
+      }
+      r->device_id = id;
+      d.refs.push_back(*r);
+    }
+    std::sort(d.refs.begin(), d.refs.end(),
+              [](const fit::Reference& a, const fit::Reference& b) { return a.sample_time_ns < b.sample_time_ns; });
+    if (!d.refs.empty()) d.last_time_ns = d.refs.back().sample_time_ns;
+  }
+  return restored;
+}
+
+OffsetFitStage::Device* OffsetFitStage::device(const std::string& id) {
+  auto it = devices_.find(id);
+  if (it != devices_.end()) return &it->second;
+  if (devices_.size() >= o_.max_devices) {
+    reject_("too_many_devices");
+    return nullptr;
+  }
+  return &devices_[id];
+}
+
+void OffsetFitStage::prune(Device& d, int64_t now_ns) {
+  const double max_age_ns = o_.max_reference_age_s * kNsPerS;
+  d.refs.erase(std::remove_if(d.refs.begin(), d.refs.end(),
+                              [&](const fit::Reference& r) {
+                                return static_cast<double>(now_ns - r.sample_time_ns) > max_age_ns;
+                              }),
+               d.refs.end());
+  while (d.refs.size() > std::max<uint32_t>(o_.max_references, 2)) {
+    // Evict the older of the closest pair in heading: it adds the least
+    // diversity. References are in time order, so that is the pair's first,
+    // and the newest (which the sanity check needs) is never evicted.
+    size_t victim = 0;
+    double closest = 1e9;
+    for (size_t i = 0; i < d.refs.size(); ++i)
+      for (size_t j = i + 1; j < d.refs.size(); ++j) {
+        const double gap =
+            std::abs(heading::angle_diff_deg(d.refs[i].phone_heading_deg, d.refs[j].phone_heading_deg));
+        if (gap < closest) {
+          closest = gap;
+          victim = i;
+        }
+      }
+    d.refs.erase(d.refs.begin() + static_cast<std::ptrdiff_t>(victim));
+  }
+}
+
+fit::ExpectedField OffsetFitStage::expected_field(int64_t t_ns) {
+  fit::ExpectedField none;
+  switch (o_.magnitude) {
+    case MagnitudeSource::kNone: return none;
+    case MagnitudeSource::kFixed: {
+      fit::ExpectedField f;
+      f.total_ut = o_.expected_field_ut;  // horizontal unknown (0)
+      return f;
+    }
+    case MagnitudeSource::kWmm: {
+      auto f = fit::wmm_field(o_.field_source, t_ns);
+      if (f) return *f;
+      reject_("wmm_unavailable");
+      if (!wmm_warned_) {
+        wmm_warned_ = true;
+        warn_("offset_fit: no field magnitude constraint: " + f.error().message);
+      }
+      return none;
+    }
+  }
+  return none;
+}
+
+nlohmann::json OffsetFitStage::extra(const Device& d) const {
+  nlohmann::json refs = nlohmann::json::array();
+  for (const auto& r : d.refs) refs.push_back(fit::reference_to_json(r));
+  return nlohmann::json{{"references", refs}};
+}
+
+std::vector<msg::Calibration> OffsetFitStage::on_reference(const msg::CalibrationReference& m, int64_t now_ns) {
+  std::vector<msg::Calibration> out;
+  fit::CheckedReference checked = fit::check_reference(m, o_.limits);
+  if (!checked.reference) {
+    reject_(checked.reject);
+    return out;
+  }
+  const fit::Reference& ref = *checked.reference;
+  const double age_s = static_cast<double>(now_ns - ref.sample_time_ns) / kNsPerS;
+  if (age_s > o_.max_reference_age_s) {
+    reject_("reference_stale");
+    return out;
+  }
+  if (-age_s > o_.max_clock_skew_s) {
+    reject_("reference_time_implausible");
+    return out;
+  }
+  Device* d = device(ref.device_id);
+  if (d == nullptr) return out;
+  // The same candidate delivered twice (a reliable topic may redeliver);
+  // ids alone could repeat after an upstream restart, times do not.
+  for (const auto& r : d->refs)
+    if (r.candidate_id == ref.candidate_id && r.sample_time_ns == ref.sample_time_ns) {
+      reject_("reference_duplicate");
+      return out;
+    }
+  if (ref.sample_time_ns <= d->last_time_ns) {
+    reject_("reference_time_backwards");
+    return out;
+  }
+  d->refs.push_back(ref);
+  d->last_time_ns = ref.sample_time_ns;
+  prune(*d, now_ns);
+  evaluate(ref.device_id, *d, now_ns, out);
+  return out;
+}
+
+std::vector<msg::Calibration> OffsetFitStage::on_health(const msg::CalibrationHealth& h, int64_t now_ns) {
+  std::vector<msg::Calibration> out;
+  if (!book_.invalidates(h)) return out;
+  const std::string id = h.device_id().to_string();
+  Device* d = device(id);
+  if (d == nullptr) return out;
+  // The verdict says the offsets changed by its sample time: what was
+  // measured before then describes the old offsets.
+  d->refs.erase(std::remove_if(d->refs.begin(), d->refs.end(),
+                               [&](const fit::Reference& r) { return r.sample_time_ns <= h.sample_time_ns(); }),
+                d->refs.end());
+  d->failed_checks = 0;
+  d->fit.reset();
+  d->reason = "dropped: health invalid: " + h.reason().to_string();
+  out.push_back(book_.publish(fit::dropped_from(*book_.current(id), h.sample_time_ns(), d->reason), now_ns,
+                              extra(*d)));
+  prune(*d, now_ns);
+  evaluate(id, *d, now_ns, out);
+  return out;
+}
+
+void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
+                              std::vector<msg::Calibration>& out) {
+  const size_t n = d.refs.size();
+  const uint32_t min_refs = std::max<uint32_t>(o_.min_references, 2);
+  if (n < min_refs) {
+    d.reason = fit::format("collecting: %zu of %u references", n, min_refs);
+    return;
+  }
+  std::vector<double> headings;
+  std::vector<Eigen::Vector3d> ups;
+  for (const auto& r : d.refs) {
+    headings.push_back(r.phone_heading_deg);
+    ups.push_back(r.up);
+  }
+  const double spread = fit::heading_span_deg(headings);
+  const double gravity_spread = fit::max_pairwise_angle_deg(ups);
+  const fit::ExpectedField field = expected_field(d.refs.back().sample_time_ns);
+
+  const msg::Calibration* cur = book_.current(id);
+  const bool committed = cur != nullptr && cur->state() == msg::CALIBRATION_COMMITTED;
+  SolveOptions base = o_.solver;
+  // A committed calibration is the best prior for what this fit cannot
+  // determine (z at one tilt, R, φ); after a drop nothing is known.
+  base.prior_offset_ut = committed ? Eigen::Vector3d(cur->offset_x_ut(), cur->offset_y_ut(), cur->offset_z_ut())
+                                   : Eigen::Vector3d::Zero();
+  base.prior_scale_ratio = committed ? cur->scale_ratio() : 1.0;
+  base.prior_facing_offset_deg = committed ? cur->facing_offset_deg() : 0.0;
+
+  SolveOptions so;
+  SolveResult res;
+  std::string fixed_note, magnitude_note;
+  // Chooses the free parameters, solves, and while a free optional
+  // parameter is worse determined than its limit fixes the worst one and
+  // solves again.
+  auto fit_with = [&](double magnitude_ut, double vertical_ut) {
+    so = base;
+    so.expected_field_ut = magnitude_ut;
+    so.expected_vertical_ut = vertical_ut;
+    so.estimate_z = false;
+    so.estimate_scale_ratio = false;
+    // Keep at least two more references than unknowns, so residuals mean something.
+    int unknowns = 2;
+    auto room = [&] { return static_cast<int>(n) >= unknowns + 2; };
+    // φ has its prior, so it is always free, but it still takes information:
+    // it counts as an unknown when deciding what else the references can carry.
+    so.estimate_facing_offset = o_.estimate_facing_offset;
+    so.facing_offset_prior_sigma_deg = o_.facing_offset_prior_sigma_deg;
+    if (so.estimate_facing_offset) ++unknowns;
+    if ((gravity_spread >= o_.min_gravity_spread_deg || magnitude_ut > 0) && room()) {
+      so.estimate_z = true;
+      ++unknowns;
+    }
+    // The magnitude constrains mostly z; with z held, a magnitude the held z
+    // cannot meet would only drag x and y.
+    if (!so.estimate_z) so.expected_field_ut = 0;
+    if (o_.estimate_scale_ratio && spread >= o_.scale_ratio_min_spread_deg && room()) {
+      so.estimate_scale_ratio = true;
+      ++unknowns;
+    }
+    std::string fixed;
+    for (int round = 0; round < 4; ++round) {
+      res = solve(d.refs, so);
+      if (!res.converged) break;
+      struct Candidate { bool* flag; int index; double limit; const char* name; };
+      const Candidate candidates[] = {
+          {&so.estimate_scale_ratio, kScaleRatio, o_.max_scale_ratio_sigma, "R"},
+          {&so.estimate_z, kOffsetZ, o_.max_z_sigma_ut, "z"},
+      };
+      const Candidate* worst = nullptr;
+      double worst_ratio = 1.0;
+      for (const auto& c : candidates) {
+        if (!*c.flag) continue;
+        const double ratio = res.sigma(c.index) / c.limit;
+        if (!(ratio <= worst_ratio)) {  // NaN or infinite σ counts as worst
+          worst = &c;
+          worst_ratio = std::isfinite(ratio) ? ratio : 1e300;
+        }
+      }
+      if (worst == nullptr) break;
+      *worst->flag = false;
+      if (!so.estimate_z) so.expected_field_ut = 0;  // as above: no magnitude with z held
+      fixed += std::string(fixed.empty() ? "" : ",") + worst->name;
+    }
+    fixed_note = fixed.empty() ? "" : " (fixed " + fixed + ")";
+  };
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  fit_with(field.total_ut, field.horizontal_ut > 0 ? -field.down_ut : nan);
+  // Only a fit whose offsets the headings determine can judge the magnitude.
+  if (res.converged && so.expected_field_ut > 0 && spread >= o_.min_heading_spread_deg) {
+    // The magnitude is trusted only if the fit agrees with it where the
+    // headings, not the magnitude, decide: the horizontal field, which WMM
+    // also predicts (for a fixed magnitude only the total can be compared).
+    // A gateway configured for another place, a magnetic anomaly or a gain
+    // far from 1 shows here; the constraint is then dropped rather than
+    // allowed to bend z. (Rescaling it instead would be right for a gain
+    // error only: another place also has another inclination.)
+    const bool horizontal = field.horizontal_ut > 0;
+    const double measured = horizontal ? res.mean_horizontal_ut : res.mean_total_ut;
+    const double expected = horizontal ? field.horizontal_ut : field.total_ut;
+    if (!(std::abs(measured - expected) <= o_.magnitude_tolerance * expected)) {
+      reject_("magnitude_distrusted");
+      magnitude_note = fit::format(" (magnitude off: %s %.1f vs %.1f uT)", horizontal ? "H" : "F", measured, expected);
+      fit_with(0.0, nan);
+    }
+  }
+  d.fit = res;
+  if (!res.converged) {
+    reject_("fit_failed");
+    d.reason = "fit failed: " + res.message;
+    warn_("offset_fit: " + id + ": " + d.reason);
+    return;
+  }
+
+  const double latest = res.residuals_deg.back();
+  const double offset_sigma = std::max(res.sigma(kOffsetX), res.sigma(kOffsetY));
+  Failure failure = Failure::kNone;
+  std::string why;
+  if (spread < o_.min_heading_spread_deg) {
+    failure = Failure::kNotObservable;
+    why = fit::format("not observable: heading span %.1f < %.1f deg", spread, o_.min_heading_spread_deg);
+  } else if (!(res.condition_number <= o_.max_condition_number)) {
+    failure = Failure::kNotObservable;
+    why = fit::format("not observable: condition number %.3g > %.3g", res.condition_number,
+                      o_.max_condition_number);
+  } else if (!(offset_sigma <= o_.max_offset_sigma_ut)) {
+    failure = Failure::kNotObservable;
+    why = fit::format("not observable: offset sigma %.2g > %.2g uT", offset_sigma, o_.max_offset_sigma_ut);
+  } else if (!(std::abs(latest) <= o_.sanity_threshold_deg)) {
+    failure = Failure::kSanity;
+    why = fit::format("sanity check failed: %.1f deg at the newest reference", latest);
+  } else if (!(res.rms_deg <= o_.max_residual_deg)) {
+    failure = Failure::kResidual;
+    why = fit::format("residual too large: %.1f deg rms", res.rms_deg);
+  } else if (!(res.outliers <= o_.max_outlier_fraction * static_cast<double>(n))) {
+    // The robust loss tolerates a bad reference or two; when many disagree
+    // the references describe more than one calibration.
+    failure = Failure::kResidual;
+    why = fit::format("too many outliers: %d of %zu", res.outliers, n);
+  }
+
+  std::string estimated = "xy";
+  if (so.estimate_z) estimated += ",z";
+  if (so.estimate_scale_ratio) estimated += ",R";
+  if (so.estimate_facing_offset) estimated += ",phi";
+  const std::string summary =
+      fit::format("%zu refs, span %.0f deg, rms %.2f deg, %d outl, phi %.1f deg, fit %s", n, spread,
+                  res.rms_deg, res.outliers, res.facing_offset_deg, estimated.c_str()) +
+      fixed_note + magnitude_note;
+
+  msg::Calibration c;
+  c.device_id(id);
+  c.sample_time_ns(d.refs.back().sample_time_ns);
+  c.offset_x_ut(static_cast<float>(res.calibration.offset_ut.x()));
+  c.offset_y_ut(static_cast<float>(res.calibration.offset_ut.y()));
+  c.offset_z_ut(static_cast<float>(res.calibration.offset_ut.z()));
+  c.scale_ratio(static_cast<float>(res.calibration.scale_ratio));
+  c.scale_ratio_estimated(so.estimate_scale_ratio);
+  c.residual_deg(static_cast<float>(res.rms_deg));
+  c.reference_count(static_cast<uint32_t>(n));
+  c.heading_spread_deg(static_cast<float>(spread));
+  // φ as the references saw it (the prior when it was not estimated).
+  c.facing_offset_deg(static_cast<float>(res.facing_offset_deg));
+
+  if (failure == Failure::kNone) {
+    d.failed_checks = 0;
+    d.reason = "committed: " + summary;
+    c.state(msg::CALIBRATION_COMMITTED);
+    fit::set_text(c.reason(), d.reason);
+    out.push_back(book_.publish(c, now_ns, extra(d)));
+    return;
+  }
+  if (!committed && failure == Failure::kNotObservable) {
+    // What the references cannot determine is not worth publishing, even as
+    // PROVISIONAL (over a narrow arc the offsets can be anything); the count
+    // and the reason say why there is nothing yet.
+    reject_(failure_counter(failure));
+    d.reason = why + "; " + summary;
+    return;
+  }
+  if (!committed) {
+    d.reason = why + "; " + summary;
+    c.state(msg::CALIBRATION_PROVISIONAL);
+    fit::set_text(c.reason(), d.reason);
+    out.push_back(book_.publish(c, now_ns, extra(d)));
+    return;
+  }
+  // A good calibration is in force: keep it, count why this fit is not better.
+  reject_(failure_counter(failure));
+  d.reason = why + " (keeping version " + std::to_string(cur->version()) + ")";
+  if (failure == Failure::kNotObservable) return;  // says nothing about the offsets
+  if (d.failed_checks++ == 0) d.first_failure_time_ns = d.refs.back().sample_time_ns;
+  if (o_.failed_checks_to_drop == 0 || d.failed_checks < o_.failed_checks_to_drop) return;
+  // The newest references keep disagreeing with what the older ones say:
+  // the offsets have moved. Withdraw the calibration and start again from
+  // the references that disagreed.
+  const std::string reason =
+      fit::format("dropped: %u failed checks in a row, last: ", d.failed_checks) + why;
+  const int64_t first = d.first_failure_time_ns;
+  d.refs.erase(std::remove_if(d.refs.begin(), d.refs.end(),
+                              [&](const fit::Reference& r) { return r.sample_time_ns < first; }),
+               d.refs.end());
+  d.failed_checks = 0;
+  d.reason = reason;
+  out.push_back(book_.publish(fit::dropped_from(*cur, d.refs.back().sample_time_ns, reason), now_ns, extra(d)));
+  evaluate(id, d, now_ns, out);  // no longer committed: at most one more level
+}
+
+size_t OffsetFitStage::reference_count(const std::string& id) const {
+  auto it = devices_.find(id);
+  return it == devices_.end() ? 0 : it->second.refs.size();
+}
+
+const SolveResult* OffsetFitStage::last_fit(const std::string& id) const {
+  auto it = devices_.find(id);
+  return it == devices_.end() || !it->second.fit ? nullptr : &*it->second.fit;
+}
+
+const std::string* OffsetFitStage::last_reason(const std::string& id) const {
+  auto it = devices_.find(id);
+  return it == devices_.end() ? nullptr : &it->second.reason;
+}
+
+}  // namespace earmag::offset_fit

@@ -1,0 +1,136 @@
+// The offset_fit stage: per-device references -> robust fit -> calibration,
+// with the paper's sanity check and the drift monitor's verdicts.
+//
+// What it does, per device ("<user>/<left|right>"):
+//  - keeps the accepted references (rejected ones are counted and ignored),
+//    at most max_references of them and none older than max_reference_age_s;
+//    when full it evicts the older of the two references closest in heading,
+//    because heading diversity is what makes the offsets observable and plain
+//    first-in-first-out would let a user who always unlocks facing the same
+//    way wash it out;
+//  - after every accepted reference, fits (offset_solver.h) what the
+//    references can determine: the x/y offsets always; the facing offset φ
+//    (bud heading minus phone heading, the mounting yaw) always, with its
+//    prior N(φ₀, facing_offset_prior_sigma_deg²) — φ₀ the committed
+//    calibration's, else 0 — so that until the references span enough
+//    heading to separate φ from the offsets, the offsets' σ says so; R once
+//    they span scale_ratio_min_spread_deg (and estimate_scale_ratio is on);
+//    z when their gravity directions differ by min_gravity_spread_deg or the
+//    field-magnitude residual is on. R or z with a predicted σ beyond its
+//    limit is fixed again (at its prior) and the fit repeated, so a marginal
+//    parameter never adds noise;
+//  - judges the fit: observable (heading span ≥ min_heading_spread_deg,
+//    condition number ≤ max_condition_number, offset σ ≤ max_offset_sigma_ut),
+//    RMS residual ≤ max_residual_deg, outliers ≤ max_outlier_fraction of the
+//    references, and the paper's sanity check (§IV-C):
+//    the freshly calibrated heading at the newest reference, less φ, agrees
+//    with that reference's phone heading within sanity_threshold_deg;
+//  - publishes COMMITTED when all hold. Otherwise the failure is counted
+//    (fit_not_observable, sanity_check_failed, fit_residual_too_large) and:
+//    an unobservable fit is never published (its offsets can be anything); a
+//    device without a committed calibration gets a fit that fails only the
+//    sanity or residual check as PROVISIONAL with the reason (headings stay
+//    invalid, the operator sees why); a device with one keeps it (a new,
+//    worse fit never replaces a good calibration), and
+//    failed_checks_to_drop sanity or residual failures in a row mean the
+//    offsets have moved (the paper's "drop the existing calibration"):
+//    DROPPED, the references from before the first failure are forgotten
+//    and fitting restarts;
+//  - on CalibrationHealth INVALID for the calibration in force: DROPPED,
+//    forgets the references up to the verdict's sample time, refits from the
+//    newer ones;
+//  - persists every publication and restores on start (calibration_book.h).
+//
+// The published calibration is offsets + R only: φ goes out as
+// facing_offset_deg and never into the offsets (see offset_solver.h for why).
+#pragma once
+
+#include "calibration_book.h"
+#include "expected_field.h"
+#include "fit_reference.h"
+#include "offset_solver.h"
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace earmag::offset_fit {
+
+enum class MagnitudeSource { kNone, kFixed, kWmm };
+
+struct StageOptions {
+  fit::ReferenceLimits limits;
+  uint32_t max_references = 30;
+  double max_reference_age_s = 6 * 3600.0;
+  double max_clock_skew_s = 600.0;        // a reference this far in the host clock's future is implausible
+  uint32_t min_references = 3;
+  double min_heading_spread_deg = 45.0;
+  bool estimate_facing_offset = true;
+  double facing_offset_prior_sigma_deg = 3.0;  // ±5° uniform mounting yaws: σ 2.9°
+  bool estimate_scale_ratio = true;
+  double scale_ratio_min_spread_deg = 180.0;
+  double min_gravity_spread_deg = 15.0;
+  double max_condition_number = 30.0;
+  double max_offset_sigma_ut = 2.0;
+  double max_z_sigma_ut = 3.0;
+  double max_scale_ratio_sigma = 0.015;
+  double max_residual_deg = 5.0;
+  double sanity_threshold_deg = 8.0;
+  double max_outlier_fraction = 0.2;      // more outliers than this share: the references disagree
+  uint32_t failed_checks_to_drop = 2;     // sanity/residual failures in a row that drop (0: never)
+  MagnitudeSource magnitude = MagnitudeSource::kWmm;
+  double expected_field_ut = 0;           // kFixed
+  double magnitude_tolerance = 0.1;       // relative disagreement beyond which the magnitude is not trusted
+  fit::FieldSource field_source;          // kWmm
+  SolveOptions solver;                    // loss, bounds, weights; the estimate_* flags are set per fit
+  uint32_t max_devices = 1024;
+  std::string state_dir;                  // empty: no persistence
+};
+
+class OffsetFitStage {
+ public:
+  OffsetFitStage(StageOptions options, fit::RejectFn reject, fit::LogFn warn);
+
+  // Restores persisted devices (calibration, version, references). Call once,
+  // before any input; returns how many devices were restored.
+  size_t restore();
+
+  // Each returns the calibrations to publish, in order.
+  std::vector<msg::Calibration> on_reference(const msg::CalibrationReference& r, int64_t now_ns);
+  std::vector<msg::Calibration> on_health(const msg::CalibrationHealth& h, int64_t now_ns);
+
+  // COMMITTED calibrations in force, for on_activate.
+  std::vector<msg::Calibration> committed() const { return book_.committed_calibrations(); }
+
+  // Introspection for tests and diagnostics.
+  size_t reference_count(const std::string& device_id) const;
+  const SolveResult* last_fit(const std::string& device_id) const;
+  const std::string* last_reason(const std::string& device_id) const;
+
+ private:
+  struct Device {
+    std::vector<fit::Reference> refs;  // in sample-time order
+    int64_t last_time_ns = INT64_MIN;
+    uint32_t failed_checks = 0;  // sanity / residual failures in a row against a committed calibration
+    int64_t first_failure_time_ns = 0;
+    std::optional<SolveResult> fit;
+    std::string reason;
+  };
+
+  Device* device(const std::string& id);
+  void prune(Device& d, int64_t now_ns);
+  // Fits and decides; appends publications to out.
+  void evaluate(const std::string& id, Device& d, int64_t now_ns, std::vector<msg::Calibration>& out);
+  fit::ExpectedField expected_field(int64_t t_ns);
+  nlohmann::json extra(const Device& d) const;
+
+  StageOptions o_;
+  fit::RejectFn reject_;
+  fit::LogFn warn_;
+  fit::CalibrationBook book_;
+  std::map<std::string, Device> devices_;
+  bool wmm_warned_ = false;
+};
+
+}  // namespace earmag::offset_fit

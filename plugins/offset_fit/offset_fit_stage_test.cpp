@@ -1,0 +1,477 @@
+// offset_fit's state machine: when it commits, when it refuses and why, what
+// the drift monitor's verdicts do, which inputs it rejects, and that its
+// persisted state survives restarts and corruption.
+#include "offset_fit_stage.h"
+#include "synthetic_references.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <string>
+
+namespace earmag::offset_fit {
+namespace {
+
+namespace fs = std::filesystem;
+using fit::synthetic::Bud;
+using fit::synthetic::EarthField;
+using fit::synthetic::Generator;
+using fit::synthetic::Noise;
+using fit::synthetic::to_message;
+
+constexpr double kTilt = 8.0;
+
+Bud bud_a() {
+  Bud b;
+  b.offset_ut = {31.0, -22.0, 17.0};
+  b.mount_yaw_deg = 4.0;
+  return b;
+}
+
+Noise noise_1deg() {
+  Noise n;
+  n.phone_heading_deg = 1.0;
+  return n;
+}
+
+struct TempDir {
+  TempDir() : path(fit::synthetic::make_temp_dir("offset_fit_test")) {}
+  ~TempDir() { fs::remove_all(path); }
+  std::string path;
+};
+
+class StageTest : public ::testing::Test {
+ protected:
+  // Default options: WMM2025 at Cambridge, 2026 — the synthetic field.
+  std::unique_ptr<OffsetFitStage> make(StageOptions o = StageOptions{}) {
+    return std::make_unique<OffsetFitStage>(
+        o, [this](const char* r) { ++rejects_[r]; }, [this](const std::string& m) { warnings_.push_back(m); });
+  }
+  // Feeds references one by one, the host clock a second after each.
+  std::vector<msg::Calibration> feed(OffsetFitStage& s, const std::vector<fit::Reference>& refs) {
+    std::vector<msg::Calibration> all;
+    for (const auto& r : refs) {
+      auto out = s.on_reference(to_message(r), r.sample_time_ns + 1'000'000'000LL);
+      all.insert(all.end(), out.begin(), out.end());
+    }
+    return all;
+  }
+  static Eigen::Vector3d offsets(const msg::Calibration& c) {
+    return {c.offset_x_ut(), c.offset_y_ut(), c.offset_z_ut()};
+  }
+  static msg::CalibrationHealth health(msg::HealthState st, uint32_t version, int64_t t_ns) {
+    msg::CalibrationHealth h;
+    h.device_id("u0/left");
+    h.state(st);
+    h.calibration_version(version);
+    h.sample_time_ns(t_ns);
+    h.reason("gyro vs mag 25 deg");
+    return h;
+  }
+
+  std::map<std::string, int> rejects_;
+  std::vector<std::string> warnings_;
+};
+
+TEST_F(StageTest, CommitsWellSpreadReferencesWithGrowingVersions) {
+  auto stage = make();
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 11);
+  const auto out = feed(*stage, g.references(12, 20, 330, kTilt));
+  ASSERT_FALSE(out.empty());
+  for (size_t i = 0; i < out.size(); ++i) {
+    EXPECT_EQ(out[i].version(), i + 1);
+    EXPECT_EQ(out[i].fitter().to_string(), "offset_fit");
+    EXPECT_EQ(out[i].device_id().to_string(), "u0/left");
+  }
+  const msg::Calibration& last = out.back();
+  ASSERT_EQ(last.state(), msg::CALIBRATION_COMMITTED) << last.reason().to_string();
+  EXPECT_LT((offsets(last) - bud_a().offset_ut).norm(), 1.0);
+  EXPECT_NEAR(last.facing_offset_deg(), 4.0, 1.0);
+  EXPECT_EQ(last.reference_count(), 12u);
+  EXPECT_GT(last.heading_spread_deg(), 300.0f);
+  EXPECT_LT(last.residual_deg(), 2.0f);
+  EXPECT_GT(last.residual_deg(), 0.0f);
+  EXPECT_EQ(last.reason().to_string().rfind("committed:", 0), 0u) << last.reason().to_string();
+  // The heading the heading stage will compute is the bud's own.
+  heading::FieldCalibration cal{offsets(last), last.scale_ratio()};
+  EXPECT_LT(g.max_heading_error_deg(cal, kTilt), 1.5);
+  EXPECT_TRUE(rejects_.empty());
+}
+
+TEST_F(StageTest, ReferencesWithinTenDegreesAreNeverCommitted) {
+  auto stage = make();
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 12);
+  const auto out = feed(*stage, g.references(12, 200, 10, kTilt));
+  // Nothing is published — not even PROVISIONAL: over 10° the offsets can be anything.
+  EXPECT_TRUE(out.empty());
+  EXPECT_EQ(rejects_["fit_not_observable"], 10);  // every fit from the 3rd reference on
+  EXPECT_EQ(stage->last_reason("u0/left")->rfind("not observable: heading span", 0), 0u)
+      << *stage->last_reason("u0/left");
+  EXPECT_EQ(stage->reference_count("u0/left"), 12u);
+  // The same references plus a few facing elsewhere commit.
+  const auto more = feed(*stage, g.references(6, 260, 150, kTilt, 1767225600000000000LL + 3600'000'000'000LL));
+  ASSERT_FALSE(more.empty());
+  EXPECT_EQ(more.back().state(), msg::CALIBRATION_COMMITTED) << more.back().reason().to_string();
+}
+
+TEST_F(StageTest, SanityCheckFailureBlocksTheCommit) {
+  StageOptions o;
+  o.min_references = 10;  // one fit, with the bad reference newest
+  auto stage = make(o);
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 13);
+  auto refs = g.references(10, 0, 330, kTilt);
+  refs.back().phone_heading_deg = heading::wrap_360(refs.back().phone_heading_deg + 25.0);
+  const auto out = feed(*stage, refs);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].state(), msg::CALIBRATION_PROVISIONAL);
+  EXPECT_EQ(out[0].reason().to_string().rfind("sanity check failed", 0), 0u) << out[0].reason().to_string();
+
+  // The same references with a truthful newest one commit: the check, not
+  // the data, made the difference.
+  auto good = make(o);
+  Generator g2(bud_a(), EarthField{}, noise_1deg(), 13);
+  const auto out2 = feed(*good, g2.references(10, 0, 330, kTilt));
+  ASSERT_EQ(out2.size(), 1u);
+  EXPECT_EQ(out2[0].state(), msg::CALIBRATION_COMMITTED) << out2[0].reason().to_string();
+}
+
+TEST_F(StageTest, RobustToOneOutlierReferenceInTheMiddle) {
+  auto stage = make();
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 14);
+  auto refs = g.references(12, 0, 330, kTilt);
+  refs[6].phone_heading_deg = heading::wrap_360(refs[6].phone_heading_deg - 40.0);
+  const auto out = feed(*stage, refs);
+  ASSERT_FALSE(out.empty());
+  const msg::Calibration& last = out.back();
+  ASSERT_EQ(last.state(), msg::CALIBRATION_COMMITTED) << last.reason().to_string();
+  EXPECT_LT((offsets(last) - bud_a().offset_ut).norm(), 1.5);
+  EXPECT_LT(last.residual_deg(), 2.5f);
+  EXPECT_NE(last.reason().to_string().find("1 outl"), std::string::npos) << last.reason().to_string();
+}
+
+// A committed calibration survives one disagreeing reference (kept, counted:
+// the newest misses the sanity check, or bends the fit so that old ones
+// become outliers) but not two in a row: the offsets moved (buds back from
+// the case), so it is dropped, the old references are forgotten and fitting
+// starts again.
+TEST_F(StageTest, SanityFailuresInARowDropACommittedCalibration) {
+  auto stage = make();
+  Generator before(bud_a(), EarthField{}, noise_1deg(), 15);
+  auto out = feed(*stage, before.references(12, 0, 330, kTilt));
+  ASSERT_EQ(out.back().state(), msg::CALIBRATION_COMMITTED);
+  const uint32_t committed_version = out.back().version();
+
+  Bud moved = bud_a();
+  moved.offset_ut += Eigen::Vector3d(18.0, -12.0, 5.0);
+  Generator after(moved, EarthField{}, noise_1deg(), 16);
+  auto fresh = after.references(14, 40, 320, kTilt, 1767225600000000000LL + 3600'000'000'000LL);
+  for (auto& r : fresh) r.candidate_id += 100;
+  // Fed one at a time: nothing is published (the committed calibration
+  // stays in force) until failures in a row drop it.
+  size_t fed = 0;
+  out.clear();
+  while (out.empty() && fed < 4) out = feed(*stage, {fresh[fed++]});
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(fed, 2u);
+  EXPECT_EQ(rejects_["sanity_check_failed"] + rejects_["fit_residual_too_large"], 2);
+  EXPECT_EQ(out[0].state(), msg::CALIBRATION_DROPPED);
+  EXPECT_EQ(out[0].version(), committed_version + 1);
+  EXPECT_NE(out[0].reason().to_string().find("2 failed checks in a row"), std::string::npos)
+      << out[0].reason().to_string();
+  // Only the references that disagreed are kept.
+  EXPECT_EQ(stage->reference_count("u0/left"), 2u);
+
+  out = feed(*stage, std::vector<fit::Reference>(fresh.begin() + static_cast<std::ptrdiff_t>(fed), fresh.end()));
+  ASSERT_FALSE(out.empty());
+  ASSERT_EQ(out.back().state(), msg::CALIBRATION_COMMITTED) << out.back().reason().to_string();
+  EXPECT_LT((offsets(out.back()) - moved.offset_ut).norm(), 1.5);
+}
+
+TEST_F(StageTest, HealthInvalidDropsForgetsOlderReferencesAndRefits) {
+  auto stage = make();
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 17);
+  const auto refs = g.references(16, 0, 340, kTilt);
+  auto out = feed(*stage, refs);
+  ASSERT_EQ(out.back().state(), msg::CALIBRATION_COMMITTED);
+  const msg::Calibration in_force = out.back();
+  const uint32_t v = in_force.version();
+  const int64_t now = refs.back().sample_time_ns + 2'000'000'000LL;
+
+  // A verdict on an older version is stale: nothing happens.
+  EXPECT_TRUE(stage->on_health(health(msg::HEALTH_INVALID, v - 1, refs[8].sample_time_ns), now).empty());
+  EXPECT_EQ(rejects_["health_stale_version"], 1);
+  // VALID and SUSPECT change nothing.
+  EXPECT_TRUE(stage->on_health(health(msg::HEALTH_SUSPECT, v, refs[8].sample_time_ns), now).empty());
+
+  // INVALID judged between references 7 and 8: DROPPED, then a refit from
+  // the 8 newer references (they span half the circle: provisional or committed).
+  out = stage->on_health(health(msg::HEALTH_INVALID, v, refs[7].sample_time_ns), now);
+  ASSERT_GE(out.size(), 1u);
+  EXPECT_EQ(out[0].state(), msg::CALIBRATION_DROPPED);
+  EXPECT_EQ(out[0].version(), v + 1);
+  EXPECT_NE(out[0].reason().to_string().find("health invalid: gyro vs mag 25 deg"), std::string::npos);
+  EXPECT_EQ(offsets(out[0]), offsets(in_force));  // what was withdrawn, for the operator
+  EXPECT_EQ(stage->reference_count("u0/left"), 8u);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[1].version(), v + 2);
+  EXPECT_NE(out[1].state(), msg::CALIBRATION_DROPPED);
+  EXPECT_EQ(out[1].reference_count(), 8u);
+
+  // A verdict after the newest reference clears them all; a second verdict
+  // finds nothing in force to drop.
+  auto other = make();
+  feed(*other, refs);
+  out = other->on_health(health(msg::HEALTH_INVALID, 100, now), now);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].state(), msg::CALIBRATION_DROPPED);
+  EXPECT_EQ(other->reference_count("u0/left"), 0u);
+  EXPECT_TRUE(other->on_health(health(msg::HEALTH_INVALID, 100, now), now).empty());
+  EXPECT_EQ(rejects_["health_no_calibration"], 1);
+}
+
+TEST_F(StageTest, RejectsBadReferencesWithReasons) {
+  auto stage = make();
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 18);
+  const auto refs = g.references(4, 0, 300, kTilt);
+  const int64_t now = refs[0].sample_time_ns + 1'000'000'000LL;
+  auto base = to_message(refs[0]);
+
+  auto m = base;
+  m.accepted(false);
+  m.reason(msg::REJECT_LANDSCAPE);
+  EXPECT_TRUE(stage->on_reference(m, now).empty());
+  m = base;
+  m.mean_field_x_ut(std::nanf(""));
+  EXPECT_TRUE(stage->on_reference(m, now).empty());
+  m = base;
+  m.phone_heading_deg(360.0f);
+  EXPECT_TRUE(stage->on_reference(m, now).empty());
+  m = base;
+  m.device_id("u0/middle");
+  EXPECT_TRUE(stage->on_reference(m, now).empty());
+  m = base;
+  m.user_id("u1");
+  EXPECT_TRUE(stage->on_reference(m, now).empty());
+  m = base;
+  m.mean_gravity_x_mps2(0);
+  m.mean_gravity_y_mps2(0);
+  m.mean_gravity_z_mps2(0.5f);
+  EXPECT_TRUE(stage->on_reference(m, now).empty());
+  m = base;
+  m.mean_gravity_x_mps2(9.8f);  // x axis vertical: no heading
+  m.mean_gravity_y_mps2(0);
+  m.mean_gravity_z_mps2(0);
+  EXPECT_TRUE(stage->on_reference(m, now).empty());
+  m = base;
+  m.sample_count(0);
+  EXPECT_TRUE(stage->on_reference(m, now).empty());
+  m = base;
+  m.mean_field_y_ut(5000.0f);
+  EXPECT_TRUE(stage->on_reference(m, now).empty());
+  m = base;
+  m.radio_active(true);  // carries the streaming offset
+  EXPECT_TRUE(stage->on_reference(m, now).empty());
+  // Too old, from the future.
+  EXPECT_TRUE(stage->on_reference(base, now + 7 * 3600'000'000'000LL).empty());
+  EXPECT_TRUE(stage->on_reference(base, now - 3600'000'000'000LL).empty());
+
+  EXPECT_EQ(stage->reference_count("u0/left"), 0u);
+  EXPECT_TRUE(stage->on_reference(base, now).empty());  // accepted, too few to fit
+  EXPECT_EQ(stage->reference_count("u0/left"), 1u);
+  EXPECT_TRUE(stage->on_reference(base, now).empty());  // same candidate again
+  auto older = to_message(refs[1]);
+  older.sample_time_ns(base.sample_time_ns() - 1);
+  older.candidate_id(77);
+  EXPECT_TRUE(stage->on_reference(older, now).empty());
+  EXPECT_EQ(stage->reference_count("u0/left"), 1u);
+
+  const std::map<std::string, int> expected = {
+      {"reference_not_accepted", 1}, {"reference_not_finite", 1},     {"reference_heading_out_of_range", 1},
+      {"bad_device_id", 1},          {"user_mismatch", 1},            {"reference_gravity_implausible", 1},
+      {"reference_degenerate_tilt", 1}, {"reference_no_samples", 1},  {"reference_field_out_of_range", 1},
+      {"reference_stale", 1},        {"reference_time_implausible", 1}, {"reference_duplicate", 1},
+      {"reference_time_backwards", 1}, {"reference_radio_active", 1}};
+  EXPECT_EQ(rejects_, expected);
+}
+
+TEST_F(StageTest, EvictionKeepsHeadingDiversityAndAgeingForgets) {
+  StageOptions o;
+  o.max_references = 6;
+  auto stage = make(o);
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 19);
+  std::vector<fit::Reference> refs;
+  const int64_t t0 = 1767225600000000000LL;
+  int k = 0;
+  auto add = [&](double h) {
+    refs.push_back(g.reference({h, 0, 0}, 0, t0 + k * 60'000'000'000LL, static_cast<uint64_t>(k + 1)));
+    ++k;
+  };
+  for (double h : {0.0, 90.0, 180.0, 270.0}) add(h);
+  for (int i = 0; i < 10; ++i) add(45.0 + i);
+  const auto out = feed(*stage, refs);
+  EXPECT_EQ(stage->reference_count("u0/left"), 6u);
+  ASSERT_FALSE(out.empty());
+  EXPECT_GE(out.back().heading_spread_deg(), 270.0f);  // first-in-first-out would have kept 45..54 only
+
+  // Six hours later everything has aged out but the new one.
+  const auto late = g.reference({10, 0, 0}, 0, t0 + 7 * 3600'000'000'000LL, 100);
+  stage->on_reference(to_message(late), late.sample_time_ns);
+  EXPECT_EQ(stage->reference_count("u0/left"), 1u);
+}
+
+// A gateway configured for the wrong place (Madrid's WMM field for data
+// taken in Cambridge): the fit's horizontal field contradicts WMM, so the
+// magnitude residual is dropped instead of bending z, and the reason says so.
+TEST_F(StageTest, AMagnitudeTheDataContradictIsDropped) {
+  StageOptions o;
+  o.magnitude = MagnitudeSource::kWmm;
+  o.field_source.location = {40.4, -3.7, 0.0};  // Madrid: H ≈ 25.6 µT, not this data's 19.2
+  auto stage = make(o);
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 20);
+  const auto out = feed(*stage, g.references(12, 0, 330, kTilt));
+  ASSERT_FALSE(out.empty());
+  EXPECT_GT(rejects_["magnitude_distrusted"], 0);
+  EXPECT_NE(out.back().reason().to_string().find("magnitude off: H 19."), std::string::npos)
+      << out.back().reason().to_string();
+  // The right place: trusted, no count.
+  rejects_.clear();
+  auto good = make();
+  feed(*good, g.references(12, 0, 330, kTilt));
+  EXPECT_EQ(rejects_["magnitude_distrusted"], 0);
+  // A fixed magnitude the fit cannot reach is dropped as well.
+  StageOptions f;
+  f.magnitude = MagnitudeSource::kFixed;
+  f.expected_field_ut = 15.0;  // below the horizontal field alone
+  auto fixed = make(f);
+  const auto out2 = feed(*fixed, g.references(12, 0, 330, kTilt));
+  ASSERT_FALSE(out2.empty());
+  EXPECT_GT(rejects_["magnitude_distrusted"], 0);
+  EXPECT_NE(out2.back().reason().to_string().find("magnitude off: F"), std::string::npos);
+}
+
+TEST_F(StageTest, PersistenceRoundTripRestoresCalibrationVersionsAndReferences) {
+  TempDir dir;
+  StageOptions o;
+  o.state_dir = dir.path + "/nested/offset_fit";  // created on the first write
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 21);
+  const auto refs = g.references(13, 0, 330, kTilt);
+  msg::Calibration committed;
+  {
+    auto a = make(o);
+    EXPECT_EQ(a->restore(), 0u);
+    const auto out = feed(*a, std::vector<fit::Reference>(refs.begin(), refs.end() - 1));
+    ASSERT_EQ(out.back().state(), msg::CALIBRATION_COMMITTED);
+    committed = out.back();
+  }
+  const std::string file = o.state_dir + "/u0%2Fleft.json";
+  ASSERT_TRUE(fs::exists(file));
+  EXPECT_FALSE(fs::exists(file + ".tmp"));
+  {
+    std::ifstream in(file);
+    const auto j = nlohmann::json::parse(in);
+    EXPECT_EQ(j["fitter"], "offset_fit");
+    EXPECT_EQ(j["calibration"]["state"], "COMMITTED");
+    EXPECT_EQ(j["extra"]["references"].size(), 12u);
+  }
+
+  auto b = make(o);
+  EXPECT_EQ(b->restore(), 1u);
+  const auto again = b->committed();
+  ASSERT_EQ(again.size(), 1u);
+  EXPECT_EQ(again[0].version(), committed.version());
+  EXPECT_EQ(again[0].offset_x_ut(), committed.offset_x_ut());
+  EXPECT_EQ(again[0].offset_z_ut(), committed.offset_z_ut());
+  EXPECT_EQ(again[0].facing_offset_deg(), committed.facing_offset_deg());
+  EXPECT_EQ(again[0].reason().to_string(), committed.reason().to_string());
+  EXPECT_EQ(b->reference_count("u0/left"), 12u);
+  // Fitting resumes with the stored references; versions continue.
+  const auto next = feed(*b, {refs.back()});
+  ASSERT_EQ(next.size(), 1u);
+  EXPECT_EQ(next[0].version(), committed.version() + 1);
+  EXPECT_EQ(next[0].reference_count(), 13u);
+  EXPECT_EQ(next[0].state(), msg::CALIBRATION_COMMITTED);
+
+  // A drop survives a restart too: nothing is republished afterwards.
+  b->on_health(health(msg::HEALTH_INVALID, next[0].version(), refs.back().sample_time_ns),
+               refs.back().sample_time_ns);
+  auto c = make(o);
+  EXPECT_EQ(c->restore(), 1u);
+  EXPECT_TRUE(c->committed().empty());
+  EXPECT_TRUE(rejects_.empty());
+}
+
+TEST_F(StageTest, CorruptStateFilesAreLoggedCountedAndSkipped) {
+  TempDir dir;
+  StageOptions o;
+  o.state_dir = dir.path;
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 22);
+  {
+    auto a = make(o);
+    ASSERT_EQ(feed(*a, g.references(12, 0, 330, kTilt)).back().state(), msg::CALIBRATION_COMMITTED);
+  }
+  std::ifstream in(dir.path + "/u0%2Fleft.json");
+  const nlohmann::json good = nlohmann::json::parse(in);
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir.path + "/" + name) << text;
+  };
+  write("u1%2Fleft.json", "{{{ not json");
+  write("u2%2Fleft.json", "[1, 2, 3]");
+  write("u3%2Fleft.json", "{\"format\": \"something else\"}");
+  nlohmann::json other = good;
+  other["fitter"] = "paper_fit";
+  write("u4%2Fleft.json", other.dump());
+  nlohmann::json renamed = good;  // a file whose name is not its device
+  write("u5%2Fleft.json", renamed.dump());
+  nlohmann::json wild = good;
+  wild["calibration"]["device_id"] = "u6/left";
+  wild["calibration"]["offset_x_ut"] = 1e9;
+  write("u6%2Fleft.json", wild.dump());
+  nlohmann::json bad_state = good;
+  bad_state["calibration"]["device_id"] = "u7/left";
+  bad_state["calibration"]["state"] = "MAYBE";
+  write("u7%2Fleft.json", bad_state.dump());
+  nlohmann::json bad_ref = good;  // one broken reference costs only that reference
+  bad_ref["calibration"]["device_id"] = "u8/right";
+  bad_ref["extra"]["references"][0]["up"] = "sideways";
+  write("u8%2Fright.json", bad_ref.dump());
+  write("u9%2Fleft.json", "");
+  write("notes.txt", "ignored: not .json");
+
+  auto b = make(o);
+  EXPECT_EQ(b->restore(), 2u);  // u0/left and u8/right
+  EXPECT_EQ(rejects_["state_file_corrupt"], 8);
+  EXPECT_EQ(rejects_["state_reference_corrupt"], 1);
+  EXPECT_EQ(b->reference_count("u8/right"), 11u);
+  EXPECT_EQ(b->committed().size(), 2u);
+  EXPECT_GE(warnings_.size(), 9u);
+}
+
+TEST_F(StageTest, UnwritableStateDirectoryIsCountedNotFatal) {
+  StageOptions o;
+  o.state_dir = "/proc/earmag_offset_fit_cannot_exist";
+  auto stage = make(o);
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 23);
+  const auto out = feed(*stage, g.references(12, 0, 330, kTilt));
+  ASSERT_FALSE(out.empty());
+  EXPECT_EQ(out.back().state(), msg::CALIBRATION_COMMITTED);
+  EXPECT_EQ(rejects_["state_write_failed"], static_cast<int>(out.size()));
+}
+
+TEST_F(StageTest, DevicesAreIndependentAndBounded) {
+  StageOptions o;
+  o.max_devices = 1;
+  auto stage = make(o);
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 24);
+  auto refs = g.references(4, 0, 300, kTilt);
+  feed(*stage, {refs[0]});
+  auto other = to_message(refs[1]);
+  other.device_id("u0/right");
+  EXPECT_TRUE(stage->on_reference(other, refs[1].sample_time_ns).empty());
+  EXPECT_EQ(rejects_["too_many_devices"], 1);
+  EXPECT_EQ(stage->reference_count("u0/right"), 0u);
+}
+
+}  // namespace
+}  // namespace earmag::offset_fit

@@ -1,0 +1,373 @@
+#include "offset_solver.h"
+
+#include "linear_heading_fit.h"
+
+#include <ceres/ceres.h>
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <memory>
+
+namespace earmag::offset_fit {
+namespace {
+
+using fit::kDegToRad;
+using fit::kRadToDeg;
+
+inline double scalar(double x) { return x; }
+template <typename T, int N>
+double scalar(const ceres::Jet<T, N>& j) {
+  return j.a;
+}
+
+// Wraps a heading difference into (−180, 180] by a constant multiple of 360,
+// which leaves its derivatives alone.
+template <typename T>
+T wrap_deg(const T& d) {
+  const double k = std::round(scalar(d) / 360.0);
+  return d - T(360.0 * k);
+}
+
+// e_k = wrap(atan2(m·l, m·f) − φ − p), m = diag(1, R, 1)(r − o).
+struct HeadingCost {
+  Eigen::Vector3d raw, forward, left;
+  double phone_deg;
+
+  template <typename T>
+  bool operator()(const T* oxy, const T* oz, const T* ratio, const T* phi, T* residual) const {
+    const T mx = T(raw.x()) - oxy[0];
+    const T my = ratio[0] * (T(raw.y()) - oxy[1]);
+    const T mz = T(raw.z()) - oz[0];
+    const T mf = mx * forward.x() + my * forward.y() + mz * forward.z();
+    const T ml = mx * left.x() + my * left.y() + mz * left.z();
+    const T psi = atan2(ml, mf) * kRadToDeg;
+    residual[0] = wrap_deg(psi - phi[0] - T(phone_deg));
+    return true;
+  }
+};
+
+// w·(|m| − F): the calibrated field should have the Earth's magnitude.
+struct MagnitudeCost {
+  Eigen::Vector3d raw;
+  double expected_ut, weight;
+
+  template <typename T>
+  bool operator()(const T* oxy, const T* oz, const T* ratio, T* residual) const {
+    const T mx = T(raw.x()) - oxy[0];
+    const T my = ratio[0] * (T(raw.y()) - oxy[1]);
+    const T mz = T(raw.z()) - oz[0];
+    residual[0] = weight * (sqrt(mx * mx + my * my + mz * mz) - T(expected_ut));
+    return true;
+  }
+};
+
+// w·(φ − φ₀): the prior on the facing offset, weighted so that its
+// "variance" matches a heading residual's (w = reference noise / prior σ).
+struct PriorCost {
+  double prior, weight;
+  template <typename T>
+  bool operator()(const T* phi, T* residual) const {
+    residual[0] = weight * (phi[0] - T(prior));
+    return true;
+  }
+};
+
+// ρ(e²) of the loss, for ranking start points the way the solver will.
+double robust_cost(double e, const SolveOptions& o) {
+  const double s = o.loss_scale_deg, e2 = e * e;
+  switch (o.loss) {
+    case RobustLoss::kNone: return e2;
+    case RobustLoss::kHuber: return std::abs(e) <= s ? e2 : 2 * s * std::abs(e) - s * s;
+    case RobustLoss::kCauchy: return s * s * std::log1p(e2 / (s * s));
+  }
+  return e2;
+}
+
+ceres::LossFunction* make_loss(const SolveOptions& o) {
+  switch (o.loss) {
+    case RobustLoss::kNone: return nullptr;
+    case RobustLoss::kHuber: return new ceres::HuberLoss(o.loss_scale_deg);
+    case RobustLoss::kCauchy: return new ceres::CauchyLoss(o.loss_scale_deg);
+  }
+  return nullptr;
+}
+
+Eigen::MatrixXd dense(const ceres::CRSMatrix& crs) {
+  Eigen::MatrixXd j = Eigen::MatrixXd::Zero(crs.num_rows, crs.num_cols);
+  for (int r = 0; r < crs.num_rows; ++r)
+    for (int k = crs.rows[r]; k < crs.rows[r + 1]; ++k) j(r, crs.cols[k]) = crs.values[k];
+  return j;
+}
+
+// Condition number of J with every column scaled to unit length: large when
+// two free parameters move the residuals alike (not separable), infinite when
+// one moves nothing. Unit-free, so µT, degrees and R compare fairly.
+double normalised_condition(Eigen::MatrixXd j) {
+  if (j.rows() == 0 || j.cols() == 0) return std::numeric_limits<double>::infinity();
+  for (int c = 0; c < j.cols(); ++c) {
+    const double n = j.col(c).norm();
+    if (!(n > 1e-12)) return std::numeric_limits<double>::infinity();
+    j.col(c) /= n;
+  }
+  if (j.rows() < j.cols()) return std::numeric_limits<double>::infinity();
+  const Eigen::VectorXd s = Eigen::JacobiSVD<Eigen::MatrixXd>(j).singularValues();
+  const double smin = s(s.size() - 1);
+  return smin > 1e-12 ? s(0) / smin : std::numeric_limits<double>::infinity();
+}
+
+}  // namespace
+
+double heading_residual_deg(const fit::Reference& r, const heading::FieldCalibration& cal,
+                            double facing_offset_deg) {
+  auto h = heading::tilt_compensated_heading(heading::apply_calibration(r.field_ut, cal), r.up, 1e-3);
+  if (!h) return std::numeric_limits<double>::quiet_NaN();
+  return heading::angle_diff_deg(h->heading_deg - facing_offset_deg, r.phone_heading_deg);
+}
+
+namespace {
+
+// Levenberg–Marquardt from one start point, then residuals, σ's and the
+// condition number at the solution.
+SolveResult refine(const std::vector<fit::Reference>& refs, const std::vector<Eigen::Vector3d>& raw,
+                   const std::vector<fit::LevelFrame>& frames, const SolveOptions& o, const Eigen::Vector3d& start,
+                   double start_phi, double ratio_prior, double phi_prior) {
+  SolveResult out;
+  const int n = static_cast<int>(refs.size());
+  const double phi_max = std::max(0.0, o.max_facing_offset_deg);
+  const double omax = o.max_offset_ut;
+  double oxy[2] = {std::clamp(start.x(), -omax, omax), std::clamp(start.y(), -omax, omax)};
+  double oz[1] = {std::clamp(start.z(), -omax, omax)};
+  double ratio[1] = {ratio_prior};
+  double phi[1] = {start_phi};
+
+  ceres::Problem problem;
+  ceres::LossFunction* loss = make_loss(o);  // shared; the problem deletes it once
+  for (int k = 0; k < n; ++k) {
+    auto* cost = new ceres::AutoDiffCostFunction<HeadingCost, 1, 2, 1, 1, 1>(
+        new HeadingCost{raw[k], frames[k].forward, frames[k].left, refs[k].phone_heading_deg});
+    problem.AddResidualBlock(cost, loss, oxy, oz, ratio, phi);
+  }
+  if (o.expected_field_ut > 0 && o.magnitude_weight_deg_per_ut > 0) {
+    for (int k = 0; k < n; ++k) {
+      auto* cost = new ceres::AutoDiffCostFunction<MagnitudeCost, 1, 2, 1, 1>(
+          new MagnitudeCost{raw[k], o.expected_field_ut, o.magnitude_weight_deg_per_ut});
+      problem.AddResidualBlock(cost, loss, oxy, oz, ratio);
+    }
+  }
+  // Which SolveResult::sigma entries each free block's Jacobian columns are.
+  std::vector<double*> free_blocks = {oxy};
+  std::vector<int> free_index = {kOffsetX, kOffsetY};
+  for (int i = 0; i < 2; ++i) {
+    problem.SetParameterLowerBound(oxy, i, -omax);
+    problem.SetParameterUpperBound(oxy, i, omax);
+  }
+  out.free_parameters = 2;
+  if (o.estimate_z) {
+    problem.SetParameterLowerBound(oz, 0, -omax);
+    problem.SetParameterUpperBound(oz, 0, omax);
+    free_blocks.push_back(oz);
+    free_index.push_back(kOffsetZ);
+    ++out.free_parameters;
+  } else {
+    problem.SetParameterBlockConstant(oz);
+  }
+  if (o.estimate_scale_ratio) {
+    problem.SetParameterLowerBound(ratio, 0, o.min_scale_ratio);
+    problem.SetParameterUpperBound(ratio, 0, o.max_scale_ratio);
+    free_blocks.push_back(ratio);
+    free_index.push_back(kScaleRatio);
+    ++out.free_parameters;
+  } else {
+    problem.SetParameterBlockConstant(ratio);
+  }
+  if (o.estimate_facing_offset && phi_max > 0) {
+    if (o.facing_offset_prior_sigma_deg > 0)
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PriorCost, 1, 1>(new PriorCost{
+                                   phi_prior, o.reference_noise_deg / o.facing_offset_prior_sigma_deg}),
+                               nullptr, phi);
+    problem.SetParameterLowerBound(phi, 0, -phi_max);
+    problem.SetParameterUpperBound(phi, 0, phi_max);
+    free_blocks.push_back(phi);
+    free_index.push_back(kFacingOffset);
+    ++out.free_parameters;
+  } else {
+    problem.SetParameterBlockConstant(phi);
+  }
+
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = o.max_iterations;
+  so.logging_type = ceres::SILENT;
+  so.minimizer_progress_to_stdout = false;
+  so.num_threads = 1;
+  so.function_tolerance = 1e-10;
+  so.gradient_tolerance = 1e-12;
+  so.parameter_tolerance = 1e-10;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  out.iterations = static_cast<int>(summary.iterations.size());
+  if (!summary.IsSolutionUsable() || !std::isfinite(oxy[0]) || !std::isfinite(oxy[1]) ||
+      !std::isfinite(oz[0]) || !std::isfinite(ratio[0]) || !std::isfinite(phi[0])) {
+    out.message = "solver failed: " + summary.message;
+    return out;
+  }
+
+  out.calibration.offset_ut = Eigen::Vector3d(oxy[0], oxy[1], oz[0]);
+  out.calibration.scale_ratio = ratio[0];
+  out.facing_offset_deg = phi[0];
+  double sum2 = 0;
+  int inliers = 0;
+  for (int k = 0; k < n; ++k) {
+    const Eigen::Vector3d m = heading::apply_calibration(raw[k], out.calibration);
+    out.mean_total_ut += m.norm() / n;
+    out.mean_horizontal_ut += (m - m.dot(frames[k].up) * frames[k].up).norm() / n;
+    const double e = heading_residual_deg(refs[k], out.calibration, out.facing_offset_deg);
+    out.residuals_deg.push_back(e);
+    if (std::isfinite(e) && std::abs(e) <= o.outlier_threshold_deg) {
+      sum2 += e * e;
+      ++inliers;
+    } else {
+      ++out.outliers;
+    }
+  }
+  out.rms_deg = inliers > 0 ? std::sqrt(sum2 / inliers) : std::numeric_limits<double>::infinity();
+
+  ceres::Problem::EvaluateOptions eo;
+  eo.parameter_blocks = free_blocks;
+  eo.apply_loss_function = true;  // an outlier the loss ignores tells nothing about observability
+  ceres::CRSMatrix jacobian;
+  double cost = 0;
+  out.sigma.setConstant(std::numeric_limits<double>::quiet_NaN());
+  out.condition_number = std::numeric_limits<double>::infinity();
+  if (problem.Evaluate(eo, &cost, nullptr, nullptr, &jacobian)) {
+    const Eigen::MatrixXd j = dense(jacobian);
+    out.condition_number = normalised_condition(j);
+    // Gauss-Newton covariance; a singular JᵀJ leaves every σ infinite.
+    const Eigen::MatrixXd jtj = j.transpose() * j;
+    Eigen::LDLT<Eigen::MatrixXd> ldlt(jtj);
+    const bool invertible = ldlt.info() == Eigen::Success && std::isfinite(out.condition_number) &&
+                            ldlt.vectorD().minCoeff() > 1e-12 * std::max(1.0, ldlt.vectorD().maxCoeff());
+    const Eigen::MatrixXd cov =
+        invertible ? Eigen::MatrixXd(ldlt.solve(Eigen::MatrixXd::Identity(jtj.rows(), jtj.cols())))
+                   : Eigen::MatrixXd::Constant(jtj.rows(), jtj.cols(), std::numeric_limits<double>::infinity());
+    for (size_t c = 0; c < free_index.size(); ++c)
+      out.sigma(free_index[c]) = o.reference_noise_deg * std::sqrt(std::max(0.0, cov(c, c)));
+  }
+  out.converged = true;
+  out.final_cost = summary.final_cost;
+  return out;
+}
+
+}  // namespace
+
+SolveResult solve(const std::vector<fit::Reference>& refs, const SolveOptions& o) {
+  SolveResult out;
+  const int n = static_cast<int>(refs.size());
+  if (n < 2) {
+    out.message = "fewer than 2 references";
+    return out;
+  }
+  std::vector<fit::LevelFrame> frames;
+  std::vector<Eigen::Vector3d> raw;
+  for (const auto& r : refs) {
+    auto f = fit::level_frame(r.up);
+    if (!f) {
+      out.message = "a reference has no level frame";
+      return out;
+    }
+    frames.push_back(*f);
+    raw.push_back(r.field_ut);
+  }
+
+  // --- Start point: eq. (2) linear, on a grid of facing offsets. -----------
+  const double phi_max = std::max(0.0, o.max_facing_offset_deg);
+  const double phi_prior = std::clamp(o.prior_facing_offset_deg, -phi_max, phi_max);
+  const double ratio_prior = std::clamp(o.prior_scale_ratio, o.min_scale_ratio, o.max_scale_ratio);
+  std::vector<double> phis;
+  if (o.estimate_facing_offset) {
+    for (double p = -std::floor(phi_max); p <= phi_max + 1e-9; p += 1.0) phis.push_back(p);
+  } else {
+    phis.push_back(phi_prior);
+  }
+  double best_cost = std::numeric_limits<double>::infinity();
+  Eigen::Vector3d start = o.prior_offset_ut;
+  double start_phi = phi_prior;
+  for (double phi : phis) {
+    std::vector<double> h(n);
+    for (int k = 0; k < n; ++k) h[k] = refs[k].phone_heading_deg + phi;
+    const fit::LinearFit lin = fit::tilt_linear_fit(raw, frames, h, o.estimate_z, o.prior_offset_ut, 1e-3);
+    if (!lin.ok) continue;
+    heading::FieldCalibration cal{lin.offset_ut, ratio_prior};
+    double cost = 0;
+    if (o.estimate_facing_offset && o.facing_offset_prior_sigma_deg > 0) {
+      const double p = (phi - phi_prior) * o.reference_noise_deg / o.facing_offset_prior_sigma_deg;
+      cost += p * p;
+    }
+    for (int k = 0; k < n; ++k) {
+      const double e = heading_residual_deg(refs[k], cal, phi);
+      cost += std::isfinite(e) ? robust_cost(e, o) : robust_cost(180.0, o);
+    }
+    if (cost < best_cost) {
+      best_cost = cost;
+      start = lin.offset_ut;
+      start_phi = phi;
+    }
+  }
+
+  // With the magnitude residual on, |m| = F has two roots along up for z
+  // (the field pointing down through the bud, or up), and a local solver
+  // started near one stays there; at references of one tilt the headings
+  // barely tell them apart (the wrong root only shows as tilt changes). So z
+  // starts where the references' mean vertical component is the expected
+  // one: WMM's sign (expected_vertical_ut) when known — the field points
+  // down in the northern hemisphere — else both roots, keeping the better fit.
+  struct Start { double z; bool preferred; };
+  std::vector<Start> starts = {{o.estimate_z ? start.z() : o.prior_offset_ut.z(), true}};
+  if (o.estimate_z && o.expected_field_ut > 0) {
+    std::vector<double> verticals;
+    if (std::isfinite(o.expected_vertical_ut)) {
+      verticals = {o.expected_vertical_ut};
+    } else {
+      double h = 0;
+      for (int k = 0; k < n; ++k) {
+        const Eigen::Vector3d m = raw[k] - start;
+        h += (m - m.dot(frames[k].up) * frames[k].up).norm() / n;
+      }
+      const double v = std::sqrt(std::max(0.0, o.expected_field_ut * o.expected_field_ut - h * h));
+      verticals = {-v, v};
+    }
+    starts.clear();
+    for (double v : verticals) {
+      // (raw_k − (o_x, o_y, z))·u_k = v, least squares over k.
+      double num = 0, den = 0;
+      for (int k = 0; k < n; ++k) {
+        const Eigen::Vector3d& u = frames[k].up;
+        const Eigen::Vector3d q(raw[k].x() - start.x(), raw[k].y() - start.y(), raw[k].z());
+        num += u.z() * (q.dot(u) - v);
+        den += u.z() * u.z();
+      }
+      // Without a known sign the downward root (northern hemisphere) breaks ties.
+      if (den > 1e-9) starts.push_back({num / den, v <= 0});
+    }
+    if (starts.empty()) starts.push_back({start.z(), true});
+  }
+  std::vector<SolveResult> results;
+  for (const Start& s0 : starts)
+    results.push_back(refine(refs, raw, frames, o, Eigen::Vector3d(start.x(), start.y(), s0.z), start_phi,
+                             ratio_prior, phi_prior));
+  int best = -1;
+  for (int i = 0; i < static_cast<int>(results.size()); ++i)
+    if (results[i].converged && (best < 0 || results[i].final_cost < results[best].final_cost)) best = i;
+  if (best < 0) return results.front();
+  // A near-tie goes to the expected sign.
+  for (int i = 0; i < static_cast<int>(results.size()); ++i)
+    if (i != best && starts[i].preferred && results[i].converged &&
+        results[i].final_cost <= 1.05 * results[best].final_cost)
+      best = i;
+  return results[best];
+}
+
+}  // namespace earmag::offset_fit
