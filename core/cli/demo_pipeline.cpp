@@ -138,6 +138,7 @@ int run_pipeline_demo(const PipelineDemoOptions& o) {
     if (c.state() == msg::CALIBRATION_COMMITTED && !first_commit.count(dev)) {
       first_commit[dev] = c.sample_time_ns();
       tracks[dev].calibrated.set_start(c.sample_time_ns());
+      tracks[dev].uncalibrated.set_start(c.sample_time_ns());  // the same samples, no calibration
       Track& fused = tracks[user_of(dev) + "/fused"];
       if (!fused.calibrated.started()) fused.calibrated.set_start(c.sample_time_ns());
     }

@@ -15,7 +15,7 @@ namespace earmag::cli {
 struct PipelineDemoOptions {
   DdsOptions dds;
   std::string config;           // host config (deploy/gateway.yaml)
-  std::string scenario = "small-angles";
+  std::string scenario = "large-angles";  // big head turns: references span enough heading to calibrate
   uint64_t seed = 1;
   double duration_s = 300;      // simulated
   double rate = 10;             // simulation speed, × real time
