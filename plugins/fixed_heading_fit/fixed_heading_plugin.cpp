@@ -2,6 +2,7 @@
 // (ArduPilot's fixed-yaw calibration). Rules in fixed_heading_stage.h; this
 // file declares parameters and ports and wires the stage to the host.
 #include "earmag/plugin.hpp"
+#include "fitter_plugin.h"
 #include "fixed_heading_stage.h"
 
 #include <memory>
@@ -55,7 +56,7 @@ const earmag_port_decl kOutputs[] = {
     {"calibration", "earmag::msg::Calibration", "PROVISIONAL / COMMITTED / DROPPED calibration per device"},
 };
 
-class FixedHeadingPlugin : public sdk::Plugin {
+class FixedHeadingPlugin : public fit::FitterPlugin<FixedHeadingStage> {
  public:
   void on_configure(sdk::Context& ctx, const sdk::Params& p) override {
     StageOptions o;
@@ -68,11 +69,7 @@ class FixedHeadingPlugin : public sdk::Plugin {
     o.max_confirmation_age_s = p.get_double("max_confirmation_age_s");
     o.max_reference_age_s = p.get_double("max_reference_age_s");
     o.max_clock_skew_s = p.get_double("max_clock_skew_s");
-    o.limits.max_field_ut = p.get_double("max_field_ut");
-    o.limits.min_gravity_mps2 = p.get_double("min_gravity_mps2");
-    o.limits.max_gravity_mps2 = p.get_double("max_gravity_mps2");
-    o.limits.max_tilt_deg = p.get_double("max_tilt_deg");
-    o.limits.accept_radio_active = p.get_bool("use_radio_active_references");
+    fit::read_reference_limits(p, o.limits);
     o.max_devices = static_cast<uint32_t>(p.get_int("max_devices"));
     o.state_dir = p.get_string("state_dir");
     // A date outside WMM2025's validity would refuse every reference: say so now.
@@ -80,31 +77,8 @@ class FixedHeadingPlugin : public sdk::Plugin {
       auto f = wmm::Model::wmm2025().evaluate(o.field_source.location, o.field_source.decimal_year);
       if (!f) throw sdk::ConfigError("decimal_year: " + f.error().message);
     }
-    ctx_ = &ctx;
-    stage_ = std::make_unique<FixedHeadingStage>(
-        o, [&ctx](const char* r) { ctx.reject(r); }, [&ctx](const std::string& m) { ctx.log_warn(m); });
-    const size_t restored = stage_->restore();
-    if (!o.state_dir.empty())
-      ctx.log_info("fixed_heading_fit: restored " + std::to_string(restored) + " device(s) from " + o.state_dir);
-    out_ = ctx.advertise<msg::Calibration>("calibration");
-    ctx.subscribe<msg::CalibrationReference>(
-        "calibration/reference", [this](const msg::CalibrationReference& m, const sdk::SampleInfo&) {
-          for (const auto& c : stage_->on_reference(m, ctx_->now_ns())) out_.publish(c);
-        });
-    ctx.subscribe<msg::CalibrationHealth>(
-        "calibration/health", [this](const msg::CalibrationHealth& m, const sdk::SampleInfo&) {
-          for (const auto& c : stage_->on_health(m, ctx_->now_ns())) out_.publish(c);
-        });
+    start(ctx, o, "fixed_heading_fit");
   }
-
-  void on_activate() override {
-    for (const auto& c : stage_->committed()) out_.publish(c);
-  }
-
- private:
-  sdk::Context* ctx_ = nullptr;
-  std::unique_ptr<FixedHeadingStage> stage_;
-  sdk::Publisher<msg::Calibration> out_;
 };
 
 }  // namespace

@@ -2,6 +2,7 @@
 // The rules live in offset_fit_stage.h and the math in offset_solver.h; this
 // file declares parameters and ports and wires the stage to the host.
 #include "earmag/plugin.hpp"
+#include "fitter_plugin.h"
 #include "offset_fit_stage.h"
 
 #include <memory>
@@ -114,7 +115,7 @@ MagnitudeSource parse_magnitude(const std::string& s) {
   throw sdk::ConfigError("magnitude_source: '" + s + "' is not none, fixed or wmm");
 }
 
-class OffsetFitPlugin : public sdk::Plugin {
+class OffsetFitPlugin : public fit::FitterPlugin<OffsetFitStage> {
  public:
   void on_configure(sdk::Context& ctx, const sdk::Params& p) override {
     StageOptions o;
@@ -153,44 +154,15 @@ class OffsetFitPlugin : public sdk::Plugin {
     o.field_source.location = {p.get_double("latitude_deg"), p.get_double("longitude_deg"),
                                p.get_double("altitude_km")};
     o.field_source.decimal_year = p.get_double("decimal_year");
-    o.limits.max_field_ut = p.get_double("max_field_ut");
-    o.limits.min_gravity_mps2 = p.get_double("min_gravity_mps2");
-    o.limits.max_gravity_mps2 = p.get_double("max_gravity_mps2");
-    o.limits.max_tilt_deg = p.get_double("max_tilt_deg");
-    o.limits.accept_radio_active = p.get_bool("use_radio_active_references");
+    fit::read_reference_limits(p, o.limits);
     o.solver.max_iterations = static_cast<int>(p.get_int("max_iterations"));
     o.max_devices = static_cast<uint32_t>(p.get_int("max_devices"));
     o.state_dir = p.get_string("state_dir");
     if (o.solver.min_scale_ratio >= o.solver.max_scale_ratio)
       throw sdk::ConfigError("min_scale_ratio must be below max_scale_ratio");
 
-    ctx_ = &ctx;
-    stage_ = std::make_unique<OffsetFitStage>(
-        o, [&ctx](const char* r) { ctx.reject(r); }, [&ctx](const std::string& m) { ctx.log_warn(m); });
-    const size_t restored = stage_->restore();
-    if (!o.state_dir.empty())
-      ctx.log_info("offset_fit: restored " + std::to_string(restored) + " device(s) from " + o.state_dir);
-    out_ = ctx.advertise<msg::Calibration>("calibration");
-    ctx.subscribe<msg::CalibrationReference>(
-        "calibration/reference", [this](const msg::CalibrationReference& m, const sdk::SampleInfo&) {
-          for (const auto& c : stage_->on_reference(m, ctx_->now_ns())) out_.publish(c);
-        });
-    ctx.subscribe<msg::CalibrationHealth>(
-        "calibration/health", [this](const msg::CalibrationHealth& m, const sdk::SampleInfo&) {
-          for (const auto& c : stage_->on_health(m, ctx_->now_ns())) out_.publish(c);
-        });
+    start(ctx, o, "offset_fit");
   }
-
-  // Republishes the calibrations in force: restored ones after a restart,
-  // or the current ones after a deactivate/activate cycle.
-  void on_activate() override {
-    for (const auto& c : stage_->committed()) out_.publish(c);
-  }
-
- private:
-  sdk::Context* ctx_ = nullptr;
-  std::unique_ptr<OffsetFitStage> stage_;
-  sdk::Publisher<msg::Calibration> out_;
 };
 
 }  // namespace
