@@ -34,7 +34,8 @@ add_library(earmag_host STATIC
   host/plugin_instance.cpp
   host/plugin_library.cpp
   host/strand.cpp
-  host/timer_service.cpp)
+  host/timer_service.cpp
+  host/sample_time_timers.cpp)
 target_include_directories(earmag_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_host PUBLIC earmag_dds earmag_config spdlog::spdlog fmt::fmt
   Threads::Threads ${CMAKE_DL_LIBS} PRIVATE earmag_warnings)
@@ -52,10 +53,10 @@ add_library(earmag_plot STATIC plot/svg_plot.cpp)
 target_include_directories(earmag_plot PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_plot PRIVATE earmag_warnings)
 
-# Heading error statistics against ground truth (evaluation protocol).
-add_library(earmag_eval STATIC eval/heading_errors.cpp)
-target_include_directories(earmag_eval PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(earmag_eval PRIVATE earmag_warnings)
-if(EARMAG_BUILD_TESTS)
-  earmag_add_gtest(NAME heading_errors_test SOURCES eval/heading_errors_test.cpp LIBS earmag_eval LABELS unit)
-endif()
+# Heading error statistics and `earmag eval` (evaluation protocol).
+add_subdirectory(eval)
+
+# Lockstep replay: a recording through a host's plugins in process, deterministically.
+add_library(earmag_replay STATIC replay/lockstep_transport.cpp replay/lockstep_replay.cpp)
+target_include_directories(earmag_replay PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(earmag_replay PUBLIC earmag_host earmag_recording earmag_mcap PRIVATE earmag_warnings)

@@ -3,6 +3,7 @@ add_subdirectory(plugins)
 
 add_library(earmag_test_support INTERFACE)
 target_include_directories(earmag_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+add_subdirectory(replay)
 
 earmag_add_gtest(NAME cdr_decode_test SOURCES sdk/cdr_decode_test.cpp
   LIBS earmag_sdk_headers earmag_msgs LABELS unit)

@@ -1,10 +1,12 @@
 // `earmag replay FILE`: a recording's topics back onto DDS with their
 // original timing (timed mode). Each channel's type comes from its schema
 // name and must be an earmag type; its topic is remapped and namespaced like
-// any publisher's.
+// any publisher's. With --lockstep the recording goes through the plugins of
+// a host config in process instead (replay_lockstep.h).
 #include "cli/commands.h"
 #include "cli/common.h"
 #include "cli/exit_codes.h"
+#include "cli/replay_lockstep.h"
 #include "cli/signals.h"
 #include "dds/dds_context.h"
 #include "mcap/mcap_reader.h"
@@ -155,7 +157,10 @@ int replay(const ReplayOptions& o) {
 
 void add_replay_command(CLI::App& app, int* exit_code) {
   auto o = std::make_shared<ReplayOptions>();
-  CLI::App* cmd = app.add_subcommand("replay", "Replay a recording over DDS with its original timing");
+  auto ls = std::make_shared<LockstepCliOptions>();
+  auto lockstep = std::make_shared<bool>(false);
+  CLI::App* cmd = app.add_subcommand(
+      "replay", "Replay a recording over DDS with its original timing, or in lockstep through a host's plugins");
   cmd->add_option("file", o->file, "the MCAP recording")->required()->check(CLI::ExistingFile);
   cmd->add_option("--rate", o->rate, "speed: 1 real time, N times faster, 0 as fast as possible")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
@@ -168,7 +173,39 @@ void add_replay_command(CLI::App& app, int* exit_code) {
       ->check(CLI::Range(0, 1000));
   cmd->add_flag("-q,--quiet", o->quiet, "no progress bar");
   add_dds_options(*cmd, o->dds);
-  cmd->callback([o, exit_code] { *exit_code = replay(*o); });
+  auto* lock_opt = cmd->add_flag("--lockstep", *lockstep,
+                                 "run the plugins of --config in process, deterministically, as fast as possible");
+  cmd->add_option("--config", ls->config, "lockstep: host config with the plugins to run")
+      ->check(CLI::ExistingFile)->needs(lock_opt);
+  cmd->add_option("--out", ls->replay.output, "lockstep: the output recording (inputs and outputs)")->needs(lock_opt);
+  cmd->add_flag("--outputs-only", ls->replay.outputs_only, "lockstep: leave the replayed inputs out of --out")
+      ->needs(lock_opt);
+  cmd->add_flag("--recover", ls->replay.recover, "lockstep: replay the complete prefix of a damaged recording")
+      ->needs(lock_opt);
+  cmd->add_option("--duration", ls->replay.duration_s, "lockstep: replay at most this many seconds")
+      ->check(CLI::NonNegativeNumber)->needs(lock_opt);
+  cmd->callback([o, ls, lockstep, cmd, exit_code] {
+    if (!*lockstep) {
+      *exit_code = replay(*o);
+      return;
+    }
+    for (const char* timed : {"--rate", "--loop", "--topics", "--remap", "--wait-for", "--domain", "--namespace", "--profile"}) {
+      if (cmd->count(timed) > 0) {
+        std::cerr << "earmag replay: " << timed << " is for timed replay over DDS, not --lockstep\n";
+        *exit_code = kExitUsage;
+        return;
+      }
+    }
+    if (ls->config.empty() || ls->replay.output.empty()) {
+      std::cerr << "earmag replay: --lockstep needs --config and --out\n";
+      *exit_code = kExitUsage;
+      return;
+    }
+    ls->replay.input = o->file;
+    ls->replay.start_offset_s = o->start_offset_s;
+    ls->quiet = o->quiet;
+    *exit_code = run_lockstep_replay(*ls);
+  });
 }
 
 }  // namespace earmag::cli

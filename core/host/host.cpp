@@ -42,25 +42,44 @@ Status Host::start() {
   }
   dds_ = std::move(*ctx);
   spdlog::info("host '{}': DDS participant on {}", config_.host_id, dds_->description());
-  transport_ = std::make_unique<DdsTransport>(*dds_);
-  timers_ = std::make_unique<TimerService>(clock_);
-  started_ns_ = clock_.now_ns();
+  dds_transport_ = std::make_unique<DdsTransport>(*dds_);
+  live_timers_ = std::make_unique<LiveTimerService>(system_clock_);
+  HostRuntime runtime;
+  runtime.transport = dds_transport_.get();
+  runtime.clock = &system_clock_;
+  runtime.timers = live_timers_.get();
+  return start_plugins(runtime);
+}
+
+Status Host::start_with(const HostRuntime& runtime) {
+  if (runtime.transport == nullptr || runtime.clock == nullptr) {
+    failure_ = StartFailure::kConfig;
+    return make_error("host '" + config_.host_id + "': a runtime needs a transport and a clock");
+  }
+  return start_plugins(runtime);
+}
+
+Status Host::start_plugins(const HostRuntime& runtime) {
+  clock_ = runtime.clock;
+  timers_ = runtime.timers;
+  started_ns_ = clock_->now_ns();
 
   const dds::TopicNames names(config_.topic_namespace);
-  auto diag = dds::TypedWriter<msg::Diagnostics>::create(*dds_, names.resolve("diagnostics"));
+  auto diag = runtime.transport->open_writer(names.resolve("diagnostics"), "earmag::msg::Diagnostics");
   if (!diag) {
     failure_ = StartFailure::kDds;
     stop();
     return diag.error();
   }
-  diagnostics_ = std::make_unique<dds::TypedWriter<msg::Diagnostics>>(std::move(*diag));
+  diagnostics_ = std::move(*diag);
 
   HostServices services;
-  services.transport = transport_.get();
-  services.clock = &clock_;
-  services.timers = timers_.get();
+  services.transport = runtime.transport;
+  services.clock = clock_;
+  services.timers = timers_;
   services.topics = names;
   services.queue_capacity = config_.queue_capacity;
+  services.inline_execution = runtime.inline_execution;
   for (size_t i = 0; i < config_.plugins.size(); ++i) {
     const auto& pc = config_.plugins[i];
     instances_.push_back(std::make_unique<PluginInstance>(pc.name, prepared_[i].library, services,
@@ -89,11 +108,14 @@ Status Host::start() {
 
 void Host::publish_diagnostics() {
   if (!diagnostics_) return;
-  const int64_t now = clock_.now_ns();
+  const int64_t now = clock_->now_ns();
+  std::vector<uint8_t> cdr;
   for (const auto& inst : instances_) {
     const msg::Diagnostics d =
         make_diagnostics(config_.host_id, *inst, now, (now - started_ns_) / 1000000);
-    if (Status s = diagnostics_->write(d); !s) spdlog::warn("diagnostics: {}", s.message());
+    sdk::cdr_encode(d, cdr);
+    if (Status s = diagnostics_->write(cdr.data(), cdr.size()); !s)
+      spdlog::warn("diagnostics: {}", s.message());
   }
 }
 
@@ -102,12 +124,13 @@ void Host::stop() {
   stopped_ = true;
   // 1. Plugins stop producing (deactivate, cleanup) and their endpoints close.
   for (auto it = instances_.rbegin(); it != instances_.rend(); ++it) (*it)->shutdown();
-  if (timers_) timers_->stop();
+  if (timers_ != nullptr) timers_->stop();
   // A last word on diagnostics: every plugin FINALIZED, with its final counters.
   publish_diagnostics();
   // 2. Every remaining DDS entity, then the participant.
   diagnostics_.reset();
-  transport_.reset();
+  dds_transport_.reset();
+  live_timers_.reset();
   dds_.reset();
   // 3. Plugin objects, then (with prepared_) the libraries.
   for (auto& inst : instances_) inst->destroy_plugin();

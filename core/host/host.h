@@ -9,6 +9,11 @@
 // safe order: deactivate and clean up every plugin, close every endpoint,
 // delete the participant, destroy the plugin objects, and only then unload
 // the libraries (Fast DDS crashes if code it calls is unloaded first).
+//
+// Host::start_with runs the same plugins on a runtime the caller owns instead
+// of DDS: lockstep replay (core/replay) hands in an in-process transport, a
+// manual clock and sample-time timers, and gets inline execution, so the
+// plugins a gateway runs are the plugins a replay runs.
 #pragma once
 
 #include "config/host_config.h"
@@ -31,6 +36,15 @@ namespace earmag::host {
 // Why a host could not start; the CLI maps these to exit codes.
 enum class StartFailure { kNone, kConfig, kPlugin, kDds };
 
+// What a host runs on when it does not create its own DDS participant. Not
+// owned; everything must outlive the host's stop().
+struct HostRuntime {
+  Transport* transport = nullptr;
+  const Clock* clock = nullptr;
+  TimerService* timers = nullptr;
+  bool inline_execution = false;  // see HostServices
+};
+
 class Host {
  public:
   // failure (optional) says whether the config (kConfig: parameters, remaps)
@@ -44,6 +58,8 @@ class Host {
   // Creates the participant and brings every plugin to ACTIVE. On failure the
   // host is stopped and failure() says which kind.
   Status start();
+  // Brings every plugin to ACTIVE on the given runtime (no DDS).
+  Status start_with(const HostRuntime& runtime);
   StartFailure failure() const { return failure_; }
   void publish_diagnostics();
   void stop();
@@ -57,18 +73,21 @@ class Host {
     std::vector<std::pair<std::string, std::string>> params;
   };
   explicit Host(config::HostConfig config) : config_(std::move(config)) {}
+  Status start_plugins(const HostRuntime& runtime);
 
   config::HostConfig config_;
   std::vector<Prepared> prepared_;  // parallel to config_.plugins
-  SystemClock clock_;
+  SystemClock system_clock_;
+  const Clock* clock_ = &system_clock_;
   int64_t started_ns_ = 0;
   StartFailure failure_ = StartFailure::kNone;
   // Declaration order is destruction order in reverse: instances and the
   // diagnostics writer go before the transport and the context.
   std::unique_ptr<dds::DdsContext> dds_;
-  std::unique_ptr<DdsTransport> transport_;
-  std::unique_ptr<TimerService> timers_;
-  std::unique_ptr<dds::TypedWriter<msg::Diagnostics>> diagnostics_;
+  std::unique_ptr<DdsTransport> dds_transport_;
+  std::unique_ptr<TimerService> live_timers_;
+  TimerService* timers_ = nullptr;
+  std::unique_ptr<TransportWriter> diagnostics_;
   std::vector<std::unique_ptr<PluginInstance>> instances_;
   bool stopped_ = false;
 };

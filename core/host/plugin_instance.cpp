@@ -32,7 +32,8 @@ PluginInstance::PluginInstance(std::string name, std::shared_ptr<PluginLibrary> 
       table_(library_->table()),
       services_(std::move(services)),
       topics_(services_.topics.with_remaps(remaps)),
-      strand_(services_.queue_capacity) {
+      strand_(services_.queue_capacity,
+              services_.inline_execution ? Strand::Mode::kInline : Strand::Mode::kThreaded) {
   api_.abi_version = EARMAG_PLUGIN_ABI_VERSION;
   api_.struct_size = sizeof(earmag_host_api);
   api_.ctx = this;

@@ -43,6 +43,9 @@ struct HostServices {
   TimerService* timers = nullptr;  // may be null where timers are driven otherwise
   dds::TopicNames topics;
   uint32_t queue_capacity = 4096;
+  // Lockstep replay: every call into the plugin runs on the delivering thread,
+  // at once (inline strands), instead of on the instance's own thread.
+  bool inline_execution = false;
 };
 
 struct InstanceSnapshot {

@@ -6,11 +6,22 @@
 
 namespace earmag::host {
 
-Strand::Strand(size_t capacity) : capacity_(capacity), thread_([this] { loop(); }) {}
+Strand::Strand(size_t capacity, Mode mode) : capacity_(capacity), mode_(mode) {
+  if (mode_ == Mode::kThreaded) thread_ = std::thread([this] { loop(); });
+}
 
 Strand::~Strand() { stop(); }
 
 bool Strand::post(Task task) {
+  if (mode_ == Mode::kInline) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (stopping_) return false;
+      queue_.push_back(std::move(task));
+    }
+    drain_inline();
+    return true;
+  }
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stopping_ || queue_.size() >= capacity_) return false;
@@ -21,6 +32,11 @@ bool Strand::post(Task task) {
 }
 
 void Strand::run_sync(const Task& fn) {
+  if (mode_ == Mode::kInline) {
+    // Lifecycle calls come from the driver between tasks, never from inside one.
+    fn();
+    return;
+  }
   // A packaged task always completes its future: with fn's result, with fn's
   // exception, or with broken_promise if stop() discards it unrun.
   auto job = std::make_shared<std::packaged_task<void()>>(fn);
@@ -56,6 +72,28 @@ size_t Strand::stop() {
 size_t Strand::pending() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return queue_.size();
+}
+
+void Strand::drain_inline() {
+  if (draining_) return;  // the running task's caller will pick this one up
+  draining_ = true;
+  for (;;) {
+    Task task;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (stopping_ || queue_.empty()) break;
+      task = std::move(queue_.front());
+      queue_.pop_front();
+    }
+    try {
+      task();
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "earmag: strand task threw: %s\n", e.what());
+    } catch (...) {
+      std::fprintf(stderr, "earmag: strand task threw a non-standard exception\n");
+    }
+  }
+  draining_ = false;
 }
 
 void Strand::loop() {

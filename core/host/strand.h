@@ -4,6 +4,12 @@
 // author never needs a mutex: DDS callbacks from any thread, timers and
 // lifecycle calls all become tasks on the instance's strand. The queue is
 // bounded; a full queue refuses the task and the caller counts the drop.
+//
+// Lockstep replay needs the opposite: every task run at once, on the caller's
+// thread, so a replay is one deterministic sequence of calls. An inline
+// strand (Mode::kInline) has no thread: post() runs the task before it
+// returns (a task posted from inside a running task waits until that one is
+// done, so a plugin is still never re-entered) and never refuses one.
 #pragma once
 
 #include <condition_variable>
@@ -19,7 +25,8 @@ class Strand {
  public:
   using Task = std::function<void()>;
 
-  explicit Strand(size_t capacity);
+  enum class Mode { kThreaded, kInline };
+  explicit Strand(size_t capacity, Mode mode = Mode::kThreaded);
   ~Strand();  // stops and joins; pending tasks are discarded
   Strand(const Strand&) = delete;
   Strand& operator=(const Strand&) = delete;
@@ -35,8 +42,11 @@ class Strand {
 
  private:
   void loop();
+  void drain_inline();
 
   const size_t capacity_;
+  const Mode mode_;
+  bool draining_ = false;  // inline mode: a task is running on the caller's thread
   mutable std::mutex mutex_;
   std::condition_variable cv_;
   std::deque<Task> queue_;

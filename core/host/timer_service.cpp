@@ -12,11 +12,11 @@ int64_t steady_ns() {
 }
 }  // namespace
 
-TimerService::TimerService(const Clock& clock) : clock_(clock), thread_([this] { loop(); }) {}
+LiveTimerService::LiveTimerService(const Clock& clock) : clock_(clock), thread_([this] { loop(); }) {}
 
-TimerService::~TimerService() { stop(); }
+LiveTimerService::~LiveTimerService() { stop(); }
 
-void TimerService::add(const void* owner, int64_t period_ns, Fire fire) {
+void LiveTimerService::add(const void* owner, int64_t period_ns, Fire fire) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     timers_.push_back(Timer{owner, period_ns, steady_ns() + period_ns, std::move(fire)});
@@ -24,14 +24,14 @@ void TimerService::add(const void* owner, int64_t period_ns, Fire fire) {
   cv_.notify_all();
 }
 
-void TimerService::remove_owner(const void* owner) {
+void LiveTimerService::remove_owner(const void* owner) {
   std::lock_guard<std::mutex> lock(mutex_);
   timers_.erase(std::remove_if(timers_.begin(), timers_.end(),
                                [owner](const Timer& t) { return t.owner == owner; }),
                 timers_.end());
 }
 
-void TimerService::stop() {
+void LiveTimerService::stop() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     stopping_ = true;
@@ -40,7 +40,7 @@ void TimerService::stop() {
   if (thread_.joinable()) thread_.join();
 }
 
-void TimerService::loop() {
+void LiveTimerService::loop() {
   std::unique_lock<std::mutex> lock(mutex_);
   while (!stopping_) {
     const int64_t now = steady_ns();

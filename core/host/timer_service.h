@@ -1,8 +1,12 @@
-// Periodic timers on the host clock, for plugins (earmag_host_api.add_timer).
+// Periodic timers for plugins (earmag_host_api.add_timer).
 //
-// Live timers run on one thread and only post the firing to the owning
-// instance's strand, so a timer callback is serialized with the instance's
-// data callbacks like everything else.
+// A timer only ever posts its firing to the owning instance's strand, so a
+// timer callback is serialized with the instance's data callbacks like
+// everything else. Two schedulers implement the interface: LiveTimerService
+// runs on its own thread against the monotonic clock (a live host), and
+// SampleTimeTimers (sample_time_timers.h) fires when a replay driver moves
+// the host clock past a deadline (lockstep replay: same recording, same
+// firings).
 #pragma once
 
 #include "host/clock.h"
@@ -19,20 +23,30 @@ namespace earmag::host {
 class TimerService {
  public:
   using Fire = std::function<void(int64_t now_ns)>;
-  explicit TimerService(const Clock& clock);
-  ~TimerService();
-  TimerService(const TimerService&) = delete;
-  TimerService& operator=(const TimerService&) = delete;
+  virtual ~TimerService() = default;
 
   static constexpr int64_t kMinPeriodNs = 1'000'000;               // 1 ms
   static constexpr int64_t kMaxPeriodNs = 86'400'000'000'000LL;    // 1 day
   // owner identifies the instance for remove_owner; period_ns within
   // [kMinPeriodNs, kMaxPeriodNs] (the caller checks). fire receives the host
-  // clock's time; scheduling itself runs on the monotonic clock, so a step of
-  // the wall clock neither stalls nor bursts timers.
-  void add(const void* owner, int64_t period_ns, Fire fire);
-  void remove_owner(const void* owner);
-  void stop();
+  // clock's time.
+  virtual void add(const void* owner, int64_t period_ns, Fire fire) = 0;
+  virtual void remove_owner(const void* owner) = 0;
+  virtual void stop() = 0;
+};
+
+// Scheduling runs on the monotonic clock, so a step of the wall clock neither
+// stalls nor bursts timers; missed periods after a stall are skipped.
+class LiveTimerService final : public TimerService {
+ public:
+  explicit LiveTimerService(const Clock& clock);
+  ~LiveTimerService() override;
+  LiveTimerService(const LiveTimerService&) = delete;
+  LiveTimerService& operator=(const LiveTimerService&) = delete;
+
+  void add(const void* owner, int64_t period_ns, Fire fire) override;
+  void remove_owner(const void* owner) override;
+  void stop() override;
 
  private:
   struct Timer {

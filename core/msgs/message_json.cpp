@@ -161,7 +161,8 @@ nlohmann::json to_json(const msg::GroundTruth& m) {
           {"qz", m.qz()}, {"has_calibration", m.has_calibration()},
           {"offset_x_ut", m.offset_x_ut()}, {"offset_y_ut", m.offset_y_ut()},
           {"offset_z_ut", m.offset_z_ut()}, {"scale_x", m.scale_x()}, {"scale_y", m.scale_y()},
-          {"scale_z", m.scale_z()}};
+          {"scale_z", m.scale_z()},
+          {"unscored", m.unscored()}};
 }
 
 nlohmann::json to_json(const msg::Diagnostics& m) {

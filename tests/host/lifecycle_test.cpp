@@ -26,7 +26,7 @@ class Lifecycle : public ::testing::Test {
     ASSERT_TRUE(ctx) << ctx.error().message;
     ctx_ = std::move(*ctx);
     transport_ = std::make_unique<DdsTransport>(*ctx_);
-    timers_ = std::make_unique<TimerService>(clock_);
+    timers_ = std::make_unique<LiveTimerService>(clock_);
     auto reader = dds::make_typed_reader<msg::Heading>(
         *ctx_, "t/heading", [this](const msg::Heading& h, int64_t) {
           std::lock_guard<std::mutex> lock(m_);

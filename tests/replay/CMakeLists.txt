@@ -1,0 +1,6 @@
+# Lockstep replay: sample-time timers, inline strands, the replay driver.
+earmag_add_gtest(NAME sample_time_timers_test SOURCES sample_time_timers_test.cpp
+  LIBS earmag_host earmag_test_support LABELS unit)
+earmag_add_gtest(NAME lockstep_replay_test SOURCES lockstep_replay_test.cpp
+  LIBS earmag_replay earmag_sim earmag_recording earmag_test_support LABELS integration)
+add_dependencies(lockstep_replay_test earmag_all_plugins)

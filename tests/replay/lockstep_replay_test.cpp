@@ -1,0 +1,197 @@
+// Lockstep replay end to end: a simulated recording through the gateway's
+// plugins (deploy/gateway.yaml) in process — byte-identical outputs on every
+// run, every input kept, the calibration chain doing its work, recorded
+// outputs not replayed twice, and clear errors for bad recordings and types.
+#include "config/host_config.h"
+#include "earmag/messages.hpp"
+#include "mcap/mcap_reader.h"
+#include "recording/recording_writer.h"
+#include "replay/lockstep_replay.h"
+#include "sim/simulator.h"
+#include "support/test_env.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+
+namespace earmag {
+namespace {
+
+std::string simulate(const std::string& path, const std::string& scenario, double duration_s) {
+  auto sc = sim::preset(scenario);
+  EXPECT_TRUE(sc);
+  sim::SimOptions so;
+  so.seed = 3;
+  so.duration_s = duration_s;
+  auto s = sim::Simulator::create(*sc, so);
+  EXPECT_TRUE(s) << (s ? "" : s.error().message);
+  auto w = recording::RecordingWriter::open(path, "lockstep test");
+  EXPECT_TRUE(w);
+  sim::OutMessage m;
+  while (s->next(&m))
+    EXPECT_TRUE(w->write(m.topic, m.type_name, static_cast<uint64_t>(m.log_time_ns),
+                         static_cast<uint64_t>(m.log_time_ns), m.cdr));
+  EXPECT_TRUE(w->close());
+  return path;
+}
+
+config::HostConfig gateway() {
+  auto cfg = config::load_host_config(test::source_dir() + "/deploy/gateway.yaml");
+  EXPECT_TRUE(cfg) << (cfg ? "" : cfg.error().message);
+  return *cfg;
+}
+
+std::map<std::string, uint64_t> per_topic(const std::string& path) {
+  auto r = mcap::Reader::open(path);
+  EXPECT_TRUE(r) << (r ? "" : r.error().message);
+  std::map<std::string, uint64_t> out;
+  if (!r) return out;
+  for (const auto& m : r->messages()) ++out[r->channels().at(m.channel_id).topic];
+  return out;
+}
+
+replay::LockstepOptions options(const std::string& in, const std::string& out) {
+  replay::LockstepOptions o;
+  o.input = in;
+  o.output = out;
+  return o;
+}
+
+class LockstepReplay : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new test::TempDir();
+    input_ = simulate(dir_->path() + "/in.mcap", "large-angles", 90);
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static test::TempDir* dir_;
+  static std::string input_;
+};
+test::TempDir* LockstepReplay::dir_ = nullptr;
+std::string LockstepReplay::input_;
+
+TEST_F(LockstepReplay, TwoRunsGiveByteIdenticalOutputsWithEveryInputAndTheChainsOutputs) {
+  const std::string a = dir_->path() + "/a.mcap", b = dir_->path() + "/b.mcap";
+  auto ra = replay::run_lockstep(gateway(), options(input_, a), nullptr);
+  ASSERT_TRUE(ra) << ra.error().message;
+  auto rb = replay::run_lockstep(gateway(), options(input_, b), nullptr);
+  ASSERT_TRUE(rb) << rb.error().message;
+  const std::string bytes_a = test::read_file(a);
+  ASSERT_GT(bytes_a.size(), 100000u);
+  EXPECT_TRUE(bytes_a == test::read_file(b)) << "lockstep outputs differ between two runs";
+
+  const auto in = per_topic(input_);
+  const auto out = per_topic(a);
+  for (const auto& [topic, n] : in) EXPECT_EQ(out.count(topic) ? out.at(topic) : 0, n) << topic;
+  // One heading per magnetometer sample (4 per packet in the simulator), fused
+  // headings, both buds calibrated, diagnostics every second of sample time.
+  EXPECT_EQ(out.at("heading"), 4 * in.at("raw/mag"));
+  EXPECT_GT(out.at("heading/fused"), in.at("raw/mag"));
+  EXPECT_GE(out.at("calibration/reference"), 4u);
+  EXPECT_GE(out.at("calibration"), 2u);
+  EXPECT_NEAR(static_cast<double>(out.at("diagnostics")), 6.0 * 91, 12.0);
+  EXPECT_EQ(ra->outputs, ra->outputs_per_topic.at("heading") + ra->outputs_per_topic.at("heading/fused") +
+                             ra->outputs_per_topic.at("calibration") +
+                             ra->outputs_per_topic.at("calibration/reference") +
+                             ra->outputs_per_topic.at("calibration/health") +
+                             ra->outputs_per_topic.at("alignment/candidate") + ra->outputs_per_topic.at("diagnostics"));
+  for (const auto& [name, snap] : ra->instances) {
+    EXPECT_EQ(snap.errors, 0u) << name << ": " << snap.last_error;
+    EXPECT_EQ(snap.dropped, 0u) << name;
+  }
+
+  // Both buds reach a committed calibration.
+  auto r = mcap::Reader::open(a);
+  ASSERT_TRUE(r);
+  std::set<std::string> committed;
+  for (const auto& m : r->messages()) {
+    if (r->channels().at(m.channel_id).topic != "calibration") continue;
+    msg::Calibration c;
+    ASSERT_TRUE(sdk::cdr_decode(m.data, m.size, c));
+    if (c.state() == msg::CALIBRATION_COMMITTED) committed.insert(c.device_id().to_string());
+  }
+  EXPECT_EQ(committed, (std::set<std::string>{"u0/left", "u0/right"}));
+}
+
+TEST_F(LockstepReplay, OutputsOnlyLeavesTheInputsOutAndRecordedOutputsAreNotReplayedAgain) {
+  const std::string full = dir_->path() + "/full.mcap", only = dir_->path() + "/only.mcap",
+                    again = dir_->path() + "/again.mcap";
+  ASSERT_TRUE(replay::run_lockstep(gateway(), options(input_, full), nullptr));
+  auto o = options(input_, only);
+  o.outputs_only = true;
+  ASSERT_TRUE(replay::run_lockstep(gateway(), o, nullptr));
+  const auto t_only = per_topic(only);
+  EXPECT_EQ(t_only.count("raw/mag"), 0u);
+  EXPECT_EQ(t_only.count("truth"), 0u);
+  EXPECT_GT(t_only.at("heading"), 0u);
+
+  // A recording that already holds outputs: they are skipped, made anew, and
+  // come out the same as the first time.
+  auto r = replay::run_lockstep(gateway(), options(full, again), nullptr);
+  ASSERT_TRUE(r) << r.error().message;
+  std::set<std::string> skipped(r->skipped_topics.begin(), r->skipped_topics.end());
+  EXPECT_TRUE(skipped.count("heading (produced by the replayed plugins)")) << r->skipped_topics.size();
+  EXPECT_TRUE(skipped.count("calibration (produced by the replayed plugins)"));
+  EXPECT_EQ(per_topic(again), per_topic(full));
+}
+
+TEST_F(LockstepReplay, ADamagedRecordingIsAnErrorWithItsOffsetOrItsPrefixWithRecover) {
+  const std::string bytes = test::read_file(input_);
+  const std::string cut = dir_->path() + "/cut.mcap";
+  std::ofstream(cut, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size() * 2 / 3));
+  auto r = replay::run_lockstep(gateway(), options(cut, dir_->path() + "/cut-out.mcap"), nullptr);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("cut.mcap"), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("byte"), std::string::npos) << r.error().message;
+  auto o = options(cut, dir_->path() + "/cut-out.mcap");
+  o.recover = true;
+  auto rec = replay::run_lockstep(gateway(), o, nullptr);
+  ASSERT_TRUE(rec) << rec.error().message;
+  EXPECT_FALSE(rec->damage.empty());
+  EXPECT_GT(rec->input_messages, 1000u);
+  EXPECT_LT(rec->recording_span_s, 70.0);
+}
+
+TEST(LockstepReplayErrors, ATopicWhoseTypeDiffersFromThePluginsIsRefused) {
+  test::TempDir dir;
+  const std::string in = dir.path() + "/wrong.mcap";
+  {
+    auto w = recording::RecordingWriter::open(in, "lockstep test");
+    ASSERT_TRUE(w);
+    msg::Heading h;
+    h.device_id("u0/left");
+    ASSERT_TRUE(w->write("raw/mag", "earmag::msg::Heading", 1'767'225'600'000'000'000ULL,
+                         1'767'225'600'000'000'000ULL, sdk::cdr_encode(h)));
+    ASSERT_TRUE(w->close());
+  }
+  host::StartFailure failure = host::StartFailure::kNone;
+  auto r = replay::run_lockstep(gateway(), options(in, dir.path() + "/out.mcap"), nullptr, &failure);
+  ASSERT_FALSE(r);
+  EXPECT_EQ(failure, host::StartFailure::kConfig);
+  EXPECT_NE(r.error().message.find("topic 'raw/mag' carries earmag::msg::Heading, but a plugin reads it as "
+                                   "earmag::msg::MagBatch"),
+            std::string::npos)
+      << r.error().message;
+}
+
+TEST(LockstepReplayErrors, AnEmptyRecordingAndAMissingFileAreErrors) {
+  test::TempDir dir;
+  const std::string empty = dir.path() + "/empty.mcap";
+  {
+    auto w = recording::RecordingWriter::open(empty, "lockstep test");
+    ASSERT_TRUE(w);
+    ASSERT_TRUE(w->close());
+  }
+  auto r = replay::run_lockstep(gateway(), options(empty, dir.path() + "/o.mcap"), nullptr);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("holds no messages"), std::string::npos) << r.error().message;
+  auto m = replay::run_lockstep(gateway(), options(dir.path() + "/none.mcap", dir.path() + "/o.mcap"), nullptr);
+  ASSERT_FALSE(m);
+  EXPECT_NE(m.error().message.find("none.mcap"), std::string::npos) << m.error().message;
+}
+
+}  // namespace
+}  // namespace earmag
