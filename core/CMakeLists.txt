@@ -55,6 +55,8 @@ target_link_libraries(earmag_plot PRIVATE earmag_warnings)
 
 # Heading error statistics and `earmag eval` (evaluation protocol).
 add_subdirectory(eval)
+# BROAD dataset import (evaluation protocol, real data).
+add_subdirectory(broad)
 
 # Lockstep replay: a recording through a host's plugins in process, deterministically.
 add_library(earmag_replay STATIC replay/lockstep_transport.cpp replay/lockstep_replay.cpp)

@@ -21,10 +21,12 @@ add_executable(earmag
   cmd_record.cpp
   cmd_replay.cpp
   replay_lockstep.cpp
+  cmd_eval.cpp
+  cmd_import.cpp
   sim_plot.cpp
   demo_pipeline.cpp)
 target_link_libraries(earmag PRIVATE earmag_host earmag_wmm earmag_util earmag_demo_world
-  earmag_sim earmag_recording earmag_plot earmag_heading_core earmag_eval earmag_replay
+  earmag_sim earmag_recording earmag_plot earmag_heading_core earmag_eval earmag_broad earmag_replay
   CLI11::CLI11 earmag_warnings)
 target_compile_definitions(earmag PRIVATE
   EARMAG_VERSION="${PROJECT_VERSION}"

@@ -15,5 +15,7 @@ void add_field_command(CLI::App& app, int* exit_code);
 void add_sim_command(CLI::App& app, int* exit_code);
 void add_record_command(CLI::App& app, int* exit_code);
 void add_replay_command(CLI::App& app, int* exit_code);
+void add_eval_command(CLI::App& app, int* exit_code);
+void add_import_command(CLI::App& app, int* exit_code);
 
 }  // namespace earmag::cli

@@ -41,6 +41,8 @@ int main(int argc, char** argv) {
   add_sim_command(app, &exit_code);
   add_record_command(app, &exit_code);
   add_replay_command(app, &exit_code);
+  add_eval_command(app, &exit_code);
+  add_import_command(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

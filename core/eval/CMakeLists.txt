@@ -1,7 +1,24 @@
-# Heading error statistics against ground truth (evaluation protocol).
-add_library(earmag_eval STATIC heading_errors.cpp)
+# Heading error statistics and `earmag eval` (evaluation protocol): a recording
+# of pipeline outputs + ground truth -> accuracy metrics, table, JSON and plot.
+add_library(earmag_eval STATIC
+  heading_errors.cpp
+  recording_data.cpp
+  baselines.cpp
+  recording_metrics.cpp
+  eval_report.cpp
+  eval_plot.cpp)
 target_include_directories(earmag_eval PUBLIC ${PROJECT_SOURCE_DIR}/core)
-target_link_libraries(earmag_eval PRIVATE earmag_warnings)
+# earmag_heading_core: the heading plugin's math and default options (baselines);
+# earmag_msgs_catalog: the generated types and enum names; earmag_util: rsvg-convert.
+target_link_libraries(earmag_eval
+  PUBLIC earmag_mcap earmag_msgs_catalog earmag_heading_core earmag_plot earmag_util
+         nlohmann_json::nlohmann_json
+  PRIVATE earmag_warnings)
+
 if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME heading_errors_test SOURCES heading_errors_test.cpp LIBS earmag_eval LABELS unit)
+  earmag_add_gtest(NAME eval_test
+    SOURCES recording_metrics_test.cpp baselines_test.cpp eval_report_test.cpp
+    LIBS earmag_eval earmag_recording
+    LABELS unit)
 endif()

@@ -17,29 +17,37 @@ constexpr double kSilentErrorDeg = 10.0;  // evaluation protocol: "silent error"
 
 }  // namespace
 
-void TruthSeries::add(int64_t t_ns, double heading_deg) {
+void TruthSeries::add(int64_t t_ns, double heading_deg, bool scored) {
   if (!std::isfinite(heading_deg)) return;
-  if (!points_.empty() && t_ns <= points_.back().first) return;
-  points_.emplace_back(t_ns, heading_deg);
+  if (!points_.empty() && t_ns <= points_.back().t_ns) return;
+  points_.push_back(Point{t_ns, heading_deg, scored});
 }
 
 std::optional<double> TruthSeries::at(int64_t t_ns) const {
+  const auto m = match(t_ns);
+  if (!m) return std::nullopt;
+  return m->heading_deg;
+}
+
+std::optional<TruthMatch> TruthSeries::match(int64_t t_ns) const {
   auto it = std::lower_bound(points_.begin(), points_.end(), t_ns,
-                             [](const auto& p, int64_t t) { return p.first < t; });
-  if (it != points_.end() && it->first == t_ns) return it->second;
+                             [](const Point& p, int64_t t) { return p.t_ns < t; });
+  if (it != points_.end() && it->t_ns == t_ns) return TruthMatch{it->heading_deg, it->scored};
   if (it == points_.begin() || it == points_.end()) return std::nullopt;
-  const auto& b = *it;
-  const auto& a = *(it - 1);
-  if (b.first - a.first > max_gap_ns_) return std::nullopt;
-  const double f = static_cast<double>(t_ns - a.first) / static_cast<double>(b.first - a.first);
-  double h = a.second + f * wrap180(b.second - a.second);  // the short way round
+  const Point& b = *it;
+  const Point& a = *(it - 1);
+  if (b.t_ns - a.t_ns > max_gap_ns_) return std::nullopt;
+  const double f = static_cast<double>(t_ns - a.t_ns) / static_cast<double>(b.t_ns - a.t_ns);
+  double h = a.heading_deg + f * wrap180(b.heading_deg - a.heading_deg);  // the short way round
   h = std::fmod(h, 360.0);
-  return h < 0 ? h + 360.0 : h;
+  if (h < 0) h += 360.0;
+  if (h >= 360.0) h = 0.0;  // a tiny negative plus 360 can round up to 360
+  return TruthMatch{h, a.scored && b.scored};
 }
 
 void TruthSeries::forget_before(int64_t t_ns) {
   auto it = std::lower_bound(points_.begin(), points_.end(), t_ns,
-                             [](const auto& p, int64_t t) { return p.first < t; });
+                             [](const Point& p, int64_t t) { return p.t_ns < t; });
   if (it != points_.begin()) --it;  // keep one point before, for interpolation
   points_.erase(points_.begin(), it);
 }
@@ -68,7 +76,9 @@ ErrorSummary ErrorAccumulator::summary() const {
   }
   s.mean_abs_deg = sum / static_cast<double>(v.size());
   s.rmse_deg = std::sqrt(sq / static_cast<double>(v.size()));
-  const size_t k = std::min(v.size() - 1, static_cast<size_t>(0.95 * static_cast<double>(v.size())));
+  // Nearest rank: the smallest error at least 95 % of the samples do not exceed
+  // (rank ceil(0.95 n), counted in integers so 0.95 · n cannot round up a rank).
+  const size_t k = (95 * v.size() + 99) / 100 - 1;
   std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
   s.p95_deg = v[k];
   s.max_deg = *std::max_element(v.begin(), v.end());

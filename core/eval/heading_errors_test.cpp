@@ -58,5 +58,30 @@ TEST(ErrorAccumulator, WrapsErrors) {
   EXPECT_NEAR(a.summary().mean_abs_deg, 1.0, 1e-12);
 }
 
+TEST(TruthSeries, MatchIsScoredOnlyWhenEveryBracketingSampleIs) {
+  TruthSeries t;
+  t.add(0, 10);
+  t.add(100, 20, false);
+  t.add(200, 30);
+  EXPECT_TRUE(t.match(0)->scored);
+  EXPECT_FALSE(t.match(50)->scored);   // between scored and unscored
+  EXPECT_NEAR(t.match(50)->heading_deg, 15.0, 1e-12);
+  EXPECT_FALSE(t.match(100)->scored);  // exactly the unscored sample
+  EXPECT_FALSE(t.match(150)->scored);
+  EXPECT_TRUE(t.match(200)->scored);
+  EXPECT_NEAR(*t.at(150), 25.0, 1e-12);  // at() ignores scoring
+}
+
+TEST(ErrorAccumulator, P95IsTheNearestRank) {
+  ErrorAccumulator a;
+  a.set_start(0);
+  for (int i = 1; i <= 100; ++i) a.add(i, i, true);
+  EXPECT_DOUBLE_EQ(a.summary().p95_deg, 95.0);
+  ErrorAccumulator b;
+  b.set_start(0);
+  for (int i = 1; i <= 21; ++i) b.add(i, i, true);
+  EXPECT_DOUBLE_EQ(b.summary().p95_deg, 20.0);  // rank ceil(19.95) = 20
+}
+
 }  // namespace
 }  // namespace earmag::eval

@@ -74,6 +74,18 @@ size_t Strand::pending() const {
   return queue_.size();
 }
 
+void Strand::run_task(const Task& task) {
+  // Tasks catch plugin failures themselves; this is the last line that keeps
+  // one escaping exception from terminating the whole host.
+  try {
+    task();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "earmag: strand task threw: %s\n", e.what());
+  } catch (...) {
+    std::fprintf(stderr, "earmag: strand task threw a non-standard exception\n");
+  }
+}
+
 void Strand::drain_inline() {
   if (draining_) return;  // the running task's caller will pick this one up
   draining_ = true;
@@ -85,13 +97,7 @@ void Strand::drain_inline() {
       task = std::move(queue_.front());
       queue_.pop_front();
     }
-    try {
-      task();
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "earmag: strand task threw: %s\n", e.what());
-    } catch (...) {
-      std::fprintf(stderr, "earmag: strand task threw a non-standard exception\n");
-    }
+    run_task(task);
   }
   draining_ = false;
 }
@@ -106,15 +112,7 @@ void Strand::loop() {
       task = std::move(queue_.front());
       queue_.pop_front();
     }
-    // Tasks catch plugin failures themselves; this is the last line that keeps
-    // one escaping exception from terminating the whole host.
-    try {
-      task();
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "earmag: strand task threw: %s\n", e.what());
-    } catch (...) {
-      std::fprintf(stderr, "earmag: strand task threw a non-standard exception\n");
-    }
+    run_task(task);
   }
 }
 

@@ -43,6 +43,7 @@ class Strand {
  private:
   void loop();
   void drain_inline();
+  static void run_task(const Task& task);
 
   const size_t capacity_;
   const Mode mode_;

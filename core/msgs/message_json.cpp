@@ -37,7 +37,12 @@ const char* name_of(msg::HealthState v) {
   static const char* const n[] = {"HEALTH_VALID", "HEALTH_SUSPECT", "HEALTH_INVALID"};
   return lookup(n, v);
 }
-const char* name_of(msg::HeadingInvalidReason v) {
+const char* name_of(msg::HealthCause v) {
+  static const char* const n[] = {"HEALTH_CAUSE_NONE",      "HEALTH_CAUSE_GYRO", "HEALTH_CAUSE_JUMP",
+                                  "HEALTH_CAUSE_MAGNITUDE", "HEALTH_CAUSE_PHONE", "HEALTH_CAUSE_GAP",
+                                  "HEALTH_CAUSE_RADIO"};
+  return lookup(n, v);
+}const char* name_of(msg::HeadingInvalidReason v) {
   static const char* const n[] = {"HEADING_OK", "HEADING_NO_CALIBRATION",
                                   "HEADING_CALIBRATION_DROPPED", "HEADING_HEALTH_INVALID",
                                   "HEADING_NO_GRAVITY", "HEADING_DEGENERATE_TILT",
@@ -114,7 +119,8 @@ nlohmann::json to_json(const msg::CalibrationReference& m) {
           {"mean_gravity_x_mps2", m.mean_gravity_x_mps2()},
           {"mean_gravity_y_mps2", m.mean_gravity_y_mps2()},
           {"mean_gravity_z_mps2", m.mean_gravity_z_mps2()}, {"sample_count", m.sample_count()},
-          {"field_spread_ut", m.field_spread_ut()}, {"max_gyro_radps", m.max_gyro_radps()}};
+          {"field_spread_ut", m.field_spread_ut()}, {"max_gyro_radps", m.max_gyro_radps()},
+          {"phone_field_magnitude_ut", m.phone_field_magnitude_ut()}};
 }
 
 nlohmann::json to_json(const msg::Calibration& m) {
@@ -133,7 +139,8 @@ nlohmann::json to_json(const msg::CalibrationHealth& m) {
   return {{"device_id", str(m.device_id())}, {"sample_time_ns", m.sample_time_ns()},
           {"receive_time_ns", m.receive_time_ns()}, {"state", name_of(m.state())},
           {"calibration_version", m.calibration_version()},
-          {"discrepancy_deg", m.discrepancy_deg()}, {"reason", m.reason().to_string()}};
+          {"discrepancy_deg", m.discrepancy_deg()}, {"reason", m.reason().to_string()},
+          {"cause", name_of(m.cause())}};
 }
 
 nlohmann::json to_json(const msg::Heading& m) {

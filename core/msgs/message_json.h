@@ -29,6 +29,7 @@ const char* name_of(msg::PhoneEventKind v);
 const char* name_of(msg::CandidateSource v);
 const char* name_of(msg::CalibrationState v);
 const char* name_of(msg::HealthState v);
+const char* name_of(msg::HealthCause v);
 const char* name_of(msg::HeadingInvalidReason v);
 const char* name_of(msg::PluginState v);
 

@@ -61,17 +61,19 @@ Result<LockstepReport> run_lockstep(const config::HostConfig& config, const Lock
     if (!write_status) return;
     write_status = out->write(logical, type, log_ns, pub_ns, cdr);
   };
-  // Everything the plugins published, and what it causes, before the next input.
-  auto drain = [&] {
+  // Everything the plugins published (and, when deliver, what it causes)
+  // before the next input; after the host stopped there is no one to deliver to.
+  auto drain_outputs = [&](bool deliver) {
     LockstepTransport::Published p;
     while (transport.take(&p)) {
       const std::string logical = logical_topic(p.topic, config.topic_namespace);
       ++report.outputs;
       ++report.outputs_per_topic[logical];
       record(logical, p.type_name, static_cast<uint64_t>(p.time_ns), static_cast<uint64_t>(p.time_ns), p.cdr);
-      report.deliveries += transport.deliver(p.topic, p.cdr, p.time_ns);
+      if (deliver) report.deliveries += transport.deliver(p.topic, p.cdr, p.time_ns);
     }
   };
+  auto drain = [&] { drain_outputs(true); };
   host::SampleTimeTimers timers(clock, drain);
   host::HostRuntime runtime;
   runtime.transport = &transport;
@@ -141,15 +143,7 @@ Result<LockstepReport> run_lockstep(const config::HostConfig& config, const Lock
   }
   for (const auto& inst : (*host)->instances()) report.instances.emplace_back(inst->name(), inst->snapshot());
   (*host)->stop();  // publishes the final diagnostics into the outbox
-  {
-    LockstepTransport::Published p;
-    while (transport.take(&p)) {
-      const std::string logical = logical_topic(p.topic, config.topic_namespace);
-      ++report.outputs;
-      ++report.outputs_per_topic[logical];
-      record(logical, p.type_name, static_cast<uint64_t>(p.time_ns), static_cast<uint64_t>(p.time_ns), p.cdr);
-    }
-  }
+  drain_outputs(false);
   if (!write_status) return fail(host::StartFailure::kNone, write_status.error());
   report.timer_firings = timers.fired();
   report.timer_skipped = timers.skipped();

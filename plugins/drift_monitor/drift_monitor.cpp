@@ -129,9 +129,20 @@ void DriftMonitor::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
   if (d == nullptr) return;
   const bool audio_changed = d->interference_known && batch.audio_active() != d->audio_active;
   const bool radio_started = d->interference_known && batch.radio_active() && !d->radio_active;
+  const bool quiet = !batch.audio_active() && !batch.radio_active();
+  const int64_t batch_ns = batch.samples().empty() ? now_ns : batch.samples().back().sample_time_ns();
+  if (!quiet) d->quiet_since_ns = INT64_MIN;
+  else if (d->quiet_since_ns == INT64_MIN) d->quiet_since_ns = batch_ns;
   d->interference_known = true;
   d->audio_active = batch.audio_active();
   d->radio_active = batch.radio_active();
+  if (d->state == msg::HEALTH_INVALID && d->cause == Cause::kRadio && quiet &&
+      static_cast<double>(batch_ns - d->quiet_since_ns) * 1e-9 >= o_.radio_recover_s) {
+    reset_evidence(*d);
+    set_state(id, *d, msg::HEALTH_INVALID, Cause::kRadioUnverified, 0.0,
+              format("radio and audio quiet for %.0f s: unverified until phone or gyro agree", o_.radio_recover_s),
+              now_ns, true);
+  }
   if (o_.invalidate_on_audio_change && (audio_changed || radio_started) && d->has_calibration &&
       d->cause != Cause::kPhone) {
     // Streaming moves the offsets by ~10 uT, building up over seconds and
@@ -315,7 +326,8 @@ void DriftMonitor::on_reference(const msg::CalibrationReference& ref, int64_t no
     // Already INVALID from a known offset change: keep that cause, so a later
     // agreeing phone check cannot clear what the gyro or the radio showed.
     const bool keep = d->state == msg::HEALTH_INVALID && d->cause != Cause::kGap &&
-                      d->cause != Cause::kPhone && d->cause != Cause::kNone;
+                      d->cause != Cause::kPhone && d->cause != Cause::kNone &&
+                      d->cause != Cause::kRadioUnverified;
     reset_evidence(*d);
     set_state(id, *d, msg::HEALTH_INVALID, keep ? d->cause : Cause::kPhone, diff,
               format("phone check: earbud %.1f deg from the phone (limit %.1f)", diff, limit), now_ns,
@@ -327,7 +339,7 @@ void DriftMonitor::on_reference(const msg::CalibrationReference& ref, int64_t no
     // depends on the orientation and crosses zero, so the phone can agree at
     // one heading while others are far off.
     const bool clears = d->state != msg::HEALTH_INVALID || d->cause == Cause::kGap ||
-                        d->cause == Cause::kPhone;
+                        d->cause == Cause::kPhone || d->cause == Cause::kRadioUnverified;
     if (clears) {
       reset_evidence(*d);
       set_state(id, *d, msg::HEALTH_VALID, Cause::kNone, diff,
@@ -339,6 +351,8 @@ void DriftMonitor::on_reference(const msg::CalibrationReference& ref, int64_t no
 void DriftMonitor::judge_windows(const std::string& id, Device& d, int64_t now_ns) {
   for (const YawWindow& w : d.yaw.take_windows()) {
     if (!d.has_calibration) continue;
+    // The interference offset moves while streaming: not evidence about drift.
+    if (d.state == msg::HEALTH_INVALID && d.cause == Cause::kRadio) continue;
     if (w.short_window) {
       // A jump is a step the gyro did not turn for. Walking keeps the head
       // nodding (a long gyro path) without turning it, so the heading step is
@@ -406,7 +420,8 @@ void DriftMonitor::judge_windows(const std::string& id, Device& d, int64_t now_n
       // INVALID because unverified (a gap) or condemned at one orientation (the
       // phone) and now the gyro sees the offsets wrong too: no single phone
       // agreement may clear that any more.
-      if (d.state == msg::HEALTH_INVALID && (d.cause == Cause::kGap || d.cause == Cause::kPhone) &&
+      if (d.state == msg::HEALTH_INVALID &&
+          (d.cause == Cause::kGap || d.cause == Cause::kPhone || d.cause == Cause::kRadioUnverified) &&
           d.bad_run >= o_.suspect_windows)
         set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, w.max_discrepancy_deg, why, now_ns);
     } else if (rotation >= o_.min_rotation_deg && disc <= o_.good_fraction * tolerance) {
@@ -424,7 +439,8 @@ void DriftMonitor::judge_windows(const std::string& id, Device& d, int64_t now_n
       }
       if (d.state == msg::HEALTH_VALID) {
         d.discrepancy_deg = static_cast<float>(w.max_discrepancy_deg);
-      } else if ((d.state == msg::HEALTH_SUSPECT || (o_.gyro_recovers_invalid && d.cause != Cause::kPhone)) &&
+      } else if ((d.state == msg::HEALTH_SUSPECT || d.cause == Cause::kRadioUnverified ||
+                  (o_.gyro_recovers_invalid && d.cause != Cause::kPhone)) &&
                  d.good_run >= o_.recover_windows && d.span_max - d.span_min >= o_.recover_span_deg) {
         set_state(id, d, msg::HEALTH_VALID, Cause::kNone, w.max_discrepancy_deg,
                   format("gyro and magnetometer agree again over %.0f deg of yaw", d.span_max - d.span_min),
@@ -452,6 +468,20 @@ void DriftMonitor::set_state(const std::string& id, Device& d, msg::HealthState 
   if (changed || announce) queue(id, d, now_ns);
 }
 
+msg::HealthCause DriftMonitor::health_cause(Cause c) {
+  switch (c) {
+    case Cause::kNone: return msg::HEALTH_CAUSE_NONE;
+    case Cause::kGyro: return msg::HEALTH_CAUSE_GYRO;
+    case Cause::kJump: return msg::HEALTH_CAUSE_JUMP;
+    case Cause::kMagnitude: return msg::HEALTH_CAUSE_MAGNITUDE;
+    case Cause::kPhone: return msg::HEALTH_CAUSE_PHONE;
+    case Cause::kGap: return msg::HEALTH_CAUSE_GAP;
+    case Cause::kRadio:
+    case Cause::kRadioUnverified: return msg::HEALTH_CAUSE_RADIO;
+  }
+  return msg::HEALTH_CAUSE_NONE;
+}
+
 void DriftMonitor::queue(const std::string& id, const Device& d, int64_t now_ns) {
   msg::CalibrationHealth h;
   h.device_id(id);
@@ -461,6 +491,7 @@ void DriftMonitor::queue(const std::string& id, const Device& d, int64_t now_ns)
   h.calibration_version(d.version);
   h.discrepancy_deg(d.discrepancy_deg);
   h.reason(d.reason.substr(0, 128));
+  h.cause(health_cause(d.cause));
   out_.push_back(std::move(h));
 }
 

@@ -35,8 +35,15 @@
 //    z offset, whose |B| follows the tilt) from reading a nod as a step.
 //  - Radio/audio (invalidate_on_audio_change): when audio starts or stops, or
 //    the radio starts, the interference offset of §III-B (~10 µT, up to ~30°
-//    of heading) moves over seconds; a calibration from the other radio state
-//    is INVALID until a new version.
+//    of heading) moves over seconds; the calibration is INVALID (cause
+//    HEALTH_CAUSE_RADIO, which the fitter does not take for moved offsets)
+//    while streaming; no gyro window is judged meanwhile (the moving
+//    interference offset is not drift). Once radio and audio have been quiet
+//    for radio_recover_s the interference is gone but whatever happened
+//    during streaming went unseen: still INVALID (RADIO), now unverified,
+//    until an agreeing phone check or a continuous good gyro turn clears it,
+//    or disagreeing ones condemn it (then with their cause, and the fitter
+//    refits).
 //  - No data for gap_invalid_s (the bud was in its charging case, whose
 //    magnets re-magnetise it): INVALID until the phone confirms it; a shorter
 //    gap of gap_suspect_s: SUSPECT.
@@ -109,6 +116,10 @@ struct MonitorOptions {
   double gap_suspect_s = 3.0;
   double gap_invalid_s = 10.0;
   bool invalidate_on_audio_change = true;
+  // Radio and audio quiet this long end an INVALID of the radio cause: the
+  // interference offset has returned (paper §III-B: a gradual return while
+  // the radio keeps sending, seconds).
+  double radio_recover_s = 10.0;
   double max_field_ut = 1000.0;
   double max_accel_mps2 = 160.0;
   double max_gyro_radps = 35.0;
@@ -138,7 +149,10 @@ class DriftMonitor {
   size_t device_count() const { return devices_.size(); }
 
  private:
-  enum class Cause { kNone, kGyro, kJump, kMagnitude, kPhone, kGap, kRadio };
+  // kRadio: streaming now; kRadioUnverified: streaming over, the interference
+  // gone, but anything that moved the offsets meanwhile went unseen.
+  enum class Cause { kNone, kGyro, kJump, kMagnitude, kPhone, kGap, kRadio, kRadioUnverified };
+  static msg::HealthCause health_cause(Cause c);
   struct HeadingRecord {
     int64_t t;
     double facing_deg;
@@ -181,6 +195,7 @@ class DriftMonitor {
     bool interference_known = false;
     bool audio_active = false;
     bool radio_active = false;
+    int64_t quiet_since_ns = INT64_MIN;  // radio and audio both off since (sample time)
     uint64_t last_candidate_id = 0;
     bool any_reference = false;
     std::deque<HeadingRecord> history;

@@ -72,7 +72,9 @@ const earmag_param_decl kParams[] = {
     {"gap_invalid_s", EARMAG_PARAM_DOUBLE, "10", 0.0, 3600.0, "s",
      "A device silent this long (charging case) comes back INVALID until confirmed; 0 disables."},
     {"invalidate_on_audio_change", EARMAG_PARAM_BOOL, "true", 1, 0, "",
-     "Audio starting or stopping (or the radio starting) invalidates the calibration (paper III-B)."},
+     "Audio starting or stopping (or the radio starting) makes the health INVALID with cause RADIO (paper III-B)."},
+    {"radio_recover_s", EARMAG_PARAM_DOUBLE, "10", 0, 3600, "s",
+     "Radio and audio quiet this long end a RADIO-cause INVALID: the interference offset has returned."},
     {"max_gap_s", EARMAG_PARAM_DOUBLE, "0.5", 0.02, 10.0, "s",
      "A longer gap in IMU or heading samples restarts the window series."},
     // Gravity estimate for the yaw axis.
@@ -150,6 +152,7 @@ class DriftMonitorPlugin : public sdk::Plugin {
     o.gap_suspect_s = p.get_double("gap_suspect_s");
     o.gap_invalid_s = p.get_double("gap_invalid_s");
     o.invalidate_on_audio_change = p.get_bool("invalidate_on_audio_change");
+    o.radio_recover_s = p.get_double("radio_recover_s");
     o.max_field_ut = p.get_double("max_field_ut");
     o.max_devices = static_cast<uint32_t>(p.get_int("max_devices"));
     o.device_idle_timeout_s = p.get_double("device_idle_timeout_s");

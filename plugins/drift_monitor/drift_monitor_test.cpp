@@ -364,6 +364,47 @@ TEST_F(MonitorTest, AudioChangeInvalidatesAndPhoneCannotClearIt) {
   EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
 }
 
+TEST_F(MonitorTest, StreamingIsARadioCauseAndQuietLeavesItUnverifiedUntilThePhoneAgrees) {
+  BudModel m;
+  SyntheticBud bud(m);
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  run(bud, 3);
+  msg::MagBatch b;
+  b.device_id("u/left");
+  auto batch_at = [&](int64_t t, bool radio) {
+    b.samples().clear();
+    msg::MagSample s;
+    s.sample_time_ns(t);
+    s.x_ut(20);
+    b.samples().push_back(s);
+    b.radio_active(radio);
+    b.audio_active(radio);
+    monitor_->on_mag(b, t);
+    collect(t);
+  };
+  int64_t t = bud.t_ns();
+  batch_at(t, false);
+  batch_at(t += 50 * kMs, true);
+  ASSERT_EQ(monitor_->state("u/left"), msg::HEALTH_INVALID);
+  ASSERT_NE(last(), nullptr);
+  EXPECT_EQ(last()->cause(), msg::HEALTH_CAUSE_RADIO);  // the fitter keeps the calibration
+  // Quiet for less than radio_recover_s (10 s): still streaming's verdict.
+  batch_at(t += 1000 * kMs, false);
+  batch_at(t += 8000 * kMs, false);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_INVALID);
+  // Quiet for 10 s: the interference is gone, but nothing was watched meanwhile.
+  batch_at(t += 2000 * kMs, false);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_INVALID);
+  EXPECT_EQ(last()->cause(), msg::HEALTH_CAUSE_RADIO);
+  EXPECT_NE(last()->reason().to_string().find("unverified"), std::string::npos) << last()->reason().to_string();
+  // An agreeing phone check confirms it (unlike during streaming, see above).
+  run(bud, 2);
+  monitor_->on_reference(reference("u/left", 1, bud.t_ns() - 500 * kMs, 100.0), bud.t_ns());
+  collect(bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+  EXPECT_EQ(last()->cause(), msg::HEALTH_CAUSE_NONE);
+}
+
 TEST_F(MonitorTest, FieldMagnitudeStepWithoutHeadingChangeIsInvalid) {
   // An offset jump along the field: the heading holds, |B| steps by 8 uT.
   BudModel m;

@@ -189,6 +189,7 @@ nlohmann::json reference_to_json(const Reference& r) {
       {"up", {r.up.x(), r.up.y(), r.up.z()}},
       {"sample_count", r.sample_count},
       {"radio_active", r.radio_active},
+      {"phone_field_ut", r.phone_field_ut},
   };
 }
 
@@ -234,6 +235,11 @@ std::optional<Reference> reference_from_json(const nlohmann::json& j, std::strin
   if (!get_int(j, "sample_count", 1, UINT32_MAX, &i, error)) return std::nullopt;
   r.sample_count = static_cast<uint32_t>(i);
   if (!get_bool(j, "radio_active", &r.radio_active, error)) return std::nullopt;
+  // Absent in state files written before the field existed: unknown.
+  if (j.contains("phone_field_ut")) {
+    if (!get_number(j, "phone_field_ut", &r.phone_field_ut, error)) return std::nullopt;
+    if (r.phone_field_ut < 0) r.phone_field_ut = 0;
+  }
   return r;
 }
 
@@ -431,6 +437,12 @@ bool CalibrationBook::invalidates(const msg::CalibrationHealth& h) const {
     return false;
   }
   if (h.state() != msg::HEALTH_INVALID) return false;  // VALID and SUSPECT change nothing here
+  if (h.cause() == msg::HEALTH_CAUSE_RADIO) {
+    // Streaming adds an interference offset that goes when it stops: the
+    // offsets did not move, and the heading stage holds headings invalid meanwhile.
+    reject_("health_radio_transient");
+    return false;
+  }
   const msg::Calibration* c = current(h.device_id().to_string());
   if (c == nullptr || c->state() == msg::CALIBRATION_DROPPED) {
     reject_("health_no_calibration");

@@ -68,6 +68,8 @@ CheckedReference check_reference(const msg::CalibrationReference& r, const Refer
   ref.up = gravity / g;
   ref.sample_count = r.sample_count();
   ref.radio_active = r.radio_active();
+  const double pf = r.phone_field_magnitude_ut();
+  ref.phone_field_ut = std::isfinite(pf) && pf > 0 && pf < limits.max_field_ut ? pf : 0.0;
   out.reference = ref;
   return out;
 }

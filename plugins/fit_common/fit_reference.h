@@ -41,6 +41,7 @@ struct Reference {
   Eigen::Vector3d up = Eigen::Vector3d::UnitZ();       // unit, body frame (from the mean specific force)
   uint32_t sample_count = 0;
   bool radio_active = false;
+  double phone_field_ut = 0;  // the phone's |B| at the reference (local field), 0 when unknown
 };
 
 // Limits of a plausible reference. Defaults match the heading stage's.

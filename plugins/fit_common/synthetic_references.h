@@ -134,6 +134,22 @@ class Generator {
     return worst;
   }
 
+  // Largest |calibrated heading − facing_offset − head heading| for head
+  // headings in [h_lo, h_hi]: how well the facing direction (what lr_fusion
+  // fuses) comes out over that arc.
+  double max_facing_error_deg(const heading::FieldCalibration& cal, double facing_offset_deg, double tilt_deg,
+                              double h_lo, double h_hi, int trials = 360) {
+    double worst = 0;
+    for (int i = 0; i < trials; ++i) {
+      const Attitude a{uniform(h_lo, h_hi), uniform(-tilt_deg, tilt_deg), uniform(-tilt_deg, tilt_deg)};
+      const Eigen::Vector3d up = bud_to_world(a).transpose() * Eigen::Vector3d::UnitZ();
+      auto h = heading::tilt_compensated_heading(heading::apply_calibration(raw_field(a), cal), up, 1e-3);
+      if (!h) continue;
+      worst = std::max(worst, std::abs(heading::angle_diff_deg(h->heading_deg - facing_offset_deg, a.heading_deg)));
+    }
+    return worst;
+  }
+
   const Bud& bud() const { return bud_; }
   const EarthField& field() const { return field_; }
 

@@ -20,7 +20,16 @@ const earmag_param_decl kParams[] = {
     {"min_references", EARMAG_PARAM_INT, "3", 2, 1000, "",
      "No fit before a device has this many references."},
     {"min_heading_spread_deg", EARMAG_PARAM_DOUBLE, "45", 0, 360, "deg",
-     "Smallest arc of phone headings containing all references; below it the fit is not observable."},
+     "Smallest arc of phone headings containing all references that separates the facing offset from the offsets."},
+    {"narrow_arc_commit", EARMAG_PARAM_BOOL, "true", 1, 0, "",
+     "Below min_heading_spread_deg, hold the facing offset at its prior and commit (facing direction right near "
+     "the references' headings); false: publish nothing until the span is reached."},
+    {"narrow_arc_max_offset_sigma_ut", EARMAG_PARAM_DOUBLE, "4", 0.01, 1000, "uT",
+     "max_offset_sigma_ut for a narrow-arc fit, whose along-field offset only the Earth's magnitude and "
+     "inclination fix."},
+    {"phone_magnitude_sigma_ut", EARMAG_PARAM_DOUBLE, "2", 0, 100, "uT",
+     "1-sigma of a phone's |B|: a narrow-arc fit uses the phones' median |B| (local field) with this weight; "
+     "0: WMM's."},
     {"estimate_facing_offset", EARMAG_PARAM_BOOL, "true", 1, 0, "",
      "Estimate the bud's mounting yaw (bud heading minus phone heading) as a nuisance parameter."},
     {"facing_offset_prior_sigma_deg", EARMAG_PARAM_DOUBLE, "3", 0, 45, "deg",
@@ -124,6 +133,9 @@ class OffsetFitPlugin : public fit::FitterPlugin<OffsetFitStage> {
     o.max_clock_skew_s = p.get_double("max_clock_skew_s");
     o.min_references = static_cast<uint32_t>(p.get_int("min_references"));
     o.min_heading_spread_deg = p.get_double("min_heading_spread_deg");
+    o.narrow_arc_commit = p.get_bool("narrow_arc_commit");
+    o.narrow_arc_max_offset_sigma_ut = p.get_double("narrow_arc_max_offset_sigma_ut");
+    o.phone_magnitude_sigma_ut = p.get_double("phone_magnitude_sigma_ut");
     o.estimate_facing_offset = p.get_bool("estimate_facing_offset");
     o.facing_offset_prior_sigma_deg = p.get_double("facing_offset_prior_sigma_deg");
     o.solver.max_facing_offset_deg = p.get_double("max_facing_offset_deg");

@@ -195,6 +195,8 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   }
   const double spread = fit::heading_span_deg(headings);
   const double gravity_spread = fit::max_pairwise_angle_deg(ups);
+  const bool narrow = spread < o_.min_heading_spread_deg;
+  const bool hold_phi = narrow && o_.narrow_arc_commit;
   const fit::ExpectedField field = expected_field(d.refs.back().sample_time_ns);
 
   const msg::Calibration* cur = book_.current(id);
@@ -224,7 +226,12 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
     auto room = [&] { return static_cast<int>(n) >= unknowns + 2; };
     // φ has its prior, so it is always free, but it still takes information:
     // it counts as an unknown when deciding what else the references can carry.
-    so.estimate_facing_offset = o_.estimate_facing_offset;
+    so.estimate_facing_offset = o_.estimate_facing_offset && !hold_phi;
+    // Over a narrow arc the headings fix only the offset across the field:
+    // the Earth's magnitude and vertical component must fix the rest.
+    if (phone_magnitude_)
+      so.magnitude_weight_deg_per_ut = o_.solver.reference_noise_deg / o_.phone_magnitude_sigma_ut;
+    so.vertical_weight_deg_per_ut = hold_phi && magnitude_ut > 0 ? so.magnitude_weight_deg_per_ut : 0.0;
     so.facing_offset_prior_sigma_deg = o_.facing_offset_prior_sigma_deg;
     if (so.estimate_facing_offset) ++unknowns;
     if ((gravity_spread >= o_.min_gravity_spread_deg || magnitude_ut > 0) && room()) {
@@ -233,7 +240,7 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
     }
     // The magnitude constrains mostly z; with z held, a magnitude the held z
     // cannot meet would only drag x and y.
-    if (!so.estimate_z) so.expected_field_ut = 0;
+    if (!so.estimate_z) so.expected_field_ut = so.vertical_weight_deg_per_ut = 0;
     if (o_.estimate_scale_ratio && spread >= o_.scale_ratio_min_spread_deg && room()) {
       so.estimate_scale_ratio = true;
       ++unknowns;
@@ -251,6 +258,9 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
       double worst_ratio = 1.0;
       for (const auto& c : candidates) {
         if (!*c.flag) continue;
+        // Over a narrow arc z is what the magnitude and vertical pin: holding
+        // it would leave the offset along the field to nothing at all.
+        if (hold_phi && c.index == kOffsetZ) continue;
         const double ratio = res.sigma(c.index) / c.limit;
         if (!(ratio <= worst_ratio)) {  // NaN or infinite σ counts as worst
           worst = &c;
@@ -259,15 +269,34 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
       }
       if (worst == nullptr) break;
       *worst->flag = false;
-      if (!so.estimate_z) so.expected_field_ut = 0;  // as above: no magnitude with z held
+      if (!so.estimate_z) so.expected_field_ut = so.vertical_weight_deg_per_ut = 0;  // as above
       fixed += std::string(fixed.empty() ? "" : ",") + worst->name;
     }
     fixed_note = fixed.empty() ? "" : " (fixed " + fixed + ")";
   };
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  fit_with(field.total_ut, field.horizontal_ut > 0 ? -field.down_ut : nan);
+  // Over a narrow arc the magnitude decides the offset along the field, so
+  // the field there matters more than the model's: the phone measured it at
+  // every reference (reference_checks held it within field_tolerance of
+  // WMM). Its median, with WMM's inclination, and weighted by how well a
+  // phone knows it; elsewhere WMM, whose agreement the check below tests.
+  double magnitude = field.total_ut, vertical = field.horizontal_ut > 0 ? -field.down_ut : nan;
+  phone_magnitude_ = false;
+  if (hold_phi && o_.phone_magnitude_sigma_ut > 0 && field.total_ut > 0) {
+    std::vector<double> pf;
+    for (const auto& r : d.refs)
+      if (r.phone_field_ut > 0) pf.push_back(r.phone_field_ut);
+    if (pf.size() == d.refs.size()) {
+      std::nth_element(pf.begin(), pf.begin() + static_cast<long>(pf.size() / 2), pf.end());
+      const double local = pf[pf.size() / 2];
+      vertical *= local / field.total_ut;
+      magnitude = local;
+      phone_magnitude_ = true;
+    }
+  }
+  fit_with(magnitude, vertical);
   // Only a fit whose offsets the headings determine can judge the magnitude.
-  if (res.converged && so.expected_field_ut > 0 && spread >= o_.min_heading_spread_deg) {
+  if (res.converged && so.expected_field_ut > 0 && (!narrow || hold_phi)) {
     // The magnitude is trusted only if the fit agrees with it where the
     // headings, not the magnitude, decide: the horizontal field, which WMM
     // also predicts (for a fixed magnitude only the total can be compared).
@@ -277,7 +306,9 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
     // error only: another place also has another inclination.)
     const bool horizontal = field.horizontal_ut > 0;
     const double measured = horizontal ? res.mean_horizontal_ut : res.mean_total_ut;
-    const double expected = horizontal ? field.horizontal_ut : field.total_ut;
+    // With the phones' |B| the expectation is theirs, at WMM's inclination.
+    const double local = phone_magnitude_ ? magnitude / field.total_ut : 1.0;
+    const double expected = (horizontal ? field.horizontal_ut : field.total_ut) * local;
     if (!(std::abs(measured - expected) <= o_.magnitude_tolerance * expected)) {
       reject_("magnitude_distrusted");
       magnitude_note = fit::format(" (magnitude off: %s %.1f vs %.1f uT)", horizontal ? "H" : "F", measured, expected);
@@ -296,16 +327,23 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   const double offset_sigma = std::max(res.sigma(kOffsetX), res.sigma(kOffsetY));
   Failure failure = Failure::kNone;
   std::string why;
-  if (spread < o_.min_heading_spread_deg) {
+  if (narrow && !hold_phi) {
     failure = Failure::kNotObservable;
     why = fit::format("not observable: heading span %.1f < %.1f deg", spread, o_.min_heading_spread_deg);
+  } else if (hold_phi && !(so.expected_field_ut > 0 && so.estimate_z)) {
+    // Over a narrow arc the headings say nothing about the offset along the
+    // field; without a trusted magnitude (and z free) nothing else does.
+    failure = Failure::kNotObservable;
+    why = fit::format("not observable: heading span %.1f < %.1f deg and no trusted field magnitude", spread,
+                      o_.min_heading_spread_deg);
   } else if (!(res.condition_number <= o_.max_condition_number)) {
     failure = Failure::kNotObservable;
     why = fit::format("not observable: condition number %.3g > %.3g", res.condition_number,
                       o_.max_condition_number);
-  } else if (!(offset_sigma <= o_.max_offset_sigma_ut)) {
+  } else if (const double limit = hold_phi ? o_.narrow_arc_max_offset_sigma_ut : o_.max_offset_sigma_ut;
+             !(offset_sigma <= limit)) {
     failure = Failure::kNotObservable;
-    why = fit::format("not observable: offset sigma %.2g > %.2g uT", offset_sigma, o_.max_offset_sigma_ut);
+    why = fit::format("not observable: offset sigma %.2g > %.2g uT", offset_sigma, limit);
   } else if (!(std::abs(latest) <= o_.sanity_threshold_deg)) {
     failure = Failure::kSanity;
     why = fit::format("sanity check failed: %.1f deg at the newest reference", latest);
@@ -326,7 +364,10 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   const std::string summary =
       fit::format("%zu refs, span %.0f deg, rms %.2f deg, %d outl, phi %.1f deg, fit %s", n, spread,
                   res.rms_deg, res.outliers, res.facing_offset_deg, estimated.c_str()) +
-      fixed_note + magnitude_note;
+      fixed_note + magnitude_note +
+      (hold_phi ? fit::format("; narrow arc (< %.0f deg): phi held, offsets give the facing direction%s",
+                              o_.min_heading_spread_deg, phone_magnitude_ ? ", phone |B|" : "")
+                : std::string());
 
   msg::Calibration c;
   c.device_id(id);

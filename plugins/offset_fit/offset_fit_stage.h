@@ -19,8 +19,18 @@
 //    field-magnitude residual is on. R or z with a predicted σ beyond its
 //    limit is fixed again (at its prior) and the fit repeated, so a marginal
 //    parameter never adds noise;
-//  - judges the fit: observable (heading span ≥ min_heading_spread_deg,
-//    condition number ≤ max_condition_number, offset σ ≤ max_offset_sigma_ut),
+//  - over a narrow arc (span < min_heading_spread_deg) φ cannot be told from
+//    the offsets. With narrow_arc_commit the fit then holds φ at its prior,
+//    so the offsets take up the true mounting yaw: the facing heading
+//    (what the phone references and lr_fusion fuses) is right across the arc
+//    the references cover and drifts by at most about 2|φ|·sin(Δ/2) at Δ away
+//    from it, while heading_deg reads the facing direction, not the bud's
+//    own (off by the bud's mounting yaw). The calibration's reason says
+//    "narrow arc"; the first fit over a wide arc replaces it. Without
+//    narrow_arc_commit such a fit is not observable and nothing is published;
+//  - judges the fit: observable (heading span ≥ min_heading_spread_deg unless
+//    narrow_arc_commit, condition number ≤ max_condition_number, offset σ ≤
+//    max_offset_sigma_ut),
 //    RMS residual ≤ max_residual_deg, outliers ≤ max_outlier_fraction of the
 //    references, and the paper's sanity check (§IV-C):
 //    the freshly calibrated heading at the newest reference, less φ, agrees
@@ -66,6 +76,14 @@ struct StageOptions {
   double max_clock_skew_s = 600.0;        // a reference this far in the host clock's future is implausible
   uint32_t min_references = 3;
   double min_heading_spread_deg = 45.0;
+  bool narrow_arc_commit = true;          // below the span: hold φ, commit the facing-direction fit
+  // Over a narrow arc the offset along the field is fixed by the Earth's
+  // magnitude and inclination alone (σ from their assumed 5 µT noise) and
+  // turns the heading only ∝ sin(Δ) away from the arc: a looser bound.
+  double narrow_arc_max_offset_sigma_ut = 4.0;
+  // 1σ of a phone's |B| (its own calibration, the hand near it): > 0 lets a
+  // narrow-arc fit use the phones' magnitudes instead of WMM's, weighted so.
+  double phone_magnitude_sigma_ut = 2.0;
   bool estimate_facing_offset = true;
   double facing_offset_prior_sigma_deg = 3.0;  // ±5° uniform mounting yaws: σ 2.9°
   bool estimate_scale_ratio = true;
@@ -131,6 +149,7 @@ class OffsetFitStage {
   fit::CalibrationBook book_;
   std::map<std::string, Device> devices_;
   bool wmm_warned_ = false;
+  bool phone_magnitude_ = false;  // the fit in progress uses the phones' |B|
 };
 
 }  // namespace earmag::offset_fit

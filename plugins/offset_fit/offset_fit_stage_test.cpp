@@ -100,11 +100,13 @@ TEST_F(StageTest, CommitsWellSpreadReferencesWithGrowingVersions) {
   EXPECT_TRUE(rejects_.empty());
 }
 
-TEST_F(StageTest, ReferencesWithinTenDegreesAreNeverCommitted) {
-  auto stage = make();
+TEST_F(StageTest, WithoutNarrowArcCommitReferencesWithinTenDegreesAreNeverPublished) {
+  StageOptions o;
+  o.narrow_arc_commit = false;
+  auto stage = make(o);
   Generator g(bud_a(), EarthField{}, noise_1deg(), 12);
   const auto out = feed(*stage, g.references(12, 200, 10, kTilt));
-  // Nothing is published — not even PROVISIONAL: over 10° the offsets can be anything.
+  // Nothing is published — not even PROVISIONAL: over 10° φ and the offsets trade off.
   EXPECT_TRUE(out.empty());
   EXPECT_EQ(rejects_["fit_not_observable"], 10);  // every fit from the 3rd reference on
   EXPECT_EQ(stage->last_reason("u0/left")->rfind("not observable: heading span", 0), 0u)
@@ -114,6 +116,34 @@ TEST_F(StageTest, ReferencesWithinTenDegreesAreNeverCommitted) {
   const auto more = feed(*stage, g.references(6, 260, 150, kTilt, 1767225600000000000LL + 3600'000'000'000LL));
   ASSERT_FALSE(more.empty());
   EXPECT_EQ(more.back().state(), msg::CALIBRATION_COMMITTED) << more.back().reason().to_string();
+}
+
+TEST_F(StageTest, ANarrowArcCommitsTheFacingDirectionAndAWideArcThenSeparatesTheMountingYaw) {
+  auto stage = make();
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 12);
+  const auto out = feed(*stage, g.references(12, 200, 10, kTilt));
+  ASSERT_FALSE(out.empty()) << *stage->last_reason("u0/left");
+  const msg::Calibration& narrow = out.back();
+  ASSERT_EQ(narrow.state(), msg::CALIBRATION_COMMITTED) << narrow.reason().to_string();
+  EXPECT_NE(narrow.reason().to_string().find("narrow arc"), std::string::npos) << narrow.reason().to_string();
+  // φ held at its prior (0): the offsets carry the 4° mounting yaw ...
+  EXPECT_NEAR(narrow.facing_offset_deg(), 0.0, 1e-6);
+  const heading::FieldCalibration cal{offsets(narrow), narrow.scale_ratio()};
+  // ... so the facing direction is right over the references' arc and within
+  // ~2|φ|·sin(Δ/2) (+ noise) a quarter turn away, while the bud's own heading
+  // is off by about the mounting yaw.
+  EXPECT_LT(g.max_facing_error_deg(cal, 0.0, kTilt, 195, 215), 2.0);
+  EXPECT_LT(g.max_facing_error_deg(cal, 0.0, kTilt, 280, 300), 7.0);
+  EXPECT_GT(g.max_heading_error_deg(cal, kTilt), 2.5);
+  EXPECT_GE(out.size(), 4u);  // refitted and committed again as the narrow references came
+  // References over a wide arc separate φ and replace the narrow fit.
+  const auto more = feed(*stage, g.references(6, 260, 150, kTilt, 1767225600000000000LL + 3600'000'000'000LL));
+  ASSERT_FALSE(more.empty());
+  const msg::Calibration& wide = more.back();
+  ASSERT_EQ(wide.state(), msg::CALIBRATION_COMMITTED) << wide.reason().to_string();
+  EXPECT_EQ(wide.reason().to_string().find("narrow arc"), std::string::npos) << wide.reason().to_string();
+  EXPECT_NEAR(wide.facing_offset_deg(), 4.0, 1.5);
+  EXPECT_LT((offsets(wide) - bud_a().offset_ut).norm(), 1.5);
 }
 
 TEST_F(StageTest, SanityCheckFailureBlocksTheCommit) {
@@ -187,6 +217,24 @@ TEST_F(StageTest, SanityFailuresInARowDropACommittedCalibration) {
   ASSERT_FALSE(out.empty());
   ASSERT_EQ(out.back().state(), msg::CALIBRATION_COMMITTED) << out.back().reason().to_string();
   EXPECT_LT((offsets(out.back()) - moved.offset_ut).norm(), 1.5);
+}
+
+TEST_F(StageTest, ARadioVerdictKeepsTheCalibrationAndItsReferences) {
+  auto stage = make();
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 17);
+  const auto refs = g.references(12, 0, 340, kTilt);
+  auto out = feed(*stage, refs);
+  ASSERT_EQ(out.back().state(), msg::CALIBRATION_COMMITTED);
+  auto h = health(msg::HEALTH_INVALID, out.back().version(), refs.back().sample_time_ns);
+  h.cause(msg::HEALTH_CAUSE_RADIO);
+  EXPECT_TRUE(stage->on_health(h, refs.back().sample_time_ns + 2'000'000'000LL).empty());
+  EXPECT_EQ(rejects_["health_radio_transient"], 1);
+  EXPECT_EQ(stage->reference_count("u0/left"), 12u);
+  // The same verdict for a gyro cause drops.
+  h.cause(msg::HEALTH_CAUSE_GYRO);
+  out = stage->on_health(h, refs.back().sample_time_ns + 2'000'000'000LL);
+  ASSERT_FALSE(out.empty());
+  EXPECT_EQ(out[0].state(), msg::CALIBRATION_DROPPED);
 }
 
 TEST_F(StageTest, HealthInvalidDropsForgetsOlderReferencesAndRefits) {

@@ -64,6 +64,25 @@ struct MagnitudeCost {
   }
 };
 
+// w·(m·up − V): the calibrated field's vertical component should be the
+// Earth's (WMM's −Z). With the magnitude it fixes the offset components a
+// narrow arc of headings cannot (along the field, and across it in the
+// vertical plane), so it is only switched on where those are otherwise
+// unobservable: it trusts the model's inclination at the gateway.
+struct VerticalCost {
+  Eigen::Vector3d raw, up;
+  double expected_ut, weight;
+
+  template <typename T>
+  bool operator()(const T* oxy, const T* oz, const T* ratio, T* residual) const {
+    const T mx = T(raw.x()) - oxy[0];
+    const T my = ratio[0] * (T(raw.y()) - oxy[1]);
+    const T mz = T(raw.z()) - oz[0];
+    residual[0] = weight * (mx * up.x() + my * up.y() + mz * up.z() - T(expected_ut));
+    return true;
+  }
+};
+
 // w·(φ − φ₀): the prior on the facing offset, weighted so that its
 // "variance" matches a heading residual's (w = reference noise / prior σ).
 struct PriorCost {
@@ -154,6 +173,13 @@ SolveResult refine(const std::vector<fit::Reference>& refs, const std::vector<Ei
     for (int k = 0; k < n; ++k) {
       auto* cost = new ceres::AutoDiffCostFunction<MagnitudeCost, 1, 2, 1, 1>(
           new MagnitudeCost{raw[k], o.expected_field_ut, o.magnitude_weight_deg_per_ut});
+      problem.AddResidualBlock(cost, loss, oxy, oz, ratio);
+    }
+  }
+  if (o.vertical_weight_deg_per_ut > 0 && std::isfinite(o.expected_vertical_ut)) {
+    for (int k = 0; k < n; ++k) {
+      auto* cost = new ceres::AutoDiffCostFunction<VerticalCost, 1, 2, 1, 1>(
+          new VerticalCost{raw[k], refs[k].up.normalized(), o.expected_vertical_ut, o.vertical_weight_deg_per_ut});
       problem.AddResidualBlock(cost, loss, oxy, oz, ratio);
     }
   }

@@ -93,10 +93,14 @@ struct SolveOptions {
   double prior_facing_offset_deg = 0.0;
   double expected_field_ut = 0;           // > 0 adds field-magnitude residuals
   // Expected vertical component m·up of the calibrated field (−Z of WMM,
-  // negative in the northern hemisphere); NaN when unknown. Only picks the
-  // right one of the magnitude's two z solutions as the start.
+  // negative in the northern hemisphere); NaN when unknown. Picks the right
+  // one of the magnitude's two z solutions as the start, and is the target
+  // of the vertical residuals when vertical_weight_deg_per_ut > 0.
   double expected_vertical_ut = std::numeric_limits<double>::quiet_NaN();
   double magnitude_weight_deg_per_ut = 0.5;
+  // > 0 (and expected_vertical_ut known): also residuals w·(m·up − V), which
+  // pin the offsets where headings over a narrow arc cannot.
+  double vertical_weight_deg_per_ut = 0.0;
   double outlier_threshold_deg = 10.0;    // |e_k| beyond this: an outlier, left out of the RMS
   double max_offset_ut = 500.0;           // bound on each offset component (keeps a bad start finite)
   double reference_noise_deg = 2.5;       // 1σ of a reference's heading, for the parameter σ's

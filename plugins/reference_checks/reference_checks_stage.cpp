@@ -455,6 +455,7 @@ msg::CalibrationReference ReferenceChecksStage::judge(const Pending& p, const st
   r.sample_count(w.mag_count);
   r.field_spread_ut(static_cast<float>(w.field_spread_ut));
   r.max_gyro_radps(static_cast<float>(w.max_gyro_radps));
+  r.phone_field_magnitude_ut(c.phone_field_magnitude_ut());
 
   std::vector<Failure> fs;
   // 1. The phone in an undisturbed field (§IV-C: "matches that of the Earth's field").

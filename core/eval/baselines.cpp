@@ -1,0 +1,137 @@
+#include "eval/baselines.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace earmag::eval {
+namespace {
+
+constexpr double kDegToRad = M_PI / 180.0;
+constexpr double kRadToDeg = 180.0 / M_PI;
+
+bool finite3(const std::array<double, 3>& v) {
+  return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
+}
+
+Eigen::Vector3d vec(const std::array<double, 3>& v) { return {v[0], v[1], v[2]}; }
+
+// The heading stage's rules for an IMU sample it feeds to gravity.
+bool usable_imu(const ImuSample& s, const heading::StageOptions& o) {
+  return finite3(s.accel_mps2) && finite3(s.gyro_radps) && vec(s.accel_mps2).norm() <= o.max_accel_mps2 &&
+         vec(s.gyro_radps).norm() <= o.max_gyro_radps;
+}
+
+bool usable_mag(const MagSample& s, const heading::StageOptions& o) {
+  if (!finite3(s.field_ut)) return false;
+  for (double c : s.field_ut)
+    if (std::abs(c) > o.max_field_ut) return false;
+  return true;
+}
+
+double heading_or_nan(const Eigen::Vector3d& field, const Eigen::Vector3d& up, double min_level) {
+  const auto tc = heading::tilt_compensated_heading(field, up, min_level);
+  return tc ? tc->heading_deg : NAN;
+}
+
+}  // namespace
+
+std::vector<BaselineSample> device_baselines(const std::vector<MagSample>& mag, const std::vector<ImuSample>& imu,
+                                             const std::vector<TruthSample>& truth, const BaselineOptions& options) {
+  const heading::StageOptions& o = options.stage;
+  const double min_level = std::cos(o.max_tilt_deg * kDegToRad);
+  heading::GravityEstimator gravity(o.gravity);
+  std::vector<BaselineSample> out;
+  out.reserve(mag.size());
+  size_t next_imu = 0, next_truth = 0;
+  const TruthSample* model = nullptr;  // latest true calibration at or before the sample
+  int64_t last_mag_ns = INT64_MIN;
+  for (const MagSample& m : mag) {
+    // Gravity as the stage would have it at this sample: every IMU sample up
+    // to the magnetometer sample's time, each strictly later than the last.
+    for (; next_imu < imu.size() && imu[next_imu].t_ns <= m.t_ns; ++next_imu) {
+      const ImuSample& s = imu[next_imu];
+      if (!usable_imu(s, o)) continue;
+      if (gravity.initialized() && s.t_ns <= gravity.last_time_ns()) continue;
+      gravity.update(vec(s.accel_mps2), vec(s.gyro_radps), s.t_ns);
+    }
+    for (; next_truth < truth.size() && truth[next_truth].t_ns <= m.t_ns; ++next_truth)
+      if (truth[next_truth].has_calibration) model = &truth[next_truth];
+    if (!usable_mag(m, o) || m.t_ns <= last_mag_ns) continue;
+    last_mag_ns = m.t_ns;
+    const bool gravity_fresh =
+        gravity.initialized() &&
+        std::abs(static_cast<double>(m.t_ns - gravity.last_time_ns())) * 1e-9 <= o.max_gravity_age_s;
+    if (!gravity_fresh) continue;
+    BaselineSample b;
+    b.t_ns = m.t_ns;
+    const Eigen::Vector3d raw = vec(m.field_ut);
+    b.uncalibrated_deg = heading_or_nan(raw, gravity.up(), min_level);
+    b.oracle_deg = NAN;
+    if (model != nullptr) {
+      Eigen::Vector3d field;
+      bool ok = true;
+      for (int k = 0; k < 3; ++k) {
+        const double s = model->scale[static_cast<size_t>(k)];
+        ok = ok && std::isfinite(s) && std::abs(s) > 1e-6;
+        field[k] = (raw[k] - model->offset_ut[static_cast<size_t>(k)]) / s;
+      }
+      if (ok) b.oracle_deg = heading_or_nan(field, gravity.up(), min_level);
+    }
+    if (std::isnan(b.uncalibrated_deg) && std::isnan(b.oracle_deg)) continue;
+    out.push_back(b);
+  }
+  return out;
+}
+
+std::vector<BaselineSample> fused_baselines(const std::vector<BudBaseline>& buds, const TruthSeries& head_truth,
+                                            const BaselineOptions& options) {
+  // Each bud's baselines as facing-direction estimates, merged in time order.
+  struct Facing {
+    int64_t t_ns;
+    size_t bud;
+    double value[2];  // uncalibrated, oracle; NaN when unavailable
+  };
+  std::vector<Facing> events;
+  for (size_t i = 0; i < buds.size(); ++i) {
+    for (const BaselineSample& b : *buds[i].samples) {
+      const auto bud = buds[i].truth->match(b.t_ns);
+      const auto head = head_truth.match(b.t_ns);
+      if (!bud || !head) continue;
+      const double mounting = heading::angle_diff_deg(bud->heading_deg, head->heading_deg);
+      events.push_back(Facing{b.t_ns, i, {heading::wrap_360(b.uncalibrated_deg - mounting),
+                                          heading::wrap_360(b.oracle_deg - mounting)}});
+    }
+  }
+  std::stable_sort(events.begin(), events.end(), [](const Facing& a, const Facing& b) { return a.t_ns < b.t_ns; });
+
+  const auto skew_ns = static_cast<int64_t>(options.fused_max_skew_s * 1e9);
+  struct Latest {
+    int64_t t_ns = INT64_MIN;
+    double value = NAN;
+  };
+  std::vector<std::array<Latest, 2>> latest(buds.size());
+  std::vector<BaselineSample> out;
+  out.reserve(events.size());
+  for (const Facing& e : events) {
+    BaselineSample s;
+    s.t_ns = e.t_ns;
+    double* result[2] = {&s.uncalibrated_deg, &s.oracle_deg};
+    for (int k = 0; k < 2; ++k) {
+      if (!std::isnan(e.value[k])) latest[e.bud][static_cast<size_t>(k)] = Latest{e.t_ns, e.value[k]};
+      double sx = 0, sy = 0;
+      int n = 0;
+      for (const auto& l : latest) {
+        const Latest& v = l[static_cast<size_t>(k)];
+        if (std::isnan(v.value) || v.t_ns < e.t_ns - skew_ns) continue;
+        sx += std::cos(v.value * kDegToRad);
+        sy += std::sin(v.value * kDegToRad);
+        ++n;
+      }
+      *result[k] = n > 0 ? heading::wrap_360(std::atan2(sy, sx) * kRadToDeg) : NAN;
+    }
+    out.push_back(s);
+  }
+  return out;
+}
+
+}  // namespace earmag::eval

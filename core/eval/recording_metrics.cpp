@@ -1,0 +1,281 @@
+#include "eval/recording_metrics.h"
+
+#include "earmag/messages.hpp"
+#include "heading_math.h"
+#include "msgs/message_json.h"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+namespace earmag::eval {
+namespace {
+
+TruthSeries series_of(const std::vector<TruthSample>* samples, int64_t max_gap_ns) {
+  TruthSeries s(max_gap_ns);
+  if (samples == nullptr) return s;
+  s.reserve(samples->size());
+  for (const TruthSample& t : *samples) s.add(t.t_ns, t.heading_deg, t.scored);
+  return s;
+}
+
+template <typename Map>
+const typename Map::mapped_type* find_or_null(const Map& m, const std::string& key) {
+  const auto it = m.find(key);
+  return it == m.end() ? nullptr : &it->second;
+}
+
+std::optional<int64_t> first_commit(const DeviceData& d) {
+  std::optional<int64_t> first;
+  for (const CalibrationEvent& c : d.calibrations)
+    if (c.state == msg::CALIBRATION_COMMITTED && (!first || c.t_ns < *first)) first = c.t_ns;
+  return first;
+}
+
+// The accumulators of one entity: the pipeline over counted samples, and over
+// samples after each k-th reference.
+struct Scorer {
+  std::optional<int64_t> start;
+  ErrorAccumulator main;
+  std::map<int, ErrorAccumulator> after;
+
+  Scorer(std::optional<int64_t> start_ns, const std::vector<int>& ks, const std::vector<int64_t>& accepted)
+      : start(start_ns) {
+    if (start) main.set_start(*start);
+    for (int k : ks) {
+      ErrorAccumulator& a = after[k];
+      // After the k-th reference: strictly later sample times.
+      if (k >= 1 && accepted.size() >= static_cast<size_t>(k)) a.set_start(accepted[static_cast<size_t>(k - 1)] + 1);
+    }
+  }
+  bool counts(int64_t t_ns) const { return start && t_ns >= *start; }
+};
+
+void score_estimates(const std::vector<EstimateSample>& estimates, const TruthSeries& truth, Scorer& scorer,
+                     bool keep_trace, EntityMetrics& m) {
+  if (keep_trace) m.trace.estimates.reserve(estimates.size());
+  for (const EstimateSample& e : estimates) {
+    const auto t = truth.match(e.t_ns);
+    const bool after_start = scorer.counts(e.t_ns);
+    if (!t) {
+      if (after_start) ++m.unmatched;
+      continue;
+    }
+    // An invalid heading enters only the counts, so its value (maybe none) does not matter.
+    const double err = std::isfinite(e.heading_deg) ? heading::angle_diff_deg(e.heading_deg, t->heading_deg) : 0.0;
+    const bool counted = after_start && t->scored;
+    if (keep_trace)
+      m.trace.estimates.push_back({e.t_ns, static_cast<float>(e.heading_deg), static_cast<float>(t->heading_deg),
+                                   e.valid, counted});
+    if (!t->scored) {
+      if (after_start) ++m.unscored;
+      continue;
+    }
+    scorer.main.add(e.t_ns, err, e.valid);
+    for (auto& [k, a] : scorer.after) a.add(e.t_ns, err, e.valid);
+    // A fused heading carries no reason; its valid_fraction says it all.
+    if (counted && !e.valid && !m.fused)
+      ++m.invalid_reasons[msgs::name_of(static_cast<msg::HeadingInvalidReason>(e.invalid_reason))];
+  }
+}
+
+void score_baselines(const std::vector<BaselineSample>& baselines, const TruthSeries& truth,
+                     std::optional<int64_t> start, bool keep_trace, EntityMetrics& m) {
+  ErrorAccumulator uncal, oracle;
+  if (start) {
+    uncal.set_start(*start);
+    oracle.set_start(*start);
+  }
+  for (const BaselineSample& b : baselines) {
+    if (!start || b.t_ns < *start) continue;
+    const auto t = truth.match(b.t_ns);
+    if (!t || !t->scored) continue;
+    if (std::isfinite(b.uncalibrated_deg)) {
+      const double e = heading::angle_diff_deg(b.uncalibrated_deg, t->heading_deg);
+      uncal.add(b.t_ns, e, true);
+      if (keep_trace) m.trace.uncalibrated_abs_error.emplace_back(b.t_ns, static_cast<float>(std::abs(e)));
+    }
+    if (std::isfinite(b.oracle_deg)) {
+      const double e = heading::angle_diff_deg(b.oracle_deg, t->heading_deg);
+      oracle.add(b.t_ns, e, true);
+      if (keep_trace) m.trace.oracle_abs_error.emplace_back(b.t_ns, static_cast<float>(std::abs(e)));
+    }
+  }
+  m.uncalibrated = stats_of(uncal.summary());
+  m.oracle = stats_of(oracle.summary());
+}
+
+void finish(const Scorer& s, const std::vector<int>& ks, std::optional<int64_t> t0, EntityMetrics& m) {
+  m.first_commit_ns = s.start;
+  if (s.start && t0) m.first_commit_s = static_cast<double>(*s.start - *t0) * 1e-9;
+  m.errors = stats_of(s.main.summary());
+  for (int k : ks) {
+    const ErrorAccumulator& a = s.after.at(k);
+    m.after_k_rmse_deg[k] = a.started() ? stats_of(a.summary()).rmse_deg : std::nullopt;
+  }
+}
+
+std::vector<int64_t> accepted_times(const DeviceData& d) {
+  std::vector<int64_t> t;
+  for (const ReferenceEvent& r : d.references)
+    if (r.accepted) t.push_back(r.t_ns);
+  return t;  // references are sorted by sample time
+}
+
+}  // namespace
+
+Stats stats_of(const ErrorSummary& s) {
+  Stats out;
+  out.samples = s.samples;
+  out.valid = s.valid;
+  if (s.samples > 0) {
+    out.valid_fraction = static_cast<double>(s.valid) / static_cast<double>(s.samples);
+    out.silent_error_fraction = s.silent_error_fraction;
+  }
+  if (s.valid > 0) {
+    out.rmse_deg = s.rmse_deg;
+    out.mean_abs_deg = s.mean_abs_deg;
+    out.p95_deg = s.p95_deg;
+    out.max_deg = s.max_deg;
+  }
+  return out;
+}
+
+std::optional<double> EntityMetrics::oracle_ratio() const {
+  if (!errors.rmse_deg || !oracle.rmse_deg || *oracle.rmse_deg < 1e-6) return std::nullopt;
+  return *errors.rmse_deg / *oracle.rmse_deg;
+}
+
+uint64_t RecordingMetrics::counted_samples() const {
+  uint64_t n = 0;
+  for (const auto& [id, m] : devices) n += m.errors.samples;
+  for (const auto& [id, m] : fused) n += m.errors.samples;
+  return n;
+}
+
+std::string RecordingMetrics::nothing_to_score() const {
+  if (counted_samples() > 0) return "";
+  if (!has_truth) return "the recording has no ground truth (topic 'truth')";
+  uint64_t estimates = 0;
+  bool committed = false;
+  for (const auto* group : {&devices, &fused})
+    for (const auto& [id, m] : *group) {
+      estimates += m.estimates;
+      committed = committed || m.calibrated();
+    }
+  if (estimates == 0)
+    return "the recording has no headings (topics 'heading', 'heading/fused'): evaluate a recording of a "
+           "pipeline's outputs, not only its inputs";
+  if (!committed) return "no device committed a calibration, so no heading sample counts";
+  return "no heading after the first committed calibration matched scored ground truth";
+}
+
+RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& options) {
+  RecordingMetrics r;
+  r.recording = data.name;
+  r.damage = data.damage;
+  r.messages = data.messages;
+  r.ignored_messages = data.ignored_messages;
+  r.decoded = data.decoded;
+  r.undecodable = data.undecodable;
+  r.warnings = data.warnings;
+  r.rejected_truth = data.rejected_truth;
+  r.k = options.k;
+  r.t0_ns = data.first_truth_ns;
+  r.has_truth = !data.truth.empty();
+
+  // Devices: every one the pipeline said something about, and every bud with truth.
+  std::set<std::string> device_ids;
+  for (const auto& [id, d] : data.devices)
+    if (!d.headings.empty() || !d.calibrations.empty() || !d.references.empty() || d.rejected_headings > 0)
+      device_ids.insert(id);
+  for (const auto& [id, t] : data.truth)
+    if (heading::is_valid_device_id(id)) device_ids.insert(id);  // not "<user>/head" or other entities
+
+  const DeviceData empty_device;
+  std::map<std::string, std::vector<BaselineSample>> baselines;
+  std::map<std::string, TruthSeries> truth_of;
+  for (const std::string& id : device_ids) {
+    const DeviceData* found = find_or_null(data.devices, id);
+    const DeviceData& d = found != nullptr ? *found : empty_device;
+    const auto* truth_samples = find_or_null(data.truth, id);
+    const TruthSeries& truth = truth_of.emplace(id, series_of(truth_samples, options.max_truth_gap_ns)).first->second;
+    EntityMetrics& m = r.devices[id];
+    m.id = id;
+    m.estimates = d.headings.size();
+    m.rejected_headings = d.rejected_headings;
+    const std::optional<int64_t> commit = first_commit(d);
+    const std::vector<int64_t> accepted = accepted_times(d);
+    if (commit)
+      m.refs_to_first = static_cast<uint64_t>(
+          std::upper_bound(accepted.begin(), accepted.end(), *commit) - accepted.begin());
+    for (const ReferenceEvent& ref : d.references)
+      ++m.references[ref.accepted ? std::string("accepted")
+                                  : std::string(msgs::name_of(static_cast<msg::RejectReason>(ref.reason)))];
+    Scorer scorer(commit, options.k, accepted);
+    score_estimates(d.headings, truth, scorer, options.keep_traces, m);
+    finish(scorer, options.k, r.t0_ns, m);
+    const std::vector<TruthSample> no_truth;
+    auto& b = baselines[id] = device_baselines(d.mag, d.imu, truth_samples ? *truth_samples : no_truth,
+                                               options.baselines);
+    score_baselines(b, truth, commit, options.keep_traces, m);
+  }
+
+  // Users: every one with fused headings, and every one whose buds have headings.
+  std::set<std::string> user_ids;
+  for (const auto& [id, u] : data.users) user_ids.insert(id);
+  for (const auto& [id, m] : r.devices)
+    if (m.estimates > 0 && data.truth.count(user_of(id) + "/head")) user_ids.insert(user_of(id));
+
+  for (const std::string& user : user_ids) {
+    EntityMetrics& m = r.fused[user];
+    m.id = user;
+    m.fused = true;
+    const UserData* u = find_or_null(data.users, user);
+    const std::vector<EstimateSample> none;
+    const std::vector<EstimateSample>& fused = u != nullptr ? u->fused : none;
+    m.estimates = fused.size();
+    m.rejected_headings = u != nullptr ? u->rejected_headings : 0;
+    const TruthSeries head = series_of(find_or_null(data.truth, user + "/head"), options.max_truth_gap_ns);
+
+    std::optional<int64_t> start;
+    std::map<uint64_t, int64_t> candidates;  // accepted candidate -> earliest acceptance
+    std::vector<BudBaseline> buds;
+    for (const auto& [id, dm] : r.devices) {
+      if (user_of(id) != user) continue;
+      if (dm.first_commit_ns && (!start || *dm.first_commit_ns < *start)) start = dm.first_commit_ns;
+      if (dm.refs_to_first && (!m.refs_to_first || *dm.refs_to_first < *m.refs_to_first))
+        m.refs_to_first = dm.refs_to_first;
+      if (const DeviceData* d = find_or_null(data.devices, id))
+        for (const ReferenceEvent& ref : d->references) {
+          if (!ref.accepted) continue;
+          auto [it, fresh] = candidates.emplace(ref.candidate_id, ref.t_ns);
+          if (!fresh) it->second = std::min(it->second, ref.t_ns);
+        }
+      buds.push_back(BudBaseline{&baselines.at(id), &truth_of.at(id)});
+    }
+    std::vector<int64_t> accepted;
+    for (const auto& [c, t] : candidates) accepted.push_back(t);
+    std::sort(accepted.begin(), accepted.end());
+    m.references["accepted"] = accepted.size();
+
+    Scorer scorer(start, options.k, accepted);
+    score_estimates(fused, head, scorer, options.keep_traces, m);
+    finish(scorer, options.k, r.t0_ns, m);
+    score_baselines(fused_baselines(buds, head, options.baselines), head, start, options.keep_traces, m);
+  }
+  return r;
+}
+
+RecordingMetrics evaluate(const mcap::Reader& reader, const EvalOptions& options) {
+  return compute_metrics(load_recording(reader), options);
+}
+
+Result<RecordingMetrics> evaluate_file(const std::string& path, const EvalOptions& options) {
+  auto reader = mcap::Reader::open(path, options.recover ? mcap::ReadOptions::recovering()
+                                                         : mcap::ReadOptions::strict());
+  if (!reader) return reader.error();
+  return evaluate(*reader, options);
+}
+
+}  // namespace earmag::eval

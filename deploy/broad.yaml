@@ -1,0 +1,21 @@
+# The gateway chain for the BROAD trials (earmag import broad): the lab is at
+# TU Berlin, so the Earth's field the phone must measure is WMM's there.
+# Used by lockstep replay: build/bin/earmag replay TRIAL.mcap --lockstep --config deploy/broad.yaml --out OUT.mcap
+host:
+  id: broad
+  domain_id: 0
+  profile_file: profiles/udp_loopback.xml
+  namespace: earmag
+plugins:
+  - plugin: unlock_events
+  - plugin: reference_checks
+    params:
+      latitude_deg: 52.51
+      longitude_deg: 13.32
+  - plugin: offset_fit
+    params:
+      latitude_deg: 52.51
+      longitude_deg: 13.32
+  - plugin: drift_monitor
+  - plugin: heading
+  - plugin: lr_fusion
