@@ -1,0 +1,21 @@
+# deploy/gateway.yaml with fixed_heading_fit in the fitting slot (docs/accuracy.md compares them).
+host:
+  id: gateway
+  domain_id: 0
+  profile_file: ../profiles/udp_loopback.xml
+  namespace: earmag
+plugins:
+  - plugin: unlock_events
+  - plugin: reference_checks
+    params:
+      # The gateway's location, for the Earth's field the phone must measure.
+      latitude_deg: 52.2
+      longitude_deg: 0.12
+  - plugin: fixed_heading_fit
+    params:
+      latitude_deg: 52.2
+      longitude_deg: 0.12
+      # state_dir: /var/lib/earmag/calibrations   # persist committed calibrations here
+  - plugin: drift_monitor
+  - plugin: heading
+  - plugin: lr_fusion

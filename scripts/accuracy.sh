@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Regenerates the tables of docs/accuracy.md: every simulation scenario and
+# every BROAD trial (when ../shared/data/broad is present) through lockstep
+# replay with each fitter, scored by `earmag eval --json`.
+# Usage: scripts/accuracy.sh [duration_s] [seed] > tables.md   (needs python3 for the table)
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+bin="${EARMAG_BUILD_DIR:-$root/build}/bin/earmag"
+duration="${1:-600}"; seed="${2:-1}"
+broad="${EARMAG_BROAD_DIR:-$root/../shared/data/broad}"
+work="$(mktemp -d)"; trap 'rm -rf "$work"' EXIT
+fitters="offset_fit paper_fit sphere_fit fixed_heading_fit"
+config() {  # base fitter
+  if [ "$2" = offset_fit ]; then echo "$root/deploy/$1.yaml"; else echo "$root/deploy/variants/$1-$2.yaml"; fi
+}
+row() {  # label fitter out.mcap
+  "$bin" eval "$3" --json > "$work/e.json" 2>/dev/null || true
+  python3 - "$1" "$2" "$work/e.json" <<'PY'
+import json, sys
+label, fitter, path = sys.argv[1:]
+try:
+    j = json.load(open(path))
+except Exception:
+    print(f"| {label} | {fitter} | (eval failed) |"); sys.exit()
+def f(v, fmt="%.2f"):
+    return "–" if v is None else fmt % v
+for kind, entries in (("fused", j.get("fused", {})), ("device", j.get("devices", {}))):
+    for name, m in sorted(entries.items()):
+        if kind == "device" and label.startswith("sim"): continue  # sims: the fused row; devices in eval's own table
+        if not m.get("calibrated"):
+            print(f"| {label} | {fitter} | {name} | never calibrated | | | | | | | | |"); continue
+        ak = m.get("after_k") or {}
+        print(f"| {label} | {fitter} | {name} | {f(m['rmse_deg'])} | {f(m['mean_abs_deg'])} | {f(m['p95_deg'])} | "
+              f"{f(100*m['silent_error_fraction'])} | {f(100*m['valid_fraction'], '%.0f')} | {m['refs_to_first']} | "
+              f"{f(ak.get('5'))} | {f(m.get('uncalibrated_rmse_deg'), '%.1f')} | {f(m.get('oracle_rmse_deg'))} |")
+PY
+}
+echo "| run | fitter | entity | rmse | mean abs | p95 | silent % | valid % | refs to first | after 5 | uncal rmse | oracle rmse |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|---|"
+for sc in static small-angles large-angles wild-indoor wild-outdoor interference adversarial; do
+  "$bin" sim --scenario "$sc" --duration "$duration" --seed "$seed" --out "$work/in.mcap" -q > /dev/null
+  for fit in $fitters; do
+    "$bin" --log-level error replay "$work/in.mcap" --lockstep --config "$(config gateway "$fit")" --out "$work/out.mcap" -q > /dev/null
+    row "sim $sc ${duration}s seed $seed" "$fit" "$work/out.mcap"
+  done
+done
+[ -d "$broad" ] || { echo "(no BROAD trials at $broad: set EARMAG_BROAD_DIR)" >&2; exit 0; }
+for csv in "$broad"/*.csv; do
+  trial="$(basename "$csv" .csv)"
+  for variant in "default:" "soft:--soft" "gt-tilt:--gt-tilt" "soft gt-tilt:--soft --gt-tilt"; do
+    name="${variant%%:*}"; opts="${variant#*:}"
+    # shellcheck disable=SC2086
+    "$bin" import broad "$csv" --out "$work/in.mcap" --seed "$seed" $opts > /dev/null
+    for fit in $fitters; do
+      "$bin" --log-level error replay "$work/in.mcap" --lockstep --config "$(config broad "$fit")" --out "$work/out.mcap" -q > /dev/null
+      row "BROAD ${trial%%_*} $name" "$fit" "$work/out.mcap"
+    done
+  done
+done
