@@ -138,6 +138,66 @@ TEST_F(LockstepReplay, OutputsOnlyLeavesTheInputsOutAndRecordedOutputsAreNotRepl
   EXPECT_EQ(per_topic(again), per_topic(full));
 }
 
+// Swapping a stage is a config change only: the same recording through
+// deploy/variants/ configs that differ from deploy/gateway.yaml in one line.
+struct SwapOutcome {
+  std::set<std::string> fitters;      // Calibration.fitter of every calibration
+  std::set<std::string> committed;    // devices with a COMMITTED calibration
+  uint64_t candidates = 0, accepted = 0;
+};
+SwapOutcome swap_outcome(const std::string& path) {
+  SwapOutcome s;
+  auto r = mcap::Reader::open(path);
+  EXPECT_TRUE(r);
+  if (!r) return s;
+  for (const auto& m : r->messages()) {
+    const std::string& topic = r->channels().at(m.channel_id).topic;
+    if (topic == "calibration") {
+      msg::Calibration c;
+      EXPECT_TRUE(sdk::cdr_decode(m.data, m.size, c));
+      s.fitters.insert(c.fitter().to_string());
+      if (c.state() == msg::CALIBRATION_COMMITTED) s.committed.insert(c.device_id().to_string());
+    } else if (topic == "alignment/candidate") {
+      ++s.candidates;
+    } else if (topic == "calibration/reference") {
+      msg::CalibrationReference ref;
+      EXPECT_TRUE(sdk::cdr_decode(m.data, m.size, ref));
+      s.accepted += ref.accepted() ? 1 : 0;
+    }
+  }
+  return s;
+}
+
+config::HostConfig variant(const std::string& name) {
+  auto cfg = config::load_host_config(test::source_dir() + "/deploy/variants/" + name + ".yaml");
+  EXPECT_TRUE(cfg) << (cfg ? "" : cfg.error().message);
+  return *cfg;
+}
+
+TEST_F(LockstepReplay, PaperFitReplacesOffsetFitByConfigAlone) {
+  const std::string out = dir_->path() + "/paper.mcap";
+  auto r = replay::run_lockstep(variant("gateway-paper_fit"), options(input_, out), nullptr);
+  ASSERT_TRUE(r) << r.error().message;
+  const SwapOutcome s = swap_outcome(out);
+  EXPECT_EQ(s.fitters, (std::set<std::string>{"paper_fit"}));
+  EXPECT_EQ(s.committed, (std::set<std::string>{"u0/left", "u0/right"}));
+  EXPECT_GT(r->outputs_per_topic.at("heading/fused"), 0u);
+}
+
+TEST_F(LockstepReplay, GlanceEventsReplacesUnlockEventsByConfigAlone) {
+  const std::string out = dir_->path() + "/glance.mcap";
+  auto r = replay::run_lockstep(variant("gateway-glance_events"), options(input_, out), nullptr);
+  ASSERT_TRUE(r) << r.error().message;
+  const SwapOutcome s = swap_outcome(out);
+  // The glances are found from the phone's motion and screen alone, and the
+  // rest of the chain calibrates from them as it does from unlocks.
+  EXPECT_GE(s.candidates, 3u);
+  EXPECT_GE(s.accepted, 4u);
+  EXPECT_EQ(s.fitters, (std::set<std::string>{"offset_fit"}));
+  EXPECT_EQ(s.committed, (std::set<std::string>{"u0/left", "u0/right"}));
+  for (const auto& [name, snap] : r->instances) EXPECT_NE(name, "unlock_events");
+}
+
 TEST_F(LockstepReplay, ADamagedRecordingIsAnErrorWithItsOffsetOrItsPrefixWithRecover) {
   const std::string bytes = test::read_file(input_);
   const std::string cut = dir_->path() + "/cut.mcap";
