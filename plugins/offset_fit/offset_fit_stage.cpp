@@ -1,4 +1,5 @@
 #include "offset_fit_stage.h"
+#include "reference_intake.h"
 
 #include <algorithm>
 #include <cmath>
@@ -57,13 +58,7 @@ size_t OffsetFitStage::restore() {
 }
 
 OffsetFitStage::Device* OffsetFitStage::device(const std::string& id) {
-  auto it = devices_.find(id);
-  if (it != devices_.end()) return &it->second;
-  if (devices_.size() >= o_.max_devices) {
-    reject_("too_many_devices");
-    return nullptr;
-  }
-  return &devices_[id];
+  return fit::device_slot(devices_, id, o_.max_devices, reject_);
 }
 
 void OffsetFitStage::prune(Device& d, int64_t now_ns) {
@@ -123,21 +118,10 @@ nlohmann::json OffsetFitStage::extra(const Device& d) const {
 
 std::vector<msg::Calibration> OffsetFitStage::on_reference(const msg::CalibrationReference& m, int64_t now_ns) {
   std::vector<msg::Calibration> out;
-  fit::CheckedReference checked = fit::check_reference(m, o_.limits);
-  if (!checked.reference) {
-    reject_(checked.reject);
-    return out;
-  }
-  const fit::Reference& ref = *checked.reference;
-  const double age_s = static_cast<double>(now_ns - ref.sample_time_ns) / kNsPerS;
-  if (age_s > o_.max_reference_age_s) {
-    reject_("reference_stale");
-    return out;
-  }
-  if (-age_s > o_.max_clock_skew_s) {
-    reject_("reference_time_implausible");
-    return out;
-  }
+  const auto admitted =
+      fit::admit_reference(m, o_.limits, {o_.max_reference_age_s, o_.max_clock_skew_s}, now_ns, reject_);
+  if (!admitted) return out;
+  const fit::Reference& ref = *admitted;
   Device* d = device(ref.device_id);
   if (d == nullptr) return out;
   // The same candidate delivered twice (a reliable topic may redeliver);

@@ -1,4 +1,5 @@
 #include "paper_fit_stage.h"
+#include "reference_intake.h"
 
 #include <algorithm>
 #include <cmath>
@@ -28,36 +29,14 @@ size_t PaperFitStage::restore() {
 
 std::vector<msg::Calibration> PaperFitStage::on_reference(const msg::CalibrationReference& m, int64_t now_ns) {
   std::vector<msg::Calibration> out;
-  fit::CheckedReference checked = fit::check_reference(m, o_.limits);
-  if (!checked.reference) {
-    reject_(checked.reject);
-    return out;
-  }
-  const fit::Reference& ref = *checked.reference;
-  const double age_s = static_cast<double>(now_ns - ref.sample_time_ns) / kNsPerS;
-  if (age_s > o_.max_reference_age_s) {
-    reject_("reference_stale");
-    return out;
-  }
-  if (-age_s > o_.max_clock_skew_s) {
-    reject_("reference_time_implausible");
-    return out;
-  }
-  auto it = devices_.find(ref.device_id);
-  if (it == devices_.end()) {
-    if (devices_.size() >= o_.max_devices) {
-      reject_("too_many_devices");
-      return out;
-    }
-    it = devices_.emplace(ref.device_id, Device{}).first;
-  }
-  Device& d = it->second;
-  if (ref.sample_time_ns <= d.last_time_ns) {
-    reject_(ref.sample_time_ns == d.last_time_ns ? "reference_duplicate" : "reference_time_backwards");
-    return out;
-  }
+  const auto admitted =
+      fit::admit_reference(m, o_.limits, {o_.max_reference_age_s, o_.max_clock_skew_s}, now_ns, reject_);
+  if (!admitted) return out;
+  const fit::Reference& ref = *admitted;
+  Device* slot = fit::device_slot(devices_, ref.device_id, o_.max_devices, reject_);
+  if (slot == nullptr || !fit::in_time_order(&slot->last_time_ns, ref, reject_)) return out;
+  Device& d = *slot;
   d.refs.push_back(ref);
-  d.last_time_ns = ref.sample_time_ns;
   const double max_age_ns = o_.max_reference_age_s * kNsPerS;
   d.refs.erase(std::remove_if(d.refs.begin(), d.refs.end(),
                               [&](const fit::Reference& r) {
