@@ -12,6 +12,8 @@
 // version must not turn into a silent pass.
 #include "wmm/wmm.h"
 
+#include "support/shell_command.h"
+
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -38,51 +40,10 @@
 namespace earmag::wmm {
 namespace {
 
-bool on_path(const std::string& program) {
-  const char* path = std::getenv("PATH");
-  if (path == nullptr) return false;
-  std::istringstream dirs(path);
-  for (std::string dir; std::getline(dirs, dir, ':');) {
-    if (dir.empty()) dir = ".";
-    const std::string candidate = dir + "/" + program;
-    if (::access(candidate.c_str(), X_OK) == 0) return true;
-  }
-  return false;
-}
-
-std::string shell_quote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) {
-    if (c == '\'') {
-      out += "'\\''";
-    } else {
-      out += c;
-    }
-  }
-  return out + "'";
-}
-
-struct CommandResult {
-  int exit_code = -1;
-  std::string output;
-};
-
-// Runs `command` with /bin/sh and returns its exit code and stdout (callers
-// redirect stderr where they want it).
-CommandResult run(const std::string& command) {
-  CommandResult result;
-  FILE* pipe = ::popen(command.c_str(), "r");
-  if (pipe == nullptr) {
-    result.output = "popen failed for: " + command;
-    return result;
-  }
-  char buf[4096];
-  std::size_t n = 0;
-  while ((n = std::fread(buf, 1, sizeof buf, pipe)) > 0) result.output.append(buf, n);
-  const int status = ::pclose(pipe);
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  return result;
-}
+using test::CommandResult;
+using test::on_path;
+using test::run_command;
+using test::shell_quote;
 
 std::string read_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -136,7 +97,7 @@ TEST(WmmMagvar, AgreesWithMagvarOnAGlobalGrid) {
 
   if (installed_version(package_dir) != wanted) {
     const CommandResult install =
-        run("npm install --no-audit --no-fund --prefix " + shell_quote(prefix) + " " +
+        run_command("npm install --no-audit --no-fund --prefix " + shell_quote(prefix) + " " +
             shell_quote("magvar@" + wanted) + " 2>&1");
     ASSERT_EQ(install.exit_code, 0) << "npm install magvar@" << wanted << " into " << prefix
                                     << " failed:\n"
@@ -148,7 +109,7 @@ TEST(WmmMagvar, AgreesWithMagvarOnAGlobalGrid) {
   }
 
   const std::string stderr_path = prefix + "/magvar_grid.stderr";
-  const CommandResult grid = run("node " + shell_quote(EARMAG_WMM_MAGVAR_GRID_JS) + " " +
+  const CommandResult grid = run_command("node " + shell_quote(EARMAG_WMM_MAGVAR_GRID_JS) + " " +
                                  shell_quote(package_dir) + " 2>" + shell_quote(stderr_path));
   ASSERT_EQ(grid.exit_code, 0) << "node magvar_grid.js failed:\n" << read_file(stderr_path);
 

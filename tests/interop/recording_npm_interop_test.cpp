@@ -21,6 +21,8 @@
 // (listed by `decode_recording.mjs --pins`) are installed once into
 // <build dir>/npm-omgidl; a failed install fails the test. The files of each run stay in
 // <build dir>/recording_npm_interop/ so a failure can be re-run by hand.
+#include "support/shell_command.h"
+
 #include <gtest/gtest.h>
 #include <stdlib.h>
 #include <sys/wait.h>
@@ -56,49 +58,17 @@
 namespace earmag {
 namespace {
 
+using test::CommandResult;
+using test::on_path;
+using test::run_command;
+using test::shell_quote;
+
 using nlohmann::json;
 
 const std::string kScript = std::string(EARMAG_SOURCE_DIR) + "/tests/interop/decode_recording.mjs";
 
 // ---------------------------------------------------------------------------------------
 // Running node and npm.
-
-bool on_path(const std::string& exe) {
-  const char* path = std::getenv("PATH");
-  if (path == nullptr) return false;
-  const std::string dirs = path;
-  std::size_t start = 0;
-  while (start <= dirs.size()) {
-    const std::size_t end = std::min(dirs.find(':', start), dirs.size());
-    const std::string dir = end > start ? dirs.substr(start, end - start) : ".";
-    if (::access((dir + "/" + exe).c_str(), X_OK) == 0) return true;
-    start = end + 1;
-  }
-  return false;
-}
-
-std::string quote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return out + "'";
-}
-
-struct CommandResult {
-  int exit_code = -1;
-  std::string output;  // stdout (stderr too when the command redirects it)
-};
-
-CommandResult run(const std::string& command) {
-  CommandResult r;
-  std::FILE* p = ::popen(command.c_str(), "r");
-  if (p == nullptr) return r;
-  char buf[65536];
-  std::size_t n = 0;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
-  const int status = ::pclose(p);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
 
 // The version of an installed package, or "" when it is not there.
 std::string installed_version(const std::string& prefix, const std::string& package) {
@@ -114,7 +84,7 @@ std::string installed_version(const std::string& prefix, const std::string& pack
 // its header comment, its own version check and this install cannot drift apart.
 std::string npm_prefix() {
   const std::string prefix = std::string(EARMAG_BINARY_DIR) + "/npm-omgidl";
-  const CommandResult pins = run("node " + quote(kScript) + " --pins");
+  const CommandResult pins = run_command("node " + shell_quote(kScript) + " --pins");
   EXPECT_EQ(pins.exit_code, 0) << "decode_recording.mjs --pins failed";
   std::vector<std::string> specs;
   bool all_installed = true;
@@ -127,9 +97,9 @@ std::string npm_prefix() {
   }
   EXPECT_FALSE(specs.empty()) << "no pins from decode_recording.mjs:\n" << pins.output;
   if (!all_installed) {
-    std::string command = "npm install --no-audit --no-fund --save-exact --prefix " + quote(prefix);
-    for (const std::string& s : specs) command += " " + quote(s);
-    const CommandResult install = run(command + " 2>&1");
+    std::string command = "npm install --no-audit --no-fund --save-exact --prefix " + shell_quote(prefix);
+    for (const std::string& s : specs) command += " " + shell_quote(s);
+    const CommandResult install = run_command(command + " 2>&1");
     EXPECT_EQ(install.exit_code, 0) << command << " failed:\n" << install.output;
   }
   return prefix;
@@ -297,8 +267,8 @@ void compare(const json& want, const json& got, const std::string& where, std::v
 // written: the summary, the channels and schemas, and every message field for field.
 void expect_foxglove_decodes(const RecordingUnderTest& rec, const std::string& path,
                              const std::string& prefix) {
-  const std::string command = "node " + quote(kScript) + " " + quote(path) + " --prefix " + quote(prefix);
-  const CommandResult r = run(command);
+  const std::string command = "node " + shell_quote(kScript) + " " + shell_quote(path) + " --prefix " + shell_quote(prefix);
+  const CommandResult r = run_command(command);
   ASSERT_EQ(r.exit_code, 0) << command << "\nfailed (its stderr is above)";
   {
     std::ofstream(path + ".decoded.json") << r.output;

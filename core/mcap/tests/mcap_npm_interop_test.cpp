@@ -9,6 +9,8 @@
 //
 // Needs node and npm on PATH (the test is skipped otherwise, and only then). The
 // package is installed once into <build dir>/npm-mcap; a failed install fails the test.
+#include "support/shell_command.h"
+
 #include <gtest/gtest.h>
 #include <stdlib.h>
 #include <sys/wait.h>
@@ -35,47 +37,15 @@
 namespace earmag::mcap {
 namespace {
 
+using test::CommandResult;
+using test::on_path;
+using test::run_command;
+using test::shell_quote;
+
 using nlohmann::json;
 
 using testing_support::ScratchDir;
 using testing_support::slurp;
-
-bool on_path(const std::string& exe) {
-  const char* path = std::getenv("PATH");
-  if (path == nullptr) return false;
-  std::string dirs = path;
-  std::size_t start = 0;
-  while (start <= dirs.size()) {
-    const std::size_t end = std::min(dirs.find(':', start), dirs.size());
-    const std::string dir = end > start ? dirs.substr(start, end - start) : ".";
-    if (::access((dir + "/" + exe).c_str(), X_OK) == 0) return true;
-    start = end + 1;
-  }
-  return false;
-}
-
-std::string quote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return out + "'";
-}
-
-struct CommandResult {
-  int exit_code = -1;
-  std::string output;  // stdout (stderr too when the command redirects it)
-};
-
-CommandResult run(const std::string& command) {
-  CommandResult r;
-  std::FILE* p = ::popen(command.c_str(), "r");
-  if (p == nullptr) return r;
-  char buf[4096];
-  std::size_t n = 0;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
-  const int status = ::pclose(p);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
 
 std::string hex(const std::uint8_t* p, std::size_t n) {
   static const char* digits = "0123456789abcdef";
@@ -94,7 +64,7 @@ std::string npm_prefix() {
   const std::string prefix = std::string(EARMAG_BINARY_DIR) + "/npm-mcap";
   if (::access((prefix + "/node_modules/@mcap/core/package.json").c_str(), F_OK) != 0) {
     const CommandResult install =
-        run("npm install --no-audit --no-fund --prefix " + quote(prefix) + " @mcap/core 2>&1");
+        run_command("npm install --no-audit --no-fund --prefix " + shell_quote(prefix) + " @mcap/core 2>&1");
     EXPECT_EQ(install.exit_code, 0) << "npm install @mcap/core failed:\n" << install.output;
   }
   return prefix;
@@ -201,7 +171,7 @@ TEST(McapNpmInterop, ReferenceReadersSeeExactlyWhatEarmagWrote) {
   const std::string script =
       std::string(EARMAG_SOURCE_DIR) + "/core/mcap/tests/check_mcap_summary.mjs";
   const CommandResult check =
-      run("node " + quote(script) + " " + quote(path) + " --prefix " + quote(prefix));
+      run_command("node " + shell_quote(script) + " " + shell_quote(path) + " --prefix " + shell_quote(prefix));
   ASSERT_EQ(check.exit_code, 0) << "check_mcap_summary.mjs failed (its stderr is above)";
   const json result = json::parse(check.output, nullptr, false);
   ASSERT_FALSE(result.is_discarded()) << "not JSON:\n" << check.output;
@@ -267,7 +237,7 @@ TEST(McapNpmInterop, EarmagReaderAcceptsTheReferenceWriter) {
   std::ofstream(script) << kReferenceWriter;
   const std::string path = dir.file("reference.mcap");
   const CommandResult node =
-      run("node " + quote(script) + " " + quote(path) + " " + quote(prefix) + " 2>&1");
+      run_command("node " + shell_quote(script) + " " + shell_quote(path) + " " + shell_quote(prefix) + " 2>&1");
   ASSERT_EQ(node.exit_code, 0) << node.output;
 
   auto r = Reader::open(path);
