@@ -236,7 +236,8 @@ TEST(EvalPlot, WritesSvgAndPngAndSaysWhenTheConverterIsMissing) {
   EXPECT_TRUE(check_plot_target("dir.png/plot.SVG").ok());
   EXPECT_FALSE(check_plot_target("plot.png", missing).ok());
 
-  if (!find_on_path("rsvg-convert")) GTEST_SKIP() << "rsvg-convert not installed";
+  // scripts/test.sh installs librsvg2-bin (scripts/deps.txt): the PNG path always runs.
+  ASSERT_TRUE(find_on_path("rsvg-convert")) << "rsvg-convert missing: install librsvg2-bin (scripts/deps.txt)";
   ASSERT_TRUE(write_plot(m, png).ok());
   std::ifstream p(png, std::ios::binary);
   std::string magic(4, '\0');
