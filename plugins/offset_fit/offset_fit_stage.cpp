@@ -193,6 +193,26 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   base.prior_scale_ratio = committed ? cur->scale_ratio() : 1.0;
   base.prior_facing_offset_deg = committed ? cur->facing_offset_deg() : 0.0;
 
+  // Over a narrow arc the magnitude decides the offset along the field, so
+  // the field there matters more than the model's: the phone measured it at
+  // every reference (reference_checks held it within field_tolerance of
+  // WMM). Its median, with WMM's inclination, and weighted by how well a
+  // phone knows it; elsewhere WMM, whose agreement the check below tests.
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  double magnitude = field.total_ut, vertical = field.horizontal_ut > 0 ? -field.down_ut : nan;
+  bool phone_magnitude = false;
+  if (hold_phi && o_.phone_magnitude_sigma_ut > 0 && field.total_ut > 0) {
+    std::vector<double> pf;
+    for (const auto& r : d.refs)
+      if (r.phone_field_ut > 0) pf.push_back(r.phone_field_ut);
+    if (pf.size() == d.refs.size()) {
+      std::nth_element(pf.begin(), pf.begin() + static_cast<long>(pf.size() / 2), pf.end());
+      const double local = pf[pf.size() / 2];
+      vertical *= local / field.total_ut;
+      magnitude = local;
+      phone_magnitude = true;
+    }
+  }
   SolveOptions so;
   SolveResult res;
   std::string fixed_note, magnitude_note;
@@ -213,7 +233,7 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
     so.estimate_facing_offset = o_.estimate_facing_offset && !hold_phi;
     // Over a narrow arc the headings fix only the offset across the field:
     // the Earth's magnitude and vertical component must fix the rest.
-    if (phone_magnitude_)
+    if (phone_magnitude)
       so.magnitude_weight_deg_per_ut = o_.solver.reference_noise_deg / o_.phone_magnitude_sigma_ut;
     so.vertical_weight_deg_per_ut = hold_phi && magnitude_ut > 0 ? so.magnitude_weight_deg_per_ut : 0.0;
     so.facing_offset_prior_sigma_deg = o_.facing_offset_prior_sigma_deg;
@@ -258,26 +278,6 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
     }
     fixed_note = fixed.empty() ? "" : " (fixed " + fixed + ")";
   };
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  // Over a narrow arc the magnitude decides the offset along the field, so
-  // the field there matters more than the model's: the phone measured it at
-  // every reference (reference_checks held it within field_tolerance of
-  // WMM). Its median, with WMM's inclination, and weighted by how well a
-  // phone knows it; elsewhere WMM, whose agreement the check below tests.
-  double magnitude = field.total_ut, vertical = field.horizontal_ut > 0 ? -field.down_ut : nan;
-  phone_magnitude_ = false;
-  if (hold_phi && o_.phone_magnitude_sigma_ut > 0 && field.total_ut > 0) {
-    std::vector<double> pf;
-    for (const auto& r : d.refs)
-      if (r.phone_field_ut > 0) pf.push_back(r.phone_field_ut);
-    if (pf.size() == d.refs.size()) {
-      std::nth_element(pf.begin(), pf.begin() + static_cast<long>(pf.size() / 2), pf.end());
-      const double local = pf[pf.size() / 2];
-      vertical *= local / field.total_ut;
-      magnitude = local;
-      phone_magnitude_ = true;
-    }
-  }
   fit_with(magnitude, vertical);
   // Only a fit whose offsets the headings determine can judge the magnitude.
   if (res.converged && so.expected_field_ut > 0 && (!narrow || hold_phi)) {
@@ -291,7 +291,7 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
     const bool horizontal = field.horizontal_ut > 0;
     const double measured = horizontal ? res.mean_horizontal_ut : res.mean_total_ut;
     // With the phones' |B| the expectation is theirs, at WMM's inclination.
-    const double local = phone_magnitude_ ? magnitude / field.total_ut : 1.0;
+    const double local = phone_magnitude ? magnitude / field.total_ut : 1.0;
     const double expected = (horizontal ? field.horizontal_ut : field.total_ut) * local;
     if (!(std::abs(measured - expected) <= o_.magnitude_tolerance * expected)) {
       reject_("magnitude_distrusted");
@@ -350,7 +350,7 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
                   res.rms_deg, res.outliers, res.facing_offset_deg, estimated.c_str()) +
       fixed_note + magnitude_note +
       (hold_phi ? fit::format("; narrow arc (< %.0f deg): phi held, offsets give the facing direction%s",
-                              o_.min_heading_spread_deg, phone_magnitude_ ? ", phone |B|" : "")
+                              o_.min_heading_spread_deg, phone_magnitude ? ", phone |B|" : "")
                 : std::string());
 
   msg::Calibration c;

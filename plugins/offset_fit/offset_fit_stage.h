@@ -149,7 +149,6 @@ class OffsetFitStage {
   fit::CalibrationBook book_;
   std::map<std::string, Device> devices_;
   bool wmm_warned_ = false;
-  bool phone_magnitude_ = false;  // the fit in progress uses the phones' |B|
 };
 
 }  // namespace earmag::offset_fit
