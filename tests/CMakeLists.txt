@@ -18,12 +18,16 @@ earmag_add_gtest(NAME host_process_test SOURCES integration/host_process_test.cp
 earmag_add_gtest(NAME cli_test SOURCES cli/cli_test.cpp
   LIBS earmag_host earmag_util earmag_test_support LABELS "dds;process")
 
+earmag_add_gtest(NAME distributed_replay_test SOURCES integration/distributed_replay_test.cpp
+  LIBS earmag_replay earmag_eval earmag_sim earmag_recording earmag_util earmag_test_support LABELS "dds;process")
+
 earmag_add_gtest(NAME sim_record_test SOURCES cli/sim_record_test.cpp
   LIBS earmag_mcap earmag_msgs_catalog earmag_util earmag_test_support LABELS "dds;process")
 
 # The tests load the test plugins and run the earmag binary: build them first.
 add_subdirectory(interop)
 
-foreach(t config_errors_test plugin_loader_test lifecycle_test host_process_test cli_test sim_record_test)
-  add_dependencies(${t} earmag_test_plugins earmag_heading earmag)
+foreach(t config_errors_test plugin_loader_test lifecycle_test host_process_test cli_test sim_record_test
+    distributed_replay_test)
+  add_dependencies(${t} earmag_test_plugins earmag_all_plugins earmag)
 endforeach()
