@@ -144,15 +144,32 @@ std::vector<msg::Calibration> OffsetFitStage::on_reference(const msg::Calibratio
 
 std::vector<msg::Calibration> OffsetFitStage::on_health(const msg::CalibrationHealth& h, int64_t now_ns) {
   std::vector<msg::Calibration> out;
-  if (!book_.invalidates(h)) return out;
   const std::string id = h.device_id().to_string();
-  Device* d = device(id);
-  if (d == nullptr) return out;
   // The verdict says the offsets changed by its sample time: what was
   // measured before then describes the old offsets.
-  d->refs.erase(std::remove_if(d->refs.begin(), d->refs.end(),
-                               [&](const fit::Reference& r) { return r.sample_time_ns <= h.sample_time_ns(); }),
-                d->refs.end());
+  auto forget_older = [&](Device& dev) {
+    dev.refs.erase(std::remove_if(dev.refs.begin(), dev.refs.end(),
+                                  [&](const fit::Reference& r) { return r.sample_time_ns <= h.sample_time_ns(); }),
+                   dev.refs.end());
+  };
+  if (!book_.invalidates(h)) {
+    // Nothing in force to drop, but a dropped calibration is still watched:
+    // when its offsets are seen to move again (the magnet went as it came),
+    // the references collected in between describe offsets that are gone.
+    const msg::Calibration* cur = book_.current(id);
+    auto it = devices_.find(id);
+    if (h.state() == msg::HEALTH_INVALID && h.cause() != msg::HEALTH_CAUSE_RADIO &&
+        h.cause() != msg::HEALTH_CAUSE_NONE && cur != nullptr && cur->state() == msg::CALIBRATION_DROPPED &&
+        h.calibration_version() == cur->version() && it != devices_.end()) {
+      const size_t before = it->second.refs.size();
+      forget_older(it->second);
+      if (it->second.refs.size() < before) reject_("references_outdated_by_health");
+    }
+    return out;
+  }
+  Device* d = device(id);
+  if (d == nullptr) return out;
+  forget_older(*d);
   d->failed_checks = 0;
   d->fit.reset();
   d->reason = "dropped: health invalid: " + h.reason().to_string();

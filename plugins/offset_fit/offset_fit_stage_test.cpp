@@ -237,6 +237,49 @@ TEST_F(StageTest, ARadioVerdictKeepsTheCalibrationAndItsReferences) {
   EXPECT_EQ(out[0].state(), msg::CALIBRATION_DROPPED);
 }
 
+TEST_F(StageTest, AVerdictAgainstADroppedCalibrationStillOutdatesOlderReferences) {
+  StageOptions o;
+  o.min_references = 20;  // never refit here: only what is kept matters
+  auto stage = make(o);
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 19);
+  const auto refs = g.references(12, 0, 340, kTilt);
+  feed(*stage, std::vector<fit::Reference>(refs.begin(), refs.begin() + 6));
+  EXPECT_EQ(stage->reference_count("u0/left"), 6u);
+  // No calibration in force at all: a verdict changes nothing.
+  auto h = health(msg::HEALTH_INVALID, 1, refs[3].sample_time_ns);
+  h.cause(msg::HEALTH_CAUSE_JUMP);
+  EXPECT_TRUE(stage->on_health(h, refs[5].sample_time_ns).empty());
+  EXPECT_EQ(stage->reference_count("u0/left"), 6u);
+
+  // With a committed calibration: INVALID drops it (a new, DROPPED version).
+  o.min_references = 3;
+  stage = make(o);
+  auto out = feed(*stage, std::vector<fit::Reference>(refs.begin(), refs.begin() + 8));
+  ASSERT_EQ(out.back().state(), msg::CALIBRATION_COMMITTED);
+  h = health(msg::HEALTH_INVALID, out.back().version(), refs[7].sample_time_ns);
+  h.cause(msg::HEALTH_CAUSE_MAGNITUDE);
+  out = stage->on_health(h, refs[7].sample_time_ns + 1'000'000'000LL);
+  ASSERT_FALSE(out.empty());
+  ASSERT_EQ(out[0].state(), msg::CALIBRATION_DROPPED);
+  const uint32_t dropped = out[0].version();
+  EXPECT_EQ(stage->reference_count("u0/left"), 0u);
+  // Two references while nothing is in force (too few to refit) ...
+  feed(*stage, std::vector<fit::Reference>(refs.begin() + 8, refs.begin() + 10));
+  ASSERT_EQ(stage->reference_count("u0/left"), 2u);
+  // ... then the offsets move again: those two describe offsets that are gone.
+  h = health(msg::HEALTH_INVALID, dropped, refs[9].sample_time_ns);
+  h.cause(msg::HEALTH_CAUSE_JUMP);
+  EXPECT_TRUE(stage->on_health(h, refs[9].sample_time_ns + 1'000'000'000LL).empty());
+  EXPECT_EQ(stage->reference_count("u0/left"), 0u);
+  EXPECT_EQ(rejects_["references_outdated_by_health"], 1);
+  // A radio verdict never does.
+  feed(*stage, std::vector<fit::Reference>(refs.begin() + 10, refs.begin() + 12));
+  h = health(msg::HEALTH_INVALID, dropped, refs[11].sample_time_ns);
+  h.cause(msg::HEALTH_CAUSE_RADIO);
+  stage->on_health(h, refs[11].sample_time_ns + 1'000'000'000LL);
+  EXPECT_EQ(stage->reference_count("u0/left"), 2u);
+}
+
 TEST_F(StageTest, HealthInvalidDropsForgetsOlderReferencesAndRefits) {
   auto stage = make();
   Generator g(bud_a(), EarthField{}, noise_1deg(), 17);
