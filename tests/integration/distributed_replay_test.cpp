@@ -13,6 +13,7 @@
 #include "recording/recording_writer.h"
 #include "replay/lockstep_replay.h"
 #include "sim/simulator.h"
+#include "support/sim_recording.h"
 #include "support/test_env.h"
 #include "support/cli_runner.h"
 #include "util/subprocess.h"
@@ -74,22 +75,13 @@ TEST(DistributedReplay, LockstepAndThreeHostsOverDdsAgree) {
   // A recording whose times start now: the live hosts judge ages on the wall clock.
   const std::string input = dir.path() + "/in.mcap";
   {
-    auto sc = sim::preset("large-angles");
-    ASSERT_TRUE(sc);
     sim::SimOptions so;
     so.seed = 5;
     so.duration_s = kDurationS;
     so.start_time_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
                            std::chrono::system_clock::now().time_since_epoch()).count();
-    auto s = sim::Simulator::create(*sc, so);
-    ASSERT_TRUE(s) << s.error().message;
-    auto w = recording::RecordingWriter::open(input, "distributed replay test");
-    ASSERT_TRUE(w);
-    sim::OutMessage m;
-    while (s->next(&m))
-      ASSERT_TRUE(w->write(m.topic, m.type_name, static_cast<uint64_t>(m.log_time_ns),
-                           static_cast<uint64_t>(m.log_time_ns), m.cdr));
-    ASSERT_TRUE(w->close());
+    const Status st = test::write_simulation(input, "large-angles", so);
+    ASSERT_TRUE(st) << st.message();
   }
 
   const std::string lat = "    params:\n      latitude_deg: 52.2\n      longitude_deg: 0.12\n";

@@ -8,6 +8,7 @@
 #include "recording/recording_writer.h"
 #include "replay/lockstep_replay.h"
 #include "sim/simulator.h"
+#include "support/sim_recording.h"
 #include "support/test_env.h"
 
 #include <gtest/gtest.h>
@@ -21,20 +22,11 @@ namespace earmag {
 namespace {
 
 std::string simulate(const std::string& path, const std::string& scenario, double duration_s) {
-  auto sc = sim::preset(scenario);
-  EXPECT_TRUE(sc);
   sim::SimOptions so;
   so.seed = 3;
   so.duration_s = duration_s;
-  auto s = sim::Simulator::create(*sc, so);
-  EXPECT_TRUE(s) << (s ? "" : s.error().message);
-  auto w = recording::RecordingWriter::open(path, "lockstep test");
-  EXPECT_TRUE(w);
-  sim::OutMessage m;
-  while (s->next(&m))
-    EXPECT_TRUE(w->write(m.topic, m.type_name, static_cast<uint64_t>(m.log_time_ns),
-                         static_cast<uint64_t>(m.log_time_ns), m.cdr));
-  EXPECT_TRUE(w->close());
+  const Status st = test::write_simulation(path, scenario, so);
+  EXPECT_TRUE(st) << st.message();
   return path;
 }
 
