@@ -21,6 +21,9 @@ earmag_add_gtest(NAME cli_test SOURCES cli/cli_test.cpp
 earmag_add_gtest(NAME distributed_replay_test SOURCES integration/distributed_replay_test.cpp
   LIBS earmag_replay earmag_eval earmag_sim earmag_recording earmag_util earmag_test_support LABELS "dds;process")
 
+earmag_add_gtest(NAME pipeline_cli_test SOURCES cli/pipeline_cli_test.cpp
+  LIBS earmag_util earmag_test_support nlohmann_json::nlohmann_json LABELS process)
+
 earmag_add_gtest(NAME sim_record_test SOURCES cli/sim_record_test.cpp
   LIBS earmag_mcap earmag_msgs_catalog earmag_util earmag_test_support LABELS "dds;process")
 
@@ -28,6 +31,6 @@ earmag_add_gtest(NAME sim_record_test SOURCES cli/sim_record_test.cpp
 add_subdirectory(interop)
 
 foreach(t config_errors_test plugin_loader_test lifecycle_test host_process_test cli_test sim_record_test
-    distributed_replay_test)
+    distributed_replay_test pipeline_cli_test)
   add_dependencies(${t} earmag_test_plugins earmag_all_plugins earmag)
 endforeach()
