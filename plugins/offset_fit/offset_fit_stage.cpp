@@ -242,9 +242,13 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
     so.expected_vertical_ut = vertical_ut;
     so.estimate_z = false;
     so.estimate_scale_ratio = false;
-    // Keep at least two more references than unknowns, so residuals mean something.
+    // Keep at least two more equations than unknowns, so residuals mean
+    // something: one heading per reference, and its |B| when the magnitude
+    // residual is on (without it a committed-looking fit could hold z at an
+    // uninformed prior of 0 while its tilt makes z turn the heading).
     int unknowns = 2;
-    auto room = [&] { return static_cast<int>(n) >= unknowns + 2; };
+    const int equations = static_cast<int>(n) * (magnitude_ut > 0 ? 2 : 1);
+    auto room = [&] { return equations >= unknowns + 2; };
     // φ has its prior, so it is always free, but it still takes information:
     // it counts as an unknown when deciding what else the references can carry.
     so.estimate_facing_offset = o_.estimate_facing_offset && !hold_phi;
@@ -297,7 +301,9 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   };
   fit_with(magnitude, vertical);
   // Only a fit whose offsets the headings determine can judge the magnitude.
-  if (res.converged && so.expected_field_ut > 0 && (!narrow || hold_phi)) {
+  // (Also when z was fixed again for its sigma: a magnitude no offset can meet
+  // is why z was ill-determined.)
+  if (res.converged && magnitude > 0 && (!narrow || hold_phi)) {
     // The magnitude is trusted only if the fit agrees with it where the
     // headings, not the magnitude, decide: the horizontal field, which WMM
     // also predicts (for a fixed magnitude only the total can be compared).
@@ -337,6 +343,13 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
     failure = Failure::kNotObservable;
     why = fit::format("not observable: heading span %.1f < %.1f deg and no trusted field magnitude", spread,
                       o_.min_heading_spread_deg);
+  } else if (!so.estimate_z && !committed) {
+    // z held at 0 is a guess, not a prior: any tilt of the bud then turns
+    // the heading by the z offset's projection (10 deg for 20 uT at 10 deg of
+    // roll), which these references, all at about one tilt, cannot show.
+    failure = Failure::kNotObservable;
+    why = "not observable: z offset not determined" + fixed_note + magnitude_note +
+          ", no calibration to hold it from";
   } else if (!(res.condition_number <= o_.max_condition_number)) {
     failure = Failure::kNotObservable;
     why = fit::format("not observable: condition number %.3g > %.3g", res.condition_number,

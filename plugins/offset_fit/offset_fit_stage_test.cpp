@@ -415,17 +415,26 @@ TEST_F(StageTest, EvictionKeepsHeadingDiversityAndAgeingForgets) {
 // A gateway configured for the wrong place (Madrid's WMM field for data
 // taken in Cambridge): the fit's horizontal field contradicts WMM, so the
 // magnitude residual is dropped instead of bending z, and the reason says so.
+// With every reference at one tilt nothing else determines z, so nothing is
+// committed (z = 0 would be a guess that any other tilt shows as heading error).
 TEST_F(StageTest, AMagnitudeTheDataContradictIsDropped) {
   StageOptions o;
   o.magnitude = MagnitudeSource::kWmm;
   o.field_source.location = {40.4, -3.7, 0.0};  // Madrid: H ≈ 25.6 µT, not this data's 19.2
   auto stage = make(o);
   Generator g(bud_a(), EarthField{}, noise_1deg(), 20);
-  const auto out = feed(*stage, g.references(12, 0, 330, kTilt));
-  ASSERT_FALSE(out.empty());
+  EXPECT_TRUE(feed(*stage, g.references(12, 0, 330, kTilt)).empty());
   EXPECT_GT(rejects_["magnitude_distrusted"], 0);
-  EXPECT_NE(out.back().reason().to_string().find("magnitude off: H 19."), std::string::npos)
-      << out.back().reason().to_string();
+  ASSERT_NE(stage->last_reason("u0/left"), nullptr);
+  const std::string why = *stage->last_reason("u0/left");
+  EXPECT_NE(why.find("magnitude off: H 19."), std::string::npos) << why;
+  EXPECT_NE(why.find("z offset not determined"), std::string::npos) << why;
+  // References at tilts up to ±30° determine z without the magnitude: committed.
+  const auto tilted = feed(*make(o), g.references(12, 0, 330, 30.0));
+  ASSERT_FALSE(tilted.empty());
+  EXPECT_EQ(tilted.back().state(), msg::CALIBRATION_COMMITTED) << tilted.back().reason().to_string();
+  EXPECT_NE(tilted.back().reason().to_string().find("magnitude off: H 19."), std::string::npos)
+      << tilted.back().reason().to_string();
   // The right place: trusted, no count.
   rejects_.clear();
   auto good = make();
@@ -436,10 +445,10 @@ TEST_F(StageTest, AMagnitudeTheDataContradictIsDropped) {
   f.magnitude = MagnitudeSource::kFixed;
   f.expected_field_ut = 15.0;  // below the horizontal field alone
   auto fixed = make(f);
-  const auto out2 = feed(*fixed, g.references(12, 0, 330, kTilt));
-  ASSERT_FALSE(out2.empty());
+  EXPECT_TRUE(feed(*fixed, g.references(12, 0, 330, kTilt)).empty());
   EXPECT_GT(rejects_["magnitude_distrusted"], 0);
-  EXPECT_NE(out2.back().reason().to_string().find("magnitude off: F"), std::string::npos);
+  ASSERT_NE(fixed->last_reason("u0/left"), nullptr);
+  EXPECT_NE(fixed->last_reason("u0/left")->find("magnitude off: F"), std::string::npos) << *fixed->last_reason("u0/left");
 }
 
 TEST_F(StageTest, PersistenceRoundTripRestoresCalibrationVersionsAndReferences) {
@@ -490,7 +499,8 @@ TEST_F(StageTest, PersistenceRoundTripRestoresCalibrationVersionsAndReferences) 
   auto c = make(o);
   EXPECT_EQ(c->restore(), 1u);
   EXPECT_TRUE(c->committed().empty());
-  EXPECT_TRUE(rejects_.empty());
+  // Nothing went wrong with the files (the first references are counted as not yet observable).
+  for (const auto& [name, n] : rejects_) EXPECT_EQ(name.rfind("state_", 0), std::string::npos) << name << " " << n;
 }
 
 TEST_F(StageTest, CorruptStateFilesAreLoggedCountedAndSkipped) {

@@ -37,6 +37,7 @@ struct ImuPoint {
   int64_t time_ns = 0;
   float ax_mps2 = 0, ay_mps2 = 0, az_mps2 = 0;
   float gyro_radps = 0;  // |omega|
+  float gx_radps = 0, gy_radps = 0, gz_radps = 0;  // omega, body frame
 };
 
 // Samples of one stream of one device, in increasing time, bounded by age and count.

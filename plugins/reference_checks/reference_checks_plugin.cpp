@@ -51,6 +51,12 @@ const earmag_param_decl kParams[] = {
     {"radio_policy", EARMAG_PARAM_STRING, "reject", 1, 0, "",
      "Radio/audio active during the window: reject (REJECT_RADIO_ACTIVE) | accept | flag "
      "(accepted with radio_active = true)."},
+    {"gravity_half_window_s", EARMAG_PARAM_DOUBLE, "2.0", 0.0, 4.5, "s",
+     "A reference's up direction averages the accelerometer up to this long either side of it (what "
+     "has arrived), rotated into one body frame by the gyro: a walk's steps cancel out (0 = the "
+     "window's own mean)."},
+    {"gravity_max_gap_s", EARMAG_PARAM_DOUBLE, "0.25", 0.001, 10.0, "s",
+     "An IMU gap longer than this ends the span of the up direction (the rotation across it is unknown)."},
     {"timeout_s", EARMAG_PARAM_DOUBLE, "2.0", 0.2, 60.0, "s",
      "After a candidate arrived (host clock), buds whose samples do not reach the window end "
      "are judged with what is there."},
@@ -108,6 +114,8 @@ class ReferenceChecksPlugin : public sdk::Plugin {
     auto policy = parse_radio_policy(p.get_string("radio_policy"));
     if (!policy) throw sdk::ConfigError("reference_checks: " + policy.error().message);
     o.radio_policy = *policy;
+    o.gravity_half_window_s = p.get_double("gravity_half_window_s");
+    o.gravity_max_gap_s = p.get_double("gravity_max_gap_s");
     o.timeout_s = p.get_double("timeout_s");
     o.max_window_s = p.get_double("max_window_s");
     o.mag_buffer.keep_s = o.imu_buffer.keep_s = p.get_double("buffer_s");

@@ -306,7 +306,7 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_imu(const msg::I
       reject_("imu_time_implausible");
       continue;
     }
-    switch (d->imu.offer({s.sample_time_ns(), v[0], v[1], v[2], static_cast<float>(w)})) {
+    switch (d->imu.offer({s.sample_time_ns(), v[0], v[1], v[2], static_cast<float>(w), v[3], v[4], v[5]})) {
       case SampleRing<ImuPoint>::Offer::kBackwards: reject_("imu_time_backwards"); break;
       case SampleRing<ImuPoint>::Offer::kReset: reject_("imu_time_reset"); break;
       case SampleRing<ImuPoint>::Offer::kAccepted: break;
@@ -449,9 +449,12 @@ msg::CalibrationReference ReferenceChecksStage::judge(const Pending& p, const st
   r.mean_field_x_ut(static_cast<float>(w.mean_field_ut[0]));
   r.mean_field_y_ut(static_cast<float>(w.mean_field_ut[1]));
   r.mean_field_z_ut(static_cast<float>(w.mean_field_ut[2]));
-  r.mean_gravity_x_mps2(static_cast<float>(w.mean_accel_mps2[0]));
-  r.mean_gravity_y_mps2(static_cast<float>(w.mean_accel_mps2[1]));
-  r.mean_gravity_z_mps2(static_cast<float>(w.mean_accel_mps2[2]));
+  // The up direction over a longer span, when the IMU has one; else the window's own mean.
+  const WindowGravity up = window_gravity(d.imu, c.sample_time_ns(), o_.gravity_half_window_s, o_.gravity_max_gap_s);
+  const double* gravity = up.samples > w.imu_count ? up.up_mps2 : w.mean_accel_mps2;
+  r.mean_gravity_x_mps2(static_cast<float>(gravity[0]));
+  r.mean_gravity_y_mps2(static_cast<float>(gravity[1]));
+  r.mean_gravity_z_mps2(static_cast<float>(gravity[2]));
   r.sample_count(w.mag_count);
   r.field_spread_ut(static_cast<float>(w.field_spread_ut));
   r.max_gyro_radps(static_cast<float>(w.max_gyro_radps));

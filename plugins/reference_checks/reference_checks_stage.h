@@ -15,7 +15,8 @@
 // earbud of that user seen so far ("<user>/left", "<user>/right") the verdict
 // is given as soon as the bud's samples reach the end of the window, or, for a
 // bud whose samples do not, timeout_s after the candidate arrived (host clock)
-// with what is there. The checks, in this order (the first failure is the
+// with what is there. (The up direction's span takes what has arrived by then
+// past the window: the span before it is what cancels a walk's steps.) The checks, in this order (the first failure is the
 // reason; later failures are listed in the detail):
 //   1. field magnitude: the phone's mean |B| within field_tolerance (relative)
 //      of the World Magnetic Model's total intensity at the gateway's location
@@ -58,6 +59,7 @@
 #pragma once
 
 #include "earbud_window.h"
+#include "window_gravity.h"
 #include "earmag/messages.hpp"
 #include "util/result.h"
 
@@ -110,6 +112,12 @@ struct StageOptions {
   double max_mag_heading_change_deg = 20.0;
   double mag_smoothing_s = 0.05;
   RadioPolicy radio_policy = RadioPolicy::kReject;
+  // The up direction of a reference: the accelerometer over up to this long
+  // either side of the candidate's time (what has arrived), rotated into one
+  // body frame by the gyro (window_gravity.h); an IMU gap longer than
+  // gravity_max_gap_s ends it.
+  double gravity_half_window_s = 2.0;
+  double gravity_max_gap_s = 0.25;
   double timeout_s = 2.0;                  // after the candidate arrived, host clock
   double max_window_s = 5.0;               // a longer candidate window is ill-formed
   SampleRing<MagPoint>::Options mag_buffer{10.0, 2048, 40};

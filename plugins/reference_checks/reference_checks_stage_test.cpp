@@ -211,7 +211,8 @@ TEST_F(ChecksTest, CleanCandidateAcceptedForBothBuds) {
     EXPECT_NEAR(r.mean_field_y_ut(), kH * std::sin(123 * kDeg) - 20, 1e-3);
     EXPECT_NEAR(r.mean_field_z_ut(), -kZ + 10, 1e-3);
     EXPECT_NEAR(r.mean_gravity_z_mps2(), 9.8, 1e-5);
-    EXPECT_NEAR(r.mean_gravity_x_mps2(), 0.1, 1e-6);
+    // The 0.01 rad/s gyro turns the 0.1 m/s² x component by up to 0.02 rad over the 2 s before tc.
+    EXPECT_NEAR(r.mean_gravity_x_mps2(), 0.1, 1e-4);
     EXPECT_EQ(r.sample_count(), 41u);  // 80 Hz over 0.5 s, both ends included
     EXPECT_LT(r.field_spread_ut(), 1e-3);
     EXPECT_NEAR(r.max_gyro_radps(), 0.01, 1e-6);

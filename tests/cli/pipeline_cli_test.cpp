@@ -17,11 +17,11 @@ using test::run_cli;
 TEST(PipelineCli, SimulationThroughLockstepIntoEvalJsonAndPlot) {
   test::TempDir dir;
   const std::string in = dir.path() + "/in.mcap", out = dir.path() + "/out.mcap", svg = dir.path() + "/p.svg";
-  ASSERT_EQ(run_cli({"sim", "--scenario", "large-angles", "--duration", "60", "--out", in, "-q"}).exit_code, 0);
+  ASSERT_EQ(run_cli({"sim", "--scenario", "large-angles", "--duration", "90", "--out", in, "-q"}).exit_code, 0);
   auto r = run_cli({"--log-level", "warn", "replay", in, "--lockstep", "--config",
                     test::source_dir() + "/deploy/gateway.yaml", "--out", out, "-q"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.out.find("earmag replay: lockstep 60.0 s of recording"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("earmag replay: lockstep 90."), std::string::npos) << r.out;
 
   r = run_cli({"eval", out, "--json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;

@@ -56,7 +56,7 @@ class LockstepReplay : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new test::TempDir();
-    input_ = simulate(dir_->path() + "/in.mcap", "large-angles", 90);
+    input_ = simulate(dir_->path() + "/in.mcap", "large-angles", 150);
   }
   static void TearDownTestSuite() { delete dir_; }
   static test::TempDir* dir_;
@@ -84,7 +84,7 @@ TEST_F(LockstepReplay, TwoRunsGiveByteIdenticalOutputsWithEveryInputAndTheChains
   EXPECT_GT(out.at("heading/fused"), in.at("raw/mag"));
   EXPECT_GE(out.at("calibration/reference"), 4u);
   EXPECT_GE(out.at("calibration"), 2u);
-  EXPECT_NEAR(static_cast<double>(out.at("diagnostics")), 6.0 * 91, 12.0);
+  EXPECT_NEAR(static_cast<double>(out.at("diagnostics")), 6.0 * 151, 12.0);
   EXPECT_EQ(ra->outputs, ra->outputs_per_topic.at("heading") + ra->outputs_per_topic.at("heading/fused") +
                              ra->outputs_per_topic.at("calibration") +
                              ra->outputs_per_topic.at("calibration/reference") +
@@ -204,7 +204,7 @@ TEST_F(LockstepReplay, ADamagedRecordingIsAnErrorWithItsOffsetOrItsPrefixWithRec
   ASSERT_TRUE(rec) << rec.error().message;
   EXPECT_FALSE(rec->damage.empty());
   EXPECT_GT(rec->input_messages, 1000u);
-  EXPECT_LT(rec->recording_span_s, 70.0);
+  EXPECT_LT(rec->recording_span_s, 0.78 * 150);
 }
 
 TEST(LockstepReplayErrors, ATopicWhoseTypeDiffersFromThePluginsIsRefused) {
