@@ -70,7 +70,19 @@ DriftMonitor::Device* DriftMonitor::device(const std::string& id, int64_t now_ns
 void DriftMonitor::note_data(const std::string& id, Device& d, int64_t t, int64_t now_ns) {
   const double gap_s = d.last_data_ns != 0 ? static_cast<double>(t - d.last_data_ns) * 1e-9 : 0.0;
   d.last_data_ns = std::max(d.last_data_ns, t);
-  if (!d.has_calibration || d.cause == Cause::kPhone) return;
+  if (!d.has_calibration) {
+    // Nothing to judge yet, but the fitter is collecting references: those
+    // from before a stay in the case may describe offsets the case's magnets
+    // have since changed, and only this stage sees the stream stop.
+    if (o_.gap_invalid_s > 0 && gap_s >= o_.gap_invalid_s) {
+      set_state(id, d, msg::HEALTH_INVALID, Cause::kGap, 0.0,
+                format("no data for %.0f s (charging case?): older references may be outdated", gap_s), now_ns,
+                true);
+      reject_("gap_before_calibration");
+    }
+    return;
+  }
+  if (d.cause == Cause::kPhone) return;
   // Buds go silent in their charging case, whose magnets re-magnetise them:
   // what comes back is unverified until the gyro or the phone confirms it.
   if (o_.gap_invalid_s > 0 && gap_s >= o_.gap_invalid_s) {

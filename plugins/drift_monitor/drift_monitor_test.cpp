@@ -334,6 +334,29 @@ TEST_F(MonitorTest, LongGapIsInvalidShortGapSuspect) {
   EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
 }
 
+// Before any calibration there is nothing to judge, but a stay in the case
+// may change the offsets the fitter is collecting references for: the gap is
+// published, against version 0, and the short one is not.
+TEST_F(MonitorTest, LongGapBeforeAnyCalibrationIsPublishedForTheFitter) {
+  BudModel m;
+  m.calibration_version = 0;  // the heading stage has no calibration either
+  SyntheticBud bud(m);
+  run(bud, 5);
+  for (int i = 0; i < 100; ++i) bud.next();  // 5 s of silence: nothing to say
+  run(bud, 1);
+  EXPECT_EQ(last(), nullptr);
+  for (int i = 0; i < 300; ++i) bud.next();  // 15 s in the case
+  run(bud, 1);
+  ASSERT_NE(last(), nullptr);
+  EXPECT_EQ(last()->state(), msg::HEALTH_INVALID);
+  EXPECT_EQ(last()->cause(), msg::HEALTH_CAUSE_GAP);
+  EXPECT_EQ(last()->calibration_version(), 0u);
+  EXPECT_NE(last()->reason().to_string().find("older references"), std::string::npos);
+  // A calibration then starts from VALID as always.
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID);
+}
+
 TEST_F(MonitorTest, AudioChangeInvalidatesAndPhoneCannotClearIt) {
   BudModel m;
   SyntheticBud bud(m);

@@ -11,7 +11,7 @@ namespace {
 constexpr double kNsPerS = 1e9;
 
 // Why the device's references did not make a calibration, as a reject counter.
-enum class Failure { kNone, kNotObservable, kSanity, kResidual };
+enum class Failure { kNone, kNotObservable, kSanity, kResidual, kFitFailed };
 
 const char* failure_counter(Failure f) {
   switch (f) {
@@ -19,6 +19,7 @@ const char* failure_counter(Failure f) {
     case Failure::kNotObservable: return "fit_not_observable";
     case Failure::kSanity: return "sanity_check_failed";
     case Failure::kResidual: return "fit_residual_too_large";
+    case Failure::kFitFailed: return "fit_failed";
   }
   return "";
 }
@@ -156,11 +157,20 @@ std::vector<msg::Calibration> OffsetFitStage::on_health(const msg::CalibrationHe
     // Nothing in force to drop, but a dropped calibration is still watched:
     // when its offsets are seen to move again (the magnet went as it came),
     // the references collected in between describe offsets that are gone.
+    // Likewise before any calibration (version 0) or for a provisional one,
+    // for what shows in the data whatever the calibration's quality (the bud
+    // came back from its case, a step of the field): a provisional one
+    // failed its checks, so the phone or gyro disagreeing with it is no news.
     const msg::Calibration* cur = book_.current(id);
     auto it = devices_.find(id);
+    const bool data_event = h.cause() == msg::HEALTH_CAUSE_GAP || h.cause() == msg::HEALTH_CAUSE_JUMP ||
+                            h.cause() == msg::HEALTH_CAUSE_MAGNITUDE;
+    const bool judged =
+        cur == nullptr ? h.calibration_version() == 0 && data_event
+        : cur->state() == msg::CALIBRATION_DROPPED ? h.calibration_version() == cur->version()
+        : cur->state() == msg::CALIBRATION_PROVISIONAL && h.calibration_version() == cur->version() && data_event;
     if (h.state() == msg::HEALTH_INVALID && h.cause() != msg::HEALTH_CAUSE_RADIO &&
-        h.cause() != msg::HEALTH_CAUSE_NONE && cur != nullptr && cur->state() == msg::CALIBRATION_DROPPED &&
-        h.calibration_version() == cur->version() && it != devices_.end()) {
+        h.cause() != msg::HEALTH_CAUSE_NONE && judged && it != devices_.end()) {
       const size_t before = it->second.refs.size();
       forget_older(it->second);
       if (it->second.refs.size() < before) reject_("references_outdated_by_health");
@@ -180,17 +190,23 @@ std::vector<msg::Calibration> OffsetFitStage::on_health(const msg::CalibrationHe
   return out;
 }
 
-void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
-                              std::vector<msg::Calibration>& out) {
-  const size_t n = d.refs.size();
-  const uint32_t min_refs = std::max<uint32_t>(o_.min_references, 2);
-  if (n < min_refs) {
-    d.reason = fit::format("collecting: %zu of %u references", n, min_refs);
-    return;
-  }
+// One fit of a set of references and the verdict on it, before anything is published.
+struct OffsetFitStage::Judgement {
+  SolveResult res;
+  SolveOptions so;
+  Failure failure = Failure::kNone;
+  std::string why;      // the failure, for a person
+  std::string summary;  // what was fitted
+  double spread = 0;    // heading span of the references, deg
+};
+
+OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference>& refs, const msg::Calibration* cur,
+                                                bool count) {
+  Judgement j;
+  const size_t n = refs.size();
   std::vector<double> headings;
   std::vector<Eigen::Vector3d> ups;
-  for (const auto& r : d.refs) {
+  for (const auto& r : refs) {
     headings.push_back(r.phone_heading_deg);
     ups.push_back(r.up);
   }
@@ -198,9 +214,8 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   const double gravity_spread = fit::max_pairwise_angle_deg(ups);
   const bool narrow = spread < o_.min_heading_spread_deg;
   const bool hold_phi = narrow && o_.narrow_arc_commit;
-  const fit::ExpectedField field = expected_field(d.refs.back().sample_time_ns);
+  const fit::ExpectedField field = expected_field(refs.back().sample_time_ns);
 
-  const msg::Calibration* cur = book_.current(id);
   const bool committed = cur != nullptr && cur->state() == msg::CALIBRATION_COMMITTED;
   SolveOptions base = o_.solver;
   // A committed calibration is the best prior for what this fit cannot
@@ -220,9 +235,9 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   bool phone_magnitude = false;
   if (hold_phi && o_.phone_magnitude_sigma_ut > 0 && field.total_ut > 0) {
     std::vector<double> pf;
-    for (const auto& r : d.refs)
+    for (const auto& r : refs)
       if (r.phone_field_ut > 0) pf.push_back(r.phone_field_ut);
-    if (pf.size() == d.refs.size()) {
+    if (pf.size() == refs.size()) {
       std::nth_element(pf.begin(), pf.begin() + static_cast<long>(pf.size() / 2), pf.end());
       const double local = pf[pf.size() / 2];
       vertical *= local / field.total_ut;
@@ -272,7 +287,7 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
     }
     std::string fixed;
     for (int round = 0; round < 4; ++round) {
-      res = solve(d.refs, so);
+      res = solve(refs, so);
       if (!res.converged) break;
       struct Candidate { bool* flag; int index; double limit; const char* name; };
       const Candidate candidates[] = {
@@ -317,17 +332,17 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
     const double local = phone_magnitude ? magnitude / field.total_ut : 1.0;
     const double expected = (horizontal ? field.horizontal_ut : field.total_ut) * local;
     if (!(std::abs(measured - expected) <= o_.magnitude_tolerance * expected)) {
-      reject_("magnitude_distrusted");
+      if (count) reject_("magnitude_distrusted");
       magnitude_note = fit::format(" (magnitude off: %s %.1f vs %.1f uT)", horizontal ? "H" : "F", measured, expected);
       fit_with(0.0, nan);
     }
   }
-  d.fit = res;
+  j.res = res;
+  j.so = so;
   if (!res.converged) {
-    reject_("fit_failed");
-    d.reason = "fit failed: " + res.message;
-    warn_("offset_fit: " + id + ": " + d.reason);
-    return;
+    j.failure = Failure::kFitFailed;
+    j.why = "fit failed: " + res.message;
+    return j;
   }
 
   const double latest = res.residuals_deg.back();
@@ -382,7 +397,56 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
       (hold_phi ? fit::format("; narrow arc (< %.0f deg): phi held, offsets give the facing direction%s",
                               o_.min_heading_spread_deg, phone_magnitude ? ", phone |B|" : "")
                 : std::string());
+  j.failure = failure;
+  j.why = why;
+  j.summary = summary;
+  j.spread = spread;
+  return j;
+}
 
+void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
+                              std::vector<msg::Calibration>& out) {
+  const size_t n = d.refs.size();
+  const uint32_t min_refs = std::max<uint32_t>(o_.min_references, 2);
+  if (n < min_refs) {
+    d.reason = fit::format("collecting: %zu of %u references", n, min_refs);
+    return;
+  }
+  const msg::Calibration* cur = book_.current(id);
+  const bool committed = cur != nullptr && cur->state() == msg::CALIBRATION_COMMITTED;
+  Judgement j = judge(d.refs, cur, true);
+  if (!committed && (j.failure == Failure::kSanity || j.failure == Failure::kResidual) && n > min_refs) {
+    // The references disagree and no calibration says which are right.
+    // Offsets move in time (a bud back from its case, a magnet taken away),
+    // so the newest references that agree are the calibration and the older
+    // ones describe offsets that are gone: find the longest newest run that
+    // passes every check, and forget what precedes it.
+    for (size_t m = n - 1; m >= min_refs; --m) {
+      const std::vector<fit::Reference> newest(d.refs.end() - static_cast<std::ptrdiff_t>(m), d.refs.end());
+      Judgement t = judge(newest, cur, false);
+      if (t.failure != Failure::kNone) continue;
+      d.refs = newest;
+      reject_("references_outdated_by_disagreement");
+      // First, so that the 128 characters of Calibration.reason keep it.
+      t.summary = fit::format("%zu older references disagreed and were forgotten; ", n - m) + t.summary;
+      j = std::move(t);
+      break;
+    }
+  }
+  d.fit = j.res;
+  if (j.failure == Failure::kFitFailed) {
+    reject_("fit_failed");
+    d.reason = j.why;
+    warn_("offset_fit: " + id + ": " + d.reason);
+    return;
+  }
+  const SolveResult& res = j.res;
+  const SolveOptions& so = j.so;
+  const Failure failure = j.failure;
+  const std::string& why = j.why;
+  const std::string& summary = j.summary;
+  const double spread = j.spread;
+  const size_t n_used = d.refs.size();
   msg::Calibration c;
   c.device_id(id);
   c.sample_time_ns(d.refs.back().sample_time_ns);
@@ -392,7 +456,7 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   c.scale_ratio(static_cast<float>(res.calibration.scale_ratio));
   c.scale_ratio_estimated(so.estimate_scale_ratio);
   c.residual_deg(static_cast<float>(res.rms_deg));
-  c.reference_count(static_cast<uint32_t>(n));
+  c.reference_count(static_cast<uint32_t>(n_used));
   c.heading_spread_deg(static_cast<float>(spread));
   // φ as the references saw it (the prior when it was not estimated).
   c.facing_offset_deg(static_cast<float>(res.facing_offset_deg));

@@ -46,6 +46,11 @@
 //    offsets have moved (the paper's "drop the existing calibration"):
 //    DROPPED, the references from before the first failure are forgotten
 //    and fitting restarts;
+//  - without a committed calibration, when all the references fail the
+//    sanity or residual check, the longest run of the newest ones that
+//    passes is taken and the older ones are forgotten (counted as
+//    references_outdated_by_disagreement): offsets move in time, and before
+//    a first calibration no drift monitor can say when;
 //  - on CalibrationHealth INVALID for the calibration in force: DROPPED,
 //    forgets the references up to the verdict's sample time, refits from the
 //    newer ones;
@@ -136,6 +141,10 @@ class OffsetFitStage {
     std::string reason;
   };
 
+  struct Judgement;
+  // Fits refs and judges the fit against the checks; publishes nothing.
+  // count: whether to count what it distrusts (not for trial subsets).
+  Judgement judge(const std::vector<fit::Reference>& refs, const msg::Calibration* cur, bool count);
   Device* device(const std::string& id);
   void prune(Device& d, int64_t now_ns);
   // Fits and decides; appends publications to out.

@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -235,6 +237,55 @@ TEST_F(StageTest, ARadioVerdictKeepsTheCalibrationAndItsReferences) {
   out = stage->on_health(h, refs.back().sample_time_ns + 2'000'000'000LL);
   ASSERT_FALSE(out.empty());
   EXPECT_EQ(out[0].state(), msg::CALIBRATION_DROPPED);
+}
+
+// Before any calibration: the drift monitor's gap verdict (version 0, the
+// bud was in its case) outdates what was collected; a phone or gyro verdict
+// against nothing does not.
+TEST_F(StageTest, AGapBeforeAnyCalibrationOutdatesTheReferencesCollected) {
+  StageOptions o;
+  o.min_references = 20;  // never fit here: only what is kept matters
+  auto stage = make(o);
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 29);
+  const auto refs = g.references(6, 0, 340, kTilt);
+  feed(*stage, std::vector<fit::Reference>(refs.begin(), refs.begin() + 4));
+  auto h = health(msg::HEALTH_INVALID, 0, refs[3].sample_time_ns + 1'000'000'000LL);
+  h.cause(msg::HEALTH_CAUSE_PHONE);
+  stage->on_health(h, h.sample_time_ns());
+  EXPECT_EQ(stage->reference_count("u0/left"), 4u);
+  h.cause(msg::HEALTH_CAUSE_GAP);
+  EXPECT_TRUE(stage->on_health(h, h.sample_time_ns()).empty());
+  EXPECT_EQ(stage->reference_count("u0/left"), 0u);
+  EXPECT_EQ(rejects_["references_outdated_by_health"], 1);
+  feed(*stage, std::vector<fit::Reference>(refs.begin() + 4, refs.end()));
+  EXPECT_EQ(stage->reference_count("u0/left"), 2u);
+}
+
+// References from two sets of offsets (a bud re-magnetised unseen, before
+// any calibration): together they fail the checks, the newest ones that
+// agree are committed, and the older ones are forgotten.
+TEST_F(StageTest, DisagreeingOlderReferencesAreForgottenBeforeAFirstCommit) {
+  auto stage = make();
+  Bud before = bud_a(), after = bud_a();
+  after.offset_ut += Eigen::Vector3d(14.0, -10.0, 6.0);
+  Generator old_g(before, EarthField{}, noise_1deg(), 30), new_g(after, EarthField{}, noise_1deg(), 31);
+  std::vector<fit::Reference> refs;
+  const int64_t t0 = 1767225600000000000LL;
+  for (const auto& r : old_g.references(2, 0, 200, kTilt, t0)) refs.push_back(r);
+  // Too few to commit alone, the old ones stay; then the offsets move.
+  for (const auto& r : new_g.references(6, 30, 300, kTilt, t0 + 600'000'000'000LL)) refs.push_back(r);
+  for (size_t i = 0; i < refs.size(); ++i) refs[i].candidate_id = i + 1;
+  const auto out = feed(*stage, refs);
+  ASSERT_FALSE(out.empty());
+  EXPECT_EQ(out.back().state(), msg::CALIBRATION_COMMITTED) << out.back().reason().to_string();
+  EXPECT_LT((offsets(out.back()) - after.offset_ut).norm(), 1.5) << out.back().reason().to_string();
+  EXPECT_GT(rejects_["references_outdated_by_disagreement"], 0);
+  EXPECT_LE(stage->reference_count("u0/left"), 6u);
+  EXPECT_TRUE(std::any_of(out.begin(), out.end(), [](const msg::Calibration& c) {
+    return c.reason().to_string().find("older references disagreed and were forgotten") != std::string::npos;
+  }));
+  for (const auto& c : out)  // nothing mixing the two was ever committed
+    if (c.state() == msg::CALIBRATION_COMMITTED) EXPECT_LT((offsets(c) - after.offset_ut).norm(), 2.5) << c.reason().to_string();
 }
 
 TEST_F(StageTest, AVerdictAgainstADroppedCalibrationStillOutdatesOlderReferences) {
