@@ -44,6 +44,16 @@ for sc in static small-angles large-angles wild-indoor wild-outdoor interference
     row "sim $sc ${duration}s seed $seed" "$fit" "$work/out.mcap"
   done
 done
+# Music keeps most unlocks of these two out, so the first commit can come
+# late in a run of `duration`: twice as long, three seeds, offset_fit.
+long=$(python3 -c "print(int(2 * float('$duration')))")
+for sc in wild-outdoor adversarial; do
+  for s in "$seed" $((seed + 1)) $((seed + 2)); do
+    "$bin" sim --scenario "$sc" --duration "$long" --seed "$s" --out "$work/in.mcap" -q > /dev/null
+    "$bin" --log-level error replay "$work/in.mcap" --lockstep --config "$(config gateway offset_fit)" --out "$work/out.mcap" -q > /dev/null
+    row "sim $sc ${long}s seed $s" offset_fit "$work/out.mcap"
+  done
+done
 [ -d "$broad" ] || { echo "(no BROAD trials at $broad: set EARMAG_BROAD_DIR)" >&2; exit 0; }
 for csv in "$broad"/*.csv; do
   trial="$(basename "$csv" .csv)"
