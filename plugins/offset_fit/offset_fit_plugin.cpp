@@ -59,6 +59,9 @@ const earmag_param_decl kParams[] = {
      "Sanity check: calibrated heading minus facing offset vs phone heading at the newest reference."},
     {"max_outlier_fraction", EARMAG_PARAM_DOUBLE, "0.2", 0, 1, "",
      "Largest share of outlier references for a commit; more means the references disagree."},
+    {"max_field_spread_ut", EARMAG_PARAM_DOUBLE, "2.0", 0.1, 100.0, "uT",
+     "RMS spread of the references' calibrated |B| and vertical field allowed in a fit; beyond it "
+     "they were taken under different offsets (fit_residual_too_large)."},
     {"failed_checks_to_drop", EARMAG_PARAM_INT, "2", 0, 1000, "",
      "Sanity or residual check failures in a row that drop a committed calibration (0: never)."},
     {"robust_loss", EARMAG_PARAM_STRING, "huber", 1, 0, "", "Robust loss: huber, cauchy or none."},
@@ -152,6 +155,7 @@ class OffsetFitPlugin : public fit::FitterPlugin<OffsetFitStage> {
     o.max_residual_deg = p.get_double("max_residual_deg");
     o.sanity_threshold_deg = p.get_double("sanity_threshold_deg");
     o.max_outlier_fraction = p.get_double("max_outlier_fraction");
+    o.max_field_spread_ut = p.get_double("max_field_spread_ut");
     o.failed_checks_to_drop = static_cast<uint32_t>(p.get_int("failed_checks_to_drop"));
     o.solver.loss = parse_loss(p.get_string("robust_loss"));
     o.solver.loss_scale_deg = p.get_double("robust_loss_scale_deg");

@@ -190,6 +190,34 @@ std::vector<msg::Calibration> OffsetFitStage::on_health(const msg::CalibrationHe
   return out;
 }
 
+// How much the calibrated field of the references differs between them: the
+// RMS deviation from their mean of |m| and of m·up, µT.
+struct FieldSpread {
+  double total_ut = 0;
+  double vertical_ut = 0;
+};
+
+FieldSpread field_spread(const std::vector<fit::Reference>& refs, const heading::FieldCalibration& cal) {
+  FieldSpread f;
+  if (refs.size() < 2) return f;
+  std::vector<double> total, vertical;
+  for (const auto& r : refs) {
+    const Eigen::Vector3d m = heading::apply_calibration(r.field_ut, cal);
+    total.push_back(m.norm());
+    vertical.push_back(m.dot(r.up));
+  }
+  auto rms_deviation = [](const std::vector<double>& v) {
+    double mean = 0, ss = 0;
+    for (double x : v) mean += x;
+    mean /= static_cast<double>(v.size());
+    for (double x : v) ss += (x - mean) * (x - mean);
+    return std::sqrt(ss / static_cast<double>(v.size()));
+  };
+  f.total_ut = rms_deviation(total);
+  f.vertical_ut = rms_deviation(vertical);
+  return f;
+}
+
 // One fit of a set of references and the verdict on it, before anything is published.
 struct OffsetFitStage::Judgement {
   SolveResult res;
@@ -384,6 +412,16 @@ OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference
     // the references describe more than one calibration.
     failure = Failure::kResidual;
     why = fit::format("too many outliers: %d of %zu", res.outliers, n);
+  } else if (const FieldSpread f = field_spread(refs, res.calibration);
+             !(std::max(f.total_ut, f.vertical_ut) <= o_.max_field_spread_ut)) {
+    // Under one calibration every reference sees the same Earth's field:
+    // the same |B| and the same vertical component. Headings alone cannot
+    // tell references taken under two sets of offsets apart when there are
+    // hardly more of them than unknowns (a few references either side of a
+    // creep fit well enough); the field they calibrate to can.
+    failure = Failure::kResidual;
+    why = fit::format("references disagree on the field: |B| spread %.1f, vertical %.1f uT (limit %.1f)",
+                      f.total_ut, f.vertical_ut, o_.max_field_spread_ut);
   }
 
   std::string estimated = "xy";

@@ -32,7 +32,9 @@
 //    narrow_arc_commit, condition number ≤ max_condition_number, offset σ ≤
 //    max_offset_sigma_ut),
 //    RMS residual ≤ max_residual_deg, outliers ≤ max_outlier_fraction of the
-//    references, and the paper's sanity check (§IV-C):
+//    references, the calibrated field's |B| and vertical component the same
+//    at every reference within max_field_spread_ut (RMS), and the paper's
+//    sanity check (§IV-C):
 //    the freshly calibrated heading at the newest reference, less φ, agrees
 //    with that reference's phone heading within sanity_threshold_deg;
 //  - publishes COMMITTED when all hold. Otherwise the failure is counted
@@ -101,6 +103,11 @@ struct StageOptions {
   double max_residual_deg = 5.0;
   double sanity_threshold_deg = 8.0;
   double max_outlier_fraction = 0.2;      // more outliers than this share: the references disagree
+  // The calibrated |B| and vertical component of the references may spread
+  // (RMS) this much: the Earth's field is one field (outdoors it changes by
+  // far less over a walk; tilt and noise give a few tenths); references
+  // taken under offsets that have since moved spread by several µT.
+  double max_field_spread_ut = 2.0;
   uint32_t failed_checks_to_drop = 2;     // sanity/residual failures in a row that drop (0: never)
   MagnitudeSource magnitude = MagnitudeSource::kWmm;
   double expected_field_ut = 0;           // kFixed

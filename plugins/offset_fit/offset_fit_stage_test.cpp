@@ -288,6 +288,33 @@ TEST_F(StageTest, DisagreeingOlderReferencesAreForgottenBeforeAFirstCommit) {
     if (c.state() == msg::CALIBRATION_COMMITTED) EXPECT_LT((offsets(c) - after.offset_ut).norm(), 2.5) << c.reason().to_string();
 }
 
+// An offset that moved along z turns headings at a small tilt hardly at all,
+// so a few references either side of the move fit the headings well; the
+// field they calibrate to (|B| and its vertical component) does not agree.
+TEST_F(StageTest, ReferencesThatDisagreeOnTheFieldAreNotOneCalibration) {
+  auto stage = make();
+  Bud before = bud_a(), after = bud_a();
+  after.offset_ut.z() += 9.0;
+  Generator old_g(before, EarthField{}, noise_1deg(), 32), new_g(after, EarthField{}, noise_1deg(), 33);
+  const int64_t t0 = 1767225600000000000LL;
+  std::vector<fit::Reference> refs = old_g.references(2, 0, 150, kTilt, t0);
+  for (const auto& r : new_g.references(3, 180, 150, kTilt, t0 + 300'000'000'000LL)) refs.push_back(r);
+  for (size_t i = 0; i < refs.size(); ++i) refs[i].candidate_id = i + 1;
+  const auto mixed = feed(*stage, std::vector<fit::Reference>(refs.begin(), refs.begin() + 4));
+  for (const auto& c : mixed) EXPECT_NE(c.state(), msg::CALIBRATION_COMMITTED) << c.reason().to_string();
+  ASSERT_NE(stage->last_reason("u0/left"), nullptr);
+  EXPECT_NE(stage->last_reason("u0/left")->find("disagree on the field"), std::string::npos)
+      << *stage->last_reason("u0/left");
+  ASSERT_FALSE(mixed.empty());  // published as PROVISIONAL, with the reason, for the operator
+  EXPECT_EQ(mixed.back().state(), msg::CALIBRATION_PROVISIONAL);
+  // A third reference under the new offsets: those three are one calibration.
+  const auto out = feed(*stage, {refs[4]});
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].state(), msg::CALIBRATION_COMMITTED) << out[0].reason().to_string();
+  EXPECT_LT((offsets(out[0]) - after.offset_ut).norm(), 2.0) << out[0].reason().to_string();
+  EXPECT_EQ(stage->reference_count("u0/left"), 3u);
+}
+
 TEST_F(StageTest, AVerdictAgainstADroppedCalibrationStillOutdatesOlderReferences) {
   StageOptions o;
   o.min_references = 20;  // never refit here: only what is kept matters
