@@ -4,3 +4,7 @@ earmag_add_gtest(NAME sample_time_timers_test SOURCES sample_time_timers_test.cp
 earmag_add_gtest(NAME lockstep_replay_test SOURCES lockstep_replay_test.cpp
   LIBS earmag_replay earmag_sim earmag_recording earmag_test_support LABELS integration)
 add_dependencies(lockstep_replay_test earmag_all_plugins)
+# Issue 4's acceptance on the adversarial preset, through deploy/gateway.yaml.
+earmag_add_gtest(NAME adversarial_acceptance_test SOURCES adversarial_acceptance_test.cpp
+  LIBS earmag_replay earmag_eval earmag_sim earmag_recording earmag_test_support LABELS integration)
+add_dependencies(adversarial_acceptance_test earmag_all_plugins)
