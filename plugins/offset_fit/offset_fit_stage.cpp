@@ -453,6 +453,24 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   const msg::Calibration* cur = book_.current(id);
   const bool committed = cur != nullptr && cur->state() == msg::CALIBRATION_COMMITTED;
   Judgement j = judge(d.refs, cur, true);
+  if (committed && j.failure == Failure::kNone) {
+    // The calibration in force, at the newest reference: far beyond what its
+    // own references scatter, the offsets have moved (or the reference is
+    // bad). Either way a refit would blend it with references from before,
+    // passing its checks with a calibration that is right for neither (a
+    // creep fits that way); it counts as a failed check instead, and the
+    // next reference, or the drift monitor's phone check, decides.
+    heading::FieldCalibration in_force;
+    in_force.offset_ut = {cur->offset_x_ut(), cur->offset_y_ut(), cur->offset_z_ut()};
+    in_force.scale_ratio = cur->scale_ratio();
+    const double off = heading_residual_deg(d.refs.back(), in_force, cur->facing_offset_deg());
+    const double limit = o_.sanity_threshold_deg + std::max(0.0f, cur->residual_deg());
+    if (!(std::abs(off) <= limit)) {
+      j.failure = Failure::kSanity;
+      j.why = fit::format("the calibration in force is %.1f deg off at the newest reference (limit %.1f)", off,
+                          limit);
+    }
+  }
   if (!committed && (j.failure == Failure::kSanity || j.failure == Failure::kResidual) && n > min_refs) {
     // The references disagree and no calibration says which are right.
     // Offsets move in time (a bud back from its case, a magnet taken away),

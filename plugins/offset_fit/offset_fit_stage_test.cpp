@@ -188,6 +188,35 @@ TEST_F(StageTest, RobustToOneOutlierReferenceInTheMiddle) {
 // become outliers) but not two in a row: the offsets moved (buds back from
 // the case), so it is dropped, the old references are forgotten and fitting
 // starts again.
+// A calibration from a few references, then the offsets move: a refit of
+// the old references with one new one could bend to pass its checks, right
+// for neither. The calibration in force being far off at the new reference
+// is a failed check instead, and the second in a row drops it.
+TEST_F(StageTest, ANewReferenceTheCalibrationInForceMissesIsNotBlendedIn) {
+  auto stage = make();
+  Generator before(bud_a(), EarthField{}, noise_1deg(), 34);
+  auto out = feed(*stage, before.references(4, 0, 240, kTilt));
+  ASSERT_FALSE(out.empty());
+  ASSERT_EQ(out.back().state(), msg::CALIBRATION_COMMITTED) << out.back().reason().to_string();
+  const uint32_t version = out.back().version();
+  Bud moved = bud_a();
+  moved.offset_ut += Eigen::Vector3d(0.0, 3.5, 0.0);  // about 10 deg at these headings
+  Generator after(moved, EarthField{}, noise_1deg(), 35);
+  auto fresh = after.references(2, 350, 10, kTilt, 1767225600000000000LL + 3600'000'000'000LL);
+  for (auto& r : fresh) r.candidate_id += 100;
+  out = feed(*stage, {fresh[0]});
+  EXPECT_TRUE(out.empty()) << out.back().reason().to_string();
+  ASSERT_NE(stage->last_reason("u0/left"), nullptr);
+  EXPECT_NE(stage->last_reason("u0/left")->find("calibration in force is"), std::string::npos)
+      << *stage->last_reason("u0/left");
+  EXPECT_EQ(rejects_["sanity_check_failed"], 1);
+  out = feed(*stage, {fresh[1]});
+  ASSERT_FALSE(out.empty());
+  EXPECT_EQ(out[0].state(), msg::CALIBRATION_DROPPED);
+  EXPECT_EQ(out[0].version(), version + 1);
+  EXPECT_EQ(stage->reference_count("u0/left"), 2u);
+}
+
 TEST_F(StageTest, SanityFailuresInARowDropACommittedCalibration) {
   auto stage = make();
   Generator before(bud_a(), EarthField{}, noise_1deg(), 15);
