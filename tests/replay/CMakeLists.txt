@@ -8,3 +8,7 @@ add_dependencies(lockstep_replay_test earmag_all_plugins)
 earmag_add_gtest(NAME adversarial_acceptance_test SOURCES adversarial_acceptance_test.cpp
   LIBS earmag_replay earmag_eval earmag_sim earmag_recording earmag_test_support LABELS integration)
 add_dependencies(adversarial_acceptance_test earmag_all_plugins)
+# Issue 5's acceptance on the shared BROAD trials (skipped without them).
+earmag_add_gtest(NAME broad_acceptance_test SOURCES broad_acceptance_test.cpp
+  LIBS earmag_broad earmag_replay earmag_eval earmag_test_support LABELS integration)
+add_dependencies(broad_acceptance_test earmag_all_plugins)

@@ -1,0 +1,126 @@
+// Issue 5's acceptance on real data: BROAD trials imported by the protocol,
+// through deploy/broad.yaml in lockstep, scored by `earmag eval`'s metrics.
+//  - trials 14 and 10 with --gt-tilt: RMSE after 5 references within 1.15x
+//    of the oracle's (trial 10 with --every 5: its box moves without a still
+//    0.5 s from 33 s to 155 s, so at the default 15 s only 6 unlocks come
+//    and no scored sample follows the 5th; that fact is asserted too);
+//  - trial 32 (a magnet attached for part of the run): silent error < 2 %;
+//  - trial 14 again with another offset, the soft-iron scale and another
+//    seed: nothing here may be tuned to the protocol's default offset.
+// The trials are not part of the repository (CC BY 4.0, 10-60 MB each):
+// skipped, saying so, without ../shared/data/broad or $EARMAG_BROAD_DIR. The
+// project's own fixture (tests/fixtures/broad/) is too short for these.
+#include "broad/import.h"
+#include "broad/trial_csv.h"
+#include "config/host_config.h"
+#include "eval/recording_metrics.h"
+#include "replay/lockstep_replay.h"
+#include "support/test_env.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+
+namespace earmag {
+namespace {
+
+std::string broad_dir() {
+  const char* env = std::getenv("EARMAG_BROAD_DIR");
+  return env != nullptr ? env : test::source_dir() + "/../shared/data/broad";
+}
+
+struct Case {
+  const char* name;
+  const char* file;
+  broad::ImportOptions options;
+};
+
+broad::ImportOptions gt_tilt(double every_s = 15.0) {
+  broad::ImportOptions o;
+  o.gt_tilt = true;
+  o.every_s = every_s;
+  return o;
+}
+
+// Imports, replays through deploy/broad.yaml and evaluates; nullopt (with a
+// skip) when the trial is absent.
+std::optional<eval::RecordingMetrics> run_case(const Case& c, const test::TempDir& dir) {
+  const std::string path = broad_dir() + "/" + c.file;
+  if (!std::ifstream(path)) return std::nullopt;
+  auto trial = broad::read_trial_csv(path);
+  EXPECT_TRUE(trial) << (trial ? "" : trial.error().message);
+  if (!trial) return std::nullopt;
+  const std::string in = dir.path() + "/" + c.name + ".mcap", out = dir.path() + "/" + c.name + "-out.mcap";
+  auto imported = broad::import_trial(*trial, c.options, in);
+  EXPECT_TRUE(imported) << (imported ? "" : imported.error().message);
+  auto cfg = config::load_host_config(test::source_dir() + "/deploy/broad.yaml");
+  EXPECT_TRUE(cfg) << (cfg ? "" : cfg.error().message);
+  replay::LockstepOptions lo;
+  lo.input = in;
+  lo.output = out;
+  auto lr = replay::run_lockstep(*cfg, lo, nullptr);
+  EXPECT_TRUE(lr) << (lr ? "" : lr.error().message);
+  auto m = eval::evaluate_file(out, eval::EvalOptions{});
+  EXPECT_TRUE(m) << (m ? "" : m.error().message);
+  if (!m) return std::nullopt;
+  return std::move(*m);
+}
+
+void expect_after5_near_oracle(const Case& c) {
+  test::TempDir dir;
+  const auto m = run_case(c, dir);
+  if (!m) GTEST_SKIP() << c.file << " is absent (set EARMAG_BROAD_DIR to the BROAD CSVs)";
+  const auto& d = m->devices.at("u0/left");
+  ASSERT_TRUE(d.calibrated()) << c.name;
+  ASSERT_TRUE(d.after_k_rmse_deg.at(5).has_value()) << c.name << ": fewer than 5 references";
+  ASSERT_TRUE(d.oracle.rmse_deg.has_value()) << c.name;
+  const double after5 = *d.after_k_rmse_deg.at(5), oracle = *d.oracle.rmse_deg;
+  std::printf("%s: after-5 RMSE %.2f deg, oracle %.2f deg, ratio %.2f, silent %.2f %%\n", c.name, after5, oracle,
+              after5 / oracle, 100 * d.errors.silent_error_fraction.value_or(0));
+  EXPECT_LE(after5, 1.15 * oracle) << c.name;
+  EXPECT_LT(d.errors.silent_error_fraction.value_or(1.0), 0.02) << c.name;
+}
+
+TEST(BroadAcceptance, Trial14GtTiltAfterFiveReferencesNearTheOracle) {
+  expect_after5_near_oracle({"trial14-gt-tilt", "14_undisturbed_slow_translation_with_breaks_B.csv", gt_tilt()});
+}
+
+TEST(BroadAcceptance, Trial14WithAnotherOffsetScaleAndSeed) {
+  broad::ImportOptions o = gt_tilt();
+  o.offset_ut = Eigen::Vector3d(-31.0, 9.0, 27.0);
+  o.scale = broad::soft_scale();
+  o.seed = 7;
+  expect_after5_near_oracle({"trial14-other", "14_undisturbed_slow_translation_with_breaks_B.csv", o});
+}
+
+TEST(BroadAcceptance, Trial10GtTiltAfterFiveReferencesNearTheOracle) {
+  const Case dense{"trial10-gt-tilt-every5", "10_undisturbed_slow_translation_A.csv", gt_tilt(5.0)};
+  expect_after5_near_oracle(dense);
+  // At the default spacing: no scored sample after the 5th reference.
+  test::TempDir dir;
+  const auto m = run_case({"trial10-gt-tilt", "10_undisturbed_slow_translation_A.csv", gt_tilt()}, dir);
+  if (!m) GTEST_SKIP();
+  const auto& d = m->devices.at("u0/left");
+  ASSERT_TRUE(d.calibrated());
+  EXPECT_FALSE(d.after_k_rmse_deg.at(5).has_value()) << "the trial's facts changed: update the note above";
+}
+
+TEST(BroadAcceptance, Trial32MagnetAttachedSilentErrorBelowTwoPercent) {
+  test::TempDir dir;
+  const auto m = run_case({"trial32", "32_disturbed_attached_magnet_1cm.csv", broad::ImportOptions{}}, dir);
+  if (!m) GTEST_SKIP() << "32_disturbed_attached_magnet_1cm.csv is absent (set EARMAG_BROAD_DIR)";
+  for (const auto* group : {&m->devices, &m->fused})
+    for (const auto& [id, e] : *group) {
+      ASSERT_TRUE(e.calibrated()) << id;
+      ASSERT_TRUE(e.errors.silent_error_fraction.has_value()) << id;
+      std::printf("trial 32 %s: silent %.2f %% of %llu, valid %.0f %%\n", id.c_str(),
+                  100 * *e.errors.silent_error_fraction, static_cast<unsigned long long>(e.errors.samples),
+                  100 * e.errors.valid_fraction.value_or(0));
+      EXPECT_LT(*e.errors.silent_error_fraction, 0.02) << id;
+    }
+}
+
+}  // namespace
+}  // namespace earmag
