@@ -17,8 +17,9 @@ const earmag_param_decl kParams[] = {
      "References older than this (host clock) are forgotten: offsets drift."},
     {"max_clock_skew_s", EARMAG_PARAM_DOUBLE, "600", 1, 1e9, "s",
      "A reference this far ahead of the host clock is rejected (reference_time_implausible)."},
-    {"min_references", EARMAG_PARAM_INT, "3", 2, 1000, "",
-     "No fit before a device has this many references."},
+    {"min_references", EARMAG_PARAM_INT, "4", 2, 1000, "",
+     "References before the first fit. The headings alone carry x, y and the facing offset: with "
+     "one more reference than those the residual and sanity checks can fail at all."},
     {"min_heading_spread_deg", EARMAG_PARAM_DOUBLE, "45", 0, 360, "deg",
      "Smallest arc of phone headings containing all references that separates the facing offset from the offsets."},
     {"narrow_arc_commit", EARMAG_PARAM_BOOL, "true", 1, 0, "",
@@ -48,6 +49,9 @@ const earmag_param_decl kParams[] = {
      "Largest angle between references' gravity directions needed to estimate the z offset from headings."},
     {"max_z_sigma_ut", EARMAG_PARAM_DOUBLE, "3", 0.01, 1000, "uT",
      "A z offset predicted worse than this (1 sigma) is fixed at its prior and the fit repeated."},
+    {"max_z_heading_sigma_deg", EARMAG_PARAM_DOUBLE, "1", 0.0, 180.0, "deg",
+     "A z offset with a larger sigma than max_z_sigma_ut stays estimated if that sigma turns the "
+     "references' headings by at most this (a strong horizontal field, small tilts)."},
     {"max_condition_number", EARMAG_PARAM_DOUBLE, "30", 1, 1e12, "",
      "Largest condition number of the column-normalised Jacobian for an observable (committable) fit."},
     {"max_offset_sigma_ut", EARMAG_PARAM_DOUBLE, "2", 0.01, 1000, "uT",
@@ -62,6 +66,11 @@ const earmag_param_decl kParams[] = {
     {"max_field_spread_ut", EARMAG_PARAM_DOUBLE, "2.0", 0.1, 100.0, "uT",
      "RMS spread of the references' calibrated |B| and vertical field allowed in a fit; beyond it "
      "they were taken under different offsets (fit_residual_too_large)."},
+    {"unknown_z_sigma_ut", EARMAG_PARAM_DOUBLE, "20", 0.0, 500.0, "uT",
+     "How far off a z offset nothing determined may be (hard-iron offsets are tens of uT)."},
+    {"unknown_z_max_turn_deg", EARMAG_PARAM_DOUBLE, "4", 0.0, 180.0, "deg",
+     "A first commit with z not determined (held at 0) only if unknown_z_sigma_ut of z would turn "
+     "the references' headings by at most this (fit_not_observable otherwise)."},
     {"failed_checks_to_drop", EARMAG_PARAM_INT, "2", 0, 1000, "",
      "Sanity or residual check failures in a row that drop a committed calibration (0: never)."},
     {"robust_loss", EARMAG_PARAM_STRING, "huber", 1, 0, "", "Robust loss: huber, cauchy or none."},
@@ -149,6 +158,7 @@ class OffsetFitPlugin : public fit::FitterPlugin<OffsetFitStage> {
     o.max_scale_ratio_sigma = p.get_double("max_scale_ratio_sigma");
     o.min_gravity_spread_deg = p.get_double("min_gravity_spread_deg");
     o.max_z_sigma_ut = p.get_double("max_z_sigma_ut");
+    o.max_z_heading_sigma_deg = p.get_double("max_z_heading_sigma_deg");
     o.max_condition_number = p.get_double("max_condition_number");
     o.max_offset_sigma_ut = p.get_double("max_offset_sigma_ut");
     o.solver.max_offset_ut = p.get_double("max_offset_ut");
@@ -156,6 +166,8 @@ class OffsetFitPlugin : public fit::FitterPlugin<OffsetFitStage> {
     o.sanity_threshold_deg = p.get_double("sanity_threshold_deg");
     o.max_outlier_fraction = p.get_double("max_outlier_fraction");
     o.max_field_spread_ut = p.get_double("max_field_spread_ut");
+    o.unknown_z_sigma_ut = p.get_double("unknown_z_sigma_ut");
+    o.unknown_z_max_turn_deg = p.get_double("unknown_z_max_turn_deg");
     o.failed_checks_to_drop = static_cast<uint32_t>(p.get_int("failed_checks_to_drop"));
     o.solver.loss = parse_loss(p.get_string("robust_loss"));
     o.solver.loss_scale_deg = p.get_double("robust_loss_scale_deg");

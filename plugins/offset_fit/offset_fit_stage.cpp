@@ -218,6 +218,19 @@ FieldSpread field_spread(const std::vector<fit::Reference>& refs, const heading:
   return f;
 }
 
+// Largest change of a reference's heading (deg) when the z offset of the
+// fit moves by z_sigma_ut: what holding an unknown z at 0 can cost at the
+// references' tilts.
+double unknown_z_turn_deg(const std::vector<fit::Reference>& refs, const SolveResult& res, double z_sigma_ut) {
+  heading::FieldCalibration moved = res.calibration;
+  moved.offset_ut.z() += z_sigma_ut;
+  double worst = 0;
+  for (const auto& r : refs)
+    worst = std::max(worst, std::abs(heading::angle_diff_deg(heading_residual_deg(r, moved, res.facing_offset_deg),
+                                                             heading_residual_deg(r, res.calibration, res.facing_offset_deg))));
+  return worst;
+}
+
 // One fit of a set of references and the verdict on it, before anything is published.
 struct OffsetFitStage::Judgement {
   SolveResult res;
@@ -299,7 +312,11 @@ OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference
     // the Earth's magnitude and vertical component must fix the rest.
     if (phone_magnitude)
       so.magnitude_weight_deg_per_ut = o_.solver.reference_noise_deg / o_.phone_magnitude_sigma_ut;
-    so.vertical_weight_deg_per_ut = hold_phi && magnitude_ut > 0 ? so.magnitude_weight_deg_per_ut : 0.0;
+    // The Earth's vertical component is known as well as its magnitude and
+    // pins z at any tilt and latitude (near the magnetic equator, where the
+    // field is nearly horizontal, the magnitude alone hardly does).
+    so.vertical_weight_deg_per_ut =
+        magnitude_ut > 0 && std::isfinite(vertical_ut) ? so.magnitude_weight_deg_per_ut : 0.0;
     so.facing_offset_prior_sigma_deg = o_.facing_offset_prior_sigma_deg;
     if (so.estimate_facing_offset) ++unknowns;
     if ((gravity_spread >= o_.min_gravity_spread_deg || magnitude_ut > 0) && room()) {
@@ -329,7 +346,15 @@ OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference
         // Over a narrow arc z is what the magnitude and vertical pin: holding
         // it would leave the offset along the field to nothing at all.
         if (hold_phi && c.index == kOffsetZ) continue;
-        const double ratio = res.sigma(c.index) / c.limit;
+        double limit = c.limit;
+        if (c.index == kOffsetZ) {
+          // Where z hardly turns a heading (a strong horizontal field, small
+          // tilts) a loosely determined z still beats z held at a guess:
+          // what counts is the heading its sigma costs at these references.
+          const double per_ut = unknown_z_turn_deg(refs, res, 1.0);
+          if (per_ut > 0) limit = std::max(limit, o_.max_z_heading_sigma_deg / per_ut);
+        }
+        const double ratio = res.sigma(c.index) / limit;
         if (!(ratio <= worst_ratio)) {  // NaN or infinite σ counts as worst
           worst = &c;
           worst_ratio = std::isfinite(ratio) ? ratio : 1e300;
@@ -386,13 +411,18 @@ OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference
     failure = Failure::kNotObservable;
     why = fit::format("not observable: heading span %.1f < %.1f deg and no trusted field magnitude", spread,
                       o_.min_heading_spread_deg);
-  } else if (!so.estimate_z && !committed) {
-    // z held at 0 is a guess, not a prior: any tilt of the bud then turns
-    // the heading by the z offset's projection (10 deg for 20 uT at 10 deg of
-    // roll), which these references, all at about one tilt, cannot show.
+  } else if (const double z_turn = unknown_z_turn_deg(refs, res, o_.unknown_z_sigma_ut);
+             !so.estimate_z && !committed && !(z_turn <= o_.unknown_z_max_turn_deg)) {
+    // z held at 0 is a guess, not a prior: a tilted bud turns its heading by
+    // the z offset's projection on the horizontal (10 deg for 20 uT at 10 deg
+    // of roll where the horizontal field is 19 uT), which references at about
+    // one tilt cannot show. Where the horizontal field is strong (near the
+    // magnetic equator) the same z turns headings little, and the guess may stand.
     failure = Failure::kNotObservable;
-    why = "not observable: z offset not determined" + fixed_note + magnitude_note +
-          ", no calibration to hold it from";
+    why = fit::format("not observable: z offset not determined%s%s; an unknown z (%.0f uT) would turn the "
+                      "headings by up to %.1f deg (limit %.1f)",
+                      fixed_note.c_str(), magnitude_note.c_str(), o_.unknown_z_sigma_ut, z_turn,
+                      o_.unknown_z_max_turn_deg);
   } else if (!(res.condition_number <= o_.max_condition_number)) {
     failure = Failure::kNotObservable;
     why = fit::format("not observable: condition number %.3g > %.3g", res.condition_number,
@@ -412,6 +442,15 @@ OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference
     // the references describe more than one calibration.
     failure = Failure::kResidual;
     why = fit::format("too many outliers: %d of %zu", res.outliers, n);
+  } else if (so.estimate_facing_offset && o_.facing_offset_prior_sigma_deg > 0 &&
+             !(std::abs(res.facing_offset_deg - so.prior_facing_offset_deg) <=
+               3.0 * o_.facing_offset_prior_sigma_deg)) {
+    // A bud sits in an ear with a few degrees of yaw; a fit that needs three
+    // times the prior's spread of it is bending to references that disagree
+    // (offsets moved between them), not measuring a mounting.
+    failure = Failure::kResidual;
+    why = fit::format("facing offset %.1f deg beyond 3 sigma of its prior (%.1f +- %.1f): the references disagree",
+                      res.facing_offset_deg, so.prior_facing_offset_deg, o_.facing_offset_prior_sigma_deg);
   } else if (const FieldSpread f = field_spread(refs, res.calibration);
              !(std::max(f.total_ut, f.vertical_ut) <= o_.max_field_spread_ut)) {
     // Under one calibration every reference sees the same Earth's field:

@@ -81,7 +81,8 @@ struct StageOptions {
   uint32_t max_references = 30;
   double max_reference_age_s = 6 * 3600.0;
   double max_clock_skew_s = 600.0;        // a reference this far in the host clock's future is implausible
-  uint32_t min_references = 3;
+  // x, y and φ from the headings, plus one so the checks can fail at all.
+  uint32_t min_references = 4;
   double min_heading_spread_deg = 45.0;
   bool narrow_arc_commit = true;          // below the span: hold φ, commit the facing-direction fit
   // Over a narrow arc the offset along the field is fixed by the Earth's
@@ -99,6 +100,8 @@ struct StageOptions {
   double max_condition_number = 30.0;
   double max_offset_sigma_ut = 2.0;
   double max_z_sigma_ut = 3.0;
+  // ... or, looser, the heading its σ turns at the references' tilts.
+  double max_z_heading_sigma_deg = 1.0;
   double max_scale_ratio_sigma = 0.015;
   double max_residual_deg = 5.0;
   double sanity_threshold_deg = 8.0;
@@ -108,6 +111,11 @@ struct StageOptions {
   // far less over a walk; tilt and noise give a few tenths); references
   // taken under offsets that have since moved spread by several µT.
   double max_field_spread_ut = 2.0;
+  // A first commit with z not determined (held at 0) only where an unknown z
+  // of unknown_z_sigma_ut (hard-iron offsets are tens of µT) would turn the
+  // references' headings by at most unknown_z_max_turn_deg.
+  double unknown_z_sigma_ut = 20.0;
+  double unknown_z_max_turn_deg = 4.0;
   uint32_t failed_checks_to_drop = 2;     // sanity/residual failures in a row that drop (0: never)
   MagnitudeSource magnitude = MagnitudeSource::kWmm;
   double expected_field_ut = 0;           // kFixed

@@ -110,7 +110,7 @@ TEST_F(StageTest, WithoutNarrowArcCommitReferencesWithinTenDegreesAreNeverPublis
   const auto out = feed(*stage, g.references(12, 200, 10, kTilt));
   // Nothing is published — not even PROVISIONAL: over 10° φ and the offsets trade off.
   EXPECT_TRUE(out.empty());
-  EXPECT_EQ(rejects_["fit_not_observable"], 10);  // every fit from the 3rd reference on
+  EXPECT_EQ(rejects_["fit_not_observable"], static_cast<int>(12 - o.min_references + 1));  // every fit
   EXPECT_EQ(stage->last_reason("u0/left")->rfind("not observable: heading span", 0), 0u)
       << *stage->last_reason("u0/left");
   EXPECT_EQ(stage->reference_count("u0/left"), 12u);
@@ -327,21 +327,41 @@ TEST_F(StageTest, ReferencesThatDisagreeOnTheFieldAreNotOneCalibration) {
   Generator old_g(before, EarthField{}, noise_1deg(), 32), new_g(after, EarthField{}, noise_1deg(), 33);
   const int64_t t0 = 1767225600000000000LL;
   std::vector<fit::Reference> refs = old_g.references(2, 0, 150, kTilt, t0);
-  for (const auto& r : new_g.references(3, 180, 150, kTilt, t0 + 300'000'000'000LL)) refs.push_back(r);
+  for (const auto& r : new_g.references(4, 180, 150, kTilt, t0 + 300'000'000'000LL)) refs.push_back(r);
   for (size_t i = 0; i < refs.size(); ++i) refs[i].candidate_id = i + 1;
-  const auto mixed = feed(*stage, std::vector<fit::Reference>(refs.begin(), refs.begin() + 4));
+  const auto mixed = feed(*stage, std::vector<fit::Reference>(refs.begin(), refs.begin() + 5));
   for (const auto& c : mixed) EXPECT_NE(c.state(), msg::CALIBRATION_COMMITTED) << c.reason().to_string();
   ASSERT_NE(stage->last_reason("u0/left"), nullptr);
   EXPECT_NE(stage->last_reason("u0/left")->find("disagree on the field"), std::string::npos)
       << *stage->last_reason("u0/left");
   ASSERT_FALSE(mixed.empty());  // published as PROVISIONAL, with the reason, for the operator
   EXPECT_EQ(mixed.back().state(), msg::CALIBRATION_PROVISIONAL);
-  // A third reference under the new offsets: those three are one calibration.
-  const auto out = feed(*stage, {refs[4]});
+  // A fourth reference under the new offsets: those four are one calibration.
+  const auto out = feed(*stage, {refs[5]});
   ASSERT_EQ(out.size(), 1u);
   EXPECT_EQ(out[0].state(), msg::CALIBRATION_COMMITTED) << out[0].reason().to_string();
   EXPECT_LT((offsets(out[0]) - after.offset_ut).norm(), 2.0) << out[0].reason().to_string();
-  EXPECT_EQ(stage->reference_count("u0/left"), 3u);
+  EXPECT_EQ(stage->reference_count("u0/left"), 4u);
+}
+
+// Near the magnetic equator the field is nearly horizontal: neither the
+// magnitude nor a few degrees of tilt say much about z, but the Earth's
+// vertical component (WMM's, here 9 uT up) pins it, so the fit commits with z.
+TEST_F(StageTest, NearTheMagneticEquatorTheVerticalComponentPinsZ) {
+  StageOptions o;
+  o.field_source.location = {1.35, 103.82, 0.0};  // Singapore: H 41.1 uT, Z -9.3 uT
+  auto stage = make(o);
+  EarthField singapore;
+  singapore.horizontal_ut = 41.05;
+  singapore.down_ut = -9.28;
+  Bud b = bud_a();
+  b.offset_ut.z() = -30.0;
+  Generator g(b, singapore, noise_1deg(), 36);
+  const auto out = feed(*stage, g.references(10, 0, 300, kTilt));
+  ASSERT_FALSE(out.empty());
+  EXPECT_EQ(out.back().state(), msg::CALIBRATION_COMMITTED) << out.back().reason().to_string();
+  EXPECT_NE(out.back().reason().to_string().find("fit xy,z"), std::string::npos) << out.back().reason().to_string();
+  EXPECT_LT((offsets(out.back()) - b.offset_ut).norm(), 2.0) << out.back().reason().to_string();
 }
 
 TEST_F(StageTest, AVerdictAgainstADroppedCalibrationStillOutdatesOlderReferences) {
@@ -534,13 +554,13 @@ TEST_F(StageTest, AMagnitudeTheDataContradictIsDropped) {
   EXPECT_GT(rejects_["magnitude_distrusted"], 0);
   ASSERT_NE(stage->last_reason("u0/left"), nullptr);
   const std::string why = *stage->last_reason("u0/left");
-  EXPECT_NE(why.find("magnitude off: H 19."), std::string::npos) << why;
+  EXPECT_NE(why.find(" vs 25."), std::string::npos) << why;
   EXPECT_NE(why.find("z offset not determined"), std::string::npos) << why;
   // References at tilts up to ±30° determine z without the magnitude: committed.
   const auto tilted = feed(*make(o), g.references(12, 0, 330, 30.0));
   ASSERT_FALSE(tilted.empty());
   EXPECT_EQ(tilted.back().state(), msg::CALIBRATION_COMMITTED) << tilted.back().reason().to_string();
-  EXPECT_NE(tilted.back().reason().to_string().find("magnitude off: H 19."), std::string::npos)
+  EXPECT_NE(tilted.back().reason().to_string().find(" vs 25."), std::string::npos)
       << tilted.back().reason().to_string();
   // The right place: trusted, no count.
   rejects_.clear();

@@ -9,7 +9,7 @@
 //    simulated time, whenever a heading would be more than 10° off;
 //  - no heading is valid while its error exceeds 10° for more than 1 % of
 //    the counted samples, per bud and fused (`earmag eval`'s silent error).
-// Three seeds over 1200 s, so that there is a calibration in force when the
+// Six seeds over 1200 s, so that there is a calibration in force when the
 // drift events come (at 35 %, 55 % and 75 % of the run).
 #include "config/host_config.h"
 #include "earmag/messages.hpp"
@@ -108,7 +108,7 @@ ChainRun run_chain(uint64_t seed, const test::TempDir& dir) {
   return out;
 }
 
-const std::vector<uint64_t> kSeeds = {1, 2, 3};
+const std::vector<uint64_t> kSeeds = {1, 2, 3, 4, 5, 6};
 
 class Adversarial : public ::testing::Test {
  protected:
