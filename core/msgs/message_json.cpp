@@ -46,7 +46,8 @@ const char* name_of(msg::HealthCause v) {
   static const char* const n[] = {"HEADING_OK", "HEADING_NO_CALIBRATION",
                                   "HEADING_CALIBRATION_DROPPED", "HEADING_HEALTH_INVALID",
                                   "HEADING_NO_GRAVITY", "HEADING_DEGENERATE_TILT",
-                                  "HEADING_BAD_INPUT", "HEADING_CALIBRATION_PROVISIONAL"};
+                                  "HEADING_BAD_INPUT", "HEADING_CALIBRATION_PROVISIONAL",
+                                  "HEADING_FIELD_ANOMALY"};
   return lookup(n, v);
 }
 const char* name_of(msg::PluginState v) {

@@ -33,7 +33,7 @@ __attribute__((format(printf, 1, 2))) std::string format(const char* fmt, ...) {
 // something about that calibration, valid or not.
 bool judges_calibration(msg::HeadingInvalidReason r) {
   return r == msg::HEADING_OK || r == msg::HEADING_HEALTH_INVALID ||
-         r == msg::HEADING_CALIBRATION_PROVISIONAL;
+         r == msg::HEADING_CALIBRATION_PROVISIONAL || r == msg::HEADING_FIELD_ANOMALY;
 }
 
 }  // namespace
@@ -217,7 +217,7 @@ void DriftMonitor::on_heading(const msg::Heading& h, int64_t now_ns) {
     reject_("heading_out_of_range");
     return;
   }
-  if (static_cast<uint32_t>(h.invalid_reason()) > msg::HEADING_CALIBRATION_PROVISIONAL) {
+  if (static_cast<uint32_t>(h.invalid_reason()) > msg::HEADING_FIELD_ANOMALY) {
     reject_("heading_bad_reason");
     return;
   }

@@ -36,6 +36,13 @@ const earmag_param_decl kParams[] = {
      "Samples whose time is further than this from the host clock are rejected (implausible)."},
     {"time_reset_after", EARMAG_PARAM_INT, "40", 2, 100000, "",
      "After this many samples in a row going backwards, the device's clock is taken as reset."},
+    {"field_anomaly_ut", EARMAG_PARAM_DOUBLE, "8", 0.0, 1000.0, "uT",
+     "A heading whose calibrated |B| leaves its recent value by more than this (or the fraction "
+     "below) is invalid, HEADING_FIELD_ANOMALY: a magnet or steel near the head. 0: no gate."},
+    {"field_anomaly_fraction", EARMAG_PARAM_DOUBLE, "0.15", 0.0, 10.0, "",
+     "The same gate relative to the recent |B|; the larger of the two applies."},
+    {"field_reference_tau_s", EARMAG_PARAM_DOUBLE, "10", 0.01, 3600.0, "s",
+     "Time constant of the recent |B| the gate compares with (valid headings only)."},
 };
 
 const earmag_port_decl kInputs[] = {
@@ -66,6 +73,9 @@ class HeadingPlugin : public sdk::Plugin {
     o.device_idle_timeout_s = p.get_double("device_idle_timeout_s");
     o.max_clock_skew_s = p.get_double("max_clock_skew_s");
     o.time_reset_after = static_cast<uint32_t>(p.get_int("time_reset_after"));
+    o.field_anomaly_ut = p.get_double("field_anomaly_ut");
+    o.field_anomaly_fraction = p.get_double("field_anomaly_fraction");
+    o.field_reference_tau_s = p.get_double("field_reference_tau_s");
     ctx_ = &ctx;
     stage_ = std::make_unique<HeadingStage>(o, [&ctx](const char* r) { ctx.reject(r); });
     out_ = ctx.advertise<msg::Heading>("heading");

@@ -151,8 +151,45 @@ std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64
     d->mag_backwards_run = 0;
     d->last_mag_ns = s.sample_time_ns();
     out.push_back(make_heading(*d, batch, s, now_ns));
+    gate_field(*d, s, out.back());
   }
   return out;
+}
+
+void HeadingStage::gate_field(Device& d, const msg::MagSample& s, msg::Heading& h) {
+  if (!h.valid() || !d.calibration || options_.field_anomaly_ut <= 0) return;
+  FieldCalibration cal;
+  cal.offset_ut = {d.calibration->offset_x_ut(), d.calibration->offset_y_ut(), d.calibration->offset_z_ut()};
+  cal.scale_ratio = d.calibration->scale_ratio();
+  const Eigen::Vector3d m = apply_calibration(Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()), cal);
+  const double b = m.norm();
+  const double v = m.dot(d.gravity.up().normalized());  // a valid heading had fresh gravity
+  const int64_t t = s.sample_time_ns();
+  // A refit that moved the offsets little keeps what was learnt (else a
+  // refit published just as a magnet arrives would learn the magnet).
+  if (d.field_ref_version != d.calibration->version() && d.field_ref_ns != INT64_MIN &&
+      (cal.offset_ut - d.field_ref_offset_ut).norm() < options_.field_anomaly_ut)
+    d.field_ref_version = d.calibration->version();
+  if (d.field_ref_version != d.calibration->version() || d.field_ref_ns == INT64_MIN) {
+    d.field_ref_version = d.calibration->version();
+    d.field_ref_offset_ut = cal.offset_ut;
+    d.field_ref_ut = b;
+    d.vertical_ref_ut = v;
+    d.field_ref_ns = t;
+    return;
+  }
+  const double gate = std::max(options_.field_anomaly_ut, options_.field_anomaly_fraction * d.field_ref_ut);
+  if (std::abs(b - d.field_ref_ut) > gate || std::abs(v - d.vertical_ref_ut) > gate) {
+    h.valid(false);
+    h.invalid_reason(msg::HEADING_FIELD_ANOMALY);
+    reject_("heading_field_anomaly");
+    return;
+  }
+  const double dt = std::max(0.0, static_cast<double>(t - d.field_ref_ns) * 1e-9);
+  const double k = std::min(1.0, dt / std::max(options_.field_reference_tau_s, 1e-3));
+  d.field_ref_ut += (b - d.field_ref_ut) * k;
+  d.vertical_ref_ut += (v - d.vertical_ref_ut) * k;
+  d.field_ref_ns = t;
 }
 
 msg::Heading HeadingStage::make_heading(const Device& d, const msg::MagBatch& batch,

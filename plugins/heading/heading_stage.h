@@ -5,8 +5,9 @@
 // IMU and produces a Heading. A heading is marked invalid (with its reason)
 // when there is no calibration, when the calibration was DROPPED, when the
 // drift monitor says the calibration is INVALID, when there is no recent
-// gravity, or when the x axis is too close to vertical for a heading to mean
-// anything. Bad samples (NaN, out of range, time going backwards) are
+// gravity, when the x axis is too close to vertical for a heading to mean
+// anything, or when the calibrated field's magnitude suddenly leaves its
+// recent value (a magnet or steel near the head: HEADING_FIELD_ANOMALY). Bad samples (NaN, out of range, time going backwards) are
 // rejected and counted, never turned into headings.
 //
 // Kept apart from the plugin glue so the rules are unit-tested directly.
@@ -37,6 +38,16 @@ struct StageOptions {
   double device_idle_timeout_s = 600;            // a full table evicts devices silent this long
   double max_clock_skew_s = 600;                 // sample time this far from the host clock: implausible
   uint32_t time_reset_after = 40;                // this many samples in a row going backwards: a clock reset
+  // The calibrated |B| and its vertical component stay the Earth's while the
+  // offsets hold; a magnet or steel near the head changes them at once (the
+  // drift monitor needs a second or so to see the heading jump). A heading
+  // whose |B| or vertical component is further than max(field_anomaly_ut,
+  // field_anomaly_fraction · recent |B|) from its recent value (an average
+  // over field_reference_tau_s of valid samples) is invalid,
+  // HEADING_FIELD_ANOMALY. 0 turns the gate off.
+  double field_anomaly_ut = 8.0;
+  double field_anomaly_fraction = 0.15;
+  double field_reference_tau_s = 10.0;
 };
 
 class HeadingStage {
@@ -65,6 +76,13 @@ class HeadingStage {
     int64_t last_seen_ns = 0;       // host clock
     uint32_t mag_backwards_run = 0;
     uint32_t imu_backwards_run = 0;
+    // Recent calibrated |B| and vertical component of valid headings, for the
+    // calibration version they were learnt under.
+    double field_ref_ut = 0;
+    double vertical_ref_ut = 0;
+    Eigen::Vector3d field_ref_offset_ut = Eigen::Vector3d::Zero();  // the offsets they were learnt with
+    uint32_t field_ref_version = 0;
+    int64_t field_ref_ns = INT64_MIN;
   };
   Device* device(const std::string& id, int64_t now_ns);
   // Accepts a batch's user id (filled from the device id when empty).
@@ -72,6 +90,9 @@ class HeadingStage {
   bool plausible_time(int64_t sample_ns, int64_t now_ns) const;
   msg::Heading make_heading(const Device& d, const msg::MagBatch& batch, const msg::MagSample& s,
                             int64_t now_ns) const;
+  // Marks h invalid (HEADING_FIELD_ANOMALY) when its calibrated |B| is far
+  // from the recent value, and otherwise folds it into that value.
+  void gate_field(Device& d, const msg::MagSample& s, msg::Heading& h);
 
   StageOptions options_;
   Reject reject_;

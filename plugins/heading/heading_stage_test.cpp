@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
+
 #include <cmath>
 #include <limits>
 #include <map>
@@ -262,6 +264,74 @@ TEST_F(StageTest, InvalidCalibrationValuesRejected) {
   c.offset_y_ut(std::numeric_limits<float>::infinity());
   stage_.on_calibration(c, 0);
   EXPECT_EQ(rejects_["calibration_invalid_values"], 2);
+}
+
+
+namespace {
+// A level bud at heading h(t), fed IMU and one magnetometer sample every 50 ms
+// over [t0, t1); `extra` is added to the field (a magnet, a slow drift).
+struct FieldRun {
+  int valid = 0, anomaly = 0, other = 0;
+};
+FieldRun feed_field(HeadingStage& st, double t0_s, double t1_s, const std::function<double(double)>& heading,
+                    const std::function<Eigen::Vector3d(double)>& extra) {
+  FieldRun r;
+  for (double t = t0_s; t < t1_s; t += 0.05) {
+    const auto ns = static_cast<int64_t>(std::llround(t * 1e9));
+    msg::ImuBatch imu;
+    imu.device_id("u/left");
+    msg::ImuSample s;
+    s.sample_time_ns(ns);
+    s.accel_z_mps2(9.81f);
+    imu.samples().push_back(s);
+    st.on_imu(imu, ns);
+    const double h = heading(t) * M_PI / 180;
+    const Eigen::Vector3d f = Eigen::Vector3d(19 * std::cos(h), 19 * std::sin(h), -46) + extra(t);
+    msg::MagBatch m;
+    m.device_id("u/left");
+    m.user_id("u");
+    msg::MagSample ms;
+    ms.sample_time_ns(ns + 1'000'000);
+    ms.x_ut(static_cast<float>(f.x()));
+    ms.y_ut(static_cast<float>(f.y()));
+    ms.z_ut(static_cast<float>(f.z()));
+    m.samples().push_back(ms);
+    for (const auto& out : st.on_mag(m, ns))
+      (out.valid() ? r.valid : out.invalid_reason() == msg::HEADING_FIELD_ANOMALY ? r.anomaly : r.other)++;
+  }
+  return r;
+}
+}  // namespace
+
+// A magnet near the head changes the calibrated |B| at once: those headings
+// are invalid (HEADING_FIELD_ANOMALY) until it goes. Turning the head, a slow
+// drift of the field and a refit that moves the offsets little do not.
+TEST_F(StageTest, ASuddenChangeOfTheFieldMagnitudeIsAnAnomaly) {
+  msg::Calibration c;
+  c.device_id("u/left");
+  c.version(1);
+  c.state(msg::CALIBRATION_COMMITTED);
+  c.scale_ratio(1.0f);
+  stage_.on_calibration(c, 0);
+  auto turn = [](double t) { return 10.0 * t; };
+  auto none = [](double) { return Eigen::Vector3d::Zero().eval(); };
+  FieldRun r = feed_field(stage_, 0, 30, turn, none);
+  EXPECT_EQ(r.anomaly + r.other, 0);
+  // 6 uT of drift over 60 s: followed, never an anomaly.
+  r = feed_field(stage_, 30, 90, turn, [](double t) { return Eigen::Vector3d(0, 0, 0.1 * (t - 30)); });
+  EXPECT_EQ(r.anomaly, 0);
+  // A refit, offsets 0.5 uT apart: what was learnt stays.
+  c.version(2);
+  c.offset_x_ut(0.5f);
+  stage_.on_calibration(c, 0);
+  // A magnet: 12 uT along z for 5 s.
+  r = feed_field(stage_, 90, 95, turn, [](double) { return Eigen::Vector3d(0.5, 0, 6 + 12).eval(); });
+  EXPECT_EQ(r.valid, 0);
+  EXPECT_EQ(r.anomaly, 100);
+  EXPECT_EQ(rejects_["heading_field_anomaly"], 100);
+  // Gone again: valid.
+  r = feed_field(stage_, 95, 100, turn, [](double) { return Eigen::Vector3d(0.5, 0, 6).eval(); });
+  EXPECT_EQ(r.valid, 100);
 }
 
 }  // namespace

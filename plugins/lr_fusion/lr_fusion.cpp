@@ -22,7 +22,7 @@ bool finite3(float a, float b, float c) {
 // not they were valid, so the gyro check can use them.
 bool follows_head(msg::HeadingInvalidReason r) {
   return r == msg::HEADING_OK || r == msg::HEADING_HEALTH_INVALID ||
-         r == msg::HEADING_CALIBRATION_PROVISIONAL;
+         r == msg::HEADING_CALIBRATION_PROVISIONAL || r == msg::HEADING_FIELD_ANOMALY;
 }
 
 }  // namespace

@@ -597,7 +597,7 @@ msg::Heading invalid_heading() {
   msg::Heading m = valid_heading();
   m.device_id(kRight);
   m.valid(false);
-  m.invalid_reason(msg::HEADING_CALIBRATION_PROVISIONAL);  // the last member
+  m.invalid_reason(msg::HEADING_FIELD_ANOMALY);  // the last member
   m.calibration_version(0);
   m.pitch_deg(89.9f);
   m.roll_deg(-179.5f);
