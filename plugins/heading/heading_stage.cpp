@@ -119,6 +119,7 @@ void HeadingStage::on_health(const msg::CalibrationHealth& health, int64_t now_n
   if (d == nullptr) return;
   d->health = health.state();
   d->health_version = health.calibration_version();
+  d->health_discrepancy_deg = std::isfinite(health.discrepancy_deg()) ? std::abs(health.discrepancy_deg()) : 0.0;
 }
 
 std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
@@ -250,7 +251,11 @@ msg::Heading HeadingStage::make_heading(const Device& d, const msg::MagBatch& ba
   const double tilt_rad = options_.tilt_uncertainty_deg * kDegToRad + 0.5 * d.gravity.accel_disagreement_rad();
   const double tilt_sigma =
       std::atan(tilt_rad * std::abs(tc->vertical_ut) / horizontal) * kRadToDeg / std::max(tc->forward_level, 0.1);
-  const double sigma = std::sqrt(cal_sigma * cal_sigma + noise_sigma * noise_sigma + tilt_sigma * tilt_sigma);
+  double sigma = std::sqrt(cal_sigma * cal_sigma + noise_sigma * noise_sigma + tilt_sigma * tilt_sigma);
+  // SUSPECT: the gyro or the phone disagreed by this much and nothing has
+  // settled it yet; still a heading, but no better than that disagreement.
+  if (d.calibration && d.health == msg::HEALTH_SUSPECT && d.health_version >= d.calibration->version())
+    sigma = std::hypot(sigma, d.health_discrepancy_deg);
   h.uncertainty_deg(static_cast<float>(std::min(sigma, 180.0)));
 
   if (!d.calibration) {

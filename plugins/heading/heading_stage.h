@@ -7,7 +7,9 @@
 // drift monitor says the calibration is INVALID, when there is no recent
 // gravity, when the x axis is too close to vertical for a heading to mean
 // anything, or when the calibrated field's magnitude suddenly leaves its
-// recent value (a magnet or steel near the head: HEADING_FIELD_ANOMALY). Bad samples (NaN, out of range, time going backwards) are
+// recent value (a magnet or steel near the head: HEADING_FIELD_ANOMALY).
+// A SUSPECT verdict leaves headings valid with the verdict's discrepancy
+// added to their uncertainty. Bad samples (NaN, out of range, time going backwards) are
 // rejected and counted, never turned into headings.
 //
 // Kept apart from the plugin glue so the rules are unit-tested directly.
@@ -72,6 +74,7 @@ class HeadingStage {
     std::optional<msg::Calibration> calibration;
     msg::HealthState health = msg::HEALTH_VALID;
     uint32_t health_version = 0;
+    double health_discrepancy_deg = 0;  // of the latest verdict, |deg|
     int64_t last_mag_ns = INT64_MIN;
     int64_t last_seen_ns = 0;       // host clock
     uint32_t mag_backwards_run = 0;

@@ -120,6 +120,25 @@ TEST_F(StageTest, DroppedCalibrationAndInvalidHealthInvalidate) {
   EXPECT_EQ(out.at(0).invalid_reason(), msg::HEADING_CALIBRATION_DROPPED);
 }
 
+TEST_F(StageTest, SuspectHealthStaysValidWithTheDiscrepancyInItsUncertainty) {
+  stage_.on_imu(level_imu("u/left", 0), 0);
+  stage_.on_calibration(cal("u/left", 2, msg::CALIBRATION_COMMITTED), 0);
+  const float plain = stage_.on_mag(mag("u/left", 10'000'000, 30), 0)[0].uncertainty_deg();
+  msg::CalibrationHealth h;
+  h.device_id("u/left");
+  h.state(msg::HEALTH_SUSPECT);
+  h.calibration_version(2);
+  h.discrepancy_deg(-12.0f);
+  stage_.on_health(h, 0);
+  auto out = stage_.on_mag(mag("u/left", 20'000'000, 30), 0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].valid());
+  EXPECT_NEAR(out[0].uncertainty_deg(), std::hypot(plain, 12.0f), 1e-3);
+  h.state(msg::HEALTH_VALID);
+  stage_.on_health(h, 0);
+  EXPECT_NEAR(stage_.on_mag(mag("u/left", 30'000'000, 30), 0)[0].uncertainty_deg(), plain, 1e-6);
+}
+
 TEST_F(StageTest, StaleCalibrationVersionIgnored) {
   stage_.on_imu(level_imu("u/left", 0), 0);
   stage_.on_calibration(cal("u/left", 5, msg::CALIBRATION_COMMITTED), 0);
