@@ -43,6 +43,8 @@ const earmag_param_decl kParams[] = {
      "The same gate relative to the recent |B|; the larger of the two applies."},
     {"field_reference_tau_s", EARMAG_PARAM_DOUBLE, "10", 0.01, 3600.0, "s",
      "Time constant of the recent |B| the gate compares with (valid headings only)."},
+    {"field_anomaly_relearn_s", EARMAG_PARAM_DOUBLE, "30", 0.1, 86400.0, "s",
+     "An anomaly lasting this long is taken as the new normal and the recent |B| is learnt anew."},
 };
 
 const earmag_port_decl kInputs[] = {
@@ -76,6 +78,7 @@ class HeadingPlugin : public sdk::Plugin {
     o.field_anomaly_ut = p.get_double("field_anomaly_ut");
     o.field_anomaly_fraction = p.get_double("field_anomaly_fraction");
     o.field_reference_tau_s = p.get_double("field_reference_tau_s");
+    o.field_anomaly_relearn_s = p.get_double("field_anomaly_relearn_s");
     ctx_ = &ctx;
     stage_ = std::make_unique<HeadingStage>(o, [&ctx](const char* r) { ctx.reject(r); });
     out_ = ctx.advertise<msg::Heading>("heading");

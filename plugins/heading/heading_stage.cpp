@@ -169,9 +169,14 @@ void HeadingStage::gate_field(Device& d, const msg::MagSample& s, msg::Heading& 
   // A refit that moved the offsets little keeps what was learnt (else a
   // refit published just as a magnet arrives would learn the magnet).
   if (d.field_ref_version != d.calibration->version() && d.field_ref_ns != INT64_MIN &&
-      (cal.offset_ut - d.field_ref_offset_ut).norm() < options_.field_anomaly_ut)
+      (cal.offset_ut - d.field_ref_offset_ut).norm() < options_.field_anomaly_ut) {
     d.field_ref_version = d.calibration->version();
-  if (d.field_ref_version != d.calibration->version() || d.field_ref_ns == INT64_MIN) {
+    d.field_ref_offset_ut = cal.offset_ut;
+  }
+  const bool relearn = d.anomaly_since_ns != INT64_MIN &&
+                       static_cast<double>(t - d.anomaly_since_ns) * 1e-9 > options_.field_anomaly_relearn_s;
+  if (d.field_ref_version != d.calibration->version() || d.field_ref_ns == INT64_MIN || relearn) {
+    d.anomaly_since_ns = INT64_MIN;
     d.field_ref_version = d.calibration->version();
     d.field_ref_offset_ut = cal.offset_ut;
     d.field_ref_ut = b;
@@ -181,11 +186,13 @@ void HeadingStage::gate_field(Device& d, const msg::MagSample& s, msg::Heading& 
   }
   const double gate = std::max(options_.field_anomaly_ut, options_.field_anomaly_fraction * d.field_ref_ut);
   if (std::abs(b - d.field_ref_ut) > gate || std::abs(v - d.vertical_ref_ut) > gate) {
+    if (d.anomaly_since_ns == INT64_MIN) d.anomaly_since_ns = t;
     h.valid(false);
     h.invalid_reason(msg::HEADING_FIELD_ANOMALY);
     reject_("heading_field_anomaly");
     return;
   }
+  d.anomaly_since_ns = INT64_MIN;
   const double dt = std::max(0.0, static_cast<double>(t - d.field_ref_ns) * 1e-9);
   const double k = std::min(1.0, dt / std::max(options_.field_reference_tau_s, 1e-3));
   d.field_ref_ut += (b - d.field_ref_ut) * k;

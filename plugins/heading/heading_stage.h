@@ -50,6 +50,10 @@ struct StageOptions {
   double field_anomaly_ut = 8.0;
   double field_anomaly_fraction = 0.15;
   double field_reference_tau_s = 10.0;
+  // An anomaly that lasts this long is the new normal (a bud re-magnetised
+  // along its field, a long stay by steel): the reference is learnt anew, and
+  // the drift monitor and the phone judge the calibration from there.
+  double field_anomaly_relearn_s = 30.0;
 };
 
 class HeadingStage {
@@ -86,6 +90,7 @@ class HeadingStage {
     Eigen::Vector3d field_ref_offset_ut = Eigen::Vector3d::Zero();  // the offsets they were learnt with
     uint32_t field_ref_version = 0;
     int64_t field_ref_ns = INT64_MIN;
+    int64_t anomaly_since_ns = INT64_MIN;  // first sample of the current anomaly
   };
   Device* device(const std::string& id, int64_t now_ns);
   // Accepts a batch's user id (filled from the device id when empty).

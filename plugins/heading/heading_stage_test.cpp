@@ -351,6 +351,11 @@ TEST_F(StageTest, ASuddenChangeOfTheFieldMagnitudeIsAnAnomaly) {
   // Gone again: valid.
   r = feed_field(stage_, 95, 100, turn, [](double) { return Eigen::Vector3d(0.5, 0, 6).eval(); });
   EXPECT_EQ(r.valid, 100);
+  // A change that stays (a bud re-magnetised along its field): after
+  // field_anomaly_relearn_s it is the new normal, not an anomaly for ever.
+  r = feed_field(stage_, 100, 140, turn, [](double) { return Eigen::Vector3d(0.5, 0, 6 + 12).eval(); });
+  EXPECT_EQ(r.anomaly, 600);  // 30 s at 20 Hz; the next sample relearns and is valid
+  EXPECT_GE(r.valid, 190);  // the last 10 s
 }
 
 }  // namespace

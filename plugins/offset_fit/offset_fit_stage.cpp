@@ -222,12 +222,17 @@ FieldSpread field_spread(const std::vector<fit::Reference>& refs, const heading:
 // fit moves by z_sigma_ut: what holding an unknown z at 0 can cost at the
 // references' tilts.
 double unknown_z_turn_deg(const std::vector<fit::Reference>& refs, const SolveResult& res, double z_sigma_ut) {
-  heading::FieldCalibration moved = res.calibration;
-  moved.offset_ut.z() += z_sigma_ut;
   double worst = 0;
-  for (const auto& r : refs)
-    worst = std::max(worst, std::abs(heading::angle_diff_deg(heading_residual_deg(r, moved, res.facing_offset_deg),
-                                                             heading_residual_deg(r, res.calibration, res.facing_offset_deg))));
+  for (const double sign : {1.0, -1.0}) {  // not symmetric: the field's vertical part adds on one side
+    heading::FieldCalibration moved = res.calibration;
+    moved.offset_ut.z() += sign * z_sigma_ut;
+    for (const auto& r : refs) {
+      const double turn = std::abs(heading::angle_diff_deg(heading_residual_deg(r, moved, res.facing_offset_deg),
+                                                           heading_residual_deg(r, res.calibration, res.facing_offset_deg)));
+      if (!std::isfinite(turn)) return std::numeric_limits<double>::infinity();  // no heading there: unknown
+      worst = std::max(worst, turn);
+    }
+  }
   return worst;
 }
 
@@ -362,8 +367,17 @@ OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference
       }
       if (worst == nullptr) break;
       *worst->flag = false;
-      if (!so.estimate_z) so.expected_field_ut = so.vertical_weight_deg_per_ut = 0;  // as above
       fixed += std::string(fixed.empty() ? "" : ",") + worst->name;
+      if (!so.estimate_z && so.expected_field_ut > 0) {
+        so.expected_field_ut = so.vertical_weight_deg_per_ut = 0;  // as above
+        // Without the field residuals only the headings are equations: R
+        // stays free only if they still leave two to spare.
+        const int heading_unknowns = 2 + (so.estimate_facing_offset ? 1 : 0) + 1;
+        if (so.estimate_scale_ratio && static_cast<int>(n) < heading_unknowns + 2) {
+          so.estimate_scale_ratio = false;
+          fixed += ",R";
+        }
+      }
     }
     fixed_note = fixed.empty() ? "" : " (fixed " + fixed + ")";
   };
@@ -443,13 +457,14 @@ OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference
     failure = Failure::kResidual;
     why = fit::format("too many outliers: %d of %zu", res.outliers, n);
   } else if (so.estimate_facing_offset && o_.facing_offset_prior_sigma_deg > 0 &&
-             !(std::abs(res.facing_offset_deg - so.prior_facing_offset_deg) <=
-               3.0 * o_.facing_offset_prior_sigma_deg)) {
+             (!(std::abs(res.facing_offset_deg - so.prior_facing_offset_deg) <= 3.0 * o_.facing_offset_prior_sigma_deg) ||
+              std::abs(res.facing_offset_deg) >= so.max_facing_offset_deg - 0.05)) {  // or pinned at its bound
     // A bud sits in an ear with a few degrees of yaw; a fit that needs three
     // times the prior's spread of it is bending to references that disagree
     // (offsets moved between them), not measuring a mounting.
     failure = Failure::kResidual;
-    why = fit::format("facing offset %.1f deg beyond 3 sigma of its prior (%.1f +- %.1f): the references disagree",
+    why = fit::format("facing offset %.1f deg beyond 3 sigma of its prior (%.1f +- %.1f) or at its bound: the "
+                      "references disagree",
                       res.facing_offset_deg, so.prior_facing_offset_deg, o_.facing_offset_prior_sigma_deg);
   } else if (const FieldSpread f = field_spread(refs, res.calibration);
              !(std::max(f.total_ut, f.vertical_ut) <= o_.max_field_spread_ut)) {

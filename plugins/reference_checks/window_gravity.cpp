@@ -32,7 +32,8 @@ WindowGravity window_gravity(const SampleRing<ImuPoint>& imu, int64_t center_ns,
                              [](const ImuPoint& p, int64_t t) { return p.time_ns < t; });
   if (it == s.end() || (it != s.begin() && center_ns - (it - 1)->time_ns < it->time_ns - center_ns)) --it;
   const size_t c = static_cast<size_t>(it - s.begin());
-  if (std::llabs(s[c].time_ns - center_ns) > half) return g;
+  // The centre's frame must be the reference's own: not across a gap from it.
+  if (std::llabs(s[c].time_ns - center_ns) > std::min(half, max_gap)) return g;
 
   Eigen::Vector3d sum = accel(s[c]);
   uint32_t n = 1;

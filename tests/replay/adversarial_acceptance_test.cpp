@@ -9,8 +9,8 @@
 //    simulated time, whenever a heading would be more than 10° off;
 //  - no heading is valid while its error exceeds 10° for more than 1 % of
 //    the counted samples, per bud and fused (`earmag eval`'s silent error).
-// Six seeds over 1200 s, so that there is a calibration in force when the
-// drift events come (at 35 %, 55 % and 75 % of the run).
+// Six seeds over 1200 s, so that on most of them a calibration is in force
+// when the drift events come (at 35 %, 55 % and 75 % of the run; asserted).
 #include "config/host_config.h"
 #include "earmag/messages.hpp"
 #include "eval/recording_metrics.h"
@@ -46,7 +46,7 @@ struct ChainRun {
   std::map<std::string, std::vector<std::pair<int64_t, msg::HealthState>>> health;      // per device, in order
   std::map<std::string, std::vector<TruthPoint>> truth;                                // per bud
   std::map<std::string, std::vector<std::pair<int64_t, double>>> heading;              // per bud: (t, deg), valid or not
-  std::map<std::string, bool> committed;
+  std::map<std::string, int64_t> first_commit_ns;  // per bud
   eval::RecordingMetrics metrics;
 };
 
@@ -88,7 +88,8 @@ ChainRun run_chain(uint64_t seed, const test::TempDir& dir) {
     } else if (topic == "calibration") {
       msg::Calibration c;
       EXPECT_TRUE(sdk::cdr_decode(m.data, m.size, c));
-      if (c.state() == msg::CALIBRATION_COMMITTED) out.committed[c.device_id().to_string()] = true;
+      if (c.state() == msg::CALIBRATION_COMMITTED && !out.first_commit_ns.count(c.device_id().to_string()))
+        out.first_commit_ns[c.device_id().to_string()] = c.sample_time_ns();
     } else if (topic == "truth") {
       msg::GroundTruth g;
       EXPECT_TRUE(sdk::cdr_decode(m.data, m.size, g));
@@ -99,7 +100,14 @@ ChainRun run_chain(uint64_t seed, const test::TempDir& dir) {
     } else if (topic == "heading") {
       msg::Heading h;
       EXPECT_TRUE(sdk::cdr_decode(m.data, m.size, h));
-      if (h.calibration_version() > 0) out.heading[h.device_id().to_string()].emplace_back(h.sample_time_ns(), h.heading_deg());
+      // Headings computed with a calibration that follow the head (not those
+      // without gravity or at a vertical x axis, whose value means nothing).
+      const auto why = h.invalid_reason();
+      const bool follows = why == msg::HEADING_OK || why == msg::HEADING_HEALTH_INVALID ||
+                           why == msg::HEADING_CALIBRATION_PROVISIONAL || why == msg::HEADING_FIELD_ANOMALY ||
+                           why == msg::HEADING_CALIBRATION_DROPPED;
+      if (h.calibration_version() > 0 && follows)
+        out.heading[h.device_id().to_string()].emplace_back(h.sample_time_ns(), h.heading_deg());
     }
   }
   auto metrics = eval::evaluate_file(result, eval::EvalOptions{});
@@ -202,11 +210,12 @@ TEST_F(Adversarial, EveryHarmfulOffsetJumpIsInvalidWithinTenSeconds) {
       }
     }
   }
-  EXPECT_GE(harmful, 3) << "the jumps must matter for the test to test something";
+  EXPECT_GE(harmful, static_cast<int>(2 * runs_.size())) << "the jumps must matter for the test to test something";
   std::printf("harmful offset jumps checked: %d\n", harmful);
 }
 
 TEST_F(Adversarial, SilentErrorBelowOnePercentPerBudAndFused) {
+  size_t calibrated_before_drift = 0;
   for (const auto& [seed, r] : runs_) {
     ASSERT_FALSE(r.metrics.devices.empty()) << "seed " << seed;
     int calibrated = 0;
@@ -221,7 +230,17 @@ TEST_F(Adversarial, SilentErrorBelowOnePercentPerBudAndFused) {
       }
     }
     EXPECT_GE(calibrated, 2) << "seed " << seed << ": a chain that never calibrates has no silent error to show";
+    // A calibration in force before the first drift event (35 % of the run), on some bud.
+    for (const auto& [id, t] : r.first_commit_ns)
+      if (t < r.truth.begin()->second.front().t_ns + static_cast<int64_t>(0.35 * kDurationS * 1e9)) {
+        ++calibrated_before_drift;
+        break;
+      }
   }
+  // The drift events must meet calibrations on most seeds for this to test the drift monitor.
+  EXPECT_GE(2 * calibrated_before_drift, runs_.size()) << calibrated_before_drift << " of " << runs_.size();
+  std::printf("seeds with a calibration before the first drift event: %zu of %zu\n", calibrated_before_drift,
+              runs_.size());
 }
 
 }  // namespace

@@ -105,6 +105,8 @@ TEST(BroadAcceptance, Trial10GtTiltAfterFiveReferencesNearTheOracle) {
   const auto& d = m->devices.at("u0/left");
   ASSERT_TRUE(d.calibrated());
   EXPECT_FALSE(d.after_k_rmse_deg.at(5).has_value()) << "the trial's facts changed: update the note above";
+  ASSERT_TRUE(d.references.count("accepted"));
+  EXPECT_EQ(d.references.at("accepted"), 6u) << "six unlocks, all in the rests";
 }
 
 TEST(BroadAcceptance, Trial32MagnetAttachedSilentErrorBelowTwoPercent) {
@@ -119,6 +121,7 @@ TEST(BroadAcceptance, Trial32MagnetAttachedSilentErrorBelowTwoPercent) {
                   100 * *e.errors.silent_error_fraction, static_cast<unsigned long long>(e.errors.samples),
                   100 * e.errors.valid_fraction.value_or(0));
       EXPECT_LT(*e.errors.silent_error_fraction, 0.02) << id;
+      EXPECT_GT(e.errors.valid_fraction.value_or(0), 0.5) << id << ": silent because valid, not because invalid";
     }
 }
 
