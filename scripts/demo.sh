@@ -4,7 +4,7 @@
 # two earbuds and a phone), a host running deploy/gateway.yaml, and `earmag demo`
 # printing the calibrated and fused headings against ground truth.
 # Usage: scripts/demo.sh [earmag demo options...]
-#   e.g. scripts/demo.sh --scenario wild-outdoor --duration 600 --rate 20
+#   e.g. scripts/demo.sh --scenario wild-outdoor --duration 1200 --rate 20
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$root/scripts/install-deps.sh"
