@@ -313,8 +313,11 @@ TEST_F(StageTest, DisagreeingOlderReferencesAreForgottenBeforeAFirstCommit) {
   EXPECT_TRUE(std::any_of(out.begin(), out.end(), [](const msg::Calibration& c) {
     return c.reason().to_string().find("older references disagreed and were forgotten") != std::string::npos;
   }));
-  for (const auto& c : out)  // nothing mixing the two was ever committed
-    if (c.state() == msg::CALIBRATION_COMMITTED) EXPECT_LT((offsets(c) - after.offset_ut).norm(), 2.5) << c.reason().to_string();
+  for (const auto& c : out) {  // nothing mixing the two was ever committed
+    if (c.state() == msg::CALIBRATION_COMMITTED) {
+      EXPECT_LT((offsets(c) - after.offset_ut).norm(), 2.5) << c.reason().to_string();
+    }
+  }
 }
 
 // An offset that moved along z turns headings at a small tilt hardly at all,
