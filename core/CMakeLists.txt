@@ -1,4 +1,8 @@
 # core/: the SDK, the DDS context, the plugin host, configuration and the CLI.
+
+# Header-only helpers of core/util/ that plugins may use (util/result.h, util/idle_table.h).
+add_library(earmag_util_headers INTERFACE)
+target_include_directories(earmag_util_headers INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 add_subdirectory(sdk)
 add_subdirectory(wmm)
 add_subdirectory(mcap)

@@ -1,4 +1,5 @@
 #include "drift_monitor.h"
+#include "util/idle_table.h"
 
 #include "heading_stage.h"  // is_valid_device_id: one definition of a device id
 
@@ -51,17 +52,9 @@ DriftMonitor::Device* DriftMonitor::device(const std::string& id, int64_t now_ns
     reject_("bad_device_id");
     return nullptr;
   }
-  if (devices_.size() >= o_.max_devices) {
-    auto oldest = devices_.begin();
-    for (auto d = devices_.begin(); d != devices_.end(); ++d)
-      if (d->second.last_seen_ns < oldest->second.last_seen_ns) oldest = d;
-    if (static_cast<double>(now_ns - oldest->second.last_seen_ns) * 1e-9 < o_.device_idle_timeout_s) {
-      reject_("too_many_devices");
-      return nullptr;
-    }
-    devices_.erase(oldest);
-    reject_("device_evicted_idle");
-  }
+  if (!util::make_room(devices_, o_.max_devices, now_ns, o_.device_idle_timeout_s, reject_, "too_many_devices",
+                       "device_evicted_idle"))
+    return nullptr;
   Device& d = devices_.emplace(id, Device(o_.yaw)).first->second;
   d.last_seen_ns = now_ns;
   return &d;

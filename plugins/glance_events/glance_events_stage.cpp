@@ -1,4 +1,5 @@
 #include "glance_events_stage.h"
+#include "util/idle_table.h"
 
 #include <algorithm>
 #include <cmath>
@@ -19,17 +20,9 @@ GlanceStage::User* GlanceStage::user(const std::string& id, int64_t now_ns) {
     it->second.last_seen_ns = now_ns;
     return &it->second;
   }
-  if (users_.size() >= o_.max_users) {
-    auto oldest = users_.begin();
-    for (auto u = users_.begin(); u != users_.end(); ++u)
-      if (u->second.last_seen_ns < oldest->second.last_seen_ns) oldest = u;
-    if (static_cast<double>(now_ns - oldest->second.last_seen_ns) * 1e-9 < o_.user_idle_timeout_s) {
-      reject_("too_many_users");
-      return nullptr;
-    }
-    users_.erase(oldest);
-    reject_("user_evicted_idle");
-  }
+  if (!util::make_room(users_, o_.max_users, now_ns, o_.user_idle_timeout_s, reject_, "too_many_users",
+                       "user_evicted_idle"))
+    return nullptr;
   User& u = users_.emplace(id, User(o_.history, o_.recent_events)).first->second;
   u.last_seen_ns = now_ns;
   return &u;

@@ -1,4 +1,5 @@
 #include "heading_stage.h"
+#include "util/idle_table.h"
 
 #include <cmath>
 
@@ -31,19 +32,9 @@ HeadingStage::Device* HeadingStage::device(const std::string& id, int64_t now_ns
     reject_("bad_device_id");
     return nullptr;
   }
-  if (devices_.size() >= options_.max_devices) {
-    // Make room from the longest-silent device, if it has been silent long
-    // enough; otherwise the table is genuinely full.
-    auto oldest = devices_.begin();
-    for (auto d = devices_.begin(); d != devices_.end(); ++d)
-      if (d->second.last_seen_ns < oldest->second.last_seen_ns) oldest = d;
-    if (static_cast<double>(now_ns - oldest->second.last_seen_ns) * 1e-9 < options_.device_idle_timeout_s) {
-      reject_("too_many_devices");
-      return nullptr;
-    }
-    devices_.erase(oldest);
-    reject_("device_evicted_idle");
-  }
+  if (!util::make_room(devices_, options_.max_devices, now_ns, options_.device_idle_timeout_s, reject_,
+                       "too_many_devices", "device_evicted_idle"))
+    return nullptr;
   Device& d = devices_.emplace(id, Device(options_.gravity)).first->second;
   d.last_seen_ns = now_ns;
   return &d;

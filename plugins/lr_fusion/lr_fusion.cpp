@@ -1,4 +1,5 @@
 #include "lr_fusion.h"
+#include "util/idle_table.h"
 
 #include "heading_math.h"
 #include "heading_stage.h"  // is_valid_device_id: one definition of a device id
@@ -38,17 +39,9 @@ LrFusion::User* LrFusion::user_for(const std::string& device_id, Side** side, in
   const std::string user_id = device_id.substr(0, slash);
   auto it = users_.find(user_id);
   if (it == users_.end()) {
-    if (users_.size() >= o_.max_users) {
-      auto oldest = users_.begin();
-      for (auto u = users_.begin(); u != users_.end(); ++u)
-        if (u->second.last_seen_ns < oldest->second.last_seen_ns) oldest = u;
-      if (static_cast<double>(now_ns - oldest->second.last_seen_ns) * 1e-9 < o_.user_idle_timeout_s) {
-        reject_("too_many_users");
-        return nullptr;
-      }
-      users_.erase(oldest);
-      reject_("user_evicted_idle");
-    }
+    if (!util::make_room(users_, o_.max_users, now_ns, o_.user_idle_timeout_s, reject_, "too_many_users",
+                         "user_evicted_idle"))
+      return nullptr;
     it = users_.emplace(user_id, User(o_.yaw)).first;
   }
   it->second.last_seen_ns = now_ns;

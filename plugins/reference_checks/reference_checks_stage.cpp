@@ -1,4 +1,5 @@
 #include "reference_checks_stage.h"
+#include "util/idle_table.h"
 
 #include "wmm/wmm.h"
 
@@ -193,17 +194,9 @@ ReferenceChecksStage::Device* ReferenceChecksStage::device(const std::string& id
     reject_("bad_device_id");
     return nullptr;
   }
-  if (devices_.size() >= o_.max_devices) {
-    auto oldest = devices_.begin();
-    for (auto d = devices_.begin(); d != devices_.end(); ++d)
-      if (d->second.last_seen_ns < oldest->second.last_seen_ns) oldest = d;
-    if (static_cast<double>(now_ns - oldest->second.last_seen_ns) * 1e-9 < o_.device_idle_timeout_s) {
-      reject_("too_many_devices");
-      return nullptr;
-    }
-    devices_.erase(oldest);
-    reject_("device_evicted_idle");
-  }
+  if (!util::make_room(devices_, o_.max_devices, now_ns, o_.device_idle_timeout_s, reject_, "too_many_devices",
+                       "device_evicted_idle"))
+    return nullptr;
   Device& d = devices_.emplace(id, Device(o_)).first->second;
   d.last_seen_ns = now_ns;
   return &d;
@@ -215,21 +208,11 @@ ReferenceChecksStage::User* ReferenceChecksStage::user(const std::string& id, in
     it->second.last_seen_ns = now_ns;
     return &it->second;
   }
-  if (users_.size() >= o_.max_users) {
-    // Only a user with nothing pending may make room: its state is just the
-    // memory of old candidate ids.
-    auto oldest = users_.end();
-    for (auto u = users_.begin(); u != users_.end(); ++u)
-      if (u->second.pending.empty() && (oldest == users_.end() || u->second.last_seen_ns < oldest->second.last_seen_ns))
-        oldest = u;
-    if (oldest == users_.end() ||
-        static_cast<double>(now_ns - oldest->second.last_seen_ns) * 1e-9 < o_.device_idle_timeout_s) {
-      reject_("too_many_users");
-      return nullptr;
-    }
-    users_.erase(oldest);
-    reject_("user_evicted_idle");
-  }
+  // Only a user with nothing pending may make room: its state is just the
+  // memory of old candidate ids.
+  if (!util::make_room(users_, o_.max_users, now_ns, o_.device_idle_timeout_s, reject_, "too_many_users",
+                       "user_evicted_idle", [](const User& u) { return u.pending.empty(); }))
+    return nullptr;
   User& u = users_[id];
   u.last_seen_ns = now_ns;
   return &u;

@@ -3,7 +3,7 @@
 # that glance_events shares, so the two detectors stay interchangeable.
 add_library(earmag_phone_window STATIC phone_window.cpp)
 target_include_directories(earmag_phone_window PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(earmag_phone_window PUBLIC earmag_sdk_headers earmag_msgs PRIVATE earmag_warnings)
+target_link_libraries(earmag_phone_window PUBLIC earmag_sdk_headers earmag_msgs earmag_util_headers PRIVATE earmag_warnings)
 set_target_properties(earmag_phone_window PROPERTIES CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON)
 
