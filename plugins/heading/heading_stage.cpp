@@ -142,34 +142,33 @@ std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64
     }
     d->mag_backwards_run = 0;
     d->last_mag_ns = s.sample_time_ns();
-    out.push_back(make_heading(*d, batch, s, now_ns));
-    gate_field(*d, s, out.back());
+    std::optional<TiltCompensated> tilt;
+    out.push_back(make_heading(*d, batch, s, now_ns, &tilt));
+    if (tilt) gate_field(*d, *tilt, out.back());
   }
   return out;
 }
 
-void HeadingStage::gate_field(Device& d, const msg::MagSample& s, msg::Heading& h) {
+void HeadingStage::gate_field(Device& d, const TiltCompensated& tilt, msg::Heading& h) {
   if (!h.valid() || !d.calibration || options_.field_anomaly_ut <= 0) return;
-  FieldCalibration cal;
-  cal.offset_ut = {d.calibration->offset_x_ut(), d.calibration->offset_y_ut(), d.calibration->offset_z_ut()};
-  cal.scale_ratio = d.calibration->scale_ratio();
-  const Eigen::Vector3d m = apply_calibration(Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()), cal);
-  const double b = m.norm();
-  const double v = m.dot(d.gravity.up().normalized());  // a valid heading had fresh gravity
-  const int64_t t = s.sample_time_ns();
+  const Eigen::Vector3d offset(d.calibration->offset_x_ut(), d.calibration->offset_y_ut(),
+                               d.calibration->offset_z_ut());
+  const double b = std::hypot(tilt.horizontal_ut, tilt.vertical_ut);
+  const double v = tilt.vertical_ut;
+  const int64_t t = h.sample_time_ns();
   // A refit that moved the offsets little keeps what was learnt (else a
   // refit published just as a magnet arrives would learn the magnet).
   if (d.field_ref_version != d.calibration->version() && d.field_ref_ns != INT64_MIN &&
-      (cal.offset_ut - d.field_ref_offset_ut).norm() < options_.field_anomaly_ut) {
+      (offset - d.field_ref_offset_ut).norm() < options_.field_anomaly_ut) {
     d.field_ref_version = d.calibration->version();
-    d.field_ref_offset_ut = cal.offset_ut;
+    d.field_ref_offset_ut = offset;
   }
   const bool relearn = d.anomaly_since_ns != INT64_MIN &&
                        static_cast<double>(t - d.anomaly_since_ns) * 1e-9 > options_.field_anomaly_relearn_s;
   if (d.field_ref_version != d.calibration->version() || d.field_ref_ns == INT64_MIN || relearn) {
     d.anomaly_since_ns = INT64_MIN;
     d.field_ref_version = d.calibration->version();
-    d.field_ref_offset_ut = cal.offset_ut;
+    d.field_ref_offset_ut = offset;
     d.field_ref_ut = b;
     d.vertical_ref_ut = v;
     d.field_ref_ns = t;
@@ -191,8 +190,8 @@ void HeadingStage::gate_field(Device& d, const msg::MagSample& s, msg::Heading& 
   d.field_ref_ns = t;
 }
 
-msg::Heading HeadingStage::make_heading(const Device& d, const msg::MagBatch& batch,
-                                        const msg::MagSample& s, int64_t now_ns) const {
+msg::Heading HeadingStage::make_heading(const Device& d, const msg::MagBatch& batch, const msg::MagSample& s,
+                                        int64_t now_ns, std::optional<TiltCompensated>* tilt) const {
   msg::Heading h;
   h.device_id(batch.device_id());
   const std::string device_id = batch.device_id().to_string();
@@ -225,6 +224,7 @@ msg::Heading HeadingStage::make_heading(const Device& d, const msg::MagBatch& ba
     h.invalid_reason(msg::HEADING_DEGENERATE_TILT);
     return h;
   }
+  if (tilt != nullptr) *tilt = tc;
   // A double just below 360 can round up to 360.0f; keep [0, 360).
   float heading = static_cast<float>(tc->heading_deg);
   if (heading >= 360.0f) heading = 0.0f;

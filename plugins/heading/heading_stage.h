@@ -96,11 +96,14 @@ class HeadingStage {
   // Accepts a batch's user id (filled from the device id when empty).
   bool user_matches(const std::string& device_id, const std::string& user_id);
   bool plausible_time(int64_t sample_ns, int64_t now_ns) const;
+  // tilt (when not null) receives the calibrated field's tilt-compensated
+  // parts, set whenever the heading has a value.
   msg::Heading make_heading(const Device& d, const msg::MagBatch& batch, const msg::MagSample& s,
-                            int64_t now_ns) const;
-  // Marks h invalid (HEADING_FIELD_ANOMALY) when its calibrated |B| is far
-  // from the recent value, and otherwise folds it into that value.
-  void gate_field(Device& d, const msg::MagSample& s, msg::Heading& h);
+                            int64_t now_ns, std::optional<TiltCompensated>* tilt) const;
+  // Marks h invalid (HEADING_FIELD_ANOMALY) when its calibrated |B| or
+  // vertical component (from tilt) is far from the recent value, and
+  // otherwise folds it into that value.
+  void gate_field(Device& d, const TiltCompensated& tilt, msg::Heading& h);
 
   StageOptions options_;
   Reject reject_;
