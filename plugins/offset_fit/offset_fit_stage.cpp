@@ -414,6 +414,7 @@ OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference
 
   const double latest = res.residuals_deg.back();
   const double offset_sigma = std::max(res.sigma(kOffsetX), res.sigma(kOffsetY));
+  double z_turn = 0;  // what an unknown z costs, computed only when z is held without a prior
   Failure failure = Failure::kNone;
   std::string why;
   if (narrow && !hold_phi) {
@@ -425,8 +426,8 @@ OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference
     failure = Failure::kNotObservable;
     why = fit::format("not observable: heading span %.1f < %.1f deg and no trusted field magnitude", spread,
                       o_.min_heading_spread_deg);
-  } else if (const double z_turn = unknown_z_turn_deg(refs, res, o_.unknown_z_sigma_ut);
-             !so.estimate_z && !committed && !(z_turn <= o_.unknown_z_max_turn_deg)) {
+  } else if (!so.estimate_z && !committed &&
+             !((z_turn = unknown_z_turn_deg(refs, res, o_.unknown_z_sigma_ut)) <= o_.unknown_z_max_turn_deg)) {
     // z held at 0 is a guess, not a prior: a tilted bud turns its heading by
     // the z offset's projection on the horizontal (10 deg for 20 uT at 10 deg
     // of roll where the horizontal field is 19 uT), which references at about
