@@ -17,6 +17,8 @@ target_link_libraries(earmag_msgs_catalog PUBLIC earmag_sdk_headers earmag_msgs_
   nlohmann_json::nlohmann_json PRIVATE earmag_warnings)
 
 add_library(earmag_dds STATIC
+  dds/capacity.cpp
+  dds/cdr_header.cpp
   dds/cdr_passthrough_type.cpp
   dds/dds_context.cpp
   dds/qos.cpp
@@ -32,8 +34,12 @@ target_link_libraries(earmag_config PUBLIC earmag_sdk_headers yaml-cpp PRIVATE e
 target_compile_definitions(earmag_config PRIVATE EARMAG_BUILD_PLUGIN_DIR="${EARMAG_PLUGIN_DIR}")
 
 add_library(earmag_host STATIC
+  host/capacity_gate.cpp
   host/diagnostics_message.cpp
   host/dds_transport.cpp
+  host/ingress_report.cpp
+  host/sequence_tracker.cpp
+  host/topic_ingress.cpp
   host/host.cpp
   host/plugin_instance.cpp
   host/plugin_library.cpp
@@ -43,6 +49,10 @@ add_library(earmag_host STATIC
 target_include_directories(earmag_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_host PUBLIC earmag_dds earmag_config spdlog::spdlog fmt::fmt
   Threads::Threads ${CMAKE_DL_LIBS} PRIVATE earmag_warnings)
+
+if(EARMAG_BUILD_TESTS)
+  earmag_add_gtest(NAME ingress_test SOURCES host/ingress_test.cpp LIBS earmag_host LABELS unit)
+endif()
 
 add_subdirectory(cli)
 

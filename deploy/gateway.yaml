@@ -16,6 +16,9 @@ host:
   domain_id: 0
   profile_file: profiles/udp_loopback.xml
   namespace: earmag
+  # What this gateway serves at once; every DDS endpoint is sized from it and a
+  # device past it is refused by name (docs/configuration.md, "Sizing host.capacity").
+  capacity: { devices: 1024, users: 512 }
 plugins:
   - plugin: unlock_events
   - plugin: reference_checks

@@ -27,10 +27,14 @@ earmag_add_gtest(NAME pipeline_cli_test SOURCES cli/pipeline_cli_test.cpp
 earmag_add_gtest(NAME sim_record_test SOURCES cli/sim_record_test.cpp
   LIBS earmag_mcap earmag_msgs_catalog earmag_util earmag_test_support LABELS "dds;process")
 
+earmag_add_gtest(NAME gateway_capacity_test SOURCES scale/gateway_capacity_test.cpp
+  LIBS earmag_mcap earmag_msgs earmag_sdk_headers earmag_util earmag_test_support nlohmann_json::nlohmann_json
+  LABELS "dds;process;scale")
+
 # The tests load the test plugins and run the earmag binary: build them first.
 add_subdirectory(interop)
 
 foreach(t config_errors_test plugin_loader_test lifecycle_test host_process_test cli_test sim_record_test
-    distributed_replay_test pipeline_cli_test)
+    distributed_replay_test pipeline_cli_test gateway_capacity_test)
   add_dependencies(${t} earmag_test_plugins earmag_all_plugins earmag)
 endforeach()

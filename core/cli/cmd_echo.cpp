@@ -91,6 +91,7 @@ int echo(const EchoOptions& o) {
     }
     if (wait_for_stop(0.05) != 0) break;
   }
+  report_dds_loss("earmag echo", **reader);
   reader->reset();
   if (malformed > 0) std::cerr << "earmag echo: " << malformed << " malformed samples skipped\n";
   if (rc == kExitNoData)

@@ -144,6 +144,7 @@ int record(const RecordOptions& o) {
     if (o.duration_s > 0 && std::chrono::duration<double>(now - start).count() >= o.duration_s) break;
   }
   // Close the readers first (no callback can run after), then write what they left.
+  for (const auto& r : readers) report_dds_loss("earmag record", *r);
   readers.clear();
   std::deque<Pending> rest;
   {

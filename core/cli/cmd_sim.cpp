@@ -14,6 +14,8 @@
 #include <chrono>
 #include <cstdio>
 #include <iostream>
+#include <algorithm>
+#include <algorithm>
 #include <map>
 #include <memory>
 #include <optional>
@@ -75,7 +77,11 @@ int simulate(SimCliOptions o) {
   std::unique_ptr<dds::DdsContext> ctx;
   std::map<std::string, std::unique_ptr<dds::DdsWriter>> writers;
   if (o.live) {
-    auto c = dds::DdsContext::create(o.dds.participant("earmag sim"));
+    // The writers hold one instance per simulated device and user.
+    DdsOptions sized = o.dds;
+    sized.capacity.devices = std::max<uint32_t>(sized.capacity.devices, 2 * o.sim.users);
+    sized.capacity.users = std::max<uint32_t>(sized.capacity.users, o.sim.users);
+    auto c = dds::DdsContext::create(sized.participant("earmag sim"));
     if (!c) {
       std::cerr << "earmag sim: " << c.error().message << "\n";
       return kExitDds;

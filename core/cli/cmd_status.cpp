@@ -4,6 +4,7 @@
 #include "cli/exit_codes.h"
 #include "cli/signals.h"
 #include "dds/typed_endpoints.h"
+#include "host/ingress_report.h"
 #include "msgs/message_json.h"
 
 #include <cstdio>
@@ -27,6 +28,26 @@ std::string reasons(const msg::Diagnostics& d) {
   return s.empty() ? "-" : s;
 }
 
+// What each host received per input topic, and everything lost on the way in.
+void print_ingress(const std::map<std::pair<std::string, std::string>, msg::IngressDiagnostics>& ingress) {
+  if (ingress.empty()) return;
+  std::printf("\n%-16s %-30s %7s %10s %10s %8s %9s %8s  %s\n", "HOST", "INPUT TOPIC", "READERS",
+              "RECEIVED", "DELIVERED", "LOST", "REFUSED", "ADMITTED", "LOSS");
+  for (const auto& [k, d] : ingress) {
+    const unsigned long long lost = d.dds_lost() + d.dds_rejected_instances() +
+                                    d.dds_rejected_samples() + d.dds_rejected_per_instance() +
+                                    d.missing_packets();
+    const std::string admitted =
+        d.capacity() > 0 ? std::to_string(d.admitted()) + "/" + std::to_string(d.capacity()) : "-";
+    const std::string what = host::describe_loss(d);
+    std::printf("%-16s %-30s %7u %10llu %10llu %8llu %9llu %8s  %s\n", k.first.c_str(),
+                k.second.c_str(), d.readers(), static_cast<unsigned long long>(d.received()),
+                static_cast<unsigned long long>(d.delivered()), lost,
+                static_cast<unsigned long long>(d.over_capacity()), admitted.c_str(),
+                what.empty() ? "none" : what.c_str());
+  }
+}
+
 int status(const StatusOptions& o) {
   auto ctx = dds::DdsContext::create(o.dds.participant("earmag status"));
   if (!ctx) {
@@ -35,6 +56,7 @@ int status(const StatusOptions& o) {
   }
   std::mutex m;
   std::map<std::pair<std::string, std::string>, msg::Diagnostics> latest;
+  std::map<std::pair<std::string, std::string>, msg::IngressDiagnostics> ingress;
   auto reader = dds::make_typed_reader<msg::Diagnostics>(
       **ctx, o.dds.topics().resolve("diagnostics"), [&](const msg::Diagnostics& d, int64_t) {
         std::lock_guard<std::mutex> lock(m);
@@ -44,13 +66,27 @@ int status(const StatusOptions& o) {
     std::cerr << "earmag status: " << reader.error().message << "\n";
     return kExitDds;
   }
+  auto ingress_reader = dds::make_typed_reader<msg::IngressDiagnostics>(
+      **ctx, o.dds.topics().resolve("diagnostics/ingress"),
+      [&](const msg::IngressDiagnostics& d, int64_t) {
+        std::lock_guard<std::mutex> lock(m);
+        ingress[{d.host_id().to_string(), d.topic().to_string()}] = d;
+      });
+  if (!ingress_reader) {
+    std::cerr << "earmag status: " << ingress_reader.error().message << "\n";
+    return kExitDds;
+  }
   const bool interrupted = wait_for_stop(o.wait_s) != 0;
+  report_dds_loss("earmag status", **reader);
   reader->reset();
+  ingress_reader->reset();
   std::lock_guard<std::mutex> lock(m);
   if (o.json) {
     nlohmann::json all = nlohmann::json::array();
     for (const auto& [k, d] : latest) all.push_back(msgs::to_json(d));
-    std::cout << all.dump(2) << "\n";
+    nlohmann::json topics = nlohmann::json::array();
+    for (const auto& [k, d] : ingress) topics.push_back(msgs::to_json(d));
+    std::cout << nlohmann::json{{"plugins", all}, {"ingress", topics}}.dump(2) << "\n";
   } else if (!latest.empty()) {
     std::printf("%-16s %-18s %-16s %-12s %10s %10s %8s %6s  %s\n", "HOST", "PLUGIN", "LIBRARY",
                 "STATE", "RECEIVED", "PUBLISHED", "DROPPED", "ERRORS", "REJECTED");
@@ -66,6 +102,7 @@ int status(const StatusOptions& o) {
       if (!d.last_error().to_string().empty())
         std::printf("%-16s   last error: %s\n", "", d.last_error().to_string().c_str());
     }
+    print_ingress(ingress);
   }
   if (latest.empty()) {
     if (!o.json)

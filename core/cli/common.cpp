@@ -4,6 +4,7 @@
 #include <fastdds/dds/log/StdoutErrConsumer.hpp>
 
 #include <filesystem>
+#include <iostream>
 
 #ifndef EARMAG_SOURCE_DEPLOY_DIR
 #define EARMAG_SOURCE_DEPLOY_DIR ""
@@ -18,6 +19,7 @@ dds::ParticipantOptions DdsOptions::participant(const std::string& name) const {
   p.profile_file = profile_file.empty() ? default_profile_file() : profile_file;
   p.profile_name = profile_name;
   p.participant_name = name;
+  p.capacity = capacity;
   return p;
 }
 
@@ -26,6 +28,12 @@ void add_dds_options(CLI::App& cmd, DdsOptions& o) {
   cmd.add_option("--profile", o.profile_file, "Fast DDS XML profile file (default: the UDP loopback profile)");
   cmd.add_option("--profile-name", o.profile_name, "participant profile inside the file")->capture_default_str();
   cmd.add_option("--namespace", o.topic_namespace, "topic namespace")->capture_default_str();
+  cmd.add_option("--capacity-devices", o.capacity.devices,
+                 "devices the DDS endpoints are sized for (as host.capacity.devices)")
+      ->check(CLI::Range(1, 100000))->capture_default_str();
+  cmd.add_option("--capacity-users", o.capacity.users,
+                 "users the DDS endpoints are sized for (as host.capacity.users)")
+      ->check(CLI::Range(1, 100000))->capture_default_str();
 }
 
 std::string deploy_dir() {
@@ -40,6 +48,15 @@ std::string deploy_dir() {
 
 std::string default_profile_file() {
   return (fs::path(deploy_dir()) / "profiles" / "udp_loopback.xml").string();
+}
+
+void report_dds_loss(const std::string& tool, const dds::DdsReader& reader) {
+  const auto l = reader.loss();
+  if (l.total() == 0) return;
+  std::cerr << tool << ": " << l.total() << " samples lost in DDS on " << reader.topic() << " ("
+            << l.lost << " lost, " << l.rejected_instances << " rejected at the instance limit, "
+            << l.rejected_samples << " at the sample limit, " << l.rejected_per_instance
+            << " at the per-instance limit; size with --capacity-devices/--capacity-users)\n";
 }
 
 void route_dds_log_to_stderr() {

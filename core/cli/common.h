@@ -17,6 +17,7 @@ struct DdsOptions {
   std::string profile_file;  // empty: default_profile_file()
   std::string profile_name = "earmag";
   std::string topic_namespace = "earmag";
+  dds::Capacity capacity;  // --capacity-devices/--capacity-users: what the tool's endpoints are sized for
 
   dds::ParticipantOptions participant(const std::string& name) const;
   dds::TopicNames topics() const { return dds::TopicNames(topic_namespace); }
@@ -29,6 +30,10 @@ void add_dds_options(CLI::App& cmd, DdsOptions& o);
 std::string default_profile_file();
 // The installed/source deploy directory holding profiles and configs.
 std::string deploy_dir();
+
+// Says on stderr what a tool's reader lost inside DDS, if anything
+// ("earmag echo: 12 samples lost in DDS on earmag/raw/mag (...)").
+void report_dds_loss(const std::string& tool, const dds::DdsReader& reader);
 
 // Sends Fast DDS's own log to stderr (stdout carries command output, e.g. JSON lines).
 void route_dds_log_to_stderr();

@@ -57,11 +57,41 @@ std::string default_instance_name(const std::string& plugin) {
   return n;
 }
 
+// host.capacity: { devices, users, diagnostics, idle_timeout_s }. Users
+// default to half the devices (two buds each) when only devices are given.
+Status parse_capacity(const YamlChecker& y, const YAML::Node& node, HostConfig& cfg) {
+  if (!node.IsMap()) return y.error_at(node, "host.capacity must be a map (devices, users, ...)");
+  if (auto s = y.only_keys(node, "host.capacity", {"devices", "users", "diagnostics", "idle_timeout_s"}); !s)
+    return s;
+  if (node["devices"]) {
+    auto v = y.int_value(node["devices"], "host.capacity.devices", 1, 100000);
+    if (!v) return v.error();
+    cfg.capacity.devices = static_cast<uint32_t>(*v);
+    cfg.capacity.users = std::max<uint32_t>(1, (cfg.capacity.devices + 1) / 2);
+  }
+  if (node["users"]) {
+    auto v = y.int_value(node["users"], "host.capacity.users", 1, 100000);
+    if (!v) return v.error();
+    cfg.capacity.users = static_cast<uint32_t>(*v);
+  }
+  if (node["diagnostics"]) {
+    auto v = y.int_value(node["diagnostics"], "host.capacity.diagnostics", 8, 100000);
+    if (!v) return v.error();
+    cfg.capacity.diagnostics = static_cast<uint32_t>(*v);
+  }
+  if (node["idle_timeout_s"]) {
+    auto v = y.double_value(node["idle_timeout_s"], "host.capacity.idle_timeout_s", 1.0, 86400.0 * 30);
+    if (!v) return v.error();
+    cfg.capacity_idle_timeout_s = *v;
+  }
+  return Status::Ok();
+}
+
 Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const std::string& base,
                           HostConfig& cfg) {
   if (auto s = y.only_keys(host, "host", {"id", "domain_id", "profile_file", "profile", "namespace",
                                             "diagnostics_period_s", "queue_capacity",
-                                            "plugin_path"});
+                                            "capacity", "plugin_path"});
       !s)
     return s;
   if (host["id"]) {
@@ -104,6 +134,9 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
     auto v = y.int_value(host["queue_capacity"], "host.queue_capacity", 16, 1 << 20);
     if (!v) return v.error();
     cfg.queue_capacity = static_cast<uint32_t>(*v);
+  }
+  if (host["capacity"]) {
+    if (Status st = parse_capacity(y, host["capacity"], cfg); !st) return st;
   }
   if (host["plugin_path"]) {
     auto v = y.string_list(host["plugin_path"], "host.plugin_path");

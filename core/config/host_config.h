@@ -12,6 +12,7 @@
 //     domain_id: 0
 //     profile_file: profiles/udp_loopback.xml   # relative to this file
 //     namespace: earmag
+//     capacity: { devices: 1024, users: 512 }
 //   plugins:
 //     - name: heading
 //       plugin: heading                         # or a path to a .so
@@ -19,6 +20,7 @@
 //       remap: { raw/mag: bridge/raw/mag }
 #pragma once
 
+#include "dds/capacity.h"
 #include "earmag/plugin_abi.h"
 #include "util/result.h"
 
@@ -51,6 +53,10 @@ struct HostConfig {
   std::string topic_namespace = "earmag";
   double diagnostics_period_s = 1.0;
   uint32_t queue_capacity = 4096;  // per plugin instance
+  // host.capacity: the devices and users this host serves at once; sizes every
+  // DDS endpoint (dds/capacity.h) and the host's admission (host/capacity_gate.h).
+  dds::Capacity capacity;
+  double capacity_idle_timeout_s = 600.0;  // a silent id's place goes to a newcomer after this
   std::vector<std::string> plugin_path;  // absolute directories searched for plugins
   std::vector<PluginConfig> plugins;
 };

@@ -66,7 +66,12 @@ class DdsReader::Listener : public fdds::DataReaderListener {
     owner_->lost_ += static_cast<uint64_t>(s.total_count_change);
   }
   void on_sample_rejected(fdds::DataReader*, const fdds::SampleRejectedStatus& s) override {
-    owner_->rejected_ += static_cast<uint64_t>(s.total_count_change);
+    const auto n = static_cast<uint64_t>(s.total_count_change);
+    switch (s.last_reason) {
+      case fdds::REJECTED_BY_INSTANCES_LIMIT: owner_->rejected_instances_ += n; break;
+      case fdds::REJECTED_BY_SAMPLES_PER_INSTANCE_LIMIT: owner_->rejected_per_instance_ += n; break;
+      default: owner_->rejected_samples_ += n; break;  // REJECTED_BY_SAMPLES_LIMIT
+    }
   }
 
  private:
@@ -85,6 +90,15 @@ Status DdsReader::enable() {
   if (reader_->enable() != ReturnCode::RETCODE_OK)
     return make_error("cannot enable DDS reader on '" + topic_ + "'");
   return Status::Ok();
+}
+
+DdsReader::Loss DdsReader::loss() const {
+  Loss l;
+  l.lost = lost_.load();
+  l.rejected_instances = rejected_instances_.load();
+  l.rejected_samples = rejected_samples_.load();
+  l.rejected_per_instance = rejected_per_instance_.load();
+  return l;
 }
 
 int DdsReader::matched_writers() const {
@@ -195,7 +209,8 @@ Result<std::unique_ptr<DdsWriter>> DdsContext::create_writer(const std::string& 
   std::lock_guard<std::mutex> lock(mutex_);
   auto t = topic_for(topic, type_name);
   if (!t) return t.error();
-  const auto qos = writer_qos(msgs::find_type(type_name)->qos, publisher_->get_default_datawriter_qos());
+  const auto qos = writer_qos(*msgs::find_type(type_name), options_.capacity,
+                              publisher_->get_default_datawriter_qos());
   fdds::DataWriter* w = publisher_->create_datawriter(*t, qos);
   if (w == nullptr) return make_error("cannot create DDS writer on '" + topic + "'");
   ++live_endpoints_;
@@ -210,7 +225,8 @@ Result<std::unique_ptr<DdsReader>> DdsContext::create_reader(const std::string& 
   auto t = topic_for(topic, type_name);
   if (!t) return t.error();
   std::unique_ptr<DdsReader> reader(new DdsReader(this, topic, std::move(callback)));
-  const auto qos = reader_qos(msgs::find_type(type_name)->qos, subscriber_->get_default_datareader_qos());
+  const auto qos = reader_qos(*msgs::find_type(type_name), options_.capacity,
+                              subscriber_->get_default_datareader_qos());
   fdds::StatusMask mask = fdds::StatusMask::data_available() << fdds::StatusMask::sample_lost()
                           << fdds::StatusMask::sample_rejected();
   reader->reader_ = subscriber_->create_datareader(*t, qos, reader->listener_.get(), mask);

@@ -16,6 +16,7 @@
 //   auto w = (*ctx)->create_writer("earmag/raw/mag", "earmag::msg::MagBatch");
 #pragma once
 
+#include "dds/capacity.h"
 #include "util/result.h"
 
 #include <atomic>
@@ -43,6 +44,7 @@ struct ParticipantOptions {
   std::string profile_file;          // Fast DDS XML profile file; required
   std::string profile_name = "earmag";  // participant profile inside the file
   std::string participant_name;      // shown by DDS tools; defaults to "earmag"
+  Capacity capacity;                 // sizes every endpoint's resource limits (dds/capacity.h)
 };
 
 class DdsContext;
@@ -87,9 +89,20 @@ class DdsReader {
   int matched_writers() const;
   // Starts delivery of a reader created disabled (idempotent).
   Status enable();
-  // Samples DDS reported lost (best-effort gaps) or rejected (resource limits).
+  // Samples DDS reported lost (SAMPLE_LOST: gaps, or samples it could not
+  // keep) or rejected (SAMPLE_REJECTED, by the resource limit that refused them).
+  struct Loss {
+    uint64_t lost = 0;
+    uint64_t rejected_instances = 0;     // REJECTED_BY_INSTANCES_LIMIT
+    uint64_t rejected_samples = 0;       // REJECTED_BY_SAMPLES_LIMIT
+    uint64_t rejected_per_instance = 0;  // REJECTED_BY_SAMPLES_PER_INSTANCE_LIMIT
+    uint64_t total() const { return lost + rejected_instances + rejected_samples + rejected_per_instance; }
+  };
+  Loss loss() const;
   uint64_t lost() const { return lost_.load(); }
-  uint64_t rejected() const { return rejected_.load(); }
+  uint64_t rejected() const {
+    return rejected_instances_.load() + rejected_samples_.load() + rejected_per_instance_.load();
+  }
   const std::string& topic() const { return topic_; }
 
  private:
@@ -102,7 +115,9 @@ class DdsReader {
   std::string topic_;
   Callback callback_;
   std::atomic<uint64_t> lost_{0};
-  std::atomic<uint64_t> rejected_{0};
+  std::atomic<uint64_t> rejected_instances_{0};
+  std::atomic<uint64_t> rejected_samples_{0};
+  std::atomic<uint64_t> rejected_per_instance_{0};
 };
 
 class DdsContext {
@@ -124,6 +139,7 @@ class DdsContext {
   // "domain 12, profile 'earmag' from /path/udp_loopback.xml"
   const std::string& description() const { return description_; }
   uint32_t domain_id() const { return options_.domain_id; }
+  const Capacity& capacity() const { return options_.capacity; }
 
  private:
   friend class DdsWriter;

@@ -1,13 +1,15 @@
 #include "dds/qos.h"
 
+#include <algorithm>
+
 namespace earmag::dds {
 namespace {
 
 using namespace eprosima::fastdds::dds;
 
 template <typename Qos>
-Qos apply(msgs::QosClass c, Qos q) {
-  switch (c) {
+Qos apply(const msgs::MessageType& type, const Capacity& capacity, Qos q) {
+  switch (type.qos) {
     case msgs::QosClass::kSensor:
       q.reliability().kind = BEST_EFFORT_RELIABILITY_QOS;
       q.durability().kind = VOLATILE_DURABILITY_QOS;
@@ -29,12 +31,25 @@ Qos apply(msgs::QosClass c, Qos q) {
       q.history().depth = 1;
       break;
   }
+  const int32_t instances = static_cast<int32_t>(instance_limit(capacity, type.key));
+  const int32_t depth = q.history().depth;
+  auto& limits = q.resource_limits();
+  limits.max_instances = instances;
+  limits.max_samples_per_instance = depth;
+  limits.max_samples = static_cast<int32_t>(
+      std::min<int64_t>(int64_t{instances} * depth, int64_t{1} << 30));
+  // Memory grows with the devices actually present, not with the limit.
+  limits.allocated_samples = std::min<int32_t>(limits.max_samples, 64);
   return q;
 }
 
 }  // namespace
 
-DataWriterQos writer_qos(msgs::QosClass c, DataWriterQos base) { return apply(c, std::move(base)); }
-DataReaderQos reader_qos(msgs::QosClass c, DataReaderQos base) { return apply(c, std::move(base)); }
+DataWriterQos writer_qos(const msgs::MessageType& type, const Capacity& capacity, DataWriterQos base) {
+  return apply(type, capacity, std::move(base));
+}
+DataReaderQos reader_qos(const msgs::MessageType& type, const Capacity& capacity, DataReaderQos base) {
+  return apply(type, capacity, std::move(base));
+}
 
 }  // namespace earmag::dds

@@ -1,6 +1,7 @@
 // QoS of each message class, in one place (docs/topics.md mirrors it).
 #pragma once
 
+#include "dds/capacity.h"
 #include "msgs/message_catalog.h"
 
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
@@ -14,9 +15,14 @@ namespace earmag::dds {
 constexpr int kSensorDepth = 32;
 constexpr int kReliableDepth = 256;
 
-eprosima::fastdds::dds::DataWriterQos writer_qos(msgs::QosClass c,
+// The QoS of an endpoint of `type`: its class's reliability, durability and
+// history, and resource limits sized for `capacity` (instances from
+// instance_limit, samples = instances x depth, so no instance starves another).
+eprosima::fastdds::dds::DataWriterQos writer_qos(const msgs::MessageType& type,
+                                                 const Capacity& capacity,
                                                  eprosima::fastdds::dds::DataWriterQos base);
-eprosima::fastdds::dds::DataReaderQos reader_qos(msgs::QosClass c,
+eprosima::fastdds::dds::DataReaderQos reader_qos(const msgs::MessageType& type,
+                                                 const Capacity& capacity,
                                                  eprosima::fastdds::dds::DataReaderQos base);
 
 }  // namespace earmag::dds

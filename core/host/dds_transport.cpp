@@ -1,7 +1,6 @@
 #include "host/dds_transport.h"
 
 namespace earmag::host {
-namespace {
 
 class Writer final : public TransportWriter {
  public:
@@ -12,17 +11,25 @@ class Writer final : public TransportWriter {
   std::unique_ptr<dds::DdsWriter> w_;
 };
 
-class Reader final : public TransportReader {
+// A plugin's input: one subscription to the topic's shared ingress.
+class IngressReader final : public TransportReader {
  public:
-  explicit Reader(std::unique_ptr<dds::DdsReader> r) : r_(std::move(r)) {}
-  uint64_t lost() const override { return r_->lost() + r_->rejected(); }
-  Status enable() override { return r_->enable(); }
+  IngressReader(DdsTransport* transport, TopicIngress* ingress, TopicIngress::SubscriptionId id)
+      : transport_(transport), ingress_(ingress), id_(id) {}
+  ~IngressReader() override { transport_->release(ingress_->topic(), id_); }
+  uint64_t lost() const override { return ingress_->lost(); }
+  Status enable() override { return ingress_->enable(id_); }
 
  private:
-  std::unique_ptr<dds::DdsReader> r_;
+  DdsTransport* transport_;
+  TopicIngress* ingress_;
+  TopicIngress::SubscriptionId id_;
 };
 
-}  // namespace
+DdsTransport::DdsTransport(dds::DdsContext& ctx, double idle_timeout_s)
+    : ctx_(ctx), gate_(ctx.capacity(), idle_timeout_s) {}
+
+DdsTransport::~DdsTransport() = default;
 
 Result<std::unique_ptr<TransportWriter>> DdsTransport::open_writer(const std::string& topic,
                                                                    const std::string& type_name) {
@@ -34,11 +41,37 @@ Result<std::unique_ptr<TransportWriter>> DdsTransport::open_writer(const std::st
 Result<std::unique_ptr<TransportReader>> DdsTransport::open_reader(const std::string& topic,
                                                                    const std::string& type_name,
                                                                    Delivery delivery) {
-  auto r = ctx_.create_reader(topic, type_name, [d = std::move(delivery)](const dds::DdsReader::Sample& s) {
-    d(s.cdr, s.source_time_ns);
-  }, /*enabled=*/false);
-  if (!r) return r.error();
-  return std::unique_ptr<TransportReader>(new Reader(std::move(*r)));
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = ingress_.find(topic);
+  if (it == ingress_.end()) {
+    auto in = TopicIngress::open(ctx_, topic, type_name, &gate_);
+    if (!in) return in.error();
+    it = ingress_.emplace(topic, std::move(*in)).first;
+  } else if (it->second->type_name() != type_name) {
+    return make_error("topic '" + topic + "' already carries " + it->second->type_name() +
+                      ", not " + type_name);
+  }
+  const auto id = it->second->subscribe(std::move(delivery));
+  return std::unique_ptr<TransportReader>(new IngressReader(this, it->second.get(), id));
+}
+
+void DdsTransport::release(const std::string& topic, TopicIngress::SubscriptionId id) {
+  std::unique_ptr<TopicIngress> last;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = ingress_.find(topic);
+    if (it == ingress_.end() || !it->second->unsubscribe(id)) return;
+    last = std::move(it->second);
+    ingress_.erase(it);
+  }
+  // Deleted outside the lock: it waits for a running DDS callback.
+}
+
+std::vector<msg::IngressDiagnostics> DdsTransport::ingress(const std::string& host_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<msg::IngressDiagnostics> all;
+  for (const auto& [topic, in] : ingress_) all.push_back(in->snapshot(host_id));
+  return all;
 }
 
 }  // namespace earmag::host

@@ -1,6 +1,7 @@
 #include "host/host.h"
 
 #include "host/diagnostics_message.h"
+#include "host/ingress_report.h"
 
 #include <spdlog/spdlog.h>
 
@@ -35,14 +36,16 @@ Status Host::start() {
   opts.profile_file = config_.profile_file;
   opts.profile_name = config_.profile_name;
   opts.participant_name = "earmag host " + config_.host_id;
+  opts.capacity = config_.capacity;
   auto ctx = dds::DdsContext::create(opts);
   if (!ctx) {
     failure_ = StartFailure::kDds;
     return ctx.error();
   }
   dds_ = std::move(*ctx);
-  spdlog::info("host '{}': DDS participant on {}", config_.host_id, dds_->description());
-  dds_transport_ = std::make_unique<DdsTransport>(*dds_);
+  spdlog::info("host '{}': DDS participant on {}; capacity {} devices, {} users", config_.host_id,
+               dds_->description(), config_.capacity.devices, config_.capacity.users);
+  dds_transport_ = std::make_unique<DdsTransport>(*dds_, config_.capacity_idle_timeout_s);
   live_timers_ = std::make_unique<LiveTimerService>(system_clock_);
   HostRuntime runtime;
   runtime.transport = dds_transport_.get();
@@ -72,6 +75,16 @@ Status Host::start_plugins(const HostRuntime& runtime) {
     return diag.error();
   }
   diagnostics_ = std::move(*diag);
+  if (dds_transport_) {
+    auto ingress = runtime.transport->open_writer(names.resolve("diagnostics/ingress"),
+                                                  "earmag::msg::IngressDiagnostics");
+    if (!ingress) {
+      failure_ = StartFailure::kDds;
+      stop();
+      return ingress.error();
+    }
+    ingress_diagnostics_ = std::move(*ingress);
+  }
 
   HostServices services;
   services.transport = runtime.transport;
@@ -117,11 +130,52 @@ void Host::publish_diagnostics() {
     if (Status s = diagnostics_->write(cdr.data(), cdr.size()); !s)
       spdlog::warn("diagnostics: {}", s.message());
   }
+  publish_ingress_diagnostics();
+}
+
+void Host::publish_ingress_diagnostics() {
+  if (!ingress_diagnostics_ || !dds_transport_) return;
+  const int64_t now = clock_->now_ns();
+  std::vector<uint8_t> cdr;
+  for (msg::IngressDiagnostics& d : dds_transport_->ingress(config_.host_id)) {
+    d.sample_time_ns(now);
+    d.receive_time_ns(now);
+    sdk::cdr_encode(d, cdr);
+    if (Status s = ingress_diagnostics_->write(cdr.data(), cdr.size()); !s)
+      spdlog::warn("diagnostics/ingress: {}", s.message());
+  }
+}
+
+void Host::report_loss() const {
+  std::vector<std::string> lines;
+  if (dds_transport_) {
+    for (const auto& d : dds_transport_->ingress(config_.host_id)) {
+      const std::string what = describe_loss(d);
+      if (!what.empty()) lines.push_back(d.topic().to_string() + ": " + what);
+    }
+  }
+  for (const auto& inst : instances_) {
+    const InstanceSnapshot s = inst->snapshot();
+    if (s.dropped > 0)
+      lines.push_back("plugin '" + inst->name() + "': " + std::to_string(s.dropped) +
+                      " inputs dropped (queue full, inactive or in error)");
+  }
+  if (lines.empty()) {
+    spdlog::info("host '{}': no data lost", config_.host_id);
+    return;
+  }
+  spdlog::warn("host '{}': data was lost during this run:", config_.host_id);
+  for (const auto& l : lines) spdlog::warn("  {}", l);
 }
 
 void Host::stop() {
   if (stopped_) return;
   stopped_ = true;
+  // Before the endpoints close (each topic's ingress goes with its last reader).
+  if (!instances_.empty()) {
+    publish_ingress_diagnostics();
+    report_loss();
+  }
   // 1. Plugins stop producing (deactivate, cleanup) and their endpoints close.
   for (auto it = instances_.rbegin(); it != instances_.rend(); ++it) (*it)->shutdown();
   if (timers_ != nullptr) timers_->stop();
@@ -129,6 +183,7 @@ void Host::stop() {
   publish_diagnostics();
   // 2. Every remaining DDS entity, then the participant.
   diagnostics_.reset();
+  ingress_diagnostics_.reset();
   dds_transport_.reset();
   live_timers_.reset();
   dds_.reset();

@@ -61,7 +61,10 @@ class Host {
   // Brings every plugin to ACTIVE on the given runtime (no DDS).
   Status start_with(const HostRuntime& runtime);
   StartFailure failure() const { return failure_; }
+  // Every plugin's Diagnostics and, live, every input topic's IngressDiagnostics.
   void publish_diagnostics();
+  // Logs what was lost so far (DDS, capacity, packet gaps, plugin queues), or that nothing was.
+  void report_loss() const;
   void stop();
 
   const config::HostConfig& config() const { return config_; }
@@ -74,6 +77,7 @@ class Host {
   };
   explicit Host(config::HostConfig config) : config_(std::move(config)) {}
   Status start_plugins(const HostRuntime& runtime);
+  void publish_ingress_diagnostics();
 
   config::HostConfig config_;
   std::vector<Prepared> prepared_;  // parallel to config_.plugins
@@ -88,6 +92,7 @@ class Host {
   std::unique_ptr<TimerService> live_timers_;
   TimerService* timers_ = nullptr;
   std::unique_ptr<TransportWriter> diagnostics_;
+  std::unique_ptr<TransportWriter> ingress_diagnostics_;
   std::vector<std::unique_ptr<PluginInstance>> instances_;
   bool stopped_ = false;
 };

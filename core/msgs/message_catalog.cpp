@@ -45,6 +45,7 @@ const std::vector<MessageType>& all_types() {
       EARMAG_TYPE(FusedHeading, "heading", QosClass::kSensor, "user_id"),
       EARMAG_TYPE(GroundTruth, "truth", QosClass::kSensor, "entity_id"),
       EARMAG_TYPE(Diagnostics, "diagnostics", QosClass::kReliable, "host_id, plugin"),
+      EARMAG_TYPE(IngressDiagnostics, "diagnostics", QosClass::kReliable, "host_id, topic"),
   };
   return types;
 }
@@ -69,6 +70,7 @@ const std::vector<StandardTopic>& standard_topics() {
       {"heading/fused", "earmag::msg::FusedHeading", "lr_fusion", "applications"},
       {"truth", "earmag::msg::GroundTruth", "simulator, importer", "eval, demo"},
       {"diagnostics", "earmag::msg::Diagnostics", "every host", "earmag status, monitoring"},
+      {"diagnostics/ingress", "earmag::msg::IngressDiagnostics", "every host", "earmag status, monitoring"},
   };
   return topics;
 }

@@ -185,4 +185,24 @@ nlohmann::json to_json(const msg::Diagnostics& m) {
           {"uptime_ms", m.uptime_ms()}};
 }
 
+nlohmann::json to_json(const msg::IngressDiagnostics& m) {
+  nlohmann::json refused = nlohmann::json::array();
+  for (const auto& id : m.refused()) refused.push_back(id.to_string());
+  nlohmann::json worst = nlohmann::json::array();
+  for (const auto& w : m.worst())
+    worst.push_back({{"id", w.id().to_string()}, {"missing_packets", w.missing_packets()},
+                     {"reordered_packets", w.reordered_packets()}});
+  return {{"host_id", str(m.host_id())}, {"topic", m.topic().to_string()},
+          {"sample_time_ns", m.sample_time_ns()}, {"receive_time_ns", m.receive_time_ns()},
+          {"type_name", m.type_name().to_string()}, {"readers", m.readers()},
+          {"received", m.received()}, {"delivered", m.delivered()}, {"dds_lost", m.dds_lost()},
+          {"dds_rejected_instances", m.dds_rejected_instances()},
+          {"dds_rejected_samples", m.dds_rejected_samples()},
+          {"dds_rejected_per_instance", m.dds_rejected_per_instance()},
+          {"over_capacity", m.over_capacity()}, {"missing_packets", m.missing_packets()},
+          {"reordered_packets", m.reordered_packets()}, {"sequence_resets", m.sequence_resets()},
+          {"capacity", m.capacity()}, {"admitted", m.admitted()}, {"refused", refused},
+          {"worst", worst}};
+}
+
 }  // namespace earmag::msgs

@@ -23,6 +23,7 @@ nlohmann::json to_json(const msg::Heading& m);
 nlohmann::json to_json(const msg::FusedHeading& m);
 nlohmann::json to_json(const msg::GroundTruth& m);
 nlohmann::json to_json(const msg::Diagnostics& m);
+nlohmann::json to_json(const msg::IngressDiagnostics& m);
 
 const char* name_of(msg::RejectReason v);
 const char* name_of(msg::PhoneEventKind v);

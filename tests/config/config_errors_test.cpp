@@ -70,7 +70,11 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"plugin_not_earmag.yaml", ":4: plugin 'not_a_plugin': "},
         BadCase{"remap_unknown_topic.yaml", ":6: plugin 'heading' (heading) has no topic 'raw/mgg' to remap (its topics: raw/mag, "},
         BadCase{"remap_bad_target.yaml", ":6: remap target '/' is not a topic name"},
-        BadCase{"param_key_not_scalar.yaml", ":6: parameter name must be a string"}),
+        BadCase{"param_key_not_scalar.yaml", ":6: parameter name must be a string"},
+        BadCase{"capacity_not_a_map.yaml", ":3: host.capacity must be a map (devices, users, ...)"},
+        BadCase{"capacity_unknown_key.yaml", ":4: unknown key 'device' in host.capacity (allowed: devices, users, diagnostics, idle_timeout_s)"},
+        BadCase{"capacity_out_of_range.yaml", ":4: host.capacity.devices = 0 is out of range [1, 100000]"},
+        BadCase{"capacity_not_integer.yaml", ":5: host.capacity.users must be an integer, got 'many'"}),
     [](const ::testing::TestParamInfo<BadCase>& param_info) {
       std::string n = param_info.param.file;
       return n.substr(0, n.find('.'));
@@ -90,7 +94,7 @@ TEST(BadConfigDetail, EveryBadFileHasACase) {
   size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(test::source_dir() + "/tests/config/bad"))
     files += e.path().extension() == ".yaml";
-  EXPECT_EQ(files, 28u);
+  EXPECT_EQ(files, 32u);
 }
 
 TEST(GoodConfig, EveryKeyIsRead) {
@@ -102,6 +106,10 @@ TEST(GoodConfig, EveryKeyIsRead) {
   EXPECT_EQ(cfg->topic_namespace, "site-a");
   EXPECT_DOUBLE_EQ(cfg->diagnostics_period_s, 0.5);
   EXPECT_EQ(cfg->queue_capacity, 128u);
+  EXPECT_EQ(cfg->capacity.devices, 300u);
+  EXPECT_EQ(cfg->capacity.users, 120u);
+  EXPECT_EQ(cfg->capacity.diagnostics, 64u);
+  EXPECT_DOUBLE_EQ(cfg->capacity_idle_timeout_s, 90.0);
   ASSERT_EQ(cfg->plugin_path.size(), 1u);
   EXPECT_EQ(cfg->plugin_path[0], test::source_dir() + "/tests/plugins");
   ASSERT_EQ(cfg->plugins.size(), 1u);
@@ -109,7 +117,7 @@ TEST(GoodConfig, EveryKeyIsRead) {
   EXPECT_EQ(p.name, "heading-left");
   EXPECT_EQ(p.library_path, test::plugin_dir() + "/libearmag_heading.so");
   EXPECT_EQ(p.remaps.at("raw/mag"), "bridge/raw/mag");
-  EXPECT_EQ(p.where, test::source_dir() + "/tests/config/good/full.yaml:12");
+  EXPECT_EQ(p.where, test::source_dir() + "/tests/config/good/full.yaml:13");
 
   auto lib = host::PluginLibrary::open(p.library_path);
   ASSERT_TRUE(lib) << lib.error().message;
@@ -135,6 +143,18 @@ TEST(ConfigText, DefaultsApply) {
   EXPECT_EQ(cfg->profile_name, "earmag");
   EXPECT_FALSE(cfg->host_id.empty());
   EXPECT_EQ(cfg->plugins.at(0).name, "heading");
+  EXPECT_EQ(cfg->capacity.devices, 1024u);
+  EXPECT_EQ(cfg->capacity.users, 512u);
+}
+
+TEST(ConfigText, CapacityDevicesAloneGivesTwoBudsPerUser) {
+  test::TempDir dir;
+  const std::string path = dir.write("c.yaml", "host:\n  profile_file: " + test::loopback_profile() +
+                                                   "\n  capacity: { devices: 401 }\nplugins:\n  - plugin: heading\n");
+  auto cfg = config::load_host_config(path);
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  EXPECT_EQ(cfg->capacity.devices, 401u);
+  EXPECT_EQ(cfg->capacity.users, 201u);
 }
 
 TEST(ConfigText, MissingFileNamed) {

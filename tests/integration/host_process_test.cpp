@@ -81,7 +81,8 @@ class HostProcess : public ::testing::Test {
     ASSERT_TRUE(test::wait_until(
         [&] {
           if (!host_->running()) return true;  // fail now, with the host's message
-          return mag_->raw().matched_readers() >= 2 && imu_->raw().matched_readers() >= 1 &&
+          // One DDS reader per topic per host, fanned out to heading and probe.
+          return mag_->raw().matched_readers() >= 1 && imu_->raw().matched_readers() >= 1 &&
                  cal_->raw().matched_readers() >= 1 && headings_->matched_writers() >= 1;
         },
         30) && host_->running())

@@ -681,6 +681,44 @@ msg::Diagnostics empty_diagnostics() {
   return m;
 }
 
+msg::IngressDiagnostics full_ingress() {
+  msg::IngressDiagnostics m;
+  m.host_id("gateway-ü");
+  m.topic(full(128, 't'));  // string<128>
+  m.sample_time_ns(1'767'225'620'000'000'000LL);
+  m.receive_time_ns(-5);
+  m.type_name("earmag::msg::MagBatch");
+  m.readers(3);
+  m.received(kU64Max);
+  m.delivered(kTwo53Plus1);
+  m.dds_lost(1);
+  m.dds_rejected_instances(2);
+  m.dds_rejected_samples(3);
+  m.dds_rejected_per_instance(1ull << 63);
+  m.over_capacity(5);
+  m.missing_packets(6);
+  m.reordered_packets(7);
+  m.sequence_resets(8);
+  m.capacity(0xffffffffu);
+  m.admitted(1024);
+  for (int i = 0; i < 16; ++i) {  // both bounds
+    m.refused().push_back(msg::Id("u" + std::to_string(i) + "/left"));
+    msg::IdLoss l;
+    l.id(i == 0 ? full(64, 'd') : "u" + std::to_string(i) + "/right");
+    l.missing_packets(static_cast<std::uint64_t>(i) * 1'000'000'000'000'007ull);
+    l.reordered_packets(static_cast<std::uint64_t>(i));
+    m.worst().push_back(l);
+  }
+  return m;
+}
+
+msg::IngressDiagnostics empty_ingress() {
+  msg::IngressDiagnostics m;
+  m.host_id(full(64, 'h'));
+  m.topic("");
+  return m;
+}
+
 TEST(RecordingNpmInterop, EveryTypeDecodesFieldForField) {
   if (!on_path("node") || !on_path("npm")) GTEST_SKIP() << "node and npm are not both on PATH";
   const std::string prefix = npm_prefix();
@@ -714,6 +752,8 @@ TEST(RecordingNpmInterop, EveryTypeDecodesFieldForField) {
   rec.add("truth", ground_truth());
   rec.add("diagnostics", full_diagnostics());
   rec.add("diagnostics", empty_diagnostics());
+  rec.add("diagnostics/ingress", full_ingress());
+  rec.add("diagnostics/ingress", empty_ingress());
   rec.close();
   ASSERT_FALSE(::testing::Test::HasFailure());
 

@@ -7,6 +7,7 @@ host:
   namespace: site-a
   diagnostics_period_s: 0.5
   queue_capacity: 128
+  capacity: { devices: 300, users: 120, diagnostics: 64, idle_timeout_s: 90 }
   plugin_path: [ ../../plugins ]
 plugins:
   - name: heading-left

@@ -43,6 +43,7 @@ EARMAG_MSG_TRAIT(Heading);
 EARMAG_MSG_TRAIT(FusedHeading);
 EARMAG_MSG_TRAIT(GroundTruth);
 EARMAG_MSG_TRAIT(Diagnostics);
+EARMAG_MSG_TRAIT(IngressDiagnostics);
 #undef EARMAG_MSG_TRAIT
 
 // Sequence bounds of the IDL, which the generated code does not enforce on
@@ -50,6 +51,9 @@ EARMAG_MSG_TRAIT(Diagnostics);
 inline bool within_sequence_bounds(const msg::MagBatch& m) { return m.samples().size() <= 32; }
 inline bool within_sequence_bounds(const msg::ImuBatch& m) { return m.samples().size() <= 32; }
 inline bool within_sequence_bounds(const msg::Diagnostics& m) { return m.rejected().size() <= 32; }
+inline bool within_sequence_bounds(const msg::IngressDiagnostics& m) {
+  return m.refused().size() <= 16 && m.worst().size() <= 16;
+}
 template <typename T>
 bool within_sequence_bounds(const T&) { return true; }
 

@@ -1,0 +1,6 @@
+host:
+  profile_file: ../../../deploy/profiles/udp_loopback.xml
+  capacity:
+    device: 200
+plugins:
+  - plugin: heading
