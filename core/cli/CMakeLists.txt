@@ -1,5 +1,5 @@
 # The earmag command-line tool.
-add_library(earmag_util STATIC ../util/subprocess.cpp)
+add_library(earmag_util STATIC ../util/subprocess.cpp ../util/process_usage.cpp)
 target_include_directories(earmag_util PUBLIC ${PROJECT_SOURCE_DIR}/core)
 target_link_libraries(earmag_util PRIVATE earmag_warnings)
 
@@ -23,6 +23,8 @@ add_executable(earmag
   replay_lockstep.cpp
   cmd_eval.cpp
   cmd_import.cpp
+  cmd_bench.cpp
+  burst_latency.cpp
   sim_plot.cpp
   demo_pipeline.cpp)
 target_link_libraries(earmag PRIVATE earmag_host earmag_wmm earmag_util earmag_demo_world

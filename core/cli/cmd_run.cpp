@@ -8,11 +8,13 @@
 
 #include <pthread.h>
 
+#include <algorithm>
 #include <chrono>
 #include <condition_variable>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <mutex>
 #include <thread>
 #include <iostream>
@@ -25,6 +27,9 @@ struct RunOptions {
   double duration_s = 0;
   std::string host_id;
   int domain_id = -1;
+  std::string profile_file;  // overrides host.profile_file
+  uint32_t capacity_devices = 0;  // 0: the config's host.capacity
+  uint32_t capacity_users = 0;
 };
 
 // Takes SIGINT/SIGTERM on its own thread for the whole run, so a signal that
@@ -105,6 +110,12 @@ int run(const RunOptions& o) {
     cfg->host_id = o.host_id;
   }
   if (o.domain_id >= 0) cfg->domain_id = static_cast<uint32_t>(o.domain_id);
+  if (!o.profile_file.empty()) cfg->profile_file = std::filesystem::absolute(o.profile_file).string();
+  if (o.capacity_devices > 0) {
+    cfg->capacity.devices = o.capacity_devices;
+    cfg->capacity.users = std::max<uint32_t>(1, (o.capacity_devices + 1) / 2);
+  }
+  if (o.capacity_users > 0) cfg->capacity.users = o.capacity_users;
   auto failure = host::StartFailure::kNone;
   auto host = host::Host::prepare(*cfg, &failure);
   if (!host) {
@@ -149,6 +160,13 @@ void add_run_command(CLI::App& app, int* exit_code) {
   cmd->add_option("--host-id", opts->host_id, "override host.id from the config");
   cmd->add_option("--domain", opts->domain_id, "override host.domain_id from the config")
       ->check(CLI::Range(0, 232));
+  cmd->add_option("--profile", opts->profile_file, "override host.profile_file (a Fast DDS XML profile file)")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--capacity-devices", opts->capacity_devices,
+                  "override host.capacity.devices (users follow at half unless given)")
+      ->check(CLI::Range(1, 100000));
+  cmd->add_option("--capacity-users", opts->capacity_users, "override host.capacity.users")
+      ->check(CLI::Range(1, 100000));
   cmd->callback([opts, exit_code] { *exit_code = run(*opts); });
 }
 

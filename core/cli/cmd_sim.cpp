@@ -54,11 +54,8 @@ int simulate(SimCliOptions o) {
     std::cerr << "earmag sim: nothing to do: give --out FILE, --live and/or --plot FILE.svg\n";
     return kExitUsage;
   }
-  // Live data must carry live times: every stage checks sample times against
-  // its clock. Recordings keep the fixed epoch, which makes them reproducible.
-  if (o.live)
-    o.sim.start_time_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                              std::chrono::system_clock::now().time_since_epoch()).count();
+  // Checked before any file or DDS entity exists; live, the simulator is made
+  // again once the readers are there (below).
   auto simulator = sim::Simulator::create(*scenario, o.sim);
   if (!simulator) {
     std::cerr << "earmag sim: " << simulator.error().message << "\n";
@@ -108,12 +105,26 @@ int simulate(SimCliOptions o) {
     }
   }
 
+  // Live data must carry live times: every stage checks sample times against
+  // its clock, and latency is measured from them (earmag bench gateway). So the
+  // clock starts now, after the wait for readers, not before it. Recordings
+  // keep the fixed epoch, which makes them reproducible.
+  if (o.live) {
+    o.sim.start_time_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                              std::chrono::system_clock::now().time_since_epoch()).count();
+    simulator = sim::Simulator::create(*scenario, o.sim);
+    if (!simulator) {
+      std::cerr << "earmag sim: " << simulator.error().message << "\n";
+      return kExitUsage;
+    }
+  }
   const auto wall_start = Clock::now();
   auto next_progress = wall_start + std::chrono::seconds(1);
   std::optional<SimPlot> plot;
   if (!o.plot.empty()) plot.emplace(o.plot_device, o.plot_seconds);
   sim::OutMessage m;
-  int64_t t0 = -1;
+  // Live, each message goes out when its log time (the bridge's receive time) comes.
+  int64_t t0 = o.live ? o.sim.start_time_ns : -1;
   uint64_t count = 0;
   bool interrupted = false;
   while (simulator->next(&m)) {
