@@ -37,6 +37,7 @@ add_library(earmag_host STATIC
   host/capacity_gate.cpp
   host/diagnostics_message.cpp
   host/dds_transport.cpp
+  host/executor.cpp
   host/ingress_report.cpp
   host/sequence_tracker.cpp
   host/topic_ingress.cpp
@@ -52,6 +53,7 @@ target_link_libraries(earmag_host PUBLIC earmag_dds earmag_config spdlog::spdlog
 
 if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME ingress_test SOURCES host/ingress_test.cpp LIBS earmag_host LABELS unit)
+  earmag_add_gtest(NAME executor_test SOURCES host/executor_test.cpp LIBS earmag_host LABELS unit)
 endif()
 
 add_subdirectory(cli)

@@ -156,6 +156,7 @@ struct PhaseResult {
   double wall_s = 0;  // while the simulator published
   std::map<std::string, ProcessFigures> processes;  // "bare", "null_sink", "pipeline"
   std::vector<double> heading_ms, fused_ms;
+  std::vector<double> produced_ms;  // publication -> the heading stage's output (its receive_time_ns)
   std::string host_loss;  // the host's own stop summary
 };
 
@@ -346,13 +347,15 @@ Result<PhaseResult> Bench::pipeline(const std::string& scenario_file) {
   auto ctx = dds::DdsContext::create(bench_dds(ns).participant("earmag bench"));
   if (!ctx) return ctx.error();
   std::mutex m;
-  BurstLatency heading, fused;
+  BurstLatency heading, fused, produced;  // produced: to the heading stage's own clock
   const dds::TopicNames names(ns);
   auto hr = dds::make_typed_reader<msg::Heading>(**ctx, names.resolve("heading"),
                                                  [&](const msg::Heading& h, int64_t) {
                                                    const int64_t now = wall_ns();
                                                    std::lock_guard<std::mutex> lock(m);
                                                    heading.on_output(h.device_id().to_string(), h.sample_time_ns(), now);
+                                                   produced.on_output(h.device_id().to_string(), h.sample_time_ns(),
+                                                                      h.receive_time_ns());
                                                  });
   auto fr = dds::make_typed_reader<msg::FusedHeading>(**ctx, names.resolve("heading/fused"),
                                                       [&](const msg::FusedHeading& f, int64_t) {
@@ -381,6 +384,8 @@ Result<PhaseResult> Bench::pipeline(const std::string& scenario_file) {
     std::lock_guard<std::mutex> lock(m);
     heading.finish();
     fused.finish();
+    produced.finish();
+    r.produced_ms = produced.latencies_ms();
     r.heading_ms = heading.latencies_ms();
     r.fused_ms = fused.latencies_ms();
   }
@@ -412,7 +417,9 @@ void Bench::print(const std::map<std::string, uint64_t>& sent, const PhaseResult
             {"scenario", o_.scenario}, {"profile", fs::path(profile()).filename().string()},
             {"input_messages_sent", inputs_sent},
             {"input_messages_per_s", static_cast<double>(inputs_sent) / b.wall_s},
-            {"latency_ms", {{"heading", {{"p50", nearest_rank(b.heading_ms, 0.5)},
+            {"latency_ms", {{"heading_stage", {{"p50", nearest_rank(b.produced_ms, 0.5)},
+                                               {"p99", nearest_rank(b.produced_ms, 0.99)}}},
+                            {"heading", {{"p50", nearest_rank(b.heading_ms, 0.5)},
                                          {"p99", nearest_rank(b.heading_ms, 0.99)},
                                          {"bursts", b.heading_ms.size()}}},
                             {"fused", {{"p50", nearest_rank(b.fused_ms, 0.5)},
@@ -452,6 +459,8 @@ void Bench::print(const std::map<std::string, uint64_t>& sent, const PhaseResult
                 static_cast<unsigned long long>(get(pipe)));
   }
   std::printf("\n  latency, batch published -> output at an application (ms):\n");
+  std::printf("    heading stage  p50 %6.2f  p99 %6.2f  (published by the stage, by its clock)\n",
+              nearest_rank(b.produced_ms, 0.5), nearest_rank(b.produced_ms, 0.99));
   std::printf("    heading        p50 %6.2f  p99 %6.2f  (%zu batches)\n", nearest_rank(b.heading_ms, 0.5),
               nearest_rank(b.heading_ms, 0.99), b.heading_ms.size());
   std::printf("    heading/fused  p50 %6.2f  p99 %6.2f  (%zu batches)\n", nearest_rank(b.fused_ms, 0.5),

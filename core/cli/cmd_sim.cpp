@@ -118,7 +118,13 @@ int simulate(SimCliOptions o) {
       return kExitUsage;
     }
   }
-  const auto wall_start = Clock::now();
+  // Live, the pacing clock is anchored at start_time_ns itself, so building
+  // the simulator (milliseconds for many users) does not delay every message.
+  auto wall_start = Clock::now();
+  if (o.live)
+    wall_start -= std::chrono::nanoseconds(
+        std::chrono::duration_cast<std::chrono::nanoseconds>(
+            std::chrono::system_clock::now().time_since_epoch()).count() - o.sim.start_time_ns);
   auto next_progress = wall_start + std::chrono::seconds(1);
   std::optional<SimPlot> plot;
   if (!o.plot.empty()) plot.emplace(o.plot_device, o.plot_seconds);

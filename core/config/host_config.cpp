@@ -91,7 +91,7 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
                           HostConfig& cfg) {
   if (auto s = y.only_keys(host, "host", {"id", "domain_id", "profile_file", "profile", "namespace",
                                             "diagnostics_period_s", "queue_capacity",
-                                            "capacity", "plugin_path"});
+                                            "workers", "capacity", "plugin_path"});
       !s)
     return s;
   if (host["id"]) {
@@ -134,6 +134,11 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
     auto v = y.int_value(host["queue_capacity"], "host.queue_capacity", 16, 1 << 20);
     if (!v) return v.error();
     cfg.queue_capacity = static_cast<uint32_t>(*v);
+  }
+  if (host["workers"]) {
+    auto v = y.int_value(host["workers"], "host.workers", 0, 64);
+    if (!v) return v.error();
+    cfg.workers = static_cast<uint32_t>(*v);
   }
   if (host["capacity"]) {
     if (Status st = parse_capacity(y, host["capacity"], cfg); !st) return st;

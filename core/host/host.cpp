@@ -47,6 +47,7 @@ Status Host::start() {
                dds_->description(), config_.capacity.devices, config_.capacity.users);
   dds_transport_ = std::make_unique<DdsTransport>(*dds_, config_.capacity_idle_timeout_s);
   live_timers_ = std::make_unique<LiveTimerService>(system_clock_);
+  if (config_.workers > 0) executor_ = std::make_unique<Executor>(config_.workers);
   HostRuntime runtime;
   runtime.transport = dds_transport_.get();
   runtime.clock = &system_clock_;
@@ -93,6 +94,7 @@ Status Host::start_plugins(const HostRuntime& runtime) {
   services.topics = names;
   services.queue_capacity = config_.queue_capacity;
   services.inline_execution = runtime.inline_execution;
+  services.executor = runtime.inline_execution ? nullptr : executor_.get();
   for (size_t i = 0; i < config_.plugins.size(); ++i) {
     const auto& pc = config_.plugins[i];
     instances_.push_back(std::make_unique<PluginInstance>(pc.name, prepared_[i].library, services,
@@ -190,6 +192,7 @@ void Host::stop() {
   // 3. Plugin objects, then (with prepared_) the libraries.
   for (auto& inst : instances_) inst->destroy_plugin();
   instances_.clear();
+  executor_.reset();  // every strand has stopped
   prepared_.clear();
 }
 

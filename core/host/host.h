@@ -90,6 +90,7 @@ class Host {
   std::unique_ptr<dds::DdsContext> dds_;
   std::unique_ptr<DdsTransport> dds_transport_;
   std::unique_ptr<TimerService> live_timers_;
+  std::unique_ptr<Executor> executor_;  // live: the strands' workers (host.workers)
   TimerService* timers_ = nullptr;
   std::unique_ptr<TransportWriter> diagnostics_;
   std::unique_ptr<TransportWriter> ingress_diagnostics_;

@@ -33,7 +33,10 @@ PluginInstance::PluginInstance(std::string name, std::shared_ptr<PluginLibrary> 
       services_(std::move(services)),
       topics_(services_.topics.with_remaps(remaps)),
       strand_(services_.queue_capacity,
-              services_.inline_execution ? Strand::Mode::kInline : Strand::Mode::kThreaded) {
+              services_.inline_execution ? Strand::Mode::kInline
+              : services_.executor       ? Strand::Mode::kPooled
+                                         : Strand::Mode::kThreaded,
+              services_.executor) {
   api_.abi_version = EARMAG_PLUGIN_ABI_VERSION;
   api_.struct_size = sizeof(earmag_host_api);
   api_.ctx = this;

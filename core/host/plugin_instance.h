@@ -19,6 +19,7 @@
 #include "earmag/messages.hpp"
 #include "earmag/plugin_abi.h"
 #include "host/clock.h"
+#include "host/executor.h"
 #include "host/plugin_library.h"
 #include "host/strand.h"
 #include "host/timer_service.h"
@@ -41,6 +42,7 @@ struct HostServices {
   Transport* transport = nullptr;
   const Clock* clock = nullptr;
   TimerService* timers = nullptr;  // may be null where timers are driven otherwise
+  Executor* executor = nullptr;    // strands run here; null: a thread per instance
   dds::TopicNames topics;
   uint32_t queue_capacity = 4096;
   // Lockstep replay: every call into the plugin runs on the delivering thread,

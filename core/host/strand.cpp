@@ -1,12 +1,23 @@
 #include "host/strand.h"
 
+#include "host/executor.h"
+
 #include <cstdio>
 #include <future>
 #include <memory>
 
 namespace earmag::host {
 
-Strand::Strand(size_t capacity, Mode mode) : capacity_(capacity), mode_(mode) {
+namespace {
+// Tasks a pooled strand runs before it goes to the back of the executor's
+// queue: large enough that a burst costs one hand-off, small enough that one
+// busy stage does not hold a worker from the others for long.
+constexpr int kBudget = 64;
+}  // namespace
+
+Strand::Strand(size_t capacity, Mode mode, Executor* executor)
+    : capacity_(capacity), mode_(mode == Mode::kPooled && executor == nullptr ? Mode::kThreaded : mode),
+      executor_(executor) {
   if (mode_ == Mode::kThreaded) thread_ = std::thread([this] { loop(); });
 }
 
@@ -22,13 +33,44 @@ bool Strand::post(Task task) {
     drain_inline();
     return true;
   }
+  bool schedule = false;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stopping_ || queue_.size() >= capacity_) return false;
     queue_.push_back(std::move(task));
+    if (mode_ == Mode::kPooled && !scheduled_) schedule = scheduled_ = true;
   }
-  cv_.notify_one();
+  if (mode_ == Mode::kPooled) {
+    if (schedule) executor_->schedule(this);
+  } else {
+    cv_.notify_one();
+  }
   return true;
+}
+
+void Strand::run_scheduled() {
+  for (int n = 0; n < kBudget; ++n) {
+    Task task;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (stopping_ || queue_.empty()) {
+        // The executor lets go of this strand here; stop() may be waiting for it.
+        scheduled_ = false;
+        cv_.notify_all();
+        return;
+      }
+      task = std::move(queue_.front());
+      queue_.pop_front();
+      running_ = true;
+      running_on_ = std::this_thread::get_id();
+    }
+    run_task(task);
+    std::lock_guard<std::mutex> lock(mutex_);
+    running_ = false;
+    if (stopping_) cv_.notify_all();
+  }
+  // Budget spent with tasks left: to the back of the queue, still scheduled.
+  executor_->schedule(this);
 }
 
 void Strand::run_sync(const Task& fn) {
@@ -43,6 +85,7 @@ void Strand::run_sync(const Task& fn) {
   std::future<void> future = job->get_future();
   Task task = [job] { (*job)(); };
   // Lifecycle calls must not be lost to a full data queue: bypass the bound.
+  bool schedule = false;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stopping_) {
@@ -50,13 +93,29 @@ void Strand::run_sync(const Task& fn) {
       return;
     }
     queue_.push_back(std::move(task));
+    if (mode_ == Mode::kPooled && !scheduled_) schedule = scheduled_ = true;
   }
-  cv_.notify_one();
+  if (mode_ == Mode::kPooled) {
+    if (schedule) executor_->schedule(this);
+  } else {
+    cv_.notify_one();
+  }
   future.wait();
 }
 
 size_t Strand::stop() {
   size_t discarded = 0;
+  if (mode_ == Mode::kPooled) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    stopping_ = true;
+    discarded = queue_.size();
+    queue_.clear();
+    // The running task finishes, and the executor must let go of this strand
+    // before it may be destroyed (unless stop() comes from that very task).
+    if (!(running_ && running_on_ == std::this_thread::get_id()))
+      cv_.wait(lock, [this] { return !running_ && !scheduled_; });
+    return discarded;
+  }
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stopping_ && !thread_.joinable()) return 0;

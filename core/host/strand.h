@@ -1,9 +1,13 @@
-// A strand: runs tasks one at a time, in order, on its own thread.
+// A strand: runs tasks one at a time, in order.
 //
 // Each plugin instance has one, which is how the host guarantees a plugin
 // author never needs a mutex: DDS callbacks from any thread, timers and
 // lifecycle calls all become tasks on the instance's strand. The queue is
 // bounded; a full queue refuses the task and the caller counts the drop.
+//
+// A threaded strand (Mode::kThreaded) has a thread of its own. A pooled one
+// (Mode::kPooled) runs on the host's Executor (executor.h): same order, same
+// one-at-a-time guarantee, without a thread hand-off per task per strand.
 //
 // Lockstep replay needs the opposite: every task run at once, on the caller's
 // thread, so a replay is one deterministic sequence of calls. An inline
@@ -21,12 +25,15 @@
 
 namespace earmag::host {
 
+class Executor;
+
 class Strand {
  public:
   using Task = std::function<void()>;
 
-  enum class Mode { kThreaded, kInline };
-  explicit Strand(size_t capacity, Mode mode = Mode::kThreaded);
+  enum class Mode { kThreaded, kInline, kPooled };
+  // executor: required for kPooled, ignored otherwise; must outlive the strand.
+  explicit Strand(size_t capacity, Mode mode = Mode::kThreaded, Executor* executor = nullptr);
   ~Strand();  // stops and joins; pending tasks are discarded
   Strand(const Strand&) = delete;
   Strand& operator=(const Strand&) = delete;
@@ -39,6 +46,10 @@ class Strand {
   // how many were discarded.
   size_t stop();
   size_t pending() const;
+
+  // Executor side (kPooled): runs up to a budget of tasks, then schedules the
+  // strand again if tasks are left.
+  void run_scheduled();
 
  private:
   void loop();
@@ -53,6 +64,11 @@ class Strand {
   std::deque<Task> queue_;
   bool stopping_ = false;
   std::thread thread_;
+  // kPooled: queued on the executor, or running a task there (and on which thread).
+  Executor* executor_ = nullptr;
+  bool scheduled_ = false;
+  bool running_ = false;
+  std::thread::id running_on_;
 };
 
 }  // namespace earmag::host

@@ -1,0 +1,49 @@
+// The worker threads a host's strands run on.
+//
+// Why: a thread per plugin instance cost a thread hand-off per instance per
+// sample — the DDS thread woke raw/mag's three readers, each woke for
+// microseconds, and the futex wake-ups were most of a busy host's CPU time
+// (perf on 100 simulated users: ~40 % in the scheduler). Strands now share a
+// small pool: a sample fanned out to three stages wakes one worker at most, and
+// what the stages publish to each other is picked up by a worker already
+// awake. Each strand still runs one task at a time, in order, so a plugin is
+// never re-entered (strand.h); a strand with more work goes to the back of
+// the queue after a budget of tasks, so a busy stage cannot starve the rest.
+//
+// host.workers sets the pool's size (docs/configuration.md): one worker is
+// the cheapest; two let the rest of the host go on while one stage is slow.
+#pragma once
+
+#include <condition_variable>
+#include <cstddef>
+#include <deque>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace earmag::host {
+
+class Strand;
+
+class Executor {
+ public:
+  explicit Executor(size_t threads);
+  ~Executor();  // joins; every strand must have stopped first
+  Executor(const Executor&) = delete;
+  Executor& operator=(const Executor&) = delete;
+
+  // Queues a strand that has tasks and is not queued yet (Strand calls this).
+  void schedule(Strand* strand);
+  size_t threads() const { return threads_.size(); }
+
+ private:
+  void loop();
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<Strand*> ready_;
+  size_t idle_ = 0;
+  bool stopping_ = false;
+  std::vector<std::thread> threads_;
+};
+
+}  // namespace earmag::host
