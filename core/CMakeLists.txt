@@ -4,6 +4,7 @@
 add_library(earmag_util_headers INTERFACE)
 target_include_directories(earmag_util_headers INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 add_subdirectory(sdk)
+add_subdirectory(domain)
 add_subdirectory(wmm)
 add_subdirectory(mcap)
 add_subdirectory(sim)

@@ -10,12 +10,13 @@ add_library(earmag_broad STATIC
   earbud_streams.cpp
   phone_streams.cpp
   truth_stream.cpp
-  import.cpp)
+  import.cpp
+  filter_score.cpp)
 # PROJECT_SOURCE_DIR/core: "broad/...", and the simulator's header-only
 # conventions (sim/frames.h, sim/rng.h) that the phone mirrors.
 target_include_directories(earmag_broad PUBLIC ${PROJECT_SOURCE_DIR}/core)
 target_link_libraries(earmag_broad
-  PUBLIC earmag_sdk_headers earmag_msgs earmag_recording Eigen3::Eigen
+  PUBLIC earmag_sdk_headers earmag_msgs earmag_recording earmag_domain Eigen3::Eigen
   PRIVATE earmag_warnings)
 target_compile_features(earmag_broad PUBLIC cxx_std_17)
 
@@ -28,4 +29,11 @@ if(EARMAG_BUILD_TESTS)
             import_test.cpp data_checks_test.cpp full_trials_test.cpp broad_test_support.cpp
     LIBS earmag_broad earmag_mcap earmag_unlock_events_core earmag_reference_checks_core
     LABELS unit)
+  # earmag's orientation filter against the VQF anchor on the shared trials.
+  earmag_add_gtest(NAME filter_score_test SOURCES filter_score_test.cpp broad_test_support.cpp
+    LIBS earmag_broad earmag_mcap LABELS unit)
 endif()
+
+# broad_filter_eval TRIAL.csv...: the filter over BROAD trials, one line per trial.
+add_executable(broad_filter_eval tools/broad_filter_eval.cpp)
+target_link_libraries(broad_filter_eval PRIVATE earmag_broad earmag_warnings)

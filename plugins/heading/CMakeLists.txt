@@ -14,3 +14,11 @@ if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME heading_stage_test SOURCES heading_stage_test.cpp
     LIBS earmag_heading_core LABELS unit)
 endif()
+
+if(EARMAG_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  # The orientation filter's cost per sample beside the compass stage's (Google Benchmark).
+  add_executable(heading_bench heading_bench.cpp)
+  target_link_libraries(heading_bench PRIVATE earmag_heading_core earmag_domain benchmark::benchmark
+    earmag_warnings)
+endif()

@@ -1,0 +1,14 @@
+# earmag_domain: the estimation code stages share (Eigen only, no I/O).
+# Static and position independent, hidden symbols: plugins link it into their .so.
+add_library(earmag_domain STATIC src/orientation_filter.cpp)
+target_include_directories(earmag_domain PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(earmag_domain PUBLIC Eigen3::Eigen PRIVATE earmag_warnings)
+target_compile_features(earmag_domain PUBLIC cxx_std_17)
+set_target_properties(earmag_domain PROPERTIES POSITION_INDEPENDENT_CODE ON
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+
+if(EARMAG_BUILD_TESTS)
+  earmag_add_gtest(NAME orientation_filter_test SOURCES src/orientation_filter_test.cpp
+    LIBS earmag_domain LABELS unit)
+  # Its cost per sample, beside the compass stage's: plugins/heading/heading_bench.cpp.
+endif()
