@@ -24,7 +24,7 @@ add_executable(earmag
   cmd_eval.cpp
   cmd_import.cpp
   cmd_bench.cpp
-  burst_latency.cpp
+  batch_latency.cpp
   sim_plot.cpp
   demo_pipeline.cpp)
 target_link_libraries(earmag PRIVATE earmag_host earmag_wmm earmag_util earmag_demo_world

@@ -12,7 +12,7 @@
 // Each process's CPU time and peak RSS come from /proc while it runs; what
 // reached each one per topic from its own counters. docs/performance.md says
 // what the figures mean; scripts/bench-gateway.sh sweeps the user count.
-#include "cli/burst_latency.h"
+#include "cli/batch_latency.h"
 #include "cli/commands.h"
 #include "cli/common.h"
 #include "cli/exit_codes.h"
@@ -20,6 +20,7 @@
 #include "config/host_config.h"
 #include "dds/typed_endpoints.h"
 #include "msgs/message_catalog.h"
+#include "plot/svg_plot.h"
 #include "sim/scenario.h"
 #include "sim/simulator.h"
 #include "util/process_usage.h"
@@ -28,6 +29,7 @@
 #include <fastdds/dds/log/Log.hpp>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -145,9 +147,11 @@ struct ProcessFigures {
   int64_t peak_rss_kb = 0;
   std::map<std::string, uint64_t> received;  // per input topic
   std::map<std::string, uint64_t> lost;
+  // Of the gateway's inputs only: the pipeline host also reads its own
+  // stages' outputs (heading, calibration/*), which are not input messages.
   uint64_t total_received() const {
     uint64_t n = 0;
-    for (const auto& [t, c] : received) n += c;
+    for (const auto& t : kInputTopics) n += received.count(t) ? received.at(t) : 0;
     return n;
   }
 };
@@ -259,7 +263,13 @@ Result<double> Bench::run_sim(const std::string& scenario_file, const std::strin
   if (!sim) return sim.error();
   // The simulator waits for the readers, then publishes in real time (or xR).
   const auto t0 = std::chrono::steady_clock::now();
-  const int rc = sim->wait(o_.duration_s / std::max(o_.rate, 0.01) + 120);
+  const double limit_s = o_.duration_s / std::max(o_.rate, 0.01) + 120;
+  int rc = -1;
+  while ((rc = sim->wait(0.2)) == -1) {
+    if (poll_stop() != 0) return make_error("interrupted");
+    if (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() > limit_s)
+      return make_error("earmag sim did not finish in " + std::to_string(limit_s) + " s");
+  }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (rc != 0)
     return make_error("earmag sim exited " + std::to_string(rc) + ": " + slurp(dir_ + "/sim-" + ns + ".err"));
@@ -277,8 +287,12 @@ std::map<std::string, msg::IngressDiagnostics> Bench::host_ingress(dds::DdsConte
         const std::string t = d.topic().to_string();
         latest[t.substr(ns.size() + 1)] = d;
       });
+  if (!r) {
+    std::cerr << "earmag bench gateway: " << r.error().message << "\n";
+    return latest;
+  }
   // Hosts publish every second: two periods see every topic.
-  if (r) wait_for_stop(2.5);
+  wait_for_stop(2.5);
   r->reset();
   std::lock_guard<std::mutex> lock(m);
   return latest;
@@ -305,9 +319,10 @@ Result<PhaseResult> Bench::plumbing(const std::string& scenario_file) {
   auto wall = run_sim(scenario_file, ns, 2);
   if (!wall) return wall.error();
   r.wall_s = *wall;
-  const auto ingress = host_ingress(**ctx, ns);  // also lets the last samples drain
+  // CPU over the simulator's run only (the same window as wall_s).
   auto host1 = process_usage(host->pid()), sub1 = process_usage(sub->pid());
   if (!host1 || !sub1) return make_error("a bench process died during the run");
+  const auto ingress = host_ingress(**ctx, ns);  // also lets the last samples drain
   host->signal(SIGINT);
   sub->signal(SIGINT);
   if (host->wait(30) != 0) return make_error("the null_sink host did not stop cleanly");
@@ -347,21 +362,20 @@ Result<PhaseResult> Bench::pipeline(const std::string& scenario_file) {
   auto ctx = dds::DdsContext::create(bench_dds(ns).participant("earmag bench"));
   if (!ctx) return ctx.error();
   std::mutex m;
-  BurstLatency heading, fused, produced;  // produced: to the heading stage's own clock
+  BatchLatency latency;
   const dds::TopicNames names(ns);
   auto hr = dds::make_typed_reader<msg::Heading>(**ctx, names.resolve("heading"),
                                                  [&](const msg::Heading& h, int64_t) {
                                                    const int64_t now = wall_ns();
                                                    std::lock_guard<std::mutex> lock(m);
-                                                   heading.on_output(h.device_id().to_string(), h.sample_time_ns(), now);
-                                                   produced.on_output(h.device_id().to_string(), h.sample_time_ns(),
-                                                                      h.receive_time_ns());
+                                                   latency.on_heading(h.device_id().to_string(), h.user_id().to_string(),
+                                                                      h.sample_time_ns(), h.receive_time_ns(), now);
                                                  });
   auto fr = dds::make_typed_reader<msg::FusedHeading>(**ctx, names.resolve("heading/fused"),
                                                       [&](const msg::FusedHeading& f, int64_t) {
                                                         const int64_t now = wall_ns();
                                                         std::lock_guard<std::mutex> lock(m);
-                                                        fused.on_output(f.user_id().to_string(), f.sample_time_ns(), now);
+                                                        latency.on_fused(f.user_id().to_string(), f.sample_time_ns(), now);
                                                       });
   if (!hr || !fr) return make_error("cannot read the pipeline's outputs");
 
@@ -371,9 +385,9 @@ Result<PhaseResult> Bench::pipeline(const std::string& scenario_file) {
   auto wall = run_sim(scenario_file, ns, 1);
   if (!wall) return wall.error();
   r.wall_s = *wall;
-  const auto ingress = host_ingress(**ctx, ns);
   auto host1 = process_usage(host->pid());
   if (!host1) return make_error("the pipeline host died during the run");
+  const auto ingress = host_ingress(**ctx, ns);
   report_dds_loss("earmag bench (heading reader)", **hr);
   report_dds_loss("earmag bench (heading/fused reader)", **fr);
   hr->reset();
@@ -382,12 +396,10 @@ Result<PhaseResult> Bench::pipeline(const std::string& scenario_file) {
   if (host->wait(30) != 0) return make_error("the pipeline host did not stop cleanly");
   {
     std::lock_guard<std::mutex> lock(m);
-    heading.finish();
-    fused.finish();
-    produced.finish();
-    r.produced_ms = produced.latencies_ms();
-    r.heading_ms = heading.latencies_ms();
-    r.fused_ms = fused.latencies_ms();
+    latency.finish();
+    r.produced_ms = latency.stage_ms();
+    r.heading_ms = latency.heading_ms();
+    r.fused_ms = latency.fused_ms();
   }
   ProcessFigures& p = r.processes["pipeline"];
   p.cpu_s = host1->cpu_s - host0->cpu_s;
@@ -511,6 +523,61 @@ int bench_gateway(const GatewayOptions& o) {
   return rc;
 }
 
+// ---- earmag bench report -------------------------------------------------------
+
+struct ReportOptions {
+  std::vector<std::string> inputs;  // `bench gateway --json` outputs
+  std::string plot;                 // SVG: CPU and p99 latency against users
+};
+
+// A markdown table (stdout) and a figure of several `bench gateway --json` runs.
+int bench_report(const ReportOptions& o) {
+  std::vector<json> runs;
+  for (const auto& path : o.inputs) {
+    auto j = json::parse(slurp(path), nullptr, false);
+    if (j.is_discarded() || !j.contains("users") || !j.contains("processes")) {
+      std::cerr << "earmag bench report: " << path << " is not the output of `earmag bench gateway --json`\n";
+      return kExitUsage;
+    }
+    runs.push_back(std::move(j));
+  }
+  std::sort(runs.begin(), runs.end(), [](const json& a, const json& b) { return a["users"] < b["users"]; });
+  const auto proc = [](const json& r, const char* p, const char* k) { return r["processes"][p][k].get<double>(); };
+  std::printf("| users | input msg/s | host CPU %% of a core | CPU/input msg: bare DDS | host + null_sink | "
+              "ratio | host + pipeline | heading p50 / p99 ms | fused p50 / p99 ms | peak RSS MB | lost |\n");
+  std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n");
+  plot::Series cpu{"host + pipeline, CPU % of one core", "#1f77b4", {}, true};
+  plot::Series p99{"sample published -> fused heading, p99 (ms)", "#d62728", {}, true};
+  for (const json& r : runs) {
+    const auto& lat = r["latency_ms"];
+    uint64_t lost = 0;
+    for (const auto& [t, n] : r["processes"]["pipeline"]["lost"].items()) lost += n.get<uint64_t>();
+    const double users = r["users"].get<double>();
+    std::printf("| %d | %.0f | %.0f | %.1f µs | %.1f µs | %.2f× | %.1f µs | %.1f / %.1f | %.1f / %.1f | %.1f | %s |\n",
+                r["users"].get<int>(), r["input_messages_per_s"].get<double>(),
+                proc(r, "pipeline", "cpu_percent_of_one_core"), proc(r, "bare", "cpu_us_per_input_message"),
+                proc(r, "null_sink", "cpu_us_per_input_message"), r["null_sink_over_bare"].get<double>(),
+                proc(r, "pipeline", "cpu_us_per_input_message"), lat["heading"]["p50"].get<double>(),
+                lat["heading"]["p99"].get<double>(), lat["fused"]["p50"].get<double>(),
+                lat["fused"]["p99"].get<double>(), proc(r, "pipeline", "peak_rss_mb"),
+                lost == 0 ? "nothing in DDS" : (std::to_string(lost) + " in DDS").c_str());
+    cpu.points.emplace_back(users, proc(r, "pipeline", "cpu_percent_of_one_core"));
+    p99.points.emplace_back(users, lat["fused"]["p99"].get<double>());
+  }
+  if (!o.plot.empty()) {
+    plot::Figure f;
+    f.title = "earmag bench gateway: the pipeline host against simulated users";
+    f.x_label = "users (two buds and a phone each)";
+    f.panels.push_back({"CPU % of one core", 0, 0, {cpu}, {}, ""});
+    f.panels.push_back({"p99 latency, ms", 0, 0, {p99}, {}, ""});
+    if (Status s = plot::write_svg(f, o.plot); !s) {
+      std::cerr << "earmag bench report: " << s.message() << "\n";
+      return kExitFailure;
+    }
+  }
+  return kExitOk;
+}
+
 }  // namespace
 
 void add_bench_command(CLI::App& app, int* exit_code) {
@@ -541,6 +608,12 @@ void add_bench_command(CLI::App& app, int* exit_code) {
   add_dds_options(*sub, s->dds);
   sub->group("");  // internal: started by bench gateway
   sub->callback([s, exit_code] { *exit_code = bare_subscriber(*s); });
+
+  auto r = std::make_shared<ReportOptions>();
+  CLI::App* report = bench->add_subcommand("report", "A markdown table and a figure of `bench gateway --json` runs");
+  report->add_option("inputs", r->inputs, "JSON files")->required()->check(CLI::ExistingFile);
+  report->add_option("--plot", r->plot, "write an SVG of CPU and p99 latency against users");
+  report->callback([r, exit_code] { *exit_code = bench_report(*r); });
 }
 
 }  // namespace earmag::cli

@@ -55,7 +55,7 @@ struct HostConfig {
   uint32_t queue_capacity = 4096;  // per plugin instance
   // host.workers: threads the plugin instances' strands share (host/executor.h);
   // 0 gives every instance a thread of its own.
-  uint32_t workers = 1;
+  uint32_t workers = 2;
   // host.capacity: the devices and users this host serves at once; sizes every
   // DDS endpoint (dds/capacity.h) and the host's admission (host/capacity_gate.h).
   dds::Capacity capacity;

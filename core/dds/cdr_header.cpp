@@ -41,7 +41,11 @@ class Cursor {
   size_t pos_ = 0;
 };
 
-bool plausible(const uint8_t* cdr, size_t size) { return cdr != nullptr && size >= 8 && cdr[0] == 0; }
+// Plain CDR, big (00 00) or little (00 01) endian: what Fast CDR writes for
+// final types. Anything else is not read.
+bool plausible(const uint8_t* cdr, size_t size) {
+  return cdr != nullptr && size >= 8 && cdr[0] == 0 && cdr[1] <= 1;
+}
 
 }  // namespace
 

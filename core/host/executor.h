@@ -10,8 +10,9 @@
 // never re-entered (strand.h); a strand with more work goes to the back of
 // the queue after a budget of tasks, so a busy stage cannot starve the rest.
 //
-// host.workers sets the pool's size (docs/configuration.md): one worker is
-// the cheapest; two let the rest of the host go on while one stage is slow.
+// host.workers sets the pool's size (docs/configuration.md, default 2): one
+// worker is the cheapest; two let the rest of the host go on while one stage
+// is slow or blocked.
 #pragma once
 
 #include <condition_variable>

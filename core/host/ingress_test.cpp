@@ -76,6 +76,9 @@ TEST(CdrHeader, MalformedBytesGiveNothing) {
   auto bad_encapsulation = good;
   bad_encapsulation[0] = 0x7f;
   EXPECT_FALSE(dds::cdr_leading_string(bad_encapsulation.data(), bad_encapsulation.size()));
+  auto xcdr2 = good;
+  xcdr2[1] = 0x07;  // PL_CDR2_LE: not the layout this reader knows
+  EXPECT_FALSE(dds::cdr_batch_header(xcdr2.data(), xcdr2.size()));
 }
 
 // ---- host/sequence_tracker ---------------------------------------------------
@@ -110,6 +113,17 @@ TEST(SequenceTracker, ARestartedCounterIsAResetNotBillionsLost) {
   t.on_packet("a/left", 1, kSec);
   EXPECT_EQ(t.totals().missing, 0u);
   EXPECT_EQ(t.totals().resets, 1u);
+}
+
+TEST(SequenceTracker, AnEarlyRestartIsAResetAndGapsAfterItCount) {
+  // A bridge restarting after 5000 packets (minutes, not hours): its new
+  // counter is thousands behind, not "reordered", and loss in the new run shows.
+  host::SequenceTracker t(16);
+  for (uint32_t s = 0; s < 5000; ++s) t.on_packet("a/left", s, 0);
+  for (uint32_t s : {0u, 1u, 2u, 5u, 6u}) t.on_packet("a/left", s, kSec);
+  EXPECT_EQ(t.totals().resets, 1u);
+  EXPECT_EQ(t.totals().reordered, 0u);
+  EXPECT_EQ(t.totals().missing, 2u);  // 3 and 4 of the new run
 }
 
 TEST(SequenceTracker, TheTableIsBounded) {

@@ -9,6 +9,9 @@ namespace {
 // Beyond this a jump is a restarted counter, not loss: at a bridge's 10-50
 // packets per second, 2^16 packets is 20 minutes to 2 hours of silence.
 constexpr uint32_t kMaxGap = 1u << 16;
+// A packet further behind than this is not late (radio and DDS reorder by a
+// few packets at most): the counter went back, the bridge restarted.
+constexpr uint32_t kLateWindow = 256;
 }  // namespace
 
 void SequenceTracker::on_packet(std::string_view device_id, uint32_t sequence, int64_t now_ns) {
@@ -28,7 +31,7 @@ void SequenceTracker::on_packet(std::string_view device_id, uint32_t sequence, i
     d.missing += ahead - 1;
     totals_.missing += ahead - 1;
     d.last = sequence;
-  } else if (behind < kMaxGap) {
+  } else if (behind < kLateWindow) {
     ++d.reordered;
     ++totals_.reordered;
   } else {

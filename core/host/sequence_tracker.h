@@ -4,9 +4,12 @@
 // 2^32). Loss before DDS (the radio link, the bridge) never reaches DDS's own
 // counters; these gaps are how the host sees it. Per device and topic:
 //   next = last + 1            in order
-//   last + 1 < next < +2^16    the numbers between were lost ("missing")
-//   next <= last, by < 2^16    late or repeated ("reordered"); last is kept
-//   anything further           the bridge restarted its counter ("reset")
+//   last + 1 < next <= +2^16   the numbers between were missing when next came
+//                              ("missing"; a packet that comes later still counts:
+//                              the stages ran without it)
+//   next <= last, by < 256     late or repeated ("reordered"); last is kept
+//   anything else              the bridge restarted its counter ("reset"): counting
+//                              goes on from next
 // The table is bounded (2 x capacity); the longest-silent device makes room.
 #pragma once
 

@@ -34,10 +34,10 @@ Result<std::unique_ptr<TopicIngress>> TopicIngress::open(dds::DdsContext& ctx,
   if (type == nullptr) return make_error("unknown message type '" + type_name + "'");
   std::unique_ptr<TopicIngress> in(new TopicIngress(topic, type_name, gate));
   const std::string key = type->key;
-  if (gate != nullptr && key == "device_id") in->id_kind_ = IdKind::kDevice;
-  if (gate != nullptr && key == "user_id") in->id_kind_ = IdKind::kUser;
   in->is_batch_ = type_name == "earmag::msg::MagBatch" || type_name == "earmag::msg::ImuBatch";
   in->durable_ = type->qos == msgs::QosClass::kDurable;
+  if (gate != nullptr && !in->durable_ && key == "device_id") in->id_kind_ = IdKind::kDevice;
+  if (gate != nullptr && !in->durable_ && key == "user_id") in->id_kind_ = IdKind::kUser;
   if (in->is_batch_) in->sequences_.emplace(dds::instance_limit(ctx.capacity(), key));
   TopicIngress* self = in.get();
   auto reader = ctx.create_reader(
@@ -86,10 +86,7 @@ bool TopicIngress::unsubscribe(SubscriptionId id) {
   return subscriptions_.empty();
 }
 
-uint64_t TopicIngress::lost() const {
-  std::lock_guard<std::mutex> lock(mutex_);
-  return reader_->loss().total() + over_capacity_;
-}
+uint64_t TopicIngress::lost() const { return reader_->loss().total() + over_capacity_.load(); }
 
 bool TopicIngress::admit(const std::vector<uint8_t>& cdr, int64_t now_ns) {
   if (is_batch_) {
@@ -112,14 +109,19 @@ bool TopicIngress::admit(const std::vector<uint8_t>& cdr, int64_t now_ns) {
 
 void TopicIngress::note_refused(std::string_view id) {
   ++over_capacity_;
-  auto it = std::find(refused_.begin(), refused_.end(), id);
-  if (it != refused_.end()) {
-    refused_.erase(it);  // moves to the back: newest last
-  } else {
+  // Each refused id is named in the log once (diagnostics keep counting it);
+  // past kWarnedNamed ids the log says so once and names no more.
+  constexpr size_t kWarnedNamed = 1024;
+  if (warned_.size() < kWarnedNamed && warned_.emplace(id).second) {
     spdlog::warn("{}: at capacity ({} {}s): refused '{}'", topic_,
                  gate_->capacity(*id_kind_), *id_kind_ == IdKind::kDevice ? "device" : "user",
                  std::string(id));
+    if (warned_.size() == kWarnedNamed)
+      spdlog::warn("{}: {} ids refused at capacity; further ones are counted, not logged", topic_,
+                   kWarnedNamed);
   }
+  auto it = std::find(refused_.begin(), refused_.end(), id);
+  if (it != refused_.end()) refused_.erase(it);  // moves to the back: newest last
   refused_.emplace_back(id);
   if (refused_.size() > kRefusedNamed) refused_.pop_front();
 }
@@ -155,7 +157,7 @@ msg::IngressDiagnostics TopicIngress::snapshot(const std::string& host_id) const
   d.dds_rejected_instances(loss.rejected_instances);
   d.dds_rejected_samples(loss.rejected_samples);
   d.dds_rejected_per_instance(loss.rejected_per_instance);
-  d.over_capacity(over_capacity_);
+  d.over_capacity(over_capacity_.load());
   if (sequences_) {
     d.missing_packets(sequences_->totals().missing);
     d.reordered_packets(sequences_->totals().reordered);

@@ -9,7 +9,9 @@
 // subscription. Subscriptions open paused like the readers they replace; the
 // DDS reader is enabled with the first one. On durable topics (calibration)
 // the newest sample of each key is kept, so a subscription enabled later gets
-// what a late-joining DDS reader would have got.
+// what a late-joining DDS reader would have got; durable topics are never
+// refused at capacity (a calibration restored for a device not present must
+// not take a live device's place, nor be lost for one that comes later).
 //
 // Thread-safety: samples arrive on a Fast DDS thread; subscriptions are added,
 // enabled and removed from the host's thread. One mutex orders them.
@@ -21,12 +23,14 @@
 #include "host/sequence_tracker.h"
 #include "host/transport.h"
 
+#include <atomic>
 #include <cstdint>
 #include <deque>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -44,7 +48,9 @@ class TopicIngress {
   Status enable(SubscriptionId id);
   // Returns true when no subscription is left.
   bool unsubscribe(SubscriptionId id);
-  // Loss as one subscription sees it: everything lost before fan-out.
+  // Loss as one subscription sees it: everything lost before fan-out. Takes
+  // no lock (a plugin's snapshot calls it under the plugin's own mutex, while
+  // deliveries run under this ingress's mutex into that plugin).
   uint64_t lost() const;
 
   const std::string& topic() const { return topic_; }
@@ -75,8 +81,10 @@ class TopicIngress {
   SubscriptionId next_id_ = 1;
   bool reader_enabled_ = false;
   std::map<std::string, std::pair<std::vector<uint8_t>, int64_t>> durable_latest_;
-  uint64_t received_ = 0, delivered_ = 0, over_capacity_ = 0;
+  uint64_t received_ = 0, delivered_ = 0;
+  std::atomic<uint64_t> over_capacity_{0};
   std::deque<std::string> refused_;  // distinct, newest last
+  std::set<std::string> warned_;     // ids already named in the log (bounded)
   std::optional<SequenceTracker> sequences_;
 };
 
