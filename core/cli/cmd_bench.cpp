@@ -156,6 +156,21 @@ struct ProcessFigures {
   }
 };
 
+// A host's figures: CPU between two readings, peak RSS, and per topic what its
+// ingress received and lost (diagnostics/ingress).
+ProcessFigures host_figures(const ProcessUsage& before, const ProcessUsage& after,
+                            const std::map<std::string, msg::IngressDiagnostics>& ingress) {
+  ProcessFigures f;
+  f.cpu_s = after.cpu_s - before.cpu_s;
+  f.peak_rss_kb = after.peak_rss_kb;
+  for (const auto& [t, d] : ingress) {
+    f.received[t] = d.received();
+    f.lost[t] = d.dds_lost() + d.dds_rejected_instances() + d.dds_rejected_samples() +
+                d.dds_rejected_per_instance() + d.over_capacity();
+  }
+  return f;
+}
+
 struct PhaseResult {
   double wall_s = 0;  // while the simulator published
   std::map<std::string, ProcessFigures> processes;  // "bare", "null_sink", "pipeline"
@@ -328,14 +343,7 @@ Result<PhaseResult> Bench::plumbing(const std::string& scenario_file) {
   if (host->wait(30) != 0) return make_error("the null_sink host did not stop cleanly");
   if (sub->wait(30) != 0) return make_error("the bare subscriber did not stop cleanly");
 
-  ProcessFigures& h = r.processes["null_sink"];
-  h.cpu_s = host1->cpu_s - host0->cpu_s;
-  h.peak_rss_kb = host1->peak_rss_kb;
-  for (const auto& [t, d] : ingress) {
-    h.received[t] = d.received();
-    h.lost[t] = d.dds_lost() + d.dds_rejected_instances() + d.dds_rejected_samples() +
-                d.dds_rejected_per_instance() + d.over_capacity();
-  }
+  r.processes["null_sink"] = host_figures(*host0, *host1, ingress);
   ProcessFigures& b = r.processes["bare"];
   b.cpu_s = sub1->cpu_s - sub0->cpu_s;
   b.peak_rss_kb = sub1->peak_rss_kb;
@@ -401,14 +409,7 @@ Result<PhaseResult> Bench::pipeline(const std::string& scenario_file) {
     r.heading_ms = latency.heading_ms();
     r.fused_ms = latency.fused_ms();
   }
-  ProcessFigures& p = r.processes["pipeline"];
-  p.cpu_s = host1->cpu_s - host0->cpu_s;
-  p.peak_rss_kb = host1->peak_rss_kb;
-  for (const auto& [t, d] : ingress) {
-    p.received[t] = d.received();
-    p.lost[t] = d.dds_lost() + d.dds_rejected_instances() + d.dds_rejected_samples() +
-                d.dds_rejected_per_instance() + d.over_capacity();
-  }
+  r.processes["pipeline"] = host_figures(*host0, *host1, ingress);
   r.host_loss = stop_summary(slurp(dir_ + "/host-pipeline.err"));
   return r;
 }
@@ -546,8 +547,8 @@ int bench_report(const ReportOptions& o) {
   std::printf("| users | input msg/s | host CPU %% of a core | CPU/input msg: bare DDS | host + null_sink | "
               "ratio | host + pipeline | heading p50 / p99 ms | fused p50 / p99 ms | peak RSS MB | lost |\n");
   std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n");
-  plot::Series cpu{"host + pipeline, CPU % of one core", "#1f77b4", {}, true};
-  plot::Series p99{"sample published -> fused heading, p99 (ms)", "#d62728", {}, true};
+  plot::Series cpu{"host + pipeline, CPU % of one core", "#1f77b4", {}, false};
+  plot::Series p99{"sample published -> fused heading, p99 (ms)", "#d62728", {}, false};
   for (const json& r : runs) {
     const auto& lat = r["latency_ms"];
     uint64_t lost = 0;
