@@ -1,18 +1,13 @@
 #include "broad/filter_score.h"
 
 #include "broad/frames.h"
+#include "sim/frames.h"
 
 #include <algorithm>
 #include <cmath>
 
 namespace earmag::broad {
 namespace {
-
-double wrap180(double d) {
-  d = std::fmod(d + 180.0, 360.0);
-  if (d < 0) d += 360.0;
-  return d - 180.0;
-}
 
 bool scored(const TrialRow& r) {
   return r.moving && r.has_truth && std::fabs(x_elevation_deg(r.q_truth)) <= 45.0;
@@ -39,7 +34,7 @@ FilterScore score_orientation_filter(const Trial& trial, const domain::Orientati
     if (i % mag_every == 0) f.update_mag(t_ns, trial.rows[static_cast<size_t>(j)].mag_ut);
     if (!scored(r)) continue;
     // The filter's world is north-west-up; the x axis' heading is the same in either frame.
-    const double e = wrap180(f.heading_deg() - heading_deg(r.q_truth));
+    const double e = sim::wrap180(f.heading_deg() - heading_deg(r.q_truth));
     se += e * e;
     sum += e;
     within += std::fabs(e) <= 3.0 * f.heading_sigma_deg();

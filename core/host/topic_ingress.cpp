@@ -131,10 +131,12 @@ void TopicIngress::on_sample(const std::vector<uint8_t>& cdr, int64_t source_tim
   ++received_;
   if (!admit(cdr, monotonic_ns())) return;
   if (durable_) {
-    const auto key = dds::cdr_leading_string(cdr.data(), cdr.size());
-    const size_t bound = 4 * static_cast<size_t>(gate_ ? gate_->capacity(IdKind::kDevice) : 1024);
-    if (key && (durable_latest_.count(std::string(*key)) || durable_latest_.size() < bound))
-      durable_latest_[std::string(*key)] = {cdr, source_time_ns};
+    if (const auto key = dds::cdr_leading_string(cdr.data(), cdr.size())) {
+      const size_t bound = 4 * static_cast<size_t>(gate_ ? gate_->capacity(IdKind::kDevice) : 1024);
+      auto it = durable_latest_.find(*key);
+      if (it != durable_latest_.end()) it->second = {cdr, source_time_ns};
+      else if (durable_latest_.size() < bound) durable_latest_.emplace(std::string(*key), std::make_pair(cdr, source_time_ns));
+    }
   }
   for (auto& [id, sub] : subscriptions_) {
     if (!sub.enabled) continue;

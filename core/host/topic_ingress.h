@@ -80,7 +80,7 @@ class TopicIngress {
   std::map<SubscriptionId, Subscription> subscriptions_;
   SubscriptionId next_id_ = 1;
   bool reader_enabled_ = false;
-  std::map<std::string, std::pair<std::vector<uint8_t>, int64_t>> durable_latest_;
+  std::map<std::string, std::pair<std::vector<uint8_t>, int64_t>, std::less<>> durable_latest_;
   uint64_t received_ = 0, delivered_ = 0;
   std::atomic<uint64_t> over_capacity_{0};
   std::deque<std::string> refused_;  // distinct, newest last
