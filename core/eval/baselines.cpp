@@ -1,5 +1,9 @@
 #include "eval/baselines.h"
 
+#include "earmag/domain/orientation_filter.h"
+
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <cmath>
 
@@ -39,7 +43,8 @@ std::vector<BaselineSample> device_baselines(const std::vector<MagSample>& mag, 
                                              const std::vector<TruthSample>& truth, const BaselineOptions& options) {
   const heading::StageOptions& o = options.stage;
   const double min_level = std::cos(o.max_tilt_deg * kDegToRad);
-  heading::GravityEstimator gravity(o.gravity);
+  heading::GravityEstimator gravity(o.compass.gravity);
+  domain::OrientationFilter filter(o.filter);
   std::vector<BaselineSample> out;
   out.reserve(mag.size());
   size_t next_imu = 0, next_truth = 0;
@@ -53,6 +58,7 @@ std::vector<BaselineSample> device_baselines(const std::vector<MagSample>& mag, 
       if (!usable_imu(s, o)) continue;
       if (gravity.initialized() && s.t_ns <= gravity.last_time_ns()) continue;
       gravity.update(vec(s.accel_mps2), vec(s.gyro_radps), s.t_ns);
+      filter.update_imu(s.t_ns, vec(s.gyro_radps), vec(s.accel_mps2));
     }
     for (; next_truth < truth.size() && truth[next_truth].t_ns <= m.t_ns; ++next_truth)
       if (truth[next_truth].has_calibration) model = &truth[next_truth];
@@ -66,7 +72,7 @@ std::vector<BaselineSample> device_baselines(const std::vector<MagSample>& mag, 
     b.t_ns = m.t_ns;
     const Eigen::Vector3d raw = vec(m.field_ut);
     b.uncalibrated_deg = heading_or_nan(raw, gravity.up(), min_level);
-    b.oracle_deg = NAN;
+    b.oracle_deg = b.compass_oracle_deg = NAN;
     if (model != nullptr) {
       Eigen::Vector3d field;
       bool ok = true;
@@ -75,9 +81,16 @@ std::vector<BaselineSample> device_baselines(const std::vector<MagSample>& mag, 
         ok = ok && std::isfinite(s) && std::abs(s) > 1e-6;
         field[k] = (raw[k] - model->offset_ut[static_cast<size_t>(k)]) / s;
       }
-      if (ok) b.oracle_deg = heading_or_nan(field, gravity.up(), min_level);
+      if (ok) {
+        b.compass_oracle_deg = heading_or_nan(field, gravity.up(), min_level);
+        filter.update_mag(m.t_ns, field);
+        Eigen::Quaterniond q;
+        if (filter.heading_initialized() && filter.orientation_at(m.t_ns, &q) &&
+            std::hypot((q * Eigen::Vector3d::UnitX()).x(), (q * Eigen::Vector3d::UnitX()).y()) >= min_level)
+          b.oracle_deg = domain::OrientationFilter::heading_of(q);
+      }
     }
-    if (std::isnan(b.uncalibrated_deg) && std::isnan(b.oracle_deg)) continue;
+    if (std::isnan(b.uncalibrated_deg) && std::isnan(b.oracle_deg) && std::isnan(b.compass_oracle_deg)) continue;
     out.push_back(b);
   }
   return out;
@@ -89,7 +102,7 @@ std::vector<BaselineSample> fused_baselines(const std::vector<BudBaseline>& buds
   struct Facing {
     int64_t t_ns;
     size_t bud;
-    double value[2];  // uncalibrated, oracle; NaN when unavailable
+    double value[3];  // uncalibrated, oracle, compass oracle; NaN when unavailable
   };
   std::vector<Facing> events;
   for (size_t i = 0; i < buds.size(); ++i) {
@@ -99,7 +112,8 @@ std::vector<BaselineSample> fused_baselines(const std::vector<BudBaseline>& buds
       if (!bud || !head) continue;
       const double mounting = heading::angle_diff_deg(bud->heading_deg, head->heading_deg);
       events.push_back(Facing{b.t_ns, i, {heading::wrap_360(b.uncalibrated_deg - mounting),
-                                          heading::wrap_360(b.oracle_deg - mounting)}});
+                                          heading::wrap_360(b.oracle_deg - mounting),
+                                          heading::wrap_360(b.compass_oracle_deg - mounting)}});
     }
   }
   std::stable_sort(events.begin(), events.end(), [](const Facing& a, const Facing& b) { return a.t_ns < b.t_ns; });
@@ -109,14 +123,14 @@ std::vector<BaselineSample> fused_baselines(const std::vector<BudBaseline>& buds
     int64_t t_ns = INT64_MIN;
     double value = NAN;
   };
-  std::vector<std::array<Latest, 2>> latest(buds.size());
+  std::vector<std::array<Latest, 3>> latest(buds.size());
   std::vector<BaselineSample> out;
   out.reserve(events.size());
   for (const Facing& e : events) {
     BaselineSample s;
     s.t_ns = e.t_ns;
-    double* result[2] = {&s.uncalibrated_deg, &s.oracle_deg};
-    for (int k = 0; k < 2; ++k) {
+    double* result[3] = {&s.uncalibrated_deg, &s.oracle_deg, &s.compass_oracle_deg};
+    for (int k = 0; k < 3; ++k) {
       if (!std::isnan(e.value[k])) latest[e.bud][static_cast<size_t>(k)] = Latest{e.t_ns, e.value[k]};
       double sx = 0, sy = 0;
       int n = 0;

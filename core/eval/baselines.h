@@ -4,14 +4,21 @@
 // Why: an RMSE alone does not say whether a pipeline is good. The uncalibrated
 // heading (offsets zero, scale 1) shows how much calibration matters on this
 // recording; the oracle heading (the simulator's or importer's true offsets and
-// per-axis scales) is the floor the same tilt estimate and magnetometer noise
-// allow, so RMSE / oracle RMSE says how close to perfect calibration the
-// pipeline came. Both must see exactly what the heading plugin sees, so they are
-// computed the way plugins/heading does it: the same GravityEstimator with the
-// plugin's default options over the device's recorded raw/imu in sample-time
-// order, then tilt_compensated_heading on each raw/mag sample, with the plugin's
-// rules for a usable sample (finite, in range, gravity fresh, x axis not within
-// max_tilt_deg of vertical). A sample those rules refuse has no baseline.
+// per-axis scales) is the floor the same attitude estimator and magnetometer
+// noise allow, so RMSE / oracle RMSE says how close to perfect calibration the
+// pipeline came. The oracle is the `heading` plugin's orientation filter
+// (earmag/domain/orientation_filter.h, its default options) fed the device's
+// recorded raw/imu and truly calibrated raw/mag in sample-time order, read at
+// each magnetometer sample's time once its heading has settled; the compass
+// oracle is `compass_heading`'s per-sample compass with the same true
+// calibration (the same GravityEstimator over raw/imu, then
+// tilt_compensated_heading on each sample), so compass oracle RMSE / oracle
+// RMSE is what the filter gains over the compass when calibration plays no
+// part. The uncalibrated baseline is the compass on the raw field (a filter
+// fed a field whose offsets turn with the head would reject it as disturbed).
+// All follow the plugins' rules for a usable sample (finite, in range, gravity
+// fresh, x axis not within max_tilt_deg of vertical); a sample those rules
+// refuse has no baseline.
 //
 // How:
 //   auto b = device_baselines(dev.mag, dev.imu, truth_of_device, BaselineOptions{});
@@ -49,6 +56,7 @@ struct BaselineSample {
   int64_t t_ns = 0;
   double uncalibrated_deg = 0;  // NaN when unavailable
   double oracle_deg = 0;        // NaN when unavailable (e.g. no true calibration yet)
+  double compass_oracle_deg = 0;  // NaN when unavailable
 };
 
 std::vector<BaselineSample> device_baselines(const std::vector<MagSample>& mag, const std::vector<ImuSample>& imu,

@@ -94,8 +94,14 @@ TEST(Baselines, OracleIsExactAndUncalibratedMatchesTheOffsetsForALevelNoiselessB
   EXPECT_EQ(d.uncalibrated.samples, n);
   EXPECT_NEAR(*d.uncalibrated.rmse_deg, std::sqrt(sq / static_cast<double>(n)), 1e-3);
   EXPECT_GT(*d.uncalibrated.rmse_deg, 30.0);
-  EXPECT_EQ(d.oracle.samples, n);
-  EXPECT_LT(*d.oracle.rmse_deg, 1e-3);
+  // The compass with the true calibration is exact on every sample; the
+  // orientation filter once settled (its tilt low-pass fills over 3 s from the
+  // first IMU sample at t = 0, the heading 0.5 s later), then exact too.
+  EXPECT_EQ(d.compass_oracle.samples, n);
+  EXPECT_LT(*d.compass_oracle.rmse_deg, 1e-3);
+  EXPECT_GE(d.oracle.samples, n - 80 * 3);
+  EXPECT_LT(d.oracle.samples, n);
+  EXPECT_LT(*d.oracle.rmse_deg, 0.01);
   EXPECT_DOUBLE_EQ(*d.uncalibrated.valid_fraction, 1.0);  // baselines are all valid
 }
 

@@ -60,6 +60,8 @@ std::vector<Row> rows(const std::vector<int>& ks) {
   r.push_back({"uncalibrated rmse", [](const EntityMetrics& m) { return m.uncalibrated.rmse_deg; }, 2});
   r.push_back({"oracle rmse", [](const EntityMetrics& m) { return m.oracle.rmse_deg; }, 2});
   r.push_back({"oracle ratio", [](const EntityMetrics& m) { return m.oracle_ratio(); }, 2});
+  r.push_back({"compass oracle rmse", [](const EntityMetrics& m) { return m.compass_oracle.rmse_deg; }, 2});
+  r.push_back({"filter gain", [](const EntityMetrics& m) { return m.filter_gain(); }, 2});
   return r;
 }
 
@@ -95,7 +97,8 @@ void entity_row(std::ostringstream& o, const std::string& label, const EntityMet
     << cell(fmt(as_double(m.refs_to_first), 0), 9);
   for (int k : ks) o << cell(fmt(m.after_k_rmse_deg.at(k), 2), 8);
   o << "  |" << cell(fmt(m.uncalibrated.rmse_deg, 2), 7) << cell(fmt(m.oracle.rmse_deg, 2), 8)
-    << cell(fmt(m.oracle_ratio(), 2), 7) << "\n";
+    << cell(fmt(m.oracle_ratio(), 2), 7) << cell(fmt(m.compass_oracle.rmse_deg, 2), 8)
+    << cell(fmt(m.filter_gain(), 2), 6) << "\n";
 }
 
 }  // namespace
@@ -125,6 +128,9 @@ json to_json(const EntityMetrics& m, const std::vector<int>& ks) {
           {"oracle_mean_abs_deg", opt(m.oracle.mean_abs_deg)},
           {"oracle_p95_deg", opt(m.oracle.p95_deg)},
           {"oracle_ratio", opt(m.oracle_ratio())},
+          {"compass_oracle_rmse_deg", opt(m.compass_oracle.rmse_deg)},
+          {"compass_oracle_mean_abs_deg", opt(m.compass_oracle.mean_abs_deg)},
+          {"filter_gain", opt(m.filter_gain())},
           {"references", m.references},
           {"rejected_headings", m.rejected_headings},
           {"unmatched", m.unmatched},
@@ -164,7 +170,8 @@ std::string format_table(const RecordingMetrics& m) {
   o << "              " << cell("samples", 9) << cell("valid%", 7) << cell("rmse", 7) << cell("mean|e|", 8)
     << cell("p95", 7) << cell("silent%", 8) << cell("refs>1st", 9);
   for (int k : m.k) o << cell("after" + std::to_string(k), 8);
-  o << "  |" << cell("uncal", 7) << cell("oracle", 8) << cell("ratio", 7) << "\n";
+  o << "  |" << cell("uncal", 7) << cell("oracle", 8) << cell("ratio", 7) << cell("compass", 8) << cell("gain", 6)
+    << "\n";
   for (const auto& [id, e] : m.devices) entity_row(o, id, e, m.k);
   for (const auto& [id, e] : m.fused) entity_row(o, id + " fused", e, m.k);
 

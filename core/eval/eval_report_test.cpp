@@ -66,10 +66,11 @@ TEST(EvalReport, JsonHasTheDocumentedKeysAndValues) {
        {"calibrated", "estimates", "samples", "valid_fraction", "rmse_deg", "mean_abs_deg", "p95_deg", "max_deg",
         "silent_error_fraction", "refs_to_first", "first_commit_s", "after_k", "uncalibrated_rmse_deg",
         "uncalibrated_mean_abs_deg", "uncalibrated_p95_deg", "oracle_rmse_deg", "oracle_mean_abs_deg",
-        "oracle_p95_deg", "oracle_ratio", "references", "rejected_headings", "unmatched", "unscored",
+        "oracle_p95_deg", "oracle_ratio", "compass_oracle_rmse_deg", "compass_oracle_mean_abs_deg", "filter_gain",
+        "references", "rejected_headings", "unmatched", "unscored",
         "invalid_reasons"})
     EXPECT_TRUE(d.contains(key)) << key;
-  EXPECT_EQ(d.size(), 24u);  // nothing undocumented
+  EXPECT_EQ(d.size(), 27u);  // nothing undocumented
   EXPECT_EQ(d["calibrated"], true);
   EXPECT_EQ(d["samples"], 1280);
   EXPECT_NEAR(d["rmse_deg"].get<double>(), 2.0, 1e-3);

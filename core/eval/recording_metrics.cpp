@@ -81,10 +81,11 @@ void score_estimates(const std::vector<EstimateSample>& estimates, const TruthSe
 
 void score_baselines(const std::vector<BaselineSample>& baselines, const TruthSeries& truth,
                      std::optional<int64_t> start, bool keep_trace, EntityMetrics& m) {
-  ErrorAccumulator uncal, oracle;
+  ErrorAccumulator uncal, oracle, compass;
   if (start) {
     uncal.set_start(*start);
     oracle.set_start(*start);
+    compass.set_start(*start);
   }
   for (const BaselineSample& b : baselines) {
     if (!start || b.t_ns < *start) continue;
@@ -100,9 +101,12 @@ void score_baselines(const std::vector<BaselineSample>& baselines, const TruthSe
       oracle.add(b.t_ns, e, true);
       if (keep_trace) m.trace.oracle_abs_error.emplace_back(b.t_ns, static_cast<float>(std::abs(e)));
     }
+    if (std::isfinite(b.compass_oracle_deg))
+      compass.add(b.t_ns, heading::angle_diff_deg(b.compass_oracle_deg, t->heading_deg), true);
   }
   m.uncalibrated = stats_of(uncal.summary());
   m.oracle = stats_of(oracle.summary());
+  m.compass_oracle = stats_of(compass.summary());
 }
 
 void finish(const Scorer& s, const std::vector<int>& ks, std::optional<int64_t> t0, EntityMetrics& m) {
@@ -144,6 +148,11 @@ Stats stats_of(const ErrorSummary& s) {
 std::optional<double> EntityMetrics::oracle_ratio() const {
   if (!errors.rmse_deg || !oracle.rmse_deg || *oracle.rmse_deg < 1e-6) return std::nullopt;
   return *errors.rmse_deg / *oracle.rmse_deg;
+}
+
+std::optional<double> EntityMetrics::filter_gain() const {
+  if (!compass_oracle.rmse_deg || !oracle.rmse_deg || *oracle.rmse_deg < 1e-6) return std::nullopt;
+  return *compass_oracle.rmse_deg / *oracle.rmse_deg;
 }
 
 uint64_t RecordingMetrics::counted_samples() const {

@@ -98,6 +98,7 @@ struct EntityMetrics {
   Stats errors;                    // the pipeline's headings
   std::map<int, std::optional<double>> after_k_rmse_deg;  // every requested k
   Stats uncalibrated, oracle;      // baselines (all samples valid)
+  Stats compass_oracle;            // the per-sample compass with the true calibration
   // Reference outcomes: "accepted" and each reject reason's name (REJECT_...)
   // for a device; for a user "accepted" = distinct accepted candidates.
   std::map<std::string, uint64_t> references;
@@ -107,6 +108,9 @@ struct EntityMetrics {
   bool calibrated() const { return first_commit_ns.has_value(); }
   // RMSE / oracle RMSE; nullopt without both (or an oracle RMSE of ~0).
   std::optional<double> oracle_ratio() const;
+  // Compass oracle RMSE / oracle RMSE: how much better the orientation filter's
+  // heading is than the per-sample compass's with calibration out of play.
+  std::optional<double> filter_gain() const;
 };
 
 struct RecordingMetrics {

@@ -47,7 +47,12 @@ const char* name_of(msg::HealthCause v) {
                                   "HEADING_CALIBRATION_DROPPED", "HEADING_HEALTH_INVALID",
                                   "HEADING_NO_GRAVITY", "HEADING_DEGENERATE_TILT",
                                   "HEADING_BAD_INPUT", "HEADING_CALIBRATION_PROVISIONAL",
-                                  "HEADING_FIELD_ANOMALY"};
+                                  "HEADING_FIELD_ANOMALY", "HEADING_CONVERGING"};
+  return lookup(n, v);
+}
+const char* name_of(msg::MagFieldState v) {
+  static const char* const n[] = {"MAG_FIELD_UNDISTURBED", "MAG_FIELD_DISTURBED_COASTING",
+                                  "MAG_FIELD_RECONVERGING", "MAG_FIELD_NOT_ESTIMATED"};
   return lookup(n, v);
 }
 const char* name_of(msg::PluginState v) {
@@ -151,7 +156,22 @@ nlohmann::json to_json(const msg::Heading& m) {
           {"uncertainty_deg", m.uncertainty_deg()},
           {"valid", m.valid()}, {"invalid_reason", name_of(m.invalid_reason())},
           {"calibration_version", m.calibration_version()}, {"pitch_deg", m.pitch_deg()},
-          {"roll_deg", m.roll_deg()}};
+          {"roll_deg", m.roll_deg()}, {"mag_heading_deg", m.mag_heading_deg()}};
+}
+
+nlohmann::json to_json(const msg::Orientation& m) {
+  return {{"device_id", str(m.device_id())}, {"user_id", str(m.user_id())},
+          {"sample_time_ns", m.sample_time_ns()}, {"receive_time_ns", m.receive_time_ns()},
+          {"qw", m.qw()}, {"qx", m.qx()}, {"qy", m.qy()}, {"qz", m.qz()},
+          {"heading_deg", m.heading_deg()}, {"pitch_deg", m.pitch_deg()}, {"roll_deg", m.roll_deg()},
+          {"tilt_sigma_deg", m.tilt_sigma_deg()}, {"heading_sigma_deg", m.heading_sigma_deg()},
+          {"tilt_valid", m.tilt_valid()}, {"heading_valid", m.heading_valid()},
+          {"invalid_reason", name_of(m.invalid_reason())},
+          {"calibration_version", m.calibration_version()}, {"mag_state", name_of(m.mag_state())},
+          {"mag_latency_ms", m.mag_latency_ms()},
+          {"gyro_bias_x_radps", m.gyro_bias_x_radps()}, {"gyro_bias_y_radps", m.gyro_bias_y_radps()},
+          {"gyro_bias_z_radps", m.gyro_bias_z_radps()},
+          {"at_rest", m.at_rest()}};
 }
 
 nlohmann::json to_json(const msg::FusedHeading& m) {

@@ -20,6 +20,7 @@ nlohmann::json to_json(const msg::CalibrationReference& m);
 nlohmann::json to_json(const msg::Calibration& m);
 nlohmann::json to_json(const msg::CalibrationHealth& m);
 nlohmann::json to_json(const msg::Heading& m);
+nlohmann::json to_json(const msg::Orientation& m);
 nlohmann::json to_json(const msg::FusedHeading& m);
 nlohmann::json to_json(const msg::GroundTruth& m);
 nlohmann::json to_json(const msg::Diagnostics& m);
@@ -32,6 +33,7 @@ const char* name_of(msg::CalibrationState v);
 const char* name_of(msg::HealthState v);
 const char* name_of(msg::HealthCause v);
 const char* name_of(msg::HeadingInvalidReason v);
+const char* name_of(msg::MagFieldState v);
 const char* name_of(msg::PluginState v);
 
 }  // namespace earmag::msgs

@@ -1,6 +1,6 @@
 # earmag_sim: the physics of `earmag sim` (docs/simulation.md) — scenarios,
-# head motion, earbud and phone sensor models, radio/audio interference and
-# drift, merged into a deterministic stream of CDR-encoded messages.
+# head motion, earbud and phone sensor models, radio/audio interference,
+# vehicle vibration and drift, merged into a deterministic stream of CDR-encoded messages.
 add_library(earmag_sim STATIC
   drift.cpp
   head_motion.cpp
@@ -12,7 +12,8 @@ add_library(earmag_sim STATIC
   sensor_model.cpp
   simulator.cpp
   unlock_plan.cpp
-  user_world.cpp)
+  user_world.cpp
+  vibration.cpp)
 target_include_directories(earmag_sim PUBLIC ${PROJECT_SOURCE_DIR}/core)
 # earmag_sdk_headers: earmag/messages.hpp (the message traits and cdr_encode);
 # earmag_config (private): the strict YAML value readers that name file:line.

@@ -210,6 +210,18 @@ Scenario adversarial_preset() {
   return s;
 }
 
+// wild-outdoor with rides on a bus or tram: vehicle vibration episodes for
+// the accelerometer's tilt and the gyro's stillness checks to cope with.
+Scenario commute_preset() {
+  Scenario s = wild_outdoor_preset();
+  s.name = "commute";
+  s.description = "wild-outdoor plus bus/tram rides: 6-12 vibration episodes an hour of 60-300 s, 0.5-2.5 m/s^2 RMS";
+  s.vibration.episodes_per_hour = Range{6.0, 12.0};
+  s.vibration.duration_s = Range{60.0, 300.0};
+  s.vibration.rms_mps2 = Range{0.5, 2.5};
+  return s;
+}
+
 struct PresetEntry {
   const char* name;
   Scenario (*make)();
@@ -222,6 +234,7 @@ constexpr PresetEntry kPresets[] = {
     {"wild-outdoor", wild_outdoor_preset},
     {"interference", interference_preset},
     {"adversarial", adversarial_preset},
+    {"commute", commute_preset},
 };
 
 bool ends_with(const std::string& s, const std::string& tail) {

@@ -134,6 +134,14 @@ struct BudParams {
   double cross_axis_max = 0.01;
   BudSide left{{-14.0, -6.0}, {-5.0, 5.0}, {-5.0, 5.0}, std::nullopt, std::nullopt};
   BudSide right{{6.0, 14.0}, {-5.0, 5.0}, {-5.0, 5.0}, std::nullopt, std::nullopt};
+  // Magnetometer-IMU latency L, drawn per bud and run: the magnetometer
+  // sample stamped t measured the field at t - L (the IMU is on time). Why:
+  // real buds are not in step; on BROAD earmag's orientation filter (VQF
+  // with a latency term) finds the magnetometer 6-15 ms behind its IMU
+  // (core/domain/README.md), and a MEMS magnetometer's output-rate filter
+  // adds 0-2 samples (0-25 ms at 80 Hz). chosen: 0-20 ms covers both and
+  // includes 0 (a bud whose stamps are right).
+  Range mag_latency_ms{0.0, 20.0};
 };
 
 struct MagParams {
@@ -169,6 +177,44 @@ struct RadioParams {
   // connection interval of 7.5-15 ms plus the bridge).
   Range latency_ms{8.0, 25.0};
   double packet_loss = 0.0;  // chosen: lossless by default; the wild and adversarial presets lose 0.5-1 %
+};
+
+// --------------------------------------------------------- vehicle vibration
+
+// Riding a bus or a tram: episodes during which the vehicle's vibration
+// reaches the head through the body. Why: the accelerometer's tilt and the
+// gyro's "head still" checks must cope with a specific force that is not
+// gravity plus walking. While an episode lasts the accelerometer gets
+//  - a few sinusoids in frequency_hz (engine, wheels, road), shared by both
+//    buds (they are on one head), world frame, random per-axis amplitudes
+//    and phases;
+//  - band-limited noise in the same band, each bud its own (a bud moving in
+//    its ear), a sum of many sinusoids of random frequency and phase;
+//  - a slow horizontal sway (braking, pulling away, turning), shared;
+// and the gyro a small angular vibration at the tones' frequencies, shared.
+// rms_mps2 is the RMS of the vibration vector (tones + noise, sway not
+// included); noise_share of its power is the per-bud noise. Episodes fade in
+// and out over 1 s. Off by default (no episodes): the presets that existed
+// before this model are unchanged; `commute` turns it on.
+// Not modelled: a phone buzzing in a pocket against the head (150-250 Hz,
+// above the IMU's Nyquist rate), the vehicle's own turns changing the
+// heading, and the tiny orientation oscillation the angular vibration
+// implies (< 0.1 deg at the defaults; the magnetometer and the truth do not
+// see it).
+struct VibrationParams {
+  // Episodes start as a Poisson process of this rate (drawn per user and
+  // run) over the time without vibration; 0 disables vibration.
+  Range episodes_per_hour{0.0, 0.0};
+  Range duration_s{60.0, 300.0};    // chosen: a few stops on a bus or tram
+  // chosen: RMS of the vibration vector at the head, drawn per episode, from
+  // a smooth ride to a rough one (deliberately on the strong side).
+  Range rms_mps2{0.5, 3.0};
+  Range frequency_hz{8.0, 30.0};    // chosen: the band of a vehicle body's vibration felt by a rider
+  int tones = 3;                    // chosen: sinusoids shared by both buds, per episode
+  double noise_share = 0.3;         // chosen: share of rms_mps2's power that is each bud's own noise
+  Range sway_mps2{0.0, 1.0};        // chosen: horizontal sway amplitude (peak), per episode
+  Range sway_hz{0.5, 2.0};          // chosen: braking, pulling away and turning are slow
+  Range gyro_rms_radps{0.01, 0.05}; // chosen: the head rocks a little on the neck, per episode
 };
 
 // ---------------------------------------------------------- radio and audio
@@ -298,6 +344,7 @@ struct Scenario {
   MagParams mag;
   ImuParams imu;
   RadioParams radio;
+  VibrationParams vibration;
   InterferenceParams interference;
   AudioParams audio;
   PhoneParams phone;
@@ -307,7 +354,7 @@ struct Scenario {
 };
 
 // "static", "small-angles", "large-angles", "wild-indoor", "wild-outdoor",
-// "interference", "adversarial".
+// "interference", "adversarial", "commute".
 const std::vector<std::string>& preset_names();
 Result<Scenario> preset(const std::string& name);
 

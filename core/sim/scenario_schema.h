@@ -107,6 +107,8 @@ void describe(V& v, S& s) {
     v.number("cross_axis_max", b.cross_axis_max, 0.0, 0.1);
     v.section("left", [&] { describe_bud_side(v, b.left); });
     v.section("right", [&] { describe_bud_side(v, b.right); });
+    // Negative latencies (a magnetometer ahead of its IMU) are not modelled.
+    v.range("mag_latency_ms", b.mag_latency_ms, 0.0, 200.0);
   });
 
   v.section("mag", [&] {
@@ -136,6 +138,24 @@ void describe(V& v, S& s) {
     v.integer("imu_samples_per_packet", r.imu_samples_per_packet, 1, 32);
     v.range("latency_ms", r.latency_ms, 0.0, 2000.0);
     v.number("packet_loss", r.packet_loss, 0.0, 0.9);
+  });
+
+  v.section("vibration", [&] {
+    auto& m = s.vibration;
+    v.range("episodes_per_hour", m.episodes_per_hour, 0.0, 120.0);
+    // At least 5 s: an episode fades in and out over 1 s each way.
+    v.range("duration_s", m.duration_s, 5.0, 7200.0);
+    v.range("rms_mps2", m.rms_mps2, 0.0, 20.0);
+    v.range("frequency_hz", m.frequency_hz, 0.5, 500.0);
+    v.integer("tones", m.tones, 1, 8);
+    v.number("noise_share", m.noise_share, 0.0, 1.0);
+    v.range("sway_mps2", m.sway_mps2, 0.0, 5.0);
+    v.range("sway_hz", m.sway_hz, 0.1, 5.0);
+    v.range("gyro_rms_radps", m.gyro_rms_radps, 0.0, 1.0);
+    // The sinusoids are evaluated at the IMU's sample times: above half its
+    // rate they would alias to a frequency the scenario did not ask for.
+    v.check(m.episodes_per_hour.max == 0.0 || m.frequency_hz.max < 0.5 * s.imu.rate_hz,
+            "frequency_hz max must be below half of imu.rate_hz (no aliasing) while episodes_per_hour is above 0");
   });
 
   v.section("interference", [&] {

@@ -24,7 +24,7 @@ Error parse_error(const std::string& text) {
 }
 
 TEST(Scenario, EveryPresetIsValidAndRoundTripsThroughYaml) {
-  ASSERT_EQ(preset_names().size(), 7u);
+  ASSERT_EQ(preset_names().size(), 8u);
   for (const auto& name : preset_names()) {
     SCOPED_TRACE(name);
     auto s = preset(name);
@@ -101,6 +101,88 @@ TEST(Scenario, ValueErrorsNameTheLine) {
             "s.yaml:3: duplicate key 'rate_hz' in mag");
   EXPECT_EQ(load_scenario_file("/nonexistent/x.yaml").error().message,
             "/nonexistent/x.yaml: cannot open scenario file");
+}
+
+// Vibration is new: every preset that existed before it keeps it off (their
+// accuracy figures are tied to them); commute is wild-outdoor with it on.
+TEST(Scenario, OnlyCommuteVibratesAndIsOtherwiseWildOutdoor) {
+  for (const auto& name : preset_names()) {
+    SCOPED_TRACE(name);
+    const Scenario s = *preset(name);
+    if (name == "commute") {
+      EXPECT_GT(s.vibration.episodes_per_hour.min, 0.0);
+    } else {
+      EXPECT_EQ(s.vibration.episodes_per_hour.max, 0.0);
+    }
+  }
+  Scenario commute = *preset("commute");
+  const Scenario outdoor = *preset("wild-outdoor");
+  EXPECT_EQ(commute.vibration.episodes_per_hour.min, 6.0);
+  EXPECT_EQ(commute.vibration.episodes_per_hour.max, 12.0);
+  EXPECT_EQ(commute.vibration.rms_mps2.max, 2.5);
+  commute.name = outdoor.name;
+  commute.description = outdoor.description;
+  commute.vibration = outdoor.vibration;
+  EXPECT_EQ(scenario_to_yaml(commute), scenario_to_yaml(outdoor));
+}
+
+TEST(Scenario, LatencyAndVibrationAreReadFromAFile) {
+  auto s = parse_scenario_yaml("base: wild-outdoor\n"
+                               "buds: {mag_latency_ms: [5, 15]}\n"
+                               "vibration:\n"
+                               "  episodes_per_hour: [6, 12]\n"
+                               "  rms_mps2: 1.5\n"
+                               "  tones: 4\n",
+                               "ride.yaml");
+  ASSERT_TRUE(s.ok()) << s.error().message;
+  EXPECT_EQ(s->buds.mag_latency_ms.min, 5.0);
+  EXPECT_EQ(s->buds.mag_latency_ms.max, 15.0);
+  EXPECT_EQ(s->vibration.episodes_per_hour.min, 6.0);
+  EXPECT_EQ(s->vibration.episodes_per_hour.max, 12.0);
+  EXPECT_EQ(s->vibration.rms_mps2.min, 1.5);
+  EXPECT_EQ(s->vibration.rms_mps2.max, 1.5);
+  EXPECT_EQ(s->vibration.tones, 4);
+  EXPECT_EQ(s->vibration.frequency_hz.max, 30.0);  // the default, kept
+  EXPECT_EQ(s->head.walk.walk_s.min, 60.0);       // from the base
+  // The defaults: a latency of 0-20 ms, no vibration.
+  const Scenario d{};
+  EXPECT_EQ(d.buds.mag_latency_ms.min, 0.0);
+  EXPECT_EQ(d.buds.mag_latency_ms.max, 20.0);
+  EXPECT_EQ(d.vibration.episodes_per_hour.max, 0.0);
+}
+
+// One case per new error, each naming its line.
+TEST(Scenario, LatencyAndVibrationErrorsNameTheLine) {
+  EXPECT_EQ(parse_error("buds:\n  mag_latency_ms: -5\n").message,
+            "s.yaml:2: buds.mag_latency_ms = -5 is out of range [0, 200]");
+  EXPECT_EQ(parse_error("buds:\n  mag_latency_ms: [10, 5]\n").message,
+            "s.yaml:2: buds.mag_latency_ms: min must not exceed max");
+  EXPECT_EQ(parse_error("vibration:\n  rms_mps2: [0.5, 50]\n").message,
+            "s.yaml:2: vibration.rms_mps2 max = 50 is out of range [0, 20]");
+  EXPECT_EQ(parse_error("vibration:\n  episodes_per_hour: -1\n").message,
+            "s.yaml:2: vibration.episodes_per_hour = -1 is out of range [0, 120]");
+  EXPECT_EQ(parse_error("vibration:\n  duration_s: 2\n").message,
+            "s.yaml:2: vibration.duration_s = 2 is out of range [5, 7200]");
+  EXPECT_EQ(parse_error("vibration:\n  tones: 0\n").message, "s.yaml:2: vibration.tones = 0 is out of range [1, 8]");
+  EXPECT_EQ(parse_error("vibration:\n  noise_share: 1.5\n").message,
+            "s.yaml:2: vibration.noise_share = 1.5 is out of range [0, 1]");
+  EXPECT_EQ(parse_error("vibration:\n  rms: 2\n").message.rfind("s.yaml:2: unknown key 'rms' in vibration (allowed: "
+                                                                 "episodes_per_hour, duration_s, rms_mps2,",
+                                                                 0),
+            0u);
+  // Tones above the IMU's Nyquist rate would alias; only checked while vibration is on.
+  EXPECT_EQ(parse_error("imu:\n  rate_hz: 50\nvibration:\n  episodes_per_hour: 6\n").message,
+            "s.yaml:4: vibration: frequency_hz max must be below half of imu.rate_hz (no aliasing) while "
+            "episodes_per_hour is above 0");
+  EXPECT_TRUE(parse_scenario_yaml("imu:\n  rate_hz: 50\n", "s.yaml").ok());
+  Scenario s = *preset("commute");
+  s.imu.rate_hz = 40.0;
+  EXPECT_EQ(validate(s).message(),
+            "scenario 'commute': vibration: frequency_hz max must be below half of imu.rate_hz (no aliasing) "
+            "while episodes_per_hour is above 0");
+  s = *preset("static");
+  s.buds.mag_latency_ms = Range{-1.0, 5.0};
+  EXPECT_EQ(validate(s).message(), "scenario 'static': buds.mag_latency_ms = -1 is out of range [0, 200]");
 }
 
 TEST(Scenario, ValidateCatchesProgrammaticMistakes) {

@@ -41,12 +41,16 @@ BudSpec draw_bud_spec(const BudParams& buds, const BudSide& side, const Interfer
   s.tone_direction = random_unit_vector(rng);
   s.tone_phase_rad = rng.uniform(0.0, 2.0 * M_PI);
   for (int i = 0; i < 3; ++i) s.gyro_bias_radps[i] = rng.normal(imu.gyro_bias_dps) * kDegToRad;
+  // Appended after every draw above: a seed's offsets, gains and biases are
+  // the ones it gave before the latency existed.
+  s.mag_latency_s = rng.uniform(buds.mag_latency_ms.min, buds.mag_latency_ms.max) * 1e-3;
   return s;
 }
 
 BudSensor::BudSensor(BudSpec spec, const MagParams& mag, const ImuParams& imu,
                      const InterferenceParams& interference, const HeadMotion& head, const RadioAudio& radio,
-                     DriftTimeline drift, const Eigen::Vector3d& field_world_ut)
+                     DriftTimeline drift, const Eigen::Vector3d& field_world_ut,
+                     const VibrationTimeline& vibration, WavePackets own_vibration)
     : spec_(std::move(spec)),
       mag_(mag),
       interference_(interference),
@@ -59,17 +63,21 @@ BudSensor::BudSensor(BudSpec spec, const MagParams& mag, const ImuParams& imu,
       head_(head),
       radio_(radio),
       drift_(std::move(drift)),
-      field_world_ut_(field_world_ut) {}
+      field_world_ut_(field_world_ut),
+      vibration_(vibration),
+      own_vibration_(std::move(own_vibration)) {}
 
 Eigen::Vector3d BudSensor::true_offset_ut(double t_s) const {
   return spec_.hard_iron_ut + drift_.offset_ut(t_s) + radio_.level(t_s) * spec_.radio_offset_ut;
 }
 
 msg::MagSample BudSensor::mag_sample(double t_s, int64_t stamp_ns, Rng& noise) const {
-  const HeadPose pose = head_.pose(t_s);
+  // What the sensor saw L earlier (nothing exists before the run's start).
+  const double measured_s = std::max(0.0, t_s - spec_.mag_latency_s);
+  const HeadPose pose = head_.pose(measured_s);
   const Eigen::Vector3d field_body = bud_to_world(pose).transpose() * field_world_ut_;
-  const RadioAudioState radio = radio_.state(t_s);
-  Eigen::Vector3d raw = spec_.gain * field_body + spec_.hard_iron_ut + drift_.offset_ut(t_s) +
+  const RadioAudioState radio = radio_.state(measured_s);
+  Eigen::Vector3d raw = spec_.gain * field_body + spec_.hard_iron_ut + drift_.offset_ut(measured_s) +
                         radio.level * spec_.radio_offset_ut;
   if (radio.tone_gain > 0.0) {
     raw += interference_.tone_ut * radio.tone_gain *
@@ -99,10 +107,19 @@ msg::MagSample BudSensor::mag_sample(double t_s, int64_t stamp_ns, Rng& noise) c
 msg::ImuSample BudSensor::imu_sample(double t_s, int64_t stamp_ns, Rng& noise) const {
   const HeadPose pose = head_.pose(t_s);
   const Eigen::Matrix3d r = bud_to_world(pose);
+  Eigen::Vector3d rate_head = pose.rate_body_radps;
+  Eigen::Vector3d force_world = pose.accel_world_mps2 + Eigen::Vector3d(0.0, 0.0, kStandardGravityMps2);
+  // Only inside an episode: outside, the arithmetic is exactly that of a run
+  // without vibration (not even a + 0 is added).
+  const bool shaking = vibration_.active(t_s);
+  if (shaking) {
+    rate_head += vibration_.rate_head_radps(t_s);
+    force_world += vibration_.accel_world_mps2(t_s);
+  }
   // The bud turns with the head: its rate is the head's, in the bud frame.
-  const Eigen::Vector3d gyro = spec_.mount.transpose() * pose.rate_body_radps + spec_.gyro_bias_radps;
-  const Eigen::Vector3d accel =
-      r.transpose() * (pose.accel_world_mps2 + Eigen::Vector3d(0.0, 0.0, kStandardGravityMps2));
+  const Eigen::Vector3d gyro = spec_.mount.transpose() * rate_head + spec_.gyro_bias_radps;
+  Eigen::Vector3d accel = r.transpose() * force_world;
+  if (shaking) accel += own_vibration_.at(t_s);
   msg::ImuSample s;
   s.sample_time_ns(stamp_ns);
   const auto g = [&](double v) { return static_cast<float>(quantise(v + noise.normal(gyro_sigma_radps_), gyro_lsb_radps_)); };

@@ -15,10 +15,14 @@
 // the LSB and clipped to the full scale.
 // Ground truth: offset = o_hard + o_drift + x o_radio and scale =
 // diag(G) (so raw ~ scale * b + offset, per axis; X is not in the truth).
+// Latency: the sample stamped t is all of the above at t - L (L per bud,
+// BudSpec::mag_latency_s; clamped to the start of the run), because a real
+// magnetometer's stamps lag what it measured; the truth stays at t.
 //
-// IMU (body frame FLU): gyro = the bud's angular rate + a constant bias +
-// white noise; accelerometer = specific force (R^T (a + g z_up)) + white
-// noise; both quantised to their LSB.
+// IMU (body frame FLU): gyro = the bud's angular rate (+ the head's angular
+// vibration in a vehicle) + a constant bias + white noise; accelerometer =
+// specific force (R^T (a + a_vehicle + g z_up) + the bud's own vibration
+// noise, vibration.h) + white noise; both quantised to their LSB.
 #pragma once
 
 #include "earmag/messages.hpp"
@@ -27,6 +31,7 @@
 #include "sim/radio_audio.h"
 #include "sim/rng.h"
 #include "sim/scenario.h"
+#include "sim/vibration.h"
 
 #include <Eigen/Core>
 
@@ -42,19 +47,25 @@ struct BudSpec {
   Eigen::Vector3d tone_direction;     // unit; the speaker's field at the sensor
   double tone_phase_rad;
   Eigen::Vector3d gyro_bias_radps;
+  // Drawn last, so that adding it left every earlier property of a seed as it was.
+  double mag_latency_s = 0.0;         // the magnetometer's sample stamped t measured the field at t - this
 };
 
 // Draws every property of a bud; every draw is taken even when the side fixes
-// the value, so fixing one property leaves the others as they were.
+// the value, so fixing one property leaves the others as they were. New
+// properties are drawn after all older ones, so a seed keeps its buds.
 BudSpec draw_bud_spec(const BudParams& buds, const BudSide& side, const InterferenceParams& interference,
                       const ImuParams& imu, Rng& rng);
 
 class BudSensor {
  public:
-  // head and radio must outlive the sensor. field_world_ut: north-west-up.
+  // head, radio and vibration must outlive the sensor. field_world_ut:
+  // north-west-up. own_vibration: this bud's vibration noise (bud frame,
+  // draw_bud_vibration), on top of the user's shared vibration.
   BudSensor(BudSpec spec, const MagParams& mag, const ImuParams& imu, const InterferenceParams& interference,
             const HeadMotion& head, const RadioAudio& radio, DriftTimeline drift,
-            const Eigen::Vector3d& field_world_ut);
+            const Eigen::Vector3d& field_world_ut, const VibrationTimeline& vibration,
+            WavePackets own_vibration);
 
   Eigen::Matrix3d bud_to_world(const HeadPose& head) const { return head.head_to_world * spec_.mount; }
   Eigen::Vector3d true_offset_ut(double t_s) const;
@@ -62,7 +73,9 @@ class BudSensor {
   bool in_case(double t_s) const { return drift_.in_case(t_s); }
   const BudSpec& spec() const { return spec_; }
 
-  // Noise is drawn from `noise` (the caller's per-stream generator).
+  // Noise is drawn from `noise` (the caller's per-stream generator). t_s is
+  // the sample's stamp in seconds from the start (stamp_ns is what the
+  // message carries); the magnetometer measures at t_s - mag_latency_s.
   msg::MagSample mag_sample(double t_s, int64_t stamp_ns, Rng& noise) const;
   msg::ImuSample imu_sample(double t_s, int64_t stamp_ns, Rng& noise) const;
 
@@ -78,6 +91,8 @@ class BudSensor {
   const RadioAudio& radio_;
   DriftTimeline drift_;
   Eigen::Vector3d field_world_ut_;
+  const VibrationTimeline& vibration_;
+  WavePackets own_vibration_;
 };
 
 }  // namespace earmag::sim

@@ -1,8 +1,13 @@
 // Tests of the simulator's output: determinism, ordering, and that the
 // physics shows what the paper measured (uncalibrated error, interference
 // build-up and recovery, unlock alignment, bad-unlock shares, drift).
+#include "sim/drift.h"
 #include "sim/frames.h"
+#include "sim/rng.h"
+#include "sim/sensor_model.h"
 #include "sim/simulator.h"
+#include "sim/user_world.h"
+#include "sim/vibration.h"
 
 #include "earmag/messages.hpp"
 
@@ -13,6 +18,7 @@
 #include <cmath>
 #include <complex>
 #include <map>
+#include <memory>
 #include <numeric>
 
 namespace earmag::sim {
@@ -252,6 +258,7 @@ TEST(Simulator, RadioAddsWidebandNoiseAndAudioASpikeAtTheToneFrequency) {
   scenario.head.wander = WanderParams{0.0, 0.0, 0.0};
   scenario.unlocks.rate_per_min = 0.0;
   scenario.audio.alternating.enabled = false;
+  scenario.buds.mag_latency_ms = Range{0.0, 0.0};  // the spectra as measured, not shifted by a lag
   const double start = 20.0, stop = 50.0;
   scenario.audio.sessions = {AudioSession{start, stop - start, AudioKind::kMusic, 1.0, 20.0}};
   const auto msgs = run(scenario, 70.0);
@@ -417,6 +424,267 @@ TEST(Simulator, AdversarialDriftJumpsCreepsAndComesBack) {
   const Eigen::Vector3d before = offset("u0/left", magnet - 0.5);
   EXPECT_NEAR((offset("u0/left", magnet + 0.5) - before).norm(), 30.0, 0.01);
   EXPECT_NEAR((offset("u0/left", magnet + 40.5) - before).norm(), 0.0, 0.01);
+}
+
+// ------------------------------------------------ latency and vibration
+
+// Sensors that add nothing random or rounded, and a world without
+// interference or drift, so a sample is exactly the model's value.
+Scenario noiseless(Scenario s) {
+  s.mag.noise_xy_ut = 0.0;
+  s.mag.noise_z_ut = 0.0;
+  s.mag.lsb_ut = 0.0;
+  s.imu.gyro_noise_density_dps_rthz = 0.0;
+  s.imu.accel_noise_density_ug_rthz = 0.0;
+  s.imu.gyro_lsb_dps = 0.0;
+  s.imu.accel_lsb_mg = 0.0;
+  s.audio.alternating.enabled = false;
+  s.audio.sessions.clear();
+  s.drift.clear();
+  return s;
+}
+
+// WMM2025 at Cambridge, north-west-up (the simulator's default place).
+const Eigen::Vector3d kCambridgeFieldUt(19.17, 0.0, -45.43);
+
+int64_t stamp_ns(double t_s) { return kDefaultStartTimeNs + std::llround(t_s * 1e9); }
+Eigen::Vector3d mag_of(const msg::MagSample& m) { return Eigen::Vector3d(m.x_ut(), m.y_ut(), m.z_ut()); }
+Eigen::Vector3d accel_of(const msg::ImuSample& m) {
+  return Eigen::Vector3d(m.accel_x_mps2(), m.accel_y_mps2(), m.accel_z_mps2());
+}
+Eigen::Vector3d gyro_of(const msg::ImuSample& m) {
+  return Eigen::Vector3d(m.gyro_x_radps(), m.gyro_y_radps(), m.gyro_z_radps());
+}
+
+// What the left bud's magnetometer reads, noise-free, when the head is where it is at t_s.
+Eigen::Vector3d left_field_model_ut(const UserWorld& u, double t_s) {
+  const BudSensor& bud = *u.buds[0];
+  const Eigen::Matrix3d r = bud.bud_to_world(u.head->pose(t_s));
+  return bud.spec().gain * (r.transpose() * kCambridgeFieldUt) + bud.spec().hard_iron_ut;
+}
+
+// A magnetometer 20 ms late: the sample stamped t is the field of the pose
+// at t - 20 ms (at 0 before 20 ms); with no latency it is the pose at t.
+TEST(SensorModel, TheMagnetometerSampleStampedTMeasuredTheFieldAtTMinusItsLatency) {
+  Scenario s = noiseless(*preset("large-angles"));  // yaw moves of up to 180 deg in about a second
+  const double duration = 300.0;
+  s.buds.mag_latency_ms = Range{20.0, 20.0};
+  const auto late = build_user(s, 3, 0, duration, kCambridgeFieldUt);
+  s.buds.mag_latency_ms = Range{0.0, 0.0};
+  const auto prompt = build_user(s, 3, 0, duration, kCambridgeFieldUt);
+  ASSERT_NEAR(late->buds[0]->spec().mag_latency_s, 0.020, 1e-15);
+  ASSERT_EQ(prompt->buds[0]->spec().mag_latency_s, 0.0);
+  EXPECT_EQ(late->buds[0]->spec().hard_iron_ut, prompt->buds[0]->spec().hard_iron_ut);  // the same buds
+
+  Rng noise(1, "test/mag-noise");
+  double late_error = 0.0, prompt_error = 0.0, lag_shows = 0.0, fastest_degps = 0.0;
+  for (int n = 0; n < static_cast<int>(duration * 80.0); ++n) {
+    const double t = n / 80.0;
+    const msg::MagSample m = late->buds[0]->mag_sample(t, stamp_ns(t), noise);
+    ASSERT_EQ(m.sample_time_ns(), stamp_ns(t));  // the stamp is kept
+    const Eigen::Vector3d v = mag_of(m);
+    late_error = std::max(late_error, (v - left_field_model_ut(*late, std::max(0.0, t - 0.020))).norm());
+    lag_shows = std::max(lag_shows, (v - left_field_model_ut(*late, t)).norm());
+    const Eigen::Vector3d p = mag_of(prompt->buds[0]->mag_sample(t, stamp_ns(t), noise));
+    prompt_error = std::max(prompt_error, (p - left_field_model_ut(*prompt, t)).norm());
+    fastest_degps = std::max(fastest_degps, late->head->pose(t).rate_body_radps.norm() * kRadToDeg);
+  }
+  EXPECT_LT(late_error, 1e-3);    // float rounding of ~80 uT only
+  EXPECT_LT(prompt_error, 1e-3);  // L = 0: the behaviour before the latency existed
+  // The head turned fast enough for 20 ms to matter: at 100 deg/s the
+  // horizontal field (19 uT) turns 2 deg, about 0.7 uT, in 20 ms.
+  ASSERT_GT(fastest_degps, 100.0);
+  EXPECT_GT(lag_shows, 0.4);
+}
+
+// The latency is the last draw of a bud: a seed's mounting, hard iron, gains
+// and gyro bias are those of the draws before it existed, taken here in
+// their order, and whatever the latency range.
+TEST(SensorModel, TheLatencyIsDrawnAfterEveryOlderBudPropertySoASeedKeepsItsBuds) {
+  const Scenario s{};  // defaults: latency 0-20 ms
+  const BudSide& side = s.buds.left;
+  Rng rng(11, "u0/left/spec");
+  const BudSpec spec = draw_bud_spec(s.buds, side, s.interference, s.imu, rng);
+
+  Rng old(11, "u0/left/spec");
+  const double roll = old.uniform(side.roll_deg.min, side.roll_deg.max);
+  const double pitch = old.uniform(side.pitch_deg.min, side.pitch_deg.max);
+  const double yaw = old.uniform(side.yaw_deg.min, side.yaw_deg.max);
+  const Eigen::Vector3d direction = random_unit_vector(old);
+  const double size = old.uniform(s.buds.hard_iron_ut.min, s.buds.hard_iron_ut.max);
+  const double sx = 1.0 + old.uniform(-s.buds.scale_tolerance, s.buds.scale_tolerance);
+  const double ry = 1.0 + old.uniform(-s.buds.scale_ratio_max, s.buds.scale_ratio_max);
+  const double rz = 1.0 + old.uniform(-s.buds.scale_ratio_max, s.buds.scale_ratio_max);
+  for (int k = 0; k < 6; ++k) old.uniform();  // the cross-axis terms
+  const Eigen::Vector3d radio_direction = random_unit_vector(old);
+  const Eigen::Vector3d tone_direction = random_unit_vector(old);
+  const double tone_phase = old.uniform(0.0, 2.0 * M_PI);
+  Eigen::Vector3d bias;
+  for (int i = 0; i < 3; ++i) bias[i] = old.normal(s.imu.gyro_bias_dps) * kDegToRad;
+
+  EXPECT_EQ(spec.mount, rotation_hpr(yaw, pitch, roll));
+  EXPECT_EQ(spec.hard_iron_ut, Eigen::Vector3d(size * direction));
+  EXPECT_EQ(spec.scale, Eigen::Vector3d(sx, sx * ry, sx * rz));
+  EXPECT_EQ(spec.radio_offset_ut, Eigen::Vector3d(s.interference.offset_ut * radio_direction));
+  EXPECT_EQ(spec.tone_direction, tone_direction);
+  EXPECT_EQ(spec.tone_phase_rad, tone_phase);
+  EXPECT_EQ(spec.gyro_bias_radps, bias);
+  // ... and the latency is the draw after them.
+  EXPECT_EQ(spec.mag_latency_s, old.uniform(s.buds.mag_latency_ms.min, s.buds.mag_latency_ms.max) * 1e-3);
+  EXPECT_GT(spec.mag_latency_s, 0.0);
+  EXPECT_LT(spec.mag_latency_s, 0.020);
+
+  // A different latency range changes the latency only.
+  BudParams fixed = s.buds;
+  fixed.mag_latency_ms = Range{0.0, 0.0};
+  Rng again(11, "u0/left/spec");
+  const BudSpec zero = draw_bud_spec(fixed, fixed.left, s.interference, s.imu, again);
+  EXPECT_EQ(zero.mag_latency_s, 0.0);
+  EXPECT_EQ(zero.mount, spec.mount);
+  EXPECT_EQ(zero.hard_iron_ut, spec.hard_iron_ut);
+  EXPECT_EQ(zero.scale, spec.scale);
+  EXPECT_EQ(zero.gain, spec.gain);
+  EXPECT_EQ(zero.gyro_bias_radps, spec.gyro_bias_radps);
+}
+
+// During an episode the accelerometer's deviation from the same run without
+// vibration has the configured RMS, the gyro's too; outside episodes both
+// are exactly zero, and the magnetometer never changes. Both buds share the
+// vehicle's part; only their own noise (noise_share of the power each) differs.
+TEST(SensorModel, VibrationShakesTheImuAtItsRmsDuringEpisodesAndNowhereElse) {
+  const Scenario calm = noiseless(*preset("wild-indoor"));  // walking: vibration comes on top of the gait
+  Scenario shaky = calm;
+  VibrationParams& v = shaky.vibration;
+  v.episodes_per_hour = Range{20.0, 20.0};
+  v.duration_s = Range{60.0, 60.0};
+  v.rms_mps2 = Range{2.0, 2.0};
+  v.sway_mps2 = Range{0.0, 0.0};  // sway is not part of rms_mps2
+  v.gyro_rms_radps = Range{0.04, 0.04};
+  ASSERT_TRUE(validate(shaky).ok()) << validate(shaky).message();
+  const double duration = 2400.0;
+  const auto still = build_user(calm, 5, 0, duration, kCambridgeFieldUt);
+  const auto shaken = build_user(shaky, 5, 0, duration, kCambridgeFieldUt);
+  EXPECT_TRUE(still->vibration->episodes().empty());
+  const auto& episodes = shaken->vibration->episodes();
+  ASSERT_GE(episodes.size(), 3u);  // about 10 expected: a 60 s ride after a mean gap of 180 s
+  EXPECT_EQ(still->buds[1]->spec().hard_iron_ut, shaken->buds[1]->spec().hard_iron_ut);
+
+  std::vector<double> accel_ss(episodes.size(), 0.0), accel_n(episodes.size(), 0.0);
+  double gyro_ss = 0.0, apart_ss = 0.0, steady_n = 0.0, outside_max = 0.0;
+  size_t mag_changed = 0;
+  Rng imu_a(1, "test/imu-noise"), imu_b(1, "test/imu-noise"), mag_a(1, "test/mag-noise"), mag_b(1, "test/mag-noise");
+  size_t e = 0;
+  for (int64_t k = 0; k < static_cast<int64_t>(duration * 100.0); ++k) {
+    const double t = static_cast<double>(k) * 0.01;
+    while (e < episodes.size() && t >= episodes[e].stop_s) ++e;
+    const bool inside = e < episodes.size() && t >= episodes[e].start_s;
+    const bool steady =
+        inside && t >= episodes[e].start_s + kVibrationFadeS && t < episodes[e].stop_s - kVibrationFadeS;
+    const HeadPose pose = shaken->head->pose(t);
+    Eigen::Vector3d world[2] = {Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
+    for (size_t b = 0; b < 2; ++b) {
+      const msg::ImuSample x = still->buds[b]->imu_sample(t, stamp_ns(t), imu_a);
+      const msg::ImuSample y = shaken->buds[b]->imu_sample(t, stamp_ns(t), imu_b);
+      const Eigen::Vector3d da = accel_of(y) - accel_of(x);
+      const Eigen::Vector3d dg = gyro_of(y) - gyro_of(x);
+      if (!inside) outside_max = std::max({outside_max, da.norm(), dg.norm()});
+      world[b] = shaken->buds[b]->bud_to_world(pose) * da;
+      if (steady && b == 0) {
+        accel_ss[e] += da.squaredNorm();
+        accel_n[e] += 1.0;
+        gyro_ss += dg.squaredNorm();
+        steady_n += 1.0;
+      }
+      if (k % 5 == 0) {
+        const double tm = static_cast<double>(k / 5) / 20.0;  // a 20 Hz subset of the magnetometer
+        mag_changed += mag_of(still->buds[b]->mag_sample(tm, stamp_ns(tm), mag_a)) !=
+                       mag_of(shaken->buds[b]->mag_sample(tm, stamp_ns(tm), mag_b));
+      }
+    }
+    if (steady) apart_ss += (world[0] - world[1]).squaredNorm();
+  }
+  EXPECT_EQ(outside_max, 0.0);
+  EXPECT_EQ(mag_changed, 0u);
+  size_t checked = 0;
+  for (size_t i = 0; i < episodes.size(); ++i) {
+    if (accel_n[i] < 30.0 * 100.0) continue;  // cut short by the end of the run
+    SCOPED_TRACE(i);
+    ++checked;
+    EXPECT_NEAR(std::sqrt(accel_ss[i] / accel_n[i]), 2.0, 0.2 * 2.0);
+  }
+  EXPECT_GE(checked, 2u);
+  ASSERT_GT(steady_n, 0.0);
+  EXPECT_NEAR(std::sqrt(gyro_ss / steady_n), 0.04, 0.2 * 0.04);
+  const double apart_expected = 2.0 * v.noise_share * 2.0 * 2.0;
+  EXPECT_NEAR(apart_ss / steady_n, apart_expected, 0.25 * apart_expected);
+}
+
+// Through the whole simulator: switching vibration on changes IMU packets
+// during episodes and not one byte of anything else (its own random streams).
+TEST(Simulator, VibrationChangesImuSamplesInEpisodesAndNothingElse) {
+  Scenario shaky = *preset("commute");
+  shaky.vibration.episodes_per_hour = Range{120.0, 120.0};  // a 20 s ride after a mean gap of 30 s
+  shaky.vibration.duration_s = Range{20.0, 20.0};
+  const double duration = 240.0;
+  const auto calm_msgs = run("wild-outdoor", duration, 8);
+  const auto shaky_msgs = run(shaky, duration, 8);
+  // The same timeline the simulator drew: it depends on scenario, seed, user and duration only.
+  const auto world = build_user(shaky, 8, 0, duration, kCambridgeFieldUt);
+  const auto& episodes = world->vibration->episodes();
+  ASSERT_FALSE(episodes.empty());
+  const auto within = [&](double t, double margin_s) {
+    for (const auto& e : episodes)
+      if (t >= e.start_s + margin_s && t < e.stop_s - margin_s) return true;
+    return false;
+  };
+  ASSERT_EQ(calm_msgs.size(), shaky_msgs.size());
+  size_t changed = 0, steady = 0;
+  for (size_t i = 0; i < calm_msgs.size(); ++i) {
+    const OutMessage& a = calm_msgs[i];
+    const OutMessage& b = shaky_msgs[i];
+    ASSERT_EQ(a.topic, b.topic) << i;
+    ASSERT_EQ(a.log_time_ns, b.log_time_ns) << i;
+    if (a.topic != "raw/imu") {
+      if (a.topic == "raw/mag") {
+        // The field values exactly; the stamps to the nanosecond's rounding
+        // (the sample clock's double arithmetic may round a stamp differently).
+        msg::MagBatch x, y;
+        ASSERT_TRUE(sdk::cdr_decode(a.cdr.data(), a.cdr.size(), x));
+        ASSERT_TRUE(sdk::cdr_decode(b.cdr.data(), b.cdr.size(), y));
+        ASSERT_EQ(x.samples().size(), y.samples().size()) << i;
+        for (size_t j = 0; j < x.samples().size(); ++j) {
+          const auto& p = x.samples()[j];
+          const auto& q = y.samples()[j];
+          ASSERT_EQ(p.x_ut(), q.x_ut()) << i;
+          ASSERT_EQ(p.y_ut(), q.y_ut()) << i;
+          ASSERT_EQ(p.z_ut(), q.z_ut()) << i;
+          ASSERT_LE(std::llabs(p.sample_time_ns() - q.sample_time_ns()), 1000) << i;
+        }
+        continue;
+      }
+      ASSERT_EQ(a.cdr, b.cdr) << i << " " << a.topic;
+      continue;
+    }
+    msg::ImuBatch x, y;
+    ASSERT_TRUE(sdk::cdr_decode(a.cdr.data(), a.cdr.size(), x));
+    ASSERT_TRUE(sdk::cdr_decode(b.cdr.data(), b.cdr.size(), y));
+    ASSERT_EQ(x.samples().size(), y.samples().size());
+    for (size_t j = 0; j < x.samples().size(); ++j) {
+      const double t = seconds(x.samples()[j].sample_time_ns());
+      const bool differs = accel_of(x.samples()[j]) != accel_of(y.samples()[j]) ||
+                           gyro_of(x.samples()[j]) != gyro_of(y.samples()[j]);
+      changed += differs;
+      if (differs) {
+        EXPECT_TRUE(within(t, 0.0)) << t;  // never outside an episode
+      }
+      if (within(t, kVibrationFadeS)) {
+        ++steady;
+        EXPECT_TRUE(differs) << t;  // always once it shakes fully
+      }
+    }
+  }
+  EXPECT_GT(steady, 0u);
+  EXPECT_GE(changed, steady);
 }
 
 TEST(Simulator, RejectsBadOptions) {

@@ -2,6 +2,7 @@
 
 #include "sim/drift.h"
 #include "sim/unlock_plan.h"
+#include "sim/vibration.h"
 
 namespace earmag::sim {
 
@@ -16,6 +17,8 @@ std::unique_ptr<UserWorld> build_user(const Scenario& s, uint64_t seed, int inde
   std::vector<PlannedUnlock> plan = plan_unlocks(s.unlocks, s.phone, duration_s, stream("unlocks"));
   u->head = std::make_unique<HeadMotion>(s.head, duration_s, motion_constraints(plan, s.unlocks), stream("head"));
   u->radio = std::make_unique<RadioAudio>(s.audio, s.interference, duration_s, stream("radio"));
+  // Its own streams (the user's and each bud's): vibration on or off leaves every other draw alone.
+  u->vibration = std::make_unique<VibrationTimeline>(s.vibration, duration_s, stream("vibration"));
 
   Rng pocket = stream("phone/pocket");
   const double pocket_yaw_deg = pocket.uniform(0.0, 360.0);  // chosen: however the phone sits in the pocket
@@ -29,8 +32,10 @@ std::unique_ptr<UserWorld> build_user(const Scenario& s, uint64_t seed, int inde
     Rng spec_rng = stream(std::string(names[b]) + "/spec");
     BudSpec spec = draw_bud_spec(s.buds, *sides[b], s.interference, s.imu, spec_rng);
     DriftTimeline drift(s.drift, devices[b], duration_s, stream(std::string(names[b]) + "/drift"));
-    u->buds[static_cast<size_t>(b)] = std::make_unique<BudSensor>(
-        std::move(spec), s.mag, s.imu, s.interference, *u->head, *u->radio, std::move(drift), field_world_ut);
+    WavePackets shake = draw_bud_vibration(*u->vibration, s.vibration, stream(std::string(names[b]) + "/vibration"));
+    u->buds[static_cast<size_t>(b)] =
+        std::make_unique<BudSensor>(std::move(spec), s.mag, s.imu, s.interference, *u->head, *u->radio,
+                                    std::move(drift), field_world_ut, *u->vibration, std::move(shake));
   }
   return u;
 }

@@ -1,11 +1,12 @@
-// One simulated user, assembled: head, earbuds, phone, radio/audio timeline.
+// One simulated user, assembled: head, earbuds, phone, radio/audio and vibration timelines.
 //
 // Why a separate assembly step: the parts depend on each other in one
 // direction only (the unlock plan shapes the head motion; the buds and the
-// phone observe the head; the buds also see the radio timeline), and every
-// part draws from its own named random stream ("u0/head", "u0/left/spec",
-// ...), so a user is a pure function of (scenario, seed, user index,
-// duration, Earth field). The message streams (simulator.cpp) only sample it.
+// phone observe the head; the buds also see the radio and vibration
+// timelines), and every part draws from its own named random stream
+// ("u0/head", "u0/left/spec", ...), so a user is a pure function of
+// (scenario, seed, user index, duration, Earth field). The message streams
+// (simulator.cpp) only sample it.
 #pragma once
 
 #include "sim/head_motion.h"
@@ -13,6 +14,7 @@
 #include "sim/radio_audio.h"
 #include "sim/scenario.h"
 #include "sim/sensor_model.h"
+#include "sim/vibration.h"
 
 #include <Eigen/Core>
 
@@ -28,6 +30,7 @@ struct UserWorld {
   std::string head_id;                     // "<user>/head" (ground truth entity)
   std::unique_ptr<HeadMotion> head;
   std::unique_ptr<RadioAudio> radio;
+  std::unique_ptr<VibrationTimeline> vibration;  // vehicle rides, shared by both buds
   std::unique_ptr<PhoneModel> phone;
   std::array<std::unique_ptr<BudSensor>, 2> buds;  // [0] left, [1] right
 };

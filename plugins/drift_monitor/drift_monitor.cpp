@@ -1,4 +1,6 @@
 #include "drift_monitor.h"
+
+#include <Eigen/Geometry>
 #include "util/idle_table.h"
 
 #include "heading_stage.h"  // is_valid_device_id: one definition of a device id
@@ -34,7 +36,8 @@ __attribute__((format(printf, 1, 2))) std::string format(const char* fmt, ...) {
 // something about that calibration, valid or not.
 bool judges_calibration(msg::HeadingInvalidReason r) {
   return r == msg::HEADING_OK || r == msg::HEADING_HEALTH_INVALID ||
-         r == msg::HEADING_CALIBRATION_PROVISIONAL || r == msg::HEADING_FIELD_ANOMALY;
+         r == msg::HEADING_CALIBRATION_PROVISIONAL || r == msg::HEADING_FIELD_ANOMALY ||
+         r == msg::HEADING_CONVERGING;
 }
 
 }  // namespace
@@ -93,6 +96,19 @@ void DriftMonitor::reset_evidence(Device& d) {
   d.bad_run = d.good_run = d.jump_run = d.magnitude_run = d.bad_since_good = 0;
   d.last_bad_end_ns = INT64_MIN;
   d.span_started = false;
+}
+
+void DriftMonitor::on_orientation(const msg::Orientation& o, int64_t /*now_ns*/) {
+  if (!o_.use_orientation || !o.tilt_valid()) return;
+  const Eigen::Quaterniond q(o.qw(), o.qx(), o.qy(), o.qz());
+  if (!q.coeffs().allFinite() || std::abs(q.norm() - 1.0) > 1e-2) {
+    reject_("orientation_invalid");
+    return;
+  }
+  auto it = devices_.find(o.device_id().to_string());
+  if (it == devices_.end()) return;  // its IMU will bring it; an attitude alone judges nothing
+  // World up seen from the body.
+  it->second.yaw.set_up(o.sample_time_ns(), q.normalized().conjugate() * Eigen::Vector3d::UnitZ());
 }
 
 void DriftMonitor::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
@@ -201,16 +217,17 @@ double DriftMonitor::magnitude_at(const Device& d, int64_t t, uint32_t version) 
 
 void DriftMonitor::on_heading(const msg::Heading& h, int64_t now_ns) {
   const std::string id = h.device_id().to_string();
-  if (!std::isfinite(h.heading_deg()) || !std::isfinite(h.facing_heading_deg())) {
+  if (!std::isfinite(h.heading_deg()) || !std::isfinite(h.facing_heading_deg()) ||
+      !std::isfinite(h.mag_heading_deg())) {
     reject_("heading_not_finite");
     return;
   }
   if (h.heading_deg() < 0.0f || h.heading_deg() >= 360.0f || h.facing_heading_deg() < 0.0f ||
-      h.facing_heading_deg() >= 360.0f) {
+      h.facing_heading_deg() >= 360.0f || h.mag_heading_deg() < 0.0f || h.mag_heading_deg() >= 360.0f) {
     reject_("heading_out_of_range");
     return;
   }
-  if (static_cast<uint32_t>(h.invalid_reason()) > msg::HEADING_FIELD_ANOMALY) {
+  if (static_cast<uint32_t>(h.invalid_reason()) > msg::HEADING_CONVERGING) {
     reject_("heading_bad_reason");
     return;
   }
@@ -237,10 +254,17 @@ void DriftMonitor::on_heading(const msg::Heading& h, int64_t now_ns) {
   } else if (h.calibration_version() < d->version) {
     return;  // computed with a superseded calibration: says nothing about the current one
   }
-  d->history.push_back({t, h.facing_heading_deg(), h.calibration_version()});
+  // The phone judges the calibration, so it is compared with the magnetometer's
+  // own facing heading: the filter's may be coasting on the gyro past a wrong
+  // offset and agree with the phone although the calibration is wrong.
+  const double mounting = heading::angle_diff_deg(h.heading_deg(), h.facing_heading_deg());
+  d->history.push_back({t, static_cast<float>(heading::wrap_360(h.mag_heading_deg() - mounting)),
+                        h.calibration_version()});
   while (!d->history.empty() && t - d->history.front().t > seconds_to_ns(o_.history_s))
     d->history.pop_front();
-  d->yaw.add_heading(t, h.heading_deg(), magnitude_at(*d, t, d->version));
+  // The magnetometer's own heading: the filter's heading_deg follows the gyro,
+  // which is what this check compares the magnetometer with.
+  d->yaw.add_heading(t, h.mag_heading_deg(), magnitude_at(*d, t, d->version));
   judge_windows(id, *d, now_ns);
 }
 

@@ -116,6 +116,10 @@ struct MonitorOptions {
   double gap_suspect_s = 3.0;
   double gap_invalid_s = 10.0;
   bool invalidate_on_audio_change = true;
+  // Measure the gyro's yaw about the heading stage's up direction (topic
+  // orientation, the orientation filter's tilt) while one is fresh, instead
+  // of the own gravity estimate (yaw_consistency.h, set_up()).
+  bool use_orientation = true;
   // Radio and audio quiet this long end an INVALID of the radio cause: the
   // interference offset has returned (paper §III-B: a gradual return while
   // the radio keeps sending, seconds).
@@ -135,6 +139,7 @@ class DriftMonitor {
 
   // now_ns is the host clock; every call may queue health messages (take_health).
   void on_imu(const msg::ImuBatch& batch, int64_t now_ns);
+  void on_orientation(const msg::Orientation& o, int64_t now_ns);
   void on_mag(const msg::MagBatch& batch, int64_t now_ns);
   void on_heading(const msg::Heading& heading, int64_t now_ns);
   void on_calibration(const msg::Calibration& cal, int64_t now_ns);

@@ -71,6 +71,9 @@ const earmag_param_decl kParams[] = {
      "A device silent this long comes back SUSPECT; 0 disables."},
     {"gap_invalid_s", EARMAG_PARAM_DOUBLE, "10", 0.0, 3600.0, "s",
      "A device silent this long (charging case) comes back INVALID until confirmed; 0 disables."},
+    {"use_orientation", EARMAG_PARAM_BOOL, "true", 1, 0, "",
+     "Measure the gyro's yaw about the heading stage's up direction (topic orientation) while one is "
+     "fresh, instead of the monitor's own gravity estimate."},
     {"invalidate_on_audio_change", EARMAG_PARAM_BOOL, "true", 1, 0, "",
      "Audio starting or stopping (or the radio starting) makes the health INVALID with cause RADIO (paper III-B)."},
     {"radio_recover_s", EARMAG_PARAM_DOUBLE, "10", 0, 3600, "s",
@@ -102,6 +105,7 @@ const earmag_port_decl kInputs[] = {
     {"heading", "earmag::msg::Heading", "per-device headings, valid or not"},
     {"calibration", "earmag::msg::Calibration", "the calibration version under judgement"},
     {"calibration/reference", "earmag::msg::CalibrationReference", "phone references: the absolute check"},
+    {"orientation", "earmag::msg::Orientation", "the heading stage's attitude: the up axis of the gyro's yaw"},
 };
 
 const earmag_port_decl kOutputs[] = {
@@ -152,6 +156,7 @@ class DriftMonitorPlugin : public sdk::Plugin {
     o.gap_suspect_s = p.get_double("gap_suspect_s");
     o.gap_invalid_s = p.get_double("gap_invalid_s");
     o.invalidate_on_audio_change = p.get_bool("invalidate_on_audio_change");
+    o.use_orientation = p.get_bool("use_orientation");
     o.radio_recover_s = p.get_double("radio_recover_s");
     o.max_field_ut = p.get_double("max_field_ut");
     o.max_devices = static_cast<uint32_t>(p.get_int("max_devices"));
@@ -164,6 +169,9 @@ class DriftMonitorPlugin : public sdk::Plugin {
     ctx.subscribe<msg::ImuBatch>("raw/imu", [this](const msg::ImuBatch& m, const sdk::SampleInfo&) {
       monitor_->on_imu(m, ctx_->now_ns());
       flush();
+    });
+    ctx.subscribe<msg::Orientation>("orientation", [this](const msg::Orientation& m, const sdk::SampleInfo&) {
+      monitor_->on_orientation(m, ctx_->now_ns());
     });
     ctx.subscribe<msg::MagBatch>("raw/mag", [this](const msg::MagBatch& m, const sdk::SampleInfo&) {
       monitor_->on_mag(m, ctx_->now_ns());

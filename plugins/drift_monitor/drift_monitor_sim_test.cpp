@@ -28,6 +28,7 @@ struct Sample {
   double t_s;
   double error_deg;
   bool valid;
+  double mag_error_deg;  // of the magnetometer's own heading (what the monitor judges)
 };
 
 struct RunResult {
@@ -121,7 +122,8 @@ RunResult run(const sim::Scenario& scenario, uint64_t seed, double duration_s) {
         double tr = 0;
         if (!cal.count(id) || !truth[id].at(h.sample_time_ns(), &tr)) continue;
         const double err = heading::angle_diff_deg(h.heading_deg(), tr);
-        r.errors[id].push_back({(h.sample_time_ns() - so.start_time_ns) * 1e-9, err, h.valid()});
+        r.errors[id].push_back({(h.sample_time_ns() - so.start_time_ns) * 1e-9, err, h.valid(),
+                                heading::angle_diff_deg(h.mag_heading_deg(), tr)});
         ++r.counted;
         if (h.valid() && std::abs(err) > 10) ++r.silent;
       }
@@ -184,14 +186,23 @@ TEST(DriftMonitorSim, OffsetJumpsAreInvalidWithinTenSeconds) {
     for (const auto& e : scenario->drift) {
       const std::string id = e.device == sim::DriftDevice::kLeft ? "u0/left" : "u0/right";
       const double t0 = *e.time_s;
-      // The first moment within 10 s of the jump that the heading is more than
-      // 10 deg off: a jump that never does so is harmless and may go unnoticed.
-      double bad_from = -1;
-      for (const auto& s : r.errors.at(id))
-        if (s.t_s >= t0 && s.t_s < t0 + 10 && std::abs(s.error_deg) > 10) {
-          bad_from = s.t_s;
+      // The first moment within 10 s of the jump that the magnetometer's heading
+      // has been more than 10 deg off for 0.25 s: a jump that never does so is
+      // harmless and may go unnoticed. (The orientation filter coasts through
+      // most jumps on the gyro, but only for a bounded time: the monitor must
+      // still see them. A single noisy sample past 10 deg is not harm.)
+      double bad_from = -1, off_since = -1;
+      for (const auto& s : r.errors.at(id)) {
+        if (s.t_s < t0 || s.t_s >= t0 + 10) continue;
+        if (std::abs(s.mag_error_deg) <= 10) {
+          off_since = -1;
+        } else if (off_since < 0) {
+          off_since = s.t_s;
+        } else if (s.t_s - off_since >= 0.25) {
+          bad_from = off_since;
           break;
         }
+      }
       if (bad_from < 0) continue;
       ++harmful;
       double invalid_at = -1;

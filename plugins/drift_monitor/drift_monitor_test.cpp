@@ -110,6 +110,42 @@ TEST(YawConsistency, GyroYawSignMatchesHeading) {
   EXPECT_GT(long_windows, 10);
 }
 
+// A sustained sideways acceleration (a vehicle's turn) tilts the monitor's own
+// gravity estimate by 17 deg, so the gyro's yaw about it falls 4 % short; the
+// heading stage's attitude (set_up, from topic orientation) keeps it exact.
+TEST(YawConsistency, TheHeadingStagesUpAxisReplacesAnAcceleratedGravityEstimate) {
+  for (const bool external : {false, true}) {
+    BudModel m;
+    m.yaw_deg = [](double t) { return 10.0 + 30.0 * t; };
+    m.heading_noise_deg = 0;
+    m.gyro_noise_dps = 0;
+    SyntheticBud bud(m);
+    YawConsistency yc(YawConsistency::Options{});
+    double worst = 0;
+    int long_windows = 0;
+    for (int i = 0; i < 200; ++i) {
+      const msg::ImuBatch imu = bud.imu();
+      if (external) yc.set_up(imu.samples().front().sample_time_ns(), Eigen::Vector3d::UnitZ());
+      for (const auto& s : imu.samples())
+        yc.add_imu({3.0, 0.0, s.accel_z_mps2()}, {s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps()},
+                   s.sample_time_ns());
+      for (const auto& h : bud.headings()) yc.add_heading(h.sample_time_ns(), h.heading_deg());
+      for (const auto& w : yc.take_windows()) {
+        if (w.short_window) continue;
+        ++long_windows;
+        worst = std::max(worst, std::abs(w.gyro_change_deg - w.mag_change_deg));
+      }
+      bud.next();
+    }
+    EXPECT_GT(long_windows, 10);
+    if (external) {
+      EXPECT_LT(worst, 0.5);
+    } else {
+      EXPECT_GT(worst, 2.5);  // 75 deg * (1 - cos 17 deg)
+    }
+  }
+}
+
 TEST(YawConsistency, WrappingHeadingIsUnwrapped) {
   BudModel m;
   m.yaw_deg = [](double t) { return 350.0 + 20.0 * t; };  // through north, 350 -> 30

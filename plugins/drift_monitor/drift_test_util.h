@@ -70,6 +70,7 @@ class SyntheticBud {
       x.user_id(m_.device_id.substr(0, m_.device_id.find('/')));
       x.sample_time_ns(t_ns() + static_cast<int64_t>(i * 12.5 * kMs));
       x.heading_deg(static_cast<float>(h));
+      x.mag_heading_deg(static_cast<float>(h));
       x.facing_heading_deg(static_cast<float>(h));
       x.uncertainty_deg(m_.uncertainty_deg);
       x.valid(true);

@@ -1,5 +1,7 @@
 #include "yaw_consistency.h"
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <cmath>
 
@@ -14,6 +16,15 @@ int64_t seconds_to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1
 
 YawConsistency::YawConsistency(Options o) : o_(o), gravity_(o.gravity) {}
 
+void YawConsistency::set_up(int64_t t_ns, const Eigen::Vector3d& up_unit) {
+  if (!up_unit.allFinite() || std::abs(up_unit.norm() - 1.0) > 1e-2) return;
+  if (last_imu_ns_ != INT64_MIN && static_cast<double>(last_imu_ns_ - t_ns) * 1e-9 > o_.external_up_max_age_s)
+    return;  // older than what it could still stand for
+  external_up_ = up_unit.normalized();
+  external_up_ns_ = t_ns;
+  external_up_valid_ = true;
+}
+
 void YawConsistency::add_imu(const Eigen::Vector3d& accel, const Eigen::Vector3d& gyro, int64_t t) {
   const int64_t max_gap = seconds_to_ns(o_.max_gap_s);
   if (!track_.empty() && t - last_imu_ns_ > max_gap) {
@@ -23,11 +34,20 @@ void YawConsistency::add_imu(const Eigen::Vector3d& accel, const Eigen::Vector3d
     track_.clear();
   }
   gravity_.update(accel, gyro, t);
+  if (external_up_valid_) {
+    if (static_cast<double>(t - external_up_ns_) * 1e-9 > o_.external_up_max_age_s) {
+      external_up_valid_ = false;
+    } else if (last_imu_ns_ != INT64_MIN && t > last_imu_ns_) {
+      // A world-fixed vector seen from a body turning at ω: v' = −ω × v.
+      const double w = gyro.norm(), dt = static_cast<double>(t - last_imu_ns_) * 1e-9;
+      if (w * dt > 1e-12) external_up_ = (Eigen::AngleAxisd(-w * dt, gyro / w) * external_up_).normalized();
+    }
+  }
   if (!track_.empty() && gravity_.initialized()) {
     const double dt = static_cast<double>(t - last_imu_ns_) * 1e-9;
     // Heading is clockwise from north while rotation about up is
     // counter-clockwise positive: heading change = −(ω·up)·dt.
-    yaw_deg_ += -gyro.dot(gravity_.up()) * dt * kRadToDeg;
+    yaw_deg_ += -gyro.dot(up()) * dt * kRadToDeg;
     rot_deg_ += gyro.norm() * dt * kRadToDeg;
   }
   last_imu_ns_ = t;
@@ -92,7 +112,7 @@ void YawConsistency::process(const Pending& p) {
   const bool first = series_.empty();
   // Unwrap: at tens of Hz the head cannot turn 180° between two samples.
   const double mag = first ? p.heading : series_.back().mag + heading::angle_diff_deg(p.heading, series_.back().mag);
-  series_.push_back({p.t, mag, yaw, rot, p.magnitude, gravity_.up()});
+  series_.push_back({p.t, mag, yaw, rot, p.magnitude, up()});
   if (first) {
     next_long_end_ = p.t + seconds_to_ns(o_.window_s);
     next_short_end_ = p.t + seconds_to_ns(o_.jump_window_s);

@@ -91,6 +91,10 @@ class YawConsistency {
     double max_bias_dps = 2.0;
     double bias_innovation_dps = 0.5;
     double bias_max_rotation_deg = 10.0;  // only windows this still teach the bias
+    // An up direction from set_up() (the heading stage's attitude) is carried
+    // forward by the gyro and used instead of the own gravity estimate for at
+    // most this long after it was given.
+    double external_up_max_age_s = 0.5;
   };
 
   explicit YawConsistency(Options o);
@@ -99,6 +103,10 @@ class YawConsistency {
   void add_imu(const Eigen::Vector3d& accel_mps2, const Eigen::Vector3d& gyro_radps, int64_t t_ns);
   // heading_deg in [0, 360); magnitude_ut < 0 when unknown. Strictly increasing t.
   void add_heading(int64_t t_ns, double heading_deg, double magnitude_ut = -1.0);
+  // The heading stage's up direction (unit, body frame) at t_ns (topic
+  // orientation): the orientation filter's tilt is better than the own
+  // 0.5 s gravity estimate while the head accelerates.
+  void set_up(int64_t t_ns, const Eigen::Vector3d& up_unit);
   // Forgets the heading series (not the gyro): the next windows start afresh.
   void reset_series();
 
@@ -108,6 +116,8 @@ class YawConsistency {
   // Number of series restarts caused by gaps (for diagnostics and tests).
   uint64_t gap_restarts() const { return gap_restarts_; }
   bool gravity_initialized() const { return gravity_.initialized(); }
+  // The up direction yaw is measured about: the external one while fresh.
+  Eigen::Vector3d up() const { return external_up_valid_ ? external_up_ : gravity_.up(); }
   int64_t last_imu_ns() const { return last_imu_ns_; }
   // Cumulative gyro yaw at the newest IMU sample, degrees.
   double yaw_deg() const { return yaw_deg_; }
@@ -144,6 +154,9 @@ class YawConsistency {
 
   Options o_;
   heading::GravityEstimator gravity_;
+  Eigen::Vector3d external_up_ = Eigen::Vector3d::UnitZ();
+  int64_t external_up_ns_ = INT64_MIN;
+  bool external_up_valid_ = false;
   int64_t last_imu_ns_ = INT64_MIN;
   double yaw_deg_ = 0;
   double rot_deg_ = 0;

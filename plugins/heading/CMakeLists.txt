@@ -1,12 +1,14 @@
 # heading: raw magnetometer + IMU + calibration -> calibrated heading per device.
-add_library(earmag_heading_core STATIC heading_math.cpp heading_stage.cpp)
+add_library(earmag_heading_core STATIC heading_math.cpp attitude.cpp heading_stage.cpp)
 target_include_directories(earmag_heading_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(earmag_heading_core PUBLIC earmag_sdk_headers earmag_msgs earmag_util_headers Eigen3::Eigen
-  PRIVATE earmag_warnings)
+target_link_libraries(earmag_heading_core PUBLIC earmag_sdk_headers earmag_msgs earmag_util_headers earmag_domain
+  Eigen3::Eigen PRIVATE earmag_warnings)
 set_target_properties(earmag_heading_core PROPERTIES CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON)
 
+# The slot's two plugins: the orientation filter, and the per-sample compass as its baseline.
 earmag_add_plugin(NAME heading SOURCES heading_plugin.cpp LIBS earmag_heading_core)
+earmag_add_plugin(NAME compass_heading SOURCES compass_heading_plugin.cpp LIBS earmag_heading_core)
 
 if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME heading_math_test SOURCES heading_math_test.cpp

@@ -1,6 +1,8 @@
 #include "heading_stage.h"
 #include "util/idle_table.h"
 
+#include <Eigen/Geometry>
+
 #include <cmath>
 
 namespace earmag::heading {
@@ -35,9 +37,15 @@ HeadingStage::Device* HeadingStage::device(const std::string& id, int64_t now_ns
   if (!util::make_room(devices_, options_.max_devices, now_ns, options_.device_idle_timeout_s, reject_,
                        "too_many_devices", "device_evicted_idle"))
     return nullptr;
-  Device& d = devices_.emplace(id, Device(options_.gravity)).first->second;
+  Device& d = devices_[id];
+  d.attitude = make_attitude();
   d.last_seen_ns = now_ns;
   return &d;
+}
+
+std::unique_ptr<Attitude> HeadingStage::make_attitude() const {
+  return options_.estimator == StageOptions::Estimator::kFilter ? make_filter_attitude(options_.filter)
+                                                                 : make_compass_attitude(options_.compass);
 }
 
 bool HeadingStage::user_matches(const std::string& device_id, const std::string& user_id) {
@@ -50,10 +58,11 @@ bool HeadingStage::plausible_time(int64_t sample_ns, int64_t now_ns) const {
   return std::abs(static_cast<double>(sample_ns - now_ns)) * 1e-9 <= options_.max_clock_skew_s;
 }
 
-void HeadingStage::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
+std::optional<msg::Orientation> HeadingStage::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
   const std::string id = batch.device_id().to_string();
   Device* d = device(id, now_ns);
-  if (d == nullptr || !user_matches(id, batch.user_id().to_string())) return;
+  if (d == nullptr || !user_matches(id, batch.user_id().to_string())) return std::nullopt;
+  bool took = false;
   for (const auto& s : batch.samples()) {
     if (!finite3(s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2()) ||
         !finite3(s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps())) {
@@ -66,22 +75,74 @@ void HeadingStage::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
       reject_("imu_out_of_range");
       continue;
     }
+    if (a.squaredNorm() == 0) {
+      reject_("imu_zero_accel");  // a sensor reporting nothing, not a free fall
+      continue;
+    }
     if (!plausible_time(s.sample_time_ns(), now_ns)) {
       reject_("imu_time_implausible");
       continue;
     }
-    if (d->gravity.initialized() && s.sample_time_ns() <= d->gravity.last_time_ns()) {
+    if (d->attitude->initialized() && s.sample_time_ns() <= d->attitude->last_imu_ns()) {
       // A run of backward samples is the bridge's clock being reset, not noise.
       if (++d->imu_backwards_run < options_.time_reset_after) {
         reject_("imu_time_backwards");
         continue;
       }
       reject_("imu_time_reset");
-      d->gravity = GravityEstimator(options_.gravity);
+      d->attitude->restart();
+      d->last_orientation_ns = INT64_MIN;
     }
     d->imu_backwards_run = 0;
-    d->gravity.update(a, g, s.sample_time_ns());
+    d->attitude->imu(s.sample_time_ns(), a, g);
+    took = true;
   }
+  if (!took) return std::nullopt;
+  const int64_t t = d->attitude->last_imu_ns();
+  if (d->last_orientation_ns != INT64_MIN &&
+      static_cast<double>(t - d->last_orientation_ns) * 1e-9 < options_.orientation_period_s)
+    return std::nullopt;
+  d->last_orientation_ns = t;
+  return make_orientation(*d, id, now_ns);
+}
+
+msg::Orientation HeadingStage::make_orientation(const Device& d, const std::string& id, int64_t now_ns) const {
+  const AttitudeState st = d.attitude->state();
+  msg::Orientation o;
+  o.device_id(id);
+  o.user_id(id.substr(0, id.find('/')));
+  o.sample_time_ns(d.attitude->last_imu_ns());
+  o.receive_time_ns(now_ns);
+  const Eigen::Quaterniond& q = st.body_to_world;
+  o.qw(static_cast<float>(q.w()));
+  o.qx(static_cast<float>(q.x()));
+  o.qy(static_cast<float>(q.y()));
+  o.qz(static_cast<float>(q.z()));
+  const Eigen::Vector3d up = q.conjugate() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d x = q * Eigen::Vector3d::UnitX();
+  o.heading_deg(static_cast<float>(domain::OrientationFilter::heading_of(q)));
+  if (o.heading_deg() >= 360.0f) o.heading_deg(0.0f);
+  o.pitch_deg(static_cast<float>(std::asin(std::clamp(up.x(), -1.0, 1.0)) * kRadToDeg));
+  o.roll_deg(static_cast<float>(std::atan2(up.y(), up.z()) * kRadToDeg));
+  o.tilt_sigma_deg(static_cast<float>(std::min(st.tilt_sigma_deg, 180.0)));
+  o.tilt_valid(st.tilt_known);
+  AttitudeSample a;
+  a.tilt_known = st.tilt_known;
+  a.converged = st.converged;
+  const double level = std::hypot(x.x(), x.y());
+  if (level >= std::cos(options_.max_tilt_deg * kDegToRad)) a.tilt = TiltCompensated{};
+  const msg::HeadingInvalidReason reason = validity(d, a);
+  o.heading_valid(reason == msg::HEADING_OK);
+  o.invalid_reason(reason);
+  o.heading_sigma_deg(static_cast<float>(std::min(std::hypot(st.heading_sigma_deg, calibration_sigma_deg(d)), 180.0)));
+  o.calibration_version(d.calibration ? d.calibration->version() : 0u);
+  o.mag_state(static_cast<msg::MagFieldState>(st.mag_state));
+  o.mag_latency_ms(static_cast<float>(st.mag_latency_s * 1e3));
+  o.gyro_bias_x_radps(static_cast<float>(st.gyro_bias_radps.x()));
+  o.gyro_bias_y_radps(static_cast<float>(st.gyro_bias_radps.y()));
+  o.gyro_bias_z_radps(static_cast<float>(st.gyro_bias_radps.z()));
+  o.at_rest(st.at_rest);
+  return o;
 }
 
 void HeadingStage::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
@@ -98,6 +159,17 @@ void HeadingStage::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
     reject_("calibration_stale_version");
     return;
   }
+  const Eigen::Vector3d offset(cal.offset_x_ut(), cal.offset_y_ut(), cal.offset_z_ut());
+  const bool moved = !d->calibration ||
+                     (offset - Eigen::Vector3d(d->calibration->offset_x_ut(), d->calibration->offset_y_ut(),
+                                               d->calibration->offset_z_ut()))
+                             .norm() > options_.filter_restart_offset_ut ||
+                     std::abs(cal.scale_ratio() - d->calibration->scale_ratio()) > 0.02f;
+  // A field learned while the drift monitor held the calibration INVALID is
+  // not the Earth's: the next calibration starts the field afresh too.
+  const bool was_invalid = d->calibration && d->health == msg::HEALTH_INVALID &&
+                           d->health_version >= d->calibration->version();
+  if (moved || (was_invalid && cal.version() != d->calibration->version())) d->attitude->calibration_changed();
   d->calibration = cal;
 }
 
@@ -108,6 +180,11 @@ void HeadingStage::on_health(const msg::CalibrationHealth& health, int64_t now_n
   }
   Device* d = device(health.device_id().to_string(), now_ns);
   if (d == nullptr) return;
+  // INVALID lifted for the same calibration (a phone or gyro check cleared it):
+  // what the filter learned of the field meanwhile goes.
+  if (d->calibration && d->health == msg::HEALTH_INVALID && health.state() != msg::HEALTH_INVALID &&
+      d->health_version >= d->calibration->version())
+    d->attitude->calibration_changed();
   d->health = health.state();
   d->health_version = health.calibration_version();
   d->health_discrepancy_deg = std::isfinite(health.discrepancy_deg()) ? std::abs(health.discrepancy_deg()) : 0.0;
@@ -139,6 +216,7 @@ std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64
         continue;
       }
       reject_("mag_time_reset");
+      d->attitude->restart();  // the device's clock restarted: the history is of another timeline
     }
     d->mag_backwards_run = 0;
     d->last_mag_ns = s.sample_time_ns();
@@ -150,6 +228,7 @@ std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64
 }
 
 void HeadingStage::gate_field(Device& d, const TiltCompensated& tilt, msg::Heading& h) {
+  if (options_.estimator != StageOptions::Estimator::kCompass) return;  // the filter coasts instead
   if (!h.valid() || !d.calibration || options_.field_anomaly_ut <= 0) return;
   const Eigen::Vector3d offset(d.calibration->offset_x_ut(), d.calibration->offset_y_ut(),
                                d.calibration->offset_z_ut());
@@ -190,8 +269,28 @@ void HeadingStage::gate_field(Device& d, const TiltCompensated& tilt, msg::Headi
   d.field_ref_ns = t;
 }
 
-msg::Heading HeadingStage::make_heading(const Device& d, const msg::MagBatch& batch, const msg::MagSample& s,
-                                        int64_t now_ns, std::optional<TiltCompensated>* tilt) const {
+double HeadingStage::calibration_sigma_deg(const Device& d) const {
+  if (d.calibration && d.calibration->residual_deg() > 0 && std::isfinite(d.calibration->residual_deg()))
+    return std::max<double>(d.calibration->residual_deg(), 0.1);
+  return options_.default_calibration_uncertainty_deg;
+}
+
+msg::HeadingInvalidReason HeadingStage::validity(const Device& d, const AttitudeSample& a) const {
+  if (!a.tilt_known) return msg::HEADING_NO_GRAVITY;
+  if (!a.tilt) return msg::HEADING_DEGENERATE_TILT;
+  if (!d.calibration) return msg::HEADING_NO_CALIBRATION;
+  if (d.calibration->state() == msg::CALIBRATION_DROPPED) return msg::HEADING_CALIBRATION_DROPPED;
+  if (d.calibration->state() != msg::CALIBRATION_COMMITTED) return msg::HEADING_CALIBRATION_PROVISIONAL;
+  // Health judged this calibration (or a newer one the stage has not seen yet).
+  if (d.health == msg::HEALTH_INVALID && d.health_version >= d.calibration->version())
+    return msg::HEADING_HEALTH_INVALID;
+  if (!a.converged) return msg::HEADING_CONVERGING;
+  if (a.field_anomaly) return msg::HEADING_FIELD_ANOMALY;
+  return msg::HEADING_OK;
+}
+
+msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, const msg::MagSample& s,
+                                        int64_t now_ns, std::optional<TiltCompensated>* tilt) {
   msg::Heading h;
   h.device_id(batch.device_id());
   const std::string device_id = batch.device_id().to_string();
@@ -209,66 +308,37 @@ msg::Heading HeadingStage::make_heading(const Device& d, const msg::MagBatch& ba
     cal.scale_ratio = d.calibration->scale_ratio();
     h.calibration_version(d.calibration->version());
   }
-  const bool gravity_fresh =
-      d.gravity.initialized() &&
-      std::abs(static_cast<double>(s.sample_time_ns() - d.gravity.last_time_ns())) * 1e-9 <=
-          options_.max_gravity_age_s;
-  if (!gravity_fresh) {
-    h.invalid_reason(msg::HEADING_NO_GRAVITY);
-    return h;
-  }
   const Eigen::Vector3d field = apply_calibration(Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()), cal);
-  const double min_level = std::cos(options_.max_tilt_deg * kDegToRad);
-  const auto tc = tilt_compensated_heading(field, d.gravity.up(), min_level);
-  if (!tc) {
-    h.invalid_reason(msg::HEADING_DEGENERATE_TILT);
-    return h;
-  }
+  const AttitudeSample a =
+      d.attitude->mag(s.sample_time_ns(), field, options_.max_gravity_age_s, std::cos(options_.max_tilt_deg * kDegToRad));
+  const msg::HeadingInvalidReason reason = validity(d, a);
+  h.invalid_reason(reason);
+  if (!a.tilt_known || !a.tilt) return h;
+  const TiltCompensated& tc = *a.tilt;
   if (tilt != nullptr) *tilt = tc;
   // A double just below 360 can round up to 360.0f; keep [0, 360).
-  float heading = static_cast<float>(tc->heading_deg);
-  if (heading >= 360.0f) heading = 0.0f;
-  h.heading_deg(heading);
+  auto deg360 = [](double v) {
+    const float f = static_cast<float>(v);
+    return f >= 360.0f ? 0.0f : f;
+  };
+  h.heading_deg(deg360(tc.heading_deg));
+  h.mag_heading_deg(deg360(a.mag_heading_deg));
   // The facing direction: the phone references it, fusion fuses it.
   const double offset = d.calibration && std::isfinite(d.calibration->facing_offset_deg())
                             ? d.calibration->facing_offset_deg() : 0.0;
-  float facing = static_cast<float>(wrap_360(tc->heading_deg - offset));
-  if (facing >= 360.0f) facing = 0.0f;
-  h.facing_heading_deg(facing);
-  h.pitch_deg(static_cast<float>(tc->pitch_deg));
-  h.roll_deg(static_cast<float>(tc->roll_deg));
+  h.facing_heading_deg(deg360(wrap_360(tc.heading_deg - offset)));
+  h.pitch_deg(static_cast<float>(tc.pitch_deg));
+  h.roll_deg(static_cast<float>(tc.roll_deg));
 
-  // 1σ budget: calibration residual, magnetometer noise over the horizontal
-  // field, and tilt error coupling the vertical field into the horizontal
-  // (δψ ≈ δtilt · |B_v| / |B_h|), larger while the head accelerates.
-  const double horizontal = std::max(tc->horizontal_ut, 1e-3);
-  double cal_sigma = options_.default_calibration_uncertainty_deg;
-  if (d.calibration && d.calibration->residual_deg() > 0 && std::isfinite(d.calibration->residual_deg()))
-    cal_sigma = std::max<double>(d.calibration->residual_deg(), 0.1);
-  const double noise_sigma = std::atan(options_.mag_noise_ut / horizontal) * kRadToDeg;
-  const double tilt_rad = options_.tilt_uncertainty_deg * kDegToRad + 0.5 * d.gravity.accel_disagreement_rad();
-  const double tilt_sigma =
-      std::atan(tilt_rad * std::abs(tc->vertical_ut) / horizontal) * kRadToDeg / std::max(tc->forward_level, 0.1);
-  double sigma = std::sqrt(cal_sigma * cal_sigma + noise_sigma * noise_sigma + tilt_sigma * tilt_sigma);
+  // 1σ: the calibration's residual and the estimator's own (noise, tilt,
+  // coasting on the gyro).
+  double sigma = std::hypot(calibration_sigma_deg(d), a.sigma_deg);
   // SUSPECT: the gyro or the phone disagreed by this much and nothing has
   // settled it yet; still a heading, but no better than that disagreement.
   if (d.calibration && d.health == msg::HEALTH_SUSPECT && d.health_version >= d.calibration->version())
     sigma = std::hypot(sigma, d.health_discrepancy_deg);
   h.uncertainty_deg(static_cast<float>(std::min(sigma, 180.0)));
-
-  if (!d.calibration) {
-    h.invalid_reason(msg::HEADING_NO_CALIBRATION);
-  } else if (d.calibration->state() == msg::CALIBRATION_DROPPED) {
-    h.invalid_reason(msg::HEADING_CALIBRATION_DROPPED);
-  } else if (d.calibration->state() != msg::CALIBRATION_COMMITTED) {
-    h.invalid_reason(msg::HEADING_CALIBRATION_PROVISIONAL);
-  } else if (d.health == msg::HEALTH_INVALID && d.health_version >= d.calibration->version()) {
-    // Health judged this calibration (or a newer one the stage has not seen yet).
-    h.invalid_reason(msg::HEADING_HEALTH_INVALID);
-  } else {
-    h.invalid_reason(msg::HEADING_OK);
-    h.valid(true);
-  }
+  h.valid(reason == msg::HEADING_OK);
   return h;
 }
 

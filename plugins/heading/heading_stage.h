@@ -1,25 +1,32 @@
 // The heading stage: per-device state and the rules for valid headings.
 //
 // For every raw magnetometer sample of a device it applies the device's latest
-// calibration, tilt-compensates with the gravity estimated from the device's
-// IMU and produces a Heading. A heading is marked invalid (with its reason)
-// when there is no calibration, when the calibration was DROPPED, when the
-// drift monitor says the calibration is INVALID, when there is no recent
-// gravity, when the x axis is too close to vertical for a heading to mean
-// anything, or when the calibrated field's magnitude suddenly leaves its
-// recent value (a magnet or steel near the head: HEADING_FIELD_ANOMALY).
-// A SUSPECT verdict leaves headings valid with the verdict's discrepancy
-// added to their uncertainty. Bad samples (NaN, out of range, time going backwards) are
-// rejected and counted, never turned into headings.
+// calibration and asks the device's attitude estimator (attitude.h: earmag's
+// orientation filter for `heading`, the per-sample compass for
+// `compass_heading`) for the heading at that sample. A heading is marked
+// invalid (with its reason) when there is no calibration, when the
+// calibration was DROPPED, when the drift monitor says the calibration is
+// INVALID, when there is no recent gravity, when the x axis is too close to
+// vertical for a heading to mean anything, while the filter has not settled
+// (HEADING_CONVERGING), or when the field is disturbed: for the compass, the
+// calibrated field's magnitude suddenly leaving its recent value (a magnet or
+// steel near the head); for the filter, a disturbance longer than it may coast
+// through on the gyro (HEADING_FIELD_ANOMALY). A SUSPECT verdict leaves
+// headings valid with the verdict's discrepancy added to their uncertainty.
+// Every IMU batch may also yield the device's orientation (at most one per
+// orientation_period_s). Bad samples (NaN, out of range, time going
+// backwards) are rejected and counted, never turned into headings.
 //
 // Kept apart from the plugin glue so the rules are unit-tested directly.
 #pragma once
 
 #include "earmag/messages.hpp"
+#include "attitude.h"
 #include "heading_math.h"
 
 #include <functional>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -27,11 +34,17 @@
 namespace earmag::heading {
 
 struct StageOptions {
-  GravityEstimator::Options gravity;
+  enum class Estimator { kFilter, kCompass };
+  Estimator estimator = Estimator::kFilter;
+  domain::OrientationFilterOptions filter;       // kFilter
+  CompassOptions compass;                        // kCompass
   double max_gravity_age_s = 0.5;
-  double mag_noise_ut = 0.4;                     // 1σ white noise of the magnetometer
   double default_calibration_uncertainty_deg = 2.0;
-  double tilt_uncertainty_deg = 1.0;             // 1σ of the gravity estimate when still
+  // A new calibration whose offsets moved by more than this (or a first one)
+  // changes the corrected field: the filter learns it anew instead of coasting
+  // through it as a disturbance. A refit that moves them less keeps its state.
+  double filter_restart_offset_ut = 2.0;
+  double orientation_period_s = 0.1;             // at most one orientation per device per this
   double max_tilt_deg = 75.0;                    // x axis beyond this from level: undefined
   double max_field_ut = 1000.0;                  // a sample above this is not a sensor reading
   double max_accel_mps2 = 160.0;                 // 16 g: the usual accelerometer range
@@ -40,6 +53,7 @@ struct StageOptions {
   double device_idle_timeout_s = 600;            // a full table evicts devices silent this long
   double max_clock_skew_s = 600;                 // sample time this far from the host clock: implausible
   uint32_t time_reset_after = 40;                // this many samples in a row going backwards: a clock reset
+  // (compass only: the filter detects disturbances itself and coasts through them)
   // The calibrated |B| and its vertical component stay the Earth's while the
   // offsets hold; a magnet or steel near the head changes them at once (the
   // drift monitor needs a second or so to see the heading jump). A heading
@@ -63,7 +77,8 @@ class HeadingStage {
       : options_(options), reject_(std::move(reject)) {}
 
   // now_ns is the host clock (ctx.now_ns()): sample times are checked against it.
-  void on_imu(const msg::ImuBatch& batch, int64_t now_ns);
+  // The device's orientation after the batch, when one is due.
+  std::optional<msg::Orientation> on_imu(const msg::ImuBatch& batch, int64_t now_ns);
   void on_calibration(const msg::Calibration& cal, int64_t now_ns);
   void on_health(const msg::CalibrationHealth& health, int64_t now_ns);
   // Headings for every accepted sample of the batch, in order.
@@ -73,9 +88,9 @@ class HeadingStage {
 
  private:
   struct Device {
-    explicit Device(const GravityEstimator::Options& o) : gravity(o) {}
-    GravityEstimator gravity;
+    std::unique_ptr<Attitude> attitude;
     std::optional<msg::Calibration> calibration;
+    int64_t last_orientation_ns = INT64_MIN;  // sample time of the last orientation published
     msg::HealthState health = msg::HEALTH_VALID;
     uint32_t health_version = 0;
     double health_discrepancy_deg = 0;  // of the latest verdict, |deg|
@@ -96,10 +111,15 @@ class HeadingStage {
   // Accepts a batch's user id (filled from the device id when empty).
   bool user_matches(const std::string& device_id, const std::string& user_id);
   bool plausible_time(int64_t sample_ns, int64_t now_ns) const;
+  std::unique_ptr<Attitude> make_attitude() const;
   // tilt (when not null) receives the calibrated field's tilt-compensated
   // parts, set whenever the heading has a value.
-  msg::Heading make_heading(const Device& d, const msg::MagBatch& batch, const msg::MagSample& s,
-                            int64_t now_ns, std::optional<TiltCompensated>* tilt) const;
+  msg::Heading make_heading(Device& d, const msg::MagBatch& batch, const msg::MagSample& s,
+                            int64_t now_ns, std::optional<TiltCompensated>* tilt);
+  // Why a heading of d with this attitude is not valid (HEADING_OK if it is).
+  msg::HeadingInvalidReason validity(const Device& d, const AttitudeSample& a) const;
+  double calibration_sigma_deg(const Device& d) const;
+  msg::Orientation make_orientation(const Device& d, const std::string& id, int64_t now_ns) const;
   // Marks h invalid (HEADING_FIELD_ANOMALY) when its calibrated |B| or
   // vertical component (from tilt) is far from the recent value, and
   // otherwise folds it into that value.

@@ -1,4 +1,7 @@
-// The heading stage's validity rules and input rejections.
+// The heading stage's validity rules and input rejections, on the compass
+// attitude (the rules are the estimator's only where a test says so), and the
+// orientation filter's part: convergence, a new calibration, coasting through
+// a disturbance, the orientation topic.
 #include "heading_stage.h"
 
 #include <gtest/gtest.h>
@@ -12,9 +15,15 @@
 namespace earmag::heading {
 namespace {
 
+StageOptions compass() {
+  StageOptions o;
+  o.estimator = StageOptions::Estimator::kCompass;
+  return o;
+}
+
 class StageTest : public ::testing::Test {
  protected:
-  StageTest() : stage_(StageOptions{}, [this](const char* r) { ++rejects_[r]; }) {}
+  StageTest() : stage_(compass(), [this](const char* r) { ++rejects_[r]; }) {}
 
   static msg::ImuBatch level_imu(const std::string& dev, int64_t t0, int n = 5) {
     msg::ImuBatch b;
@@ -192,7 +201,7 @@ TEST_F(StageTest, FarFutureSampleDoesNotWedgeTheDevice) {
 }
 
 TEST_F(StageTest, ClockResetAcceptedAfterARunOfBackwardSamples) {
-  StageOptions o;
+  StageOptions o = compass();
   o.time_reset_after = 3;
   HeadingStage st(o, [this](const char* r) { ++rejects_[r]; });
   st.on_imu(level_imu("u/left", 100'000'000'000LL), 100'000'000'000LL);
@@ -218,7 +227,7 @@ TEST_F(StageTest, UserIdMustMatchTheDevice) {
 }
 
 TEST_F(StageTest, IdleDevicesMakeRoomWhenTheTableIsFull) {
-  StageOptions o;
+  StageOptions o = compass();
   o.max_devices = 1;
   o.device_idle_timeout_s = 10;
   HeadingStage st(o, [this](const char* r) { ++rejects_[r]; });
@@ -265,7 +274,7 @@ TEST_F(StageTest, UnknownDeviceIdsRejected) {
 }
 
 TEST_F(StageTest, DeviceBoundHolds) {
-  StageOptions o;
+  StageOptions o = compass();
   o.max_devices = 2;
   HeadingStage small(o, [this](const char* r) { ++rejects_[r]; });
   small.on_imu(level_imu("a/left", 0), 0);
@@ -356,6 +365,207 @@ TEST_F(StageTest, ASuddenChangeOfTheFieldMagnitudeIsAnAnomaly) {
   r = feed_field(stage_, 100, 140, turn, [](double) { return Eigen::Vector3d(0.5, 0, 6 + 12).eval(); });
   EXPECT_EQ(r.anomaly, 600);  // 30 s at 20 Hz; the next sample relearns and is valid
   EXPECT_GE(r.valid, 190);  // the last 10 s
+}
+
+// --- the orientation filter (the `heading` plugin's attitude) ---
+
+// A level bud turning about the vertical as a bridge reports it: IMU at
+// 100 Hz and the magnetometer at 50 Hz, each in 50 ms batches. raw = the
+// Earth's field in the body (19 uT horizontal, 46 down) + offset + extra(t).
+struct TurningBud {
+  std::function<double(double)> rate_dps = [](double t) { return 40.0 * std::sin(0.5 * t); };
+  std::function<Eigen::Vector3d(double)> extra = [](double) { return Eigen::Vector3d::Zero().eval(); };
+  Eigen::Vector3d offset_ut = Eigen::Vector3d::Zero();
+  double heading_deg = 0;  // true, of the x axis, clockwise from north
+  double t_s = 0;
+  std::vector<msg::Heading> headings;
+  std::vector<double> truth;  // true heading of each of `headings`
+  std::vector<msg::Orientation> orientations;
+
+  Eigen::Vector3d field(double h_deg, double t) const {
+    const double h = h_deg * M_PI / 180;
+    return Eigen::Vector3d(19 * std::cos(h), 19 * std::sin(h), -46) + offset_ut + extra(t);
+  }
+  void run(HeadingStage& st, double until_s) {
+    headings.clear();
+    truth.clear();
+    for (; t_s < until_s - 1e-9; t_s += 0.05) {
+      msg::ImuBatch imu;
+      imu.device_id("u/left");
+      msg::MagBatch mag;
+      mag.device_id("u/left");
+      mag.user_id("u");
+      std::vector<double> mag_truth;
+      for (int k = 0; k < 5; ++k) {
+        const double t = t_s + 0.01 * k;
+        const auto ns = static_cast<int64_t>(std::llround(t * 1e9)) + 1'000'000'000LL;
+        msg::ImuSample s;
+        s.sample_time_ns(ns);
+        s.accel_z_mps2(9.81f);
+        // Heading grows clockwise: a negative turn about up.
+        s.gyro_z_radps(static_cast<float>(-rate_dps(t) * M_PI / 180));
+        imu.samples().push_back(s);
+        if (k % 2 == 0) {
+          const Eigen::Vector3d f = field(heading_deg, t);
+          msg::MagSample m;
+          m.sample_time_ns(ns);
+          m.x_ut(static_cast<float>(f.x()));
+          m.y_ut(static_cast<float>(f.y()));
+          m.z_ut(static_cast<float>(f.z()));
+          mag.samples().push_back(m);
+          mag_truth.push_back(heading_deg);
+        }
+        heading_deg = wrap_360(heading_deg + rate_dps(t) * 0.01);
+      }
+      const auto now = imu.samples().back().sample_time_ns();
+      if (auto o = st.on_imu(imu, now)) orientations.push_back(*o);
+      for (const auto& h : st.on_mag(mag, now)) headings.push_back(h);
+      truth.insert(truth.end(), mag_truth.begin(), mag_truth.end());
+    }
+  }
+  // Largest |error| of the valid headings (and of their magnetometer-only heading).
+  double worst_valid_error(bool magnetometer = false) const {
+    double worst = 0;
+    for (size_t i = 0; i < headings.size(); ++i)
+      if (headings[i].valid())
+        worst = std::max(worst, std::abs(angle_diff_deg(magnetometer ? headings[i].mag_heading_deg()
+                                                                     : headings[i].heading_deg(), truth[i])));
+    return worst;
+  }
+  int count(msg::HeadingInvalidReason r) const {
+    int n = 0;
+    for (const auto& h : headings) n += h.invalid_reason() == r;
+    return n;
+  }
+};
+
+msg::Calibration committed(uint32_t version, const Eigen::Vector3d& offset) {
+  msg::Calibration c;
+  c.device_id("u/left");
+  c.version(version);
+  c.state(msg::CALIBRATION_COMMITTED);
+  c.offset_x_ut(static_cast<float>(offset.x()));
+  c.offset_y_ut(static_cast<float>(offset.y()));
+  c.offset_z_ut(static_cast<float>(offset.z()));
+  c.scale_ratio(1.0f);
+  c.residual_deg(1.0f);
+  return c;
+}
+
+class FilterStageTest : public ::testing::Test {
+ protected:
+  FilterStageTest() : stage_(StageOptions{}, [this](const char* r) { ++rejects_[r]; }) {}
+  std::map<std::string, int> rejects_;
+  HeadingStage stage_;
+  TurningBud bud_;
+};
+
+TEST_F(FilterStageTest, ConvergesThenGivesValidAccurateHeadings) {
+  stage_.on_calibration(committed(1, Eigen::Vector3d::Zero()), 0);
+  bud_.run(stage_, 0.3);
+  ASSERT_FALSE(bud_.headings.empty());
+  EXPECT_EQ(bud_.count(msg::HEADING_OK), 0);  // still settling
+  EXPECT_GT(bud_.count(msg::HEADING_CONVERGING) + bud_.count(msg::HEADING_NO_GRAVITY), 0);
+  // The tilt's inertial low-pass fills over tau_acc_s (3 s), the heading 0.5 s after.
+  bud_.run(stage_, 4.0);
+  EXPECT_GT(bud_.count(msg::HEADING_OK), 0);
+  bud_.run(stage_, 20);
+  EXPECT_EQ(bud_.count(msg::HEADING_OK), static_cast<int>(bud_.headings.size()));
+  EXPECT_LT(bud_.worst_valid_error(), 1.0);
+  EXPECT_LT(bud_.worst_valid_error(true), 0.5);  // the magnetometer's own heading is exact here
+  for (const auto& h : bud_.headings) {
+    EXPECT_GT(h.uncertainty_deg(), 1.0f);  // the calibration's 1 deg residual is in it
+    EXPECT_LT(h.uncertainty_deg(), 5.0f);
+  }
+}
+
+TEST_F(FilterStageTest, PublishesOrientationAtItsPeriod) {
+  stage_.on_calibration(committed(1, Eigen::Vector3d::Zero()), 0);
+  bud_.run(stage_, 20);
+  // 50 ms batches, 0.1 s period: every second batch.
+  EXPECT_NEAR(static_cast<double>(bud_.orientations.size()), 200.0, 2.0);
+  const msg::Orientation& o = bud_.orientations.back();
+  EXPECT_EQ(o.device_id().to_string(), "u/left");
+  EXPECT_EQ(o.user_id().to_string(), "u");
+  EXPECT_TRUE(o.tilt_valid());
+  EXPECT_TRUE(o.heading_valid());
+  EXPECT_EQ(o.invalid_reason(), msg::HEADING_OK);
+  EXPECT_EQ(o.calibration_version(), 1u);
+  EXPECT_NEAR(std::abs(o.pitch_deg()) + std::abs(o.roll_deg()), 0.0, 0.5);
+  const Eigen::Quaterniond q(o.qw(), o.qx(), o.qy(), o.qz());
+  EXPECT_NEAR(q.norm(), 1.0, 1e-5);
+  EXPECT_NEAR(domain::OrientationFilter::heading_of(q), o.heading_deg(), 1e-3);
+  // The heading at the newest IMU sample: the bud's true heading then, one IMU step before `heading_deg`.
+  EXPECT_LT(std::abs(angle_diff_deg(o.heading_deg(), bud_.heading_deg)), 1.5);
+  EXPECT_NE(o.mag_state(), msg::MAG_FIELD_NOT_ESTIMATED);
+}
+
+// A magnet near the head for 5 s: the filter coasts on the gyro, headings stay
+// valid and right although the magnetometer's own heading is far off.
+TEST_F(FilterStageTest, CoastsThroughAMagnetWithHeadingsValid) {
+  stage_.on_calibration(committed(1, Eigen::Vector3d::Zero()), 0);
+  bud_.run(stage_, 30);
+  bud_.extra = [](double t) { return t < 35 ? Eigen::Vector3d(8, 0, 10).eval() : Eigen::Vector3d::Zero().eval(); };
+  bud_.run(stage_, 35);
+  EXPECT_EQ(bud_.count(msg::HEADING_OK), static_cast<int>(bud_.headings.size()));
+  EXPECT_LT(bud_.worst_valid_error(), 1.5);
+  EXPECT_GT(bud_.worst_valid_error(true), 10.0);
+  // The uncertainty grows while coasting.
+  EXPECT_GT(bud_.headings.back().uncertainty_deg(), bud_.headings.front().uncertainty_deg());
+  bud_.run(stage_, 45);
+  EXPECT_LT(bud_.worst_valid_error(), 1.5);
+}
+
+// Coasting is bounded: a disturbance that outlasts mag_max_rejection_s makes
+// the headings invalid (HEADING_FIELD_ANOMALY) rather than follow the magnet.
+TEST_F(FilterStageTest, ADisturbanceLongerThanTheCoastingBoundIsAnAnomaly) {
+  StageOptions o;
+  o.filter.mag_max_rejection_s = 3.0;
+  HeadingStage st(o, [this](const char* r) { ++rejects_[r]; });
+  st.on_calibration(committed(1, Eigen::Vector3d::Zero()), 0);
+  bud_.run(st, 30);
+  bud_.extra = [](double) { return Eigen::Vector3d(8, 0, 10).eval(); };
+  bud_.run(st, 32);
+  EXPECT_EQ(bud_.count(msg::HEADING_OK), static_cast<int>(bud_.headings.size()));
+  bud_.run(st, 40);
+  EXPECT_GT(bud_.count(msg::HEADING_FIELD_ANOMALY), 0);
+  EXPECT_LT(bud_.worst_valid_error(), 2.0);
+}
+
+// A new calibration that moves the offsets: the corrected field is learned
+// at once, not coasted through as a disturbance on the old heading.
+TEST_F(FilterStageTest, ANewCalibrationIsLearnedAtOnce) {
+  bud_.offset_ut = Eigen::Vector3d(12, -8, 5);
+  stage_.on_calibration(committed(1, Eigen::Vector3d::Zero()), 0);  // wrong by the whole offset
+  bud_.run(stage_, 20);
+  stage_.on_calibration(committed(2, bud_.offset_ut), 0);
+  bud_.run(stage_, 22);
+  ASSERT_FALSE(bud_.headings.empty());
+  EXPECT_GT(bud_.count(msg::HEADING_OK), static_cast<int>(bud_.headings.size()) / 2);
+  EXPECT_LT(bud_.worst_valid_error(), 2.0);
+  // A refit that moves the offsets by less than filter_restart_offset_ut keeps the state.
+  stage_.on_calibration(committed(3, bud_.offset_ut + Eigen::Vector3d(0.5, 0, 0)), 0);
+  bud_.run(stage_, 24);
+  EXPECT_EQ(bud_.count(msg::HEADING_OK), static_cast<int>(bud_.headings.size()));
+}
+
+TEST_F(FilterStageTest, CompassPublishesOrientationWithoutAMagneticModel) {
+  HeadingStage st(compass(), [this](const char* r) { ++rejects_[r]; });
+  st.on_calibration(committed(1, Eigen::Vector3d::Zero()), 0);
+  bud_.run(st, 5);
+  ASSERT_FALSE(bud_.orientations.empty());
+  EXPECT_EQ(bud_.orientations.back().mag_state(), msg::MAG_FIELD_NOT_ESTIMATED);
+  for (const auto& h : bud_.headings) EXPECT_EQ(h.mag_heading_deg(), h.heading_deg());
+}
+
+TEST_F(FilterStageTest, ZeroAccelerometerReadingsAreRejected) {
+  msg::ImuBatch b;
+  b.device_id("u/left");
+  msg::ImuSample s;
+  s.sample_time_ns(1'000'000'000LL);
+  b.samples().push_back(s);
+  EXPECT_FALSE(stage_.on_imu(b, 1'000'000'000LL).has_value());
+  EXPECT_EQ(rejects_["imu_zero_accel"], 1);
 }
 
 }  // namespace

@@ -23,7 +23,8 @@ bool finite3(float a, float b, float c) {
 // not they were valid, so the gyro check can use them.
 bool follows_head(msg::HeadingInvalidReason r) {
   return r == msg::HEADING_OK || r == msg::HEADING_HEALTH_INVALID ||
-         r == msg::HEADING_CALIBRATION_PROVISIONAL || r == msg::HEADING_FIELD_ANOMALY;
+         r == msg::HEADING_CALIBRATION_PROVISIONAL || r == msg::HEADING_FIELD_ANOMALY ||
+         r == msg::HEADING_CONVERGING;
 }
 
 }  // namespace
@@ -124,12 +125,13 @@ void LrFusion::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
 std::optional<msg::FusedHeading> LrFusion::on_heading(const msg::Heading& h, int64_t now_ns) {
   const std::string device_id = h.device_id().to_string();
   if (!std::isfinite(h.heading_deg()) || !std::isfinite(h.facing_heading_deg()) ||
-      !std::isfinite(h.uncertainty_deg())) {
+      !std::isfinite(h.uncertainty_deg()) || !std::isfinite(h.mag_heading_deg())) {
     reject_("heading_not_finite");
     return std::nullopt;
   }
   if (h.heading_deg() < 0.0f || h.heading_deg() >= 360.0f || h.facing_heading_deg() < 0.0f ||
-      h.facing_heading_deg() >= 360.0f || h.uncertainty_deg() < 0.0f) {
+      h.facing_heading_deg() >= 360.0f || h.uncertainty_deg() < 0.0f || h.mag_heading_deg() < 0.0f ||
+      h.mag_heading_deg() >= 360.0f) {
     reject_("heading_out_of_range");
     return std::nullopt;
   }
@@ -164,7 +166,7 @@ std::optional<msg::FusedHeading> LrFusion::on_heading(const msg::Heading& h, int
       s->yaw.reset_series();
       s->tracked_version = s->version;
     }
-    s->yaw.add_heading(t, h.heading_deg());
+    s->yaw.add_heading(t, h.mag_heading_deg());  // the magnetometer's own, against the gyro
     drain_windows(*s);
   }
   const std::string uid = device_id.substr(0, device_id.find('/'));

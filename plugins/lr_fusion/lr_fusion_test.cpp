@@ -24,6 +24,7 @@ msg::Heading heading(const std::string& dev, int64_t t, double facing, double si
   h.user_id(dev.substr(0, dev.find('/')));
   h.sample_time_ns(t);
   h.heading_deg(static_cast<float>(facing));
+  h.mag_heading_deg(static_cast<float>(facing));
   h.facing_heading_deg(static_cast<float>(facing));
   h.uncertainty_deg(static_cast<float>(sigma));
   h.valid(valid);

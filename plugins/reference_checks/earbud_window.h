@@ -40,6 +40,13 @@ struct ImuPoint {
   float gx_radps = 0, gy_radps = 0, gz_radps = 0;  // omega, body frame
 };
 
+// The heading stage's attitude of a bud (topic orientation): its up direction
+// in the body frame, unit.
+struct UpPoint {
+  int64_t time_ns = 0;
+  float ux = 0, uy = 0, uz = 1;
+};
+
 // Samples of one stream of one device, in increasing time, bounded by age and count.
 template <typename P>
 class SampleRing {

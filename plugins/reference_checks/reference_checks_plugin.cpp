@@ -57,6 +57,11 @@ const earmag_param_decl kParams[] = {
      "window's own mean)."},
     {"gravity_max_gap_s", EARMAG_PARAM_DOUBLE, "0.25", 0.001, 10.0, "s",
      "An IMU gap longer than this ends the span of the up direction (the rotation across it is unknown)."},
+    {"use_orientation", EARMAG_PARAM_BOOL, "true", 1, 0, "",
+     "Take a reference's up direction from the heading stage's attitude (topic orientation) when it "
+     "covers the reference's time; otherwise from the accelerometer span above."},
+    {"orientation_max_gap_s", EARMAG_PARAM_DOUBLE, "0.25", 0.01, 10.0, "s",
+     "The two orientations around a reference's time may be at most this far apart."},
     {"timeout_s", EARMAG_PARAM_DOUBLE, "2.0", 0.2, 60.0, "s",
      "After a candidate arrived (host clock), buds whose samples do not reach the window end "
      "are judged with what is there."},
@@ -90,6 +95,7 @@ const earmag_port_decl kInputs[] = {
     {"alignment/candidate", "earmag::msg::AlignmentCandidate", "moments the user faces the phone"},
     {"raw/mag", "earmag::msg::MagBatch", "raw earbud magnetometer batches per device"},
     {"raw/imu", "earmag::msg::ImuBatch", "earbud accelerometer + gyroscope batches per device"},
+    {"orientation", "earmag::msg::Orientation", "the heading stage's attitude per device (up direction)"},
 };
 
 const earmag_port_decl kOutputs[] = {
@@ -116,6 +122,8 @@ class ReferenceChecksPlugin : public sdk::Plugin {
     o.radio_policy = *policy;
     o.gravity_half_window_s = p.get_double("gravity_half_window_s");
     o.gravity_max_gap_s = p.get_double("gravity_max_gap_s");
+    o.use_orientation = p.get_bool("use_orientation");
+    o.orientation_max_gap_s = p.get_double("orientation_max_gap_s");
     o.timeout_s = p.get_double("timeout_s");
     o.max_window_s = p.get_double("max_window_s");
     o.mag_buffer.keep_s = o.imu_buffer.keep_s = p.get_double("buffer_s");
@@ -145,6 +153,9 @@ class ReferenceChecksPlugin : public sdk::Plugin {
     });
     ctx.subscribe<msg::ImuBatch>("raw/imu", [this](const msg::ImuBatch& m, const sdk::SampleInfo&) {
       publish(stage_->on_imu(m, ctx_->now_ns()));
+    });
+    ctx.subscribe<msg::Orientation>("orientation", [this](const msg::Orientation& m, const sdk::SampleInfo&) {
+      publish(stage_->on_orientation(m, ctx_->now_ns()));
     });
     ctx.every(kTickNs, [this](int64_t now) { publish(stage_->tick(now)); });
   }

@@ -13,6 +13,7 @@ namespace earmag::reference_checks {
 namespace {
 
 constexpr double kRadToDeg = 180.0 / M_PI;
+constexpr double kStandardGravity = 9.80665;  // m/s², the length given to an attitude's up direction
 constexpr size_t kDetailMax = 128;  // the IDL bound of CalibrationReference.detail
 const char* const kSides[2] = {"left", "right"};
 
@@ -299,6 +300,57 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_imu(const msg::I
   return out;
 }
 
+std::vector<msg::CalibrationReference> ReferenceChecksStage::on_orientation(const msg::Orientation& o,
+                                                                            int64_t now_ns) {
+  std::vector<msg::CalibrationReference> out;
+  if (!o_.use_orientation || !o.tilt_valid()) return out;
+  const float q[] = {o.qw(), o.qx(), o.qy(), o.qz()};
+  if (!std::all_of(std::begin(q), std::end(q), [](float x) { return std::isfinite(x); })) {
+    reject_("orientation_not_finite");
+    return out;
+  }
+  const double n = std::sqrt(double(q[0]) * q[0] + double(q[1]) * q[1] + double(q[2]) * q[2] + double(q[3]) * q[3]);
+  if (std::abs(n - 1.0) > 1e-2) {
+    reject_("orientation_not_unit");
+    return out;
+  }
+  if (!plausible(o.sample_time_ns(), now_ns, o_.max_clock_skew_s)) {
+    reject_("orientation_time_implausible");
+    return out;
+  }
+  const std::string id = o.device_id().to_string();
+  Device* d = device(id, now_ns);
+  if (d == nullptr || !batch_ids_ok(id, o.user_id().to_string())) return out;
+  // World up seen from the body: the third row of the body -> world rotation.
+  const double w = q[0] / n, x = q[1] / n, y = q[2] / n, z = q[3] / n;
+  const UpPoint p{o.sample_time_ns(), static_cast<float>(2 * (x * z - w * y)), static_cast<float>(2 * (y * z + w * x)),
+                  static_cast<float>(1 - 2 * (x * x + y * y))};
+  switch (d->up.offer(p)) {
+    case SampleRing<UpPoint>::Offer::kBackwards: reject_("orientation_time_backwards"); break;
+    case SampleRing<UpPoint>::Offer::kReset: reject_("orientation_time_reset"); break;
+    case SampleRing<UpPoint>::Offer::kAccepted: break;
+  }
+  serve(id, now_ns, out);
+  return out;
+}
+
+bool ReferenceChecksStage::orientation_up(const Device& d, int64_t t_ns, double up[3]) const {
+  if (!o_.use_orientation) return false;
+  const auto& ups = d.up.samples();
+  const auto after = std::lower_bound(ups.begin(), ups.end(), t_ns,
+                                      [](const UpPoint& p, int64_t t) { return p.time_ns < t; });
+  if (after == ups.end() || after == ups.begin()) return false;
+  const UpPoint& b = *after;
+  const UpPoint& a = *(after - 1);
+  if (static_cast<double>(b.time_ns - a.time_ns) * 1e-9 > o_.orientation_max_gap_s) return false;
+  const double f = static_cast<double>(t_ns - a.time_ns) / static_cast<double>(b.time_ns - a.time_ns);
+  const double v[3] = {a.ux + f * (b.ux - a.ux), a.uy + f * (b.uy - a.uy), a.uz + f * (b.uz - a.uz)};
+  const double n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  if (!(n > 0.5)) return false;
+  for (int k = 0; k < 3; ++k) up[k] = v[k] / n;
+  return true;
+}
+
 std::vector<msg::CalibrationReference> ReferenceChecksStage::on_candidate(const msg::AlignmentCandidate& c,
                                                                           int64_t now_ns) {
   std::vector<msg::CalibrationReference> out;
@@ -388,6 +440,11 @@ void ReferenceChecksStage::serve(const std::string& device_id, int64_t now_ns,
     // Covered: both streams have reached the window's end, so nothing more can
     // fall into it (samples of a device arrive in time order).
     if (p.done[side] || d.mag.newest_ns() < end || d.imu.newest_ns() < end) continue;
+    // The heading stage's attitude is on its way (it flows, but not yet past the reference).
+    const int64_t up_ns = d.up.newest_ns();
+    if (o_.use_orientation && up_ns != INT64_MIN && up_ns < p.candidate.sample_time_ns() &&
+        static_cast<double>(end - up_ns) * 1e-9 <= o_.orientation_live_s)
+      continue;
     out.push_back(judge(p, device_id, d, now_ns));
     count(out.back());
     p.done[side] = true;
@@ -432,9 +489,15 @@ msg::CalibrationReference ReferenceChecksStage::judge(const Pending& p, const st
   r.mean_field_x_ut(static_cast<float>(w.mean_field_ut[0]));
   r.mean_field_y_ut(static_cast<float>(w.mean_field_ut[1]));
   r.mean_field_z_ut(static_cast<float>(w.mean_field_ut[2]));
-  // The up direction over a longer span, when the IMU has one; else the window's own mean.
+  // The up direction: the heading stage's attitude at the reference; else the
+  // accelerometer over a longer span, when the IMU has one; else the window's own mean.
+  double filtered[3];
   const WindowGravity up = window_gravity(d.imu, c.sample_time_ns(), o_.gravity_half_window_s, o_.gravity_max_gap_s);
   const double* gravity = up.samples > w.imu_count ? up.up_mps2 : w.mean_accel_mps2;
+  if (orientation_up(d, c.sample_time_ns(), filtered)) {
+    for (double& g : filtered) g *= kStandardGravity;
+    gravity = filtered;
+  }
   r.mean_gravity_x_mps2(static_cast<float>(gravity[0]));
   r.mean_gravity_y_mps2(static_cast<float>(gravity[1]));
   r.mean_gravity_z_mps2(static_cast<float>(gravity[2]));

@@ -118,6 +118,17 @@ struct StageOptions {
   // gravity_max_gap_s ends it.
   double gravity_half_window_s = 2.0;
   double gravity_max_gap_s = 0.25;
+  // Preferred to that: the heading stage's own attitude (topic orientation,
+  // the orientation filter's tilt) at the candidate's time, interpolated
+  // between two orientations at most orientation_max_gap_s apart; without one
+  // there, the span above. While a bud's orientations flow (one within
+  // orientation_live_s of the window's end), its references wait for one past
+  // the reference's time (or the timeout), so that a gateway whose heading
+  // stage runs in another process judges exactly as one that runs it here.
+  bool use_orientation = true;
+  double orientation_live_s = 2.0;
+  double orientation_max_gap_s = 0.25;
+  SampleRing<UpPoint>::Options up_buffer{10.0, 256, 40};
   double timeout_s = 2.0;                  // after the candidate arrived, host clock
   double max_window_s = 5.0;               // a longer candidate window is ill-formed
   SampleRing<MagPoint>::Options mag_buffer{10.0, 2048, 40};
@@ -143,6 +154,8 @@ class ReferenceChecksStage {
   // Each returns the references that became due, in order.
   std::vector<msg::CalibrationReference> on_mag(const msg::MagBatch& b, int64_t now_ns);
   std::vector<msg::CalibrationReference> on_imu(const msg::ImuBatch& b, int64_t now_ns);
+  // Keeps the bud's up direction; a reference that waited for it becomes due.
+  std::vector<msg::CalibrationReference> on_orientation(const msg::Orientation& o, int64_t now_ns);
   std::vector<msg::CalibrationReference> on_candidate(const msg::AlignmentCandidate& c, int64_t now_ns);
   std::vector<msg::CalibrationReference> tick(int64_t now_ns);
 
@@ -153,9 +166,10 @@ class ReferenceChecksStage {
 
  private:
   struct Device {
-    explicit Device(const StageOptions& o) : mag(o.mag_buffer), imu(o.imu_buffer) {}
+    explicit Device(const StageOptions& o) : mag(o.mag_buffer), imu(o.imu_buffer), up(o.up_buffer) {}
     SampleRing<MagPoint> mag;
     SampleRing<ImuPoint> imu;
+    SampleRing<UpPoint> up;
     int64_t last_seen_ns = 0;  // host clock
   };
   struct Pending {
@@ -182,6 +196,9 @@ class ReferenceChecksStage {
   msg::CalibrationReference invalid(const msg::AlignmentCandidate& c, const std::string& device_id,
                                     const std::string& why, int64_t now_ns);
   void count(const msg::CalibrationReference& r);
+  // The heading stage's up direction of d at t (unit), when two orientations
+  // at most orientation_max_gap_s apart bracket it.
+  bool orientation_up(const Device& d, int64_t t_ns, double up[3]) const;
 
   StageOptions o_;
   FieldReference field_;

@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+#include <limits>
+
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -219,6 +222,67 @@ TEST_F(ChecksTest, CleanCandidateAcceptedForBothBuds) {
   }
   EXPECT_TRUE(rejects_.empty());
   EXPECT_EQ(stage_.pending("u0"), 0u);
+}
+
+// The heading stage's attitude (topic orientation) around the reference gives
+// its up direction; without one around it (too far apart, none, or not
+// wanted) the accelerometer span does.
+msg::Orientation tilted(const std::string& dev, int64_t t, double pitch_deg) {
+  // Body -> world: a pitch about the body y axis (nose up positive: a turn of −pitch about y).
+  const Eigen::Quaterniond q(Eigen::AngleAxisd(-pitch_deg * kDeg, Eigen::Vector3d::UnitY()));
+  msg::Orientation o;
+  o.device_id(dev);
+  o.user_id(dev.substr(0, dev.find('/')));
+  o.sample_time_ns(t);
+  o.qw(static_cast<float>(q.w()));
+  o.qx(static_cast<float>(q.x()));
+  o.qy(static_cast<float>(q.y()));
+  o.qz(static_cast<float>(q.z()));
+  o.tilt_valid(true);
+  return o;
+}
+
+TEST_F(ChecksTest, UpDirectionFromTheHeadingStagesAttitude) {
+  for (int64_t t = tc_ - 2000 * kMs; t < tc_ + 1000 * kMs; t += 100 * kMs) {
+    stage_.on_orientation(tilted("u0/left", t, 10.0), t);
+    if (t < tc_ - 100 * kMs || t > tc_ + 100 * kMs) stage_.on_orientation(tilted("u0/right", t, 10.0), t);
+  }
+  auto rs = run(candidate(tc_));
+  expect_reason(rs, msg::REJECT_NONE);
+  const auto& left = rs[0].device_id().to_string() == "u0/left" ? rs[0] : rs[1];
+  const auto& right = rs[0].device_id().to_string() == "u0/left" ? rs[1] : rs[0];
+  // Nose up 10 deg: up in the body is (sin 10°, 0, cos 10°), scaled to g.
+  EXPECT_NEAR(left.mean_gravity_x_mps2(), 9.80665 * std::sin(10 * kDeg), 1e-4);
+  EXPECT_NEAR(left.mean_gravity_y_mps2(), 0.0, 1e-4);
+  EXPECT_NEAR(left.mean_gravity_z_mps2(), 9.80665 * std::cos(10 * kDeg), 1e-4);
+  // The right bud's orientations leave a 0.3 s hole around the reference: its accelerometer span.
+  EXPECT_NEAR(right.mean_gravity_x_mps2(), 0.1, 1e-4);
+  EXPECT_NEAR(right.mean_gravity_z_mps2(), 9.8, 1e-5);
+
+  StageOptions o;
+  o.use_orientation = false;
+  ReferenceChecksStage off(o, cambridge(), counter());
+  for (int64_t t = tc_ - 2000 * kMs; t < tc_ + 1000 * kMs; t += 100 * kMs)
+    off.on_orientation(tilted("u0/left", t, 10.0), t);
+  for (const auto& r : run(off, candidate(tc_))) EXPECT_NEAR(r.mean_gravity_x_mps2(), 0.1, 1e-4);
+}
+
+TEST_F(ChecksTest, BadOrientationsRejectedAndCounted) {
+  msg::Orientation o = tilted("u0/left", tc_, 0);
+  o.qw(std::numeric_limits<float>::quiet_NaN());
+  stage_.on_orientation(o, tc_);
+  o = tilted("u0/left", tc_, 0);
+  o.qw(0.5f);  // not unit
+  stage_.on_orientation(o, tc_);
+  o = tilted("u0/left", tc_ + 3'000'000 * kMs, 0);  // 50 minutes from the host clock
+  stage_.on_orientation(o, tc_);
+  EXPECT_EQ(rejects_["orientation_not_finite"], 1);
+  EXPECT_EQ(rejects_["orientation_not_unit"], 1);
+  EXPECT_EQ(rejects_["orientation_time_implausible"], 1);
+  o = tilted("u0/left", tc_, 0);
+  o.tilt_valid(false);  // no tilt yet: nothing to keep, nothing wrong
+  stage_.on_orientation(o, tc_);
+  EXPECT_EQ(rejects_.size(), 3u);
 }
 
 TEST_F(ChecksTest, WaitsUntilBothStreamsCoverTheWindow) {

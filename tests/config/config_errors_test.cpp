@@ -63,7 +63,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"param_unknown.yaml", ":7: plugin 'heading' (heading) has no parameter 'gravity_tau' (declared: "},
         BadCase{"param_wrong_type.yaml", ":6: heading.max_tilt_deg must be a number, got 'steep'"},
         BadCase{"param_out_of_range.yaml", ":6: heading.max_tilt_deg = 95 is out of range [10, 89]"},
-        BadCase{"param_bool_wrong.yaml", ":6: heading.use_gyro must be true or false"},
+        BadCase{"param_bool_wrong.yaml", ":6: heading.estimate_mag_latency must be true or false"},
         BadCase{"param_int_not_integer.yaml", ":6: heading.max_devices must be an integer, got '10.5'"},
         BadCase{"plugin_wrong_abi.yaml", ":4: plugin 'abi_wrong_version': "},
         BadCase{"plugin_missing_symbols.yaml", ":4: plugin 'missing_symbols': "},
@@ -82,7 +82,7 @@ INSTANTIATE_TEST_SUITE_P(
 
 TEST(BadConfigDetail, LoaderReasonsReachTheMessage) {
   test::add_test_plugins_to_search_path();
-  EXPECT_NE(first_error(bad("plugin_wrong_abi.yaml")).find("plugin ABI mismatch: built for ABI 99, this host speaks ABI 1"),
+  EXPECT_NE(first_error(bad("plugin_wrong_abi.yaml")).find("plugin ABI mismatch: built for ABI 99, this host speaks ABI 2"),
             std::string::npos);
   EXPECT_NE(first_error(bad("plugin_missing_symbols.yaml")).find("missing: activate, on_data, on_timer"),
             std::string::npos);
@@ -124,11 +124,11 @@ TEST(GoodConfig, EveryKeyIsRead) {
   auto params = config::resolve_params(p, cfg->file, (*lib)->table());
   ASSERT_TRUE(params) << params.error().message;
   std::map<std::string, std::string> m(params->begin(), params->end());
-  EXPECT_EQ(m.at("use_gyro"), "false");
+  EXPECT_EQ(m.at("estimate_mag_latency"), "false");
   EXPECT_EQ(m.at("max_tilt_deg"), "60");
   EXPECT_EQ(m.at("max_devices"), "16");
-  EXPECT_EQ(m.at("gravity_time_constant_s"), "2");
-  EXPECT_EQ(m.at("mag_noise_ut"), "0.4");  // a default
+  EXPECT_EQ(m.at("tau_acc_s"), "2");
+  EXPECT_EQ(m.at("mag_heading_noise_deg"), "3.0");  // a default
   EXPECT_EQ(params->size(), (*lib)->table().param_count);
 }
 

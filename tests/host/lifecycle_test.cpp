@@ -195,7 +195,8 @@ TEST_F(Lifecycle, DurableInputPublishedBeforeActivationArrives) {
   auto imu = dds::TypedWriter<msg::ImuBatch>::create(*ctx_, "t/raw/imu");
   auto mag = dds::TypedWriter<msg::MagBatch>::create(*ctx_, "t/raw/mag");
   ASSERT_TRUE(cal && imu && mag);
-  auto lib = PluginLibrary::open(test::plugin_dir() + "/libearmag_heading.so");
+  // The compass: one IMU and one magnetometer sample give a valid heading.
+  auto lib = PluginLibrary::open(test::plugin_dir() + "/libearmag_compass_heading.so");
   ASSERT_TRUE(lib);
   HostServices s;
   s.transport = transport_.get();

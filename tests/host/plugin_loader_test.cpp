@@ -45,14 +45,14 @@ TEST(PluginLoader, AbiMismatch) {
   const auto e = load_error(test::test_plugin("abi_wrong_version"));
   EXPECT_EQ(e.kind, LoadFailure::kAbiMismatch);
   EXPECT_EQ(e.message, test::test_plugin("abi_wrong_version") +
-                           ": plugin ABI mismatch: built for ABI 99, this host speaks ABI 1; "
+                           ": plugin ABI mismatch: built for ABI 99, this host speaks ABI 2; "
                            "rebuild the plugin against the earmag SDK of this host");
 }
 
 TEST(PluginLoader, PluginRefusesAbi) {
   const auto e = load_error(test::test_plugin("abi_refuses"));
   EXPECT_EQ(e.kind, LoadFailure::kAbiMismatch);
-  EXPECT_NE(e.message.find("refused plugin ABI version 1"), std::string::npos) << e.message;
+  EXPECT_NE(e.message.find("refused plugin ABI version 2"), std::string::npos) << e.message;
 }
 
 TEST(PluginLoader, AllMissingSymbolsInOneMessage) {
@@ -78,8 +78,9 @@ TEST(PluginLoader, RealPluginLoadsWithItsDeclarations) {
   const auto& t = (*lib)->table();
   EXPECT_STREQ(t.name, "heading");
   EXPECT_EQ(t.abi_version, EARMAG_PLUGIN_ABI_VERSION);
-  EXPECT_EQ(t.output_count, 1u);
+  EXPECT_EQ(t.output_count, 2u);
   EXPECT_STREQ(t.outputs[0].topic, "heading");
+  EXPECT_STREQ(t.outputs[1].topic, "orientation");
   EXPECT_GT(t.param_count, 5u);
 }
 

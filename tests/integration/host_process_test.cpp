@@ -47,7 +47,10 @@ class HostProcess : public ::testing::Test {
         "  namespace: it\n"
         "  diagnostics_period_s: 0.2\n"
         "plugins:\n"
-        "  - plugin: heading\n"
+        // The per-sample compass: every pose's heading is exact from its first
+        // sample (the orientation filter would settle over seconds).
+        "  - name: heading\n"
+        "    plugin: compass_heading\n"
         "  - plugin: " + test::test_plugin("probe") + "\n"
         "    params: { poison_sequence: 13 }\n"
         "    remap: { heading: probe/heading }\n");

@@ -590,6 +590,7 @@ msg::Heading valid_heading() {
   m.calibration_version(3);
   m.pitch_deg(-12.0f);
   m.roll_deg(4.75f);
+  m.mag_heading_deg(359.5f);
   return m;
 }
 
@@ -597,7 +598,7 @@ msg::Heading invalid_heading() {
   msg::Heading m = valid_heading();
   m.device_id(kRight);
   m.valid(false);
-  m.invalid_reason(msg::HEADING_FIELD_ANOMALY);  // the last member
+  m.invalid_reason(msg::HEADING_CONVERGING);  // the last member
   m.calibration_version(0);
   m.pitch_deg(89.9f);
   m.roll_deg(-179.5f);
@@ -616,6 +617,34 @@ msg::FusedHeading fused_heading() {
   m.right_used(false);
   m.disagreement_deg(-1.0f);
   m.flagged_device(kRight);
+  return m;
+}
+
+msg::Orientation orientation() {
+  msg::Orientation m;
+  m.device_id(kRight);
+  m.user_id(kUser);
+  m.sample_time_ns(kI64Min);
+  m.receive_time_ns(kI64Max);
+  m.qw(0.918f);
+  m.qx(0.0061f);
+  m.qy(-0.0047f);
+  m.qz(-0.396f);
+  m.heading_deg(359.75f);
+  m.pitch_deg(-12.0f);
+  m.roll_deg(kDenormal);
+  m.tilt_sigma_deg(0.8f);
+  m.heading_sigma_deg(180.0f);
+  m.tilt_valid(true);
+  m.heading_valid(false);
+  m.invalid_reason(msg::HEADING_CONVERGING);
+  m.calibration_version(4294967295u);
+  m.mag_state(msg::MAG_FIELD_NOT_ESTIMATED);  // the last member
+  m.mag_latency_ms(-12.5f);
+  m.gyro_bias_x_radps(1e-3f);
+  m.gyro_bias_y_radps(-2e-3f);
+  m.gyro_bias_z_radps(0.0f);
+  m.at_rest(true);
   return m;
 }
 
@@ -749,6 +778,7 @@ TEST(RecordingNpmInterop, EveryTypeDecodesFieldForField) {
   rec.add("heading", valid_heading());
   rec.add("heading", invalid_heading());
   rec.add("heading/fused", fused_heading());
+  rec.add("orientation", orientation());
   rec.add("truth", ground_truth());
   rec.add("diagnostics", full_diagnostics());
   rec.add("diagnostics", empty_diagnostics());

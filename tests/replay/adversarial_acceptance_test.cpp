@@ -46,6 +46,7 @@ struct ChainRun {
   std::map<std::string, std::vector<std::pair<int64_t, msg::HealthState>>> health;      // per device, in order
   std::map<std::string, std::vector<TruthPoint>> truth;                                // per bud
   std::map<std::string, std::vector<std::pair<int64_t, double>>> heading;              // per bud: (t, deg), valid or not
+  std::map<std::string, std::vector<std::pair<int64_t, double>>> mag_heading;          // the same, the magnetometer's own
   std::map<std::string, int64_t> first_commit_ns;  // per bud
   eval::RecordingMetrics metrics;
 };
@@ -106,8 +107,10 @@ ChainRun run_chain(uint64_t seed, const test::TempDir& dir) {
       const bool follows = why == msg::HEADING_OK || why == msg::HEADING_HEALTH_INVALID ||
                            why == msg::HEADING_CALIBRATION_PROVISIONAL || why == msg::HEADING_FIELD_ANOMALY ||
                            why == msg::HEADING_CALIBRATION_DROPPED;
-      if (h.calibration_version() > 0 && follows)
+      if (h.calibration_version() > 0 && follows) {
         out.heading[h.device_id().to_string()].emplace_back(h.sample_time_ns(), h.heading_deg());
+        out.mag_heading[h.device_id().to_string()].emplace_back(h.sample_time_ns(), h.mag_heading_deg());
+      }
     }
   }
   auto metrics = eval::evaluate_file(result, eval::EvalOptions{});
@@ -185,11 +188,17 @@ TEST_F(Adversarial, EveryHarmfulOffsetJumpIsInvalidWithinTenSeconds) {
         // A jump: the true offset moves by more than 5 uT from one truth sample to the next (50 ms).
         if ((truth[i].offset_ut - truth[i - 1].offset_ut).norm() < 5.0) continue;
         const int64_t t0 = truth[i].t_ns;
-        // Harmful: a heading of the bud more than 10 deg off within 10 s after it.
+        // Harmful: the bud's magnetometer heading more than 10 deg off within
+        // 10 s after it. (The published heading of the orientation filter may
+        // coast through the jump on the gyro, for a bounded time: the monitor
+        // must see the jump all the same.)
         bool harms = false;
         size_t k = i;
-        for (const auto& [t, deg] : r.heading.count(dev) ? r.heading.at(dev) : std::vector<std::pair<int64_t, double>>{}) {
-          if (t < t0 || t > t0 + 10 * kSec) continue;
+        for (const auto& [t, deg] : r.mag_heading.count(dev) ? r.mag_heading.at(dev) : std::vector<std::pair<int64_t, double>>{}) {
+          // The simulated magnetometer lags its stamps by up to 20 ms
+          // (buds.mag_latency_ms): a sample stamped in the first 50 ms after
+          // the jump may have measured the field before it.
+          if (t < t0 + kSec / 20 || t > t0 + 10 * kSec) continue;
           while (k + 1 < truth.size() && truth[k + 1].t_ns <= t) ++k;
           if (std::abs(wrap180(deg - truth[k].heading_deg)) > 10) {
             harms = true;

@@ -85,7 +85,10 @@ TEST_F(LockstepReplay, TwoRunsGiveByteIdenticalOutputsWithEveryInputAndTheChains
   EXPECT_GE(out.at("calibration/reference"), 4u);
   EXPECT_GE(out.at("calibration"), 2u);
   EXPECT_NEAR(static_cast<double>(out.at("diagnostics")), 6.0 * 151, 12.0);
+  // One orientation per device per 0.1 s (the heading stage's orientation_period_s), IMU packets every 50 ms.
+  EXPECT_NEAR(static_cast<double>(out.at("orientation")), in.at("raw/imu") / 2.0, 4.0);
   EXPECT_EQ(ra->outputs, ra->outputs_per_topic.at("heading") + ra->outputs_per_topic.at("heading/fused") +
+                             ra->outputs_per_topic.at("orientation") +
                              ra->outputs_per_topic.at("calibration") +
                              ra->outputs_per_topic.at("calibration/reference") +
                              ra->outputs_per_topic.at("calibration/health") +

@@ -169,12 +169,51 @@ OrientationFilter::Quat OrientationFilter::orientation() const {
   return (qz * q_acc_ * q_gyr_).normalized();
 }
 
-double OrientationFilter::heading_deg() const {
-  const Vec3 x = orientation() * Vec3::UnitX();  // north, west, up
-  double h = std::atan2(-x.y(), x.x()) / kDeg;   // clockwise from north
+double OrientationFilter::heading_of(const Quat& q) {
+  const Vec3 x = q * Vec3::UnitX();             // north, west, up
+  double h = std::atan2(-x.y(), x.x()) / kDeg;  // clockwise from north
   if (h < 0) h += 360.0;
   if (h >= 360.0) h -= 360.0;
   return h;
+}
+
+double OrientationFilter::heading_deg() const { return heading_of(orientation()); }
+
+bool OrientationFilter::orientation_6d_at(int64_t t_ns, Quat* q) const {
+  Quat qg;
+  Vec3 w;
+  if (!gyro_quat_at(t_ns, &qg, &w)) return false;
+  *q = (q_acc_ * qg).normalized();
+  return true;
+}
+
+bool OrientationFilter::orientation_at(int64_t t_ns, Quat* q) const {
+  Quat q6;
+  if (!orientation_6d_at(t_ns, &q6)) return false;
+  *q = (Quat(Eigen::AngleAxisd(delta_, Vec3::UnitZ())) * q6).normalized();
+  return true;
+}
+
+void OrientationFilter::restart_heading() {
+  mag_ref_norm_ = mag_ref_dip_ = 0;
+  mag_cand_norm_ = -1;
+  mag_cand_dip_ = mag_cand_t_ = 0;
+  mag_undist_t_ = 0;
+  mag_reject_t_ = opt_.mag_max_rejection_s;
+  mag_dist_ = true;
+  mag_state_ = MagState::kReconverging;
+  mag_nd_lp_.clear();
+  last_innov_ = 0;
+  k_mag_init_ = 1;
+  heading_init_ = false;
+  heading_init_t_ = 0;
+  drift_rate_ = 0;
+  mb_init_ = false;
+  lat_hp_init_ = false;
+  P_hh_ = sq(kPi);
+  P_hb_ = 0;
+  have_mag_ = false;
+  pend_n_ = pend_head_ = 0;
 }
 
 double OrientationFilter::heading_sigma_deg() const { return std::sqrt(std::max(P_hh_, 0.0)) / kDeg; }
@@ -188,6 +227,21 @@ FilterInput OrientationFilter::update_imu(int64_t t_ns, const Vec3& gyr, const V
   if (gyr.norm() > opt_.max_gyro_radps || acc.norm() > opt_.max_accel_mps2) return FilterInput::kOutOfRange;
   if (acc.x() == 0 && acc.y() == 0 && acc.z() == 0) return FilterInput::kZeroVector;
 
+  if (have_imu_ && static_cast<double>(t_ns - t_imu_) * 1e-9 > opt_.restart_gap_s) {
+    // The rotation during the gap is unknown: keep what belongs to the sensor.
+    const Vec3 bias = bias_;
+    const Eigen::Matrix3d bias_P = bias_P_;
+    const double latency = latency_s_, var_bv = var_bv_;
+    const bool had_mag_in = have_mag_in_;
+    const int64_t t_mag_in = t_mag_in_;
+    reset();
+    bias_ = bias;
+    bias_P_ = bias_P;
+    var_bv_ = var_bv;
+    latency_s_ = latency;
+    have_mag_in_ = had_mag_in;
+    t_mag_in_ = t_mag_in;
+  }
   int64_t dt_ns = 0;
   if (have_imu_) {
     dt_ns = t_ns - t_imu_;

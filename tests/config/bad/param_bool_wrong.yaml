@@ -3,4 +3,4 @@ host:
 plugins:
   - plugin: heading
     params:
-      use_gyro: sometimes
+      estimate_mag_latency: sometimes

@@ -3,5 +3,5 @@ host:
 plugins:
   - plugin: heading
     params:
-      use_gyro: true
+      estimate_mag_latency: true
       gravity_tau: 0.5

@@ -13,10 +13,10 @@ plugins:
   - name: heading-left
     plugin: heading
     params:
-      use_gyro: false
+      estimate_mag_latency: false
       max_tilt_deg: 60
       max_devices: 16
-      gravity_time_constant_s: 2
+      tau_acc_s: 2
     remap:
       raw/mag: bridge/raw/mag
       heading: /global/heading

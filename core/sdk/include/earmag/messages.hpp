@@ -41,6 +41,7 @@ EARMAG_MSG_TRAIT(Calibration);
 EARMAG_MSG_TRAIT(CalibrationHealth);
 EARMAG_MSG_TRAIT(Heading);
 EARMAG_MSG_TRAIT(FusedHeading);
+EARMAG_MSG_TRAIT(Orientation);
 EARMAG_MSG_TRAIT(GroundTruth);
 EARMAG_MSG_TRAIT(Diagnostics);
 EARMAG_MSG_TRAIT(IngressDiagnostics);

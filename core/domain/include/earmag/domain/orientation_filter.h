@@ -258,6 +258,10 @@ struct OrientationFilterOptions {
 
   // --- inputs ---
   double max_imu_gap_s = 0.1;           // longer gaps are integrated as this long (σ grows)
+  // A gap this long (an earbud back from its case, a dropped link): how far the head
+  // turned meanwhile is unknown, so tilt and heading start again from the next samples
+  // (gyro bias and magnetometer latency are kept: they belong to the sensor).
+  double restart_gap_s = 1.0;
   double max_gyro_radps = 70.0;         // > 4000 °/s: beyond any MEMS full scale
   double max_accel_mps2 = 1000.0;       // > 100 g
   double max_mag_ut = 5000.0;           // > 5 mT: beyond magnetometer full scales
@@ -281,6 +285,23 @@ class OrientationFilter {
   // Tilt only (heading arbitrary but continuous): body -> a level frame.
   Quat orientation_6d() const;
   double heading_deg() const;        // [0, 360), clockwise from magnetic north
+  // The orientation at t_ns: the strapdown orientation of the IMU history at t (interpolated;
+  // past the newest IMU sample extrapolated with its rate, for at most max_imu_gap_s) with
+  // the current tilt and heading corrections. A heading stage asks for the time of each
+  // magnetometer sample, which may lie between or just beyond IMU samples. False when t_ns
+  // is older than the history or no IMU sample came yet.
+  bool orientation_at(int64_t t_ns, Quat* q) const;
+  bool orientation_6d_at(int64_t t_ns, Quat* q) const;  // tilt only, like orientation_6d()
+  // Azimuth of the body x axis of a body -> world quaternion, degrees in [0, 360).
+  static double heading_of(const Quat& q);
+  // Forgets the learned field and the heading, keeps tilt, gyro bias and the latency
+  // estimate: for a magnetometer calibration that changed, whose corrected field must be
+  // learned anew rather than taken for a disturbance and coasted through. Magnetometer
+  // samples waiting for the IMU (calibrated the old way) are dropped.
+  void restart_heading();
+  // The latest magnetometer sample departed from the learned norm or dip (or no field is
+  // learned yet): while true the heading coasts on the gyro (mag_state()).
+  bool mag_disturbed() const { return mag_dist_; }
   double heading_sigma_deg() const;  // 1σ
   double tilt_sigma_deg() const;     // 1σ of the gravity direction (per axis)
   Vec3 gyro_bias_radps() const { return bias_; }

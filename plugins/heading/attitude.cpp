@@ -1,0 +1,170 @@
+#include "attitude.h"
+
+#include <Eigen/Geometry>
+
+#include <cmath>
+
+namespace earmag::heading {
+namespace {
+
+constexpr double kRadToDeg = 180.0 / M_PI;
+constexpr double kDegToRad = M_PI / 180.0;
+
+bool fresh(int64_t sample_ns, int64_t imu_ns, double max_age_s) {
+  return std::abs(static_cast<double>(sample_ns - imu_ns)) * 1e-9 <= max_age_s;
+}
+
+// Body -> world (north, west, up) from the up direction in the body frame and
+// the heading of the body x axis: the level forward and left axes seen from
+// the body, mapped onto their world directions.
+Eigen::Quaterniond from_up_and_heading(const Eigen::Vector3d& up_body, double heading_deg) {
+  const Eigen::Vector3d u = up_body.normalized();
+  Eigen::Vector3d f = Eigen::Vector3d::UnitX() - u.x() * u;
+  if (f.norm() < 1e-6) f = Eigen::Vector3d::UnitY() - u.y() * u;  // x vertical: any level axis
+  f.normalize();
+  Eigen::Matrix3d body, world;
+  body << f, u.cross(f), u;
+  const double p = heading_deg * kDegToRad;
+  world << Eigen::Vector3d(std::cos(p), -std::sin(p), 0), Eigen::Vector3d(std::sin(p), std::cos(p), 0),
+      Eigen::Vector3d::UnitZ();
+  return Eigen::Quaterniond(world * body.transpose()).normalized();
+}
+
+// The per-sample compass: gravity from the accelerometer and gyro, the heading
+// of each sample from that sample's field alone.
+class CompassAttitude final : public Attitude {
+ public:
+  explicit CompassAttitude(const CompassOptions& o) : o_(o), gravity_(o.gravity) {}
+
+  void imu(int64_t t_ns, const Eigen::Vector3d& accel, const Eigen::Vector3d& gyro) override {
+    gravity_.update(accel, gyro, t_ns);
+  }
+  bool initialized() const override { return gravity_.initialized(); }
+  int64_t last_imu_ns() const override { return gravity_.last_time_ns(); }
+
+  AttitudeSample mag(int64_t t_ns, const Eigen::Vector3d& field, double max_age_s, double min_level) override {
+    AttitudeSample s;
+    s.tilt_known = gravity_.initialized() && fresh(t_ns, gravity_.last_time_ns(), max_age_s);
+    if (!s.tilt_known) return s;
+    s.tilt = tilt_compensated_heading(field, gravity_.up(), min_level);
+    if (!s.tilt) return s;
+    s.converged = true;
+    s.mag_heading_deg = s.tilt->heading_deg;
+    // 1σ: magnetometer noise over the horizontal field, and tilt error coupling
+    // the vertical field into the horizontal (δψ ≈ δtilt · |B_v| / |B_h|),
+    // larger while the head accelerates.
+    const double horizontal = std::max(s.tilt->horizontal_ut, 1e-3);
+    const double noise = std::atan(o_.mag_noise_ut / horizontal) * kRadToDeg;
+    const double tilt_rad = o_.tilt_uncertainty_deg * kDegToRad + 0.5 * gravity_.accel_disagreement_rad();
+    const double tilt = std::atan(tilt_rad * std::abs(s.tilt->vertical_ut) / horizontal) * kRadToDeg /
+                        std::max(s.tilt->forward_level, 0.1);
+    s.sigma_deg = std::hypot(noise, tilt);
+    last_heading_deg_ = s.tilt->heading_deg;
+    last_sigma_deg_ = s.sigma_deg;
+    have_heading_ = true;
+    return s;
+  }
+
+  void calibration_changed() override {}
+  void restart() override {
+    gravity_ = GravityEstimator(o_.gravity);
+    have_heading_ = false;
+  }
+
+  AttitudeState state() const override {
+    AttitudeState st;
+    st.body_to_world = from_up_and_heading(gravity_.up(), have_heading_ ? last_heading_deg_ : 0.0);
+    st.tilt_known = gravity_.initialized();
+    st.tilt_sigma_deg = o_.tilt_uncertainty_deg + 0.5 * gravity_.accel_disagreement_rad() * kRadToDeg;
+    st.heading_sigma_deg = have_heading_ ? last_sigma_deg_ : 180.0;
+    st.converged = have_heading_;
+    st.mag_state = 3;  // MAG_FIELD_NOT_ESTIMATED
+    return st;
+  }
+
+ private:
+  CompassOptions o_;
+  GravityEstimator gravity_;
+  bool have_heading_ = false;
+  double last_heading_deg_ = 0, last_sigma_deg_ = 180;
+};
+
+// earmag's orientation filter: the heading follows the gyro and is corrected
+// by the magnetometer slowly, around magnetic disturbances not at all.
+class FilterAttitude final : public Attitude {
+ public:
+  explicit FilterAttitude(const domain::OrientationFilterOptions& o) : filter_(o) {}
+
+  void imu(int64_t t_ns, const Eigen::Vector3d& accel, const Eigen::Vector3d& gyro) override {
+    if (filter_.update_imu(t_ns, gyro, accel) != domain::FilterInput::kAccepted) return;
+    have_imu_ = true;
+  }
+  bool initialized() const override { return have_imu_; }
+  int64_t last_imu_ns() const override { return filter_.last_imu_ns(); }
+
+  AttitudeSample mag(int64_t t_ns, const Eigen::Vector3d& field, double max_age_s, double min_level) override {
+    AttitudeSample s;
+    // A sample the filter cannot take (older than its IMU history, or before
+    // any IMU) still gets a heading from the current state when the tilt is fresh.
+    filter_.update_mag(t_ns, field);
+    Eigen::Quaterniond q6, q;
+    s.tilt_known = have_imu_ && filter_.tilt_initialized() && fresh(t_ns, filter_.last_imu_ns(), max_age_s) &&
+                   filter_.orientation_6d_at(t_ns, &q6) && filter_.orientation_at(t_ns, &q);
+    if (!s.tilt_known) return s;
+    s.tilt = tilt_compensated_heading(field, q6.conjugate() * Eigen::Vector3d::UnitZ(), min_level);
+    if (!s.tilt) return s;
+    // The magnetometer's own heading: with the tilt when the field was measured
+    // (stamp − latency), brought to the stamp by the gyro's turn over the
+    // latency, so that a monitor comparing it with the gyro sees no lag.
+    const auto lag_ns = static_cast<int64_t>(std::llround(filter_.mag_latency_s() * 1e9));
+    Eigen::Quaterniond q6m;
+    s.mag_heading_deg = s.tilt->heading_deg;
+    if (lag_ns != 0 && filter_.orientation_6d_at(t_ns - lag_ns, &q6m)) {
+      if (const auto measured = tilt_compensated_heading(field, q6m.conjugate() * Eigen::Vector3d::UnitZ(), 0.0))
+        s.mag_heading_deg = wrap_360(measured->heading_deg + angle_diff_deg(domain::OrientationFilter::heading_of(q6),
+                                                                            domain::OrientationFilter::heading_of(q6m)));
+    }
+    s.tilt->heading_deg = domain::OrientationFilter::heading_of(q);
+    s.converged = filter_.heading_initialized();
+    s.sigma_deg = filter_.heading_sigma_deg();
+    s.field_anomaly = filter_.mag_disturbed() && filter_.mag_state() == domain::MagState::kReconverging &&
+                      filter_.mag_ref_norm_ut() > 0;
+    return s;
+  }
+
+  void calibration_changed() override { filter_.restart_heading(); }
+  void restart() override {
+    filter_.reset();
+    have_imu_ = false;
+  }
+
+  AttitudeState state() const override {
+    AttitudeState st;
+    st.body_to_world = filter_.orientation();
+    st.tilt_known = filter_.tilt_initialized();
+    st.tilt_sigma_deg = filter_.tilt_sigma_deg();
+    st.heading_sigma_deg = filter_.heading_sigma_deg();
+    st.converged = filter_.heading_initialized();
+    st.mag_state = static_cast<int>(filter_.mag_state());
+    st.mag_latency_s = filter_.mag_latency_s();
+    st.gyro_bias_radps = filter_.gyro_bias_radps();
+    st.at_rest = filter_.at_rest();
+    return st;
+  }
+
+ private:
+  domain::OrientationFilter filter_;
+  bool have_imu_ = false;
+};
+
+}  // namespace
+
+std::unique_ptr<Attitude> make_compass_attitude(const CompassOptions& options) {
+  return std::make_unique<CompassAttitude>(options);
+}
+
+std::unique_ptr<Attitude> make_filter_attitude(const domain::OrientationFilterOptions& options) {
+  return std::make_unique<FilterAttitude>(options);
+}
+
+}  // namespace earmag::heading

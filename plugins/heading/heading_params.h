@@ -1,0 +1,85 @@
+// The parameters both heading-slot plugins (`heading`, `compass_heading`)
+// declare, declared once here: the input checks and validity rules of the
+// heading stage are the same whichever attitude estimator runs.
+#pragma once
+
+#include "earmag/plugin.hpp"
+#include "heading_stage.h"
+
+// Entries of an earmag_param_decl array (plugins list them first, then their own).
+#define EARMAG_HEADING_STAGE_PARAMS                                                                          \
+  {"max_gravity_age_s", EARMAG_PARAM_DOUBLE, "0.5", 0.01, 10.0, "s",                                         \
+   "A heading needs an IMU sample at most this far from the magnetometer sample."},                          \
+      {"default_calibration_uncertainty_deg", EARMAG_PARAM_DOUBLE, "2.0", 0.0, 90.0, "deg",                  \
+       "Calibration uncertainty used when the calibration reports no residual."},                            \
+      {"max_tilt_deg", EARMAG_PARAM_DOUBLE, "75", 10.0, 89.0, "deg",                                         \
+       "Beyond this angle between the x axis and the horizontal, heading is undefined (invalid)."},          \
+      {"max_field_ut", EARMAG_PARAM_DOUBLE, "1000", 10.0, 100000.0, "uT",                                    \
+       "Magnetometer samples with a component beyond this are rejected as not a reading."},                  \
+      {"max_devices", EARMAG_PARAM_INT, "1024", 1, 1000000, "",                                              \
+       "Bound on tracked devices; samples of further devices are rejected (too_many_devices)."},             \
+      {"device_idle_timeout_s", EARMAG_PARAM_DOUBLE, "600", 1, 1e7, "s",                                     \
+       "When the device table is full, a device silent this long makes room for a new one."},                \
+      {"max_clock_skew_s", EARMAG_PARAM_DOUBLE, "600", 1, 1e9, "s",                                          \
+       "Samples whose time is further than this from the host clock are rejected (implausible)."},           \
+      {"time_reset_after", EARMAG_PARAM_INT, "40", 2, 100000, "",                                            \
+       "After this many samples in a row going backwards, the device's clock is taken as reset."},           \
+      {"orientation_period_s", EARMAG_PARAM_DOUBLE, "0.1", 0.0, 60.0, "s",                                   \
+       "At most one orientation message per device per this period (0: one per IMU batch)."}
+
+namespace earmag::heading {
+
+inline void read_stage_params(const sdk::Params& p, StageOptions& o) {
+  o.max_gravity_age_s = p.get_double("max_gravity_age_s");
+  o.default_calibration_uncertainty_deg = p.get_double("default_calibration_uncertainty_deg");
+  o.max_tilt_deg = p.get_double("max_tilt_deg");
+  o.max_field_ut = p.get_double("max_field_ut");
+  o.max_devices = static_cast<uint32_t>(p.get_int("max_devices"));
+  o.device_idle_timeout_s = p.get_double("device_idle_timeout_s");
+  o.max_clock_skew_s = p.get_double("max_clock_skew_s");
+  o.time_reset_after = static_cast<uint32_t>(p.get_int("time_reset_after"));
+  o.orientation_period_s = p.get_double("orientation_period_s");
+}
+
+// Subscribes the stage to its four inputs and publishes headings and
+// orientations: the same wiring for both plugins.
+class HeadingSlotPlugin : public sdk::Plugin {
+ protected:
+  void start(sdk::Context& ctx, const StageOptions& o) {
+    ctx_ = &ctx;
+    stage_ = std::make_unique<HeadingStage>(o, [&ctx](const char* r) { ctx.reject(r); });
+    out_ = ctx.advertise<msg::Heading>("heading");
+    orientation_ = ctx.advertise<msg::Orientation>("orientation");
+    ctx.subscribe<msg::ImuBatch>("raw/imu", [this](const msg::ImuBatch& m, const sdk::SampleInfo&) {
+      if (auto att = stage_->on_imu(m, ctx_->now_ns())) orientation_.publish(*att);
+    });
+    ctx.subscribe<msg::Calibration>("calibration", [this](const msg::Calibration& m, const sdk::SampleInfo&) {
+      stage_->on_calibration(m, ctx_->now_ns());
+    });
+    ctx.subscribe<msg::CalibrationHealth>("calibration/health",
+                                          [this](const msg::CalibrationHealth& m, const sdk::SampleInfo&) {
+                                            stage_->on_health(m, ctx_->now_ns());
+                                          });
+    ctx.subscribe<msg::MagBatch>("raw/mag", [this](const msg::MagBatch& m, const sdk::SampleInfo&) {
+      for (const auto& h : stage_->on_mag(m, ctx_->now_ns())) out_.publish(h);
+    });
+  }
+
+ private:
+  sdk::Context* ctx_ = nullptr;
+  std::unique_ptr<HeadingStage> stage_;
+  sdk::Publisher<msg::Heading> out_;
+  sdk::Publisher<msg::Orientation> orientation_;
+};
+
+}  // namespace earmag::heading
+
+// The ports both plugins declare.
+#define EARMAG_HEADING_STAGE_INPUTS                                                           \
+  {"raw/mag", "earmag::msg::MagBatch", "raw magnetometer batches per device"},                \
+      {"raw/imu", "earmag::msg::ImuBatch", "accelerometer + gyroscope batches per device"},   \
+      {"calibration", "earmag::msg::Calibration", "latest calibration per device"},           \
+      {"calibration/health", "earmag::msg::CalibrationHealth", "drift monitor verdicts"}
+#define EARMAG_HEADING_STAGE_OUTPUTS                                                                  \
+  {"heading", "earmag::msg::Heading", "calibrated heading per magnetometer sample"},                  \
+      {"orientation", "earmag::msg::Orientation", "attitude per device (at most one per orientation_period_s)"}
