@@ -358,7 +358,10 @@ void OrientationFilter::imu_step(double dt, const Vec3& gyr, const Vec3& acc) {
   P_tt_ += -2 * dt * P_tb_ + dt * dt * var_bh + qt * dt;
   P_tb_ += -dt * var_bh;
   if (k_tilt > 0) {
-    const double R = sq(opt_.tilt_noise_deg * kDeg) * std::max(1.0, dt > 0 ? opt_.tilt_error_correlation_s / dt : 1.0);
+    // The gravity reference is as noisy as the specific force is disturbed: trust is
+    // accel_dynamic / rms(|f| − g) (imu_step), so its variance scales with 1/trust².
+    const double R = sq(opt_.tilt_noise_deg * kDeg) * std::max(1.0, dt > 0 ? opt_.tilt_error_correlation_s / dt : 1.0) /
+                     sq(std::max(trust_, opt_.accel_min_trust));
     P_tt_ = sq(1 - k_tilt) * P_tt_ + sq(k_tilt) * (was_ready ? R : sq(opt_.tilt_noise_deg * kDeg));
     P_tb_ *= (1 - k_tilt);
   }

@@ -145,7 +145,8 @@ int64_t ns(double t) { return static_cast<int64_t>(std::llround(t * 1e9)); }
 
 struct RunStats {
   double heading_rms = 0, tilt_rms = 0, max_heading_err = 0;
-  long n = 0;
+  double innovation_rms = 0;  // magnetometer heading innovations, degrees
+  long n = 0, n_mag = 0;
   double frac_within_3sigma = 0;
 };
 
@@ -154,7 +155,7 @@ RunStats run(OrientationFilter& f, const std::vector<Sample>& s, const std::vect
              double score_from_s, std::function<void(double, const OrientationFilter&, const Quat&)> each = nullptr) {
   RunStats r;
   size_t k = 0;
-  double she = 0, ste = 0;
+  double she = 0, ste = 0, sie = 0;
   long in3 = 0;
   for (const Sample& x : s) {
     if (x.imu) {
@@ -174,12 +175,17 @@ RunStats run(OrientationFilter& f, const std::vector<Sample>& s, const std::vect
     } else {
       const FilterInput res = f.update_mag(ns(x.t), x.a);
       EXPECT_TRUE(res == FilterInput::kAccepted || res == FilterInput::kNoImuYet) << to_string(res);
+      if (x.t - 1.0 >= score_from_s && f.heading_initialized()) {
+        sie += f.last_heading_innovation_deg() * f.last_heading_innovation_deg();
+        ++r.n_mag;
+      }
     }
   }
   if (r.n) {
     r.heading_rms = std::sqrt(she / r.n);
     r.tilt_rms = std::sqrt(ste / r.n);
     r.frac_within_3sigma = static_cast<double>(in3) / r.n;
+    if (r.n_mag) r.innovation_rms = std::sqrt(sie / r.n_mag);
   }
   return r;
 }
@@ -262,9 +268,11 @@ TEST(OrientationFilter, EstimatesHorizontalBiasInMotionWithoutRest) {
   EXPECT_LT(r.tilt_rms, 0.7);
 }
 
-TEST(OrientationFilter, LearnsVerticalBiasFromTheMagnetometerWithoutRest) {
-  // No rest, a vertical-axis bias (not observable from gravity): the heading correction
-  // must learn it, and so lag less than the b·tau_mag a heading-only correction leaves.
+TEST(OrientationFilter, LearnsVerticalBiasWithoutRest) {
+  // No rest, a vertical-axis bias (not observable from gravity while level): the head's
+  // nods make it observable through the tilt's motion updates, and the heading must lag
+  // far less than the b·tau_mag a heading-only correction would leave (0.4 °/s × 3 s).
+  // The magnetometer's own vertical-bias update (an option) learns it too.
   SimConfig c;
   c.duration_s = 400;
   c.gyro_bias_dps = Vec3(0, 0, 0.4);
@@ -272,16 +280,16 @@ TEST(OrientationFilter, LearnsVerticalBiasFromTheMagnetometerWithoutRest) {
   m.tilt_amp_deg = 5;
   std::vector<std::pair<double, Quat>> truth;
   const auto s = simulate(c, m, &truth);
-  OrientationFilter f;
-  const RunStats with = run(f, s, truth, 300.0);
-  OrientationFilterOptions o;
-  o.mag_bias_estimation = false;
-  OrientationFilter g(o);
-  const RunStats without = run(g, s, truth, 300.0);
-  EXPECT_GT(f.gyro_bias_radps().z() / kDeg, 0.15);
-  EXPECT_LT(f.gyro_bias_radps().z() / kDeg, 0.45);
-  EXPECT_LT(with.heading_rms, 0.8 * without.heading_rms);
-  EXPECT_GT(with.frac_within_3sigma, 0.95);
+  for (const bool from_mag : {false, true}) {
+    OrientationFilterOptions o;
+    o.mag_bias_estimation = from_mag;
+    OrientationFilter f(o);
+    const RunStats r = run(f, s, truth, 300.0);
+    EXPECT_GT(f.gyro_bias_radps().z() / kDeg, 0.15) << from_mag;
+    EXPECT_LT(f.gyro_bias_radps().z() / kDeg, 0.45) << from_mag;
+    EXPECT_LT(r.heading_rms, 0.6 * 0.4 * o.tau_mag_min_s) << from_mag;
+    EXPECT_GT(r.frac_within_3sigma, 0.95) << from_mag;
+  }
 }
 
 TEST(OrientationFilter, CoastsThroughDisturbanceWithGrowingSigmaAndRecovers) {
@@ -411,8 +419,11 @@ TEST_P(Latency, RecoversInjectedMagnetometerLatency) {
   o.estimate_mag_latency = false;
   OrientationFilter g(o);
   const RunStats without = run(g, s, truth, 60.0);
-  if (lag > 0.01) {
-    EXPECT_LT(with.heading_rms, without.heading_rms);
+  // What the estimate is for: each magnetometer sample is compared with the
+  // orientation when it was measured, so its heading innovation shrinks (the
+  // filtered heading averages a lag's ± innovations over a head turn either way).
+  if (std::fabs(lag) > 0.01) {
+    EXPECT_LT(with.innovation_rms, 0.8 * without.innovation_rms) << with.innovation_rms << " vs " << without.innovation_rms;
   }
   EXPECT_LT(with.heading_rms, 1.0);
 }
@@ -499,7 +510,8 @@ TEST(OrientationFilter, VibrationLowersAccelTrustAndTiltSurvives) {
   // the averaging time grows as rms(|f| − g)/accel_dynamic (≈2.6×): noise falls ≈ √2.6×
   EXPECT_LT(with.max_tilt_err, 4.0);
   EXPECT_LT(with.tilt_rms, 0.85 * without.tilt_rms) << with.tilt_rms << " vs " << without.tilt_rms;
-  EXPECT_GT(with.tilt_sigma_vib, with.tilt_sigma_quiet);
+  EXPECT_GT(with.tilt_sigma_vib, with.tilt_sigma_quiet)
+      << "rms " << with.tilt_rms << " max " << with.max_tilt_err << " quiet sigma " << with.tilt_sigma_quiet;
 }
 
 TEST(OrientationFilter, RejectsBadInputsWithoutChangingState) {

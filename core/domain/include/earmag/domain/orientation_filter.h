@@ -234,14 +234,26 @@ struct OrientationFilterOptions {
   double bias_sigma_init_dps = 0.5;     // initial 1σ (MEMS turn-on bias after factory trim)
   double bias_forgetting_time_s = 100.0;  // bias random walk: variance grows by (0.1 °/s)² in this time
   double bias_clip_dps = 2.0;           // |bias| and per-step disagreement bound (consumer MEMS ZRO spec)
-  double bias_sigma_motion_dps = 0.1;   // steady-state 1σ from motion (tilt) updates
+  // Steady-state 1σ from motion (tilt) updates: the rest updates' 0.03 °/s (a departure from
+  // [VQF]'s 0.1). The tilt correction's rate is a noisy but unbiased view of the bias; 0.1 °/s
+  // stops averaging it early, and a consumer gyro's turn-on bias (~0.5 °/s) then leaves a
+  // residual that tilts the inertial low-pass by ~0.3° (0.7° of heading at 67° inclination).
+  // Measured on every BROAD trial (02/10/14/24/30/32: 1.08→1.07, 1.64→1.47, 0.59→0.47,
+  // 1.20→1.20, 2.25→2.10, 1.93→1.20°) and on the simulator (wild-indoor 1200 s seed 1 oracle,
+  // fused 0.90→0.49°); the bias random walk (bias_forgetting_time_s) still lets it follow
+  // temperature drift.
+  double bias_sigma_motion_dps = 0.03;
   double bias_vertical_forgetting = 1e-4;  // vertical part is unobservable from tilt: 10⁴× weaker
   double bias_sigma_rest_dps = 0.03;    // steady-state 1σ from rest updates
   // Vertical bias from the magnetometer heading correction (undisturbed field only).
   // The same rate-through-a-slow-correction observation as the tilt's, but the heading
   // reference (a non-uniform indoor field, ~3°) is ~3× noisier than the gravity
-  // reference (low-passed, ~1°), so its steady-state 1σ is 3× bias_sigma_motion_dps.
-  bool mag_bias_estimation = true;
+  // reference (low-passed, ~1°), so its steady-state 1σ is 3× [VQF]'s motion value (0.1 °/s).
+  // Off by default since the motion updates run at 0.03 °/s: a head's nods already make
+  // the vertical bias observable through the tilt, and the magnetometer's update then only
+  // adds heading noise (synthetic 0.4 °/s vertical bias without rest: 0.53° heading RMS
+  // without it, 0.61° with; BROAD unchanged to 0.002°).
+  bool mag_bias_estimation = false;
   double bias_sigma_mag_dps = 0.3;
   // Rest detection: low-pass 0.5 s; gyro within 2 °/s and acc within 0.5 m/s² of that
   // low-pass (MEMS noise is ~0.1 °/s and ~0.02 m/s² RMS) for 1.5 s.
