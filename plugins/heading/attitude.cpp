@@ -107,24 +107,23 @@ class FilterAttitude final : public Attitude {
     // A sample the filter cannot take (older than its IMU history, or before
     // any IMU) still gets a heading from the current state when the tilt is fresh.
     filter_.update_mag(t_ns, field);
-    Eigen::Quaterniond q6, q;
+    Eigen::Quaterniond q6;
     s.tilt_known = have_imu_ && filter_.tilt_initialized() && fresh(t_ns, filter_.last_imu_ns(), max_age_s) &&
-                   filter_.orientation_6d_at(t_ns, &q6) && filter_.orientation_at(t_ns, &q);
+                   filter_.orientation_6d_at(t_ns, &q6);
     if (!s.tilt_known) return s;
     s.tilt = tilt_compensated_heading(field, q6.conjugate() * Eigen::Vector3d::UnitZ(), min_level);
     if (!s.tilt) return s;
-    // The magnetometer's own heading: with the tilt when the field was measured
-    // (stamp − latency), brought to the stamp by the gyro's turn over the
-    // latency, so that a monitor comparing it with the gyro sees no lag.
+    // The magnetometer's own heading: the field seen with the tilt when it was
+    // measured (stamp − latency), the heading then carried to the stamp by the
+    // gyro (applied to q6 of the stamp), so that a monitor comparing it with
+    // the gyro sees no lag.
     const auto lag_ns = static_cast<int64_t>(std::llround(filter_.mag_latency_s() * 1e9));
-    Eigen::Quaterniond q6m;
-    s.mag_heading_deg = s.tilt->heading_deg;
-    if (lag_ns != 0 && filter_.orientation_6d_at(t_ns - lag_ns, &q6m)) {
-      if (const auto measured = tilt_compensated_heading(field, q6m.conjugate() * Eigen::Vector3d::UnitZ(), 0.0))
-        s.mag_heading_deg = wrap_360(measured->heading_deg + angle_diff_deg(domain::OrientationFilter::heading_of(q6),
-                                                                            domain::OrientationFilter::heading_of(q6m)));
-    }
-    s.tilt->heading_deg = domain::OrientationFilter::heading_of(q);
+    Eigen::Quaterniond q6m = q6;
+    if (lag_ns != 0 && !filter_.orientation_6d_at(t_ns - lag_ns, &q6m)) q6m = q6;
+    const double offset = domain::OrientationFilter::field_heading_offset_rad(q6m, field);
+    s.mag_heading_deg =
+        domain::OrientationFilter::heading_of(Eigen::Quaterniond(Eigen::AngleAxisd(offset, Eigen::Vector3d::UnitZ())) * q6);
+    s.tilt->heading_deg = domain::OrientationFilter::heading_of(filter_.with_heading(q6));
     s.converged = filter_.heading_initialized();
     s.sigma_deg = filter_.heading_sigma_deg();
     s.field_anomaly = filter_.mag_disturbed() && filter_.mag_state() == domain::MagState::kReconverging &&

@@ -1,6 +1,6 @@
 // What one earbud's heading costs per sample: earmag's orientation filter
 // (earmag/domain/orientation_filter.h) beside the per-sample compass of the
-// heading stage today, on the same synthetic head motion (100 Hz IMU in
+// heading stage (filter and compass), on the same synthetic head motion (100 Hz IMU in
 // batches of 4, 80 Hz magnetometer in batches of 4: the simulator's rates).
 //
 //   build/bin/heading_bench
@@ -85,12 +85,15 @@ void BM_OrientationFilterImuPlusMag(benchmark::State& state) {
 }
 BENCHMARK(BM_OrientationFilterImuPlusMag);
 
-// The heading stage today (tilt-compensated compass): one IMU batch and one
-// magnetometer batch of 4 samples per iteration, through its message API;
-// items are IMU + mag sample pairs, as above.
-void BM_CompassStageImuPlusMag(benchmark::State& state) {
+// The heading stage with either attitude (the `heading` plugin's filter, the
+// `compass_heading` plugin's compass): one IMU batch and one magnetometer
+// batch of 4 samples per iteration, through its message API (headings and
+// orientations built); items are IMU + mag sample pairs, as above.
+void stage_imu_plus_mag(benchmark::State& state, earmag::heading::StageOptions::Estimator estimator) {
   const Samples& s = samples();
-  earmag::heading::HeadingStage stage(earmag::heading::StageOptions{}, [](const char*) {});
+  earmag::heading::StageOptions options;
+  options.estimator = estimator;
+  earmag::heading::HeadingStage stage(options, [](const char*) {});
   earmag::msg::Calibration cal;
   cal.device_id("u0/left");
   cal.version(1);
@@ -128,11 +131,18 @@ void BM_CompassStageImuPlusMag(benchmark::State& state) {
       mag.samples().push_back(b);
     }
     const int64_t now = mag.samples().back().sample_time_ns();
-    stage.on_imu(imu, now);
+    benchmark::DoNotOptimize(stage.on_imu(imu, now));
     benchmark::DoNotOptimize(stage.on_mag(mag, now));
   }
   state.SetItemsProcessed(state.iterations() * 4);
 }
+void BM_FilterStageImuPlusMag(benchmark::State& state) {
+  stage_imu_plus_mag(state, earmag::heading::StageOptions::Estimator::kFilter);
+}
+void BM_CompassStageImuPlusMag(benchmark::State& state) {
+  stage_imu_plus_mag(state, earmag::heading::StageOptions::Estimator::kCompass);
+}
+BENCHMARK(BM_FilterStageImuPlusMag);
 BENCHMARK(BM_CompassStageImuPlusMag);
 
 }  // namespace

@@ -187,10 +187,19 @@ bool OrientationFilter::orientation_6d_at(int64_t t_ns, Quat* q) const {
   return true;
 }
 
+OrientationFilter::Quat OrientationFilter::with_heading(const Quat& q6) const {
+  return (Quat(Eigen::AngleAxisd(delta_, Vec3::UnitZ())) * q6).normalized();
+}
+
+double OrientationFilter::field_heading_offset_rad(const Quat& q6, const Vec3& mag) {
+  const Vec3 m6 = q6 * mag;
+  return (m6.x() == 0 && m6.y() == 0) ? 0.0 : -std::atan2(m6.y(), m6.x());
+}
+
 bool OrientationFilter::orientation_at(int64_t t_ns, Quat* q) const {
   Quat q6;
   if (!orientation_6d_at(t_ns, &q6)) return false;
-  *q = (Quat(Eigen::AngleAxisd(delta_, Vec3::UnitZ())) * q6).normalized();
+  *q = with_heading(q6);
   return true;
 }
 
@@ -206,7 +215,9 @@ void OrientationFilter::restart_heading() {
   last_innov_ = 0;
   k_mag_init_ = 1;
   heading_init_ = false;
-  heading_init_t_ = 0;
+  // The tilt is known already: the first sample's running mean is the magnetometer's own
+  // heading, as good as a compass's, so the heading counts as initialised at once.
+  heading_init_t_ = 0.5;
   drift_rate_ = 0;
   mb_init_ = false;
   lat_hp_init_ = false;

@@ -304,6 +304,13 @@ class OrientationFilter {
   // is older than the history or no IMU sample came yet.
   bool orientation_at(int64_t t_ns, Quat* q) const;
   bool orientation_6d_at(int64_t t_ns, Quat* q) const;  // tilt only, like orientation_6d()
+  // A tilt-only orientation (from orientation_6d_at) with the current heading correction:
+  // orientation_at without a second history lookup.
+  Quat with_heading(const Quat& q6) const;
+  // The heading correction (rad) a calibrated field seen in the tilt-only frame q6 asks for:
+  // the magnetometer's own heading is heading_of(Rz(it) q6). 0 for a field without a
+  // horizontal part.
+  static double field_heading_offset_rad(const Quat& q6, const Vec3& mag);
   // Azimuth of the body x axis of a body -> world quaternion, degrees in [0, 360).
   static double heading_of(const Quat& q);
   // Forgets the learned field and the heading, keeps tilt, gyro bias and the latency
