@@ -212,7 +212,7 @@ void add_sim_command(CLI::App& app, int* exit_code) {
   CLI::App* cmd = app.add_subcommand("sim", "Simulate users with two earbuds and a phone (docs/simulation.md)");
   cmd->add_option("--scenario", o->scenario,
                   "preset (static, small-angles, large-angles, wild-indoor, wild-outdoor, "
-                  "interference, adversarial) or a scenario YAML file")
+                  "interference, adversarial, commute) or a scenario YAML file")
       ->capture_default_str();
   cmd->add_option("--seed", o->sim.seed, "random seed: same seed, same bytes")->capture_default_str();
   cmd->add_option("--duration", o->sim.duration_s, "simulated seconds")->check(CLI::Range(0.1, 86400.0))->capture_default_str();

@@ -581,5 +581,34 @@ TEST(OrientationFilter, GapInImuGrowsSigma) {
   EXPECT_NEAR(f.heading_deg(), 0.0, 0.5);
 }
 
+// An earbud back from its case: it turned by 90° while no IMU sample came. Tilt and
+// heading start again (restart_gap_s), so the heading is the new one within seconds
+// instead of being corrected slowly from the old one.
+TEST(OrientationFilter, ALongGapRestartsTiltAndHeading) {
+  for (const bool restart : {true, false}) {
+    OrientationFilterOptions o;
+    if (!restart) o.restart_gap_s = 1e9;
+    OrientationFilter f(o);
+    int64_t t = ns(1.0);
+    for (int i = 0; i < 2000; ++i, t += 10000000) {
+      f.update_imu(t, Vec3::Zero(), Vec3(0, 0, 9.80665));
+      f.update_mag(t + 1, Vec3(24, 0, -41.6));  // facing north
+    }
+    const Vec3 bias = f.gyro_bias_radps();
+    t += ns(2.0);
+    for (int i = 0; i < 500; ++i, t += 10000000) {  // 5 s facing east
+      f.update_imu(t, Vec3::Zero(), Vec3(0, 0, 9.80665));
+      f.update_mag(t + 1, Vec3(0, 24, -41.6));
+    }
+    if (restart) {
+      EXPECT_TRUE(f.heading_initialized());
+      EXPECT_NEAR(f.heading_deg(), 90.0, 1.0);
+      EXPECT_NEAR((f.gyro_bias_radps() - bias).norm(), 0.0, 1e-3);  // the sensor's bias is kept
+    } else {
+      EXPECT_GT(std::abs(wrap180(f.heading_deg() - 90.0)), 10.0);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace earmag::domain

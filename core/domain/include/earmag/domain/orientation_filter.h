@@ -88,9 +88,10 @@
 //         - the very first field may also be accepted at rest (norm within the Earth's
 //           22–67 µT), not only while rotating: the input is calibrated, and an earbud
 //           user often starts still; VQF runs at half gain until the head has turned;
-//         - the vertical gyro bias is also updated from the heading correction (VQF's
-//           motion update leaves it to rest phases) with the same measurement model as the
-//           tilt's but the heading filter's low-pass and a 3× weaker steady state;
+//         - the motion bias updates run to the rest updates' steady state (0.03 °/s, VQF
+//           0.1 °/s): a consumer gyro's turn-on bias is otherwise left to tilt the inertial
+//           low-pass (see bias_sigma_motion_dps for the figures); an optional update of the
+//           vertical bias from the heading correction (mag_bias_estimation, off by default);
 //         - a tilt trust that falls when |specific force| departs from gravity more than
 //           rotation explains: the inertial low-pass then averages longer (every sample
 //           still enters, so it stays unbiased; dropping samples would not). The averaging
@@ -98,7 +99,10 @@
 //           scale-error drift of fast turns); see OrientationFilterOptions::accel_dynamic_mps2;
 //         - heading and tilt 1σ propagated with the gain actually used (Joseph form of a
 //           scalar Kalman filter with a suboptimal gain), augmented with the bias
-//           uncertainty, so the σ grows linearly while coasting on the gyro;
+//           uncertainty, so the σ grows linearly while coasting on the gyro; the gravity
+//           reference's variance scales with the measured specific-force disturbance;
+//         - an IMU gap longer than restart_gap_s restarts tilt and heading (the rotation in
+//           it is unknown), and restart_heading() relearns the field after a calibration change;
 //         - input validation with rejection reasons; the motion bias update waits for the
 //           tilt low-pass to initialise (VQF clips the first, large, correction instead).
 //   [Mehra] R. K. Mehra, "On the identification of variances and adaptive Kalman
