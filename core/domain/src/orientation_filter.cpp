@@ -131,17 +131,7 @@ void OrientationFilter::reset() {
   rest_t_ = 0;
   rest_ = false;
   last_gyr_lp_.setZero();
-  mag_ref_norm_ = mag_ref_dip_ = 0;
-  mag_cand_norm_ = -1;
-  mag_cand_dip_ = mag_cand_t_ = 0;
-  mag_undist_t_ = 0;
-  mag_reject_t_ = opt_.mag_max_rejection_s;
-  mag_dist_ = true;
-  mag_state_ = MagState::kReconverging;
-  last_innov_ = 0;
-  k_mag_init_ = 1;
-  heading_init_ = false;
-  heading_init_t_ = 0;
+  forget_field();
   latency_s_ = std::clamp(opt_.mag_latency_init_s, -opt_.max_mag_latency_s, opt_.max_mag_latency_s);
   lr_w_ = lr_x_ = lr_y_ = lr_xx_ = lr_xy_ = lr_yy_ = 0;
   lat_hp_init_ = false;
@@ -203,7 +193,7 @@ bool OrientationFilter::orientation_at(int64_t t_ns, Quat* q) const {
   return true;
 }
 
-void OrientationFilter::restart_heading() {
+void OrientationFilter::forget_field() {
   mag_ref_norm_ = mag_ref_dip_ = 0;
   mag_cand_norm_ = -1;
   mag_cand_dip_ = mag_cand_t_ = 0;
@@ -211,10 +201,15 @@ void OrientationFilter::restart_heading() {
   mag_reject_t_ = opt_.mag_max_rejection_s;
   mag_dist_ = true;
   mag_state_ = MagState::kReconverging;
-  mag_nd_lp_.clear();
   last_innov_ = 0;
   k_mag_init_ = 1;
   heading_init_ = false;
+  heading_init_t_ = 0;
+}
+
+void OrientationFilter::restart_heading() {
+  forget_field();
+  mag_nd_lp_.clear();
   // The tilt is known already: the first sample's running mean is the magnetometer's own
   // heading, as good as a compass's, so the heading counts as initialised at once.
   heading_init_t_ = 0.5;

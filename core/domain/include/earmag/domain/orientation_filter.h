@@ -375,6 +375,7 @@ class OrientationFilter {
   bool gyro_quat_at(int64_t t_ns, Quat* q, Vec3* w) const;
   FilterInput process_mag(int64_t t_ns, const Vec3& mag);
   void drain_pending_mag();
+  void forget_field();  // the learned field, its candidate, the heading's initialisation
   double heading_tau_s() const;
 
   OrientationFilterOptions opt_;
