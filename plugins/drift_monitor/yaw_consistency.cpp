@@ -18,8 +18,9 @@ YawConsistency::YawConsistency(Options o) : o_(o), gravity_(o.gravity) {}
 
 void YawConsistency::set_up(int64_t t_ns, const Eigen::Vector3d& up_unit) {
   if (!up_unit.allFinite() || std::abs(up_unit.norm() - 1.0) > 1e-2) return;
-  if (last_imu_ns_ != INT64_MIN && static_cast<double>(last_imu_ns_ - t_ns) * 1e-9 > o_.external_up_max_age_s)
-    return;  // older than what it could still stand for
+  // Only an up for the IMU's present: one for a time the gyro has already passed
+  // would have to be carried over rotation this class no longer holds.
+  if (last_imu_ns_ != INT64_MIN && t_ns < last_imu_ns_) return;
   external_up_ = up_unit.normalized();
   external_up_ns_ = t_ns;
   external_up_valid_ = true;
@@ -35,12 +36,15 @@ void YawConsistency::add_imu(const Eigen::Vector3d& accel, const Eigen::Vector3d
   }
   gravity_.update(accel, gyro, t);
   if (external_up_valid_) {
-    if (static_cast<double>(t - external_up_ns_) * 1e-9 > o_.external_up_max_age_s) {
+    if (std::abs(static_cast<double>(t - external_up_ns_)) * 1e-9 > o_.external_up_max_age_s) {
       external_up_valid_ = false;
-    } else if (last_imu_ns_ != INT64_MIN && t > last_imu_ns_) {
-      // A world-fixed vector seen from a body turning at ω: v' = −ω × v.
-      const double w = gyro.norm(), dt = static_cast<double>(t - last_imu_ns_) * 1e-9;
-      if (w * dt > 1e-12) external_up_ = (Eigen::AngleAxisd(-w * dt, gyro / w) * external_up_).normalized();
+    } else if (t > external_up_ns_) {
+      // Carried forward from where it stands (its own time or the last IMU
+      // sample it was carried to): a world-fixed vector seen from a body
+      // turning at ω changes as v' = −ω × v.
+      const int64_t from = std::max(external_up_ns_, last_imu_ns_);
+      const double w = gyro.norm(), dt = static_cast<double>(t - from) * 1e-9;
+      if (t > from && w * dt > 1e-12) external_up_ = (Eigen::AngleAxisd(-w * dt, gyro / w) * external_up_).normalized();
     }
   }
   if (!track_.empty() && gravity_.initialized()) {

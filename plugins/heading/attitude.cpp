@@ -108,8 +108,11 @@ class FilterAttitude final : public Attitude {
     // any IMU) still gets a heading from the current state when the tilt is fresh.
     filter_.update_mag(t_ns, field);
     Eigen::Quaterniond q6;
+    // Past the newest IMU sample the filter extrapolates with its rate for at
+    // most max_imu_gap_s: a sample further ahead waits for no heading.
+    const double ahead_s = static_cast<double>(t_ns - filter_.last_imu_ns()) * 1e-9;
     s.tilt_known = have_imu_ && filter_.tilt_initialized() && fresh(t_ns, filter_.last_imu_ns(), max_age_s) &&
-                   filter_.orientation_6d_at(t_ns, &q6);
+                   ahead_s <= filter_.options().max_imu_gap_s && filter_.orientation_6d_at(t_ns, &q6);
     if (!s.tilt_known) return s;
     s.tilt = tilt_compensated_heading(field, q6.conjugate() * Eigen::Vector3d::UnitZ(), min_level);
     if (!s.tilt) return s;
@@ -126,8 +129,7 @@ class FilterAttitude final : public Attitude {
     s.tilt->heading_deg = domain::OrientationFilter::heading_of(filter_.with_heading(q6));
     s.converged = filter_.heading_initialized();
     s.sigma_deg = filter_.heading_sigma_deg();
-    s.field_anomaly = filter_.mag_disturbed() && filter_.mag_state() == domain::MagState::kReconverging &&
-                      filter_.mag_ref_norm_ut() > 0;
+    s.field_anomaly = field_anomaly();
     return s;
   }
 
@@ -145,6 +147,7 @@ class FilterAttitude final : public Attitude {
     st.heading_sigma_deg = filter_.heading_sigma_deg();
     st.converged = filter_.heading_initialized();
     st.mag_state = static_cast<int>(filter_.mag_state());
+    st.field_anomaly = field_anomaly();
     st.mag_latency_s = filter_.mag_latency_s();
     st.gyro_bias_radps = filter_.gyro_bias_radps();
     st.at_rest = filter_.at_rest();
@@ -152,6 +155,13 @@ class FilterAttitude final : public Attitude {
   }
 
  private:
+  // Disturbed for longer than the filter may coast: it re-converges on a field
+  // that is not the one it learned.
+  bool field_anomaly() const {
+    return filter_.mag_disturbed() && filter_.mag_state() == domain::MagState::kReconverging &&
+           filter_.mag_ref_norm_ut() > 0;
+  }
+
   domain::OrientationFilter filter_;
   bool have_imu_ = false;
 };

@@ -52,6 +52,7 @@ struct AttitudeState {
   double tilt_sigma_deg = 180;
   double heading_sigma_deg = 180;  // calibration error excluded
   bool converged = false;
+  bool field_anomaly = false;      // as AttitudeSample::field_anomaly
   int mag_state = 3;               // msg::MagFieldState
   double mag_latency_s = 0;
   Eigen::Vector3d gyro_bias_radps = Eigen::Vector3d::Zero();

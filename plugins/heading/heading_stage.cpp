@@ -43,6 +43,17 @@ HeadingStage::Device* HeadingStage::device(const std::string& id, int64_t now_ns
   return &d;
 }
 
+void HeadingStage::restart_timeline(Device& d) {
+  // The device's clock restarted: every time kept belongs to the old timeline,
+  // whichever stream noticed first (the other's next samples are then new, not backwards).
+  d.attitude->restart();
+  d.last_mag_ns = INT64_MIN;
+  d.last_orientation_ns = INT64_MIN;
+  d.mag_backwards_run = d.imu_backwards_run = 0;
+  d.field_ref_ns = INT64_MIN;
+  d.anomaly_since_ns = INT64_MIN;
+}
+
 std::unique_ptr<Attitude> HeadingStage::make_attitude() const {
   return options_.estimator == StageOptions::Estimator::kFilter ? make_filter_attitude(options_.filter)
                                                                  : make_compass_attitude(options_.compass);
@@ -90,8 +101,7 @@ std::optional<msg::Orientation> HeadingStage::on_imu(const msg::ImuBatch& batch,
         continue;
       }
       reject_("imu_time_reset");
-      d->attitude->restart();
-      d->last_orientation_ns = INT64_MIN;
+      restart_timeline(*d);
     }
     d->imu_backwards_run = 0;
     d->attitude->imu(s.sample_time_ns(), a, g);
@@ -129,12 +139,13 @@ msg::Orientation HeadingStage::make_orientation(const Device& d, const std::stri
   AttitudeSample a;
   a.tilt_known = st.tilt_known;
   a.converged = st.converged;
+  a.field_anomaly = st.field_anomaly;
   const double level = std::hypot(x.x(), x.y());
   if (level >= std::cos(options_.max_tilt_deg * kDegToRad)) a.tilt = TiltCompensated{};
   const msg::HeadingInvalidReason reason = validity(d, a);
   o.heading_valid(reason == msg::HEADING_OK);
   o.invalid_reason(reason);
-  o.heading_sigma_deg(static_cast<float>(std::min(std::hypot(st.heading_sigma_deg, calibration_sigma_deg(d)), 180.0)));
+  o.heading_sigma_deg(static_cast<float>(heading_sigma_deg(d, st.heading_sigma_deg)));
   o.calibration_version(d.calibration ? d.calibration->version() : 0u);
   o.mag_state(static_cast<msg::MagFieldState>(st.mag_state));
   o.mag_latency_ms(static_cast<float>(st.mag_latency_s * 1e3));
@@ -216,7 +227,7 @@ std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64
         continue;
       }
       reject_("mag_time_reset");
-      d->attitude->restart();  // the device's clock restarted: the history is of another timeline
+      restart_timeline(*d);
     }
     d->mag_backwards_run = 0;
     d->last_mag_ns = s.sample_time_ns();
@@ -267,6 +278,17 @@ void HeadingStage::gate_field(Device& d, const TiltCompensated& tilt, msg::Headi
   d.field_ref_ut += (b - d.field_ref_ut) * k;
   d.vertical_ref_ut += (v - d.vertical_ref_ut) * k;
   d.field_ref_ns = t;
+}
+
+double HeadingStage::heading_sigma_deg(const Device& d, double estimator_sigma_deg) const {
+  // 1σ: the calibration's residual and the estimator's own (noise, tilt,
+  // coasting on the gyro).
+  double sigma = std::hypot(calibration_sigma_deg(d), estimator_sigma_deg);
+  // SUSPECT: the gyro or the phone disagreed by this much and nothing has
+  // settled it yet; still a heading, but no better than that disagreement.
+  if (d.calibration && d.health == msg::HEALTH_SUSPECT && d.health_version >= d.calibration->version())
+    sigma = std::hypot(sigma, d.health_discrepancy_deg);
+  return std::min(sigma, 180.0);
 }
 
 double HeadingStage::calibration_sigma_deg(const Device& d) const {
@@ -330,14 +352,7 @@ msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, c
   h.pitch_deg(static_cast<float>(tc.pitch_deg));
   h.roll_deg(static_cast<float>(tc.roll_deg));
 
-  // 1σ: the calibration's residual and the estimator's own (noise, tilt,
-  // coasting on the gyro).
-  double sigma = std::hypot(calibration_sigma_deg(d), a.sigma_deg);
-  // SUSPECT: the gyro or the phone disagreed by this much and nothing has
-  // settled it yet; still a heading, but no better than that disagreement.
-  if (d.calibration && d.health == msg::HEALTH_SUSPECT && d.health_version >= d.calibration->version())
-    sigma = std::hypot(sigma, d.health_discrepancy_deg);
-  h.uncertainty_deg(static_cast<float>(std::min(sigma, 180.0)));
+  h.uncertainty_deg(static_cast<float>(heading_sigma_deg(d, a.sigma_deg)));
   h.valid(reason == msg::HEADING_OK);
   return h;
 }

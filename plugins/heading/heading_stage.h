@@ -119,6 +119,9 @@ class HeadingStage {
   // Why a heading of d with this attitude is not valid (HEADING_OK if it is).
   msg::HeadingInvalidReason validity(const Device& d, const AttitudeSample& a) const;
   double calibration_sigma_deg(const Device& d) const;
+  // The uncertainty a heading of d is published with (Heading and Orientation alike).
+  double heading_sigma_deg(const Device& d, double estimator_sigma_deg) const;
+  void restart_timeline(Device& d);
   msg::Orientation make_orientation(const Device& d, const std::string& id, int64_t now_ns) const;
   // Marks h invalid (HEADING_FIELD_ANOMALY) when its calibrated |B| or
   // vertical component (from tilt) is far from the recent value, and

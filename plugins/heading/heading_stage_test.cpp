@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+
 #include <functional>
 
 #include <cmath>
@@ -547,6 +549,72 @@ TEST_F(FilterStageTest, ANewCalibrationIsLearnedAtOnce) {
   stage_.on_calibration(committed(3, bud_.offset_ut + Eigen::Vector3d(0.5, 0, 0)), 0);
   bud_.run(stage_, 24);
   EXPECT_EQ(bud_.count(msg::HEADING_OK), static_cast<int>(bud_.headings.size()));
+}
+
+// A bud pitched nose up by 20 deg and rolled by -10 deg, facing 50 deg: the
+// filter's tilt gives the heading, pitch and roll of the Heading and of the
+// Orientation (a sign error of the up direction would show here, not on a
+// level bud).
+TEST_F(FilterStageTest, ATiltedBudsHeadingPitchAndRoll) {
+  stage_.on_calibration(committed(1, Eigen::Vector3d::Zero()), 0);
+  const double pitch = 20 * M_PI / 180, roll = -10 * M_PI / 180, yaw = 50 * M_PI / 180;
+  // Body -> world (north, west, up): heading clockwise = a turn of −yaw about up, nose up =
+  // a turn of −pitch about the body's y (left) axis, right ear down = +roll about x.
+  const Eigen::Quaterniond q = Eigen::AngleAxisd(-yaw, Eigen::Vector3d::UnitZ()) *
+                               Eigen::AngleAxisd(-pitch, Eigen::Vector3d::UnitY()) *
+                               Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX());
+  const Eigen::Vector3d up = q.conjugate() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d field = q.conjugate() * Eigen::Vector3d(19, 0, -46);
+  std::vector<msg::Heading> hs;
+  std::vector<msg::Orientation> os;
+  for (int64_t t = 1'000'000'000LL; t < 11'000'000'000LL; t += 50'000'000LL) {
+    msg::ImuBatch imu;
+    imu.device_id("u/left");
+    msg::MagBatch mag;
+    mag.device_id("u/left");
+    for (int k = 0; k < 5; ++k) {
+      msg::ImuSample s;
+      s.sample_time_ns(t + k * 10'000'000LL);
+      s.accel_x_mps2(static_cast<float>(9.80665 * up.x()));
+      s.accel_y_mps2(static_cast<float>(9.80665 * up.y()));
+      s.accel_z_mps2(static_cast<float>(9.80665 * up.z()));
+      imu.samples().push_back(s);
+      msg::MagSample m;
+      m.sample_time_ns(t + k * 10'000'000LL + 1);
+      m.x_ut(static_cast<float>(field.x()));
+      m.y_ut(static_cast<float>(field.y()));
+      m.z_ut(static_cast<float>(field.z()));
+      mag.samples().push_back(m);
+    }
+    if (auto o = stage_.on_imu(imu, t)) os.push_back(*o);
+    for (const auto& h : stage_.on_mag(mag, t)) hs.push_back(h);
+  }
+  ASSERT_TRUE(hs.back().valid()) << hs.back().invalid_reason();
+  EXPECT_NEAR(hs.back().heading_deg(), 50.0, 0.5);
+  EXPECT_NEAR(hs.back().mag_heading_deg(), 50.0, 0.5);
+  EXPECT_NEAR(hs.back().pitch_deg(), 20.0, 0.5);
+  EXPECT_NEAR(hs.back().roll_deg(), -10.0, 0.5);
+  ASSERT_FALSE(os.empty());
+  EXPECT_NEAR(os.back().heading_deg(), 50.0, 0.5);
+  EXPECT_NEAR(os.back().pitch_deg(), 20.0, 0.5);
+  EXPECT_NEAR(os.back().roll_deg(), -10.0, 0.5);
+}
+
+// The bridge's clock restarts (a run of samples going back 1000 s): the device
+// starts a new timeline on both streams, and its orientations keep coming.
+TEST_F(FilterStageTest, AClockResetStartsANewTimelineForBothStreams) {
+  StageOptions o;
+  o.time_reset_after = 3;
+  HeadingStage st(o, [this](const char* r) { ++rejects_[r]; });
+  st.on_calibration(committed(1, Eigen::Vector3d::Zero()), 0);
+  bud_.run(st, 1010);  // from 1 s to 1011 s of the bud's clock
+  bud_.orientations.clear();
+  TurningBud again;  // the same motion, its clock from 1 s again
+  again.run(st, 20);
+  EXPECT_EQ(rejects_["imu_time_reset"], 1);
+  EXPECT_EQ(rejects_["mag_time_backwards"], 0);  // the IMU noticed first; the magnetometer follows it
+  EXPECT_NEAR(static_cast<double>(again.orientations.size()), 198.0, 4.0);
+  EXPECT_GT(again.count(msg::HEADING_OK), static_cast<int>(again.headings.size()) / 2);
 }
 
 TEST_F(FilterStageTest, CompassPublishesOrientationWithoutAMagneticModel) {

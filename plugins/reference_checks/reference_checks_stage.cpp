@@ -318,9 +318,11 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_orientation(cons
     reject_("orientation_time_implausible");
     return out;
   }
+  // Only buds whose samples came: an attitude alone neither judges nor takes a place.
   const std::string id = o.device_id().to_string();
-  Device* d = device(id, now_ns);
-  if (d == nullptr || !batch_ids_ok(id, o.user_id().to_string())) return out;
+  auto it = devices_.find(id);
+  if (it == devices_.end() || !batch_ids_ok(id, o.user_id().to_string())) return out;
+  Device* d = &it->second;
   // World up seen from the body: the third row of the body -> world rotation.
   const double w = q[0] / n, x = q[1] / n, y = q[2] / n, z = q[3] / n;
   const UpPoint p{o.sample_time_ns(), static_cast<float>(2 * (x * z - w * y)), static_cast<float>(2 * (y * z + w * x)),
@@ -339,7 +341,12 @@ bool ReferenceChecksStage::orientation_up(const Device& d, int64_t t_ns, double 
   const auto& ups = d.up.samples();
   const auto after = std::lower_bound(ups.begin(), ups.end(), t_ns,
                                       [](const UpPoint& p, int64_t t) { return p.time_ns < t; });
-  if (after == ups.end() || after == ups.begin()) return false;
+  if (after == ups.end()) return false;
+  if (after->time_ns == t_ns) {
+    up[0] = after->ux, up[1] = after->uy, up[2] = after->uz;
+    return true;
+  }
+  if (after == ups.begin()) return false;
   const UpPoint& b = *after;
   const UpPoint& a = *(after - 1);
   if (static_cast<double>(b.time_ns - a.time_ns) * 1e-9 > o_.orientation_max_gap_s) return false;

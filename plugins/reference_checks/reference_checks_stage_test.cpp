@@ -243,11 +243,15 @@ msg::Orientation tilted(const std::string& dev, int64_t t, double pitch_deg) {
 }
 
 TEST_F(ChecksTest, UpDirectionFromTheHeadingStagesAttitude) {
+  // An attitude for a bud never heard of is not kept (it takes no place in the table).
+  stage_.on_orientation(tilted("u0/left", tc_ - 5000 * kMs, 10.0), tc_);
+  EXPECT_EQ(stage_.device_count(), 0u);
+  feed_both(stage_, tc_ - 2000 * kMs, tc_ + 1000 * kMs);
   for (int64_t t = tc_ - 2000 * kMs; t < tc_ + 1000 * kMs; t += 100 * kMs) {
     stage_.on_orientation(tilted("u0/left", t, 10.0), t);
     if (t < tc_ - 100 * kMs || t > tc_ + 100 * kMs) stage_.on_orientation(tilted("u0/right", t, 10.0), t);
   }
-  auto rs = run(candidate(tc_));
+  auto rs = stage_.on_candidate(candidate(tc_), tc_ + 1000 * kMs);
   expect_reason(rs, msg::REJECT_NONE);
   const auto& left = rs[0].device_id().to_string() == "u0/left" ? rs[0] : rs[1];
   const auto& right = rs[0].device_id().to_string() == "u0/left" ? rs[1] : rs[0];
@@ -262,9 +266,11 @@ TEST_F(ChecksTest, UpDirectionFromTheHeadingStagesAttitude) {
   StageOptions o;
   o.use_orientation = false;
   ReferenceChecksStage off(o, cambridge(), counter());
+  feed_both(off, tc_ - 2000 * kMs, tc_ + 1000 * kMs);
   for (int64_t t = tc_ - 2000 * kMs; t < tc_ + 1000 * kMs; t += 100 * kMs)
     off.on_orientation(tilted("u0/left", t, 10.0), t);
-  for (const auto& r : run(off, candidate(tc_))) EXPECT_NEAR(r.mean_gravity_x_mps2(), 0.1, 1e-4);
+  for (const auto& r : off.on_candidate(candidate(tc_), tc_ + 1000 * kMs))
+    EXPECT_NEAR(r.mean_gravity_x_mps2(), 0.1, 1e-4);
 }
 
 TEST_F(ChecksTest, BadOrientationsRejectedAndCounted) {
@@ -283,6 +289,23 @@ TEST_F(ChecksTest, BadOrientationsRejectedAndCounted) {
   o.tilt_valid(false);  // no tilt yet: nothing to keep, nothing wrong
   stage_.on_orientation(o, tc_);
   EXPECT_EQ(rejects_.size(), 3u);
+}
+
+// While a bud's attitude flows, its reference waits for one past the
+// reference's time (a heading stage in another process lags), then judges
+// with it; the timeout judges without it.
+TEST_F(ChecksTest, AReferenceWaitsForTheAttitudeThatFlows) {
+  for (int64_t t = tc_ - 2000 * kMs; t < tc_ + 1000 * kMs; t += 50 * kMs) {
+    stage_.on_mag(mag_batch("u0/left", t, Motion{}), t + 50 * kMs);
+    stage_.on_imu(imu_batch("u0/left", t, Motion{}), t + 50 * kMs);
+    if (t < tc_ - 100 * kMs) stage_.on_orientation(tilted("u0/left", t, 10.0), t + 50 * kMs);
+  }
+  EXPECT_TRUE(stage_.on_candidate(candidate(tc_), tc_ + 1000 * kMs).empty());  // waits
+  const auto rs = stage_.on_orientation(tilted("u0/left", tc_ + 100 * kMs, 10.0), tc_ + 1100 * kMs);
+  ASSERT_EQ(rs.size(), 1u);
+  EXPECT_EQ(rs[0].device_id().to_string(), "u0/left");
+  // Interpolated between tc - 150 ms and tc + 100 ms: the same 10 deg.
+  EXPECT_NEAR(rs[0].mean_gravity_x_mps2(), 9.80665 * std::sin(10 * kDeg), 1e-3);
 }
 
 TEST_F(ChecksTest, WaitsUntilBothStreamsCoverTheWindow) {

@@ -48,6 +48,7 @@ const char* to_string(FilterInput r) {
     case FilterInput::kZeroVector: return "zero_vector";
     case FilterInput::kTooOld: return "too_old";
     case FilterInput::kNoImuYet: return "no_imu_yet";
+    case FilterInput::kTimeJump: return "time_jump";
   }
   return "unknown";
 }
@@ -101,6 +102,11 @@ const Eigen::Matrix<double, N, 1>& OrientationFilter::Lp2<N>::step(const Eigen::
   y = c.p11 * y0 + c.p12 * v + c.g1 * x;
   v = c.p21 * y0 + c.p22 * v + c.g2 * x;
   return y;
+}
+
+bool OrientationFilter::too_far_ahead(int64_t t_ns, int64_t previous_ns) const {
+  // In doubles: the difference of two arbitrary int64 stamps may overflow.
+  return static_cast<double>(t_ns) - static_cast<double>(previous_ns) > opt_.max_time_jump_s * 1e9;
 }
 
 OrientationFilter::OrientationFilter(const OrientationFilterOptions& options) : opt_(options) {
@@ -230,6 +236,7 @@ double OrientationFilter::mag_ref_dip_deg() const { return mag_ref_dip_ / kDeg; 
 FilterInput OrientationFilter::update_imu(int64_t t_ns, const Vec3& gyr, const Vec3& acc) {
   if (!finite3(gyr) || !finite3(acc)) return FilterInput::kNonFinite;
   if (have_imu_ && t_ns <= t_imu_) return FilterInput::kTimeNotIncreasing;
+  if (have_imu_ && too_far_ahead(t_ns, t_imu_)) return FilterInput::kTimeJump;
   if (gyr.norm() > opt_.max_gyro_radps || acc.norm() > opt_.max_accel_mps2) return FilterInput::kOutOfRange;
   if (acc.x() == 0 && acc.y() == 0 && acc.z() == 0) return FilterInput::kZeroVector;
 
@@ -483,6 +490,7 @@ double OrientationFilter::heading_tau_s() const {
 FilterInput OrientationFilter::update_mag(int64_t t_ns, const Vec3& mag) {
   if (!finite3(mag)) return FilterInput::kNonFinite;
   if (have_mag_in_ && t_ns <= t_mag_in_) return FilterInput::kTimeNotIncreasing;
+  if (have_mag_in_ && too_far_ahead(t_ns, t_mag_in_)) return FilterInput::kTimeJump;
   if (mag.norm() > opt_.max_mag_ut) return FilterInput::kOutOfRange;
   if (mag.x() == 0 && mag.y() == 0 && mag.z() == 0) return FilterInput::kZeroVector;
   if (!have_imu_) return FilterInput::kNoImuYet;

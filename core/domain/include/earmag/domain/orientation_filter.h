@@ -135,6 +135,7 @@ enum class FilterInput {
   kZeroVector,         // all three axes exactly 0 (a sensor that reports nothing)
   kTooOld,             // magnetometer sample older than the IMU history kept
   kNoImuYet,           // magnetometer sample before the first IMU sample
+  kTimeJump,           // further ahead of the previous sample than max_time_jump_s (a bogus stamp)
 };
 const char* to_string(FilterInput r);
 
@@ -278,6 +279,9 @@ struct OrientationFilterOptions {
   // turned meanwhile is unknown, so tilt and heading start again from the next samples
   // (gyro bias and magnetometer latency are kept: they belong to the sensor).
   double restart_gap_s = 1.0;
+  // A stamp this far ahead of the previous sample of its stream is not a gap but a bogus
+  // stamp: taking it would leave every later sample "not increasing".
+  double max_time_jump_s = 86400.0;
   double max_gyro_radps = 70.0;         // > 4000 °/s: beyond any MEMS full scale
   double max_accel_mps2 = 1000.0;       // > 100 g
   double max_mag_ut = 5000.0;           // > 5 mT: beyond magnetometer full scales
@@ -376,6 +380,7 @@ class OrientationFilter {
   FilterInput process_mag(int64_t t_ns, const Vec3& mag);
   void drain_pending_mag();
   void forget_field();  // the learned field, its candidate, the heading's initialisation
+  bool too_far_ahead(int64_t t_ns, int64_t previous_ns) const;
   double heading_tau_s() const;
 
   OrientationFilterOptions opt_;
