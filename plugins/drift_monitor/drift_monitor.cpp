@@ -1,4 +1,5 @@
 #include "drift_monitor.h"
+#include "earmag/domain/attitude_frames.h"
 
 #include <Eigen/Geometry>
 #include "util/idle_table.h"
@@ -100,15 +101,13 @@ void DriftMonitor::reset_evidence(Device& d) {
 
 void DriftMonitor::on_orientation(const msg::Orientation& o, int64_t /*now_ns*/) {
   if (!o_.use_orientation || !o.tilt_valid()) return;
-  const Eigen::Quaterniond q(o.qw(), o.qx(), o.qy(), o.qz());
-  if (!q.coeffs().allFinite() || std::abs(q.norm() - 1.0) > 1e-2) {
+  if (domain::check_unit_quaternion(o.qw(), o.qx(), o.qy(), o.qz()) != domain::QuaternionCheck::kUnit) {
     reject_("orientation_invalid");
     return;
   }
   auto it = devices_.find(o.device_id().to_string());
   if (it == devices_.end()) return;  // its IMU will bring it; an attitude alone judges nothing
-  // World up seen from the body.
-  it->second.yaw.set_up(o.sample_time_ns(), q.normalized().conjugate() * Eigen::Vector3d::UnitZ());
+  it->second.yaw.set_up(o.sample_time_ns(), domain::up_in_body(Eigen::Quaterniond(o.qw(), o.qx(), o.qy(), o.qz())));
 }
 
 void DriftMonitor::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {

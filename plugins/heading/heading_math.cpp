@@ -1,5 +1,7 @@
 #include "heading_math.h"
 
+#include "earmag/domain/attitude_frames.h"
+
 #include <Eigen/Geometry>
 
 #include <algorithm>
@@ -50,8 +52,8 @@ std::optional<TiltCompensated> tilt_compensated_heading(const Eigen::Vector3d& f
   // The field's horizontal part points north; seen in the level FLU frame of a
   // body facing heading ψ it is (cos ψ, sin ψ)·|h|, so ψ = atan2(h·l, h·f).
   out.heading_deg = wrap_360(std::atan2(h.dot(l), h.dot(f)) * kRadToDeg);
-  out.pitch_deg = std::asin(std::clamp(u.x(), -1.0, 1.0)) * kRadToDeg;
-  out.roll_deg = std::atan2(u.y(), u.z()) * kRadToDeg;
+  out.pitch_deg = domain::pitch_deg_of(u);
+  out.roll_deg = domain::roll_deg_of(u);
   out.horizontal_ut = h.norm();
   out.vertical_ut = vertical;
   out.forward_level = level;

@@ -1,4 +1,5 @@
 #include "heading_stage.h"
+#include "earmag/domain/attitude_frames.h"
 #include "util/idle_table.h"
 
 #include <Eigen/Geometry>
@@ -8,7 +9,6 @@
 namespace earmag::heading {
 namespace {
 
-constexpr double kRadToDeg = 180.0 / M_PI;
 constexpr double kDegToRad = M_PI / 180.0;
 
 bool finite3(float a, float b, float c) {
@@ -128,12 +128,12 @@ msg::Orientation HeadingStage::make_orientation(const Device& d, const std::stri
   o.qx(static_cast<float>(q.x()));
   o.qy(static_cast<float>(q.y()));
   o.qz(static_cast<float>(q.z()));
-  const Eigen::Vector3d up = q.conjugate() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d up = domain::up_in_body(q);
   const Eigen::Vector3d x = q * Eigen::Vector3d::UnitX();
   o.heading_deg(static_cast<float>(domain::OrientationFilter::heading_of(q)));
   if (o.heading_deg() >= 360.0f) o.heading_deg(0.0f);
-  o.pitch_deg(static_cast<float>(std::asin(std::clamp(up.x(), -1.0, 1.0)) * kRadToDeg));
-  o.roll_deg(static_cast<float>(std::atan2(up.y(), up.z()) * kRadToDeg));
+  o.pitch_deg(static_cast<float>(domain::pitch_deg_of(up)));
+  o.roll_deg(static_cast<float>(domain::roll_deg_of(up)));
   o.tilt_sigma_deg(static_cast<float>(std::min(st.tilt_sigma_deg, 180.0)));
   o.tilt_valid(st.tilt_known);
   AttitudeSample a;

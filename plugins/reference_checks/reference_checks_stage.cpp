@@ -1,4 +1,5 @@
 #include "reference_checks_stage.h"
+#include "earmag/domain/attitude_frames.h"
 #include "util/idle_table.h"
 
 #include "wmm/wmm.h"
@@ -304,15 +305,10 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_orientation(cons
                                                                             int64_t now_ns) {
   std::vector<msg::CalibrationReference> out;
   if (!o_.use_orientation || !o.tilt_valid()) return out;
-  const float q[] = {o.qw(), o.qx(), o.qy(), o.qz()};
-  if (!std::all_of(std::begin(q), std::end(q), [](float x) { return std::isfinite(x); })) {
-    reject_("orientation_not_finite");
-    return out;
-  }
-  const double n = std::sqrt(double(q[0]) * q[0] + double(q[1]) * q[1] + double(q[2]) * q[2] + double(q[3]) * q[3]);
-  if (std::abs(n - 1.0) > 1e-2) {
-    reject_("orientation_not_unit");
-    return out;
+  switch (domain::check_unit_quaternion(o.qw(), o.qx(), o.qy(), o.qz())) {
+    case domain::QuaternionCheck::kNotFinite: reject_("orientation_not_finite"); return out;
+    case domain::QuaternionCheck::kNotUnit: reject_("orientation_not_unit"); return out;
+    case domain::QuaternionCheck::kUnit: break;
   }
   if (!plausible(o.sample_time_ns(), now_ns, o_.max_clock_skew_s)) {
     reject_("orientation_time_implausible");
@@ -323,10 +319,9 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_orientation(cons
   auto it = devices_.find(id);
   if (it == devices_.end() || !batch_ids_ok(id, o.user_id().to_string())) return out;
   Device* d = &it->second;
-  // World up seen from the body: the third row of the body -> world rotation.
-  const double w = q[0] / n, x = q[1] / n, y = q[2] / n, z = q[3] / n;
-  const UpPoint p{o.sample_time_ns(), static_cast<float>(2 * (x * z - w * y)), static_cast<float>(2 * (y * z + w * x)),
-                  static_cast<float>(1 - 2 * (x * x + y * y))};
+  const Eigen::Vector3d up = domain::up_in_body(Eigen::Quaterniond(o.qw(), o.qx(), o.qy(), o.qz()));
+  const UpPoint p{o.sample_time_ns(), static_cast<float>(up.x()), static_cast<float>(up.y()),
+                  static_cast<float>(up.z())};
   switch (d->up.offer(p)) {
     case SampleRing<UpPoint>::Offer::kBackwards: reject_("orientation_time_backwards"); break;
     case SampleRing<UpPoint>::Offer::kReset: reject_("orientation_time_reset"); break;
