@@ -171,7 +171,7 @@ void write_still_user(SyntheticRecording& r, const Model& right, double right_ma
   testing::truth_track(r, "u0/head", 0.0, 20.0, [](double) { return 100.0; });
   write_bud(r, "u0/left", 20.0, [](double) { return 110.0; }, 0.0, [](double) { return Model{}; });
   write_bud(r, "u0/right", 20.0, [](double) { return 90.0; }, 0.0, [&](double) { return right; }, right_mag_end_s);
-  for (double t : times_80hz(0.0, 20.0)) r.fused("u0", at(t), 100.0, true);
+  for (double t : times_80hz(0.0, 20.0)) r.fused("u0", at(t), 100.0, t >= 1.0 - 1e-9);
   r.calibration("u0/left", at(1.0), msg::CALIBRATION_COMMITTED, 1);
   r.calibration("u0/right", at(1.0), msg::CALIBRATION_COMMITTED, 1);
 }

@@ -49,6 +49,8 @@ std::vector<Row> rows(const std::vector<int>& ks) {
       {"silent %", [](const EntityMetrics& m) { return percent(m.errors.silent_error_fraction); }, 2},
       {"refs to first", [](const EntityMetrics& m) { return as_double(m.refs_to_first); }, 0},
       {"first commit (s)", [](const EntityMetrics& m) { return m.first_commit_s; }, 1},
+      {"refs to first valid", [](const EntityMetrics& m) { return as_double(m.refs_to_first_valid); }, 0},
+      {"first valid (s)", [](const EntityMetrics& m) { return m.first_valid_s; }, 1},
   };
   for (int k : ks)
     r.push_back({"after " + std::to_string(k) + " (deg)",
@@ -94,7 +96,7 @@ void entity_row(std::ostringstream& o, const std::string& label, const EntityMet
   o << cell(std::to_string(m.errors.samples), 9) << cell(fmt(percent(m.errors.valid_fraction), 1), 7)
     << cell(fmt(m.errors.rmse_deg, 2), 7) << cell(fmt(m.errors.mean_abs_deg, 2), 8)
     << cell(fmt(m.errors.p95_deg, 2), 7) << cell(fmt(percent(m.errors.silent_error_fraction), 2), 8)
-    << cell(fmt(as_double(m.refs_to_first), 0), 9);
+    << cell(fmt(as_double(m.refs_to_first), 0), 9) << cell(fmt(as_double(m.refs_to_first_valid), 0), 9);
   for (int k : ks) o << cell(fmt(m.after_k_rmse_deg.at(k), 2), 8);
   o << "  |" << cell(fmt(m.uncalibrated.rmse_deg, 2), 7) << cell(fmt(m.oracle.rmse_deg, 2), 8)
     << cell(fmt(m.oracle_ratio(), 2), 7) << cell(fmt(m.compass_oracle.rmse_deg, 2), 8)
@@ -104,10 +106,12 @@ void entity_row(std::ostringstream& o, const std::string& label, const EntityMet
 }  // namespace
 
 json to_json(const EntityMetrics& m, const std::vector<int>& ks) {
-  json after = json::object();
+  json after = json::object(), after_oracle = json::object();
   for (int k : ks) {
     const auto it = m.after_k_rmse_deg.find(k);
     after[std::to_string(k)] = it == m.after_k_rmse_deg.end() ? json(nullptr) : opt(it->second);
+    const auto o = m.after_k_oracle_rmse_deg.find(k);
+    after_oracle[std::to_string(k)] = o == m.after_k_oracle_rmse_deg.end() ? json(nullptr) : opt(o->second);
   }
   return {{"calibrated", m.calibrated()},
           {"estimates", m.estimates},
@@ -120,7 +124,10 @@ json to_json(const EntityMetrics& m, const std::vector<int>& ks) {
           {"silent_error_fraction", opt(m.errors.silent_error_fraction)},
           {"refs_to_first", opt(m.refs_to_first)},
           {"first_commit_s", opt(m.first_commit_s)},
+          {"refs_to_first_valid", opt(m.refs_to_first_valid)},
+          {"first_valid_s", opt(m.first_valid_s)},
           {"after_k", after},
+          {"after_k_oracle", after_oracle},
           {"uncalibrated_rmse_deg", opt(m.uncalibrated.rmse_deg)},
           {"uncalibrated_mean_abs_deg", opt(m.uncalibrated.mean_abs_deg)},
           {"uncalibrated_p95_deg", opt(m.uncalibrated.p95_deg)},
@@ -168,7 +175,7 @@ std::string format_table(const RecordingMetrics& m) {
   o << "  heading error vs ground truth, degrees, over the samples after each device's first committed\n"
        "  calibration with scored truth; baselines on the same samples\n\n";
   o << "              " << cell("samples", 9) << cell("valid%", 7) << cell("rmse", 7) << cell("mean|e|", 8)
-    << cell("p95", 7) << cell("silent%", 8) << cell("refs>1st", 9);
+    << cell("p95", 7) << cell("silent%", 8) << cell("refs>1st", 9) << cell("refs>val", 9);
   for (int k : m.k) o << cell("after" + std::to_string(k), 8);
   o << "  |" << cell("uncal", 7) << cell("oracle", 8) << cell("ratio", 7) << cell("compass", 8) << cell("gain", 6)
     << "\n";
@@ -179,6 +186,7 @@ std::string format_table(const RecordingMetrics& m) {
   for (const auto* group : {&m.devices, &m.fused})
     for (const auto& [id, e] : *group) {
       o << "  " << id << (e.fused ? " fused" : "") << ": ";
+      if (e.first_valid_s) o << "first valid at " << fmt(e.first_valid_s, 1) << " s; ";
       if (e.first_commit_s) o << "first commit at " << fmt(e.first_commit_s, 1) << " s; ";
       o << (e.fused ? "distinct accepted references " + std::to_string(e.references.count("accepted") ? e.references.at("accepted") : 0)
                     : "references " + counts(e.references));

@@ -30,10 +30,10 @@ std::string write_run(const std::string& name, double error_deg) {
   testing::truth_track(r, "u0/right", 0.0, 20.0, ramp);
   testing::truth_track(r, "u0/head", 0.0, 20.0, ramp);
   for (double t : times_80hz(0.0, 20.0)) {
-    const bool valid = !(t >= 8.0 && t < 10.0);
+    const bool valid = t >= 4.0 - 1e-9 && !(t >= 8.0 && t < 10.0);
     r.heading("u0/left", at(t), ramp(t) + error_deg, valid, msg::HEADING_HEALTH_INVALID);
     r.heading("u0/right", at(t), ramp(t), false, msg::HEADING_NO_CALIBRATION);
-    r.fused("u0", at(t), ramp(t) + error_deg, true);
+    r.fused("u0", at(t), ramp(t) + error_deg, t >= 4.0 - 1e-9);
   }
   for (int i = 1; i <= 3; ++i) r.reference("u0/left", at(i + 1), static_cast<uint64_t>(i), true);
   r.reference("u0/left", at(2.5), 9, false, msg::REJECT_LANDSCAPE);
@@ -64,13 +64,14 @@ TEST(EvalReport, JsonHasTheDocumentedKeysAndValues) {
   const json& d = j["devices"]["u0/left"];
   for (const char* key :
        {"calibrated", "estimates", "samples", "valid_fraction", "rmse_deg", "mean_abs_deg", "p95_deg", "max_deg",
-        "silent_error_fraction", "refs_to_first", "first_commit_s", "after_k", "uncalibrated_rmse_deg",
+        "silent_error_fraction", "refs_to_first", "first_commit_s", "refs_to_first_valid",
+        "first_valid_s", "after_k", "after_k_oracle", "uncalibrated_rmse_deg",
         "uncalibrated_mean_abs_deg", "uncalibrated_p95_deg", "oracle_rmse_deg", "oracle_mean_abs_deg",
         "oracle_p95_deg", "oracle_ratio", "compass_oracle_rmse_deg", "compass_oracle_mean_abs_deg", "filter_gain",
         "references", "rejected_headings", "unmatched", "unscored",
         "invalid_reasons"})
     EXPECT_TRUE(d.contains(key)) << key;
-  EXPECT_EQ(d.size(), 27u);  // nothing undocumented
+  EXPECT_EQ(d.size(), 30u);  // nothing undocumented
   EXPECT_EQ(d["calibrated"], true);
   EXPECT_EQ(d["samples"], 1280);
   EXPECT_NEAR(d["rmse_deg"].get<double>(), 2.0, 1e-3);
@@ -78,6 +79,8 @@ TEST(EvalReport, JsonHasTheDocumentedKeysAndValues) {
   EXPECT_NEAR(d["valid_fraction"].get<double>(), 1120.0 / 1280.0, 1e-12);
   EXPECT_EQ(d["silent_error_fraction"], 0.0);
   EXPECT_EQ(d["refs_to_first"], 3);
+  EXPECT_EQ(d["refs_to_first_valid"], 3);
+  EXPECT_NEAR(d["first_valid_s"].get<double>(), 4.0, 1e-9);
   EXPECT_NEAR(d["first_commit_s"].get<double>(), 4.0, 1e-9);
   EXPECT_EQ(d["after_k"].size(), 3u);
   EXPECT_NEAR(d["after_k"]["2"].get<double>(), 2.0, 1e-3);
@@ -170,7 +173,7 @@ TEST(EvalReport, KeysOfAfterKFollowTheRequestedK) {
 
 TEST(EvalReport, TableShowsEveryDeviceAndFusedRow) {
   const std::string table = format_table(run(write_run("table.mcap", 2.0)));
-  EXPECT_TRUE(std::regex_search(table, std::regex(R"(u0/left\s+1280\s+87\.5\s+2\.00\s+2\.00\s+2\.00\s+0\.00\s+3\s+2\.00\s+2\.00\s+-)")))
+  EXPECT_TRUE(std::regex_search(table, std::regex(R"(u0/left\s+1280\s+87\.5\s+2\.00\s+2\.00\s+2\.00\s+0\.00\s+3\s+3\s+2\.00\s+2\.00\s+-)")))
       << table;
   EXPECT_NE(table.find("u0/right"), std::string::npos);
   EXPECT_NE(table.find("never calibrated"), std::string::npos);
@@ -199,9 +202,11 @@ TEST(EvalPlot, FigureHasTwoPanelsPerEntityAndShadesInvalidStretches) {
   const plot::Figure f = make_figure(run(write_run("plot.mcap", 2.0), true));
   ASSERT_EQ(f.panels.size(), 6u);  // left, right, fused: heading + rolling error each
   const plot::Panel& left = f.panels[0];
-  ASSERT_EQ(left.shaded.size(), 1u);
-  EXPECT_NEAR(left.shaded[0].first, 8.0, 1e-6);
-  EXPECT_NEAR(left.shaded[0].second, 10.0, 1e-6);
+  // Invalid before the commit at 4 s, and over [8, 10).
+  ASSERT_EQ(left.shaded.size(), 2u);
+  EXPECT_NEAR(left.shaded[0].second, 4.0, 0.02);
+  EXPECT_NEAR(left.shaded[1].first, 8.0, 1e-6);
+  EXPECT_NEAR(left.shaded[1].second, 10.0, 1e-6);
   // The rolling error of the pipeline: 2 deg wherever it is defined.
   const plot::Series& err = f.panels[1].series.at(0);
   ASSERT_FALSE(err.points.empty());

@@ -32,6 +32,23 @@ std::optional<int64_t> first_commit(const DeviceData& d) {
   return first;
 }
 
+std::optional<int64_t> first_valid(const std::vector<EstimateSample>& estimates) {
+  std::optional<int64_t> first;
+  for (const EstimateSample& e : estimates)
+    if (e.valid && std::isfinite(e.heading_deg) && (!first || e.t_ns < *first)) first = e.t_ns;
+  return first;
+}
+
+std::optional<int64_t> earliest(std::optional<int64_t> a, std::optional<int64_t> b) {
+  if (!a) return b;
+  if (!b) return a;
+  return std::min(*a, *b);
+}
+
+uint64_t count_at_or_before(const std::vector<int64_t>& sorted, int64_t t) {
+  return static_cast<uint64_t>(std::upper_bound(sorted.begin(), sorted.end(), t) - sorted.begin());
+}
+
 // The accumulators of one entity: the pipeline over counted samples, and over
 // samples after each k-th reference.
 struct Scorer {
@@ -79,9 +96,14 @@ void score_estimates(const std::vector<EstimateSample>& estimates, const TruthSe
   }
 }
 
+// after_start: the after-k accumulators' starts (by k), for the oracle on the same samples.
 void score_baselines(const std::vector<BaselineSample>& baselines, const TruthSeries& truth,
-                     std::optional<int64_t> start, bool keep_trace, EntityMetrics& m) {
+                     std::optional<int64_t> start, const std::map<int, std::optional<int64_t>>& after_start,
+                     bool keep_trace, EntityMetrics& m) {
   ErrorAccumulator uncal, oracle, compass;
+  std::map<int, ErrorAccumulator> oracle_after;
+  for (const auto& [k, s] : after_start)
+    if (s) oracle_after[k].set_start(*s);
   if (start) {
     uncal.set_start(*start);
     oracle.set_start(*start);
@@ -99,6 +121,7 @@ void score_baselines(const std::vector<BaselineSample>& baselines, const TruthSe
     if (std::isfinite(b.oracle_deg)) {
       const double e = heading::angle_diff_deg(b.oracle_deg, t->heading_deg);
       oracle.add(b.t_ns, e, true);
+      for (auto& [k, a] : oracle_after) a.add(b.t_ns, e, true);
       if (keep_trace) m.trace.oracle_abs_error.emplace_back(b.t_ns, static_cast<float>(std::abs(e)));
     }
     if (std::isfinite(b.compass_oracle_deg))
@@ -107,11 +130,26 @@ void score_baselines(const std::vector<BaselineSample>& baselines, const TruthSe
   m.uncalibrated = stats_of(uncal.summary());
   m.oracle = stats_of(oracle.summary());
   m.compass_oracle = stats_of(compass.summary());
+  for (const auto& [k, s] : after_start)
+    m.after_k_oracle_rmse_deg[k] = s ? stats_of(oracle_after.at(k).summary()).rmse_deg : std::nullopt;
 }
 
-void finish(const Scorer& s, const std::vector<int>& ks, std::optional<int64_t> t0, EntityMetrics& m) {
-  m.first_commit_ns = s.start;
-  if (s.start && t0) m.first_commit_s = static_cast<double>(*s.start - *t0) * 1e-9;
+// Where each after-k accumulator starts: strictly after the k-th reference.
+std::map<int, std::optional<int64_t>> after_starts(const std::vector<int>& ks, const std::vector<int64_t>& accepted) {
+  std::map<int, std::optional<int64_t>> s;
+  for (int k : ks)
+    s[k] = k >= 1 && accepted.size() >= static_cast<size_t>(k) ? std::optional<int64_t>(accepted[static_cast<size_t>(k - 1)] + 1)
+                                                               : std::nullopt;
+  return s;
+}
+
+void finish(const Scorer& s, const std::vector<int>& ks, std::optional<int64_t> commit, std::optional<int64_t> valid,
+            const std::vector<int64_t>& accepted, std::optional<int64_t> t0, EntityMetrics& m) {
+  m.first_commit_ns = commit;
+  if (commit && t0) m.first_commit_s = static_cast<double>(*commit - *t0) * 1e-9;
+  m.first_valid_ns = valid;
+  if (valid && t0) m.first_valid_s = static_cast<double>(*valid - *t0) * 1e-9;
+  if (valid) m.refs_to_first_valid = count_at_or_before(accepted, *valid);
   m.errors = stats_of(s.main.summary());
   for (int k : ks) {
     const ErrorAccumulator& a = s.after.at(k);
@@ -175,8 +213,8 @@ std::string RecordingMetrics::nothing_to_score() const {
   if (estimates == 0)
     return "the recording has no headings (topics 'heading', 'heading/fused'): evaluate a recording of a "
            "pipeline's outputs, not only its inputs";
-  if (!committed) return "no device committed a calibration, so no heading sample counts";
-  return "no heading after the first committed calibration matched scored ground truth";
+  if (!committed) return "no device committed a calibration or marked a heading valid, so no heading sample counts";
+  return "no heading after the first committed calibration or valid heading matched scored ground truth";
 }
 
 RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& options) {
@@ -214,20 +252,20 @@ RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& o
     m.estimates = d.headings.size();
     m.rejected_headings = d.rejected_headings;
     const std::optional<int64_t> commit = first_commit(d);
+    const std::optional<int64_t> valid = first_valid(d.headings);
+    const std::optional<int64_t> start = earliest(commit, valid);
     const std::vector<int64_t> accepted = accepted_times(d);
-    if (commit)
-      m.refs_to_first = static_cast<uint64_t>(
-          std::upper_bound(accepted.begin(), accepted.end(), *commit) - accepted.begin());
+    if (commit) m.refs_to_first = count_at_or_before(accepted, *commit);
     for (const ReferenceEvent& ref : d.references)
       ++m.references[ref.accepted ? std::string("accepted")
                                   : std::string(msgs::name_of(static_cast<msg::RejectReason>(ref.reason)))];
-    Scorer scorer(commit, options.k, accepted);
+    Scorer scorer(start, options.k, accepted);
     score_estimates(d.headings, truth, scorer, options.keep_traces, m);
-    finish(scorer, options.k, r.t0_ns, m);
+    finish(scorer, options.k, commit, valid, accepted, r.t0_ns, m);
     const std::vector<TruthSample> no_truth;
     auto& b = baselines[id] = device_baselines(d.mag, d.imu, truth_samples ? *truth_samples : no_truth,
                                                options.baselines);
-    score_baselines(b, truth, commit, options.keep_traces, m);
+    score_baselines(b, truth, start, after_starts(options.k, accepted), options.keep_traces, m);
   }
 
   // Users: every one with fused headings, and every one whose buds have headings.
@@ -247,12 +285,12 @@ RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& o
     m.rejected_headings = u != nullptr ? u->rejected_headings : 0;
     const TruthSeries head = series_of(find_or_null(data.truth, user + "/head"), options.max_truth_gap_ns);
 
-    std::optional<int64_t> start;
+    std::optional<int64_t> commit;
     std::map<uint64_t, int64_t> candidates;  // accepted candidate -> earliest acceptance
     std::vector<BudBaseline> buds;
     for (const auto& [id, dm] : r.devices) {
       if (user_of(id) != user) continue;
-      if (dm.first_commit_ns && (!start || *dm.first_commit_ns < *start)) start = dm.first_commit_ns;
+      commit = earliest(commit, dm.first_commit_ns);
       if (dm.refs_to_first && (!m.refs_to_first || *dm.refs_to_first < *m.refs_to_first))
         m.refs_to_first = dm.refs_to_first;
       if (const DeviceData* d = find_or_null(data.devices, id))
@@ -268,10 +306,13 @@ RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& o
     std::sort(accepted.begin(), accepted.end());
     m.references["accepted"] = accepted.size();
 
+    const std::optional<int64_t> valid = first_valid(fused);
+    const std::optional<int64_t> start = earliest(commit, valid);
     Scorer scorer(start, options.k, accepted);
     score_estimates(fused, head, scorer, options.keep_traces, m);
-    finish(scorer, options.k, r.t0_ns, m);
-    score_baselines(fused_baselines(buds, head, options.baselines), head, start, options.keep_traces, m);
+    finish(scorer, options.k, commit, valid, accepted, r.t0_ns, m);
+    score_baselines(fused_baselines(buds, head, options.baselines), head, start, after_starts(options.k, accepted),
+                    options.keep_traces, m);
   }
   return r;
 }

@@ -13,8 +13,10 @@
 //    "<user>/head".
 //  - a sample counts when its sample time is at or after the first COMMITTED
 //    calibration of the device (Calibration.sample_time_ns; for a user, the
-//    first commit of any of its buds) and the truth it is matched to is scored
-//    (every truth sample it is interpolated from has unscored = false).
+//    first commit of any of its buds) or its first valid heading, whichever
+//    is earlier (a heading marked valid is a claim, provisional or not), and
+//    the truth it is matched to is scored (every truth sample it is
+//    interpolated from has unscored = false).
 //  - rmse/mean/p95/max over counted samples marked valid; valid_fraction and
 //    silent_error_fraction (valid with |error| > 10°) over counted samples.
 //  - refs_to_first: accepted references of the device with sample time at or
@@ -22,13 +24,17 @@
 //    reference it used, so that one is included); a user: the least over its
 //    committed buds. first_commit_s: seconds from the recording's first truth
 //    sample.
+//  - first_valid_s: the entity's first valid heading, seconds from the first
+//    truth sample; refs_to_first_valid: accepted references (for a user,
+//    distinct accepted candidates of its buds) at or before it.
 //  - after_k: RMSE over valid samples with scored truth whose sample time is
 //    after the k-th accepted reference (by sample time), committed or not by
 //    then (a pipeline that marks headings valid before its commit is scored on
 //    them here); for a user the k-th distinct accepted candidate_id over its
 //    buds. Absent (null) when there were fewer than k.
 //  - baselines (baselines.h) are scored with the same counting rule, every
-//    baseline sample treated as valid.
+//    baseline sample treated as valid; after_k_oracle_rmse_deg: the oracle
+//    over the samples after the k-th reference, as after_k.
 //
 // How:
 //   Result<RecordingMetrics> m = evaluate_file("run.mcap", EvalOptions{});
@@ -95,8 +101,14 @@ struct EntityMetrics {
   std::optional<int64_t> first_commit_ns;
   std::optional<double> first_commit_s;
   std::optional<uint64_t> refs_to_first;
+  std::optional<int64_t> first_valid_ns;
+  std::optional<double> first_valid_s;
+  std::optional<uint64_t> refs_to_first_valid;
   Stats errors;                    // the pipeline's headings
   std::map<int, std::optional<double>> after_k_rmse_deg;  // every requested k
+  // The oracle over the samples of after_k (every baseline sample valid): the
+  // floor the after-k figure is compared with.
+  std::map<int, std::optional<double>> after_k_oracle_rmse_deg;
   Stats uncalibrated, oracle;      // baselines (all samples valid)
   Stats compass_oracle;            // the per-sample compass with the true calibration
   // Reference outcomes: "accepted" and each reject reason's name (REJECT_...)
@@ -105,7 +117,8 @@ struct EntityMetrics {
   std::map<std::string, uint64_t> invalid_reasons;  // counted invalid headings by reason (devices)
   EntityTrace trace;               // only with EvalOptions::keep_traces
 
-  bool calibrated() const { return first_commit_ns.has_value(); }
+  // Scored at all: a commit or a valid heading.
+  bool calibrated() const { return first_commit_ns.has_value() || first_valid_ns.has_value(); }
   // RMSE / oracle RMSE; nullopt without both (or an oracle RMSE of ~0).
   std::optional<double> oracle_ratio() const;
   // Compass oracle RMSE / oracle RMSE: how much better the orientation filter's

@@ -29,6 +29,9 @@ struct DeviceSpec {
   std::function<bool(double)> unscored = [](double) { return false; };
   double commit_s = 4.0;
   double end_s = 20.0;
+  // A pipeline marks headings valid before its commit only from a usable
+  // provisional calibration; by default these are invalid, as they were.
+  bool valid_before_commit = false;
 };
 
 // u0/left: truth at 20 Hz over [0, end], headings at 80 Hz over [0, end), one
@@ -47,7 +50,8 @@ void write_device(SyntheticRecording& r, const DeviceSpec& s, const std::string&
       committed = true;
     }
     if (t < s.end_s - 1e-9)
-      r.heading(device, at(t), ramp(t) + s.error(t), s.valid(t), msg::HEADING_CALIBRATION_DROPPED);
+      r.heading(device, at(t), ramp(t) + s.error(t), s.valid(t) && (s.valid_before_commit || t >= s.commit_s - 1e-9),
+                msg::HEADING_CALIBRATION_DROPPED);
   }
   if (!committed) r.calibration(device, at(s.commit_s), msg::CALIBRATION_COMMITTED, 1, at(s.commit_s + 0.7));
 }
@@ -163,7 +167,7 @@ TEST(RecordingMetrics, TruthIsNeverInterpolatedAcrossAGapOverTwoHundredMilliseco
   for (double t : times_80hz(0.0, 20.0)) {
     const bool gap = t > 10.0 + 1e-9 && t < 10.3 - 1e-9;
     in_long_gap += gap && t >= 4.0;
-    r.heading("u0/left", at(t), ramp(t) + (gap ? 45.0 : 2.0), true);
+    r.heading("u0/left", at(t), ramp(t) + (gap ? 45.0 : 2.0), t >= 4.0 - 1e-9);
   }
   r.calibration("u0/left", at(4.0), msg::CALIBRATION_COMMITTED, 1);
   ASSERT_TRUE(r.close());
@@ -183,7 +187,8 @@ TEST(RecordingMetrics, RefsToFirstAndAfterK) {
   SyntheticRecording r(temp_path("refs.mcap"));
   testing::truth_track(r, "u0/left", 0.0, 20.0, ramp);
   auto error = [](double t) { return t <= 3.0 + 1e-9 ? 8.0 : t <= 5.0 + 1e-9 ? 4.0 : 1.0; };
-  for (double t : times_80hz(0.0, 20.0)) r.heading("u0/left", at(t), ramp(t) + error(t), true);
+  // Valid from the provisional calibration at 2 s: counted from then.
+  for (double t : times_80hz(0.0, 20.0)) r.heading("u0/left", at(t), ramp(t) + error(t), t >= 2.0 - 1e-9);
   for (int i = 1; i <= 6; ++i) r.reference("u0/left", at(i), static_cast<uint64_t>(i), true);
   r.reference("u0/left", at(1.5), 11, false, msg::REJECT_LANDSCAPE);
   r.reference("u0/left", at(2.5), 12, false, msg::REJECT_LANDSCAPE);
@@ -200,10 +205,12 @@ TEST(RecordingMetrics, RefsToFirstAndAfterK) {
   const EntityMetrics& d = m->devices.at("u0/left");
   EXPECT_EQ(*d.refs_to_first, 3u);
   EXPECT_NEAR(*d.first_commit_s, 3.0, 1e-9);
+  EXPECT_EQ(*d.refs_to_first_valid, 2u);
+  EXPECT_NEAR(*d.first_valid_s, 2.0, 1e-9);
 
   std::vector<double> counted, after2, after3;
   for (double t : times_80hz(0.0, 20.0)) {
-    if (t >= 3.0 - 1e-9) counted.push_back(error(t));
+    if (t >= 2.0 - 1e-9) counted.push_back(error(t));
     if (t > 2.0 + 1e-9) after2.push_back(error(t));
     if (t > 3.0 + 1e-9) after3.push_back(error(t));
   }
@@ -227,7 +234,7 @@ TEST(RecordingMetrics, FusedCountsFromTheFirstBudCommitAndDistinctCandidates) {
   testing::truth_track(r, "u0/left", 0.0, 20.0, [&](double t) { return head(t) + 10.0; });
   testing::truth_track(r, "u0/right", 0.0, 20.0, [&](double t) { return head(t) - 10.0; });
   auto error = [](double t) { return t <= 3.0 + 1e-9 ? 5.0 : t <= 5.0 + 1e-9 ? 3.0 : 1.0; };
-  for (double t : times_80hz(0.0, 20.0)) r.fused("u0", at(t), head(t) + error(t), true);
+  for (double t : times_80hz(0.0, 20.0)) r.fused("u0", at(t), head(t) + error(t), t >= 4.0 - 1e-9);
   // Left accepts candidates 1, 2, 3, 5, 6; right 2, 3, 4 (at the same times).
   for (int c : {1, 2, 3, 5, 6}) r.reference("u0/left", at(c), static_cast<uint64_t>(c), true);
   for (int c : {2, 3, 4}) r.reference("u0/right", at(c), static_cast<uint64_t>(c), true);
@@ -248,12 +255,37 @@ TEST(RecordingMetrics, FusedCountsFromTheFirstBudCommitAndDistinctCandidates) {
   std::vector<double> counted, after3;
   for (double t : times_80hz(0.0, 20.0)) {
     if (t >= 4.0 - 1e-9) counted.push_back(error(t));
-    if (t > 3.0 + 1e-9) after3.push_back(error(t));  // 3rd distinct candidate at 3 s (not 2 s)
+    if (t >= 4.0 - 1e-9) after3.push_back(error(t));  // after the 3rd distinct candidate (3 s, not 2 s), valid from 4 s
   }
   EXPECT_EQ(f.errors.samples, counted.size());
   EXPECT_NEAR(*f.errors.rmse_deg, rms(counted), kTol);
   EXPECT_NEAR(*f.after_k_rmse_deg.at(3), rms(after3), kTol);
   EXPECT_NEAR(*f.after_k_rmse_deg.at(5), 1.0, kTol);  // 5th distinct at 5 s (not 3 s)
+}
+
+TEST(RecordingMetrics, ValidHeadingsBeforeTheCommitCountFromTheFirstValidOne) {
+  // A provisional calibration makes headings valid at 2 s, the commit comes
+  // at 4 s: the provisional period is scored, its 30 deg errors included.
+  SyntheticRecording r(temp_path("provisional.mcap"));
+  DeviceSpec s;
+  s.valid_before_commit = true;
+  s.valid = [](double t) { return t >= 2.0; };
+  s.error = [](double t) { return t < 4.0 ? 30.0 : 2.0; };
+  r.reference("u0/left", at(1.5), 1, true);
+  r.reference("u0/left", at(4.0), 2, true);
+  write_device(r, s);
+  ASSERT_TRUE(r.close());
+  auto m = evaluate_file(r.path(), {});
+  ASSERT_TRUE(m.ok());
+  const EntityMetrics& d = m->devices.at("u0/left");
+  EXPECT_TRUE(d.calibrated());
+  EXPECT_EQ(d.errors.samples, 18u * 80u);  // [2, 20)
+  EXPECT_NEAR(*d.first_valid_s, 2.0, 1e-6);
+  EXPECT_NEAR(*d.first_commit_s, 4.0, 1e-6);
+  EXPECT_EQ(*d.refs_to_first_valid, 1u);
+  EXPECT_EQ(*d.refs_to_first, 2u);
+  EXPECT_NEAR(*d.errors.silent_error_fraction, 2.0 / 18.0, kTol);  // [2, 4) valid and 30 deg off
+  EXPECT_NEAR(*d.errors.rmse_deg, std::sqrt((2.0 * 900 + 16.0 * 4) / 18.0), kTol);
 }
 
 TEST(RecordingMetrics, NeverCalibratedDeviceHasNoMetrics) {
@@ -271,6 +303,7 @@ TEST(RecordingMetrics, NeverCalibratedDeviceHasNoMetrics) {
   EXPECT_EQ(d.estimates, 1600u);
   EXPECT_EQ(d.errors.samples, 0u);
   EXPECT_FALSE(d.errors.rmse_deg || d.errors.valid_fraction || d.refs_to_first || d.first_commit_s ||
+               d.first_valid_s || d.refs_to_first_valid ||
                d.uncalibrated.rmse_deg || d.oracle.rmse_deg || d.after_k_rmse_deg.at(2));
   EXPECT_EQ(d.references.at("accepted"), 1u);
   EXPECT_TRUE(m->devices.at("u0/left").calibrated());

@@ -126,7 +126,8 @@ nlohmann::json to_json(const msg::CalibrationReference& m) {
           {"mean_gravity_y_mps2", m.mean_gravity_y_mps2()},
           {"mean_gravity_z_mps2", m.mean_gravity_z_mps2()}, {"sample_count", m.sample_count()},
           {"field_spread_ut", m.field_spread_ut()}, {"max_gyro_radps", m.max_gyro_radps()},
-          {"phone_field_magnitude_ut", m.phone_field_magnitude_ut()}};
+          {"phone_field_magnitude_ut", m.phone_field_magnitude_ut()},
+          {"phone_heading_accuracy_deg", m.phone_heading_accuracy_deg()}};
 }
 
 nlohmann::json to_json(const msg::Calibration& m) {
@@ -138,7 +139,8 @@ nlohmann::json to_json(const msg::Calibration& m) {
           {"residual_deg", m.residual_deg()}, {"reference_count", m.reference_count()},
           {"heading_spread_deg", m.heading_spread_deg()},
           {"facing_offset_deg", m.facing_offset_deg()}, {"fitter", m.fitter().to_string()},
-          {"reason", m.reason().to_string()}};
+          {"reason", m.reason().to_string()}, {"usable", m.usable()},
+          {"heading_sigma_deg", m.heading_sigma_deg()}};
 }
 
 nlohmann::json to_json(const msg::CalibrationHealth& m) {
@@ -146,7 +148,7 @@ nlohmann::json to_json(const msg::CalibrationHealth& m) {
           {"receive_time_ns", m.receive_time_ns()}, {"state", name_of(m.state())},
           {"calibration_version", m.calibration_version()},
           {"discrepancy_deg", m.discrepancy_deg()}, {"reason", m.reason().to_string()},
-          {"cause", name_of(m.cause())}};
+          {"cause", name_of(m.cause())}, {"confirmed", m.confirmed()}};
 }
 
 nlohmann::json to_json(const msg::Heading& m) {
@@ -156,7 +158,8 @@ nlohmann::json to_json(const msg::Heading& m) {
           {"uncertainty_deg", m.uncertainty_deg()},
           {"valid", m.valid()}, {"invalid_reason", name_of(m.invalid_reason())},
           {"calibration_version", m.calibration_version()}, {"pitch_deg", m.pitch_deg()},
-          {"roll_deg", m.roll_deg()}, {"mag_heading_deg", m.mag_heading_deg()}};
+          {"roll_deg", m.roll_deg()}, {"mag_heading_deg", m.mag_heading_deg()},
+          {"provisional", m.provisional()}};
 }
 
 nlohmann::json to_json(const msg::Orientation& m) {
@@ -180,7 +183,7 @@ nlohmann::json to_json(const msg::FusedHeading& m) {
           {"uncertainty_deg", m.uncertainty_deg()}, {"valid", m.valid()},
           {"left_used", m.left_used()}, {"right_used", m.right_used()},
           {"disagreement_deg", m.disagreement_deg()},
-          {"flagged_device", str(m.flagged_device())}};
+          {"flagged_device", str(m.flagged_device())}, {"provisional", m.provisional()}};
 }
 
 nlohmann::json to_json(const msg::GroundTruth& m) {

@@ -210,6 +210,21 @@ Scenario adversarial_preset() {
   return s;
 }
 
+// large-angles whose first unlock is a bad reference the data checks let
+// through: the phone in a mild anomaly that turns its north by 20-40 deg but
+// keeps |B| within 5 % (the checks' tolerance is 10 %). A first-unlock
+// calibration from it is wrong; the second reference or the gyro check must
+// say so before it costs silent error.
+Scenario bad_first_unlock_preset() {
+  Scenario s = large_angles_preset();
+  s.name = "bad-first-unlock";
+  s.description = "large-angles, the first unlock in a mild anomaly (north turned 20-40 deg, |B| +5%) that passes the checks";
+  s.unlocks.first_kind = FirstUnlock::kAnomaly;
+  s.unlocks.anomaly_field_factor = 1.05;
+  s.unlocks.anomaly_heading_deg = Range{20.0, 40.0};
+  return s;
+}
+
 // wild-outdoor with rides on a bus or tram: vehicle vibration episodes for
 // the accelerometer's tilt and the gyro's stillness checks to cope with.
 Scenario commute_preset() {
@@ -235,6 +250,7 @@ constexpr PresetEntry kPresets[] = {
     {"interference", interference_preset},
     {"adversarial", adversarial_preset},
     {"commute", commute_preset},
+    {"bad-first-unlock", bad_first_unlock_preset},
 };
 
 bool ends_with(const std::string& s, const std::string& tail) {

@@ -289,6 +289,9 @@ struct PhoneParams {
   double screen_lead_s = 0.4;     // chosen: screen on (phone raised) this long before the unlock
 };
 
+// The kind of the first unlock, whatever the shares drew for it.
+enum class FirstUnlock { kAsDrawn, kLandscape, kAnomaly, kHeadTurn };
+
 struct UnlockParams {
   // chosen: two unlocks a minute gives a calibration within the first minute;
   // real users unlock less often (the paper cites a high daily count, §IV-B).
@@ -300,6 +303,9 @@ struct UnlockParams {
   double landscape_share = 0.0;  // phone in landscape: its heading is 90 deg off (paper §IV-C)
   double anomaly_share = 0.0;    // phone in a magnetic anomaly (paper §IV-C data check)
   double head_turn_share = 0.0;  // head turns during the unlock (paper §IV-C)
+  // A run whose first reference is bad (the first-unlock calibration must
+  // not be fooled by it for long); the other unlocks keep their draws.
+  FirstUnlock first_kind = FirstUnlock::kAsDrawn;
   double anomaly_field_factor = 1.4;     // the brief: phone |B| x1.4 in an anomaly
   Range anomaly_heading_deg{15.0, 40.0}; // chosen: how far the anomaly turns the phone's north
   Range head_turn_deg{30.0, 70.0};       // chosen: a clear look away

@@ -214,6 +214,9 @@ void describe(V& v, S& s) {
     v.number("anomaly_share", u.anomaly_share, 0.0, 1.0);
     v.number("head_turn_share", u.head_turn_share, 0.0, 1.0);
     v.number("anomaly_field_factor", u.anomaly_field_factor, 0.1, 10.0);
+    v.choice("first_kind", u.first_kind,
+             {{"as-drawn", FirstUnlock::kAsDrawn}, {"landscape", FirstUnlock::kLandscape},
+              {"anomaly", FirstUnlock::kAnomaly}, {"head-turn", FirstUnlock::kHeadTurn}});
     v.range("anomaly_heading_deg", u.anomaly_heading_deg, 0.0, 180.0);
     v.range("head_turn_deg", u.head_turn_deg, 0.0, 180.0);
     v.number("head_turn_duration_s", u.head_turn_duration_s, 0.1, 1.0);

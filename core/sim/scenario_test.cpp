@@ -24,7 +24,7 @@ Error parse_error(const std::string& text) {
 }
 
 TEST(Scenario, EveryPresetIsValidAndRoundTripsThroughYaml) {
-  ASSERT_EQ(preset_names().size(), 8u);
+  ASSERT_EQ(preset_names().size(), 9u);
   for (const auto& name : preset_names()) {
     SCOPED_TRACE(name);
     auto s = preset(name);

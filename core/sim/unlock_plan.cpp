@@ -51,6 +51,10 @@ std::vector<PlannedUnlock> plan_unlocks(const UnlockParams& u, const PhoneParams
       kind = UnlockKind::kHeadTurn;
     plan[order[k]].kind = kind;
   }
+  if (n > 0 && u.first_kind != FirstUnlock::kAsDrawn)
+    plan[0].kind = u.first_kind == FirstUnlock::kLandscape ? UnlockKind::kLandscape
+                   : u.first_kind == FirstUnlock::kAnomaly ? UnlockKind::kAnomaly
+                                                           : UnlockKind::kHeadTurn;
 
   for (size_t i = 0; i < n; ++i) {
     PlannedUnlock& p = plan[i];

@@ -282,6 +282,7 @@ void DriftMonitor::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
     return;
   }
   d->residual_deg = std::isfinite(cal.residual_deg()) ? std::max(0.0f, cal.residual_deg()) : 0.0;
+  d->provisional = cal.state() == msg::CALIBRATION_PROVISIONAL;
   d->field_cal.offset_ut = {cal.offset_x_ut(), cal.offset_y_ut(), cal.offset_z_ut()};
   d->field_cal.scale_ratio = cal.scale_ratio();
   if (!d->has_calibration || cal.version() > d->version) {
@@ -294,6 +295,7 @@ void DriftMonitor::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
 void DriftMonitor::adopt_version(const std::string& id, Device& d, uint32_t version, int64_t now_ns) {
   d.has_calibration = true;
   d.version = version;
+  d.confirmed = false;
   // Offsets are known only from the calibration sample of this version (the
   // caller sets them); a version learnt from a heading has none yet.
   d.field_cal_known = false;
@@ -445,6 +447,8 @@ void DriftMonitor::judge_windows(const std::string& id, Device& d, int64_t now_n
       // shows only while the head moves, in separate bursts.
       if (d.state == msg::HEALTH_SUSPECT && d.bad_since_good >= o_.invalid_windows)
         set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, w.max_discrepancy_deg, why, now_ns);
+      if (d.provisional && d.state != msg::HEALTH_INVALID && d.bad_run >= o_.provisional_invalid_windows)
+        set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, w.max_discrepancy_deg, "provisional: " + why, now_ns);
       // INVALID because unverified (a gap) or condemned at one orientation (the
       // phone) and now the gyro sees the offsets wrong too: no single phone
       // agreement may clear that any more.
@@ -467,6 +471,13 @@ void DriftMonitor::judge_windows(const std::string& id, Device& d, int64_t now_n
       }
       if (d.state == msg::HEALTH_VALID) {
         d.discrepancy_deg = static_cast<float>(w.max_discrepancy_deg);
+        if (d.provisional && !d.confirmed && d.good_run >= o_.recover_windows &&
+            d.span_max - d.span_min >= o_.confirm_span_deg) {
+          d.confirmed = true;
+          set_state(id, d, msg::HEALTH_VALID, Cause::kNone, w.max_discrepancy_deg,
+                    format("confirmed: gyro and magnetometer agree over %.0f deg of yaw", d.span_max - d.span_min),
+                    now_ns, true);
+        }
       } else if ((d.state == msg::HEALTH_SUSPECT || d.cause == Cause::kRadioUnverified ||
                   (o_.gyro_recovers_invalid && d.cause != Cause::kPhone)) &&
                  d.good_run >= o_.recover_windows && d.span_max - d.span_min >= o_.recover_span_deg) {
@@ -520,6 +531,7 @@ void DriftMonitor::queue(const std::string& id, const Device& d, int64_t now_ns)
   h.discrepancy_deg(d.discrepancy_deg);
   h.reason(d.reason.substr(0, 128));
   h.cause(health_cause(d.cause));
+  h.confirmed(d.confirmed && d.state == msg::HEALTH_VALID);
   out_.push_back(std::move(h));
 }
 

@@ -96,6 +96,18 @@ struct MonitorOptions {
   double good_fraction = 0.4;
   uint32_t suspect_windows = 3;
   uint32_t invalid_windows = 6;
+  // A PROVISIONAL calibration (one reference, or a restored prior) has no
+  // second reference behind it: this many bad windows in one episode make it
+  // INVALID at once (a bad first unlock must not cost silent error until the
+  // next one).
+  uint32_t provisional_invalid_windows = 1;
+  // ... and one continuous turn of this much yaw, in good windows, confirms it
+  // (CalibrationHealth.confirmed): a wrong offset turns the magnetometer's
+  // heading against the gyro's by up to twice its heading error over half a
+  // circle, so agreement over 120 deg bounds that error by the windows'
+  // tolerance. A constant heading bias is invisible to it, but one reference
+  // has none apart from its offsets: its heading error is all offset error.
+  double confirm_span_deg = 120.0;
   uint32_t recover_windows = 4;
   double suspect_timeout_s = 3.0;
   double recover_span_deg = 120.0;
@@ -172,6 +184,8 @@ class DriftMonitor {
     explicit Device(const YawConsistency::Options& o) : yaw(o) {}
     YawConsistency yaw;
     bool has_calibration = false;
+    bool provisional = false;  // the calibration in force is PROVISIONAL
+    bool confirmed = false;    // ... and this monitor confirmed it (sent once per version)
     uint32_t version = 0;
     double residual_deg = 0;
     heading::FieldCalibration field_cal;

@@ -33,6 +33,12 @@ const earmag_param_decl kParams[] = {
      "Bad windows in one episode that make the calibration SUSPECT."},
     {"invalid_windows", EARMAG_PARAM_INT, "6", 1, 1000, "",
      "Bad windows since the last good one that make a SUSPECT calibration INVALID."},
+    {"provisional_invalid_windows", EARMAG_PARAM_INT, "1", 1, 1000, "",
+     "Bad windows in one episode that make a PROVISIONAL calibration (one reference, a restored prior) "
+     "INVALID at once: nothing confirmed it yet."},
+    {"confirm_span_deg", EARMAG_PARAM_DOUBLE, "120", 10.0, 360.0, "deg",
+     "One continuous turn of this much yaw in good windows confirms a PROVISIONAL calibration "
+     "(CalibrationHealth.confirmed); the fitter may commit it."},
     {"suspect_timeout_s", EARMAG_PARAM_DOUBLE, "3.0", 0.0, 3600.0, "s",
      "SUSPECT (from the gyro check) for this long without a clearing turn becomes INVALID; 0: never."},
     {"recover_windows", EARMAG_PARAM_INT, "4", 1, 1000, "",
@@ -138,6 +144,8 @@ class DriftMonitorPlugin : public sdk::Plugin {
     o.good_fraction = p.get_double("good_fraction");
     o.suspect_windows = static_cast<uint32_t>(p.get_int("suspect_windows"));
     o.invalid_windows = static_cast<uint32_t>(p.get_int("invalid_windows"));
+    o.provisional_invalid_windows = static_cast<uint32_t>(p.get_int("provisional_invalid_windows"));
+    o.confirm_span_deg = p.get_double("confirm_span_deg");
     o.suspect_timeout_s = p.get_double("suspect_timeout_s");
     o.recover_windows = static_cast<uint32_t>(p.get_int("recover_windows"));
     o.recover_span_deg = p.get_double("recover_span_deg");

@@ -241,6 +241,53 @@ TEST_F(MonitorTest, RotationTheMagnetometerOverstatesGoesSuspectThenInvalid) {
   EXPECT_NE(last()->reason().to_string().find("gyro and magnetometer disagree"), std::string::npos);
 }
 
+TEST_F(MonitorTest, AProvisionalCalibrationIsInvalidAtItsFirstBadWindow) {
+  // The same overstated rotation as above, under a PROVISIONAL calibration
+  // (one reference): nothing confirmed it, so one bad window condemns it.
+  BudModel m;
+  m.yaw_deg = testing::swinging(90, 40, 6);
+  m.error_deg = [](double t) { return t < 10 ? 0.0 : 0.4 * 40 * std::sin(2 * M_PI * t / 6); };
+  SyntheticBud bud(m);
+  msg::Calibration c = calibration("u/left", 1);
+  c.state(msg::CALIBRATION_PROVISIONAL);
+  c.usable(true);
+  monitor_->on_calibration(c, bud.t_ns());
+  run(bud, 30);
+  const double invalid = first(msg::HEALTH_INVALID);
+  ASSERT_GT(invalid, 10.0);
+  EXPECT_LT(first(msg::HEALTH_SUSPECT), 0);  // straight to INVALID
+  EXPECT_LT(invalid, 14.0);
+  EXPECT_EQ(last()->cause(), msg::HEALTH_CAUSE_GYRO);
+  EXPECT_NE(last()->reason().to_string().find("provisional: gyro and magnetometer disagree"), std::string::npos)
+      << last()->reason().to_string();
+}
+
+TEST_F(MonitorTest, ALongAgreeingTurnConfirmsAProvisionalCalibrationOnce) {
+  BudModel m;
+  m.yaw_deg = [](double t) { return t < 5 ? 0.0 : 80 * std::sin(2 * M_PI * (t - 5) / 6); };
+  SyntheticBud bud(m);
+  msg::Calibration c = calibration("u/left", 1);
+  c.state(msg::CALIBRATION_PROVISIONAL);
+  c.usable(true);
+  monitor_->on_calibration(c, bud.t_ns());
+  run(bud, 30);
+  int confirmations = 0;
+  for (const auto& [t, h] : health_) confirmations += h.confirmed() ? 1 : 0;
+  EXPECT_GE(confirmations, 1);
+  const auto it = std::find_if(health_.begin(), health_.end(), [](const auto& p) { return p.second.confirmed(); });
+  ASSERT_NE(it, health_.end());
+  EXPECT_EQ(it->second.state(), msg::HEALTH_VALID);
+  EXPECT_EQ(it->second.calibration_version(), 1u);
+  EXPECT_NE(it->second.reason().to_string().find("confirmed"), std::string::npos);
+  EXPECT_GT((it->first - kStart) * 1e-9, 5.0);  // only once the head turned
+  // A committed calibration is never "confirmed": nothing to confirm.
+  reset(MonitorOptions{});
+  SyntheticBud again(m);
+  monitor_->on_calibration(calibration("u/left", 1), again.t_ns());
+  run(again, 30);
+  for (const auto& [t, h] : health_) EXPECT_FALSE(h.confirmed());
+}
+
 TEST_F(MonitorTest, SuspectClearsAfterAgreeingTurnSpanningEnough) {
   // A brief disagreement (SUSPECT), then the error goes away and the head
   // sweeps ±80 deg with the gyro agreeing: back to VALID.

@@ -6,7 +6,8 @@ add_library(earmag_fit_common STATIC
   fit_reference.cpp
   linear_heading_fit.cpp
   calibration_book.cpp
-  expected_field.cpp)
+  expected_field.cpp
+  one_reference.cpp)
 target_include_directories(earmag_fit_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_fit_common
   PUBLIC earmag_heading_core earmag_sdk_headers earmag_msgs earmag_wmm Eigen3::Eigen

@@ -117,6 +117,8 @@ nlohmann::json calibration_to_json(const msg::Calibration& c) {
       {"facing_offset_deg", c.facing_offset_deg()},
       {"fitter", c.fitter().to_string()},
       {"reason", c.reason().to_string()},
+      {"usable", c.usable()},
+      {"heading_sigma_deg", c.heading_sigma_deg()},
   };
 }
 
@@ -177,6 +179,21 @@ std::optional<msg::Calibration> calibration_from_json(const nlohmann::json& j, s
   c.fitter(s);
   if (!get_string(j, "reason", 128, &s, error)) return std::nullopt;
   c.reason(s);
+  // Absent from state written before IDL 3: a committed calibration was the
+  // only usable one then, with its residual for a sigma.
+  c.usable(c.state() == msg::CALIBRATION_COMMITTED);
+  if (j.contains("usable")) {
+    if (!get_bool(j, "usable", &b, error)) return std::nullopt;
+    c.usable(b && c.state() != msg::CALIBRATION_DROPPED);
+  }
+  if (j.contains("heading_sigma_deg")) {
+    if (!get_number(j, "heading_sigma_deg", &d, error)) return std::nullopt;
+    if (!(d >= 0 && d <= 180)) {
+      *error = "'heading_sigma_deg' out of range";
+      return std::nullopt;
+    }
+    c.heading_sigma_deg(static_cast<float>(d));
+  }
   return c;
 }
 
@@ -190,6 +207,7 @@ nlohmann::json reference_to_json(const Reference& r) {
       {"sample_count", r.sample_count},
       {"radio_active", r.radio_active},
       {"phone_field_ut", r.phone_field_ut},
+      {"phone_heading_sigma_deg", r.phone_heading_sigma_deg},
   };
 }
 
@@ -239,6 +257,10 @@ std::optional<Reference> reference_from_json(const nlohmann::json& j, std::strin
   if (j.contains("phone_field_ut")) {
     if (!get_number(j, "phone_field_ut", &r.phone_field_ut, error)) return std::nullopt;
     if (r.phone_field_ut < 0) r.phone_field_ut = 0;
+  }
+  if (j.contains("phone_heading_sigma_deg")) {
+    if (!get_number(j, "phone_heading_sigma_deg", &r.phone_heading_sigma_deg, error)) return std::nullopt;
+    if (!(r.phone_heading_sigma_deg >= 0 && r.phone_heading_sigma_deg <= 180)) r.phone_heading_sigma_deg = -1;
   }
   return r;
 }
@@ -389,6 +411,10 @@ msg::Calibration CalibrationBook::publish(msg::Calibration c, int64_t now_ns, co
   Device& d = devices_[id];
   c.version(++d.version);
   set_text(c.fitter(), options_.fitter);
+  // Usable by state, whatever the fitter set: a commit always is, a drop never;
+  // only a PROVISIONAL one is the fitter's call.
+  if (c.state() == msg::CALIBRATION_COMMITTED) c.usable(true);
+  if (c.state() == msg::CALIBRATION_DROPPED) c.usable(false);
   c.receive_time_ns(now_ns);
   d.current = c;
   persist(id, c, extra);
@@ -420,10 +446,12 @@ bool CalibrationBook::committed(const std::string& id) const {
   return c != nullptr && c->state() == msg::CALIBRATION_COMMITTED;
 }
 
-std::vector<msg::Calibration> CalibrationBook::committed_calibrations() const {
+std::vector<msg::Calibration> CalibrationBook::usable_calibrations() const {
   std::vector<msg::Calibration> out;
   for (const auto& [id, d] : devices_)
-    if (d.current && d.current->state() == msg::CALIBRATION_COMMITTED) out.push_back(*d.current);
+    if (d.current && (d.current->state() == msg::CALIBRATION_COMMITTED ||
+                      (d.current->state() == msg::CALIBRATION_PROVISIONAL && d.current->usable())))
+      out.push_back(*d.current);
   return out;
 }
 

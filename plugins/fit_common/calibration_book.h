@@ -88,8 +88,9 @@ class CalibrationBook {
 
   const msg::Calibration* current(const std::string& device_id) const;
   bool committed(const std::string& device_id) const;
-  // Every device's calibration in force that is COMMITTED: what on_activate republishes.
-  std::vector<msg::Calibration> committed_calibrations() const;
+  // Every device's calibration in force that headings may use (COMMITTED, or
+  // PROVISIONAL with usable set): what on_activate republishes.
+  std::vector<msg::Calibration> usable_calibrations() const;
 
   // Whether a health verdict makes the device's calibration in force invalid:
   // INVALID, for a calibration that is not already dropped, judging this

@@ -98,7 +98,7 @@ void BM_FixedHeadingOffset(benchmark::State& state) {
   const auto refs = references(1);
   const auto field = fit::wmm_field(fit::FieldSource{}, refs[0].sample_time_ns);
   for (auto _ : state) {
-    auto o = fixed_heading_fit::fixed_heading_offset(refs[0], refs[0].phone_heading_deg, *field);
+    auto o = fit::fixed_heading_offset(refs[0], refs[0].phone_heading_deg, *field);
     benchmark::DoNotOptimize(o);
   }
 }

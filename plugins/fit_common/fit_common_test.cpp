@@ -5,6 +5,7 @@
 #include "expected_field.h"
 #include "fit_reference.h"
 #include "linear_heading_fit.h"
+#include "one_reference.h"
 #include "synthetic_references.h"
 
 #include <gtest/gtest.h>
@@ -32,6 +33,55 @@ TEST(MaxPairwiseAngle, IsTheWidestPair) {
   EXPECT_NEAR(max_pairwise_angle_deg({z}), 0.0, 1e-12);
   EXPECT_NEAR(max_pairwise_angle_deg({z, t}), 0.2 * kRadToDeg, 1e-9);
   EXPECT_GT(max_pairwise_angle_deg({z, t, u}), 0.2 * kRadToDeg);
+}
+
+// One reference, whole calibration: exact inputs give the offsets exactly,
+// and the heading sigma grows with each input's.
+TEST(OneReference, ExactInputsGiveTheOffsetsAndTheSigmaFollowsTheInputs) {
+  ExpectedField e;
+  e.horizontal_ut = 19.0;
+  e.down_ut = 45.0;
+  e.total_ut = std::hypot(19.0, 45.0);
+  const Eigen::Vector3d up = Eigen::Vector3d(0.1, -0.15, 0.98).normalized();
+  const Eigen::Vector3d offset(31.0, -22.0, 17.0);
+  auto f = level_frame(up);
+  ASSERT_TRUE(f);
+  Reference r;
+  r.up = up;
+  r.phone_heading_deg = 70.0;
+  r.field_ut = expected_body_field(*f, 70.0, e) + offset;
+  OneReferenceUncertainty u;
+  auto c = one_reference_calibration(r, 70.0, e, u);
+  ASSERT_TRUE(c);
+  EXPECT_LT((c->offset_ut - offset).norm(), 1e-9);
+  // The heading's own sigma is a floor: where the reference faced, its error is all of it.
+  EXPECT_GE(c->heading_sigma_deg, u.heading_deg);
+  const double base = c->heading_sigma_deg;
+  for (double OneReferenceUncertainty::*input :
+       {&OneReferenceUncertainty::heading_deg, &OneReferenceUncertainty::tilt_deg,
+        &OneReferenceUncertainty::magnitude_ut, &OneReferenceUncertainty::inclination_deg,
+        &OneReferenceUncertainty::scale_ratio}) {
+    OneReferenceUncertainty more = u;
+    more.*input *= 3.0;
+    auto worse = one_reference_calibration(r, 70.0, e, more);
+    ASSERT_TRUE(worse);
+    EXPECT_GT(worse->heading_sigma_deg, base + 0.01);
+  }
+  // A heading error θ in the reference: the heading is off by θ where it
+  // faced, by about θ·cos(Δ) elsewhere — within the sigma computed for θ.
+  OneReferenceUncertainty only_heading{};
+  only_heading.heading_deg = 10.0;
+  only_heading.tilt_deg = only_heading.magnitude_ut = only_heading.inclination_deg = only_heading.scale_ratio = 0;
+  auto ten = one_reference_calibration(r, 70.0, e, only_heading);
+  ASSERT_TRUE(ten);
+  EXPECT_NEAR(ten->heading_sigma_deg, 10.0, 0.5);
+  // No horizontal field, or a vertical x axis: no calibration.
+  ExpectedField vertical = e;
+  vertical.horizontal_ut = 0;
+  EXPECT_FALSE(one_reference_calibration(r, 70.0, vertical, u));
+  Reference nose_up = r;
+  nose_up.up = Eigen::Vector3d::UnitX();
+  EXPECT_FALSE(one_reference_calibration(nose_up, 70.0, e, u));
 }
 
 TEST(LevelFrame, MatchesTheHeadingStage) {

@@ -70,6 +70,8 @@ CheckedReference check_reference(const msg::CalibrationReference& r, const Refer
   ref.radio_active = r.radio_active();
   const double pf = r.phone_field_magnitude_ut();
   ref.phone_field_ut = std::isfinite(pf) && pf > 0 && pf < limits.max_field_ut ? pf : 0.0;
+  const double acc = r.phone_heading_accuracy_deg();
+  ref.phone_heading_sigma_deg = std::isfinite(acc) && acc >= 0 && acc <= 180 ? acc : -1.0;
   out.reference = ref;
   return out;
 }

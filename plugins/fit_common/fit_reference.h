@@ -42,6 +42,7 @@ struct Reference {
   uint32_t sample_count = 0;
   bool radio_active = false;
   double phone_field_ut = 0;  // the phone's |B| at the reference (local field), 0 when unknown
+  double phone_heading_sigma_deg = -1;  // the phone's reported 1-sigma heading accuracy, negative when unknown
 };
 
 // Limits of a plausible reference. Defaults match the heading stage's.

@@ -24,14 +24,14 @@ inline void read_reference_limits(const sdk::Params& p, ReferenceLimits& limits)
 }
 
 // Stage: constructed from (options, reject, warn); restore(), on_reference(),
-// on_health() and committed() return what to publish.
+// on_health() and in_force() return what to publish.
 template <typename Stage>
 class FitterPlugin : public sdk::Plugin {
  public:
   // Republishes the calibrations in force: restored ones after a restart,
   // or the current ones after a deactivate/activate cycle.
   void on_activate() override {
-    for (const auto& c : stage_->committed()) out_.publish(c);
+    for (const auto& c : stage_->in_force()) out_.publish(c);
   }
 
  protected:

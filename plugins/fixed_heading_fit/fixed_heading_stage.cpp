@@ -8,19 +8,6 @@ namespace {
 constexpr double kNsPerS = 1e9;
 }
 
-Eigen::Vector3d expected_body_field(const fit::LevelFrame& f, double bud_heading_deg, const fit::ExpectedField& e) {
-  const double psi = bud_heading_deg * fit::kDegToRad;
-  return e.horizontal_ut * std::cos(psi) * f.forward + e.horizontal_ut * std::sin(psi) * f.left -
-         e.down_ut * f.up;
-}
-
-std::optional<Eigen::Vector3d> fixed_heading_offset(const fit::Reference& r, double bud_heading_deg,
-                                                    const fit::ExpectedField& e) {
-  auto f = fit::level_frame(r.up);
-  if (!f) return std::nullopt;
-  return Eigen::Vector3d(r.field_ut - expected_body_field(*f, bud_heading_deg, e));
-}
-
 FixedHeadingStage::FixedHeadingStage(StageOptions options, fit::RejectFn reject, fit::LogFn warn)
     : o_(std::move(options)),
       reject_(std::move(reject)),
@@ -52,7 +39,7 @@ std::vector<msg::Calibration> FixedHeadingStage::on_reference(const msg::Calibra
     return out;
   }
   const double bud_heading = ref.phone_heading_deg + o_.facing_offset_deg;
-  const std::optional<Eigen::Vector3d> offset = fixed_heading_offset(ref, bud_heading, *field);
+  const std::optional<Eigen::Vector3d> offset = fit::fixed_heading_offset(ref, bud_heading, *field);
   if (!offset) {
     reject_("reference_degenerate_tilt");
     return out;

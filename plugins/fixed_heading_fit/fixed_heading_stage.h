@@ -2,21 +2,9 @@
 // reference and the World Magnetic Model — ArduPilot's "fixed yaw"
 // calibration, transplanted to earbuds.
 //
-// Why it works: WMM gives the Earth's field at the gateway (horizontal H,
-// vertical Z) in the magnetic frame; the reference's gravity gives the bud's
-// tilt and the phone gives its heading. Tilt and heading together are the
-// bud's whole attitude, so the field the bud should have measured is known in
-// its own frame:
-//     b = H cos ψ · forward + H sin ψ · left − Z · up
-// (forward, left, up the reference's level frame, ψ the bud's heading — the
-// phone's plus the configured facing offset; this is heading_math's
-// convention m·f = |h| cos ψ, m·l = |h| sin ψ run backwards). What it did
-// measure is raw = b + offset, so
-//     offset = raw − b.
-// ArduPilot writes "offsets = expected − measured" because it ADDS its
-// offsets to the raw field; this project subtracts them (calibrated = diag(1,
-// R, 1)(raw − offset), docs/conventions.md), hence the opposite sign. R stays
-// 1: one reading cannot separate gains from offsets.
+// How: fit::fixed_heading_offset (one_reference.h): WMM's field at the
+// gateway, the reference's tilt and the phone's heading give the field the
+// bud should have measured; the offsets are what it measured beyond that.
 //
 // The price of one reference: any error in the phone heading, the bud's
 // mounting yaw (facing_offset_deg), the tilt, or a gain away from 1 goes
@@ -36,6 +24,7 @@
 #include "calibration_book.h"
 #include "expected_field.h"
 #include "fit_reference.h"
+#include "one_reference.h"
 
 #include <map>
 #include <optional>
@@ -43,13 +32,6 @@
 #include <vector>
 
 namespace earmag::fixed_heading_fit {
-
-// The field a bud facing bud_heading_deg with level frame f should measure.
-Eigen::Vector3d expected_body_field(const fit::LevelFrame& f, double bud_heading_deg, const fit::ExpectedField& e);
-
-// offset = raw − expected (see above). nullopt when the reference has no level frame.
-std::optional<Eigen::Vector3d> fixed_heading_offset(const fit::Reference& r, double bud_heading_deg,
-                                                    const fit::ExpectedField& e);
 
 struct StageOptions {
   fit::ReferenceLimits limits;
@@ -71,7 +53,7 @@ class FixedHeadingStage {
   size_t restore();
   std::vector<msg::Calibration> on_reference(const msg::CalibrationReference& r, int64_t now_ns);
   std::vector<msg::Calibration> on_health(const msg::CalibrationHealth& h, int64_t now_ns);
-  std::vector<msg::Calibration> committed() const { return book_.committed_calibrations(); }
+  std::vector<msg::Calibration> in_force() const { return book_.usable_calibrations(); }
 
  private:
   struct Device {

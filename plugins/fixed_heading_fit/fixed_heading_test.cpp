@@ -53,7 +53,7 @@ TEST(FixedHeading, ExactOnANoiseFreeTiltedReference) {
     const fit::Reference r = g.reference(a, 0, kT0, 1);
     auto field = fit::wmm_field(fit::FieldSource{}, kT0);
     ASSERT_TRUE(field);
-    const auto o = fixed_heading_offset(r, r.phone_heading_deg, *field);
+    const auto o = fit::fixed_heading_offset(r, r.phone_heading_deg, *field);
     ASSERT_TRUE(o);
     // Our convention: offset = measured − expected (ArduPilot adds its
     // offsets, so there it is expected − measured): with the sign flipped
@@ -63,7 +63,7 @@ TEST(FixedHeading, ExactOnANoiseFreeTiltedReference) {
     EXPECT_NEAR(o->z(), 22.0, 1e-6);
     // The expected field is what the heading stage would call heading ψ.
     auto f = fit::level_frame(r.up);
-    const Eigen::Vector3d b = expected_body_field(*f, a.heading_deg, *field);
+    const Eigen::Vector3d b = fit::expected_body_field(*f, a.heading_deg, *field);
     auto h = heading::tilt_compensated_heading(b, r.up, 1e-3);
     ASSERT_TRUE(h);
     EXPECT_NEAR(heading::angle_diff_deg(h->heading_deg, a.heading_deg), 0.0, 1e-9);
@@ -76,8 +76,8 @@ TEST(FixedHeading, MountingYawIsTheFacingOffset) {
   Generator g(bud(4.0), wmm_cambridge(), quiet(), 2);
   const fit::Reference r = g.reference({120, 0, 0}, 0, kT0, 1);
   auto field = fit::wmm_field(fit::FieldSource{}, kT0);
-  const auto exact = fixed_heading_offset(r, r.phone_heading_deg + 4.0, *field);
-  const auto naive = fixed_heading_offset(r, r.phone_heading_deg, *field);
+  const auto exact = fit::fixed_heading_offset(r, r.phone_heading_deg + 4.0, *field);
+  const auto naive = fit::fixed_heading_offset(r, r.phone_heading_deg, *field);
   EXPECT_LT((*exact - bud(4).offset_ut).norm(), 1e-6);
   EXPECT_GT((*naive - bud(4).offset_ut).norm(), 1.0);  // 4° of a 19 µT horizontal field
 }
@@ -151,7 +151,7 @@ TEST_F(FixedStageTest, UnconfirmedModeCommitsAtOnceAndHealthDrops) {
   out = stage->on_health(h, kT0 + 2);
   ASSERT_EQ(out.size(), 1u);
   EXPECT_EQ(out[0].state(), msg::CALIBRATION_DROPPED);
-  EXPECT_TRUE(stage->committed().empty());
+  EXPECT_TRUE(stage->in_force().empty());
 
   auto m = to_message(g.reference({75, 10, 0}, 0, kT0 + 5, 2));
   m.mean_field_z_ut(std::nanf(""));

@@ -12,6 +12,8 @@
    "A heading needs an IMU sample at most this far from the magnetometer sample."},                          \
       {"default_calibration_uncertainty_deg", EARMAG_PARAM_DOUBLE, "2.0", 0.0, 90.0, "deg",                  \
        "Calibration uncertainty used when the calibration reports no residual."},                            \
+      {"provisional_valid_s", EARMAG_PARAM_DOUBLE, "5", 0.0, 1e6, "s",                                       \
+       "Headings from a usable PROVISIONAL calibration are valid this long, then wait for its commit (0: until then)."}, \
       {"max_tilt_deg", EARMAG_PARAM_DOUBLE, "75", 10.0, 89.0, "deg",                                         \
        "Beyond this angle between the x axis and the horizontal, heading is undefined (invalid)."},          \
       {"max_field_ut", EARMAG_PARAM_DOUBLE, "1000", 10.0, 100000.0, "uT",                                    \
@@ -32,6 +34,7 @@ namespace earmag::heading {
 inline void read_stage_params(const sdk::Params& p, StageOptions& o) {
   o.max_gravity_age_s = p.get_double("max_gravity_age_s");
   o.default_calibration_uncertainty_deg = p.get_double("default_calibration_uncertainty_deg");
+  o.provisional_valid_s = p.get_double("provisional_valid_s");
   o.max_tilt_deg = p.get_double("max_tilt_deg");
   o.max_field_ut = p.get_double("max_field_ut");
   o.max_devices = static_cast<uint32_t>(p.get_int("max_devices"));

@@ -159,7 +159,8 @@ msg::Orientation HeadingStage::make_orientation(const Device& d, const std::stri
 void HeadingStage::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
   if (!finite3(cal.offset_x_ut(), cal.offset_y_ut(), cal.offset_z_ut()) ||
       !std::isfinite(cal.scale_ratio()) || cal.scale_ratio() < 0.5f || cal.scale_ratio() > 2.0f ||
-      static_cast<uint32_t>(cal.state()) > msg::CALIBRATION_DROPPED) {
+      static_cast<uint32_t>(cal.state()) > msg::CALIBRATION_DROPPED || !std::isfinite(cal.heading_sigma_deg()) ||
+      cal.heading_sigma_deg() < 0.0f || cal.heading_sigma_deg() > 180.0f) {
     reject_("calibration_invalid_values");
     return;
   }
@@ -181,6 +182,10 @@ void HeadingStage::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
   const bool was_invalid = d->calibration && d->health == msg::HEALTH_INVALID &&
                            d->health_version >= d->calibration->version();
   if (moved || (was_invalid && cal.version() != d->calibration->version())) d->attitude->calibration_changed();
+  if (!d->calibration || cal.version() != d->calibration->version()) {
+    d->provisional_since_ns = INT64_MIN;
+    d->provisional_expired = false;
+  }
   d->calibration = cal;
 }
 
@@ -292,9 +297,17 @@ double HeadingStage::heading_sigma_deg(const Device& d, double estimator_sigma_d
 }
 
 double HeadingStage::calibration_sigma_deg(const Device& d) const {
+  // The fitter's own sigma when it gives one (a provisional calibration from
+  // one reference: the phone's, the tilt's and the field's uncertainty), else
+  // the references' residual.
+  if (d.calibration && d.calibration->heading_sigma_deg() > 0) return d.calibration->heading_sigma_deg();
   if (d.calibration && d.calibration->residual_deg() > 0 && std::isfinite(d.calibration->residual_deg()))
     return std::max<double>(d.calibration->residual_deg(), 0.1);
   return options_.default_calibration_uncertainty_deg;
+}
+
+bool HeadingStage::usable_provisional(const Device& d) {
+  return d.calibration && d.calibration->state() == msg::CALIBRATION_PROVISIONAL && d.calibration->usable();
 }
 
 msg::HeadingInvalidReason HeadingStage::validity(const Device& d, const AttitudeSample& a) const {
@@ -302,7 +315,8 @@ msg::HeadingInvalidReason HeadingStage::validity(const Device& d, const Attitude
   if (!a.tilt) return msg::HEADING_DEGENERATE_TILT;
   if (!d.calibration) return msg::HEADING_NO_CALIBRATION;
   if (d.calibration->state() == msg::CALIBRATION_DROPPED) return msg::HEADING_CALIBRATION_DROPPED;
-  if (d.calibration->state() != msg::CALIBRATION_COMMITTED) return msg::HEADING_CALIBRATION_PROVISIONAL;
+  if (d.calibration->state() != msg::CALIBRATION_COMMITTED && (!usable_provisional(d) || d.provisional_expired))
+    return msg::HEADING_CALIBRATION_PROVISIONAL;
   // Health judged this calibration (or a newer one the stage has not seen yet).
   if (d.health == msg::HEALTH_INVALID && d.health_version >= d.calibration->version())
     return msg::HEADING_HEALTH_INVALID;
@@ -330,6 +344,12 @@ msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, c
     cal.scale_ratio = d.calibration->scale_ratio();
     h.calibration_version(d.calibration->version());
   }
+  if (usable_provisional(d)) {
+    if (d.provisional_since_ns == INT64_MIN) d.provisional_since_ns = s.sample_time_ns();
+    d.provisional_expired = options_.provisional_valid_s > 0 &&
+                            static_cast<double>(s.sample_time_ns() - d.provisional_since_ns) * 1e-9 >
+                                options_.provisional_valid_s;
+  }
   const Eigen::Vector3d field = apply_calibration(Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()), cal);
   const AttitudeSample a =
       d.attitude->mag(s.sample_time_ns(), field, options_.max_gravity_age_s, std::cos(options_.max_tilt_deg * kDegToRad));
@@ -354,6 +374,7 @@ msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, c
 
   h.uncertainty_deg(static_cast<float>(heading_sigma_deg(d, a.sigma_deg)));
   h.valid(reason == msg::HEADING_OK);
+  h.provisional(h.valid() && usable_provisional(d));
   return h;
 }
 

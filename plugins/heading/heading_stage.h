@@ -40,6 +40,13 @@ struct StageOptions {
   CompassOptions compass;                        // kCompass
   double max_gravity_age_s = 0.5;
   double default_calibration_uncertainty_deg = 2.0;
+  // Headings from a usable PROVISIONAL calibration (one reference, a restored
+  // prior) are valid for this long from its first sample, then invalid
+  // (HEADING_CALIBRATION_PROVISIONAL) until the fitter commits it — on a
+  // second reference, or on the drift monitor's confirmation by a long turn.
+  // Nothing can tell a bad first reference before one of those: this bounds
+  // what it may cost. 0: valid until then.
+  double provisional_valid_s = 5.0;
   // A new calibration whose offsets moved by more than this (or a first one)
   // changes the corrected field: the filter learns it anew instead of coasting
   // through it as a disturbance. A refit that moves them less keeps its state.
@@ -106,6 +113,11 @@ class HeadingStage {
     uint32_t field_ref_version = 0;
     int64_t field_ref_ns = INT64_MIN;
     int64_t anomaly_since_ns = INT64_MIN;  // first sample of the current anomaly
+    // A usable PROVISIONAL calibration: the first sample headed with it, and
+    // whether provisional_valid_s have passed since (its headings then wait
+    // for a commit).
+    int64_t provisional_since_ns = INT64_MIN;
+    bool provisional_expired = false;
   };
   Device* device(const std::string& id, int64_t now_ns);
   // Accepts a batch's user id (filled from the device id when empty).
@@ -119,6 +131,8 @@ class HeadingStage {
   // Why a heading of d with this attitude is not valid (HEADING_OK if it is).
   msg::HeadingInvalidReason validity(const Device& d, const AttitudeSample& a) const;
   double calibration_sigma_deg(const Device& d) const;
+  // A PROVISIONAL calibration its fitter vouches for (Calibration.usable): headings valid, marked provisional.
+  static bool usable_provisional(const Device& d);
   // The uncertainty a heading of d is published with (Heading and Orientation alike).
   double heading_sigma_deg(const Device& d, double estimator_sigma_deg) const;
   void restart_timeline(Device& d);

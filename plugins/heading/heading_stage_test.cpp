@@ -171,6 +171,60 @@ TEST_F(StageTest, ProvisionalCalibrationIsNotValid) {
   EXPECT_EQ(out[0].invalid_reason(), msg::HEADING_CALIBRATION_PROVISIONAL);
 }
 
+TEST_F(StageTest, AUsableProvisionalCalibrationGivesValidHeadingsMarkedProvisionalWithItsSigma) {
+  stage_.on_imu(level_imu("u/left", 0), 0);
+  msg::Calibration c = cal("u/left", 1, msg::CALIBRATION_PROVISIONAL);
+  c.usable(true);
+  c.heading_sigma_deg(6.5f);
+  stage_.on_calibration(c, 0);
+  auto out = stage_.on_mag(mag("u/left", 40'000'000, 10), 0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].valid());
+  EXPECT_TRUE(out[0].provisional());
+  EXPECT_EQ(out[0].invalid_reason(), msg::HEADING_OK);
+  EXPECT_GE(out[0].uncertainty_deg(), 6.5f);  // the calibration's sigma, not its residual of 1
+  // Committed: valid, no longer provisional.
+  msg::Calibration done = cal("u/left", 2, msg::CALIBRATION_COMMITTED);
+  stage_.on_calibration(done, 0);
+  out = stage_.on_mag(mag("u/left", 50'000'000, 10), 0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].valid());
+  EXPECT_FALSE(out[0].provisional());
+  EXPECT_LT(out[0].uncertainty_deg(), 6.5f);
+}
+
+TEST_F(StageTest, AProvisionalCalibrationIsTrustedForProvisionalValidSecondsThenWaitsForItsCommit) {
+  stage_.on_imu(level_imu("u/left", 0), 0);
+  msg::Calibration c = cal("u/left", 1, msg::CALIBRATION_PROVISIONAL);
+  c.usable(true);
+  c.heading_sigma_deg(6.0f);
+  stage_.on_calibration(c, 0);
+  auto at = [&](int64_t t_ns) {
+    stage_.on_imu(level_imu("u/left", t_ns), 0);
+    auto out = stage_.on_mag(mag("u/left", t_ns + 5'000'000, 10), 0);
+    EXPECT_EQ(out.size(), 1u);
+    return out.empty() ? msg::Heading{} : out[0];
+  };
+  EXPECT_TRUE(at(40'000'000).valid());
+  EXPECT_TRUE(at(4'000'000'000).valid());  // within the default 5 s
+  const msg::Heading late = at(6'000'000'000);
+  EXPECT_FALSE(late.valid());
+  EXPECT_EQ(late.invalid_reason(), msg::HEADING_CALIBRATION_PROVISIONAL);
+  // The commit makes it valid again.
+  stage_.on_calibration(cal("u/left", 2, msg::CALIBRATION_COMMITTED), 0);
+  EXPECT_TRUE(at(6'100'000'000).valid());
+}
+
+TEST_F(StageTest, ACalibrationWithANonFiniteSigmaIsRejected) {
+  msg::Calibration c = cal("u/left", 1, msg::CALIBRATION_PROVISIONAL);
+  c.usable(true);
+  c.heading_sigma_deg(std::numeric_limits<float>::quiet_NaN());
+  stage_.on_calibration(c, 0);
+  c.heading_sigma_deg(-1.0f);
+  stage_.on_calibration(c, 0);
+  EXPECT_EQ(rejects_["calibration_invalid_values"], 2);
+}
+
 TEST_F(StageTest, OutOfRangeEnumsRejected) {
   msg::Calibration c = cal("u/left", 1, msg::CALIBRATION_COMMITTED);
   c.state(static_cast<msg::CalibrationState>(7));

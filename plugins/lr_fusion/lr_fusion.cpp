@@ -159,6 +159,7 @@ std::optional<msg::FusedHeading> LrFusion::on_heading(const msg::Heading& h, int
   s->facing_deg = h.facing_heading_deg();
   s->uncertainty_deg = h.uncertainty_deg();
   s->valid = h.valid();
+  s->provisional = h.valid() && h.provisional();
   s->version = h.calibration_version();
   if (follows_head(h.invalid_reason())) {
     // Headings of two calibrations must not be differenced.
@@ -250,6 +251,7 @@ msg::FusedHeading LrFusion::fuse(const std::string& user_id, User& u, int64_t t,
     double heading, weight;
   };
   std::vector<Term> terms;
+  bool provisional = false;
   auto consider = [&](const Side& s, bool is_left, bool side_present) {
     if (!side_present || u.flagged == (is_left ? 1 : 2)) return false;
     const msg::HealthState health = effective_health(s);
@@ -260,6 +262,7 @@ msg::FusedHeading LrFusion::fuse(const std::string& user_id, User& u, int64_t t,
     // Half the learnt L − R bias off each side puts both on their midpoint.
     const double corrected = s.facing_deg + (o_.learn_bias ? (is_left ? -0.5 : 0.5) * u.bias_deg : 0.0);
     terms.push_back({corrected, w});
+    provisional = provisional || s.provisional;
     return true;
   };
   f.left_used(consider(u.left, true, left_present));
@@ -288,6 +291,7 @@ msg::FusedHeading LrFusion::fuse(const std::string& user_id, User& u, int64_t t,
   f.heading_deg(heading);
   f.uncertainty_deg(static_cast<float>(std::min(180.0, std::sqrt(1.0 / sw + spread))));
   f.valid(true);
+  f.provisional(provisional);
   return f;
 }
 

@@ -120,6 +120,7 @@ class LrFusion {
     double facing_deg = 0;
     double uncertainty_deg = 180;
     bool valid = false;
+    bool provisional = false;  // Heading.provisional
     uint32_t version = 0;
     uint32_t tracked_version = 0;
     bool health_known = false;

@@ -17,9 +17,29 @@ const earmag_param_decl kParams[] = {
      "References older than this (host clock) are forgotten: offsets drift."},
     {"max_clock_skew_s", EARMAG_PARAM_DOUBLE, "600", 1, 1e9, "s",
      "A reference this far ahead of the host clock is rejected (reference_time_implausible)."},
-    {"min_references", EARMAG_PARAM_INT, "4", 2, 1000, "",
-     "References before the first fit. The headings alone carry x, y and the facing offset: with "
-     "one more reference than those the residual and sanity checks can fail at all."},
+    {"min_references", EARMAG_PARAM_INT, "2", 2, 1000, "",
+     "References before the first fit. Two give six equations (heading, |B| and vertical component "
+     "each) for x, y and z: room for the residual and sanity checks to fail."},
+    {"first_reference_provisional", EARMAG_PARAM_BOOL, "true", 1, 0, "",
+     "From the first reference alone (its phone heading and tilt, the phone's |B|, WMM's dip): a "
+     "PROVISIONAL calibration headings may use, with the heading sigma its inputs allow."},
+    {"phone_heading_sigma_deg", EARMAG_PARAM_DOUBLE, "3", 0, 90, "deg",
+     "1-sigma of a phone heading whose accuracy the phone does not report."},
+    {"reference_tilt_sigma_deg", EARMAG_PARAM_DOUBLE, "1", 0, 45, "deg",
+     "1-sigma of a reference's up direction about each level axis (one-reference sigma)."},
+    {"inclination_sigma_deg", EARMAG_PARAM_DOUBLE, "1", 0, 45, "deg",
+     "1-sigma of WMM's inclination where the bud is (one-reference sigma)."},
+    {"wmm_magnitude_sigma_ut", EARMAG_PARAM_DOUBLE, "5", 0, 100, "uT",
+     "1-sigma of WMM's |B| when no phone measured it (one-reference sigma)."},
+    {"unknown_scale_ratio_sigma", EARMAG_PARAM_DOUBLE, "0.03", 0, 0.5, "",
+     "1-sigma of the bud's R, held at 1 by one reference (one-reference sigma)."},
+    {"max_provisional_heading_sigma_deg", EARMAG_PARAM_DOUBLE, "10", 0, 180, "deg",
+     "A one-reference calibration with a larger heading sigma is published PROVISIONAL but not usable."},
+    {"restore_as_prior", EARMAG_PARAM_BOOL, "true", 1, 0, "",
+     "A committed calibration restored at start is a usable PROVISIONAL prior until a reference "
+     "confirms it (commit) or a reference or the drift monitor refutes it."},
+    {"restored_sigma_deg", EARMAG_PARAM_DOUBLE, "5", 0, 180, "deg",
+     "Added (in squares) to a restored prior's heading sigma: what may have changed while down."},
     {"min_heading_spread_deg", EARMAG_PARAM_DOUBLE, "45", 0, 360, "deg",
      "Smallest arc of phone headings containing all references that separates the facing offset from the offsets."},
     {"narrow_arc_commit", EARMAG_PARAM_BOOL, "true", 1, 0, "",
@@ -144,6 +164,15 @@ class OffsetFitPlugin : public fit::FitterPlugin<OffsetFitStage> {
     o.max_reference_age_s = p.get_double("max_reference_age_s");
     o.max_clock_skew_s = p.get_double("max_clock_skew_s");
     o.min_references = static_cast<uint32_t>(p.get_int("min_references"));
+    o.first_reference_provisional = p.get_bool("first_reference_provisional");
+    o.phone_heading_sigma_deg = p.get_double("phone_heading_sigma_deg");
+    o.reference_tilt_sigma_deg = p.get_double("reference_tilt_sigma_deg");
+    o.inclination_sigma_deg = p.get_double("inclination_sigma_deg");
+    o.wmm_magnitude_sigma_ut = p.get_double("wmm_magnitude_sigma_ut");
+    o.unknown_scale_ratio_sigma = p.get_double("unknown_scale_ratio_sigma");
+    o.max_provisional_heading_sigma_deg = p.get_double("max_provisional_heading_sigma_deg");
+    o.restore_as_prior = p.get_bool("restore_as_prior");
+    o.restored_sigma_deg = p.get_double("restored_sigma_deg");
     o.min_heading_spread_deg = p.get_double("min_heading_spread_deg");
     o.narrow_arc_commit = p.get_bool("narrow_arc_commit");
     o.narrow_arc_max_offset_sigma_ut = p.get_double("narrow_arc_max_offset_sigma_ut");

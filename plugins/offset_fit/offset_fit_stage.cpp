@@ -1,4 +1,5 @@
 #include "offset_fit_stage.h"
+#include "calibration_checks.h"
 #include "reference_intake.h"
 
 #include <algorithm>
@@ -9,6 +10,8 @@ namespace earmag::offset_fit {
 namespace {
 
 constexpr double kNsPerS = 1e9;
+// Leave-one-out refits among at most this many references (each a solve).
+constexpr size_t kMaxLeaveOneOut = 8;
 
 // Why the device's references did not make a calibration, as a reject counter.
 enum class Failure { kNone, kNotObservable, kSanity, kResidual, kFitFailed };
@@ -55,6 +58,22 @@ size_t OffsetFitStage::restore() {
               [](const fit::Reference& a, const fit::Reference& b) { return a.sample_time_ns < b.sample_time_ns; });
     if (!d.refs.empty()) d.last_time_ns = d.refs.back().sample_time_ns;
   }
+  if (o_.restore_as_prior)
+    for (auto& [id, d] : devices_) {
+      const msg::Calibration* cur = book_.current(id);
+      if (cur == nullptr || cur->state() != msg::CALIBRATION_COMMITTED) continue;
+      // What was right before the restart may not be now (the bud went into
+      // its case meanwhile): a prior, until a reference or the drift monitor
+      // says. Stamped with the stored receive time: a stage reads no clock.
+      msg::Calibration prior = *cur;
+      prior.state(msg::CALIBRATION_PROVISIONAL);
+      prior.usable(true);
+      const double own = std::max<double>(cur->heading_sigma_deg(), std::max(0.0f, cur->residual_deg()));
+      prior.heading_sigma_deg(static_cast<float>(std::hypot(own, o_.restored_sigma_deg)));
+      d.reason = fit::format("restored prior (version %u): awaiting a reference", cur->version());
+      fit::set_text(prior.reason(), d.reason);
+      book_.publish(prior, cur->receive_time_ns(), extra(d));
+    }
   return restored;
 }
 
@@ -153,6 +172,18 @@ std::vector<msg::Calibration> OffsetFitStage::on_health(const msg::CalibrationHe
                                   [&](const fit::Reference& r) { return r.sample_time_ns <= h.sample_time_ns(); }),
                    dev.refs.end());
   };
+  // The drift monitor's own proof (a long turn over which gyro and
+  // magnetometer agree) confirms a usable provisional calibration as a
+  // second reference would.
+  if (const msg::Calibration* cur = book_.current(h.device_id().to_string());
+      h.state() == msg::HEALTH_VALID && h.confirmed() && usable_provisional(cur) &&
+      h.calibration_version() == cur->version()) {
+    auto it = devices_.find(h.device_id().to_string());
+    if (it != devices_.end() && !it->second.refs.empty() &&
+        commit_confirmed(h.device_id().to_string(), it->second, *cur, "by the drift monitor: " + h.reason().to_string(),
+                         now_ns, out))
+      return out;
+  }
   if (!book_.invalidates(h)) {
     // Nothing in force to drop, but a dropped calibration is still watched:
     // when its offsets are seen to move again (the magnet went as it came),
@@ -179,7 +210,19 @@ std::vector<msg::Calibration> OffsetFitStage::on_health(const msg::CalibrationHe
   }
   Device* d = device(id);
   if (d == nullptr) return out;
-  forget_older(*d);
+  const msg::Calibration* condemned = book_.current(id);
+  if (condemned->state() == msg::CALIBRATION_PROVISIONAL && !condemned->usable()) {
+    // Two references disagreed and nothing said which was bad: the monitor
+    // now says this calibration is wrong, so the references it agrees with
+    // are the bad ones; the others stay.
+    d->refs.erase(std::remove_if(d->refs.begin(), d->refs.end(),
+                                 [&](const fit::Reference& r) {
+                                   return std::abs(residual_at(*condemned, r)) <= o_.sanity_threshold_deg;
+                                 }),
+                  d->refs.end());
+  } else {
+    forget_older(*d);
+  }
   d->failed_checks = 0;
   d->fit.reset();
   d->reason = "dropped: health invalid: " + h.reason().to_string();
@@ -188,34 +231,6 @@ std::vector<msg::Calibration> OffsetFitStage::on_health(const msg::CalibrationHe
   prune(*d, now_ns);
   evaluate(id, *d, now_ns, out);
   return out;
-}
-
-// How much the calibrated field of the references differs between them: the
-// RMS deviation from their mean of |m| and of m·up, µT.
-struct FieldSpread {
-  double total_ut = 0;
-  double vertical_ut = 0;
-};
-
-FieldSpread field_spread(const std::vector<fit::Reference>& refs, const heading::FieldCalibration& cal) {
-  FieldSpread f;
-  if (refs.size() < 2) return f;
-  std::vector<double> total, vertical;
-  for (const auto& r : refs) {
-    const Eigen::Vector3d m = heading::apply_calibration(r.field_ut, cal);
-    total.push_back(m.norm());
-    vertical.push_back(m.dot(r.up));
-  }
-  auto rms_deviation = [](const std::vector<double>& v) {
-    double mean = 0, ss = 0;
-    for (double x : v) mean += x;
-    mean /= static_cast<double>(v.size());
-    for (double x : v) ss += (x - mean) * (x - mean);
-    return std::sqrt(ss / static_cast<double>(v.size()));
-  };
-  f.total_ut = rms_deviation(total);
-  f.vertical_ut = rms_deviation(vertical);
-  return f;
 }
 
 // Largest change of a reference's heading (deg) when the z offset of the
@@ -304,11 +319,13 @@ OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference
     so.estimate_z = false;
     so.estimate_scale_ratio = false;
     // Keep at least two more equations than unknowns, so residuals mean
-    // something: one heading per reference, and its |B| when the magnitude
-    // residual is on (without it a committed-looking fit could hold z at an
-    // uninformed prior of 0 while its tilt makes z turn the heading).
+    // something: one heading per reference, and its |B| and vertical
+    // component when the field residuals are on (without them a
+    // committed-looking fit could hold z at an uninformed prior of 0 while
+    // its tilt makes z turn the heading). Two references so give six.
     int unknowns = 2;
-    const int equations = static_cast<int>(n) * (magnitude_ut > 0 ? 2 : 1);
+    const int per_reference = 1 + (magnitude_ut > 0 ? 1 : 0) + (magnitude_ut > 0 && std::isfinite(vertical_ut) ? 1 : 0);
+    const int equations = static_cast<int>(n) * per_reference;
     auto room = [&] { return equations >= unknowns + 2; };
     // φ has its prior, so it is always free, but it still takes information:
     // it counts as an unknown when deciding what else the references can carry.
@@ -497,51 +514,98 @@ OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference
   return j;
 }
 
+bool OffsetFitStage::adopt_agreeing_subset(Device& d, const msg::Calibration* cur, size_t min_refs, Judgement& j) {
+  const size_t n = d.refs.size();
+  // Offsets move in time (a bud back from its case, a magnet taken away), so
+  // the newest references that agree are the calibration and the older ones
+  // describe offsets that are gone: the longest newest run that passes.
+  for (size_t m = n - 1; m >= min_refs; --m) {
+    const std::vector<fit::Reference> newest(d.refs.end() - static_cast<std::ptrdiff_t>(m), d.refs.end());
+    Judgement t = judge(newest, cur, false);
+    if (t.failure != Failure::kNone) continue;
+    d.refs = newest;
+    reject_("references_outdated_by_disagreement");
+    // First, so that the 128 characters of Calibration.reason keep it.
+    t.summary = fit::format("%zu older references disagreed and were forgotten; ", n - m) + t.summary;
+    j = std::move(t);
+    return true;
+  }
+  // Or one bad reference among few (a landscape or head-turn unlock the
+  // checks let through): all but that one agree. Among many the robust
+  // loss already discounts it.
+  if (n - 1 < min_refs || n > kMaxLeaveOneOut) return false;
+  for (size_t skip = 1; skip + 1 < n; ++skip) {  // without the oldest or the newest: the run above, or none
+    std::vector<fit::Reference> rest = d.refs;
+    rest.erase(rest.begin() + static_cast<std::ptrdiff_t>(skip));
+    Judgement t = judge(rest, cur, false);
+    if (t.failure != Failure::kNone) continue;
+    d.refs = rest;
+    reject_("reference_outlier_forgotten");
+    t.summary = fit::format("reference %zu of %zu disagreed and was forgotten; ", skip + 1, n) + t.summary;
+    j = std::move(t);
+    return true;
+  }
+  return false;
+}
+
 void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
                               std::vector<msg::Calibration>& out) {
   const size_t n = d.refs.size();
   const uint32_t min_refs = std::max<uint32_t>(o_.min_references, 2);
+  const msg::Calibration* cur = book_.current(id);
+  const bool committed = cur != nullptr && cur->state() == msg::CALIBRATION_COMMITTED;
   if (n < min_refs) {
+    if (n == 1 && o_.first_reference_provisional && !committed) {
+      publish_first_reference(id, d, now_ns, out);
+      return;
+    }
     d.reason = fit::format("collecting: %zu of %u references", n, min_refs);
     return;
   }
-  const msg::Calibration* cur = book_.current(id);
-  const bool committed = cur != nullptr && cur->state() == msg::CALIBRATION_COMMITTED;
   Judgement j = judge(d.refs, cur, true);
-  if (committed && j.failure == Failure::kNone) {
-    // The calibration in force, at the newest reference: far beyond what its
-    // own references scatter, the offsets have moved (or the reference is
-    // bad). Either way a refit would blend it with references from before,
-    // passing its checks with a calibration that is right for neither (a
-    // creep fits that way); it counts as a failed check instead, and the
-    // next reference, or the drift monitor's phone check, decides.
-    heading::FieldCalibration in_force;
-    in_force.offset_ut = {cur->offset_x_ut(), cur->offset_y_ut(), cur->offset_z_ut()};
-    in_force.scale_ratio = cur->scale_ratio();
-    const double off = heading_residual_deg(d.refs.back(), in_force, cur->facing_offset_deg());
-    const double limit = o_.sanity_threshold_deg + std::max(0.0f, cur->residual_deg());
-    if (!(std::abs(off) <= limit)) {
-      j.failure = Failure::kSanity;
-      j.why = fit::format("the calibration in force is %.1f deg off at the newest reference (limit %.1f)", off,
-                          limit);
-    }
+  // The calibration in force, at the newest reference: the paper's sanity
+  // check, for a committed calibration and a usable provisional one (one
+  // reference, or a restored prior) alike. Far beyond what its own references
+  // scatter, the offsets have moved (or the reference is bad). Either way a
+  // refit would blend it with references from before, passing its checks
+  // with a calibration that is right for neither (a creep fits that way); it
+  // counts as a failed check instead, and the next reference, or the drift
+  // monitor's phone check, decides.
+  const bool vouched = usable_provisional(cur);
+  const bool in_force = committed || vouched;
+  const double off = in_force ? residual_at(*cur, d.refs.back()) : 0.0;
+  const double limit = o_.sanity_threshold_deg + (in_force ? std::max(0.0f, cur->residual_deg()) : 0.0f);
+  const bool in_force_agrees = std::abs(off) <= limit;
+  if (in_force && !in_force_agrees && j.failure == Failure::kNone) {
+    j.failure = Failure::kSanity;
+    j.why = fit::format("the calibration in force is %.1f deg off at the newest reference (limit %.1f)", off, limit);
   }
-  if (!committed && (j.failure == Failure::kSanity || j.failure == Failure::kResidual) && n > min_refs) {
-    // The references disagree and no calibration says which are right.
-    // Offsets move in time (a bud back from its case, a magnet taken away),
-    // so the newest references that agree are the calibration and the older
-    // ones describe offsets that are gone: find the longest newest run that
-    // passes every check, and forget what precedes it.
-    for (size_t m = n - 1; m >= min_refs; --m) {
-      const std::vector<fit::Reference> newest(d.refs.end() - static_cast<std::ptrdiff_t>(m), d.refs.end());
-      Judgement t = judge(newest, cur, false);
-      if (t.failure != Failure::kNone) continue;
-      d.refs = newest;
-      reject_("references_outdated_by_disagreement");
-      // First, so that the 128 characters of Calibration.reason keep it.
-      t.summary = fit::format("%zu older references disagreed and were forgotten; ", n - m) + t.summary;
-      j = std::move(t);
-      break;
+  // The references disagree and no calibration says which are right.
+  if (!committed && (j.failure == Failure::kSanity || j.failure == Failure::kResidual) && n > min_refs)
+    adopt_agreeing_subset(d, cur, min_refs, j);
+  // No fit passes yet: a one-reference calibration confirmed by another
+  // reference is committed instead (first_calibration.cpp) — the usable one in
+  // force when the newest reference agrees with it, else the newest one's
+  // own when the previous reference agrees with that.
+  if (!committed && j.failure != Failure::kNone && j.failure != Failure::kFitFailed) {
+    if (vouched && in_force_agrees &&
+        commit_confirmed(id, d, *cur, fit::format("by the newest reference (%.1f deg; no fit yet: ", off) + j.why + ")",
+                         now_ns, out))
+      return;
+    if (confirm_newest(id, d, now_ns, out)) return;
+    if (vouched && !in_force_agrees) {
+      // The pair disagrees and nothing says which reference is bad: headings
+      // must not use the provisional calibration any more. Withdrawn as it
+      // is, so that the drift monitor's verdict on it (or the next reference)
+      // tells which reference it came from.
+      reject_("sanity_check_failed");
+      msg::Calibration c = *cur;
+      c.usable(false);
+      d.reason = fit::format("sanity check failed: provisional version %u is %.1f deg off at the newest reference",
+                             cur->version(), off);
+      fit::set_text(c.reason(), d.reason);
+      out.push_back(book_.publish(c, now_ns, extra(d)));
+      return;
     }
   }
   d.fit = j.res;

@@ -8,7 +8,15 @@
 //    because heading diversity is what makes the offsets observable and plain
 //    first-in-first-out would let a user who always unlocks facing the same
 //    way wash it out;
-//  - after every accepted reference, fits (offset_solver.h) what the
+//  - from the first accepted reference, before any fit: a usable
+//    PROVISIONAL calibration from that reference alone (one_reference.h,
+//    with its heading sigma), committed when the second reference agrees
+//    with it (the paper's sanity check) or the drift monitor confirms it by a
+//    long turn; when they disagree it is withdrawn (usable false) and the
+//    next reference, or the drift monitor's verdict on it, tells which was
+//    bad (first_calibration.cpp has the states). At start a restored
+//    committed calibration is such a provisional prior;
+//  - after every accepted reference from the second, fits (offset_solver.h) what the
 //    references can determine: the x/y offsets always; the facing offset φ
 //    (bud heading minus phone heading, the mounting yaw) always, with its
 //    prior N(φ₀, facing_offset_prior_sigma_deg²) — φ₀ the committed
@@ -66,6 +74,7 @@
 #include "expected_field.h"
 #include "fit_reference.h"
 #include "offset_solver.h"
+#include "one_reference.h"
 
 #include <map>
 #include <optional>
@@ -81,8 +90,26 @@ struct StageOptions {
   uint32_t max_references = 30;
   double max_reference_age_s = 6 * 3600.0;
   double max_clock_skew_s = 600.0;        // a reference this far in the host clock's future is implausible
-  // x, y and φ from the headings, plus one so the checks can fail at all.
-  uint32_t min_references = 4;
+  // The first fit: two references, whose headings, magnitudes and vertical
+  // components (six equations) determine x, y and z with room for the checks
+  // to fail; φ has its prior. The paper commits from two.
+  uint32_t min_references = 2;
+  // Before that, from the first reference alone (one_reference.h): a usable
+  // PROVISIONAL calibration with the heading sigma its inputs allow, when
+  // that sigma is within max_provisional_heading_sigma_deg.
+  bool first_reference_provisional = true;
+  double phone_heading_sigma_deg = 3.0;   // 1σ of a phone heading that reports no accuracy
+  double reference_tilt_sigma_deg = 1.0;  // of a reference's up direction, about each level axis
+  double inclination_sigma_deg = 1.0;     // of WMM's dip where the bud is (model error, local anomaly)
+  double wmm_magnitude_sigma_ut = 5.0;    // of WMM's |B| where no phone measured it
+  double unknown_scale_ratio_sigma = 0.03;  // R is held at 1 by one reference; ±5 % uniform: 0.029
+  double max_provisional_heading_sigma_deg = 10.0;
+  // Start warm: a calibration committed before a restart is republished as a
+  // usable PROVISIONAL prior, its sigma the residual and restored_sigma_deg
+  // added in squares, until a reference confirms it (it passes the in-force
+  // check and the refit commits) or a reference or the drift monitor refutes it.
+  bool restore_as_prior = true;
+  double restored_sigma_deg = 5.0;
   double min_heading_spread_deg = 45.0;
   bool narrow_arc_commit = true;          // below the span: hold φ, commit the facing-direction fit
   // Over a narrow arc the offset along the field is fixed by the Earth's
@@ -131,15 +158,17 @@ class OffsetFitStage {
   OffsetFitStage(StageOptions options, fit::RejectFn reject, fit::LogFn warn);
 
   // Restores persisted devices (calibration, version, references). Call once,
-  // before any input; returns how many devices were restored.
+  // before any input; returns how many devices were restored. With
+  // restore_as_prior a restored COMMITTED calibration becomes a usable
+  // PROVISIONAL prior (a new version, what in_force() then returns).
   size_t restore();
 
   // Each returns the calibrations to publish, in order.
   std::vector<msg::Calibration> on_reference(const msg::CalibrationReference& r, int64_t now_ns);
   std::vector<msg::Calibration> on_health(const msg::CalibrationHealth& h, int64_t now_ns);
 
-  // COMMITTED calibrations in force, for on_activate.
-  std::vector<msg::Calibration> committed() const { return book_.committed_calibrations(); }
+  // Usable calibrations in force (COMMITTED or usable PROVISIONAL), for on_activate.
+  std::vector<msg::Calibration> in_force() const { return book_.usable_calibrations(); }
 
   // Introspection for tests and diagnostics.
   size_t reference_count(const std::string& device_id) const;
@@ -164,6 +193,26 @@ class OffsetFitStage {
   void prune(Device& d, int64_t now_ns);
   // Fits and decides; appends publications to out.
   void evaluate(const std::string& id, Device& d, int64_t now_ns, std::vector<msg::Calibration>& out);
+  // The provisional calibration of a device whose only reference is d.refs.back().
+  void publish_first_reference(const std::string& id, Device& d, int64_t now_ns, std::vector<msg::Calibration>& out);
+  // Without a commit, when the references disagree: the newest run, or all
+  // but one, that passes every check, adopted (older or outlying ones
+  // forgotten). false when none does.
+  bool adopt_agreeing_subset(Device& d, const msg::Calibration* cur, size_t min_refs, Judgement& j);
+  // first_calibration.cpp: the one-reference calibration of r (PROVISIONAL,
+  // usable when its sigma allows), or nullopt with why.
+  std::optional<msg::Calibration> one_reference_candidate(const std::string& id, const fit::Reference& r,
+                                                          std::string* why);
+  // A one-reference calibration the newest reference confirmed while no fit
+  // of the references is observable yet: committed as it is, when the
+  // references agree on the field under it (false, and the reason, if not).
+  // how: by what, for the reason.
+  bool commit_confirmed(const std::string& id, Device& d, const msg::Calibration& confirmed, const std::string& how,
+                        int64_t now_ns, std::vector<msg::Calibration>& out);
+  // Without a usable calibration: the newest reference's own calibration,
+  // when the previous reference agrees with it, committed with the
+  // references that agree. false when they disagree.
+  bool confirm_newest(const std::string& id, Device& d, int64_t now_ns, std::vector<msg::Calibration>& out);
   fit::ExpectedField expected_field(int64_t t_ns);
   nlohmann::json extra(const Device& d) const;
 

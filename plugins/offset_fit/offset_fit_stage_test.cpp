@@ -38,6 +38,16 @@ Noise noise_1deg() {
   return n;
 }
 
+// The fit-only regime (no one-reference calibration, four references before
+// the first fit): the checks that decide among many references, tested
+// without the first-reference path in front of them.
+StageOptions fit_only() {
+  StageOptions o;
+  o.first_reference_provisional = false;
+  o.min_references = 4;
+  return o;
+}
+
 struct TempDir {
   TempDir() : path(fit::synthetic::make_temp_dir("offset_fit_test")) {}
   ~TempDir() { fs::remove_all(path); }
@@ -102,8 +112,126 @@ TEST_F(StageTest, CommitsWellSpreadReferencesWithGrowingVersions) {
   EXPECT_TRUE(rejects_.empty());
 }
 
+TEST_F(StageTest, TheFirstReferenceGivesAUsableProvisionalCalibrationWithItsSigma) {
+  auto stage = make();
+  Bud b = bud_a();
+  b.mount_yaw_deg = 0.0;  // one reference cannot see a mounting yaw
+  Noise exact;
+  exact.phone_heading_deg = 0.0;
+  Generator g(b, EarthField{}, exact, 41);
+  const auto out = feed(*stage, g.references(1, 40, 0, kTilt));
+  ASSERT_EQ(out.size(), 1u);
+  const msg::Calibration& c = out[0];
+  EXPECT_EQ(c.state(), msg::CALIBRATION_PROVISIONAL);
+  EXPECT_TRUE(c.usable());
+  EXPECT_EQ(c.reference_count(), 1u);
+  EXPECT_EQ(c.reason().to_string().rfind("provisional: one reference", 0), 0u) << c.reason().to_string();
+  // Exact inputs (the synthetic field is WMM's): the offsets themselves.
+  EXPECT_LT((offsets(c) - b.offset_ut).norm(), 0.5);
+  heading::FieldCalibration cal{offsets(c), 1.0};
+  EXPECT_LT(g.max_heading_error_deg(cal, kTilt), 1.0);
+  // Its sigma holds at least the phone's default 3 deg and the mounting
+  // yaw's prior 3 deg, and what a tilt and field error add.
+  EXPECT_GT(c.heading_sigma_deg(), std::hypot(3.0, 3.0));
+  EXPECT_LT(c.heading_sigma_deg(), 10.0f);
+}
+
+TEST_F(StageTest, APhoneReportingAPoorAccuracyGivesAProvisionalCalibrationNoHeadingMayUse) {
+  auto stage = make();
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 42);
+  msg::CalibrationReference m = to_message(g.references(1, 40, 0, kTilt)[0]);
+  m.phone_heading_accuracy_deg(15.0f);
+  const auto out = stage->on_reference(m, m.sample_time_ns() + 1'000'000'000LL);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].state(), msg::CALIBRATION_PROVISIONAL);
+  EXPECT_FALSE(out[0].usable());
+  EXPECT_GT(out[0].heading_sigma_deg(), 15.0f);
+  EXPECT_NE(out[0].reason().to_string().find("not usable"), std::string::npos) << out[0].reason().to_string();
+}
+
+TEST_F(StageTest, TheSecondAgreeingReferenceCommits) {
+  auto stage = make();
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 43);
+  const auto out = feed(*stage, g.references(2, 30, 120, kTilt));
+  ASSERT_EQ(out.size(), 2u) << *stage->last_reason("u0/left");
+  EXPECT_EQ(out[0].state(), msg::CALIBRATION_PROVISIONAL);
+  EXPECT_TRUE(out[0].usable());
+  ASSERT_EQ(out[1].state(), msg::CALIBRATION_COMMITTED) << out[1].reason().to_string();
+  EXPECT_TRUE(out[1].usable());
+  EXPECT_EQ(out[1].reference_count(), 2u);
+  heading::FieldCalibration cal{offsets(out[1]), out[1].scale_ratio()};
+  heading::FieldCalibration cal0{offsets(out[0]), out[0].scale_ratio()};
+  std::printf("prov %.2f (sigma %.2f) committed %.2f %s\n", g.max_heading_error_deg(cal0, kTilt), out[0].heading_sigma_deg(), g.max_heading_error_deg(cal, kTilt), out[1].reason().to_string().c_str());
+  EXPECT_LT(g.max_heading_error_deg(cal, kTilt), 6.0);  // the mounting yaw (4 deg) is barely seen yet
+}
+
+TEST_F(StageTest, ABadFirstReferenceIsCaughtByTheSecondAndForgottenAtTheThird) {
+  auto stage = make();
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 44);
+  auto refs = g.references(3, 30, 60, kTilt);
+  refs[0].phone_heading_deg = heading::wrap_360(refs[0].phone_heading_deg + 30.0);  // a mild anomaly
+  const auto first = feed(*stage, {refs[0]});
+  ASSERT_EQ(first.size(), 1u);
+  EXPECT_TRUE(first[0].usable());  // nothing can tell yet
+  const auto second = feed(*stage, {refs[1]});
+  ASSERT_EQ(second.size(), 1u);
+  EXPECT_EQ(second[0].state(), msg::CALIBRATION_PROVISIONAL);
+  EXPECT_FALSE(second[0].usable()) << second[0].reason().to_string();
+  const auto third = feed(*stage, {refs[2]});
+  ASSERT_FALSE(third.empty());
+  const msg::Calibration& c = third.back();
+  ASSERT_EQ(c.state(), msg::CALIBRATION_COMMITTED) << c.reason().to_string();
+  EXPECT_EQ(c.reference_count(), 2u);  // the bad one forgotten
+  EXPECT_EQ(rejects_["references_outdated_by_disagreement"], 1);
+  heading::FieldCalibration cal{offsets(c), c.scale_ratio()};
+  EXPECT_LT(g.max_heading_error_deg(cal, kTilt), 8.0);
+}
+
+TEST_F(StageTest, TheDriftMonitorsConfirmationCommitsAProvisionalCalibration) {
+  auto stage = make();
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 45);
+  const auto refs = g.references(1, 40, 0, kTilt);
+  const auto first = feed(*stage, refs);
+  ASSERT_EQ(first.size(), 1u);
+  auto h = health(msg::HEALTH_VALID, first[0].version(), refs[0].sample_time_ns + 20'000'000'000LL);
+  h.reason("confirmed: gyro and magnetometer agree over 140 deg of yaw");
+  // Not a confirmation: nothing happens.
+  EXPECT_TRUE(stage->on_health(h, h.sample_time_ns()).empty());
+  h.confirmed(true);
+  const auto out = stage->on_health(h, h.sample_time_ns());
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].state(), msg::CALIBRATION_COMMITTED);
+  EXPECT_EQ(offsets(out[0]), offsets(first[0]));
+  EXPECT_EQ(out[0].heading_sigma_deg(), first[0].heading_sigma_deg());
+  EXPECT_NE(out[0].reason().to_string().find("by the drift monitor"), std::string::npos) << out[0].reason().to_string();
+  // A stale confirmation (an older version) or one for a committed calibration changes nothing.
+  EXPECT_TRUE(stage->on_health(h, h.sample_time_ns()).empty());
+}
+
+TEST_F(StageTest, WhenTwoReferencesDisagreeTheGyroVerdictTellsWhichWasBad) {
+  auto stage = make();
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 46);
+  auto refs = g.references(2, 30, 40, kTilt);
+  refs[0].phone_heading_deg = heading::wrap_360(refs[0].phone_heading_deg + 30.0);
+  feed(*stage, {refs[0]});
+  const auto conflict = feed(*stage, {refs[1]});
+  ASSERT_EQ(conflict.size(), 1u);
+  ASSERT_FALSE(conflict[0].usable());
+  // The drift monitor condemns the withdrawn calibration (the first
+  // reference's): that reference goes, the second gives a usable one.
+  const auto out = stage->on_health(health(msg::HEALTH_INVALID, conflict[0].version(), refs[1].sample_time_ns + 5'000'000'000LL),
+                                    refs[1].sample_time_ns + 5'000'000'000LL);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].state(), msg::CALIBRATION_DROPPED);
+  EXPECT_EQ(out[1].state(), msg::CALIBRATION_PROVISIONAL);
+  EXPECT_TRUE(out[1].usable());
+  EXPECT_EQ(stage->reference_count("u0/left"), 1u);
+  heading::FieldCalibration cal{offsets(out[1]), 1.0};
+  EXPECT_LT(g.max_heading_error_deg(cal, kTilt), 8.0);
+}
+
 TEST_F(StageTest, WithoutNarrowArcCommitReferencesWithinTenDegreesAreNeverPublished) {
-  StageOptions o;
+  StageOptions o = fit_only();
   o.narrow_arc_commit = false;
   auto stage = make(o);
   Generator g(bud_a(), EarthField{}, noise_1deg(), 12);
@@ -149,7 +277,7 @@ TEST_F(StageTest, ANarrowArcCommitsTheFacingDirectionAndAWideArcThenSeparatesThe
 }
 
 TEST_F(StageTest, SanityCheckFailureBlocksTheCommit) {
-  StageOptions o;
+  StageOptions o = fit_only();
   o.min_references = 10;  // one fit, with the bad reference newest
   auto stage = make(o);
   Generator g(bud_a(), EarthField{}, noise_1deg(), 13);
@@ -204,6 +332,7 @@ TEST_F(StageTest, ANewReferenceTheCalibrationInForceMissesIsNotBlendedIn) {
   Generator after(moved, EarthField{}, noise_1deg(), 35);
   auto fresh = after.references(2, 350, 10, kTilt, 1767225600000000000LL + 3600'000'000'000LL);
   for (auto& r : fresh) r.candidate_id += 100;
+  rejects_.clear();
   out = feed(*stage, {fresh[0]});
   EXPECT_TRUE(out.empty()) << out.back().reason().to_string();
   ASSERT_NE(stage->last_reason("u0/left"), nullptr);
@@ -233,16 +362,21 @@ TEST_F(StageTest, SanityFailuresInARowDropACommittedCalibration) {
   // stays in force) until failures in a row drop it.
   size_t fed = 0;
   out.clear();
+  rejects_.clear();
   while (out.empty() && fed < 4) out = feed(*stage, {fresh[fed++]});
-  ASSERT_EQ(out.size(), 1u);
+  ASSERT_GE(out.size(), 1u);
   EXPECT_EQ(fed, 2u);
   EXPECT_EQ(rejects_["sanity_check_failed"] + rejects_["fit_residual_too_large"], 2);
   EXPECT_EQ(out[0].state(), msg::CALIBRATION_DROPPED);
   EXPECT_EQ(out[0].version(), committed_version + 1);
   EXPECT_NE(out[0].reason().to_string().find("2 failed checks in a row"), std::string::npos)
       << out[0].reason().to_string();
-  // Only the references that disagreed are kept.
+  // Only the references that disagreed are kept; two that agree are a
+  // calibration again at once.
   EXPECT_EQ(stage->reference_count("u0/left"), 2u);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[1].state(), msg::CALIBRATION_COMMITTED) << out[1].reason().to_string();
+  EXPECT_LT(after.max_heading_error_deg(heading::FieldCalibration{offsets(out[1]), 1.0}, kTilt), 8.0);
 
   out = feed(*stage, std::vector<fit::Reference>(fresh.begin() + static_cast<std::ptrdiff_t>(fed), fresh.end()));
   ASSERT_FALSE(out.empty());
@@ -272,7 +406,7 @@ TEST_F(StageTest, ARadioVerdictKeepsTheCalibrationAndItsReferences) {
 // bud was in its case) outdates what was collected; a phone or gyro verdict
 // against nothing does not.
 TEST_F(StageTest, AGapBeforeAnyCalibrationOutdatesTheReferencesCollected) {
-  StageOptions o;
+  StageOptions o = fit_only();
   o.min_references = 20;  // never fit here: only what is kept matters
   auto stage = make(o);
   Generator g(bud_a(), EarthField{}, noise_1deg(), 29);
@@ -294,7 +428,7 @@ TEST_F(StageTest, AGapBeforeAnyCalibrationOutdatesTheReferencesCollected) {
 // any calibration): together they fail the checks, the newest ones that
 // agree are committed, and the older ones are forgotten.
 TEST_F(StageTest, DisagreeingOlderReferencesAreForgottenBeforeAFirstCommit) {
-  auto stage = make();
+  auto stage = make(fit_only());
   Bud before = bud_a(), after = bud_a();
   after.offset_ut += Eigen::Vector3d(14.0, -10.0, 6.0);
   Generator old_g(before, EarthField{}, noise_1deg(), 30), new_g(after, EarthField{}, noise_1deg(), 31);
@@ -324,7 +458,7 @@ TEST_F(StageTest, DisagreeingOlderReferencesAreForgottenBeforeAFirstCommit) {
 // so a few references either side of the move fit the headings well; the
 // field they calibrate to (|B| and its vertical component) does not agree.
 TEST_F(StageTest, ReferencesThatDisagreeOnTheFieldAreNotOneCalibration) {
-  auto stage = make();
+  auto stage = make(fit_only());
   Bud before = bud_a(), after = bud_a();
   after.offset_ut.z() += 9.0;
   Generator old_g(before, EarthField{}, noise_1deg(), 32), new_g(after, EarthField{}, noise_1deg(), 33);
@@ -368,7 +502,7 @@ TEST_F(StageTest, NearTheMagneticEquatorTheVerticalComponentPinsZ) {
 }
 
 TEST_F(StageTest, AVerdictAgainstADroppedCalibrationStillOutdatesOlderReferences) {
-  StageOptions o;
+  StageOptions o = fit_only();
   o.min_references = 20;  // never refit here: only what is kept matters
   auto stage = make(o);
   Generator g(bud_a(), EarthField{}, noise_1deg(), 19);
@@ -499,7 +633,7 @@ TEST_F(StageTest, RejectsBadReferencesWithReasons) {
   EXPECT_TRUE(stage->on_reference(base, now - 3600'000'000'000LL).empty());
 
   EXPECT_EQ(stage->reference_count("u0/left"), 0u);
-  EXPECT_TRUE(stage->on_reference(base, now).empty());  // accepted, too few to fit
+  EXPECT_EQ(stage->on_reference(base, now).size(), 1u);  // accepted: the one-reference calibration
   EXPECT_EQ(stage->reference_count("u0/left"), 1u);
   EXPECT_TRUE(stage->on_reference(base, now).empty());  // same candidate again
   auto older = to_message(refs[1]);
@@ -548,7 +682,7 @@ TEST_F(StageTest, EvictionKeepsHeadingDiversityAndAgeingForgets) {
 // With every reference at one tilt nothing else determines z, so nothing is
 // committed (z = 0 would be a guess that any other tilt shows as heading error).
 TEST_F(StageTest, AMagnitudeTheDataContradictIsDropped) {
-  StageOptions o;
+  StageOptions o = fit_only();
   o.magnitude = MagnitudeSource::kWmm;
   o.field_source.location = {40.4, -3.7, 0.0};  // Madrid: H ≈ 25.6 µT, not this data's 19.2
   auto stage = make(o);
@@ -571,7 +705,7 @@ TEST_F(StageTest, AMagnitudeTheDataContradictIsDropped) {
   feed(*good, g.references(12, 0, 330, kTilt));
   EXPECT_EQ(rejects_["magnitude_distrusted"], 0);
   // A fixed magnitude the fit cannot reach is dropped as well.
-  StageOptions f;
+  StageOptions f = fit_only();
   f.magnitude = MagnitudeSource::kFixed;
   f.expected_field_ut = 15.0;  // below the horizontal field alone
   auto fixed = make(f);
@@ -608,29 +742,66 @@ TEST_F(StageTest, PersistenceRoundTripRestoresCalibrationVersionsAndReferences) 
 
   auto b = make(o);
   EXPECT_EQ(b->restore(), 1u);
-  const auto again = b->committed();
+  // Restored as a prior: the same offsets, usable, PROVISIONAL with an
+  // inflated sigma, until a reference confirms it.
+  const auto again = b->in_force();
   ASSERT_EQ(again.size(), 1u);
-  EXPECT_EQ(again[0].version(), committed.version());
+  EXPECT_EQ(again[0].version(), committed.version() + 1);
+  EXPECT_EQ(again[0].state(), msg::CALIBRATION_PROVISIONAL);
+  EXPECT_TRUE(again[0].usable());
+  EXPECT_NEAR(again[0].heading_sigma_deg(), std::hypot(committed.residual_deg(), 5.0), 1e-3);
   EXPECT_EQ(again[0].offset_x_ut(), committed.offset_x_ut());
   EXPECT_EQ(again[0].offset_z_ut(), committed.offset_z_ut());
   EXPECT_EQ(again[0].facing_offset_deg(), committed.facing_offset_deg());
-  EXPECT_EQ(again[0].reason().to_string(), committed.reason().to_string());
+  EXPECT_EQ(again[0].reason().to_string().rfind("restored prior", 0), 0u) << again[0].reason().to_string();
   EXPECT_EQ(b->reference_count("u0/left"), 12u);
-  // Fitting resumes with the stored references; versions continue.
+  // Fitting resumes with the stored references; versions continue; the
+  // first agreeing reference confirms the prior.
   const auto next = feed(*b, {refs.back()});
   ASSERT_EQ(next.size(), 1u);
-  EXPECT_EQ(next[0].version(), committed.version() + 1);
+  EXPECT_EQ(next[0].version(), committed.version() + 2);
   EXPECT_EQ(next[0].reference_count(), 13u);
   EXPECT_EQ(next[0].state(), msg::CALIBRATION_COMMITTED);
+  EXPECT_TRUE(next[0].usable());
 
   // A drop survives a restart too: nothing is republished afterwards.
   b->on_health(health(msg::HEALTH_INVALID, next[0].version(), refs.back().sample_time_ns),
                refs.back().sample_time_ns);
   auto c = make(o);
   EXPECT_EQ(c->restore(), 1u);
-  EXPECT_TRUE(c->committed().empty());
+  EXPECT_TRUE(c->in_force().empty());
   // Nothing went wrong with the files (the first references are counted as not yet observable).
   for (const auto& [name, n] : rejects_) EXPECT_EQ(name.rfind("state_", 0), std::string::npos) << name << " " << n;
+}
+
+TEST_F(StageTest, ARestoredPriorRefutedByTheFirstReferenceIsNoLongerVouchedFor) {
+  TempDir dir;
+  StageOptions o;
+  o.state_dir = dir.path;
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 31);
+  {
+    auto a = make(o);
+    ASSERT_EQ(feed(*a, g.references(8, 0, 330, kTilt)).back().state(), msg::CALIBRATION_COMMITTED);
+  }
+  // Down for a while; back from the case with offsets 25 uT away.
+  Bud moved = bud_a();
+  moved.offset_ut += Eigen::Vector3d(25.0, 0.0, 0.0);
+  Generator after(moved, EarthField{}, noise_1deg(), 32);
+  const auto fresh = after.references(2, 10, 90, kTilt, 1767225600000000000LL + 3600'000'000'000LL);
+  auto b = make(o);
+  ASSERT_EQ(b->restore(), 1u);
+  ASSERT_TRUE(b->in_force().at(0).usable());
+  const auto first = feed(*b, {fresh[0]});
+  ASSERT_FALSE(first.empty());
+  EXPECT_FALSE(first.back().usable()) << first.back().reason().to_string();
+  EXPECT_NE(first.back().state(), msg::CALIBRATION_COMMITTED);
+  // The second new reference agrees with the first: committed from the two.
+  const auto second = feed(*b, {fresh[1]});
+  ASSERT_FALSE(second.empty());
+  EXPECT_EQ(second.back().state(), msg::CALIBRATION_COMMITTED) << second.back().reason().to_string();
+  EXPECT_EQ(second.back().reference_count(), 2u);
+  heading::FieldCalibration cal{offsets(second.back()), second.back().scale_ratio()};
+  EXPECT_LT(after.max_heading_error_deg(cal, kTilt), 6.0);
 }
 
 TEST_F(StageTest, CorruptStateFilesAreLoggedCountedAndSkipped) {
@@ -675,7 +846,7 @@ TEST_F(StageTest, CorruptStateFilesAreLoggedCountedAndSkipped) {
   EXPECT_EQ(rejects_["state_file_corrupt"], 8);
   EXPECT_EQ(rejects_["state_reference_corrupt"], 1);
   EXPECT_EQ(b->reference_count("u8/right"), 11u);
-  EXPECT_EQ(b->committed().size(), 2u);
+  EXPECT_EQ(b->in_force().size(), 2u);
   EXPECT_GE(warnings_.size(), 9u);
 }
 

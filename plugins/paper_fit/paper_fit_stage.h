@@ -53,7 +53,7 @@ class PaperFitStage {
   size_t restore();
   std::vector<msg::Calibration> on_reference(const msg::CalibrationReference& r, int64_t now_ns);
   std::vector<msg::Calibration> on_health(const msg::CalibrationHealth& h, int64_t now_ns);
-  std::vector<msg::Calibration> committed() const { return book_.committed_calibrations(); }
+  std::vector<msg::Calibration> in_force() const { return book_.usable_calibrations(); }
   size_t reference_count(const std::string& device_id) const;
 
  private:

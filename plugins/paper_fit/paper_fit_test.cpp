@@ -211,9 +211,9 @@ TEST_F(PaperStageTest, CommittedCalibrationSurvivesARestart) {
   }
   auto b = make(o);
   EXPECT_EQ(b->restore(), 1u);
-  ASSERT_EQ(b->committed().size(), 1u);
-  EXPECT_EQ(b->committed()[0].version(), last.version());
-  EXPECT_EQ(b->committed()[0].offset_y_ut(), last.offset_y_ut());
+  ASSERT_EQ(b->in_force().size(), 1u);
+  EXPECT_EQ(b->in_force()[0].version(), last.version());
+  EXPECT_EQ(b->in_force()[0].offset_y_ut(), last.offset_y_ut());
   std::filesystem::remove_all(dir);
 }
 

@@ -469,6 +469,7 @@ msg::CalibrationReference ReferenceChecksStage::invalid(const msg::AlignmentCand
   r.detail(("invalid candidate: " + why).substr(0, kDetailMax));
   r.radio_active(false);
   r.phone_heading_deg(std::isfinite(c.phone_heading_deg()) ? c.phone_heading_deg() : 0.0f);
+  r.phone_heading_accuracy_deg(-1.0f);
   return r;
 }
 
@@ -507,6 +508,7 @@ msg::CalibrationReference ReferenceChecksStage::judge(const Pending& p, const st
   r.field_spread_ut(static_cast<float>(w.field_spread_ut));
   r.max_gyro_radps(static_cast<float>(w.max_gyro_radps));
   r.phone_field_magnitude_ut(c.phone_field_magnitude_ut());
+  r.phone_heading_accuracy_deg(c.phone_heading_accuracy_deg());
 
   std::vector<Failure> fs;
   // 1. The phone in an undisturbed field (§IV-C: "matches that of the Earth's field").

@@ -92,7 +92,7 @@ class SphereFitPlugin : public sdk::Plugin {
   }
 
   void on_activate() override {
-    for (const auto& c : stage_->committed()) out_.publish(c);
+    for (const auto& c : stage_->in_force()) out_.publish(c);
   }
 
  private:

@@ -62,7 +62,7 @@ class SphereFitStage {
   size_t restore();
   std::vector<msg::Calibration> on_mag(const msg::MagBatch& batch, int64_t now_ns);
   std::vector<msg::Calibration> on_health(const msg::CalibrationHealth& h, int64_t now_ns);
-  std::vector<msg::Calibration> committed() const { return book_.committed_calibrations(); }
+  std::vector<msg::Calibration> in_force() const { return book_.usable_calibrations(); }
 
   size_t sample_count(const std::string& device_id) const;
   // Why the device's last fit was refused, or what it found.

@@ -24,7 +24,7 @@ class Cli : public ::testing::Test {
 TEST_F(Cli, VersionAndHelp) {
   auto v = run_cli({"--version"});
   EXPECT_EQ(v.exit_code, 0);
-  EXPECT_EQ(v.out.rfind("earmag 0.1.0 (plugin ABI 2)", 0), 0u) << v.out;
+  EXPECT_EQ(v.out.rfind("earmag 0.1.0 (plugin ABI 3)", 0), 0u) << v.out;
   for (const char* sub : {"run", "plugins", "echo", "status", "demo", "field"}) {
     auto h = run_cli({sub, "--help"});
     EXPECT_EQ(h.exit_code, 0) << sub;
@@ -66,7 +66,7 @@ TEST_F(Cli, RunWithWrongAbiPluginFailsWithOneLine) {
   auto r = run_cli({"run", "--config", bad("plugin_wrong_abi.yaml")});
   EXPECT_EQ(r.exit_code, 4);
   EXPECT_NE(r.err.find(":4: plugin 'abi_wrong_version': "), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("plugin ABI mismatch: built for ABI 99, this host speaks ABI 2"), std::string::npos);
+  EXPECT_NE(r.err.find("plugin ABI mismatch: built for ABI 99, this host speaks ABI 3"), std::string::npos);
   EXPECT_EQ(test::line_count(r.err), 1u) << r.err;
 }
 
@@ -104,7 +104,7 @@ TEST_F(Cli, PluginsListsNameVersionAbiAndPorts) {
   }
   ASSERT_FALSE(j.is_null()) << r.out;
   EXPECT_EQ(j["version"], "2.0.0");  // 2: the orientation filter, with the orientation output
-  EXPECT_EQ(j["abi"], 2);  // 2: Heading.mag_heading_deg, Orientation, HEADING_CONVERGING
+  EXPECT_EQ(j["abi"], 3);  // 3: Calibration.usable and heading_sigma_deg, Heading.provisional
   EXPECT_EQ(j["inputs"][0]["topic"], "raw/mag");
   EXPECT_EQ(j["outputs"][0]["type"], "earmag::msg::Heading");
 

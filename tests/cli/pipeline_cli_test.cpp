@@ -62,10 +62,21 @@ TEST(PipelineCli, TheBroadFixtureImportsAndReplays) {
   r = run_cli({"--log-level", "warn", "replay", in, "--lockstep", "--config",
                test::source_dir() + "/deploy/broad.yaml", "--out", out, "-q"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  // 35 s hold too few unlocks to commit: eval says so and exits 6.
-  r = run_cli({"eval", out});
+  // 35 s hold three unlocks in one pose: a calibration from the first, valid
+  // at once and committed at the second (issue 14); before, nothing was scored.
+  r = run_cli({"eval", out, "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  const auto& left = j.at("devices").at("u0/left");
+  EXPECT_EQ(left.at("refs_to_first_valid"), 1);
+  EXPECT_EQ(left.at("refs_to_first"), 2);
+  EXPECT_GT(left.at("valid_fraction").get<double>(), 0.5);
+  EXPECT_LT(left.at("rmse_deg").get<double>(), 3.0);
+  EXPECT_EQ(left.at("silent_error_fraction"), 0.0);
+  // A recording without headings still says why nothing is scored, and exits 6.
+  r = run_cli({"eval", in});
   EXPECT_EQ(r.exit_code, 6);
-  EXPECT_NE(r.err.find("no device committed a calibration"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("nothing to score"), std::string::npos) << r.err;
 }
 
 TEST(PipelineCli, BadInputIsOneLineWithItsExitCode) {

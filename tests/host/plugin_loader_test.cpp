@@ -45,14 +45,14 @@ TEST(PluginLoader, AbiMismatch) {
   const auto e = load_error(test::test_plugin("abi_wrong_version"));
   EXPECT_EQ(e.kind, LoadFailure::kAbiMismatch);
   EXPECT_EQ(e.message, test::test_plugin("abi_wrong_version") +
-                           ": plugin ABI mismatch: built for ABI 99, this host speaks ABI 2; "
+                           ": plugin ABI mismatch: built for ABI 99, this host speaks ABI 3; "
                            "rebuild the plugin against the earmag SDK of this host");
 }
 
 TEST(PluginLoader, PluginRefusesAbi) {
   const auto e = load_error(test::test_plugin("abi_refuses"));
   EXPECT_EQ(e.kind, LoadFailure::kAbiMismatch);
-  EXPECT_NE(e.message.find("refused plugin ABI version 2"), std::string::npos) << e.message;
+  EXPECT_NE(e.message.find("refused plugin ABI version 3"), std::string::npos) << e.message;
 }
 
 TEST(PluginLoader, AllMissingSymbolsInOneMessage) {

@@ -11,6 +11,10 @@
 //    the counted samples, per bud and fused (`earmag eval`'s silent error).
 // Six seeds over 1200 s, so that on most of them a calibration is in force
 // when the drift events come (at 35 %, 55 % and 75 % of the run; asserted).
+// Issue 14's on `bad-first-unlock` (the first unlock a mild anomaly the data
+// checks let through), six seeds over 600 s: the first valid heading comes
+// with the first accepted reference, and the bad one costs no silent error
+// beyond 1 % before the second reference or the gyro check catches it.
 #include "config/host_config.h"
 #include "earmag/messages.hpp"
 #include "eval/recording_metrics.h"
@@ -51,19 +55,20 @@ struct ChainRun {
   eval::RecordingMetrics metrics;
 };
 
-ChainRun run_chain(uint64_t seed, const test::TempDir& dir) {
+ChainRun run_chain(uint64_t seed, const test::TempDir& dir, const std::string& preset = "adversarial",
+                   double duration_s = kDurationS) {
   ChainRun out;
-  auto scenario = sim::preset("adversarial");
+  auto scenario = sim::preset(preset);
   EXPECT_TRUE(scenario.ok());
   sim::SimOptions so;
   so.seed = seed;
-  so.duration_s = kDurationS;
+  so.duration_s = duration_s;
   auto simulator = sim::Simulator::create(*scenario, so);
   EXPECT_TRUE(simulator);
   out.unlocks = simulator->unlock_truth();
-  const std::string in = dir.path() + "/adv-" + std::to_string(seed) + ".mcap";
-  const std::string result = dir.path() + "/adv-" + std::to_string(seed) + "-out.mcap";
-  const Status st = test::write_simulation(in, "adversarial", so);
+  const std::string in = dir.path() + "/" + preset + "-" + std::to_string(seed) + ".mcap";
+  const std::string result = dir.path() + "/" + preset + "-" + std::to_string(seed) + "-out.mcap";
+  const Status st = test::write_simulation(in, preset, so);
   EXPECT_TRUE(st) << st.message();
   auto cfg = config::load_host_config(test::source_dir() + "/deploy/gateway.yaml");
   EXPECT_TRUE(cfg) << (cfg ? "" : cfg.error().message);
@@ -250,6 +255,54 @@ TEST_F(Adversarial, SilentErrorBelowOnePercentPerBudAndFused) {
   EXPECT_GE(2 * calibrated_before_drift, runs_.size()) << calibrated_before_drift << " of " << runs_.size();
   std::printf("seeds with a calibration before the first drift event: %zu of %zu\n", calibrated_before_drift,
               runs_.size());
+}
+
+class BadFirstUnlock : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new test::TempDir();
+    for (uint64_t seed : kSeeds) runs_[seed] = run_chain(seed, *dir_, "bad-first-unlock", 600);
+  }
+  static void TearDownTestSuite() {
+    runs_.clear();
+    delete dir_;
+  }
+  static test::TempDir* dir_;
+  static std::map<uint64_t, ChainRun> runs_;
+};
+test::TempDir* BadFirstUnlock::dir_ = nullptr;
+std::map<uint64_t, ChainRun> BadFirstUnlock::runs_;
+
+TEST_F(BadFirstUnlock, TheBadFirstReferenceIsAcceptedYetCostsNoSilentError) {
+  int fooled = 0;
+  for (const auto& [seed, r] : runs_) {
+    ASSERT_FALSE(r.unlocks.empty());
+    ASSERT_EQ(r.unlocks.front().kind, sim::UnlockKind::kAnomaly) << "seed " << seed;
+    for (const auto& [dev, refs] : r.refs) {
+      // The checks let the mild anomaly through: the bud's first reference is the bad one.
+      const msg::CalibrationReference* first = nullptr;
+      for (const auto& ref : refs)
+        if (ref.accepted()) {
+          first = &ref;
+          break;
+        }
+      ASSERT_NE(first, nullptr) << "seed " << seed << " " << dev;
+      if (std::llabs(first->sample_time_ns() - r.unlocks.front().time_ns) < kSec / 2) ++fooled;
+      // And from it on the bud has a valid heading.
+      const auto& m = r.metrics.devices.at(dev);
+      ASSERT_TRUE(m.refs_to_first_valid.has_value()) << "seed " << seed << " " << dev;
+      EXPECT_EQ(*m.refs_to_first_valid, 1u) << "seed " << seed << " " << dev;
+    }
+    for (const auto* group : {&r.metrics.devices, &r.metrics.fused})
+      for (const auto& [id, m] : *group) {
+        ASSERT_TRUE(m.errors.silent_error_fraction.has_value()) << "seed " << seed << " " << id;
+        EXPECT_LT(*m.errors.silent_error_fraction, 0.01)
+            << "seed " << seed << " " << id << ": valid and > 10 deg off for "
+            << 100 * *m.errors.silent_error_fraction << " % of " << m.errors.samples;
+      }
+  }
+  EXPECT_GE(fooled, static_cast<int>(runs_.size())) << "the bad first unlock must pass the data checks";
+  std::printf("buds whose first accepted reference was the bad unlock: %d\n", fooled);
 }
 
 }  // namespace
