@@ -112,13 +112,33 @@ bool OffsetFitStage::commit_confirmed(const std::string& id, Device& d, const ms
                            spread.total_ut, spread.vertical_ut, o_.max_field_spread_ut);
     return false;
   }
+  msg::Calibration c = confirmed;
+  // Several references agree with a calibration from one of them: the mean
+  // of their own one-reference calibrations halves the variance of what is
+  // independent in each (the phone's heading, the tilt) at two, and so on;
+  // the mounting yaw they share stays. A restored prior from a fit is kept.
+  const bool one_reference = confirmed.reference_count() <= 1 || d.one_reference_average;
+  if (one_reference) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int n = 0;
+    std::string why;
+    for (const auto& r : d.refs)
+      if (std::optional<msg::Calibration> o = one_reference_candidate(id, r, &why)) {
+        sum += Eigen::Vector3d(o->offset_x_ut(), o->offset_y_ut(), o->offset_z_ut());
+        ++n;
+      }
+    if (n > 0) {
+      c.offset_x_ut(static_cast<float>(sum.x() / n));
+      c.offset_y_ut(static_cast<float>(sum.y() / n));
+      c.offset_z_ut(static_cast<float>(sum.z() / n));
+    }
+  }
   double ss = 0;
   std::vector<double> headings;
   for (const auto& r : d.refs) {
-    ss += std::pow(residual_at(confirmed, r), 2);
+    ss += std::pow(residual_at(c, r), 2);
     headings.push_back(r.phone_heading_deg);
   }
-  msg::Calibration c = confirmed;
   c.device_id(id);
   c.state(msg::CALIBRATION_COMMITTED);
   c.sample_time_ns(d.refs.back().sample_time_ns);
@@ -128,7 +148,9 @@ bool OffsetFitStage::commit_confirmed(const std::string& id, Device& d, const ms
   // heading_sigma_deg stays: a confirmation says the reference was not bad,
   // it does not make the one-reference offsets more precise.
   d.failed_checks = 0;
-  d.reason = fit::format("committed: one-reference calibration, %zu refs, confirmed ", d.refs.size()) + how;
+  d.one_reference_average = one_reference;
+  d.reason = fit::format("committed: %s, %zu refs, confirmed ",
+                         one_reference ? "mean of one-reference calibrations" : "restored prior", d.refs.size()) + how;
   fit::set_text(c.reason(), d.reason);
   out.push_back(book_.publish(c, now_ns, extra(d)));
   return true;

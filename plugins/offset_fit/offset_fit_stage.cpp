@@ -225,6 +225,7 @@ std::vector<msg::Calibration> OffsetFitStage::on_health(const msg::CalibrationHe
   }
   d->failed_checks = 0;
   d->fit.reset();
+  d->one_reference_average = false;
   d->reason = "dropped: health invalid: " + h.reason().to_string();
   out.push_back(book_.publish(fit::dropped_from(*book_.current(id), h.sample_time_ns(), d->reason), now_ns,
                               extra(*d)));
@@ -576,6 +577,10 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   const double off = in_force ? residual_at(*cur, d.refs.back()) : 0.0;
   const double limit = o_.sanity_threshold_deg + (in_force ? std::max(0.0f, cur->residual_deg()) : 0.0f);
   const bool in_force_agrees = std::abs(off) <= limit;
+  if (committed && d.one_reference_average && in_force_agrees && j.failure == Failure::kNotObservable &&
+      commit_confirmed(id, d, *cur, fit::format("again by the newest reference (%.1f deg; no fit yet: ", off) + j.why + ")",
+                       now_ns, out))
+    return;
   if (in_force && !in_force_agrees && j.failure == Failure::kNone) {
     j.failure = Failure::kSanity;
     j.why = fit::format("the calibration in force is %.1f deg off at the newest reference (limit %.1f)", off, limit);
@@ -636,8 +641,14 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   // φ as the references saw it (the prior when it was not estimated).
   c.facing_offset_deg(static_cast<float>(res.facing_offset_deg));
 
+  // A fit that could not estimate φ (a narrow arc) reads the facing
+  // direction: the bud's own heading is off by its mounting yaw, which only
+  // its prior bounds. Its residual alone would understate that.
+  if (!so.estimate_facing_offset && o_.estimate_facing_offset)
+    c.heading_sigma_deg(static_cast<float>(std::hypot(res.rms_deg, o_.facing_offset_prior_sigma_deg)));
   if (failure == Failure::kNone) {
     d.failed_checks = 0;
+    d.one_reference_average = false;
     d.reason = "committed: " + summary;
     c.state(msg::CALIBRATION_COMMITTED);
     fit::set_text(c.reason(), d.reason);
@@ -675,6 +686,7 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
                               [&](const fit::Reference& r) { return r.sample_time_ns < first; }),
                d.refs.end());
   d.failed_checks = 0;
+  d.one_reference_average = false;
   d.reason = reason;
   out.push_back(book_.publish(fit::dropped_from(*cur, d.refs.back().sample_time_ns, reason), now_ns, extra(d)));
   evaluate(id, d, now_ns, out);  // no longer committed: at most one more level

@@ -183,6 +183,9 @@ class OffsetFitStage {
     int64_t first_failure_time_ns = 0;
     std::optional<SolveResult> fit;
     std::string reason;
+    // The committed calibration is commit_confirmed's mean of one-reference
+    // calibrations: refreshed with every agreeing reference until a fit is observable.
+    bool one_reference_average = false;
   };
 
   struct Judgement;
