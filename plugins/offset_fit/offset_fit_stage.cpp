@@ -641,11 +641,6 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   // φ as the references saw it (the prior when it was not estimated).
   c.facing_offset_deg(static_cast<float>(res.facing_offset_deg));
 
-  // A fit that could not estimate φ (a narrow arc) reads the facing
-  // direction: the bud's own heading is off by its mounting yaw, which only
-  // its prior bounds. Its residual alone would understate that.
-  if (!so.estimate_facing_offset && o_.estimate_facing_offset)
-    c.heading_sigma_deg(static_cast<float>(std::hypot(res.rms_deg, o_.facing_offset_prior_sigma_deg)));
   if (failure == Failure::kNone) {
     d.failed_checks = 0;
     d.one_reference_average = false;
