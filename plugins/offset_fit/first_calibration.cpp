@@ -2,18 +2,24 @@
 // reference (usable PROVISIONAL), its confirmation by a second (COMMITTED),
 // and the restart from the newest agreeing pair when references disagree.
 //
-// The decision, per device without a committed calibration, as states:
-//   no reference      --first reference------------------> PROVISIONAL usable (one reference)
-//   usable            --a reference it agrees with-------> COMMITTED: a fit of the references
-//                                                            when observable, else it, confirmed
-//   usable            --a reference it disagrees with----> PROVISIONAL not usable (the pair conflicts)
-//   not usable        --a reference whose own one-reference calibration agrees with the
-//                       previous reference--------------> COMMITTED from the newest, with the
-//                                                            references that agree with it
-//   any               --health INVALID------------------> DROPPED (offset_fit_stage.cpp), then
-//                                                            as "no reference" with what is newer
-// A bad first reference thus costs headings until the second reference
-// (or the drift monitor's gyro check, which drops it sooner when the head turns).
+// The decision, per device without a committed calibration, as states
+// (docs/first-unlock.md has the same table and why each step is enough):
+//   no reference   --first reference---------------------> PROVISIONAL usable (one reference)
+//   usable         --a reference it agrees with----------> COMMITTED: a fit of the references
+//                                                          when it passes its checks, else the
+//                                                          mean of their one-reference calibrations
+//   usable         --the drift monitor's confirmation----> COMMITTED as it is (offset_fit_stage.cpp)
+//   usable         --a reference it disagrees with-------> PROVISIONAL not usable (the pair conflicts)
+//   not usable     --a reference whose own one-reference calibration the previous reference
+//                    agrees with-------------------------> COMMITTED from the newest, with the
+//                                                          references that agree with it
+//   not usable     --health INVALID on it----------------> the references it agrees with are
+//                                                          forgotten (they were the bad ones)
+//   any            --health INVALID----------------------> DROPPED (offset_fit_stage.cpp), then
+//                                                          as "no reference" with what is newer
+// A committed mean is refreshed with every agreeing reference until a fit
+// passes. The heading stage trusts a usable PROVISIONAL calibration only for
+// provisional_valid_s, so a bad first reference costs at most that.
 #include "calibration_checks.h"
 #include "offset_fit_stage.h"
 
