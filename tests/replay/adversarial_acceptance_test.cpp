@@ -126,21 +126,25 @@ ChainRun run_chain(uint64_t seed, const test::TempDir& dir, const std::string& p
 
 const std::vector<uint64_t> kSeeds = {1, 2, 3, 4, 5, 6};
 
-class Adversarial : public ::testing::Test {
+// The chain run once per suite on every seed of a preset.
+template <const char* kPreset, int kSeconds>
+class ChainRuns : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new test::TempDir();
-    for (uint64_t seed : kSeeds) runs_[seed] = run_chain(seed, *dir_);
+    for (uint64_t seed : kSeeds) runs_[seed] = run_chain(seed, *dir_, kPreset, kSeconds);
   }
   static void TearDownTestSuite() {
     runs_.clear();
     delete dir_;
   }
-  static test::TempDir* dir_;
-  static std::map<uint64_t, ChainRun> runs_;
+  static inline test::TempDir* dir_ = nullptr;
+  static inline std::map<uint64_t, ChainRun> runs_;
 };
-test::TempDir* Adversarial::dir_ = nullptr;
-std::map<uint64_t, ChainRun> Adversarial::runs_;
+
+constexpr char kAdversarialPreset[] = "adversarial";
+constexpr char kBadFirstUnlockPreset[] = "bad-first-unlock";
+class Adversarial : public ChainRuns<kAdversarialPreset, static_cast<int>(kDurationS)> {};
 
 TEST_F(Adversarial, EveryBadUnlockIsRejectedWithItsReason) {
   int bad = 0, stale = 0;
@@ -257,21 +261,7 @@ TEST_F(Adversarial, SilentErrorBelowOnePercentPerBudAndFused) {
               runs_.size());
 }
 
-class BadFirstUnlock : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    dir_ = new test::TempDir();
-    for (uint64_t seed : kSeeds) runs_[seed] = run_chain(seed, *dir_, "bad-first-unlock", 600);
-  }
-  static void TearDownTestSuite() {
-    runs_.clear();
-    delete dir_;
-  }
-  static test::TempDir* dir_;
-  static std::map<uint64_t, ChainRun> runs_;
-};
-test::TempDir* BadFirstUnlock::dir_ = nullptr;
-std::map<uint64_t, ChainRun> BadFirstUnlock::runs_;
+class BadFirstUnlock : public ChainRuns<kBadFirstUnlockPreset, 600> {};
 
 TEST_F(BadFirstUnlock, TheBadFirstReferenceIsAcceptedYetCostsNoSilentError) {
   int fooled = 0;
