@@ -102,7 +102,7 @@ struct MonitorOptions {
   // next one).
   uint32_t provisional_invalid_windows = 1;
   // ... and one continuous turn of this much yaw, in good windows, confirms it
-  // (CalibrationHealth.confirmed): a wrong offset turns the magnetometer's
+  // (CalibrationHealth.confirmed; the heading stage keeps trusting it): a wrong offset turns the magnetometer's
   // heading against the gyro's by up to twice its heading error over half a
   // circle, so agreement over 120 deg bounds that error by the windows'
   // tolerance. A constant heading bias is invisible to it, but one reference

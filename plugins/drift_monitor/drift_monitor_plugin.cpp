@@ -38,7 +38,7 @@ const earmag_param_decl kParams[] = {
      "INVALID at once: nothing confirmed it yet."},
     {"confirm_span_deg", EARMAG_PARAM_DOUBLE, "120", 10.0, 360.0, "deg",
      "One continuous turn of this much yaw in good windows confirms a PROVISIONAL calibration "
-     "(CalibrationHealth.confirmed); the fitter may commit it."},
+     "(CalibrationHealth.confirmed); the heading stage keeps trusting it."},
     {"suspect_timeout_s", EARMAG_PARAM_DOUBLE, "3.0", 0.0, 3600.0, "s",
      "SUSPECT (from the gyro check) for this long without a clearing turn becomes INVALID; 0: never."},
     {"recover_windows", EARMAG_PARAM_INT, "4", 1, 1000, "",

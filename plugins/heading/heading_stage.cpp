@@ -185,6 +185,7 @@ void HeadingStage::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
   if (!d->calibration || cal.version() != d->calibration->version()) {
     d->provisional_since_ns = INT64_MIN;
     d->provisional_expired = false;
+    d->provisional_confirmed = false;
   }
   d->calibration = cal;
 }
@@ -203,6 +204,9 @@ void HeadingStage::on_health(const msg::CalibrationHealth& health, int64_t now_n
     d->attitude->calibration_changed();
   d->health = health.state();
   d->health_version = health.calibration_version();
+  if (health.confirmed() && health.state() == msg::HEALTH_VALID && d->calibration &&
+      health.calibration_version() == d->calibration->version())
+    d->provisional_confirmed = true;
   d->health_discrepancy_deg = std::isfinite(health.discrepancy_deg()) ? std::abs(health.discrepancy_deg()) : 0.0;
 }
 
@@ -346,7 +350,7 @@ msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, c
   }
   if (usable_provisional(d)) {
     if (d.provisional_since_ns == INT64_MIN) d.provisional_since_ns = s.sample_time_ns();
-    d.provisional_expired = options_.provisional_valid_s > 0 &&
+    d.provisional_expired = !d.provisional_confirmed && options_.provisional_valid_s > 0 &&
                             static_cast<double>(s.sample_time_ns() - d.provisional_since_ns) * 1e-9 >
                                 options_.provisional_valid_s;
   }

@@ -42,10 +42,11 @@ struct StageOptions {
   double default_calibration_uncertainty_deg = 2.0;
   // Headings from a usable PROVISIONAL calibration (one reference, a restored
   // prior) are valid for this long from its first sample, then invalid
-  // (HEADING_CALIBRATION_PROVISIONAL) until the fitter commits it — on a
-  // second reference, or on the drift monitor's confirmation by a long turn.
-  // Nothing can tell a bad first reference before one of those: this bounds
-  // what it may cost. 0: valid until then.
+  // (HEADING_CALIBRATION_PROVISIONAL) until the fitter commits it at a
+  // second reference, or the drift monitor confirms it by a long turn
+  // (CalibrationHealth.confirmed; it stays valid then). Nothing can tell a bad
+  // first reference before one of those: this bounds what it may cost.
+  // 0: valid until then.
   double provisional_valid_s = 5.0;
   // A new calibration whose offsets moved by more than this (or a first one)
   // changes the corrected field: the filter learns it anew instead of coasting
@@ -118,6 +119,7 @@ class HeadingStage {
     // for a commit).
     int64_t provisional_since_ns = INT64_MIN;
     bool provisional_expired = false;
+    bool provisional_confirmed = false;  // the drift monitor confirmed this version (CalibrationHealth.confirmed)
   };
   Device* device(const std::string& id, int64_t now_ns);
   // Accepts a batch's user id (filled from the device id when empty).

@@ -215,6 +215,32 @@ TEST_F(StageTest, AProvisionalCalibrationIsTrustedForProvisionalValidSecondsThen
   EXPECT_TRUE(at(6'100'000'000).valid());
 }
 
+TEST_F(StageTest, TheDriftMonitorsConfirmationKeepsAProvisionalCalibrationTrusted) {
+  stage_.on_imu(level_imu("u/left", 0), 0);
+  msg::Calibration c = cal("u/left", 3, msg::CALIBRATION_PROVISIONAL);
+  c.usable(true);
+  c.heading_sigma_deg(6.0f);
+  stage_.on_calibration(c, 0);
+  auto at = [&](int64_t t_ns) {
+    stage_.on_imu(level_imu("u/left", t_ns), 0);
+    auto out = stage_.on_mag(mag("u/left", t_ns + 5'000'000, 10), 0);
+    return out.empty() ? false : out[0].valid();
+  };
+  EXPECT_TRUE(at(40'000'000));
+  msg::CalibrationHealth h;
+  h.device_id("u/left");
+  h.state(msg::HEALTH_VALID);
+  h.calibration_version(2);  // another version's confirmation says nothing of this one
+  h.confirmed(true);
+  stage_.on_health(h, 0);
+  EXPECT_TRUE(at(4'000'000'000));
+  EXPECT_FALSE(at(6'000'000'000));
+  h.calibration_version(3);
+  stage_.on_health(h, 0);
+  EXPECT_TRUE(at(6'100'000'000));
+  EXPECT_TRUE(at(60'000'000'000));
+}
+
 TEST_F(StageTest, ACalibrationWithANonFiniteSigmaIsRejected) {
   msg::Calibration c = cal("u/left", 1, msg::CALIBRATION_PROVISIONAL);
   c.usable(true);

@@ -8,7 +8,9 @@
 //   usable         --a reference it agrees with----------> COMMITTED: a fit of the references
 //                                                          when it passes its checks, else the
 //                                                          mean of their one-reference calibrations
-//   usable         --the drift monitor's confirmation----> COMMITTED as it is (offset_fit_stage.cpp)
+//   (the drift monitor's confirmation by a long turn keeps the heading stage
+//    trusting a usable one; it is no commit here: a verdict's arrival order
+//    against the references differs between hosts, theirs does not)
 //   usable         --a reference it disagrees with-------> PROVISIONAL not usable (the pair conflicts)
 //   not usable     --a reference whose own one-reference calibration the previous reference
 //                    agrees with-------------------------> COMMITTED from the newest, with the

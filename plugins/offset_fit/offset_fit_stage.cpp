@@ -172,18 +172,6 @@ std::vector<msg::Calibration> OffsetFitStage::on_health(const msg::CalibrationHe
                                   [&](const fit::Reference& r) { return r.sample_time_ns <= h.sample_time_ns(); }),
                    dev.refs.end());
   };
-  // The drift monitor's own proof (a long turn over which gyro and
-  // magnetometer agree) confirms a usable provisional calibration as a
-  // second reference would.
-  if (const msg::Calibration* cur = book_.current(h.device_id().to_string());
-      h.state() == msg::HEALTH_VALID && h.confirmed() && usable_provisional(cur) &&
-      h.calibration_version() == cur->version()) {
-    auto it = devices_.find(h.device_id().to_string());
-    if (it != devices_.end() && !it->second.refs.empty() &&
-        commit_confirmed(h.device_id().to_string(), it->second, *cur, "by the drift monitor: " + h.reason().to_string(),
-                         now_ns, out))
-      return out;
-  }
   if (!book_.invalidates(h)) {
     // Nothing in force to drop, but a dropped calibration is still watched:
     // when its offsets are seen to move again (the magnet went as it came),

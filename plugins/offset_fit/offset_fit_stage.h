@@ -11,8 +11,7 @@
 //  - from the first accepted reference, before any fit: a usable
 //    PROVISIONAL calibration from that reference alone (one_reference.h,
 //    with its heading sigma), committed when the second reference agrees
-//    with it (the paper's sanity check) or the drift monitor confirms it by a
-//    long turn; when they disagree it is withdrawn (usable false) and the
+//    with it (the paper's sanity check); when they disagree it is withdrawn (usable false) and the
 //    next reference, or the drift monitor's verdict on it, tells which was
 //    bad (first_calibration.cpp has the states). At start a restored
 //    committed calibration is such a provisional prior;

@@ -187,24 +187,17 @@ TEST_F(StageTest, ABadFirstReferenceIsCaughtByTheSecondAndForgottenAtTheThird) {
   EXPECT_LT(g.max_heading_error_deg(cal, kTilt), 8.0);
 }
 
-TEST_F(StageTest, TheDriftMonitorsConfirmationCommitsAProvisionalCalibration) {
+TEST_F(StageTest, TheDriftMonitorsConfirmationIsNoCommit) {
+  // The commit waits for a second reference: a verdict's arrival order
+  // against the references differs between hosts, the references' does not
+  // (lockstep and three hosts over DDS must commit the same offsets).
   auto stage = make();
   Generator g(bud_a(), EarthField{}, noise_1deg(), 45);
   const auto refs = g.references(1, 40, 0, kTilt);
   const auto first = feed(*stage, refs);
   ASSERT_EQ(first.size(), 1u);
   auto h = health(msg::HEALTH_VALID, first[0].version(), refs[0].sample_time_ns + 20'000'000'000LL);
-  h.reason("confirmed: gyro and magnetometer agree over 140 deg of yaw");
-  // Not a confirmation: nothing happens.
-  EXPECT_TRUE(stage->on_health(h, h.sample_time_ns()).empty());
   h.confirmed(true);
-  const auto out = stage->on_health(h, h.sample_time_ns());
-  ASSERT_EQ(out.size(), 1u);
-  EXPECT_EQ(out[0].state(), msg::CALIBRATION_COMMITTED);
-  EXPECT_EQ(offsets(out[0]), offsets(first[0]));
-  EXPECT_EQ(out[0].heading_sigma_deg(), first[0].heading_sigma_deg());
-  EXPECT_NE(out[0].reason().to_string().find("by the drift monitor"), std::string::npos) << out[0].reason().to_string();
-  // A stale confirmation (an older version) or one for a committed calibration changes nothing.
   EXPECT_TRUE(stage->on_health(h, h.sample_time_ns()).empty());
 }
 
