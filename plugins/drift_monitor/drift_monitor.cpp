@@ -1,4 +1,5 @@
 #include "drift_monitor.h"
+#include "calibration_message.h"
 #include "earmag/domain/attitude_frames.h"
 
 #include <Eigen/Geometry>
@@ -283,8 +284,7 @@ void DriftMonitor::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
   }
   d->residual_deg = std::isfinite(cal.residual_deg()) ? std::max(0.0f, cal.residual_deg()) : 0.0;
   d->provisional = cal.state() == msg::CALIBRATION_PROVISIONAL;
-  d->field_cal.offset_ut = {cal.offset_x_ut(), cal.offset_y_ut(), cal.offset_z_ut()};
-  d->field_cal.scale_ratio = cal.scale_ratio();
+  d->field_cal = heading::field_calibration_of(cal);
   if (!d->has_calibration || cal.version() > d->version) {
     d->magnitudes.clear();
     adopt_version(id, *d, cal.version(), now_ns);

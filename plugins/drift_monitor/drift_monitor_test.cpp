@@ -28,6 +28,14 @@ msg::Calibration calibration(const std::string& dev, uint32_t version, float res
   return c;
 }
 
+// From one reference: usable, not yet confirmed.
+msg::Calibration provisional(const std::string& dev, uint32_t version) {
+  msg::Calibration c = calibration(dev, version);
+  c.state(msg::CALIBRATION_PROVISIONAL);
+  c.usable(true);
+  return c;
+}
+
 msg::CalibrationReference reference(const std::string& dev, uint64_t id, int64_t t, double phone_deg) {
   msg::CalibrationReference r;
   r.device_id(dev);
@@ -248,10 +256,7 @@ TEST_F(MonitorTest, AProvisionalCalibrationIsInvalidAtItsFirstBadWindow) {
   m.yaw_deg = testing::swinging(90, 40, 6);
   m.error_deg = [](double t) { return t < 10 ? 0.0 : 0.4 * 40 * std::sin(2 * M_PI * t / 6); };
   SyntheticBud bud(m);
-  msg::Calibration c = calibration("u/left", 1);
-  c.state(msg::CALIBRATION_PROVISIONAL);
-  c.usable(true);
-  monitor_->on_calibration(c, bud.t_ns());
+  monitor_->on_calibration(provisional("u/left", 1), bud.t_ns());
   run(bud, 30);
   const double invalid = first(msg::HEALTH_INVALID);
   ASSERT_GT(invalid, 10.0);
@@ -266,10 +271,7 @@ TEST_F(MonitorTest, ALongAgreeingTurnConfirmsAProvisionalCalibrationOnce) {
   BudModel m;
   m.yaw_deg = [](double t) { return t < 5 ? 0.0 : 80 * std::sin(2 * M_PI * (t - 5) / 6); };
   SyntheticBud bud(m);
-  msg::Calibration c = calibration("u/left", 1);
-  c.state(msg::CALIBRATION_PROVISIONAL);
-  c.usable(true);
-  monitor_->on_calibration(c, bud.t_ns());
+  monitor_->on_calibration(provisional("u/left", 1), bud.t_ns());
   run(bud, 30);
   int confirmations = 0;
   for (const auto& [t, h] : health_) confirmations += h.confirmed() ? 1 : 0;

@@ -1,4 +1,5 @@
 #include "calibration_book.h"
+#include "calibration_message.h"
 
 #include "heading_stage.h"  // is_valid_device_id
 
@@ -407,6 +408,12 @@ std::map<std::string, CalibrationBook::Loaded> CalibrationBook::load() {
 }
 
 msg::Calibration CalibrationBook::publish(msg::Calibration c, int64_t now_ns, const nlohmann::json& extra) {
+  c = publish_unpersisted(std::move(c), now_ns);
+  persist(c.device_id().to_string(), c, extra);
+  return c;
+}
+
+msg::Calibration CalibrationBook::publish_unpersisted(msg::Calibration c, int64_t now_ns) {
   const std::string id = c.device_id().to_string();
   Device& d = devices_[id];
   c.version(++d.version);
@@ -417,7 +424,6 @@ msg::Calibration CalibrationBook::publish(msg::Calibration c, int64_t now_ns, co
   if (c.state() == msg::CALIBRATION_DROPPED) c.usable(false);
   c.receive_time_ns(now_ns);
   d.current = c;
-  persist(id, c, extra);
   return c;
 }
 
@@ -449,9 +455,7 @@ bool CalibrationBook::committed(const std::string& id) const {
 std::vector<msg::Calibration> CalibrationBook::usable_calibrations() const {
   std::vector<msg::Calibration> out;
   for (const auto& [id, d] : devices_)
-    if (d.current && (d.current->state() == msg::CALIBRATION_COMMITTED ||
-                      (d.current->state() == msg::CALIBRATION_PROVISIONAL && d.current->usable())))
-      out.push_back(*d.current);
+    if (d.current && heading::headings_may_use(*d.current)) out.push_back(*d.current);
   return out;
 }
 

@@ -85,6 +85,10 @@ class CalibrationBook {
   // receive time, makes it the device's calibration in force and persists it
   // with extra. Returns the message to write.
   msg::Calibration publish(msg::Calibration c, int64_t now_ns, const nlohmann::json& extra = nullptr);
+  // The same without writing the state file: what is on disk stays the
+  // fitted calibration (offset_fit's prior at start is derived from it, and a
+  // start must not cost one fsync'd write per device).
+  msg::Calibration publish_unpersisted(msg::Calibration c, int64_t now_ns);
 
   const msg::Calibration* current(const std::string& device_id) const;
   bool committed(const std::string& device_id) const;

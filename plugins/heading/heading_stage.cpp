@@ -1,4 +1,5 @@
 #include "heading_stage.h"
+#include "calibration_message.h"
 #include "earmag/domain/attitude_frames.h"
 #include "util/idle_table.h"
 
@@ -311,7 +312,7 @@ double HeadingStage::calibration_sigma_deg(const Device& d) const {
 }
 
 bool HeadingStage::usable_provisional(const Device& d) {
-  return d.calibration && d.calibration->state() == msg::CALIBRATION_PROVISIONAL && d.calibration->usable();
+  return d.calibration && heading::usable_provisional(*d.calibration);
 }
 
 msg::HeadingInvalidReason HeadingStage::validity(const Device& d, const AttitudeSample& a) const {
@@ -319,7 +320,7 @@ msg::HeadingInvalidReason HeadingStage::validity(const Device& d, const Attitude
   if (!a.tilt) return msg::HEADING_DEGENERATE_TILT;
   if (!d.calibration) return msg::HEADING_NO_CALIBRATION;
   if (d.calibration->state() == msg::CALIBRATION_DROPPED) return msg::HEADING_CALIBRATION_DROPPED;
-  if (d.calibration->state() != msg::CALIBRATION_COMMITTED && (!usable_provisional(d) || d.provisional_expired))
+  if (!headings_may_use(*d.calibration) || (usable_provisional(d) && d.provisional_expired))
     return msg::HEADING_CALIBRATION_PROVISIONAL;
   // Health judged this calibration (or a newer one the stage has not seen yet).
   if (d.health == msg::HEALTH_INVALID && d.health_version >= d.calibration->version())
@@ -343,9 +344,7 @@ msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, c
 
   FieldCalibration cal;
   if (d.calibration) {
-    cal.offset_ut = {d.calibration->offset_x_ut(), d.calibration->offset_y_ut(),
-                     d.calibration->offset_z_ut()};
-    cal.scale_ratio = d.calibration->scale_ratio();
+    cal = field_calibration_of(*d.calibration);
     h.calibration_version(d.calibration->version());
   }
   if (usable_provisional(d)) {

@@ -66,6 +66,20 @@ class StageTest : public ::testing::Test {
     c.residual_deg(1.0f);
     return c;
   }
+  // PROVISIONAL, usable, with the fitter's heading sigma.
+  static msg::Calibration usable_provisional(const std::string& dev, uint32_t version, float sigma_deg) {
+    msg::Calibration c = cal(dev, version, msg::CALIBRATION_PROVISIONAL);
+    c.usable(true);
+    c.heading_sigma_deg(sigma_deg);
+    return c;
+  }
+  // The heading of a level bud facing 10 deg at t_ns, its IMU just before: one sample.
+  msg::Heading level_heading_at(const std::string& dev, int64_t t_ns) {
+    stage_.on_imu(level_imu(dev, t_ns), 0);
+    auto out = stage_.on_mag(mag(dev, t_ns + 5'000'000, 10), 0);
+    EXPECT_EQ(out.size(), 1u);
+    return out.empty() ? msg::Heading{} : out[0];
+  }
 
   std::map<std::string, int> rejects_;
   HeadingStage stage_;
@@ -173,10 +187,7 @@ TEST_F(StageTest, ProvisionalCalibrationIsNotValid) {
 
 TEST_F(StageTest, AUsableProvisionalCalibrationGivesValidHeadingsMarkedProvisionalWithItsSigma) {
   stage_.on_imu(level_imu("u/left", 0), 0);
-  msg::Calibration c = cal("u/left", 1, msg::CALIBRATION_PROVISIONAL);
-  c.usable(true);
-  c.heading_sigma_deg(6.5f);
-  stage_.on_calibration(c, 0);
+  stage_.on_calibration(usable_provisional("u/left", 1, 6.5f), 0);
   auto out = stage_.on_mag(mag("u/left", 40'000'000, 10), 0);
   ASSERT_EQ(out.size(), 1u);
   EXPECT_TRUE(out[0].valid());
@@ -195,16 +206,8 @@ TEST_F(StageTest, AUsableProvisionalCalibrationGivesValidHeadingsMarkedProvision
 
 TEST_F(StageTest, AProvisionalCalibrationIsTrustedForProvisionalValidSecondsThenWaitsForItsCommit) {
   stage_.on_imu(level_imu("u/left", 0), 0);
-  msg::Calibration c = cal("u/left", 1, msg::CALIBRATION_PROVISIONAL);
-  c.usable(true);
-  c.heading_sigma_deg(6.0f);
-  stage_.on_calibration(c, 0);
-  auto at = [&](int64_t t_ns) {
-    stage_.on_imu(level_imu("u/left", t_ns), 0);
-    auto out = stage_.on_mag(mag("u/left", t_ns + 5'000'000, 10), 0);
-    EXPECT_EQ(out.size(), 1u);
-    return out.empty() ? msg::Heading{} : out[0];
-  };
+  stage_.on_calibration(usable_provisional("u/left", 1, 6.0f), 0);
+  auto at = [&](int64_t t_ns) { return level_heading_at("u/left", t_ns); };
   EXPECT_TRUE(at(40'000'000).valid());
   EXPECT_TRUE(at(4'000'000'000).valid());  // within the default 5 s
   const msg::Heading late = at(6'000'000'000);
@@ -217,15 +220,8 @@ TEST_F(StageTest, AProvisionalCalibrationIsTrustedForProvisionalValidSecondsThen
 
 TEST_F(StageTest, TheDriftMonitorsConfirmationKeepsAProvisionalCalibrationTrusted) {
   stage_.on_imu(level_imu("u/left", 0), 0);
-  msg::Calibration c = cal("u/left", 3, msg::CALIBRATION_PROVISIONAL);
-  c.usable(true);
-  c.heading_sigma_deg(6.0f);
-  stage_.on_calibration(c, 0);
-  auto at = [&](int64_t t_ns) {
-    stage_.on_imu(level_imu("u/left", t_ns), 0);
-    auto out = stage_.on_mag(mag("u/left", t_ns + 5'000'000, 10), 0);
-    return out.empty() ? false : out[0].valid();
-  };
+  stage_.on_calibration(usable_provisional("u/left", 3, 6.0f), 0);
+  auto at = [&](int64_t t_ns) { return level_heading_at("u/left", t_ns).valid(); };
   EXPECT_TRUE(at(40'000'000));
   msg::CalibrationHealth h;
   h.device_id("u/left");

@@ -6,19 +6,10 @@
 
 namespace earmag::offset_fit {
 
-bool usable_provisional(const msg::Calibration* c) {
-  return c != nullptr && c->state() == msg::CALIBRATION_PROVISIONAL && c->usable();
-}
-
-heading::FieldCalibration field_calibration_of(const msg::Calibration& c) {
-  heading::FieldCalibration cal;
-  cal.offset_ut = {c.offset_x_ut(), c.offset_y_ut(), c.offset_z_ut()};
-  cal.scale_ratio = c.scale_ratio();
-  return cal;
-}
+bool usable_provisional(const msg::Calibration* c) { return c != nullptr && heading::usable_provisional(*c); }
 
 double residual_at(const msg::Calibration& c, const fit::Reference& r) {
-  return heading_residual_deg(r, field_calibration_of(c), c.facing_offset_deg());
+  return heading_residual_deg(r, heading::field_calibration_of(c), c.facing_offset_deg());
 }
 
 FieldSpread field_spread(const std::vector<fit::Reference>& refs, const heading::FieldCalibration& cal) {

@@ -3,13 +3,14 @@
 
 #include "calibration.h"
 #include "fit_reference.h"
+#include "calibration_message.h"
 #include "heading_math.h"
 
 #include <vector>
 
 namespace earmag::offset_fit {
 
-// PROVISIONAL with usable set: headings from it are valid (one reference, or a restored prior).
+// heading::usable_provisional, for a calibration that may be absent.
 bool usable_provisional(const msg::Calibration* c);
 
 // The heading residual (deg) of a calibration at a reference: its facing
@@ -23,8 +24,5 @@ struct FieldSpread {
   double vertical_ut = 0;
 };
 FieldSpread field_spread(const std::vector<fit::Reference>& refs, const heading::FieldCalibration& cal);
-
-// The calibration's offsets and R, as heading_math applies them.
-heading::FieldCalibration field_calibration_of(const msg::Calibration& c);
 
 }  // namespace earmag::offset_fit

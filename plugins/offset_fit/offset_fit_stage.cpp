@@ -72,7 +72,7 @@ size_t OffsetFitStage::restore() {
       prior.heading_sigma_deg(static_cast<float>(std::hypot(own, o_.restored_sigma_deg)));
       d.reason = fit::format("restored prior (version %u): awaiting a reference", cur->version());
       fit::set_text(prior.reason(), d.reason);
-      book_.publish(prior, cur->receive_time_ns(), extra(d));
+      book_.publish_unpersisted(prior, cur->receive_time_ns());
     }
   return restored;
 }

@@ -1,0 +1,20 @@
+#include "calibration_message.h"
+
+namespace earmag::heading {
+
+FieldCalibration field_calibration_of(const msg::Calibration& c) {
+  FieldCalibration cal;
+  cal.offset_ut = {c.offset_x_ut(), c.offset_y_ut(), c.offset_z_ut()};
+  cal.scale_ratio = c.scale_ratio();
+  return cal;
+}
+
+bool usable_provisional(const msg::Calibration& c) {
+  return c.state() == msg::CALIBRATION_PROVISIONAL && c.usable();
+}
+
+bool headings_may_use(const msg::Calibration& c) {
+  return c.state() == msg::CALIBRATION_COMMITTED || usable_provisional(c);
+}
+
+}  // namespace earmag::heading
