@@ -325,7 +325,7 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_orientation(cons
   switch (d->up.offer(p)) {
     case SampleRing<UpPoint>::Offer::kBackwards: reject_("orientation_time_backwards"); break;
     case SampleRing<UpPoint>::Offer::kReset: reject_("orientation_time_reset"); break;
-    case SampleRing<UpPoint>::Offer::kAccepted: break;
+    case SampleRing<UpPoint>::Offer::kAccepted: d->up_arrived_ns = now_ns; break;
   }
   serve(id, now_ns, out);
   return out;
@@ -445,7 +445,7 @@ void ReferenceChecksStage::serve(const std::string& device_id, int64_t now_ns,
     // The heading stage's attitude is on its way (it flows, but not yet past the reference).
     const int64_t up_ns = d.up.newest_ns();
     if (o_.use_orientation && up_ns != INT64_MIN && up_ns < p.candidate.sample_time_ns() &&
-        static_cast<double>(end - up_ns) * 1e-9 <= o_.orientation_live_s)
+        static_cast<double>(now_ns - d.up_arrived_ns) * 1e-9 <= o_.orientation_live_s)
       continue;
     out.push_back(judge(p, device_id, d, now_ns));
     count(out.back());

@@ -121,10 +121,12 @@ struct StageOptions {
   // Preferred to that: the heading stage's own attitude (topic orientation,
   // the orientation filter's tilt) at the candidate's time, interpolated
   // between two orientations at most orientation_max_gap_s apart; without one
-  // there, the span above. While a bud's orientations flow (one within
-  // orientation_live_s of the window's end), its references wait for one past
+  // there, the span above. While a bud's orientations flow (one arrived within
+  // orientation_live_s of now, host clock), its references wait for one past
   // the reference's time (or the timeout), so that a gateway whose heading
   // stage runs in another process judges exactly as one that runs it here.
+  // Arrival, not sample time: a loaded heading host lags in sample time, yet
+  // its orientations flow.
   bool use_orientation = true;
   double orientation_live_s = 2.0;
   double orientation_max_gap_s = 0.25;
@@ -170,6 +172,7 @@ class ReferenceChecksStage {
     SampleRing<MagPoint> mag;
     SampleRing<ImuPoint> imu;
     SampleRing<UpPoint> up;
+    int64_t up_arrived_ns = INT64_MIN;  // host clock of the newest orientation: whether they flow
     int64_t last_seen_ns = 0;  // host clock
   };
   struct Pending {
