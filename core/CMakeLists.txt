@@ -3,6 +3,12 @@
 # Header-only helpers of core/util/ that plugins may use (util/result.h, util/idle_table.h).
 add_library(earmag_util_headers INTERFACE)
 target_include_directories(earmag_util_headers INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+# State files of stages that persist (util/state_files.h), linked into their plugins.
+add_library(earmag_state_files STATIC util/state_files.cpp)
+target_include_directories(earmag_state_files PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(earmag_state_files PRIVATE earmag_warnings)
+set_target_properties(earmag_state_files PROPERTIES POSITION_INDEPENDENT_CODE ON
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 add_subdirectory(sdk)
 add_subdirectory(domain)
 add_subdirectory(wmm)

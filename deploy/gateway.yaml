@@ -3,8 +3,9 @@
 #   phone/event + phone/state -> unlock_events -> alignment/candidate
 #   candidate + raw/mag + raw/imu -> reference_checks -> calibration/reference
 #   references (+ health) -> offset_fit -> calibration
-#   raw/imu + raw/mag + heading + calibration + references -> drift_monitor -> calibration/health
-#   raw/mag + raw/imu + calibration + health -> heading -> heading
+#   raw/mag + raw/imu + orientation -> interference_fit -> calibration/interference
+#   raw/imu + raw/mag + heading + calibration + references + interference -> drift_monitor -> calibration/health
+#   raw/mag + raw/imu + calibration + health + interference -> heading -> heading
 #   heading + health -> lr_fusion -> heading/fused
 #
 # Run: build/bin/earmag run --config deploy/gateway.yaml
@@ -31,6 +32,9 @@ plugins:
       latitude_deg: 52.2
       longitude_deg: 0.12
       # state_dir: /var/lib/earmag/calibrations   # persist committed calibrations here
+  - plugin: interference_fit
+    # params:
+    #   state_dir: /var/lib/earmag/interference   # keep the learnt models across restarts
   - plugin: drift_monitor
   - plugin: heading
   - plugin: lr_fusion

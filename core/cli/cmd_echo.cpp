@@ -1,11 +1,14 @@
-// `earmag echo TOPIC`: print every sample of a topic as one JSON line.
+// `earmag echo TOPIC`: print every sample of a topic as one JSON line, live
+// from DDS or (--from FILE) from a recording, in log-time order.
 #include "cli/commands.h"
 #include "cli/common.h"
 #include "cli/exit_codes.h"
 #include "cli/signals.h"
+#include "mcap/mcap_reader.h"
 #include "msgs/message_catalog.h"
 
 #include <atomic>
+#include <map>
 #include <chrono>
 #include <iostream>
 #include <mutex>
@@ -19,6 +22,7 @@ struct EchoOptions {
   std::string type;
   uint64_t count = 0;
   double timeout_s = 0;
+  std::string from;  // a recording instead of DDS
 };
 
 // The type of a topic: given, a standard topic, or a remapped one that ends
@@ -39,6 +43,38 @@ const char* infer_type(const std::string& topic) {
   return best;
 }
 
+// The recording's messages on the topic (its logical name, as recorded), in log-time order.
+int echo_recording(const EchoOptions& o, const std::string& type, const msgs::MessageType& info) {
+  auto reader = mcap::Reader::open(o.from);
+  if (!reader) {
+    std::cerr << "earmag echo: " << reader.error().message << "\n";
+    return kExitFailure;
+  }
+  std::map<uint16_t, bool> wanted;
+  for (const auto& [id, ch] : reader->channels()) {
+    if (ch.topic != o.topic) continue;
+    const auto schema = reader->schemas().find(ch.schema_id);
+    if (schema == reader->schemas().end() || schema->second.name != type || ch.message_encoding != "cdr") {
+      std::cerr << "earmag echo: " << o.from << ": topic '" << o.topic << "' does not carry " << type << " (cdr)\n";
+      return kExitFailure;
+    }
+    wanted[id] = true;
+  }
+  uint64_t printed = 0, malformed = 0;
+  for (const mcap::MessageView& m : reader->messages_by_log_time()) {
+    if (!wanted.count(m.channel_id)) continue;
+    auto j = info.to_json(m.data, m.size);
+    if (!j) {
+      ++malformed;
+      continue;
+    }
+    std::cout << j->dump() << "\n";
+    if (o.count > 0 && ++printed >= o.count) break;
+  }
+  if (malformed > 0) std::cerr << "earmag echo: " << malformed << " malformed samples skipped\n";
+  return kExitOk;
+}
+
 int echo(const EchoOptions& o) {
   std::string type = o.type;
   if (type.empty()) {
@@ -55,6 +91,7 @@ int echo(const EchoOptions& o) {
     std::cerr << "earmag echo: unknown type '" << type << "'\n";
     return kExitUsage;
   }
+  if (!o.from.empty()) return echo_recording(o, type, *info);
   auto ctx = dds::DdsContext::create(o.dds.participant("earmag echo"));
   if (!ctx) {
     std::cerr << "earmag echo: " << ctx.error().message << "\n";
@@ -109,6 +146,7 @@ void add_echo_command(CLI::App& app, int* exit_code) {
   cmd->add_option("-n,--count", opts->count, "exit after this many samples");
   cmd->add_option("--timeout", opts->timeout_s, "give up after this many seconds (exit 6 if short)")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--from", opts->from, "print the topic's messages from this recording (MCAP) instead of DDS");
   add_dds_options(*cmd, opts->dds);
   cmd->callback([opts, exit_code] { *exit_code = echo(*opts); });
 }

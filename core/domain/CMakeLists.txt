@@ -1,6 +1,6 @@
 # earmag_domain: the estimation code stages share (Eigen only, no I/O).
 # Static and position independent, hidden symbols: plugins link it into their .so.
-add_library(earmag_domain STATIC src/orientation_filter.cpp)
+add_library(earmag_domain STATIC src/orientation_filter.cpp src/interference_edge_fit.cpp)
 target_include_directories(earmag_domain PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(earmag_domain PUBLIC Eigen3::Eigen PRIVATE earmag_warnings)
 target_compile_features(earmag_domain PUBLIC cxx_std_17)

@@ -103,6 +103,22 @@ void entity_row(std::ostringstream& o, const std::string& label, const EntityMet
     << cell(fmt(m.filter_gain(), 2), 6) << "\n";
 }
 
+json stats_json(const Stats& s) {
+  return {{"samples", s.samples},
+          {"valid_fraction", opt(s.valid_fraction)},
+          {"rmse_deg", opt(s.rmse_deg)},
+          {"mean_abs_deg", opt(s.mean_abs_deg)},
+          {"p95_deg", opt(s.p95_deg)},
+          {"max_deg", opt(s.max_deg)},
+          {"silent_error_fraction", opt(s.silent_error_fraction)}};
+}
+
+std::string split_line(const char* label, const Stats& s) {
+  return std::string(label) + " " + std::to_string(s.samples) + " samples, valid " + fmt(percent(s.valid_fraction), 1) +
+         " %, mean |e| " + fmt(s.mean_abs_deg, 2) + ", p95 " + fmt(s.p95_deg, 2) + ", silent " +
+         fmt(percent(s.silent_error_fraction), 2) + " %";
+}
+
 }  // namespace
 
 json to_json(const EntityMetrics& m, const std::vector<int>& ks) {
@@ -122,6 +138,8 @@ json to_json(const EntityMetrics& m, const std::vector<int>& ks) {
           {"p95_deg", opt(m.errors.p95_deg)},
           {"max_deg", opt(m.errors.max_deg)},
           {"silent_error_fraction", opt(m.errors.silent_error_fraction)},
+          {"streaming", stats_json(m.streaming)},
+          {"quiet", stats_json(m.quiet)},
           {"refs_to_first", opt(m.refs_to_first)},
           {"first_commit_s", opt(m.first_commit_s)},
           {"refs_to_first_valid", opt(m.refs_to_first_valid)},
@@ -191,6 +209,7 @@ std::string format_table(const RecordingMetrics& m) {
       o << (e.fused ? "distinct accepted references " + std::to_string(e.references.count("accepted") ? e.references.at("accepted") : 0)
                     : "references " + counts(e.references));
       if (!e.invalid_reasons.empty()) o << "; invalid " << counts(e.invalid_reasons);
+      if (e.calibrated()) o << "\n      " << split_line("streaming:", e.streaming) << "; " << split_line("quiet:", e.quiet);
       if (e.rejected_headings) o << "; " << e.rejected_headings << " NaN headings rejected";
       if (e.unmatched) o << "; " << e.unmatched << " without truth";
       if (e.unscored) o << "; " << e.unscored << " unscored";

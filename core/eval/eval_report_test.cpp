@@ -64,14 +64,21 @@ TEST(EvalReport, JsonHasTheDocumentedKeysAndValues) {
   const json& d = j["devices"]["u0/left"];
   for (const char* key :
        {"calibrated", "estimates", "samples", "valid_fraction", "rmse_deg", "mean_abs_deg", "p95_deg", "max_deg",
-        "silent_error_fraction", "refs_to_first", "first_commit_s", "refs_to_first_valid",
+        "silent_error_fraction", "streaming", "quiet", "refs_to_first", "first_commit_s", "refs_to_first_valid",
         "first_valid_s", "after_k", "after_k_oracle", "uncalibrated_rmse_deg",
         "uncalibrated_mean_abs_deg", "uncalibrated_p95_deg", "oracle_rmse_deg", "oracle_mean_abs_deg",
         "oracle_p95_deg", "oracle_ratio", "compass_oracle_rmse_deg", "compass_oracle_mean_abs_deg", "filter_gain",
         "references", "rejected_headings", "unmatched", "unscored",
         "invalid_reasons"})
     EXPECT_TRUE(d.contains(key)) << key;
-  EXPECT_EQ(d.size(), 30u);  // nothing undocumented
+  EXPECT_EQ(d.size(), 32u);  // nothing undocumented
+  // The split by radio/audio state has the keys of the whole, and adds up to it.
+  for (const char* part : {"streaming", "quiet"})
+    for (const char* key :
+         {"samples", "valid_fraction", "rmse_deg", "mean_abs_deg", "p95_deg", "max_deg", "silent_error_fraction"})
+      EXPECT_TRUE(d[part].contains(key)) << part << "." << key;
+  EXPECT_EQ(d["streaming"]["samples"].get<uint64_t>() + d["quiet"]["samples"].get<uint64_t>(),
+            d["samples"].get<uint64_t>());
   EXPECT_EQ(d["calibrated"], true);
   EXPECT_EQ(d["samples"], 1280);
   EXPECT_NEAR(d["rmse_deg"].get<double>(), 2.0, 1e-3);

@@ -109,7 +109,9 @@ class Decoder {
   bool mag(const uint8_t* data, size_t size) {
     if (!sdk::cdr_decode(data, size, mag_) || mag_.device_id().size() == 0) return false;
     auto& v = d_.devices[mag_.device_id().to_string()].mag;
-    for (const auto& s : mag_.samples()) v.push_back(MagSample{s.sample_time_ns(), {s.x_ut(), s.y_ut(), s.z_ut()}});
+    const bool streaming = mag_.radio_active() || mag_.audio_active();
+    for (const auto& s : mag_.samples())
+      v.push_back(MagSample{s.sample_time_ns(), {s.x_ut(), s.y_ut(), s.z_ut()}, streaming});
     return true;
   }
 

@@ -53,6 +53,7 @@ struct EstimateSample {
 struct MagSample {
   int64_t t_ns = 0;
   std::array<double, 3> field_ut{};  // raw, body frame
+  bool streaming = false;            // its batch had radio_active or audio_active
 };
 
 struct ImuSample {

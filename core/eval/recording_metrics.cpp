@@ -53,12 +53,16 @@ uint64_t count_at_or_before(const std::vector<int64_t>& sorted, int64_t t) {
 // samples after each k-th reference.
 struct Scorer {
   std::optional<int64_t> start;
-  ErrorAccumulator main;
+  ErrorAccumulator main, streaming, quiet;
   std::map<int, ErrorAccumulator> after;
 
   Scorer(std::optional<int64_t> start_ns, const std::vector<int>& ks, const std::vector<int64_t>& accepted)
       : start(start_ns) {
-    if (start) main.set_start(*start);
+    if (start) {
+      main.set_start(*start);
+      streaming.set_start(*start);
+      quiet.set_start(*start);
+    }
     for (int k : ks) {
       ErrorAccumulator& a = after[k];
       // After the k-th reference: strictly later sample times.
@@ -68,8 +72,26 @@ struct Scorer {
   bool counts(int64_t t_ns) const { return start && t_ns >= *start; }
 };
 
-void score_estimates(const std::vector<EstimateSample>& estimates, const TruthSeries& truth, Scorer& scorer,
-                     bool keep_trace, EntityMetrics& m) {
+// Whether a bud streamed at a time: the radio/audio flags of the raw/mag
+// batch its newest sample at or before that time came in (for a user, any of its buds).
+class StreamingState {
+ public:
+  void add(const std::vector<MagSample>& mag) { buds_.push_back(&mag); }
+  bool at(int64_t t_ns) const {
+    for (const auto* mag : buds_) {
+      auto it = std::upper_bound(mag->begin(), mag->end(), t_ns,
+                                 [](int64_t t, const MagSample& s) { return t < s.t_ns; });
+      if (it != mag->begin() && (it - 1)->streaming) return true;
+    }
+    return false;
+  }
+
+ private:
+  std::vector<const std::vector<MagSample>*> buds_;
+};
+
+void score_estimates(const std::vector<EstimateSample>& estimates, const TruthSeries& truth,
+                     const StreamingState& streaming, Scorer& scorer, bool keep_trace, EntityMetrics& m) {
   if (keep_trace) m.trace.estimates.reserve(estimates.size());
   for (const EstimateSample& e : estimates) {
     const auto t = truth.match(e.t_ns);
@@ -89,6 +111,7 @@ void score_estimates(const std::vector<EstimateSample>& estimates, const TruthSe
       continue;
     }
     scorer.main.add(e.t_ns, err, e.valid);
+    (streaming.at(e.t_ns) ? scorer.streaming : scorer.quiet).add(e.t_ns, err, e.valid);
     for (auto& [k, a] : scorer.after) a.add(e.t_ns, err, e.valid);
     // A fused heading carries no reason; its valid_fraction says it all.
     if (counted && !e.valid && !m.fused)
@@ -151,6 +174,8 @@ void finish(const Scorer& s, const std::vector<int>& ks, std::optional<int64_t> 
   if (valid && t0) m.first_valid_s = static_cast<double>(*valid - *t0) * 1e-9;
   if (valid) m.refs_to_first_valid = count_at_or_before(accepted, *valid);
   m.errors = stats_of(s.main.summary());
+  m.streaming = stats_of(s.streaming.summary());
+  m.quiet = stats_of(s.quiet.summary());
   for (int k : ks) {
     const ErrorAccumulator& a = s.after.at(k);
     m.after_k_rmse_deg[k] = a.started() ? stats_of(a.summary()).rmse_deg : std::nullopt;
@@ -260,7 +285,9 @@ RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& o
       ++m.references[ref.accepted ? std::string("accepted")
                                   : std::string(msgs::name_of(static_cast<msg::RejectReason>(ref.reason)))];
     Scorer scorer(start, options.k, accepted);
-    score_estimates(d.headings, truth, scorer, options.keep_traces, m);
+    StreamingState streaming;
+    streaming.add(d.mag);
+    score_estimates(d.headings, truth, streaming, scorer, options.keep_traces, m);
     finish(scorer, options.k, commit, valid, accepted, r.t0_ns, m);
     const std::vector<TruthSample> no_truth;
     auto& b = baselines[id] = device_baselines(d.mag, d.imu, truth_samples ? *truth_samples : no_truth,
@@ -286,6 +313,7 @@ RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& o
     const TruthSeries head = series_of(find_or_null(data.truth, user + "/head"), options.max_truth_gap_ns);
 
     std::optional<int64_t> commit;
+    StreamingState streaming;
     std::map<uint64_t, int64_t> candidates;  // accepted candidate -> earliest acceptance
     std::vector<BudBaseline> buds;
     for (const auto& [id, dm] : r.devices) {
@@ -293,6 +321,7 @@ RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& o
       commit = earliest(commit, dm.first_commit_ns);
       if (dm.refs_to_first && (!m.refs_to_first || *dm.refs_to_first < *m.refs_to_first))
         m.refs_to_first = dm.refs_to_first;
+      if (const DeviceData* d = find_or_null(data.devices, id)) streaming.add(d->mag);
       if (const DeviceData* d = find_or_null(data.devices, id))
         for (const ReferenceEvent& ref : d->references) {
           if (!ref.accepted) continue;
@@ -309,7 +338,7 @@ RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& o
     const std::optional<int64_t> valid = first_valid(fused);
     const std::optional<int64_t> start = earliest(commit, valid);
     Scorer scorer(start, options.k, accepted);
-    score_estimates(fused, head, scorer, options.keep_traces, m);
+    score_estimates(fused, head, streaming, scorer, options.keep_traces, m);
     finish(scorer, options.k, commit, valid, accepted, r.t0_ns, m);
     score_baselines(fused_baselines(buds, head, options.baselines), head, start, after_starts(options.k, accepted),
                     options.keep_traces, m);

@@ -32,6 +32,9 @@
 //    then (a pipeline that marks headings valid before its commit is scored on
 //    them here); for a user the k-th distinct accepted candidate_id over its
 //    buds. Absent (null) when there were fewer than k.
+//  - streaming / quiet: errors (the same keys) over the counted samples whose
+//    time falls in a raw/mag batch with radio_active or audio_active (for a
+//    user: of either bud), and over the others: the interference's share.
 //  - baselines (baselines.h) are scored with the same counting rule, every
 //    baseline sample treated as valid; after_k_oracle_rmse_deg: the oracle
 //    over the samples after the k-th reference, as after_k.
@@ -105,6 +108,7 @@ struct EntityMetrics {
   std::optional<double> first_valid_s;
   std::optional<uint64_t> refs_to_first_valid;
   Stats errors;                    // the pipeline's headings
+  Stats streaming, quiet;          // the same, split by the buds' radio/audio state
   std::map<int, std::optional<double>> after_k_rmse_deg;  // every requested k
   // The oracle over the samples of after_k (every baseline sample valid): the
   // floor the after-k figure is compared with.

@@ -42,7 +42,12 @@ const char* name_of(msg::HealthCause v) {
                                   "HEALTH_CAUSE_MAGNITUDE", "HEALTH_CAUSE_PHONE", "HEALTH_CAUSE_GAP",
                                   "HEALTH_CAUSE_RADIO"};
   return lookup(n, v);
-}const char* name_of(msg::HeadingInvalidReason v) {
+}
+const char* name_of(msg::InterferenceState v) {
+  static const char* const n[] = {"INTERFERENCE_UNKNOWN", "INTERFERENCE_IDENTIFIED"};
+  return lookup(n, v);
+}
+const char* name_of(msg::HeadingInvalidReason v) {
   static const char* const n[] = {"HEADING_OK", "HEADING_NO_CALIBRATION",
                                   "HEADING_CALIBRATION_DROPPED", "HEADING_HEALTH_INVALID",
                                   "HEADING_NO_GRAVITY", "HEADING_DEGENERATE_TILT",
@@ -149,6 +154,17 @@ nlohmann::json to_json(const msg::CalibrationHealth& m) {
           {"calibration_version", m.calibration_version()},
           {"discrepancy_deg", m.discrepancy_deg()}, {"reason", m.reason().to_string()},
           {"cause", name_of(m.cause())}, {"confirmed", m.confirmed()}};
+}
+
+nlohmann::json to_json(const msg::InterferenceModel& m) {
+  return {{"device_id", str(m.device_id())}, {"sample_time_ns", m.sample_time_ns()},
+          {"receive_time_ns", m.receive_time_ns()}, {"version", m.version()}, {"state", name_of(m.state())},
+          {"radio_offset_x_ut", m.radio_offset_x_ut()}, {"radio_offset_y_ut", m.radio_offset_y_ut()},
+          {"radio_offset_z_ut", m.radio_offset_z_ut()}, {"audio_offset_x_ut", m.audio_offset_x_ut()},
+          {"audio_offset_y_ut", m.audio_offset_y_ut()}, {"audio_offset_z_ut", m.audio_offset_z_ut()},
+          {"build_tau_s", m.build_tau_s()}, {"recover_tau_s", m.recover_tau_s()},
+          {"residual_ut", m.residual_ut()}, {"edge_count", m.edge_count()},
+          {"fitter", m.fitter().to_string()}, {"reason", m.reason().to_string()}};
 }
 
 nlohmann::json to_json(const msg::Heading& m) {

@@ -19,6 +19,7 @@ nlohmann::json to_json(const msg::AlignmentCandidate& m);
 nlohmann::json to_json(const msg::CalibrationReference& m);
 nlohmann::json to_json(const msg::Calibration& m);
 nlohmann::json to_json(const msg::CalibrationHealth& m);
+nlohmann::json to_json(const msg::InterferenceModel& m);
 nlohmann::json to_json(const msg::Heading& m);
 nlohmann::json to_json(const msg::Orientation& m);
 nlohmann::json to_json(const msg::FusedHeading& m);

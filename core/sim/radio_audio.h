@@ -32,11 +32,38 @@ struct RadioAudioState {
   double tone_gain = 0.0;     // tone amplitude as a fraction of interference.tone_ut
   double tone_hz = 0.0;
   double tone_time_s = 0.0;   // time since the session started (the tone's phase clock)
+  int player = 0;             // the music player of the last session started (interference.players)
+  double session_volume = 0.0;  // that session's volume (also after it stopped: the offset decays from it)
+};
+
+// The first-order level x(t) of every session boundary with given time
+// constants: towards 1 while a session plays (build_tau_s), towards 0 after
+// (recover_tau_s). Closed-form between boundaries, any time in any order.
+class LevelTimeline {
+ public:
+  struct Span {
+    double start_s, stop_s;
+  };
+  LevelTimeline() = default;
+  LevelTimeline(const std::vector<Span>& sessions, double build_tau_s, double recover_tau_s);
+  double at(double t_s) const;
+
+ private:
+  struct Knot {  // from time_s on, x relaxes from x towards drive with tau
+    double time_s;
+    double x;
+    double drive;
+    double tau_s;
+  };
+  std::vector<Knot> knots_;
 };
 
 class RadioAudio {
  public:
-  RadioAudio(const AudioParams& audio, const InterferenceParams& interference, double duration_s, Rng rng);
+  // players: which music player each session uses when interference.players > 1 (its own
+  // stream, so other draws stay as they were).
+  RadioAudio(const AudioParams& audio, const InterferenceParams& interference, double duration_s, Rng rng,
+             Rng players);
 
   RadioAudioState state(double t_s) const;
   double level(double t_s) const;
@@ -47,21 +74,16 @@ class RadioAudio {
     AudioKind kind;
     double volume;
     double tone_hz;
+    int player;
   };
   const std::vector<Session>& sessions() const { return sessions_; }
-
- private:
-  struct Knot {  // from time_s on, x relaxes from x towards drive with tau
-    double time_s;
-    double x;
-    double drive;
-    double tau_s;
-  };
+  std::vector<LevelTimeline::Span> spans() const;
   const Session* session_at(double t_s) const;  // the last session started at or before t_s
 
+ private:
   InterferenceParams p_;
   std::vector<Session> sessions_;
-  std::vector<Knot> knots_;
+  LevelTimeline level_;
 };
 
 }  // namespace earmag::sim

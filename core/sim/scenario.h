@@ -244,6 +244,29 @@ struct InterferenceParams {
   // volume produced noise", spikes came with increasing volume); the tone
   // amplitude rises linearly from 0 here to tone_ut at volume 1.
   double tone_volume_threshold = 0.2;
+  // What the paper says varies, off by default (one offset per bud, first
+  // order, the same constants for every bud):
+  // chosen: music players per user, each session playing on one of them
+  // (uniformly); each player's protocol gives the bud its own offset vector
+  // of size offset_ut (paper §III-B: the radio's part "changes between music
+  // players"). Player 0's vector is the bud's radio offset above.
+  int players = 1;
+  // chosen: a call (another Bluetooth profile) has its own vector too,
+  // instead of sharing the music's ("voice calls behave alike": same size).
+  bool call_own_offset = false;
+  // chosen: the speaker's part on top, per unit volume (random direction per
+  // bud), scaling with volume^volume_exponent (1: linear).
+  double volume_offset_ut = 0.0;
+  double volume_exponent = 1.0;
+  // chosen: each bud's build and recovery time constants are the ones above
+  // times a factor drawn in [1 - tau_spread, 1 + tau_spread].
+  double tau_spread = 0.0;
+  // The transient's shape, for the estimator not to lean on our own form:
+  // first-order; two time constants (0.6 at tau, 0.4 at 4 tau); or an
+  // overshoot (1.3 at tau minus 0.3 at 3 tau: rises above the plateau,
+  // then settles).
+  enum class Transient { kFirstOrder, kTwoTimeConstants, kOvershoot };
+  Transient transient = Transient::kFirstOrder;
 };
 
 enum class AudioKind { kMusic, kCall };  // calls interfere alike (paper §III-B)
@@ -254,6 +277,7 @@ struct AudioSession {
   AudioKind kind = AudioKind::kMusic;
   double volume = 0.7;    // 0..1; chosen: a moderate listening level
   double tone_hz = 20.0;  // paper §III-B: e.g. a 20 Hz tone gives a 20 Hz spike
+  int player = 0;         // which music player (interference.players); -1: drawn like alternating ones
 };
 
 // Streaming switched on and off repeatedly (music on and off in the wild).

@@ -167,6 +167,15 @@ void describe(V& v, S& s) {
     v.number("wideband_noise_ut", i.wideband_noise_ut, 0.0, 20.0);
     v.number("tone_ut", i.tone_ut, 0.0, 50.0);
     v.number("tone_volume_threshold", i.tone_volume_threshold, 0.0, 0.99);
+    v.integer("players", i.players, 1, 16);
+    v.boolean("call_own_offset", i.call_own_offset);
+    v.number("volume_offset_ut", i.volume_offset_ut, 0.0, 200.0);
+    v.number("volume_exponent", i.volume_exponent, 0.1, 10.0);
+    v.number("tau_spread", i.tau_spread, 0.0, 0.9);
+    v.choice("transient", i.transient,
+             {{"first-order", InterferenceParams::Transient::kFirstOrder},
+              {"two-time-constants", InterferenceParams::Transient::kTwoTimeConstants},
+              {"overshoot", InterferenceParams::Transient::kOvershoot}});
   });
 
   v.section("audio", [&] {
@@ -187,6 +196,7 @@ void describe(V& v, S& s) {
       v.choice("kind", e.kind, {{"music", AudioKind::kMusic}, {"call", AudioKind::kCall}});
       v.number("volume", e.volume, 0.0, 1.0);
       v.number("tone_hz", e.tone_hz, 0.0, 1000.0);
+      v.integer("player", e.player, -1, 15);
     });
   });
 

@@ -44,6 +44,15 @@ BudSpec draw_bud_spec(const BudParams& buds, const BudSide& side, const Interfer
   // Appended after every draw above: a seed's offsets, gains and biases are
   // the ones it gave before the latency existed.
   s.mag_latency_s = rng.uniform(buds.mag_latency_ms.min, buds.mag_latency_ms.max) * 1e-3;
+  // Appended after the latency, for the same reason.
+  const double spread = interference.tau_spread;
+  s.build_tau_factor = 1.0 + spread * rng.uniform(-1.0, 1.0);
+  s.recover_tau_factor = 1.0 + spread * rng.uniform(-1.0, 1.0);
+  const Eigen::Vector3d call_dir = random_unit_vector(rng);
+  const Eigen::Vector3d volume_dir = random_unit_vector(rng);
+  s.call_offset_ut = interference.call_own_offset ? Eigen::Vector3d(interference.offset_ut * call_dir) : s.radio_offset_ut;
+  s.volume_offset_ut = interference.volume_offset_ut * volume_dir;
+  for (int p = 1; p < interference.players; ++p) s.player_offset_ut.push_back(interference.offset_ut * random_unit_vector(rng));
   return s;
 }
 
@@ -65,10 +74,42 @@ BudSensor::BudSensor(BudSpec spec, const MagParams& mag, const ImuParams& imu,
       drift_(std::move(drift)),
       field_world_ut_(field_world_ut),
       vibration_(vibration),
-      own_vibration_(std::move(own_vibration)) {}
+      own_vibration_(std::move(own_vibration)) {
+  const double build = interference.build_tau_s * spec_.build_tau_factor;
+  const double recover = interference.recover_tau_s * spec_.recover_tau_factor;
+  const auto spans = radio.spans();
+  using T = InterferenceParams::Transient;
+  // Each shape is a sum of first-order levels whose weights add to 1 (the same plateau).
+  const std::vector<std::pair<double, double>> shape =
+      interference.transient == T::kTwoTimeConstants ? std::vector<std::pair<double, double>>{{0.6, 1.0}, {0.4, 4.0}}
+      : interference.transient == T::kOvershoot      ? std::vector<std::pair<double, double>>{{1.3, 1.0}, {-0.3, 3.0}}
+                                                     : std::vector<std::pair<double, double>>{{1.0, 1.0}};
+  for (const auto& [weight, stretch] : shape)
+    level_parts_.emplace_back(weight, LevelTimeline(spans, build * stretch, recover * stretch));
+}
+
+double BudSensor::interference_level(double t_s) const {
+  double x = 0.0;
+  for (const auto& [weight, level] : level_parts_) x += weight * level.at(t_s);
+  return x;
+}
+
+Eigen::Vector3d BudSensor::interference_ut(double t_s) const {
+  const RadioAudio::Session* s = radio_.session_at(t_s);
+  if (s == nullptr) return Eigen::Vector3d::Zero();
+  const Eigen::Vector3d& plateau =
+      s->kind == AudioKind::kCall ? spec_.call_offset_ut
+      : s->player > 0 && static_cast<size_t>(s->player) <= spec_.player_offset_ut.size()
+          ? spec_.player_offset_ut[static_cast<size_t>(s->player - 1)]
+          : spec_.radio_offset_ut;
+  Eigen::Vector3d full = plateau;
+  if (interference_.volume_offset_ut > 0.0)
+    full += std::pow(std::clamp(s->volume, 0.0, 1.0), interference_.volume_exponent) * spec_.volume_offset_ut;
+  return interference_level(t_s) * full;
+}
 
 Eigen::Vector3d BudSensor::true_offset_ut(double t_s) const {
-  return spec_.hard_iron_ut + drift_.offset_ut(t_s) + radio_.level(t_s) * spec_.radio_offset_ut;
+  return spec_.hard_iron_ut + drift_.offset_ut(t_s) + interference_ut(t_s);
 }
 
 msg::MagSample BudSensor::mag_sample(double t_s, int64_t stamp_ns, Rng& noise) const {
@@ -78,7 +119,7 @@ msg::MagSample BudSensor::mag_sample(double t_s, int64_t stamp_ns, Rng& noise) c
   const Eigen::Vector3d field_body = bud_to_world(pose).transpose() * field_world_ut_;
   const RadioAudioState radio = radio_.state(measured_s);
   Eigen::Vector3d raw = spec_.gain * field_body + spec_.hard_iron_ut + drift_.offset_ut(measured_s) +
-                        radio.level * spec_.radio_offset_ut;
+                        interference_ut(measured_s);
   if (radio.tone_gain > 0.0) {
     raw += interference_.tone_ut * radio.tone_gain *
            std::sin(2.0 * M_PI * radio.tone_hz * radio.tone_time_s + spec_.tone_phase_rad) * spec_.tone_direction;

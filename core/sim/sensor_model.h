@@ -5,11 +5,14 @@
 // describes, and where the ground truth of that distortion comes from.
 //
 // Magnetometer (body frame FLU, uT):
-//   raw = G b + o_hard + o_drift(t) + x(t) o_radio + tone(t) + n, quantised
+//   raw = G b + o_hard + o_drift(t) + x(t) o_radio(session) + tone(t) + n, quantised
 // with b the Earth's field (WMM) rotated into the bud frame, G =
 // diag(scale) (I + X) the per-axis gains with small cross-axis terms X,
 // o_hard the hard-iron offset (speaker and docking magnets), o_drift the
-// drift timeline, x(t) o_radio the radio/audio offset (radio_audio.h), tone a
+// drift timeline, x(t) o_radio the radio/audio offset (radio_audio.h: x the
+// bud's own level with its own time constants and the scenario's transient
+// shape; o_radio the plateau of the session's player, or the call's, plus
+// volume^k times the speaker's part), tone a
 // sinusoid at the audio tone frequency while audio plays, and n white noise
 // (plus wideband noise while the radio is active). Readings are rounded to
 // the LSB and clipped to the full scale.
@@ -49,6 +52,12 @@ struct BudSpec {
   Eigen::Vector3d gyro_bias_radps;
   // Drawn last, so that adding it left every earlier property of a seed as it was.
   double mag_latency_s = 0.0;         // the magnetometer's sample stamped t measured the field at t - this
+  // Drawn after that (interference.players and the rest; off by default):
+  double build_tau_factor = 1.0;      // this bud's time constants: the scenario's times these
+  double recover_tau_factor = 1.0;
+  Eigen::Vector3d call_offset_ut = Eigen::Vector3d::Zero();   // plateau during calls (call_own_offset)
+  Eigen::Vector3d volume_offset_ut = Eigen::Vector3d::Zero(); // the speaker's part per unit volume^k
+  std::vector<Eigen::Vector3d> player_offset_ut;              // players 1.. (player 0: radio_offset_ut)
 };
 
 // Draws every property of a bud; every draw is taken even when the side fixes
@@ -69,6 +78,9 @@ class BudSensor {
 
   Eigen::Matrix3d bud_to_world(const HeadPose& head) const { return head.head_to_world * spec_.mount; }
   Eigen::Vector3d true_offset_ut(double t_s) const;
+  // The radio/audio part of it at t_s, and the bud's level (0..1, or above in an overshoot).
+  Eigen::Vector3d interference_ut(double t_s) const;
+  double interference_level(double t_s) const;
   const Eigen::Vector3d& true_scale() const { return spec_.scale; }
   bool in_case(double t_s) const { return drift_.in_case(t_s); }
   const BudSpec& spec() const { return spec_; }
@@ -93,6 +105,7 @@ class BudSensor {
   Eigen::Vector3d field_world_ut_;
   const VibrationTimeline& vibration_;
   WavePackets own_vibration_;
+  std::vector<std::pair<double, LevelTimeline>> level_parts_;  // weight, timeline: the transient's shape
 };
 
 }  // namespace earmag::sim

@@ -16,7 +16,8 @@ std::unique_ptr<UserWorld> build_user(const Scenario& s, uint64_t seed, int inde
 
   std::vector<PlannedUnlock> plan = plan_unlocks(s.unlocks, s.phone, duration_s, stream("unlocks"));
   u->head = std::make_unique<HeadMotion>(s.head, duration_s, motion_constraints(plan, s.unlocks), stream("head"));
-  u->radio = std::make_unique<RadioAudio>(s.audio, s.interference, duration_s, stream("radio"));
+  u->radio = std::make_unique<RadioAudio>(s.audio, s.interference, duration_s, stream("radio"),
+                                          stream("radio/players"));
   // Its own streams (the user's and each bud's): vibration on or off leaves every other draw alone.
   u->vibration = std::make_unique<VibrationTimeline>(s.vibration, duration_s, stream("vibration"));
 

@@ -16,6 +16,7 @@ plugins:
       latitude_deg: 52.2
       longitude_deg: 0.12
       # state_dir: /var/lib/earmag/calibrations   # persist committed calibrations here
+  - plugin: interference_fit
   - plugin: drift_monitor
   - plugin: heading
   - plugin: lr_fusion

@@ -12,6 +12,7 @@ plugins:
       latitude_deg: 52.2
       longitude_deg: 0.12
   - plugin: sphere_fit
+  - plugin: interference_fit
   - plugin: drift_monitor
   - plugin: heading
   - plugin: lr_fusion

@@ -9,8 +9,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstdarg>
 #include <cstdio>
+#include <cstdlib>
 
 namespace earmag::drift {
 namespace {
@@ -21,6 +23,15 @@ constexpr double kRadToDeg = 180.0 / M_PI;
 bool finite3(float a, float b, float c) {
   return std::isfinite(a) && std::isfinite(b) && std::isfinite(c);
 }
+
+// A change of the interference compensation this large is a step of the
+// compensated field (the noise is ~0.5 µT); headings this long after the
+// newest raw sample may still have been computed with the old one (the
+// heading stage applies a model from its next sample; messages in flight).
+constexpr double kInterferenceStepUt = 1.0;
+// A new calibration whose offsets moved further than this from the verified ones is unverified.
+constexpr double kVerifiedMoveUt = 2.0;
+constexpr double kInterferenceSwitchGraceS = 0.5;
 
 int64_t seconds_to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1e9)); }
 
@@ -94,6 +105,12 @@ void DriftMonitor::note_data(const std::string& id, Device& d, int64_t t, int64_
   }
 }
 
+void DriftMonitor::verify(Device& d) {
+  if (!d.field_cal_known) return;
+  d.verified = true;
+  d.verified_offset_ut = d.field_cal.offset_ut;
+}
+
 void DriftMonitor::reset_evidence(Device& d) {
   d.bad_run = d.good_run = d.jump_run = d.magnitude_run = d.bad_since_good = 0;
   d.last_bad_end_ns = INT64_MIN;
@@ -101,14 +118,17 @@ void DriftMonitor::reset_evidence(Device& d) {
 }
 
 void DriftMonitor::on_orientation(const msg::Orientation& o, int64_t /*now_ns*/) {
-  if (!o_.use_orientation || !o.tilt_valid()) return;
+  if (!o.tilt_valid()) return;
   if (domain::check_unit_quaternion(o.qw(), o.qx(), o.qy(), o.qz()) != domain::QuaternionCheck::kUnit) {
     reject_("orientation_invalid");
     return;
   }
   auto it = devices_.find(o.device_id().to_string());
   if (it == devices_.end()) return;  // its IMU will bring it; an attitude alone judges nothing
-  it->second.yaw.set_up(o.sample_time_ns(), domain::up_in_body(Eigen::Quaterniond(o.qw(), o.qx(), o.qy(), o.qz())));
+  const Eigen::Vector3d up = domain::up_in_body(Eigen::Quaterniond(o.qw(), o.qx(), o.qy(), o.qz()));
+  it->second.up_body = up;
+  it->second.up_ns = o.sample_time_ns();
+  if (o_.use_orientation) it->second.yaw.set_up(o.sample_time_ns(), up);
 }
 
 void DriftMonitor::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
@@ -165,7 +185,17 @@ void DriftMonitor::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
               now_ns, true);
   }
   if (o_.invalidate_on_audio_change && (audio_changed || radio_started) && d->has_calibration &&
-      d->cause != Cause::kPhone) {
+      d->cause != Cause::kPhone && d->interference.identified && !d->verified &&
+      d->state != msg::HEALTH_INVALID) {
+    // Compensated, but nothing has checked this calibration over a turn or
+    // against the phone yet: streaming waits for that (the compensated field
+    // is judged meanwhile, so a good turn or an agreeing phone lifts it).
+    reset_evidence(*d);
+    set_state(id, *d, msg::HEALTH_INVALID, Cause::kRadioUnverified, 0.0,
+              "audio changed: compensated, but the calibration is unverified until phone or gyro agree", now_ns);
+  }
+  if (o_.invalidate_on_audio_change && (audio_changed || radio_started) && d->has_calibration &&
+      d->cause != Cause::kPhone && !d->interference.identified) {
     // Streaming moves the offsets by ~10 uT, building up over seconds and
     // returning as slowly after (paper §III-B): up to ~30 deg of heading. A
     // calibration fitted in the other radio state is wrong until verified.
@@ -196,14 +226,84 @@ void DriftMonitor::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
     }
     d->mag_backwards_run = 0;
     d->last_mag_ns = s.sample_time_ns();
+    d->interference_level.advance(s.sample_time_ns(), batch.audio_active(), batch.audio_volume(), d->interference);
     if (!d->field_cal_known) continue;
-    const Eigen::Vector3d c =
-        heading::apply_calibration(Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()), d->field_cal);
-    d->magnitudes.push_back({s.sample_time_ns(), c.norm(), d->version});
+    const Eigen::Vector3d c = heading::apply_calibration(
+        Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()) - d->interference_level.offset_ut(d->interference),
+        d->field_cal);
+    const bool up_fresh = d->up_ns != INT64_MIN && std::abs(static_cast<double>(s.sample_time_ns() - d->up_ns)) * 1e-9 < 0.5;
+    d->magnitudes.push_back({s.sample_time_ns(), c.norm(), d->version,
+                             up_fresh ? c.dot(d->up_body) : std::numeric_limits<double>::quiet_NaN()});
   }
   // Headings follow their magnetometer samples within a few packets.
   while (!d->magnitudes.empty() && d->magnitudes.back().t - d->magnitudes.front().t > seconds_to_ns(5.0))
     d->magnitudes.pop_front();
+  const bool interference_free =
+      d->interference.identified ||
+      (quiet && static_cast<double>(batch_ns - d->quiet_since_ns) * 1e-9 >= o_.radio_recover_s);
+  if (interference_free) {
+    judge_field_drift(id, *d, batch_ns, now_ns);
+  } else {
+    d->drift_bad_since_ns = INT64_MIN;
+  }
+}
+
+bool DriftMonitor::field_means(const Device& d, int64_t newest_ns, double* b, double* v) const {
+  const int64_t from = newest_ns - seconds_to_ns(o_.field_drift_window_s);
+  double sum_b = 0, sum_v = 0;
+  size_t n = 0, nv = 0;
+  int64_t first = INT64_MAX;
+  for (const MagRecord& m : d.magnitudes) {
+    if (m.t < from || m.version != d.version) continue;
+    sum_b += m.magnitude_ut;
+    ++n;
+    if (std::isfinite(m.vertical_ut)) sum_v += m.vertical_ut, ++nv;
+    first = std::min(first, m.t);
+  }
+  // A window mostly covered, so a gap or a version change does not judge on a few samples.
+  if (n < 10 || static_cast<double>(newest_ns - first) * 1e-9 < 0.8 * o_.field_drift_window_s) return false;
+  *b = sum_b / static_cast<double>(n);
+  *v = nv * 10 >= n * 9 ? sum_v / static_cast<double>(nv) : std::numeric_limits<double>::quiet_NaN();
+  return true;
+}
+
+void DriftMonitor::judge_field_drift(const std::string& id, Device& d, int64_t newest_ns, int64_t now_ns) {
+  if (o_.field_drift_ut <= 0 || !d.field_cal_known) return;
+  if (d.baseline_version != d.version) {
+    d.baseline_version = d.version;
+    d.baseline_sum_b = d.baseline_sum_v = 0;
+    d.baseline_n = 0;
+    d.baseline_start_ns = INT64_MIN;
+    d.baseline_done = false;
+    d.drift_bad_since_ns = INT64_MIN;
+  }
+  if (d.state == msg::HEALTH_INVALID) return;
+  double b = 0, v = 0;
+  if (!field_means(d, newest_ns, &b, &v) || !std::isfinite(v)) return;
+  if (!d.baseline_done) {
+    if (d.baseline_start_ns == INT64_MIN) d.baseline_start_ns = newest_ns;
+    d.baseline_sum_b += b;
+    d.baseline_sum_v += v;
+    ++d.baseline_n;
+    if (static_cast<double>(newest_ns - d.baseline_start_ns) * 1e-9 >= o_.field_baseline_s) {
+      d.baseline_b_ut = d.baseline_sum_b / static_cast<double>(d.baseline_n);
+      d.baseline_v_ut = d.baseline_sum_v / static_cast<double>(d.baseline_n);
+      d.baseline_done = true;
+    }
+    return;
+  }
+  const double db = b - d.baseline_b_ut, dv = v - d.baseline_v_ut;
+  if (std::abs(db) <= o_.field_drift_ut && std::abs(dv) <= o_.field_drift_ut) {
+    d.drift_bad_since_ns = INT64_MIN;
+    return;
+  }
+  if (d.drift_bad_since_ns == INT64_MIN) d.drift_bad_since_ns = newest_ns;
+  if (static_cast<double>(newest_ns - d.drift_bad_since_ns) * 1e-9 < o_.field_drift_hold_s) return;
+  reset_evidence(d);
+  set_state(id, d, msg::HEALTH_INVALID, Cause::kMagnitude, 0.0,
+            format("calibrated field moved by %+.1f uT in |B| and %+.1f uT vertically since this calibration began",
+                   db, dv),
+            now_ns);
 }
 
 double DriftMonitor::magnitude_at(const Device& d, int64_t t, uint32_t version) const {
@@ -247,6 +347,8 @@ void DriftMonitor::on_heading(const msg::Heading& h, int64_t now_ns) {
   d->last_heading_ns = t;
   note_data(id, *d, t, now_ns);
   if (!judges_calibration(h.invalid_reason()) || h.calibration_version() == 0) return;
+  // Headings around a change of the interference compensation may be either side of it.
+  if (t <= d->interference_switch_ns) return;
   if (h.calibration_version() > d->version) {
     // The heading stage already uses a calibration this monitor has not seen
     // (it joined late or the calibration sample is still in flight).
@@ -285,11 +387,56 @@ void DriftMonitor::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
   d->residual_deg = std::isfinite(cal.residual_deg()) ? std::max(0.0f, cal.residual_deg()) : 0.0;
   d->provisional = cal.state() == msg::CALIBRATION_PROVISIONAL;
   d->field_cal = heading::field_calibration_of(cal);
+  // A refit that moved the offsets little keeps what verified them.
+  if (d->verified && (d->field_cal.offset_ut - d->verified_offset_ut).norm() > kVerifiedMoveUt) d->verified = false;
   if (!d->has_calibration || cal.version() > d->version) {
     d->magnitudes.clear();
     adopt_version(id, *d, cal.version(), now_ns);
   }
   d->field_cal_known = true;
+}
+
+void DriftMonitor::on_interference(const msg::InterferenceModel& m, int64_t now_ns) {
+  if (static_cast<uint32_t>(m.state()) > msg::INTERFERENCE_IDENTIFIED) {
+    reject_("interference_invalid_state");
+    return;
+  }
+  const domain::InterferenceModel model = heading::interference_model_of(m);
+  if (m.state() == msg::INTERFERENCE_IDENTIFIED && !model.identified) {
+    reject_("interference_invalid_values");
+    return;
+  }
+  const std::string id = m.device_id().to_string();
+  Device* d = device(id, now_ns);
+  if (d == nullptr) return;
+  const bool was = d->interference.identified;
+  const Eigen::Vector3d before = d->interference_level.offset_ut(d->interference);
+  d->interference = model;
+  if ((d->interference_level.offset_ut(model) - before).norm() > kInterferenceStepUt) {
+    // The compensated field steps here: headings and magnitudes either side
+    // of it would fake a jump. The series restarts after the headings that
+    // may still carry the old compensation.
+    d->magnitudes.clear();
+    d->history.clear();
+    d->yaw.reset_series();
+    reset_evidence(*d);
+    if (d->last_mag_ns != INT64_MIN) d->interference_switch_ns = d->last_mag_ns + seconds_to_ns(kInterferenceSwitchGraceS);
+  }
+  if (!d->has_calibration) return;
+  const bool radio_cause = d->cause == Cause::kRadio || d->cause == Cause::kRadioUnverified;
+  if (model.identified && d->state == msg::HEALTH_INVALID && radio_cause) {
+    reset_evidence(*d);
+    if (d->verified)
+      set_state(id, *d, msg::HEALTH_VALID, Cause::kNone, 0.0, "interference model identified: compensated", now_ns);
+    else
+      set_state(id, *d, msg::HEALTH_INVALID, Cause::kRadioUnverified, 0.0,
+                "interference model identified: compensated, unverified until phone or gyro agree", now_ns, true);
+  } else if (was && !model.identified && o_.invalidate_on_audio_change && d->cause != Cause::kPhone &&
+             (d->interference_level.audio_active() || d->interference_level.level() > 0.05)) {
+    reset_evidence(*d);
+    set_state(id, *d, msg::HEALTH_INVALID, Cause::kRadio, 0.0,
+              "interference model withdrawn while the offset is present", now_ns);
+  }
 }
 
 void DriftMonitor::adopt_version(const std::string& id, Device& d, uint32_t version, int64_t now_ns) {
@@ -372,6 +519,7 @@ void DriftMonitor::on_reference(const msg::CalibrationReference& ref, int64_t no
                         d->cause == Cause::kPhone || d->cause == Cause::kRadioUnverified;
     if (clears) {
       reset_evidence(*d);
+      verify(*d);
       set_state(id, *d, msg::HEALTH_VALID, Cause::kNone, diff,
                 format("phone check agrees: %.1f deg (limit %.1f)", diff, confirm), now_ns, true);
     }
@@ -469,6 +617,7 @@ void DriftMonitor::judge_windows(const std::string& id, Device& d, int64_t now_n
         d.span_min = std::min({d.span_min, a, b});
         d.span_max = std::max({d.span_max, a, b});
       }
+      if (d.good_run >= o_.recover_windows && d.span_max - d.span_min >= o_.recover_span_deg) verify(d);
       if (d.state == msg::HEALTH_VALID) {
         d.discrepancy_deg = static_cast<float>(w.max_discrepancy_deg);
         if (d.provisional && !d.confirmed && d.good_run >= o_.recover_windows &&

@@ -44,6 +44,27 @@
 //    until an agreeing phone check or a continuous good gyro turn clears it,
 //    or disagreeing ones condemn it (then with their cause, and the fitter
 //    refits).
+//    With an IDENTIFIED interference model (topic calibration/interference)
+//    audio edges do not invalidate a verified calibration (one a continuous
+//    agreeing turn of recover_span_deg or an agreeing phone check has
+//    checked since its offsets were set): the heading stage subtracts the offset and
+//    every check here judges the compensated field, streaming or not. An
+//    unverified one is INVALID (RADIO, unverified) at the edge, lifted by the
+//    first good turn (or an agreeing phone), as after streaming without a model:
+//    more valid time must not mean more time on offsets nothing has checked.
+//  - Field drift (field_drift_ut): the calibrated, compensated |B| and
+//    vertical component (along the heading stage's up direction), averaged
+//    over field_drift_window_s, against their own
+//    values over the first interference-free field_baseline_s of the
+//    calibration version. Either further than field_drift_ut for
+//    field_drift_hold_s: INVALID (cause MAGNITUDE). A creep mostly across
+//    the field barely moves |B| (|B + c| ~ |B| + c·B/|B|) but moves the
+//    vertical component, and the heading, by its full size; this is the
+//    check that sees it while the head keeps its heading. Only while the
+//    field is free of interference (a model identified, or quiet for
+//    radio_recover_s). Why relative, not against the phone's |B| at the
+//    references: indoors the phone at arm's length and the bud in the ear
+//    sit in fields several µT apart (BROAD trial 32: 43.8 vs 49.9 µT).
 //  - No data for gap_invalid_s (the bud was in its charging case, whose
 //    magnets re-magnetise it): INVALID until the phone confirms it; a shorter
 //    gap of gap_suspect_s: SUSPECT.
@@ -76,6 +97,7 @@
 #include "earmag/messages.hpp"
 #include "heading_math.h"
 #include "yaw_consistency.h"
+#include "earmag/domain/interference.h"
 
 #include <cstdint>
 #include <deque>
@@ -136,6 +158,11 @@ struct MonitorOptions {
   // interference offset has returned (paper §III-B: a gradual return while
   // the radio keeps sending, seconds).
   double radio_recover_s = 10.0;
+  // Field drift against the version's own first field_baseline_s (0 turns it off).
+  double field_drift_window_s = 4.0;
+  double field_drift_hold_s = 5.0;
+  double field_drift_ut = 2.5;
+  double field_baseline_s = 20.0;
   double max_field_ut = 1000.0;
   double max_accel_mps2 = 160.0;
   double max_gyro_radps = 35.0;
@@ -156,6 +183,11 @@ class DriftMonitor {
   void on_heading(const msg::Heading& heading, int64_t now_ns);
   void on_calibration(const msg::Calibration& cal, int64_t now_ns);
   void on_reference(const msg::CalibrationReference& ref, int64_t now_ns);
+  // The bud's radio/audio interference model: while IDENTIFIED, audio edges
+  // do not invalidate (the heading stage subtracts the offset, and the gyro
+  // and phone checks judge the compensated headings); it lifts a RADIO-cause
+  // INVALID; withdrawn while the offset is present, it makes one.
+  void on_interference(const msg::InterferenceModel& m, int64_t now_ns);
   // Periodic publication: queues the current health of every device with a calibration.
   void tick(int64_t now_ns);
 
@@ -179,6 +211,7 @@ class DriftMonitor {
     int64_t t;
     double magnitude_ut;
     uint32_t version;
+    double vertical_ut;  // along the heading stage's up direction; NaN without a fresh one
   };
   struct Device {
     explicit Device(const YawConsistency::Options& o) : yaw(o) {}
@@ -215,6 +248,26 @@ class DriftMonitor {
     bool audio_active = false;
     bool radio_active = false;
     int64_t quiet_since_ns = INT64_MIN;  // radio and audio both off since (sample time)
+    domain::InterferenceModel interference;
+    domain::InterferenceLevel interference_level;
+    int64_t interference_switch_ns = INT64_MIN;  // headings up to this sample time are not judged
+    // The offsets have been checked since they were set: a continuous
+    // agreeing turn of recover_span_deg, or an agreeing phone (one
+    // orientation only, but independent of the references fitted). Streaming
+    // with a model needs it; a refit within 2 uT of the checked offsets keeps it.
+    bool verified = false;
+    Eigen::Vector3d verified_offset_ut = Eigen::Vector3d::Zero();
+    // The version's own |B| and vertical component, learnt over its first
+    // interference-free field_baseline_s, and since when they moved.
+    Eigen::Vector3d up_body = Eigen::Vector3d::UnitZ();
+    int64_t up_ns = INT64_MIN;
+    uint32_t baseline_version = 0;
+    double baseline_sum_b = 0, baseline_sum_v = 0;
+    size_t baseline_n = 0;
+    int64_t baseline_start_ns = INT64_MIN;
+    bool baseline_done = false;
+    double baseline_b_ut = 0, baseline_v_ut = 0;
+    int64_t drift_bad_since_ns = INT64_MIN;
     uint64_t last_candidate_id = 0;
     bool any_reference = false;
     std::deque<HeadingRecord> history;
@@ -229,7 +282,11 @@ class DriftMonitor {
   void queue(const std::string& id, const Device& d, int64_t now_ns);
   double magnitude_at(const Device& d, int64_t t, uint32_t version) const;
   void note_data(const std::string& id, Device& d, int64_t t, int64_t now_ns);
+  // The window means of |B| and the vertical component (false when the window is too thin).
+  bool field_means(const Device& d, int64_t newest_ns, double* b, double* v) const;
+  void judge_field_drift(const std::string& id, Device& d, int64_t newest_ns, int64_t now_ns);
   static void reset_evidence(Device& d);
+  static void verify(Device& d);
 
   MonitorOptions o_;
   Reject reject_;

@@ -84,6 +84,15 @@ const earmag_param_decl kParams[] = {
      "Audio starting or stopping (or the radio starting) makes the health INVALID with cause RADIO (paper III-B)."},
     {"radio_recover_s", EARMAG_PARAM_DOUBLE, "10", 0, 3600, "s",
      "Radio and audio quiet this long end a RADIO-cause INVALID: the interference offset has returned."},
+    // Field level.
+    {"field_drift_window_s", EARMAG_PARAM_DOUBLE, "4", 0.5, 5.0, "s", "Averaging window of the calibrated |B|."},
+    {"field_drift_hold_s", EARMAG_PARAM_DOUBLE, "5", 0.0, 600.0, "s",
+     "How long the field must stay out of field_drift_ut before the verdict (a passing magnet is the step detector's)."},
+    {"field_drift_ut", EARMAG_PARAM_DOUBLE, "2.5", 0.0, 1000.0, "uT",
+     "Calibrated |B| or vertical component further than this from their values over the calibration's first "
+     "field_baseline_s for field_drift_hold_s makes it INVALID (cause MAGNITUDE): a creep; 0 disables."},
+    {"field_baseline_s", EARMAG_PARAM_DOUBLE, "20", 1.0, 3600.0, "s",
+     "Interference-free time over which a calibration version's own |B| and vertical component are learnt."},
     {"max_gap_s", EARMAG_PARAM_DOUBLE, "0.5", 0.02, 10.0, "s",
      "A longer gap in IMU or heading samples restarts the window series."},
     // Gravity estimate for the yaw axis.
@@ -112,6 +121,8 @@ const earmag_port_decl kInputs[] = {
     {"calibration", "earmag::msg::Calibration", "the calibration version under judgement"},
     {"calibration/reference", "earmag::msg::CalibrationReference", "phone references: the absolute check"},
     {"orientation", "earmag::msg::Orientation", "the heading stage's attitude: the up axis of the gyro's yaw"},
+    {"calibration/interference", "earmag::msg::InterferenceModel",
+     "the radio/audio model: audio edges do not invalidate while it is identified"},
 };
 
 const earmag_port_decl kOutputs[] = {
@@ -166,6 +177,10 @@ class DriftMonitorPlugin : public sdk::Plugin {
     o.invalidate_on_audio_change = p.get_bool("invalidate_on_audio_change");
     o.use_orientation = p.get_bool("use_orientation");
     o.radio_recover_s = p.get_double("radio_recover_s");
+    o.field_drift_window_s = p.get_double("field_drift_window_s");
+    o.field_drift_hold_s = p.get_double("field_drift_hold_s");
+    o.field_drift_ut = p.get_double("field_drift_ut");
+    o.field_baseline_s = p.get_double("field_baseline_s");
     o.max_field_ut = p.get_double("max_field_ut");
     o.max_devices = static_cast<uint32_t>(p.get_int("max_devices"));
     o.device_idle_timeout_s = p.get_double("device_idle_timeout_s");
@@ -197,6 +212,11 @@ class DriftMonitorPlugin : public sdk::Plugin {
     ctx.subscribe<msg::CalibrationReference>(
         "calibration/reference", [this](const msg::CalibrationReference& m, const sdk::SampleInfo&) {
           monitor_->on_reference(m, ctx_->now_ns());
+          flush();
+        });
+    ctx.subscribe<msg::InterferenceModel>(
+        "calibration/interference", [this](const msg::InterferenceModel& m, const sdk::SampleInfo&) {
+          monitor_->on_interference(m, ctx_->now_ns());
           flush();
         });
     ctx.every(seconds_to_ns(p.get_double("publish_period_s")), [this](int64_t now) {

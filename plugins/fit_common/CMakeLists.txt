@@ -11,7 +11,7 @@ add_library(earmag_fit_common STATIC
 target_include_directories(earmag_fit_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_fit_common
   PUBLIC earmag_heading_core earmag_sdk_headers earmag_msgs earmag_wmm Eigen3::Eigen
-         nlohmann_json::nlohmann_json
+         nlohmann_json::nlohmann_json earmag_state_files
   PRIVATE earmag_warnings)
 set_target_properties(earmag_fit_common PROPERTIES CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON)

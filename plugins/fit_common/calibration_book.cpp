@@ -2,21 +2,16 @@
 #include "calibration_message.h"
 
 #include "heading_stage.h"  // is_valid_device_id
-
-#include <dirent.h>
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
+#include "util/state_files.h"
 
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
-#include <cstring>
-#include <fstream>
-#include <sstream>
 
 namespace earmag::fit {
 namespace {
+
+// A device's state is a calibration and its references: kilobytes.
+constexpr size_t kMaxStateFileBytes = 4u << 20;
 
 constexpr const char* kFormat = "earmag.fit_state";
 constexpr int kFormatVersion = 1;
@@ -90,13 +85,6 @@ bool get_bool(const nlohmann::json& j, const char* key, bool* out, std::string* 
   return true;
 }
 
-std::string read_file(const std::string& path, bool* ok) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  *ok = static_cast<bool>(in) || in.eof();
-  return ss.str();
-}
 
 }  // namespace
 
@@ -266,101 +254,24 @@ std::optional<Reference> reference_from_json(const nlohmann::json& j, std::strin
   return r;
 }
 
-std::string state_file_name(const std::string& id) {
-  static const char* hex = "0123456789ABCDEF";
-  std::string out;
-  for (unsigned char ch : id) {
-    const bool plain = (ch >= 'A' && ch <= 'Z') || (ch >= 'a' && ch <= 'z') || (ch >= '0' && ch <= '9') ||
-                       ch == '_' || ch == '-' || (ch == '.' && !out.empty());
-    if (plain) {
-      out += static_cast<char>(ch);
-    } else {
-      out += '%';
-      out += hex[ch >> 4];
-      out += hex[ch & 15];
-    }
-  }
-  return out + ".json";
-}
-
-std::string atomic_write_file(const std::string& dir, const std::string& file_name, const std::string& text) {
-  // mkdir -p, one level at a time; EEXIST is fine.
-  for (size_t pos = 1; pos <= dir.size(); ++pos) {
-    if (pos == dir.size() || dir[pos] == '/') {
-      const std::string part = dir.substr(0, pos);
-      if (::mkdir(part.c_str(), 0755) != 0 && errno != EEXIST)
-        return "cannot create " + part + ": " + std::strerror(errno);
-    }
-  }
-  const std::string path = dir + "/" + file_name;
-  const std::string tmp = path + ".tmp";
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) return "cannot open " + tmp + ": " + std::strerror(errno);
-  size_t done = 0;
-  while (done < text.size()) {
-    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      const std::string e = "cannot write " + tmp + ": " + std::strerror(errno);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      return e;
-    }
-    done += static_cast<size_t>(n);
-  }
-  // Data on disk before the rename makes it visible: otherwise a power cut
-  // can leave the new name pointing at an empty file.
-  if (::fsync(fd) != 0) {
-    const std::string e = "cannot fsync " + tmp + ": " + std::strerror(errno);
-    ::close(fd);
-    ::unlink(tmp.c_str());
-    return e;
-  }
-  ::close(fd);
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string e = "cannot rename " + tmp + ": " + std::strerror(errno);
-    ::unlink(tmp.c_str());
-    return e;
-  }
-  // The rename itself lives in the directory; sync it too.
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {
-    ::fsync(dfd);
-    ::close(dfd);
-  }
-  return std::string();
-}
-
 CalibrationBook::CalibrationBook(Options options, RejectFn reject, LogFn warn)
     : options_(std::move(options)), reject_(std::move(reject)), warn_(std::move(warn)) {}
 
 std::map<std::string, CalibrationBook::Loaded> CalibrationBook::load() {
   std::map<std::string, Loaded> out;
   if (options_.state_dir.empty()) return out;
-  DIR* d = ::opendir(options_.state_dir.c_str());
-  if (d == nullptr) {
-    // No directory yet is the normal first start; anything else is worth a line.
-    if (errno != ENOENT)
-      warn_("cannot read state directory " + options_.state_dir + ": " + std::strerror(errno));
-    return out;
-  }
-  std::vector<std::string> names;
-  while (dirent* e = ::readdir(d)) {
-    const std::string name = e->d_name;
-    if (name.size() > 5 && name.compare(name.size() - 5, 5, ".json") == 0) names.push_back(name);
-  }
-  ::closedir(d);
-  std::sort(names.begin(), names.end());  // deterministic order of logs and republication
+  std::string dir_error;
+  const std::vector<std::string> names = util::list_json_files(options_.state_dir, &dir_error);
+  if (!dir_error.empty()) warn_(dir_error);
   for (const std::string& name : names) {
     const std::string path = options_.state_dir + "/" + name;
     auto corrupt = [&](const std::string& why) {
       reject_("state_file_corrupt");
       warn_("ignoring state file " + path + ": " + why);
     };
-    bool ok = false;
-    const std::string text = read_file(path, &ok);
-    if (!ok) {
-      corrupt("unreadable");
+    std::string text;
+    if (const std::string e = util::read_state_file(path, kMaxStateFileBytes, &text); !e.empty()) {
+      corrupt(e);
       continue;
     }
     const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);

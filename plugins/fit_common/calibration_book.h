@@ -29,6 +29,8 @@
 // way transient-local durability would have).
 #pragma once
 
+#include "util/state_files.h"
+
 #include "earmag/messages.hpp"
 #include "fit_reference.h"
 
@@ -55,13 +57,9 @@ std::optional<msg::Calibration> calibration_from_json(const nlohmann::json& j, s
 nlohmann::json reference_to_json(const Reference& r);
 std::optional<Reference> reference_from_json(const nlohmann::json& j, std::string* error);
 
-// File name of a device's state: characters outside [A-Za-z0-9._-] become
-// %XX, so "u0/left" is "u0%2Fleft.json" and no id can name another path.
-std::string state_file_name(const std::string& device_id);
-
-// Writes text to path atomically (temp + fsync + rename + directory fsync),
-// creating the directory if needed. Returns an error message, empty on success.
-std::string atomic_write_file(const std::string& dir, const std::string& file_name, const std::string& text);
+// File names and atomic writes: util/state_files.h (shared with every stage that keeps state).
+using util::atomic_write_file;
+using util::state_file_name;
 
 class CalibrationBook {
  public:

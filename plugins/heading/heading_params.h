@@ -63,6 +63,10 @@ class HeadingSlotPlugin : public sdk::Plugin {
                                           [this](const msg::CalibrationHealth& m, const sdk::SampleInfo&) {
                                             stage_->on_health(m, ctx_->now_ns());
                                           });
+    ctx.subscribe<msg::InterferenceModel>("calibration/interference",
+                                          [this](const msg::InterferenceModel& m, const sdk::SampleInfo&) {
+                                            stage_->on_interference(m, ctx_->now_ns());
+                                          });
     ctx.subscribe<msg::MagBatch>("raw/mag", [this](const msg::MagBatch& m, const sdk::SampleInfo&) {
       for (const auto& h : stage_->on_mag(m, ctx_->now_ns())) out_.publish(h);
     });
@@ -82,7 +86,9 @@ class HeadingSlotPlugin : public sdk::Plugin {
   {"raw/mag", "earmag::msg::MagBatch", "raw magnetometer batches per device"},                \
       {"raw/imu", "earmag::msg::ImuBatch", "accelerometer + gyroscope batches per device"},   \
       {"calibration", "earmag::msg::Calibration", "latest calibration per device"},           \
-      {"calibration/health", "earmag::msg::CalibrationHealth", "drift monitor verdicts"}
+      {"calibration/health", "earmag::msg::CalibrationHealth", "drift monitor verdicts"},   \
+      {"calibration/interference", "earmag::msg::InterferenceModel",                          \
+       "the radio/audio interference model per device, subtracted while the buds play"}
 #define EARMAG_HEADING_STAGE_OUTPUTS                                                                  \
   {"heading", "earmag::msg::Heading", "calibrated heading per magnetometer sample"},                  \
       {"orientation", "earmag::msg::Orientation", "attitude per device (at most one per orientation_period_s)"}

@@ -3,6 +3,8 @@
 #include "earmag/domain/attitude_frames.h"
 #include "util/idle_table.h"
 
+#include <algorithm>
+
 #include <Eigen/Geometry>
 
 #include <cmath>
@@ -211,12 +213,39 @@ void HeadingStage::on_health(const msg::CalibrationHealth& health, int64_t now_n
   d->health_discrepancy_deg = std::isfinite(health.discrepancy_deg()) ? std::abs(health.discrepancy_deg()) : 0.0;
 }
 
+void HeadingStage::on_interference(const msg::InterferenceModel& m, int64_t now_ns) {
+  if (static_cast<uint32_t>(m.state()) > msg::INTERFERENCE_IDENTIFIED) {
+    reject_("interference_invalid_state");
+    return;
+  }
+  const domain::InterferenceModel model = interference_model_of(m);
+  if (m.state() == msg::INTERFERENCE_IDENTIFIED && !model.identified) {
+    reject_("interference_invalid_values");
+    return;
+  }
+  Device* d = device(m.device_id().to_string(), now_ns);
+  if (d == nullptr) return;
+  // One publisher per device on a keep-last topic: the newest message is the
+  // model, whatever its version (a fitter restarted without its state counts from 1).
+  if (m.version() == d->interference_version && d->interference.identified == model.identified) return;
+  // A change of what is subtracted now is a step of the corrected field: the
+  // filter learns it anew instead of coasting through it.
+  const Eigen::Vector3d before = d->interference_level.offset_ut(d->interference);
+  const Eigen::Vector3d after = d->interference_level.offset_ut(model);
+  if ((after - before).norm() > options_.filter_restart_offset_ut) d->attitude->calibration_changed();
+  d->interference = model;
+  d->interference_version = m.version();
+}
+
 std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
   std::vector<msg::Heading> out;
   const std::string id = batch.device_id().to_string();
   Device* d = device(id, now_ns);
   if (d == nullptr || !user_matches(id, batch.user_id().to_string())) return out;
   out.reserve(batch.samples().size());
+  const double volume = batch.audio_volume();
+  if (batch.audio_active() && !(std::isfinite(volume) && volume >= 0.0 && volume <= 1.0))
+    reject_("mag_volume_out_of_range");  // headed with the last good volume
   for (const auto& s : batch.samples()) {
     if (!finite3(s.x_ut(), s.y_ut(), s.z_ut())) {
       reject_("mag_not_finite");
@@ -241,6 +270,7 @@ std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64
     }
     d->mag_backwards_run = 0;
     d->last_mag_ns = s.sample_time_ns();
+    d->interference_level.advance(s.sample_time_ns(), batch.audio_active(), volume, d->interference);
     std::optional<TiltCompensated> tilt;
     out.push_back(make_heading(*d, batch, s, now_ns, &tilt));
     if (tilt) gate_field(*d, *tilt, out.back());
@@ -293,7 +323,7 @@ void HeadingStage::gate_field(Device& d, const TiltCompensated& tilt, msg::Headi
 double HeadingStage::heading_sigma_deg(const Device& d, double estimator_sigma_deg) const {
   // 1σ: the calibration's residual and the estimator's own (noise, tilt,
   // coasting on the gyro).
-  double sigma = std::hypot(calibration_sigma_deg(d), estimator_sigma_deg);
+  double sigma = std::hypot(calibration_sigma_deg(d), estimator_sigma_deg, d.interference_sigma_deg);
   // SUSPECT: the gyro or the phone disagreed by this much and nothing has
   // settled it yet; still a heading, but no better than that disagreement.
   if (d.calibration && d.health == msg::HEALTH_SUSPECT && d.health_version >= d.calibration->version())
@@ -353,7 +383,9 @@ msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, c
                             static_cast<double>(s.sample_time_ns() - d.provisional_since_ns) * 1e-9 >
                                 options_.provisional_valid_s;
   }
-  const Eigen::Vector3d field = apply_calibration(Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()), cal);
+  const Eigen::Vector3d raw =
+      Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()) - d.interference_level.offset_ut(d.interference);
+  const Eigen::Vector3d field = apply_calibration(raw, cal);
   const AttitudeSample a =
       d.attitude->mag(s.sample_time_ns(), field, options_.max_gravity_age_s, std::cos(options_.max_tilt_deg * kDegToRad));
   const msg::HeadingInvalidReason reason = validity(d, a);
@@ -361,6 +393,12 @@ msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, c
   if (!a.tilt_known || !a.tilt) return h;
   const TiltCompensated& tc = *a.tilt;
   if (tilt != nullptr) *tilt = tc;
+  // What the interference model may leave, as heading: its residual at this level.
+  d.interference_sigma_deg =
+      d.interference.identified
+          ? std::atan2(d.interference.residual_ut * d.interference_level.level(), std::max(tc.horizontal_ut, 1.0)) /
+                kDegToRad
+          : 0.0;
   // A double just below 360 can round up to 360.0f; keep [0, 360).
   auto deg360 = [](double v) {
     const float f = static_cast<float>(v);

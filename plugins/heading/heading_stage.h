@@ -16,6 +16,12 @@
 // Every IMU batch may also yield the device's orientation (at most one per
 // orientation_period_s). Bad samples (NaN, out of range, time going
 // backwards) are rejected and counted, never turned into headings.
+// With an IDENTIFIED interference model (topic calibration/interference,
+// earmag/domain/interference.h) the bud's radio/audio offset is subtracted
+// from every raw sample before the calibration, its level followed from the
+// batches' audio flags; the model's residual, scaled by the level, is added
+// to the heading's uncertainty. Without one nothing is subtracted (the drift
+// monitor then holds headings INVALID while the offset is present).
 //
 // Kept apart from the plugin glue so the rules are unit-tested directly.
 #pragma once
@@ -23,6 +29,7 @@
 #include "earmag/messages.hpp"
 #include "attitude.h"
 #include "heading_math.h"
+#include "earmag/domain/interference.h"
 
 #include <functional>
 #include <map>
@@ -89,6 +96,7 @@ class HeadingStage {
   std::optional<msg::Orientation> on_imu(const msg::ImuBatch& batch, int64_t now_ns);
   void on_calibration(const msg::Calibration& cal, int64_t now_ns);
   void on_health(const msg::CalibrationHealth& health, int64_t now_ns);
+  void on_interference(const msg::InterferenceModel& model, int64_t now_ns);
   // Headings for every accepted sample of the batch, in order.
   std::vector<msg::Heading> on_mag(const msg::MagBatch& batch, int64_t now_ns);
 
@@ -120,6 +128,10 @@ class HeadingStage {
     int64_t provisional_since_ns = INT64_MIN;
     bool provisional_expired = false;
     bool provisional_confirmed = false;  // the drift monitor confirmed this version (CalibrationHealth.confirmed)
+    domain::InterferenceModel interference;
+    uint32_t interference_version = 0;
+    domain::InterferenceLevel interference_level;
+    double interference_sigma_deg = 0;  // of the newest sample
   };
   Device* device(const std::string& id, int64_t now_ns);
   // Accepts a batch's user id (filled from the device id when empty).

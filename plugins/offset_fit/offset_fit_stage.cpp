@@ -248,6 +248,7 @@ struct OffsetFitStage::Judgement {
   std::string why;      // the failure, for a person
   std::string summary;  // what was fitted
   double spread = 0;    // heading span of the references, deg
+  bool magnitude_trusted = false;  // the field magnitude constrained the fit (it agreed with the headings)
 };
 
 OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference>& refs, const msg::Calibration* cur,
@@ -408,6 +409,8 @@ OffsetFitStage::Judgement OffsetFitStage::judge(const std::vector<fit::Reference
       if (count) reject_("magnitude_distrusted");
       magnitude_note = fit::format(" (magnitude off: %s %.1f vs %.1f uT)", horizontal ? "H" : "F", measured, expected);
       fit_with(0.0, nan);
+    } else {
+      j.magnitude_trusted = true;
     }
   }
   j.res = res;
@@ -573,6 +576,16 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
     j.failure = Failure::kSanity;
     j.why = fit::format("the calibration in force is %.1f deg off at the newest reference (limit %.1f)", off, limit);
   }
+  // A committed fit the field magnitude agreed with is not replaced by one
+  // that had to drop it: the place has not changed since, so the newer
+  // references disagreeing with the Earth's field more likely hold a bad one
+  // (a head turn the checks let through) than a truth the magnitude hides.
+  // It counts as a failed check: if the disagreement persists, the
+  // calibration is dropped and refitted from the newer references.
+  if (committed && d.magnitude_trusted && !j.magnitude_trusted && j.failure == Failure::kNone) {
+    j.failure = Failure::kResidual;
+    j.why = "the refit disagrees with the field magnitude the calibration in force agreed with";
+  }
   // The references disagree and no calibration says which are right.
   if (!committed && (j.failure == Failure::kSanity || j.failure == Failure::kResidual) && n > min_refs)
     adopt_agreeing_subset(d, cur, min_refs, j);
@@ -632,6 +645,7 @@ void OffsetFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns,
   if (failure == Failure::kNone) {
     d.failed_checks = 0;
     d.one_reference_average = false;
+    d.magnitude_trusted = j.magnitude_trusted;
     d.reason = "committed: " + summary;
     c.state(msg::CALIBRATION_COMMITTED);
     fit::set_text(c.reason(), d.reason);

@@ -179,6 +179,7 @@ class OffsetFitStage {
     std::vector<fit::Reference> refs;  // in sample-time order
     int64_t last_time_ns = INT64_MIN;
     uint32_t failed_checks = 0;  // sanity / residual failures in a row against a committed calibration
+    bool magnitude_trusted = false;  // the committed fit was constrained by an agreeing field magnitude
     int64_t first_failure_time_ns = 0;
     std::optional<SolveResult> fit;
     std::string reason;

@@ -576,6 +576,28 @@ msg::CalibrationHealth calibration_health() {
   return m;
 }
 
+msg::InterferenceModel interference_model() {
+  msg::InterferenceModel m;
+  m.device_id(kLeft);
+  m.sample_time_ns(1'767'225'620'000'000'000LL);
+  m.receive_time_ns(-2);
+  m.version(4'000'000'000u);  // above INT32_MAX
+  m.state(msg::INTERFERENCE_IDENTIFIED);  // the last member
+  m.radio_offset_x_ut(-6.62f);
+  m.radio_offset_y_ut(6.29f);
+  m.radio_offset_z_ut(3.78f);
+  m.audio_offset_x_ut(0.0f);
+  m.audio_offset_y_ut(-1.5f);
+  m.audio_offset_z_ut(1e-8f);
+  m.build_tau_s(1.47f);
+  m.recover_tau_s(1.96f);
+  m.residual_ut(0.61f);
+  m.edge_count(8);
+  m.fitter(full(32, 'i'));  // string<32>
+  m.reason("identified from 8 edges: |offset| 10.1 µT");
+  return m;
+}
+
 msg::Heading valid_heading() {
   msg::Heading m;
   m.device_id(kLeft);
@@ -775,6 +797,7 @@ TEST(RecordingNpmInterop, EveryTypeDecodesFieldForField) {
   rec.add("calibration/reference", rejected_reference());
   rec.add("calibration", calibration());
   rec.add("calibration/health", calibration_health());
+  rec.add("calibration/interference", interference_model());
   rec.add("heading", valid_heading());
   rec.add("heading", invalid_heading());
   rec.add("heading/fused", fused_heading());

@@ -84,7 +84,8 @@ TEST_F(LockstepReplay, TwoRunsGiveByteIdenticalOutputsWithEveryInputAndTheChains
   EXPECT_GT(out.at("heading/fused"), in.at("raw/mag"));
   EXPECT_GE(out.at("calibration/reference"), 4u);
   EXPECT_GE(out.at("calibration"), 2u);
-  EXPECT_NEAR(static_cast<double>(out.at("diagnostics")), 6.0 * 151, 12.0);
+  // Seven plugins in deploy/gateway.yaml, one diagnostics message each per second.
+  EXPECT_NEAR(static_cast<double>(out.at("diagnostics")), 7.0 * 151, 14.0);
   // One orientation per device per 0.1 s (the heading stage's orientation_period_s), IMU packets every 50 ms.
   EXPECT_NEAR(static_cast<double>(out.at("orientation")), in.at("raw/imu") / 2.0, 4.0);
   EXPECT_EQ(ra->outputs, ra->outputs_per_topic.at("heading") + ra->outputs_per_topic.at("heading/fused") +
@@ -92,7 +93,10 @@ TEST_F(LockstepReplay, TwoRunsGiveByteIdenticalOutputsWithEveryInputAndTheChains
                              ra->outputs_per_topic.at("calibration") +
                              ra->outputs_per_topic.at("calibration/reference") +
                              ra->outputs_per_topic.at("calibration/health") +
-                             ra->outputs_per_topic.at("alignment/candidate") + ra->outputs_per_topic.at("diagnostics"));
+                             ra->outputs_per_topic.at("alignment/candidate") + ra->outputs_per_topic.at("diagnostics") +
+                             (ra->outputs_per_topic.count("calibration/interference")
+                                  ? ra->outputs_per_topic.at("calibration/interference")
+                                  : 0));
   for (const auto& [name, snap] : ra->instances) {
     EXPECT_EQ(snap.errors, 0u) << name << ": " << snap.last_error;
     EXPECT_EQ(snap.dropped, 0u) << name;

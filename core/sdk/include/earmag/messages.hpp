@@ -39,6 +39,7 @@ EARMAG_MSG_TRAIT(AlignmentCandidate);
 EARMAG_MSG_TRAIT(CalibrationReference);
 EARMAG_MSG_TRAIT(Calibration);
 EARMAG_MSG_TRAIT(CalibrationHealth);
+EARMAG_MSG_TRAIT(InterferenceModel);
 EARMAG_MSG_TRAIT(Heading);
 EARMAG_MSG_TRAIT(FusedHeading);
 EARMAG_MSG_TRAIT(Orientation);

@@ -1,0 +1,194 @@
+#include "earmag/domain/interference_edge_fit.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+namespace earmag::domain {
+namespace {
+
+constexpr int kN = 12;  // h, e, o, the gyro's residual bias
+using Matrix9 = Eigen::Matrix<double, kN, kN>;
+using Vector9 = Eigen::Matrix<double, kN, 1>;
+
+// chosen: the prior on the gyro's residual bias (after the caller's
+// estimate): a consumer gyro's turn-on bias is a few tenths of a degree per
+// second, so 1 deg/s keeps the solve well posed without holding it back.
+constexpr double kBiasPriorRadps = M_PI / 180.0;
+
+// The rotations over the window and, per sample, S_i = sum of C_k^T dt: a
+// residual bias b turns the field seen at sample i by -[C_i e]x C_i S_i b
+// (to first order; e the Earth's field at the start, bud frame).
+struct Rotations {
+  std::vector<Eigen::Matrix3d> c, s;
+};
+
+// A longer silence of the gyro than this inside the window: its rotation is unknown.
+constexpr double kMaxGyroGapS = 0.25;
+
+// The gyro's rotation at every magnetometer sample: world-fixed vector at the
+// first sample -> the same vector in the bud frame at sample i. Zero-order
+// hold on the gyro; false when it does not cover the window.
+bool integrate_rotations(const EdgeWindow& w, Rotations* out, double* turned_rad) {
+  const auto& gt = w.gyro_t_s;
+  if (gt.empty() || gt.front() > w.mag_t_s.front() + kMaxGyroGapS ||
+      gt.back() < w.mag_t_s.back() - kMaxGyroGapS)
+    return false;
+  out->c.clear();
+  out->s.clear();
+  out->c.reserve(w.mag_t_s.size());
+  out->s.reserve(w.mag_t_s.size());
+  Eigen::Matrix3d c = Eigen::Matrix3d::Identity();
+  Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+  double t = w.mag_t_s.front();
+  size_t k = 0;  // gyro sample in force at t: the last one at or before t
+  while (k + 1 < gt.size() && gt[k + 1] <= t) ++k;
+  const auto step = [&](double to) {
+    while (t < to) {
+      const double next = (k + 1 < gt.size()) ? std::min(gt[k + 1], to) : to;
+      const double hold = (k + 1 < gt.size() ? gt[k + 1] : to) - gt[k];
+      if (hold > kMaxGyroGapS) return false;
+      const Eigen::Vector3d rot = w.gyro_radps[k] * (next - t);
+      sum += c.transpose() * (next - t);
+      const double angle = rot.norm();
+      if (angle > 0.0) c = Eigen::AngleAxisd(-angle, rot / angle).toRotationMatrix() * c;
+      *turned_rad += angle;
+      t = next;
+      if (k + 1 < gt.size() && gt[k + 1] <= t) ++k;
+    }
+    return true;
+  };
+  for (double tm : w.mag_t_s) {
+    if (!step(tm)) return false;
+    out->c.push_back(c);
+    out->s.push_back(sum);
+  }
+  return true;
+}
+
+double level_at(const EdgeWindow& w, double t_s, double tau_s) {
+  if (t_s < w.edge_s) return w.level_before;
+  const double decay = std::exp(-(t_s - w.edge_s) / tau_s);
+  return w.audio_on ? 1.0 + (w.level_before - 1.0) * decay : w.level_before * decay;
+}
+
+struct Solve {
+  Vector9 theta = Vector9::Zero();
+  Matrix9 normal = Matrix9::Zero();
+  Matrix9 ridged = Matrix9::Zero();
+  double rss = std::numeric_limits<double>::infinity();
+};
+
+// bias_jacobian: per sample, the field's change per unit residual bias (empty: bias not solved).
+Solve solve_at(const EdgeWindow& w, const Rotations& r, const std::vector<Eigen::Matrix3d>& bias_jacobian,
+               double bias_weight, double tau_s) {
+  Solve s;
+  Vector9 g = Vector9::Zero();
+  double ss = 0.0;
+  Eigen::Matrix<double, 3, kN> a;
+  for (size_t i = 0; i < w.mag_t_s.size(); ++i) {
+    a.leftCols<3>().setIdentity();
+    a.middleCols<3>(3) = r.c[i];
+    a.middleCols<3>(6) = level_at(w, w.mag_t_s[i], tau_s) * Eigen::Matrix3d::Identity();
+    if (bias_jacobian.empty()) a.rightCols<3>().setZero();
+    else a.rightCols<3>() = bias_jacobian[i];
+    s.normal.noalias() += a.transpose() * a;
+    g.noalias() += a.transpose() * w.mag_ut[i];
+    ss += w.mag_ut[i].squaredNorm();
+  }
+  // With the head still, h and C e are one column block: a ridge splits them
+  // evenly without touching o.
+  s.ridged = s.normal;
+  const double ridge = 1e-6 * s.normal.topLeftCorner<6, 6>().trace() / 6.0;
+  for (int j = 0; j < 6; ++j) s.ridged(j, j) += ridge;
+  for (int j = 9; j < 12; ++j) s.ridged(j, j) += bias_jacobian.empty() ? 1.0 : bias_weight;
+  // Columns differ in scale by 10^3 (µT per rad/s of bias over seconds):
+  // solve the equilibrated system.
+  const Vector9 d = s.ridged.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  const Matrix9 scaled = d.asDiagonal() * s.ridged * d.asDiagonal();
+  Eigen::LDLT<Matrix9> ldlt(scaled);
+  if (ldlt.info() != Eigen::Success) return s;
+  s.theta = d.asDiagonal() * ldlt.solve(d.asDiagonal() * g);
+  s.rss = std::max(0.0, ss - 2.0 * s.theta.dot(g) + s.theta.dot(s.normal * s.theta));
+  return s;
+}
+
+}  // namespace
+
+EdgeFit fit_edge(const EdgeWindow& w, const EdgeFitOptions& o) {
+  EdgeFit out;
+  const size_t n = w.mag_t_s.size();
+  out.samples = n;
+  size_t before = 0;
+  for (double t : w.mag_t_s) before += t < w.edge_s ? 1 : 0;
+  if (before < 10 || n - before < 20) {
+    out.why = "too few magnetometer samples either side of the edge";
+    return out;
+  }
+  Rotations rot;
+  double turned_rad = 0.0;
+  if (!integrate_rotations(w, &rot, &turned_rad)) {
+    out.why = "the gyro does not cover the window";
+    return out;
+  }
+  out.rotation_deg = turned_rad * 180.0 / M_PI;
+
+  const double log_min = std::log(o.min_tau_s), log_max = std::log(o.max_tau_s);
+  const int steps = std::max(o.tau_steps, 3);
+  const double dof = std::max<double>(1.0, 3.0 * static_cast<double>(n) - kN);
+  const auto tau_at = [&](double k) { return std::exp(log_min + (log_max - log_min) * k / (steps - 1)); };
+  // The best time constant on the grid, refined by a parabola in log tau.
+  const auto search = [&](const std::vector<Eigen::Matrix3d>& jac, double weight, double* tau) {
+    std::vector<double> rss(static_cast<size_t>(steps));
+    int best = 0;
+    for (int k = 0; k < steps; ++k) {
+      rss[k] = solve_at(w, rot, jac, weight, tau_at(k)).rss;
+      if (rss[k] < rss[best]) best = k;
+    }
+    if (!std::isfinite(rss[best])) return "the least-squares solve failed";
+    if (best == 0 || best == steps - 1)
+      return "the time constant is at the end of the searched range (no step of the expected shape)";
+    const double ym = rss[best - 1], y0 = rss[best], yp = rss[best + 1];
+    const double denom = ym - 2.0 * y0 + yp;
+    const double shift = denom > 0.0 ? std::clamp(0.5 * (ym - yp) / denom, -0.5, 0.5) : 0.0;
+    *tau = tau_at(best + shift);
+    return "";
+  };
+  // Pass 1 without the bias; pass 2 with it, its Jacobian from pass 1's Earth field.
+  double tau = 0.0;
+  if (const std::string why = search({}, 0.0, &tau); !why.empty()) {
+    out.why = why;
+    return out;
+  }
+  const Solve first = solve_at(w, rot, {}, 0.0, tau);
+  const Eigen::Vector3d e = first.theta.segment<3>(3);
+  std::vector<Eigen::Matrix3d> jac(n);
+  for (size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d v = rot.c[i] * e;
+    Eigen::Matrix3d vx;
+    vx << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+    jac[i] = -vx * rot.c[i] * rot.s[i];
+  }
+  const double noise = std::max(0.1, std::sqrt(first.rss / dof));
+  const double weight = noise * noise / (kBiasPriorRadps * kBiasPriorRadps);
+  if (const std::string why = search(jac, weight, &tau); !why.empty()) {
+    out.why = why;
+    return out;
+  }
+  const Solve s = solve_at(w, rot, jac, weight, tau);
+  out.tau_s = tau;
+  out.offset_ut = s.theta.segment<3>(6);
+  out.gyro_bias_radps = s.theta.tail<3>();
+  out.rms_ut = std::sqrt(s.rss / dof);
+  const Matrix9 cov = s.ridged.ldlt().solve(Matrix9::Identity());
+  out.offset_sigma_ut = out.rms_ut * std::sqrt(std::max(0.0, cov.block<3, 3>(6, 6).trace()));
+  if (!std::isfinite(out.offset_sigma_ut)) out.offset_sigma_ut = std::numeric_limits<double>::infinity();
+  out.ok = true;
+  return out;
+}
+
+}  // namespace earmag::domain

@@ -1,0 +1,34 @@
+// Files a stage keeps its state in across restarts: one JSON file per device
+// in a state directory, written atomically, read with bounds.
+//
+// Why one place: every stage that persists (the fitters' calibrations, the
+// interference models) needs the same three things done right: a file name
+// no device id can turn into another path, a write a power cut cannot leave
+// half done, and a read that a FIFO, a device node or a huge file cannot
+// block or exhaust.
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+namespace earmag::util {
+
+// File name of a device's state: characters outside [A-Za-z0-9._-] become
+// %XX, so "u0/left" is "u0%2Fleft.json" and no id can name another path.
+std::string state_file_name(const std::string& device_id);
+
+// Writes text to dir/file_name atomically (temp + fsync + rename + directory
+// fsync), creating the directory if needed. Returns an error message, empty on success.
+std::string atomic_write_file(const std::string& dir, const std::string& file_name, const std::string& text);
+
+// Reads a regular file of at most max_bytes (opened without blocking, so a
+// FIFO in its place cannot hang the caller). Returns an error message, empty
+// on success (*text then holds the file).
+std::string read_state_file(const std::string& path, size_t max_bytes, std::string* text);
+
+// The names of dir's *.json files, sorted. A missing directory is empty and
+// no error; anything else unreadable returns the error in *error.
+std::vector<std::string> list_json_files(const std::string& dir, std::string* error);
+
+}  // namespace earmag::util

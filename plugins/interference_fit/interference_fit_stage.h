@@ -1,0 +1,167 @@
+// The interference_fit stage: learns each earbud's radio/audio interference
+// (paper §III-B; the model is core/domain's interference.h) from the edges
+// where its audio starts or stops, and publishes it on
+// calibration/interference for the heading stage and the checks to apply.
+//
+// Per device, from raw/mag (the field and the radio/audio flags), raw/imu
+// (the gyro) and orientation (the heading stage's gyro bias):
+//   1. An edge is a batch whose audio_active differs from the previous one's.
+//      Its window is pre_s before it and post_s after it; an edge closer
+//      than pre_s + min_post_s to the previous one, or whose window the next
+//      edge cuts below min_post_s, is skipped (edge_too_close/_too_short).
+//   2. The window is fitted (interference_edge_fit.h): the offset at full
+//      level and the time constant, the head's rotation removed with the
+//      gyro. An edge is evidence when its fit passes named checks (below).
+//   3. The model is the evidence of the current epoch combined: the offsets'
+//      mean (or, with volumes spread by min_volume_spread, a line in the
+//      volume), the median time constant per edge kind. It is IDENTIFIED
+//      once min_edges pieces of evidence agree with it within
+//      max(agree_ut, agree_fraction · |offset|) plus twice their sigma.
+//   4. An edge that disagrees with an IDENTIFIED model (another music player,
+//      a call) is seen early: early_check_s after the edge the window so far
+//      is fitted with the model's time constant. The model is then
+//      withdrawn at once (UNKNOWN: the stages behave as without one) and a
+//      new epoch starts from this edge, so the next agreeing edge
+//      re-identifies it; if the next edge agrees with the withdrawn model
+//      instead, the disagreeing one was an outlier and the model returns. Why not hold both: a bud that switched players
+//      would otherwise score the old player's offset while the new one
+//      plays; a stage that drops to "behave as today" for one edge scores
+//      nothing wrong.
+// Bad input (NaN, out of range, time going backwards, a volume outside 0..1,
+// unknown device ids) is rejected and counted.
+#pragma once
+
+#include "earmag/domain/interference.h"
+#include "earmag/domain/interference_edge_fit.h"
+#include "earmag/messages.hpp"
+
+#include <Eigen/Core>
+
+#include <deque>
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace earmag::interference {
+
+struct StageOptions {
+  double pre_s = 2.0;          // s of field before an edge
+  double post_s = 10.0;        // s of transient after it
+  double min_post_s = 6.0;     // an edge cut shorter than this by the next one is skipped
+  double early_check_s = 3.0;  // an IDENTIFIED model is checked this long after an edge
+  // Checks an edge's fit passes to be evidence:
+  double max_edge_rms_ut = 2.5;     // what the model leaves per axis (noise, tone, a passing magnet)
+  double max_edge_sigma_ut = 1.5;   // the offset's own 1-sigma
+  double max_offset_ut = 60.0;      // an offset beyond this is not the bud's radio
+  double min_offset_ut = 0.5;       // nor one below the noise: no interference to model
+  double max_rotation_deg = 180.0;  // the gyro's scale error grows with the turn
+  // Agreement:
+  uint32_t min_edges = 2;
+  uint32_t max_edges = 8;           // evidence kept per epoch (the newest)
+  double agree_ut = 2.0;
+  double agree_fraction = 0.2;
+  double min_volume_spread = 0.3;   // volumes this far apart give the audio part its own slope
+  domain::EdgeFitOptions fit;
+  // Input limits.
+  double max_field_ut = 1000.0;
+  double max_gyro_radps = 35.0;
+  double max_clock_skew_s = 600.0;
+  uint32_t max_devices = 1024;
+  double device_idle_timeout_s = 600.0;
+  std::string fitter = "interference_fit";
+};
+
+class InterferenceFitStage {
+ public:
+  using Reject = std::function<void(const char* reason)>;
+  InterferenceFitStage(StageOptions options, Reject reject) : o_(std::move(options)), reject_(std::move(reject)) {}
+
+  // now_ns is the host clock; sample times are checked against it.
+  void on_mag(const msg::MagBatch& batch, int64_t now_ns);
+  void on_imu(const msg::ImuBatch& batch, int64_t now_ns);
+  void on_orientation(const msg::Orientation& o, int64_t now_ns);
+  // A model from before a restart (persisted): the device starts with it.
+  void restore(const msg::InterferenceModel& m, int64_t now_ns);
+
+  // Models published since the last call.
+  std::vector<msg::InterferenceModel> take();
+
+  const domain::InterferenceModel* model(const std::string& device_id) const;
+  size_t device_count() const { return devices_.size(); }
+
+ private:
+  struct MagRecord {
+    int64_t t;
+    Eigen::Vector3d raw;
+  };
+  struct GyroRecord {
+    int64_t t;
+    Eigen::Vector3d w;
+  };
+  struct Edge {
+    int64_t t;
+    bool audio_on;
+    double level_before;
+    double volume;
+    bool skip = false;
+    bool early_checked = false;
+  };
+  struct Evidence {
+    int64_t t;
+    bool audio_on;
+    double volume;
+    Eigen::Vector3d offset_ut;
+    double sigma_ut;
+    double tau_s;
+  };
+  struct Device {
+    std::deque<MagRecord> mag;
+    std::deque<GyroRecord> gyro;
+    Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();
+    bool audio_known = false;
+    bool audio = false;
+    double volume = 0.0;
+    domain::InterferenceLevel level;
+    domain::InterferenceModel model;
+    uint32_t version = 0;
+    std::string reason = "no edge seen yet";
+    uint32_t edges_seen = 0;
+    std::optional<Edge> pending;
+    int64_t last_edge_ns = INT64_MIN;
+    std::vector<Evidence> evidence;
+    // The evidence of a model withdrawn by one disagreeing edge: if the next
+    // edge agrees with it instead, that one edge was the outlier (a magnet
+    // passing, a jerk the gyro clipped) and the model returns.
+    std::vector<Evidence> withdrawn;
+    int64_t last_mag_ns = INT64_MIN;
+    int64_t last_imu_ns = INT64_MIN;
+    int64_t last_seen_ns = 0;
+  };
+
+  Device* device(const std::string& id, int64_t now_ns);
+  bool plausible(int64_t sample_ns, int64_t now_ns) const;
+  void start_edge(Device& d, int64_t t, bool audio_on);
+  void advance_edge(const std::string& id, Device& d, int64_t newest_ns, bool cut);
+  domain::EdgeWindow window(const Device& d, const Edge& e, int64_t end_ns) const;
+  // Why a fit is not evidence (nullptr when it is).
+  const char* check_fit(const domain::EdgeFit& f) const;
+  void early_check(const std::string& id, Device& d, Edge& e, int64_t newest_ns);
+  void add_evidence(const std::string& id, Device& d, const Edge& e, const domain::EdgeFit& f);
+  // The model the evidence gives, and whether every piece agrees with it.
+  bool combine(const std::vector<Evidence>& ev, domain::InterferenceModel* m) const;
+  double tolerance_ut(const domain::InterferenceModel& m, const Evidence& e) const;
+  void publish(const std::string& id, Device& d, int64_t sample_ns, const std::string& reason);
+  // Withdraws an identified model (its evidence kept aside) and publishes UNKNOWN.
+  void withdraw(const std::string& id, Device& d, int64_t sample_ns, const std::string& reason);
+  void trim(Device& d, int64_t newest_ns);
+
+  StageOptions o_;
+  Reject reject_;
+  std::map<std::string, Device> devices_;
+  std::vector<msg::InterferenceModel> out_;
+  int64_t now_ns_ = 0;
+};
+
+}  // namespace earmag::interference
