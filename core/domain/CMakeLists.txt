@@ -12,3 +12,10 @@ if(EARMAG_BUILD_TESTS)
     LIBS earmag_domain LABELS unit)
   # Its cost per sample, beside the compass stage's: plugins/heading/heading_bench.cpp.
 endif()
+
+# earmag_domain_msgs: what published messages mean to the domain code (needs the message types).
+add_library(earmag_domain_msgs STATIC msgs/src/interference_message.cpp)
+target_include_directories(earmag_domain_msgs PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/msgs/include)
+target_link_libraries(earmag_domain_msgs PUBLIC earmag_domain earmag_msgs PRIVATE earmag_warnings)
+set_target_properties(earmag_domain_msgs PROPERTIES POSITION_INDEPENDENT_CODE ON
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)

@@ -132,12 +132,25 @@ Scenario large_angles_preset() {
 }
 
 // Paper §V-B (Fig. 10), indoors: a house, short walks between rooms.
+// What the paper says varies between sessions (§III-B): each user has three
+// music players whose protocols give the bud different offsets, calls have
+// their own, the speaker adds a part that scales with the volume, and each
+// bud's time constants differ by up to 30 %. The presets with audio in the
+// wild use it; interference_fit must not lean on one vector per bud.
+void vary_interference(Scenario& s) {
+  s.interference.players = 3;
+  s.interference.call_own_offset = true;
+  s.interference.volume_offset_ut = 3.0;  // chosen: a third of the radio's part at full volume
+  s.interference.tau_spread = 0.3;
+}
+
 Scenario wild_indoor_preset() {
   Scenario s = named("wild-indoor", "paper V-B indoor: short walks between rooms, turns, looking around");
   s.head.walk.walk_s = Range{5.0, 25.0};
   s.head.walk.stand_s = Range{5.0, 30.0};
   s.head.corners.rate_per_min = 4.0;  // rooms and corridors: many turns while walking
   s.radio.packet_loss = 0.005;
+  vary_interference(s);
   return s;
 }
 
@@ -153,6 +166,7 @@ Scenario wild_outdoor_preset() {
   s.audio.alternating.on_s = Range{60.0, 120.0};
   s.audio.alternating.off_s = Range{30.0, 90.0};
   s.radio.packet_loss = 0.01;
+  vary_interference(s);
   return s;
 }
 
@@ -169,6 +183,7 @@ Scenario interference_preset() {
   s.audio.alternating.off_s = Range{40.0, 40.0};
   s.audio.alternating.volume = Range{0.3, 1.0};
   s.audio.alternating.call_share = 0.25;
+  vary_interference(s);
   return s;
 }
 
@@ -207,6 +222,7 @@ Scenario adversarial_preset() {
   magnet.magnitude_ut = 30.0;
   magnet.duration_s = 40.0;
   s.drift = {back_from_case, creep, magnet};
+  vary_interference(s);
   return s;
 }
 

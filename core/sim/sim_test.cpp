@@ -215,8 +215,13 @@ TEST(Simulator, SmallAnglesUncalibratedErrorIsTheFigure8sAndTheOracleIsAccurate)
 // while the radio keeps sending after the audio stops.
 TEST(Simulator, InterferenceOffsetBuildsUpWhileStreamingAndRecoversGradually) {
   auto scenario = *preset("interference");
+  // One source (the preset varies players, calls and volume: the next test).
+  scenario.interference.players = 1;
+  scenario.interference.call_own_offset = false;
+  scenario.interference.volume_offset_ut = 0.0;
+  scenario.interference.tau_spread = 0.0;
   const InterferenceParams& ip = scenario.interference;
-  const auto msgs = run("interference", 200.0, 2);
+  const auto msgs = run(scenario, 200.0, 2);
   const TruthTrack left = truth_by_entity(msgs).at("u0/left");
   // The preset streams from 20 s for 30 s, then 40 s off, and so on.
   const double start = scenario.audio.alternating.first_on_s, stop = start + 30.0;
@@ -251,6 +256,71 @@ TEST(Simulator, InterferenceOffsetBuildsUpWhileStreamingAndRecoversGradually) {
 
 // Paper §III-B: wideband noise while the radio is active, and a spike at the
 // tone frequency while audio plays.
+TEST(Simulator, PlayersCallsAndVolumeEachMoveThePlateau) {
+  // Paper §III-B: the radio's part changes between music players, calls are
+  // another profile, the speaker's part grows with the volume.
+  Scenario s = *preset("interference");
+  s.audio.alternating.enabled = false;
+  s.interference.players = 2;
+  s.interference.call_own_offset = true;
+  s.interference.volume_offset_ut = 4.0;
+  s.interference.tau_spread = 0.0;
+  const auto session = [](double start, int player, AudioKind kind, double volume) {
+    AudioSession a;
+    a.start_s = start;
+    a.duration_s = 20;
+    a.player = player;
+    a.kind = kind;
+    a.volume = volume;
+    return a;
+  };
+  s.audio.sessions = {session(20, 0, AudioKind::kMusic, 0.5), session(60, 1, AudioKind::kMusic, 0.5),
+                      session(100, 0, AudioKind::kCall, 0.5), session(140, 0, AudioKind::kMusic, 1.0)};
+  const auto msgs = run(s, 180.0, 3);
+  const TruthTrack left = truth_by_entity(msgs).at("u0/left");
+  const auto offset_at = [&](double t) {
+    const auto& g = left.nearest(kDefaultStartTimeNs + static_cast<int64_t>(t * 1e9));
+    return Eigen::Vector3d(g.offset_x_ut(), g.offset_y_ut(), g.offset_z_ut());
+  };
+  const Eigen::Vector3d base = offset_at(15.0);
+  const Eigen::Vector3d music0 = offset_at(38.0) - base, music1 = offset_at(78.0) - base,
+                        call = offset_at(118.0) - base, loud0 = offset_at(158.0) - base;
+  EXPECT_GT((music0 - music1).norm(), 3.0) << "another player, another vector";
+  EXPECT_GT((music0 - call).norm(), 3.0) << "a call, another vector";
+  EXPECT_NEAR((loud0 - music0).norm(), 4.0 * 0.5, 0.2) << "the speaker's part: 4 uT per unit volume, +0.5";
+}
+
+TEST(Simulator, TransientShapesKeepThePlateau) {
+  // The shapes the estimator does not model still settle at the same plateau.
+  for (auto shape : {InterferenceParams::Transient::kTwoTimeConstants, InterferenceParams::Transient::kOvershoot}) {
+    Scenario s = *preset("interference");
+    s.interference.players = 1;
+    s.interference.call_own_offset = false;
+    s.interference.volume_offset_ut = 0.0;
+    s.interference.tau_spread = 0.0;
+    s.interference.transient = shape;
+    s.audio.alternating.enabled = false;
+    AudioSession a;
+    a.start_s = 20;
+    a.duration_s = 60;
+    s.audio.sessions = {a};
+    const auto msgs = run(s, 100.0, 4);
+    const TruthTrack left = truth_by_entity(msgs).at("u0/left");
+    const auto size_at = [&](double t) {
+      const auto& g = left.nearest(kDefaultStartTimeNs + static_cast<int64_t>(t * 1e9));
+      const auto& b = left.nearest(kDefaultStartTimeNs + static_cast<int64_t>(15e9));
+      return (Eigen::Vector3d(g.offset_x_ut(), g.offset_y_ut(), g.offset_z_ut()) -
+              Eigen::Vector3d(b.offset_x_ut(), b.offset_y_ut(), b.offset_z_ut()))
+          .norm();
+    };
+    EXPECT_NEAR(size_at(79.0), s.interference.offset_ut, 0.05 * s.interference.offset_ut);
+    if (shape == InterferenceParams::Transient::kOvershoot)
+      EXPECT_GT(size_at(26.0), 1.03 * size_at(79.0)) << "an overshoot rises above its plateau (+5 % at 4 tau)";
+    else
+      EXPECT_LT(size_at(26.0), 0.9 * size_at(79.0)) << "the slow part is still building after 6 s";
+  }
+}
+
 TEST(Simulator, RadioAddsWidebandNoiseAndAudioASpikeAtTheToneFrequency) {
   Scenario scenario = *preset("interference");
   scenario.head.small_yaw.rate_per_min = 0.0;  // a still head: what varies is interference

@@ -1,4 +1,5 @@
 #include "drift_monitor.h"
+#include "earmag/domain/interference_message.h"
 #include "calibration_message.h"
 #include "earmag/domain/attitude_frames.h"
 
@@ -401,7 +402,7 @@ void DriftMonitor::on_interference(const msg::InterferenceModel& m, int64_t now_
     reject_("interference_invalid_state");
     return;
   }
-  const domain::InterferenceModel model = heading::interference_model_of(m);
+  const domain::InterferenceModel model = domain::interference_model_of(m);
   if (m.state() == msg::INTERFERENCE_IDENTIFIED && !model.identified) {
     reject_("interference_invalid_values");
     return;

@@ -160,7 +160,7 @@ struct MonitorOptions {
   double radio_recover_s = 10.0;
   // Field drift against the version's own first field_baseline_s (0 turns it off).
   double field_drift_window_s = 4.0;
-  double field_drift_hold_s = 5.0;
+  double field_drift_hold_s = 3.0;
   double field_drift_ut = 2.5;
   double field_baseline_s = 20.0;
   double max_field_ut = 1000.0;

@@ -86,7 +86,7 @@ const earmag_param_decl kParams[] = {
      "Radio and audio quiet this long end a RADIO-cause INVALID: the interference offset has returned."},
     // Field level.
     {"field_drift_window_s", EARMAG_PARAM_DOUBLE, "4", 0.5, 5.0, "s", "Averaging window of the calibrated |B|."},
-    {"field_drift_hold_s", EARMAG_PARAM_DOUBLE, "5", 0.0, 600.0, "s",
+    {"field_drift_hold_s", EARMAG_PARAM_DOUBLE, "3", 0.0, 600.0, "s",
      "How long the field must stay out of field_drift_ut before the verdict (a passing magnet is the step detector's)."},
     {"field_drift_ut", EARMAG_PARAM_DOUBLE, "2.5", 0.0, 1000.0, "uT",
      "Calibrated |B| or vertical component further than this from their values over the calibration's first "

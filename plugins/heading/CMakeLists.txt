@@ -1,7 +1,7 @@
 # heading: raw magnetometer + IMU + calibration -> calibrated heading per device.
 add_library(earmag_heading_core STATIC heading_math.cpp calibration_message.cpp attitude.cpp heading_stage.cpp)
 target_include_directories(earmag_heading_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(earmag_heading_core PUBLIC earmag_sdk_headers earmag_msgs earmag_util_headers earmag_domain
+target_link_libraries(earmag_heading_core PUBLIC earmag_sdk_headers earmag_msgs earmag_util_headers earmag_domain earmag_domain_msgs
   Eigen3::Eigen PRIVATE earmag_warnings)
 set_target_properties(earmag_heading_core PROPERTIES CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON)

@@ -1,4 +1,5 @@
 #include "heading_stage.h"
+#include "earmag/domain/interference_message.h"
 #include "calibration_message.h"
 #include "earmag/domain/attitude_frames.h"
 #include "util/idle_table.h"
@@ -218,7 +219,7 @@ void HeadingStage::on_interference(const msg::InterferenceModel& m, int64_t now_
     reject_("interference_invalid_state");
     return;
   }
-  const domain::InterferenceModel model = interference_model_of(m);
+  const domain::InterferenceModel model = domain::interference_model_of(m);
   if (m.state() == msg::INTERFERENCE_IDENTIFIED && !model.identified) {
     reject_("interference_invalid_values");
     return;

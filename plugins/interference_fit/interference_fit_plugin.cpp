@@ -30,7 +30,9 @@ const earmag_param_decl kParams[] = {
      "An offset below this is no interference worth a model (edge_offset_too_small)."},
     {"max_rotation_deg", EARMAG_PARAM_DOUBLE, "180", 1.0, 3600.0, "deg",
      "An edge over which the head turned more than this is skipped (the gyro's scale error grows)."},
-    {"min_edges", EARMAG_PARAM_INT, "2", 1, 100, "", "Agreeing edges that identify a model."},
+    {"min_edges", EARMAG_PARAM_INT, "1", 1, 100, "",
+     "Agreeing edges that identify a new profile: one clean edge (its fit passes every check) is enough; "
+     "the next edge confirms it or withdraws it."},
     {"max_edges", EARMAG_PARAM_INT, "8", 1, 1000, "", "Edges kept as evidence per device (the newest)."},
     {"agree_ut", EARMAG_PARAM_DOUBLE, "2.0", 0.0, 100.0, "uT",
      "Absolute part of the tolerance between an edge and the model (plus twice the edge's sigma)."},

@@ -1,4 +1,5 @@
 #include "interference_fit_stage.h"
+#include "earmag/domain/interference_message.h"
 
 #include "calibration_message.h"
 #include "heading_stage.h"  // is_valid_device_id
@@ -6,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdarg>
 #include <cstdio>
 
 namespace earmag::interference {
@@ -17,6 +19,10 @@ double s_of(int64_t ns) { return static_cast<double>(ns) * 1e-9; }
 bool finite3(float a, float b, float c) { return std::isfinite(a) && std::isfinite(b) && std::isfinite(c); }
 
 constexpr size_t kMinEdgesForSlope = 6;
+// chosen: what one edge's offset is worth at best against the truth (the
+// simulator's edges scatter by 0.3 uT beyond their own sigma): the residual a
+// session's own estimate is published with.
+constexpr double kSessionFloorUt = 0.3;
 constexpr double kSlopeF = 10.0;
 
 double median(std::vector<double> v) {
@@ -25,9 +31,12 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-std::string format(const char* fmt, double a, double b = 0.0, double c = 0.0) {
+__attribute__((format(printf, 1, 2))) std::string format(const char* fmt, ...) {
   char buf[160];
-  std::snprintf(buf, sizeof buf, fmt, a, b, c);
+  va_list args;
+  va_start(args, fmt);
+  std::vsnprintf(buf, sizeof buf, fmt, args);
+  va_end(args);
   return buf;
 }
 
@@ -128,7 +137,7 @@ void InterferenceFitStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
     if (d->audio_known && audio != d->audio && !edge) {
       edge = true;
       if (d->pending) advance_edge(id, *d, d->last_mag_ns, /*cut=*/true);
-      start_edge(*d, t, audio);
+      start_edge(id, *d, t, audio);
     }
     d->audio_known = true;
     d->audio = audio;
@@ -140,8 +149,14 @@ void InterferenceFitStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
   trim(*d, d->last_mag_ns);
 }
 
-void InterferenceFitStage::start_edge(Device& d, int64_t t, bool audio_on) {
+void InterferenceFitStage::start_edge(const std::string& id, Device& d, int64_t t, bool audio_on) {
   ++d.edges_seen;
+  // Which source plays is not known until the window says (another player,
+  // a call): nothing is applied meanwhile, even with one profile known.
+  if (audio_on && d.model.identified)
+    withdraw(id, d, t,
+             format("audio started: which of %zu profile(s) plays is checked %.0f s in", d.profiles.size(),
+                    o_.early_check_s));
   Edge e{t, audio_on, d.level.level(), d.volume};
   // The field before the edge must be steady in the interference: the
   // previous transient has to be over, or at least pre_s + min_post_s old.
@@ -160,7 +175,7 @@ void InterferenceFitStage::advance_edge(const std::string& id, Device& d, int64_
     if (cut || after_s >= o_.post_s) d.pending.reset();
     return;
   }
-  if (!e.early_checked && d.model.identified && after_s >= o_.early_check_s) early_check(id, d, e, newest_ns);
+  if (!e.early_checked && !d.profiles.empty() && after_s >= o_.early_check_s) early_check(id, d, e, newest_ns);
   if (!cut && after_s < o_.post_s) return;
   const Edge done = e;
   d.pending.reset();
@@ -195,6 +210,7 @@ domain::EdgeWindow InterferenceFitStage::window(const Device& d, const Edge& e, 
 
 const char* InterferenceFitStage::check_fit(const domain::EdgeFit& f) const {
   if (f.rms_ut > o_.max_edge_rms_ut) return "edge_residual_high";
+  if (f.systematic_ut > o_.max_edge_systematic_ut) return "edge_shape_mismatch";
   if (f.offset_sigma_ut > o_.max_edge_sigma_ut) return "edge_offset_uncertain";
   if (f.offset_ut.norm() > o_.max_offset_ut) return "edge_offset_too_large";
   if (f.offset_ut.norm() < o_.min_offset_ut) return "edge_offset_too_small";
@@ -209,65 +225,120 @@ double InterferenceFitStage::tolerance_ut(const domain::InterferenceModel& m, co
 void InterferenceFitStage::early_check(const std::string& id, Device& d, Edge& e, int64_t newest_ns) {
   e.early_checked = true;
   domain::EdgeFitOptions fixed = o_.fit;
-  const double tau = e.audio_on ? d.model.build_tau_s : d.model.recover_tau_s;
-  fixed.min_tau_s = tau / 1.05;
-  fixed.max_tau_s = tau * 1.05;
-  fixed.tau_steps = 3;
+  const domain::InterferenceModel& ref = d.profiles[static_cast<size_t>(d.active >= 0 ? d.active : 0)].model;
+  const double tau = e.audio_on ? ref.build_tau_s : ref.recover_tau_s;
+  fixed.min_tau_s = fixed.max_tau_s = tau;
+  fixed.tau_steps = 1;
   const domain::EdgeFit f = domain::fit_edge(window(d, e, newest_ns), fixed);
-  // A window so short may fail the fit's own checks: only a clear
-  // disagreement withdraws the model, the full window decides the rest.
+  // A window so short may fail the fit's own checks: then the full window decides.
   if (!f.ok || f.rms_ut > o_.max_edge_rms_ut) return;
   const Evidence probe{e.t, e.audio_on, e.volume, f.offset_ut, f.offset_sigma_ut, tau};
-  const double diff = (f.offset_ut - d.model.full_offset_ut(e.volume)).norm();
-  if (diff <= tolerance_ut(d.model, probe)) return;
+  const int match = matching_profile(d, probe);
+  if (match >= 0 && match == d.active && d.model.identified) return;
+  if (match >= 0) {
+    activate(id, d, match, newest_ns,
+             format("profile %.0f of %.0f plays (checked %.0f s after the edge)", match + 1.0,
+                    static_cast<double>(d.profiles.size()), s_of(newest_ns - e.t)),
+             &probe);
+    return;
+  }
+  if (!d.model.identified) return;
   reject_("model_disagrees_early");
   withdraw(id, d, newest_ns,
-           format("an edge disagrees with the model by %.1f uT %.0f s after it: re-identifying", diff,
-                  s_of(newest_ns - e.t)));
+           format("an edge no profile explains, %.0f s after it: re-identifying", s_of(newest_ns - e.t)));
+}
+
+int InterferenceFitStage::matching_profile(const Device& d, const Evidence& e) const {
+  int best = -1;
+  double best_diff = 0;
+  for (size_t i = 0; i < d.profiles.size(); ++i) {
+    const domain::InterferenceModel& m = d.profiles[i].model;
+    const double diff = (e.offset_ut - m.full_offset_ut(e.volume)).norm();
+    if (diff <= tolerance_ut(m, e) && (best < 0 || diff < best_diff)) {
+      best = static_cast<int>(i);
+      best_diff = diff;
+    }
+  }
+  return best;
+}
+
+void InterferenceFitStage::activate(const std::string& id, Device& d, int profile, int64_t sample_ns,
+                                    const std::string& reason, const Evidence* session) {
+  d.active = profile;
+  Profile& p = d.profiles[static_cast<size_t>(profile)];
+  p.last_used_ns = sample_ns;
+  d.model = p.model;
+  d.model.identified = true;
+  if (session != nullptr && session->audio_on) {
+    // For the rest of the session that just started, the profile's offset at
+    // its volume and the session's own edge, weighted by what each is worth
+    // (the profile's spread over volumes and songs, the edge's sigma); the
+    // profile's slope in volume is kept.
+    const double sp = std::max(p.model.residual_ut, kSessionFloorUt);
+    const double se = std::max(session->sigma_ut, kSessionFloorUt);
+    const double wp = 1.0 / (sp * sp), we = 1.0 / (se * se);
+    const Eigen::Vector3d full =
+        (wp * p.model.full_offset_ut(session->volume) + we * session->offset_ut) / (wp + we);
+    d.model.radio_offset_ut = full - session->volume * p.model.audio_offset_per_volume_ut;
+    d.model.residual_ut = 1.0 / std::sqrt(wp + we);
+  }
+  publish(id, d, sample_ns, reason);
 }
 
 void InterferenceFitStage::add_evidence(const std::string& id, Device& d, const Edge& e, const domain::EdgeFit& f) {
   const Evidence ev{e.t, e.audio_on, e.volume, f.offset_ut, f.offset_sigma_ut, f.tau_s};
-  const bool was = d.model.identified;
-  if (was && (f.offset_ut - d.model.full_offset_ut(e.volume)).norm() > tolerance_ut(d.model, ev)) {
-    // Another player, or a call: a new epoch from this edge.
-    reject_("model_disagrees_at_edge");
-    withdraw(id, d, e.t, "an edge disagrees with the model: re-identifying from it");
-    d.evidence = {ev};
+  const int match = matching_profile(d, ev);
+  if (match >= 0) {
+    Profile& p = d.profiles[static_cast<size_t>(match)];
+    p.evidence.push_back(ev);
+    if (p.evidence.size() > o_.max_edges) p.evidence.erase(p.evidence.begin());
+    domain::InterferenceModel m;
+    if (combine(p.evidence, &m) || p.evidence.size() == 1) p.model = m;  // a restored one refines from its first edge
+    activate(id, d, match, e.t,
+             format("profile %.0f of %.0f: %.0f edges, |offset| %.1f uT, residual %.2f uT", match + 1.0,
+                    static_cast<double>(d.profiles.size()), static_cast<double>(p.evidence.size()),
+                    p.model.radio_offset_ut.norm(), p.model.residual_ut),
+             &ev);
     return;
   }
-  if (!was && !d.withdrawn.empty()) {
-    // The first edge after a withdrawal: does it side with the old model?
-    std::vector<Evidence> old = d.withdrawn;
-    old.push_back(ev);
+  // No profile explains it: with those unexplained edges it agrees with, a new one?
+  std::vector<Evidence> group{ev};
+  for (auto it = d.unmatched.rbegin(); it != d.unmatched.rend() && group.size() < o_.max_edges; ++it) {
+    std::vector<Evidence> trial = group;
+    trial.push_back(*it);
     domain::InterferenceModel m;
-    if (combine(old, &m)) {
-      reject_("edge_outlier_discarded");  // the edge that withdrew it
-      d.evidence = old;
-    }
-    d.withdrawn.clear();
-    if (d.evidence.size() == old.size()) {
-      if (d.evidence.size() > o_.max_edges) d.evidence.erase(d.evidence.begin());
-      combine(d.evidence, &d.model);
-      d.model.identified = true;
-      publish(id, d, e.t, "the edge after a withdrawal agrees with the withdrawn model: restored");
-      return;
-    }
+    if (combine(trial, &m)) group = trial;
   }
-  d.evidence.push_back(ev);
-  if (d.evidence.size() > o_.max_edges) d.evidence.erase(d.evidence.begin());
-  // The newest edge stays; older ones that no longer fit it go.
   domain::InterferenceModel m;
-  while (!combine(d.evidence, &m) && d.evidence.size() > 1) d.evidence.erase(d.evidence.begin());
-  const bool enough = d.evidence.size() >= o_.min_edges && combine(d.evidence, &m);
-  m.identified = enough;
-  d.model = m;
-  if (enough)
-    publish(id, d, e.t,
-            format("identified from %.0f edges: |offset| %.1f uT, residual %.2f uT", double(d.evidence.size()),
-                   m.radio_offset_ut.norm(), m.residual_ut));
-  else if (was || d.version == 0)
-    publish(id, d, e.t, format("%.0f edge(s) so far, %.0f needed", double(d.evidence.size()), double(o_.min_edges)));
+  if (group.size() >= o_.min_edges && combine(group, &m)) {
+    d.unmatched.erase(std::remove_if(d.unmatched.begin(), d.unmatched.end(),
+                                     [&](const Evidence& u) {
+                                       return std::any_of(group.begin(), group.end(),
+                                                          [&](const Evidence& g) { return g.t == u.t; });
+                                     }),
+                      d.unmatched.end());
+    if (d.profiles.size() >= o_.max_profiles) {
+      auto lru = std::min_element(d.profiles.begin(), d.profiles.end(),
+                                  [](const Profile& a, const Profile& b) { return a.last_used_ns < b.last_used_ns; });
+      d.profiles.erase(lru);
+    }
+    std::sort(group.begin(), group.end(), [](const Evidence& a, const Evidence& b) { return a.t < b.t; });
+    d.profiles.push_back(Profile{group, m, e.t});
+    activate(id, d, static_cast<int>(d.profiles.size() - 1), e.t,
+             format("new profile %.0f from %.0f edges: |offset| %.1f uT, residual %.2f uT",
+                    static_cast<double>(d.profiles.size()), static_cast<double>(group.size()),
+                    m.radio_offset_ut.norm(), m.residual_ut));
+    return;
+  }
+  d.unmatched.push_back(ev);
+  if (d.unmatched.size() > o_.max_edges) d.unmatched.erase(d.unmatched.begin());
+  if (d.model.identified) {
+    reject_("model_disagrees_at_edge");
+    withdraw(id, d, e.t, "an edge no profile explains: re-identifying");
+  } else if (d.version == 0) {
+    publish(id, d, e.t, format("%.0f edge(s) so far, %.0f agreeing needed", static_cast<double>(d.unmatched.size()),
+                               static_cast<double>(o_.min_edges)));
+  }
 }
 
 bool InterferenceFitStage::combine(const std::vector<Evidence>& ev, domain::InterferenceModel* m) const {
@@ -324,8 +395,7 @@ bool InterferenceFitStage::combine(const std::vector<Evidence>& ev, domain::Inte
 }
 
 void InterferenceFitStage::withdraw(const std::string& id, Device& d, int64_t sample_ns, const std::string& reason) {
-  d.withdrawn = d.evidence;
-  d.evidence.clear();
+  d.active = -1;
   d.model.identified = false;
   publish(id, d, sample_ns, reason);
 }
@@ -347,7 +417,7 @@ void InterferenceFitStage::publish(const std::string& id, Device& d, int64_t sam
   m.build_tau_s(static_cast<float>(d.model.build_tau_s));
   m.recover_tau_s(static_cast<float>(d.model.recover_tau_s));
   m.residual_ut(static_cast<float>(d.model.residual_ut));
-  m.edge_count(static_cast<uint32_t>(d.evidence.size()));
+  m.edge_count(d.active >= 0 ? static_cast<uint32_t>(d.profiles[static_cast<size_t>(d.active)].evidence.size()) : 0u);
   m.fitter(o_.fitter);
   m.reason(reason.substr(0, 127));
   out_.push_back(m);
@@ -357,10 +427,13 @@ void InterferenceFitStage::restore(const msg::InterferenceModel& m, int64_t now_
   now_ns_ = now_ns;
   Device* d = device(m.device_id().to_string(), now_ns);
   if (d == nullptr) return;
-  d->model = heading::interference_model_of(m);
   d->version = m.version();
-  // The restored model is applied; the first edge that disagrees withdraws it.
-  publish(m.device_id().to_string(), *d, m.sample_time_ns(), "restored from the state directory");
+  const domain::InterferenceModel model = domain::interference_model_of(m);
+  if (!model.identified) return;
+  // The restored model is the device's one profile, in force until an edge
+  // it does not explain; its first agreeing edge starts its evidence anew.
+  d->profiles = {Profile{{}, model, m.sample_time_ns()}};
+  activate(m.device_id().to_string(), *d, 0, m.sample_time_ns(), "restored from the state directory");
 }
 
 void InterferenceFitStage::trim(Device& d, int64_t newest_ns) {

@@ -12,21 +12,21 @@
 //   2. The window is fitted (interference_edge_fit.h): the offset at full
 //      level and the time constant, the head's rotation removed with the
 //      gyro. An edge is evidence when its fit passes named checks (below).
-//   3. The model is the evidence of the current epoch combined: the offsets'
-//      mean (or, with volumes spread by min_volume_spread, a line in the
-//      volume), the median time constant per edge kind. It is IDENTIFIED
-//      once min_edges pieces of evidence agree with it within
-//      max(agree_ut, agree_fraction · |offset|) plus twice their sigma.
-//   4. An edge that disagrees with an IDENTIFIED model (another music player,
-//      a call) is seen early: early_check_s after the edge the window so far
-//      is fitted with the model's time constant. The model is then
-//      withdrawn at once (UNKNOWN: the stages behave as without one) and a
-//      new epoch starts from this edge, so the next agreeing edge
-//      re-identifies it; if the next edge agrees with the withdrawn model
-//      instead, the disagreeing one was an outlier and the model returns. Why not hold both: a bud that switched players
-//      would otherwise score the old player's offset while the new one
-//      plays; a stage that drops to "behave as today" for one edge scores
-//      nothing wrong.
+//   3. A profile is the evidence of one interference source combined (a
+//      music player's protocol, a call's): the offsets' mean (or, with
+//      volumes spread by min_volume_spread, a line in the volume), the median
+//      time constant per edge kind. Edges no profile explains are kept; when
+//      min_edges of them agree within max(agree_ut, agree_fraction ·
+//      |offset|) plus twice their sigma they become a new profile (at most
+//      max_profiles; the least recently used goes).
+//   4. Which profile is in force: an edge that starts audio withdraws the model at once
+//      (UNKNOWN: the drift monitor holds the bud as without a model) until
+//      early_check_s later the window so far, fitted with the profiles' time
+//      constant, says which one plays; then it is published IDENTIFIED.
+//      An edge that no profile explains withdraws the model too, early or at
+//      the full window. Why not guess: the wrong player's offset is up to
+//      2 x 10 uT of error (40 deg of heading), and a few seconds invalid at
+//      a change of song cost little.
 // Bad input (NaN, out of range, time going backwards, a volume outside 0..1,
 // unknown device ids) is rejected and counted.
 #pragma once
@@ -53,13 +53,15 @@ struct StageOptions {
   double early_check_s = 3.0;  // an IDENTIFIED model is checked this long after an edge
   // Checks an edge's fit passes to be evidence:
   double max_edge_rms_ut = 2.5;     // what the model leaves per axis (noise, tone, a passing magnet)
+  double max_edge_systematic_ut = 0.3;  // ... after a 1 s running mean: a transient of another shape
   double max_edge_sigma_ut = 1.5;   // the offset's own 1-sigma
   double max_offset_ut = 60.0;      // an offset beyond this is not the bud's radio
   double min_offset_ut = 0.5;       // nor one below the noise: no interference to model
   double max_rotation_deg = 180.0;  // the gyro's scale error grows with the turn
   // Agreement:
-  uint32_t min_edges = 2;
-  uint32_t max_edges = 8;           // evidence kept per epoch (the newest)
+  uint32_t min_edges = 1;
+  uint32_t max_edges = 8;           // evidence kept per profile, and unexplained edges (the newest)
+  uint32_t max_profiles = 4;        // models kept per device (players, calls), the least recently used goes
   double agree_ut = 2.0;
   double agree_fraction = 0.2;
   double min_volume_spread = 0.3;   // volumes this far apart give the audio part its own slope
@@ -116,6 +118,11 @@ class InterferenceFitStage {
     double sigma_ut;
     double tau_s;
   };
+  struct Profile {
+    std::vector<Evidence> evidence;  // the newest max_edges; empty for a restored model
+    domain::InterferenceModel model;
+    int64_t last_used_ns = 0;
+  };
   struct Device {
     std::deque<MagRecord> mag;
     std::deque<GyroRecord> gyro;
@@ -130,11 +137,11 @@ class InterferenceFitStage {
     uint32_t edges_seen = 0;
     std::optional<Edge> pending;
     int64_t last_edge_ns = INT64_MIN;
-    std::vector<Evidence> evidence;
-    // The evidence of a model withdrawn by one disagreeing edge: if the next
-    // edge agrees with it instead, that one edge was the outlier (a magnet
-    // passing, a jerk the gyro clipped) and the model returns.
-    std::vector<Evidence> withdrawn;
+    // Identified models, one per music player, call profile... (the newest
+    // max_profiles), and the one in force (-1: none).
+    std::vector<Profile> profiles;
+    int active = -1;
+    std::vector<Evidence> unmatched;  // edges no profile explains yet (the newest max_edges)
     int64_t last_mag_ns = INT64_MIN;
     int64_t last_imu_ns = INT64_MIN;
     int64_t last_seen_ns = 0;
@@ -142,18 +149,23 @@ class InterferenceFitStage {
 
   Device* device(const std::string& id, int64_t now_ns);
   bool plausible(int64_t sample_ns, int64_t now_ns) const;
-  void start_edge(Device& d, int64_t t, bool audio_on);
+  void start_edge(const std::string& id, Device& d, int64_t t, bool audio_on);
   void advance_edge(const std::string& id, Device& d, int64_t newest_ns, bool cut);
   domain::EdgeWindow window(const Device& d, const Edge& e, int64_t end_ns) const;
   // Why a fit is not evidence (nullptr when it is).
   const char* check_fit(const domain::EdgeFit& f) const;
   void early_check(const std::string& id, Device& d, Edge& e, int64_t newest_ns);
   void add_evidence(const std::string& id, Device& d, const Edge& e, const domain::EdgeFit& f);
+  // The profile an edge's offset agrees with best (-1: none).
+  int matching_profile(const Device& d, const Evidence& e) const;
+  // session: the edge that started the session now playing, whose own offset is applied for its rest.
+  void activate(const std::string& id, Device& d, int profile, int64_t sample_ns, const std::string& reason,
+                const Evidence* session = nullptr);
   // The model the evidence gives, and whether every piece agrees with it.
   bool combine(const std::vector<Evidence>& ev, domain::InterferenceModel* m) const;
   double tolerance_ut(const domain::InterferenceModel& m, const Evidence& e) const;
   void publish(const std::string& id, Device& d, int64_t sample_ns, const std::string& reason);
-  // Withdraws an identified model (its evidence kept aside) and publishes UNKNOWN.
+  // Stops applying the model in force (it stays in the library) and publishes UNKNOWN.
   void withdraw(const std::string& id, Device& d, int64_t sample_ns, const std::string& reason);
   void trim(Device& d, int64_t newest_ns);
 

@@ -63,7 +63,7 @@ TEST(EdgeFit, RecoversOffsetAndTimeConstantWhileTheHeadTurns) {
       EXPECT_LT((f.offset_ut - o).norm(), 0.3) << "on " << on << " tau " << tau << " bias " << f.gyro_bias_radps.transpose() << " o " << f.offset_ut.transpose() << " fit tau " << f.tau_s;
       EXPECT_NEAR(f.tau_s, tau, 0.12 * tau) << "on " << on;
       EXPECT_LT(f.rms_ut, 0.4);
-      EXPECT_NEAR(f.rotation_deg, 0.5 * 18.0 * 180.0 / M_PI, 5.0);  // 516 deg: the gyro did the work
+      EXPECT_NEAR(f.rotation_deg, 180.0, 1.0);  // 516 deg about one axis: the net turn peaked at 180
     }
   }
 }
@@ -197,6 +197,12 @@ struct SimRun {
 SimRun run_sim(const std::string& preset, uint64_t seed, double duration_s) {
   auto scenario = sim::preset(preset);
   EXPECT_TRUE(scenario.ok());
+  // One source per bud, so that the truth is one vector (several players,
+  // calls and the volume's part: tests/replay/interference_acceptance_test.cpp).
+  scenario->interference.players = 1;
+  scenario->interference.call_own_offset = false;
+  scenario->interference.volume_offset_ut = 0.0;
+  scenario->interference.tau_spread = 0.0;
   sim::SimOptions so;
   so.seed = seed;
   so.duration_s = duration_s;

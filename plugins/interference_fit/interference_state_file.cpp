@@ -1,4 +1,5 @@
 #include "interference_state_file.h"
+#include "earmag/domain/interference_message.h"
 
 #include "calibration_message.h"
 #include "heading_stage.h"  // is_valid_device_id
@@ -82,7 +83,7 @@ bool from_json(const nlohmann::json& j, msg::InterferenceModel* m, std::string* 
   m->edge_count(static_cast<uint32_t>(edges));
   m->fitter(s("fitter").substr(0, 32));
   // The numbers must make a model the heading stage would apply.
-  if (ident->get<bool>() && !heading::interference_model_of(*m).identified)
+  if (ident->get<bool>() && !domain::interference_model_of(*m).identified)
     return *why = "implausible model (offsets or time constants out of range)", false;
   return true;
 }

@@ -2,7 +2,7 @@
 # references, accepted or rejected with the reason (paper §IV-C data checks).
 add_library(earmag_reference_checks_core STATIC earbud_window.cpp window_gravity.cpp reference_checks_stage.cpp)
 target_include_directories(earmag_reference_checks_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(earmag_reference_checks_core PUBLIC earmag_sdk_headers earmag_msgs earmag_wmm earmag_util_headers earmag_domain Eigen3::Eigen
+target_link_libraries(earmag_reference_checks_core PUBLIC earmag_sdk_headers earmag_msgs earmag_wmm earmag_util_headers earmag_domain earmag_domain_msgs Eigen3::Eigen
   PRIVATE earmag_warnings)
 set_target_properties(earmag_reference_checks_core PROPERTIES CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON)

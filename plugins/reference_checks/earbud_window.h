@@ -30,7 +30,7 @@ namespace earmag::reference_checks {
 struct MagPoint {
   int64_t time_ns = 0;
   float x_ut = 0, y_ut = 0, z_ut = 0;
-  bool radio = false;  // the batch had radio or audio active
+  bool radio = false;  // the batch had radio or audio active, not compensated by an interference model
 };
 
 struct ImuPoint {

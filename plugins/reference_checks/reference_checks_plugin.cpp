@@ -48,6 +48,9 @@ const earmag_param_decl kParams[] = {
      "(REJECT_HEAD_MOVEMENT)."},
     {"mag_smoothing_s", EARMAG_PARAM_DOUBLE, "0.05", 0.0, 1.0, "s",
      "Boxcar smoothing of the field before measuring its change (noise, radio noise, speaker tone)."},
+    {"interference_settle_s", EARMAG_PARAM_DOUBLE, "10", 0.0, 600.0, "s",
+     "With an identified interference model and before the bud's first committed calibration, samples taken while streaming are "
+     "compensated and count as quiet this long after audio started or stopped (the transient settled)."},
     {"radio_policy", EARMAG_PARAM_STRING, "reject", 1, 0, "",
      "Radio/audio active during the window: reject (REJECT_RADIO_ACTIVE) | accept | flag "
      "(accepted with radio_active = true)."},
@@ -96,6 +99,10 @@ const earmag_port_decl kInputs[] = {
     {"raw/mag", "earmag::msg::MagBatch", "raw earbud magnetometer batches per device"},
     {"raw/imu", "earmag::msg::ImuBatch", "earbud accelerometer + gyroscope batches per device"},
     {"orientation", "earmag::msg::Orientation", "the heading stage's attitude per device (up direction)"},
+    {"calibration/interference", "earmag::msg::InterferenceModel",
+     "the radio/audio model per device: streaming samples are compensated and count as quiet"},
+    {"calibration", "earmag::msg::Calibration", "whether a bud has had a committed calibration (compensated "
+     "streaming samples count only before the first)"},
 };
 
 const earmag_port_decl kOutputs[] = {
@@ -117,6 +124,7 @@ class ReferenceChecksPlugin : public sdk::Plugin {
     o.max_gyro_radps = p.get_double("max_gyro_radps");
     o.max_mag_heading_change_deg = p.get_double("max_mag_heading_change_deg");
     o.mag_smoothing_s = p.get_double("mag_smoothing_s");
+    o.interference_settle_s = p.get_double("interference_settle_s");
     auto policy = parse_radio_policy(p.get_string("radio_policy"));
     if (!policy) throw sdk::ConfigError("reference_checks: " + policy.error().message);
     o.radio_policy = *policy;
@@ -156,6 +164,13 @@ class ReferenceChecksPlugin : public sdk::Plugin {
     });
     ctx.subscribe<msg::Orientation>("orientation", [this](const msg::Orientation& m, const sdk::SampleInfo&) {
       publish(stage_->on_orientation(m, ctx_->now_ns()));
+    });
+    ctx.subscribe<msg::InterferenceModel>(
+        "calibration/interference", [this](const msg::InterferenceModel& m, const sdk::SampleInfo&) {
+          stage_->on_interference(m, ctx_->now_ns());
+        });
+    ctx.subscribe<msg::Calibration>("calibration", [this](const msg::Calibration& m, const sdk::SampleInfo&) {
+      stage_->on_calibration(m, ctx_->now_ns());
     });
     ctx.every(kTickNs, [this](int64_t now) { publish(stage_->tick(now)); });
   }

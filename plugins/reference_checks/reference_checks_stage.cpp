@@ -1,4 +1,5 @@
 #include "reference_checks_stage.h"
+#include "earmag/domain/interference_message.h"
 #include "earmag/domain/attitude_frames.h"
 #include "util/idle_table.h"
 
@@ -244,7 +245,7 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_mag(const msg::M
   const std::string id = b.device_id().to_string();
   Device* d = device(id, now_ns);
   if (d == nullptr || !batch_ids_ok(id, b.user_id().to_string())) return out;
-  const bool radio = b.radio_active() || b.audio_active();
+  const bool streaming = b.radio_active() || b.audio_active();
   for (const auto& s : b.samples()) {
     if (!std::isfinite(s.x_ut()) || !std::isfinite(s.y_ut()) || !std::isfinite(s.z_ut())) {
       reject_("mag_not_finite");
@@ -259,7 +260,22 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_mag(const msg::M
       reject_("mag_time_implausible");
       continue;
     }
-    switch (d->mag.offer({s.sample_time_ns(), s.x_ut(), s.y_ut(), s.z_ut(), radio})) {
+    // Compensated with an identified model, a streaming sample is a quiet
+    // one once the transient has settled: a shape the model does not know (an
+    // overshoot, a second time constant) is largest in the seconds after an
+    // edge, and a reference there would carry it into the calibration.
+    if (d->audio_known && b.audio_active() != d->audio) d->audio_edge_ns = s.sample_time_ns();
+    d->audio_known = true;
+    d->audio = b.audio_active();
+    d->interference_level.advance(s.sample_time_ns(), b.audio_active(), b.audio_volume(), d->interference);
+    const Eigen::Vector3d c = Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()) -
+                              (d->committed ? Eigen::Vector3d::Zero() : d->interference_level.offset_ut(d->interference));
+    const bool settled = d->audio_edge_ns == INT64_MIN ||
+                         static_cast<double>(s.sample_time_ns() - d->audio_edge_ns) * 1e-9 >= o_.interference_settle_s;
+    const bool compensated = d->interference.identified && settled && !d->committed;
+    const bool radio = streaming && !compensated;
+    switch (d->mag.offer({s.sample_time_ns(), static_cast<float>(c.x()), static_cast<float>(c.y()),
+                          static_cast<float>(c.z()), radio})) {
       case SampleRing<MagPoint>::Offer::kBackwards: reject_("mag_time_backwards"); break;
       case SampleRing<MagPoint>::Offer::kReset: reject_("mag_time_reset"); break;
       case SampleRing<MagPoint>::Offer::kAccepted: break;
@@ -267,6 +283,31 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_mag(const msg::M
   }
   serve(id, now_ns, out);
   return out;
+}
+
+void ReferenceChecksStage::on_interference(const msg::InterferenceModel& m, int64_t now_ns) {
+  if (static_cast<uint32_t>(m.state()) > msg::INTERFERENCE_IDENTIFIED) {
+    reject_("interference_invalid_state");
+    return;
+  }
+  const domain::InterferenceModel model = domain::interference_model_of(m);
+  if (m.state() == msg::INTERFERENCE_IDENTIFIED && !model.identified) {
+    reject_("interference_invalid_values");
+    return;
+  }
+  Device* d = device(m.device_id().to_string(), now_ns);
+  if (d == nullptr) return;
+  d->interference = model;
+}
+
+void ReferenceChecksStage::on_calibration(const msg::Calibration& c, int64_t now_ns) {
+  if (static_cast<uint32_t>(c.state()) > msg::CALIBRATION_DROPPED) {
+    reject_("calibration_invalid_state");
+    return;
+  }
+  Device* d = device(c.device_id().to_string(), now_ns);
+  if (d == nullptr) return;
+  d->committed = d->committed || c.state() == msg::CALIBRATION_COMMITTED;
 }
 
 std::vector<msg::CalibrationReference> ReferenceChecksStage::on_imu(const msg::ImuBatch& b, int64_t now_ns) {

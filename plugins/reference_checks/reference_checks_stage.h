@@ -47,6 +47,9 @@
 //      catch a head turn (30° in 0.5 s peaks near 2 rad/s; the simulator's
 //      head-turn unlocks show ≥ 2.1 rad/s and ≥ 34°);
 //   6. radio/audio: any sample of the window taken with radio or audio active
+//      and not compensated by an identified interference model at least
+//      interference_settle_s after the last audio edge (then it is as good
+//      as a quiet one)
 //      (paper §III: the radio offsets the field): policy "reject" ->
 //      REJECT_RADIO_ACTIVE, "flag" -> accepted with radio_active = true,
 //      "accept" -> accepted as if quiet.
@@ -57,6 +60,8 @@
 // Every rejected input is counted (ctx.reject) under its own name, and every
 // rejected reference under "reference_<reason>", e.g. "reference_landscape".
 #pragma once
+
+#include "earmag/domain/interference.h"
 
 #include "earbud_window.h"
 #include "window_gravity.h"
@@ -112,6 +117,9 @@ struct StageOptions {
   double max_mag_heading_change_deg = 20.0;
   double mag_smoothing_s = 0.05;
   RadioPolicy radio_policy = RadioPolicy::kReject;
+  // A streaming sample compensated by an identified interference model counts
+  // as quiet this long after audio started or stopped (the transient settled).
+  double interference_settle_s = 10.0;
   // The up direction of a reference: the accelerometer over up to this long
   // either side of the candidate's time (what has arrived), rotated into one
   // body frame by the gyro (window_gravity.h); an IMU gap longer than
@@ -158,6 +166,18 @@ class ReferenceChecksStage {
   std::vector<msg::CalibrationReference> on_imu(const msg::ImuBatch& b, int64_t now_ns);
   // Keeps the bud's up direction; a reference that waited for it becomes due.
   std::vector<msg::CalibrationReference> on_orientation(const msg::Orientation& o, int64_t now_ns);
+  // The bud's radio/audio interference model: while IDENTIFIED, and until the
+  // bud's first committed calibration, samples taken while streaming are
+  // compensated and count as quiet ones (an unlock during music is a
+  // reference like one in silence, so the first commit does not wait for
+  // quiet). Why not after: a transient of a shape the model does not know
+  // (an overshoot) leaves its plateau off by a few percent, about 1 uT, which
+  // compensated references would carry into every refit; and after a drop
+  // (the offsets moved, maybe still moving) the cleanest references are
+  // worth the wait. Quiet references carry neither.
+  void on_interference(const msg::InterferenceModel& m, int64_t now_ns);
+  // Whether the bud has a committed calibration (topic calibration).
+  void on_calibration(const msg::Calibration& c, int64_t now_ns);
   std::vector<msg::CalibrationReference> on_candidate(const msg::AlignmentCandidate& c, int64_t now_ns);
   std::vector<msg::CalibrationReference> tick(int64_t now_ns);
 
@@ -173,6 +193,11 @@ class ReferenceChecksStage {
     SampleRing<ImuPoint> imu;
     SampleRing<UpPoint> up;
     int64_t up_arrived_ns = INT64_MIN;  // host clock of the newest orientation: whether they flow
+    domain::InterferenceModel interference;
+    domain::InterferenceLevel interference_level;
+    bool audio_known = false, audio = false;
+    int64_t audio_edge_ns = INT64_MIN;  // sample time audio last started or stopped
+    bool committed = false;             // a COMMITTED calibration was published (ever, for this bud)
     int64_t last_seen_ns = 0;  // host clock
   };
   struct Pending {

@@ -12,3 +12,7 @@ add_dependencies(adversarial_acceptance_test earmag_all_plugins)
 earmag_add_gtest(NAME broad_acceptance_test SOURCES broad_acceptance_test.cpp
   LIBS earmag_broad earmag_replay earmag_eval earmag_test_support LABELS integration)
 add_dependencies(broad_acceptance_test earmag_all_plugins)
+# Issue 10's acceptance: headings while the earbuds play, through deploy/gateway.yaml.
+earmag_add_gtest(NAME interference_acceptance_test SOURCES interference_acceptance_test.cpp
+  LIBS earmag_replay earmag_eval earmag_sim earmag_recording earmag_test_support LABELS integration)
+add_dependencies(interference_acceptance_test earmag_all_plugins)

@@ -10,11 +10,9 @@
 
 namespace earmag::test {
 
-// Writes preset `scenario` under `options` to path.
-inline Status write_simulation(const std::string& path, const std::string& scenario, const sim::SimOptions& options) {
-  auto sc = sim::preset(scenario);
-  if (!sc) return sc.error();
-  auto s = sim::Simulator::create(*sc, options);
+// Writes `scenario` under `options` to path.
+inline Status write_simulation(const std::string& path, const sim::Scenario& scenario, const sim::SimOptions& options) {
+  auto s = sim::Simulator::create(scenario, options);
   if (!s) return s.error();
   auto w = recording::RecordingWriter::open(path, "earmag test");
   if (!w) return w.error();
@@ -25,6 +23,13 @@ inline Status write_simulation(const std::string& path, const std::string& scena
         !st)
       return st;
   return w->close();
+}
+
+// Writes preset `scenario` under `options` to path.
+inline Status write_simulation(const std::string& path, const std::string& scenario, const sim::SimOptions& options) {
+  auto sc = sim::preset(scenario);
+  if (!sc) return sc.error();
+  return write_simulation(path, *sc, options);
 }
 
 }  // namespace earmag::test

@@ -56,7 +56,6 @@ bool integrate_rotations(const EdgeWindow& w, Rotations* out, double* turned_rad
       sum += c.transpose() * (next - t);
       const double angle = rot.norm();
       if (angle > 0.0) c = Eigen::AngleAxisd(-angle, rot / angle).toRotationMatrix() * c;
-      *turned_rad += angle;
       t = next;
       if (k + 1 < gt.size() && gt[k + 1] <= t) ++k;
     }
@@ -66,6 +65,7 @@ bool integrate_rotations(const EdgeWindow& w, Rotations* out, double* turned_rad
     if (!step(tm)) return false;
     out->c.push_back(c);
     out->s.push_back(sum);
+    *turned_rad = std::max(*turned_rad, Eigen::AngleAxisd(c).angle());
   }
   return true;
 }
@@ -117,6 +117,33 @@ Solve solve_at(const EdgeWindow& w, const Rotations& r, const std::vector<Eigen:
   return s;
 }
 
+// What the model leaves once noise is averaged out: the residuals' running
+// mean over kSystematicWindowS, its per-axis RMS. White noise (and the
+// speaker's tone) shrink by the square root of the samples averaged; a
+// transient of another shape than the model's, or a rotation the gyro got
+// wrong, does not.
+constexpr double kSystematicWindowS = 1.0;
+
+double systematic_residual(const EdgeWindow& w, const Rotations& r, const std::vector<Eigen::Matrix3d>& jac,
+                           const Vector9& theta, double tau_s) {
+  const size_t n = w.mag_t_s.size();
+  std::vector<Eigen::Vector3d> res(n);
+  for (size_t i = 0; i < n; ++i)
+    res[i] = w.mag_ut[i] - theta.head<3>() - r.c[i] * theta.segment<3>(3) -
+             level_at(w, w.mag_t_s[i], tau_s) * theta.segment<3>(6) - jac[i] * theta.tail<3>();
+  double ss = 0.0;
+  size_t count = 0, lo = 0;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (size_t hi = 0; hi < n; ++hi) {
+    sum += res[hi];
+    while (w.mag_t_s[hi] - w.mag_t_s[lo] > kSystematicWindowS) sum -= res[lo++];
+    if (w.mag_t_s[hi] - w.mag_t_s.front() < kSystematicWindowS) continue;  // a full window only
+    ss += (sum / static_cast<double>(hi - lo + 1)).squaredNorm();
+    ++count;
+  }
+  return count == 0 ? 0.0 : std::sqrt(ss / (3.0 * static_cast<double>(count)));
+}
+
 }  // namespace
 
 EdgeFit fit_edge(const EdgeWindow& w, const EdgeFitOptions& o) {
@@ -138,11 +165,15 @@ EdgeFit fit_edge(const EdgeWindow& w, const EdgeFitOptions& o) {
   out.rotation_deg = turned_rad * 180.0 / M_PI;
 
   const double log_min = std::log(o.min_tau_s), log_max = std::log(o.max_tau_s);
-  const int steps = std::max(o.tau_steps, 3);
+  const int steps = o.tau_steps == 1 ? 1 : std::max(o.tau_steps, 3);
   const double dof = std::max<double>(1.0, 3.0 * static_cast<double>(n) - kN);
-  const auto tau_at = [&](double k) { return std::exp(log_min + (log_max - log_min) * k / (steps - 1)); };
+  const auto tau_at = [&](double k) { return std::exp(log_min + (log_max - log_min) * k / std::max(steps - 1, 1)); };
   // The best time constant on the grid, refined by a parabola in log tau.
-  const auto search = [&](const std::vector<Eigen::Matrix3d>& jac, double weight, double* tau) {
+  const auto search = [&](const std::vector<Eigen::Matrix3d>& jac, double weight, double* tau) -> std::string {
+    if (o.tau_steps == 1) {  // the time constant is given
+      *tau = o.min_tau_s;
+      return std::isfinite(solve_at(w, rot, jac, weight, *tau).rss) ? "" : "the least-squares solve failed";
+    }
     std::vector<double> rss(static_cast<size_t>(steps));
     int best = 0;
     for (int k = 0; k < steps; ++k) {
@@ -187,6 +218,7 @@ EdgeFit fit_edge(const EdgeWindow& w, const EdgeFitOptions& o) {
   const Matrix9 cov = s.ridged.ldlt().solve(Matrix9::Identity());
   out.offset_sigma_ut = out.rms_ut * std::sqrt(std::max(0.0, cov.block<3, 3>(6, 6).trace()));
   if (!std::isfinite(out.offset_sigma_ut)) out.offset_sigma_ut = std::numeric_limits<double>::infinity();
+  out.systematic_ut = systematic_residual(w, rot, jac, s.theta, tau);
   out.ok = true;
   return out;
 }

@@ -55,7 +55,7 @@ struct EdgeWindow {
 struct EdgeFitOptions {
   double min_tau_s = 0.1;  // the grid of time constants searched, s
   double max_tau_s = 20.0;
-  int tau_steps = 36;
+  int tau_steps = 36;    // 1: the time constant is min_tau_s, not searched
 };
 
 struct EdgeFit {
@@ -64,9 +64,10 @@ struct EdgeFit {
   Eigen::Vector3d offset_ut = Eigen::Vector3d::Zero();  // o, at full level
   double tau_s = 0.0;
   double rms_ut = 0.0;        // per-axis RMS of what the model leaves
+  double systematic_ut = 0.0; // the same after a 1 s running mean: a shape the model misses, not noise
   double offset_sigma_ut = 0.0;  // 1-sigma of |o| from the noise and the solve's conditioning
   Eigen::Vector3d gyro_bias_radps = Eigen::Vector3d::Zero();  // the residual bias the fit found
-  double rotation_deg = 0.0;  // how far the head turned over the window (the gyro's path, not net)
+  double rotation_deg = 0.0;  // the largest net turn from the window's start (gyro): what its scale error acts on
   size_t samples = 0;
 };
 
