@@ -24,21 +24,27 @@ except Exception:
     print(f"| {label} | {fitter} | (eval failed) |"); sys.exit()
 def f(v, fmt="%.2f"):
     return "–" if v is None else fmt % v
+def stream(m):  # valid % and mean |e| while streaming, mean |e| while quiet
+    st, q = m.get("streaming") or {}, m.get("quiet") or {}
+    if not st.get("samples"):
+        return "– | – | " + f(q.get("mean_abs_deg"))
+    return f"{f(100 * st['valid_fraction'], '%.0f')} | {f(st.get('mean_abs_deg'))} | {f(q.get('mean_abs_deg'))}"
 for kind, entries in (("fused", j.get("fused", {})), ("device", j.get("devices", {}))):
     for name, m in sorted(entries.items()):
         if kind == "device" and label.startswith("sim"): continue  # sims: the fused row; devices in eval's own table
         if not m.get("calibrated"):
-            print(f"| {label} | {fitter} | {name} | never calibrated | | | | | | | | | | |"); continue
+            print(f"| {label} | {fitter} | {name} | never calibrated | | | | | | | | | | | | | |"); continue
         ak = m.get("after_k") or {}
         print(f"| {label} | {fitter} | {name} | {f(m['rmse_deg'])} | {f(m['mean_abs_deg'])} | {f(m['p95_deg'])} | "
               f"{f(100*m['silent_error_fraction'])} | {f(100*m['valid_fraction'], '%.0f')} | "
               f"{'–' if m.get('refs_to_first_valid') is None else m['refs_to_first_valid']} | {f(m.get('first_valid_s'), '%.0f')} | "
               f"{'–' if m['refs_to_first'] is None else m['refs_to_first']} | "
-              f"{f(ak.get('5'))} | {f(m.get('uncalibrated_rmse_deg'), '%.1f')} | {f(m.get('oracle_rmse_deg'))} |")
+              f"{f(ak.get('5'))} | {f(m.get('uncalibrated_rmse_deg'), '%.1f')} | {f(m.get('oracle_rmse_deg'))} | "
+              f"{stream(m)} |")
 PY
 }
-echo "| run | fitter | entity | rmse | mean abs | p95 | silent % | valid % | refs to first valid | first valid (s) | refs to first commit | after 5 | uncal rmse | oracle rmse |"
-echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+echo "| run | fitter | entity | rmse | mean abs | p95 | silent % | valid % | refs to first valid | first valid (s) | refs to first commit | after 5 | uncal rmse | oracle rmse | streaming valid % | streaming mean abs | quiet mean abs |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 for sc in static small-angles large-angles wild-indoor wild-outdoor interference adversarial bad-first-unlock; do
   "$bin" sim --scenario "$sc" --duration "$duration" --seed "$seed" --out "$work/in.mcap" -q > /dev/null
   for fit in $fitters; do

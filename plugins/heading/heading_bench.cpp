@@ -89,7 +89,10 @@ BENCHMARK(BM_OrientationFilterImuPlusMag);
 // `compass_heading` plugin's compass): one IMU batch and one magnetometer
 // batch of 4 samples per iteration, through its message API (headings and
 // orientations built); items are IMU + mag sample pairs, as above.
-void stage_imu_plus_mag(benchmark::State& state, earmag::heading::StageOptions::Estimator estimator) {
+// streaming: an identified interference model, and audio on in every batch
+// (the level and the compensation run per sample): its cost beside none.
+void stage_imu_plus_mag(benchmark::State& state, earmag::heading::StageOptions::Estimator estimator,
+                        bool streaming = false) {
   const Samples& s = samples();
   earmag::heading::StageOptions options;
   options.estimator = estimator;
@@ -100,12 +103,29 @@ void stage_imu_plus_mag(benchmark::State& state, earmag::heading::StageOptions::
   cal.state(earmag::msg::CALIBRATION_COMMITTED);
   cal.scale_ratio(1);
   stage.on_calibration(cal, kT0);
+  if (streaming) {
+    earmag::msg::InterferenceModel model;
+    model.device_id("u0/left");
+    model.version(1);
+    model.state(earmag::msg::INTERFERENCE_IDENTIFIED);
+    model.radio_offset_x_ut(6.0f);
+    model.radio_offset_y_ut(-7.0f);
+    model.radio_offset_z_ut(3.0f);
+    model.audio_offset_y_ut(2.0f);
+    model.build_tau_s(1.5f);
+    model.recover_tau_s(2.0f);
+    model.residual_ut(0.5f);
+    stage.on_interference(model, kT0);
+  }
   earmag::msg::ImuBatch imu;
   earmag::msg::MagBatch mag;
   imu.device_id("u0/left");
   imu.user_id("u0");
   mag.device_id("u0/left");
   mag.user_id("u0");
+  mag.audio_active(streaming);
+  mag.radio_active(streaming);
+  mag.audio_volume(0.6f);
   size_t i = 0;
   int64_t shift = 0;
   for (auto _ : state) {
@@ -142,7 +162,11 @@ void BM_FilterStageImuPlusMag(benchmark::State& state) {
 void BM_CompassStageImuPlusMag(benchmark::State& state) {
   stage_imu_plus_mag(state, earmag::heading::StageOptions::Estimator::kCompass);
 }
+void BM_FilterStageImuPlusMagStreaming(benchmark::State& state) {
+  stage_imu_plus_mag(state, earmag::heading::StageOptions::Estimator::kFilter, true);
+}
 BENCHMARK(BM_FilterStageImuPlusMag);
+BENCHMARK(BM_FilterStageImuPlusMagStreaming);
 BENCHMARK(BM_CompassStageImuPlusMag);
 
 }  // namespace

@@ -286,13 +286,9 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_mag(const msg::M
 }
 
 void ReferenceChecksStage::on_interference(const msg::InterferenceModel& m, int64_t now_ns) {
-  if (static_cast<uint32_t>(m.state()) > msg::INTERFERENCE_IDENTIFIED) {
-    reject_("interference_invalid_state");
-    return;
-  }
-  const domain::InterferenceModel model = domain::interference_model_of(m);
-  if (m.state() == msg::INTERFERENCE_IDENTIFIED && !model.identified) {
-    reject_("interference_invalid_values");
+  domain::InterferenceModel model;
+  if (const char* why = domain::read_interference_model(m, &model)) {
+    reject_(why);
     return;
   }
   Device* d = device(m.device_id().to_string(), now_ns);

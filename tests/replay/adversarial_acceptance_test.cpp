@@ -21,6 +21,7 @@
 #include "mcap/mcap_reader.h"
 #include "replay/lockstep_replay.h"
 #include "sim/simulator.h"
+#include "support/gateway_lockstep.h"
 #include "support/sim_recording.h"
 #include "support/test_env.h"
 
@@ -70,13 +71,8 @@ ChainRun run_chain(uint64_t seed, const test::TempDir& dir, const std::string& p
   const std::string result = dir.path() + "/" + preset + "-" + std::to_string(seed) + "-out.mcap";
   const Status st = test::write_simulation(in, preset, so);
   EXPECT_TRUE(st) << st.message();
-  auto cfg = config::load_host_config(test::source_dir() + "/deploy/gateway.yaml");
-  EXPECT_TRUE(cfg) << (cfg ? "" : cfg.error().message);
-  replay::LockstepOptions lo;
-  lo.input = in;
-  lo.output = result;
-  auto lr = replay::run_lockstep(*cfg, lo, nullptr);
-  EXPECT_TRUE(lr) << (lr ? "" : lr.error().message);
+  const Status replayed = test::run_gateway_lockstep(in, result);
+  EXPECT_TRUE(replayed) << replayed.message();
 
   auto r = mcap::Reader::open(result);
   EXPECT_TRUE(r) << (r ? "" : r.error().message);

@@ -17,6 +17,7 @@
 #include "mcap/mcap_reader.h"
 #include "replay/lockstep_replay.h"
 #include "sim/simulator.h"
+#include "support/gateway_lockstep.h"
 #include "support/sim_recording.h"
 #include "support/test_env.h"
 
@@ -59,13 +60,8 @@ ChainRun run(const sim::Scenario& scenario, uint64_t seed, double duration_s, co
   const std::string result = dir.path() + "/" + name + "-out.mcap";
   const Status st = test::write_simulation(in, scenario, so);
   EXPECT_TRUE(st) << st.message();
-  auto cfg = config::load_host_config(test::source_dir() + "/deploy/gateway.yaml");
-  EXPECT_TRUE(cfg) << (cfg ? "" : cfg.error().message);
-  replay::LockstepOptions lo;
-  lo.input = in;
-  lo.output = result;
-  auto lr = replay::run_lockstep(*cfg, lo, nullptr);
-  EXPECT_TRUE(lr) << (lr ? "" : lr.error().message);
+  const Status replayed = test::run_gateway_lockstep(in, result);
+  EXPECT_TRUE(replayed) << replayed.message();
 
   auto r = mcap::Reader::open(result);
   EXPECT_TRUE(r) << (r ? "" : r.error().message);

@@ -21,4 +21,11 @@ InterferenceModel interference_model_of(const msg::InterferenceModel& m, double 
   return d;
 }
 
+const char* read_interference_model(const msg::InterferenceModel& m, InterferenceModel* out) {
+  if (static_cast<uint32_t>(m.state()) > msg::INTERFERENCE_IDENTIFIED) return "interference_invalid_state";
+  *out = interference_model_of(m);
+  if (m.state() == msg::INTERFERENCE_IDENTIFIED && !out->identified) return "interference_invalid_values";
+  return nullptr;
+}
+
 }  // namespace earmag::domain

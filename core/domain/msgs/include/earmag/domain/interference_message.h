@@ -15,4 +15,9 @@ namespace earmag::domain {
 // model (nothing is subtracted).
 InterferenceModel interference_model_of(const msg::InterferenceModel& m, double max_offset_ut = 200.0);
 
+// A received message as a stage takes it: the model in *out, or the counter
+// name of why it is refused (an unknown state; IDENTIFIED with numbers no
+// model has), nullptr when taken.
+const char* read_interference_model(const msg::InterferenceModel& m, InterferenceModel* out);
+
 }  // namespace earmag::domain
