@@ -100,6 +100,9 @@ void InterferenceFitStage::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
     d->last_imu_ns = s.sample_time_ns();
     d->gyro.push_back({s.sample_time_ns(), w});
   }
+  // Bounded by the gyro's own clock too: a bud whose magnetometer is silent must not grow it.
+  const int64_t keep = d->last_imu_ns - ns_of(o_.pre_s + o_.post_s + 1.0);
+  while (!d->gyro.empty() && d->gyro.front().t < keep) d->gyro.pop_front();
 }
 
 void InterferenceFitStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
@@ -171,11 +174,14 @@ void InterferenceFitStage::start_edge(const std::string& id, Device& d, int64_t 
 void InterferenceFitStage::advance_edge(const std::string& id, Device& d, int64_t newest_ns, bool cut) {
   Edge& e = *d.pending;
   const double after_s = s_of(newest_ns - e.t);
+  // Which profile plays is checked even for an edge too close to the
+  // previous one for evidence (songs a few seconds apart): its fit is rougher
+  // and only a clear match counts, but a session is not lost to a short gap.
+  if (!e.early_checked && !d.profiles.empty() && after_s >= o_.early_check_s) early_check(id, d, e, newest_ns);
   if (e.skip) {
     if (cut || after_s >= o_.post_s) d.pending.reset();
     return;
   }
-  if (!e.early_checked && !d.profiles.empty() && after_s >= o_.early_check_s) early_check(id, d, e, newest_ns);
   if (!cut && after_s < o_.post_s) return;
   const Edge done = e;
   d.pending.reset();
@@ -446,6 +452,11 @@ std::vector<msg::InterferenceModel> InterferenceFitStage::take() {
   std::vector<msg::InterferenceModel> v;
   v.swap(out_);
   return v;
+}
+
+size_t InterferenceFitStage::buffered(const std::string& device_id) const {
+  auto it = devices_.find(device_id);
+  return it == devices_.end() ? 0 : it->second.mag.size() + it->second.gyro.size();
 }
 
 const domain::InterferenceModel* InterferenceFitStage::model(const std::string& device_id) const {

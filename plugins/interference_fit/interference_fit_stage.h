@@ -91,6 +91,8 @@ class InterferenceFitStage {
   std::vector<msg::InterferenceModel> take();
 
   const domain::InterferenceModel* model(const std::string& device_id) const;
+  // Raw samples kept for a device's edge windows (magnetometer + gyro); for tests of the bound.
+  size_t buffered(const std::string& device_id) const;
   size_t device_count() const { return devices_.size(); }
 
  private:

@@ -183,6 +183,25 @@ TEST(InterferenceFitStage, EdgesTooCloseOrTooShortAreSkippedAndCounted) {
   EXPECT_EQ(c.n["edge_too_close"], 1);
 }
 
+TEST(InterferenceFitStage, BuffersStayBoundedWhateverStreamIsSilent) {
+  InterferenceFitStage stage(StageOptions{}, [](const char*) {});
+  msg::ImuBatch imu;
+  imu.device_id("u/left");
+  int64_t t = kNow;
+  for (int b = 0; b < 20 * 60; ++b) {  // 60 s of IMU at 100 Hz, no magnetometer at all
+    imu.samples().clear();
+    for (int k = 0; k < 5; ++k, t += 10'000'000) {
+      msg::ImuSample s;
+      s.sample_time_ns(t);
+      imu.samples().push_back(s);
+    }
+    stage.on_imu(imu, kNow);
+  }
+  // pre_s + post_s + 1 s of gyro at 100 Hz, no more.
+  EXPECT_LE(stage.buffered("u/left"), 1301u);  // both ends inclusive
+  EXPECT_GE(stage.buffered("u/left"), 1200u);
+}
+
 // ------------------------------------------------------- on simulated buds
 
 struct SimRun {
