@@ -64,7 +64,7 @@ bool InterferenceFitStage::plausible(int64_t sample_ns, int64_t now_ns) const {
   return std::abs(s_of(sample_ns - now_ns)) <= o_.max_clock_skew_s;
 }
 
-void InterferenceFitStage::on_orientation(const msg::Orientation& m, int64_t now_ns) {
+void InterferenceFitStage::on_orientation(const msg::Orientation& m, int64_t /*now_ns*/) {
   const Eigen::Vector3d b(m.gyro_bias_x_radps(), m.gyro_bias_y_radps(), m.gyro_bias_z_radps());
   if (!b.allFinite() || b.norm() > o_.max_gyro_radps) {
     reject_("orientation_bias_invalid");
