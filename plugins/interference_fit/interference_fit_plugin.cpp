@@ -22,6 +22,9 @@ const earmag_param_decl kParams[] = {
      "a clear disagreement withdraws it at once."},
     {"max_edge_rms_ut", EARMAG_PARAM_DOUBLE, "2.5", 0.1, 100.0, "uT",
      "An edge's fit leaving more than this per axis is not evidence (edge_residual_high)."},
+    {"max_edge_systematic_ut", EARMAG_PARAM_DOUBLE, "0.3", 0.01, 100.0, "uT",
+     "An edge whose fit leaves more than this per axis after a 1 s running mean (a shape the model misses, "
+     "not noise) is not evidence (edge_shape_mismatch)."},
     {"max_edge_sigma_ut", EARMAG_PARAM_DOUBLE, "1.5", 0.01, 100.0, "uT",
      "An edge whose offset is less certain than this (1-sigma) is not evidence."},
     {"max_offset_ut", EARMAG_PARAM_DOUBLE, "60", 1.0, 1000.0, "uT",
@@ -33,7 +36,10 @@ const earmag_param_decl kParams[] = {
     {"min_edges", EARMAG_PARAM_INT, "1", 1, 100, "",
      "Agreeing edges that identify a new profile: one clean edge (its fit passes every check) is enough; "
      "the next edge confirms it or withdraws it."},
-    {"max_edges", EARMAG_PARAM_INT, "8", 1, 1000, "", "Edges kept as evidence per device (the newest)."},
+    {"max_edges", EARMAG_PARAM_INT, "8", 1, 1000, "",
+     "Edges kept as evidence per profile, and edges no profile explains yet (the newest)."},
+    {"max_profiles", EARMAG_PARAM_INT, "4", 1, 64, "",
+     "Interference profiles kept per device (music players, calls); the least recently used goes."},
     {"agree_ut", EARMAG_PARAM_DOUBLE, "2.0", 0.0, 100.0, "uT",
      "Absolute part of the tolerance between an edge and the model (plus twice the edge's sigma)."},
     {"agree_fraction", EARMAG_PARAM_DOUBLE, "0.2", 0.0, 1.0, "",
@@ -76,12 +82,14 @@ class InterferenceFitPlugin : public sdk::Plugin {
     o.min_post_s = p.get_double("min_post_s");
     o.early_check_s = p.get_double("early_check_s");
     o.max_edge_rms_ut = p.get_double("max_edge_rms_ut");
+    o.max_edge_systematic_ut = p.get_double("max_edge_systematic_ut");
     o.max_edge_sigma_ut = p.get_double("max_edge_sigma_ut");
     o.max_offset_ut = p.get_double("max_offset_ut");
     o.min_offset_ut = p.get_double("min_offset_ut");
     o.max_rotation_deg = p.get_double("max_rotation_deg");
     o.min_edges = static_cast<uint32_t>(p.get_int("min_edges"));
     o.max_edges = static_cast<uint32_t>(p.get_int("max_edges"));
+    o.max_profiles = static_cast<uint32_t>(p.get_int("max_profiles"));
     o.agree_ut = p.get_double("agree_ut");
     o.agree_fraction = p.get_double("agree_fraction");
     o.min_volume_spread = p.get_double("min_volume_spread");
