@@ -7,6 +7,7 @@
 #include "interference_state_file.h"
 
 #include <memory>
+#include <vector>
 
 namespace earmag::interference {
 namespace {
@@ -112,8 +113,9 @@ class InterferenceFitPlugin : public sdk::Plugin {
     files_ = std::make_unique<StateFiles>(p.get_string("state_dir"), [&ctx](const char* r) { ctx.reject(r); },
                                           [&ctx](const std::string& m) { ctx.log(EARMAG_LOG_WARN, m); });
     out_ = ctx.advertise<msg::InterferenceModel>("calibration/interference");
+    // Restored now, published at activation (the host does not deliver before).
     for (const auto& m : files_->load_all()) stage_->restore(m, ctx.now_ns());
-    flush();
+    restored_ = stage_->take();
     ctx.subscribe<msg::MagBatch>("raw/mag", [this](const msg::MagBatch& m, const sdk::SampleInfo&) {
       stage_->on_mag(m, ctx_->now_ns());
       flush();
@@ -124,6 +126,13 @@ class InterferenceFitPlugin : public sdk::Plugin {
     ctx.subscribe<msg::Orientation>("orientation", [this](const msg::Orientation& m, const sdk::SampleInfo&) {
       stage_->on_orientation(m, ctx_->now_ns());
     });
+  }
+
+ // The models in force (restored ones after a restart), published as the
+  // stage starts; not written back: disk already has them.
+  void on_activate() override {
+    for (const auto& m : restored_) out_.publish(m);
+    restored_.clear();
   }
 
  private:
@@ -138,6 +147,7 @@ class InterferenceFitPlugin : public sdk::Plugin {
   std::unique_ptr<InterferenceFitStage> stage_;
   std::unique_ptr<StateFiles> files_;
   sdk::Publisher<msg::InterferenceModel> out_;
+  std::vector<msg::InterferenceModel> restored_;
 };
 
 }  // namespace

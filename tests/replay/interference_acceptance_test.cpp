@@ -25,6 +25,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <string>
 #include <vector>
@@ -212,6 +213,65 @@ TEST(InterferenceAcceptance, PlayerChangeLeavesValidNeverSilentAndReturns) {
     EXPECT_EQ(valid_first_seconds, 0u) << id << ": valid within seconds of an unknown player starting";
     EXPECT_EQ(silent, 0u) << id;
     EXPECT_GT(valid_after_new, 20u * 80u) << id << ": not valid again on the new player's next session";
+  }
+}
+
+// The learnt models survive a restart: with state_dir, a second run of the
+// gateway publishes them at start, IDENTIFIED, before any edge of its own.
+TEST(InterferenceAcceptance, ModelsPersistAndAreRepublishedAtStart) {
+  test::TempDir dir;
+  const std::string state = dir.path() + "/interference-state";
+  std::string yaml = test::read_file(test::source_dir() + "/deploy/gateway.yaml");
+  const std::string plugin = "  - plugin: interference_fit\n";
+  const size_t at = yaml.find(plugin);
+  ASSERT_NE(at, std::string::npos);
+  yaml.insert(at + plugin.size(), "    params:\n      state_dir: " + state + "\n");
+  const std::string profile = "profile_file: profiles/";
+  const size_t p = yaml.find(profile);
+  ASSERT_NE(p, std::string::npos);
+  yaml.replace(p, profile.size(), "profile_file: " + test::source_dir() + "/deploy/profiles/");
+  const std::string config_path = dir.path() + "/gateway.yaml";
+  test::write_file(config_path, yaml);
+  auto cfg = config::load_host_config(config_path);
+  ASSERT_TRUE(cfg) << cfg.error().message;
+
+  sim::SimOptions so;
+  so.seed = 8;
+  so.duration_s = 200;
+  const std::string first_in = dir.path() + "/first.mcap", first_out = dir.path() + "/first-out.mcap";
+  ASSERT_TRUE(test::write_simulation(first_in, player_change(), so));
+  replay::LockstepOptions lo;
+  lo.input = first_in;
+  lo.output = first_out;
+  ASSERT_TRUE(replay::run_lockstep(*cfg, lo, nullptr));
+
+  ASSERT_FALSE(std::filesystem::is_empty(state)) << "the first run kept no model";
+
+  // A second run over a recording with no audio at all: nothing to learn from.
+  sim::Scenario quiet = *sim::preset("small-angles");
+  const std::string second_in = dir.path() + "/second.mcap", second_out = dir.path() + "/second-out.mcap";
+  so.duration_s = 30;
+  ASSERT_TRUE(test::write_simulation(second_in, quiet, so));
+  lo.input = second_in;
+  lo.output = second_out;
+  ASSERT_TRUE(replay::run_lockstep(*cfg, lo, nullptr));
+  auto r = mcap::Reader::open(second_out);
+  ASSERT_TRUE(r) << r.error().message;
+  std::map<std::string, msg::InterferenceModel> restored;
+  for (const auto& m : r->messages_by_log_time()) {
+    if (r->channels().at(m.channel_id).topic != "calibration/interference") continue;
+    msg::InterferenceModel model;
+    ASSERT_TRUE(sdk::cdr_decode(m.data, m.size, model));
+    restored.emplace(model.device_id().to_string(), model);
+  }
+  for (const char* id : {"u0/left", "u0/right"}) {
+    ASSERT_TRUE(restored.count(id)) << id << ": nothing republished at start";
+    EXPECT_EQ(restored.at(id).state(), msg::INTERFERENCE_IDENTIFIED) << id;
+    EXPECT_GT(restored.at(id).radio_offset_x_ut() * restored.at(id).radio_offset_x_ut() +
+                  restored.at(id).radio_offset_y_ut() * restored.at(id).radio_offset_y_ut(),
+              0.0f)
+        << id;
+    EXPECT_NE(restored.at(id).reason().to_string().find("restored"), std::string::npos) << id;
   }
 }
 

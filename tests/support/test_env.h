@@ -70,4 +70,6 @@ inline std::string read_file(const std::string& path) {
   return ss.str();
 }
 
+inline void write_file(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+
 }  // namespace earmag::test
