@@ -115,7 +115,7 @@ class InterferenceFitPlugin : public sdk::Plugin {
     out_ = ctx.advertise<msg::InterferenceModel>("calibration/interference");
     // Restored now, published at activation (the host does not deliver before).
     for (const auto& m : files_->load_all()) stage_->restore(m, ctx.now_ns());
-    restored_ = stage_->take();
+    stage_->take();
     ctx.subscribe<msg::MagBatch>("raw/mag", [this](const msg::MagBatch& m, const sdk::SampleInfo&) {
       stage_->on_mag(m, ctx_->now_ns());
       flush();
@@ -128,11 +128,11 @@ class InterferenceFitPlugin : public sdk::Plugin {
     });
   }
 
- // The models in force (restored ones after a restart), published as the
-  // stage starts; not written back: disk already has them.
+ // The models in force (restored ones after a restart, the current ones after
+  // a deactivate/activate cycle), published as the stage starts; not written
+  // back: disk already has them.
   void on_activate() override {
-    for (const auto& m : restored_) out_.publish(m);
-    restored_.clear();
+    for (const auto& m : stage_->in_force()) out_.publish(m);
   }
 
  private:
@@ -147,7 +147,6 @@ class InterferenceFitPlugin : public sdk::Plugin {
   std::unique_ptr<InterferenceFitStage> stage_;
   std::unique_ptr<StateFiles> files_;
   sdk::Publisher<msg::InterferenceModel> out_;
-  std::vector<msg::InterferenceModel> restored_;
 };
 
 }  // namespace

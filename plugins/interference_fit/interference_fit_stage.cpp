@@ -427,6 +427,7 @@ void InterferenceFitStage::publish(const std::string& id, Device& d, int64_t sam
   m.fitter(o_.fitter);
   m.reason(reason.substr(0, 127));
   out_.push_back(m);
+  d.last = m;
 }
 
 void InterferenceFitStage::restore(const msg::InterferenceModel& m, int64_t now_ns) {
@@ -446,6 +447,13 @@ void InterferenceFitStage::trim(Device& d, int64_t newest_ns) {
   const int64_t keep = newest_ns - ns_of(o_.pre_s + o_.post_s + 1.0);
   while (!d.mag.empty() && d.mag.front().t < keep) d.mag.pop_front();
   while (!d.gyro.empty() && d.gyro.front().t < keep) d.gyro.pop_front();
+}
+
+std::vector<msg::InterferenceModel> InterferenceFitStage::in_force() const {
+  std::vector<msg::InterferenceModel> v;
+  for (const auto& [id, d] : devices_)
+    if (d.last) v.push_back(*d.last);
+  return v;
 }
 
 std::vector<msg::InterferenceModel> InterferenceFitStage::take() {

@@ -89,6 +89,8 @@ class InterferenceFitStage {
 
   // Models published since the last call.
   std::vector<msg::InterferenceModel> take();
+  // The newest publication of every device (what a restarted or re-activated stage republishes).
+  std::vector<msg::InterferenceModel> in_force() const;
 
   const domain::InterferenceModel* model(const std::string& device_id) const;
   // Raw samples kept for a device's edge windows (magnetometer + gyro); for tests of the bound.
@@ -136,6 +138,7 @@ class InterferenceFitStage {
     domain::InterferenceModel model;
     uint32_t version = 0;
     std::string reason = "no edge seen yet";
+    std::optional<msg::InterferenceModel> last;  // the newest publication
     uint32_t edges_seen = 0;
     std::optional<Edge> pending;
     int64_t last_edge_ns = INT64_MIN;

@@ -355,6 +355,10 @@ TEST(InterferenceFitStage, RestoredModelIsRepublished) {
   EXPECT_EQ(out[0].state(), msg::INTERFERENCE_IDENTIFIED);
   ASSERT_NE(stage.model("u1/left"), nullptr);
   EXPECT_TRUE(stage.model("u1/left")->identified);
+  // What a re-activated plugin republishes: the newest publication of each device.
+  const auto now = stage.in_force();
+  ASSERT_EQ(now.size(), 1u);
+  EXPECT_EQ(now[0].version(), 4u);
 }
 
 }  // namespace
