@@ -13,6 +13,13 @@ if(EARMAG_BUILD_TESTS)
   # Its cost per sample, beside the compass stage's: plugins/heading/heading_bench.cpp.
 endif()
 
+if(EARMAG_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  # What one audio edge's interference fit costs (interference_fit runs one per edge per bud).
+  add_executable(interference_edge_fit_bench src/interference_edge_fit_bench.cpp)
+  target_link_libraries(interference_edge_fit_bench PRIVATE earmag_domain benchmark::benchmark earmag_warnings)
+endif()
+
 # earmag_domain_msgs: what published messages mean to the domain code (needs the message types).
 add_library(earmag_domain_msgs STATIC msgs/src/interference_message.cpp)
 target_include_directories(earmag_domain_msgs PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/msgs/include)

@@ -12,8 +12,12 @@ namespace earmag::domain {
 namespace {
 
 constexpr int kN = 12;  // h, e, o, the gyro's residual bias
-using Matrix9 = Eigen::Matrix<double, kN, kN>;
-using Vector9 = Eigen::Matrix<double, kN, 1>;
+using MatrixN = Eigen::Matrix<double, kN, kN>;
+using VectorN = Eigen::Matrix<double, kN, 1>;
+// The unknowns that do not depend on the time constant (h, e, bias), at
+// their places in the full vector (o is at 6..8).
+using BasisRow = Eigen::Matrix<double, 3, 9>;
+constexpr int kBasisIndex[9] = {0, 1, 2, 3, 4, 5, 9, 10, 11};
 
 // chosen: the prior on the gyro's residual bias (after the caller's
 // estimate): a consumer gyro's turn-on bias is a few tenths of a degree per
@@ -76,44 +80,78 @@ double level_at(const EdgeWindow& w, double t_s, double tau_s) {
   return w.audio_on ? 1.0 + (w.level_before - 1.0) * decay : w.level_before * decay;
 }
 
-struct Solve {
-  Vector9 theta = Vector9::Zero();
-  Matrix9 normal = Matrix9::Zero();
-  Matrix9 ridged = Matrix9::Zero();
-  double rss = std::numeric_limits<double>::infinity();
+// Everything of the normal equations that does not depend on the time
+// constant, summed once per pass: per sample B_i = [I, C_i, J_i] (J_i zero
+// without the bias), and the sums of B_i^T B_i, B_i^T y_i, y_i^T y_i. A time
+// constant then only adds the level's column block, whose sums are scalars
+// and one 3 x 9 matrix per sample: the grid search costs a fraction of
+// rebuilding the 12 x 12 system per time constant.
+struct Basis {
+  std::vector<BasisRow> b;
+  Eigen::Matrix<double, 9, 9> bb = Eigen::Matrix<double, 9, 9>::Zero();
+  Eigen::Matrix<double, 9, 1> by = Eigen::Matrix<double, 9, 1>::Zero();
+  double yy = 0.0;
+  bool with_bias = false;
 };
 
 // bias_jacobian: per sample, the field's change per unit residual bias (empty: bias not solved).
-Solve solve_at(const EdgeWindow& w, const Rotations& r, const std::vector<Eigen::Matrix3d>& bias_jacobian,
-               double bias_weight, double tau_s) {
-  Solve s;
-  Vector9 g = Vector9::Zero();
-  double ss = 0.0;
-  Eigen::Matrix<double, 3, kN> a;
+Basis make_basis(const EdgeWindow& w, const Rotations& r, const std::vector<Eigen::Matrix3d>& bias_jacobian) {
+  Basis basis;
+  basis.with_bias = !bias_jacobian.empty();
+  basis.b.resize(w.mag_t_s.size());
   for (size_t i = 0; i < w.mag_t_s.size(); ++i) {
-    a.leftCols<3>().setIdentity();
-    a.middleCols<3>(3) = r.c[i];
-    a.middleCols<3>(6) = level_at(w, w.mag_t_s[i], tau_s) * Eigen::Matrix3d::Identity();
-    if (bias_jacobian.empty()) a.rightCols<3>().setZero();
-    else a.rightCols<3>() = bias_jacobian[i];
-    s.normal.noalias() += a.transpose() * a;
-    g.noalias() += a.transpose() * w.mag_ut[i];
-    ss += w.mag_ut[i].squaredNorm();
+    BasisRow& row = basis.b[i];
+    row.leftCols<3>().setIdentity();
+    row.middleCols<3>(3) = r.c[i];
+    if (basis.with_bias) row.rightCols<3>() = bias_jacobian[i];
+    else row.rightCols<3>().setZero();
+    basis.bb.noalias() += row.transpose() * row;
+    basis.by.noalias() += row.transpose() * w.mag_ut[i];
+    basis.yy += w.mag_ut[i].squaredNorm();
   }
+  return basis;
+}
+
+struct Solve {
+  VectorN theta = VectorN::Zero();
+  MatrixN normal = MatrixN::Zero();
+  MatrixN ridged = MatrixN::Zero();
+  double rss = std::numeric_limits<double>::infinity();
+};
+
+Solve solve_at(const EdgeWindow& w, const Basis& basis, double bias_weight, double tau_s) {
+  Solve s;
+  double xx = 0.0;
+  BasisRow xb = BasisRow::Zero();
+  Eigen::Vector3d xy = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < w.mag_t_s.size(); ++i) {
+    const double x = level_at(w, w.mag_t_s[i], tau_s);
+    xx += x * x;
+    xb.noalias() += x * basis.b[i];
+    xy.noalias() += x * w.mag_ut[i];
+  }
+  VectorN g = VectorN::Zero();
+  for (int a = 0; a < 9; ++a) {
+    g(kBasisIndex[a]) = basis.by(a);
+    for (int b = 0; b < 9; ++b) s.normal(kBasisIndex[a], kBasisIndex[b]) = basis.bb(a, b);
+    for (int k = 0; k < 3; ++k) s.normal(6 + k, kBasisIndex[a]) = s.normal(kBasisIndex[a], 6 + k) = xb(k, a);
+  }
+  g.segment<3>(6) = xy;
+  s.normal.block<3, 3>(6, 6) = xx * Eigen::Matrix3d::Identity();
   // With the head still, h and C e are one column block: a ridge splits them
   // evenly without touching o.
   s.ridged = s.normal;
   const double ridge = 1e-6 * s.normal.topLeftCorner<6, 6>().trace() / 6.0;
   for (int j = 0; j < 6; ++j) s.ridged(j, j) += ridge;
-  for (int j = 9; j < 12; ++j) s.ridged(j, j) += bias_jacobian.empty() ? 1.0 : bias_weight;
+  for (int j = 9; j < 12; ++j) s.ridged(j, j) += basis.with_bias ? bias_weight : 1.0;
   // Columns differ in scale by 10^3 (µT per rad/s of bias over seconds):
   // solve the equilibrated system.
-  const Vector9 d = s.ridged.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
-  const Matrix9 scaled = d.asDiagonal() * s.ridged * d.asDiagonal();
-  Eigen::LDLT<Matrix9> ldlt(scaled);
+  const VectorN d = s.ridged.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  const MatrixN scaled = d.asDiagonal() * s.ridged * d.asDiagonal();
+  Eigen::LDLT<MatrixN> ldlt(scaled);
   if (ldlt.info() != Eigen::Success) return s;
   s.theta = d.asDiagonal() * ldlt.solve(d.asDiagonal() * g);
-  s.rss = std::max(0.0, ss - 2.0 * s.theta.dot(g) + s.theta.dot(s.normal * s.theta));
+  s.rss = std::max(0.0, basis.yy - 2.0 * s.theta.dot(g) + s.theta.dot(s.normal * s.theta));
   return s;
 }
 
@@ -124,13 +162,13 @@ Solve solve_at(const EdgeWindow& w, const Rotations& r, const std::vector<Eigen:
 // wrong, does not.
 constexpr double kSystematicWindowS = 1.0;
 
-double systematic_residual(const EdgeWindow& w, const Rotations& r, const std::vector<Eigen::Matrix3d>& jac,
-                           const Vector9& theta, double tau_s) {
+double systematic_residual(const EdgeWindow& w, const Basis& basis, const VectorN& theta, double tau_s) {
   const size_t n = w.mag_t_s.size();
+  Eigen::Matrix<double, 9, 1> tb;
+  for (int a = 0; a < 9; ++a) tb(a) = theta(kBasisIndex[a]);
   std::vector<Eigen::Vector3d> res(n);
   for (size_t i = 0; i < n; ++i)
-    res[i] = w.mag_ut[i] - theta.head<3>() - r.c[i] * theta.segment<3>(3) -
-             level_at(w, w.mag_t_s[i], tau_s) * theta.segment<3>(6) - jac[i] * theta.tail<3>();
+    res[i] = w.mag_ut[i] - basis.b[i] * tb - level_at(w, w.mag_t_s[i], tau_s) * theta.segment<3>(6);
   double ss = 0.0;
   size_t count = 0, lo = 0;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
@@ -169,15 +207,15 @@ EdgeFit fit_edge(const EdgeWindow& w, const EdgeFitOptions& o) {
   const double dof = std::max<double>(1.0, 3.0 * static_cast<double>(n) - kN);
   const auto tau_at = [&](double k) { return std::exp(log_min + (log_max - log_min) * k / std::max(steps - 1, 1)); };
   // The best time constant on the grid, refined by a parabola in log tau.
-  const auto search = [&](const std::vector<Eigen::Matrix3d>& jac, double weight, double* tau) -> std::string {
+  const auto search = [&](const Basis& basis, double weight, double* tau) -> std::string {
     if (o.tau_steps == 1) {  // the time constant is given
       *tau = o.min_tau_s;
-      return std::isfinite(solve_at(w, rot, jac, weight, *tau).rss) ? "" : "the least-squares solve failed";
+      return std::isfinite(solve_at(w, basis, weight, *tau).rss) ? "" : "the least-squares solve failed";
     }
     std::vector<double> rss(static_cast<size_t>(steps));
     int best = 0;
     for (int k = 0; k < steps; ++k) {
-      rss[k] = solve_at(w, rot, jac, weight, tau_at(k)).rss;
+      rss[k] = solve_at(w, basis, weight, tau_at(k)).rss;
       if (rss[k] < rss[best]) best = k;
     }
     if (!std::isfinite(rss[best])) return "the least-squares solve failed";
@@ -191,11 +229,12 @@ EdgeFit fit_edge(const EdgeWindow& w, const EdgeFitOptions& o) {
   };
   // Pass 1 without the bias; pass 2 with it, its Jacobian from pass 1's Earth field.
   double tau = 0.0;
-  if (const std::string why = search({}, 0.0, &tau); !why.empty()) {
+  const Basis without_bias = make_basis(w, rot, {});
+  if (const std::string why = search(without_bias, 0.0, &tau); !why.empty()) {
     out.why = why;
     return out;
   }
-  const Solve first = solve_at(w, rot, {}, 0.0, tau);
+  const Solve first = solve_at(w, without_bias, 0.0, tau);
   const Eigen::Vector3d e = first.theta.segment<3>(3);
   std::vector<Eigen::Matrix3d> jac(n);
   for (size_t i = 0; i < n; ++i) {
@@ -206,19 +245,20 @@ EdgeFit fit_edge(const EdgeWindow& w, const EdgeFitOptions& o) {
   }
   const double noise = std::max(0.1, std::sqrt(first.rss / dof));
   const double weight = noise * noise / (kBiasPriorRadps * kBiasPriorRadps);
-  if (const std::string why = search(jac, weight, &tau); !why.empty()) {
+  const Basis with_bias = make_basis(w, rot, jac);
+  if (const std::string why = search(with_bias, weight, &tau); !why.empty()) {
     out.why = why;
     return out;
   }
-  const Solve s = solve_at(w, rot, jac, weight, tau);
+  const Solve s = solve_at(w, with_bias, weight, tau);
   out.tau_s = tau;
   out.offset_ut = s.theta.segment<3>(6);
   out.gyro_bias_radps = s.theta.tail<3>();
   out.rms_ut = std::sqrt(s.rss / dof);
-  const Matrix9 cov = s.ridged.ldlt().solve(Matrix9::Identity());
+  const MatrixN cov = s.ridged.ldlt().solve(MatrixN::Identity());
   out.offset_sigma_ut = out.rms_ut * std::sqrt(std::max(0.0, cov.block<3, 3>(6, 6).trace()));
   if (!std::isfinite(out.offset_sigma_ut)) out.offset_sigma_ut = std::numeric_limits<double>::infinity();
-  out.systematic_ut = systematic_residual(w, rot, jac, s.theta, tau);
+  out.systematic_ut = systematic_residual(w, with_bias, s.theta, tau);
   out.ok = true;
   return out;
 }
