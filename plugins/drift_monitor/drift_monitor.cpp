@@ -13,7 +13,6 @@
 #include <limits>
 #include <cstdarg>
 #include <cstdio>
-#include <cstdlib>
 
 namespace earmag::drift {
 namespace {
@@ -112,6 +111,11 @@ void DriftMonitor::verify(Device& d) {
   d.verified_offset_ut = d.field_cal.offset_ut;
 }
 
+void DriftMonitor::clear_field_records(Device& d) {
+  d.magnitudes.clear();
+  d.field_window.clear();
+}
+
 void DriftMonitor::reset_evidence(Device& d) {
   d.bad_run = d.good_run = d.jump_run = d.magnitude_run = d.bad_since_good = 0;
   d.last_bad_end_ns = INT64_MIN;
@@ -186,26 +190,25 @@ void DriftMonitor::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
               now_ns, true);
   }
   if (o_.invalidate_on_audio_change && (audio_changed || radio_started) && d->has_calibration &&
-      d->cause != Cause::kPhone && d->interference.identified && !d->verified &&
-      d->state != msg::HEALTH_INVALID) {
-    // Compensated, but nothing has checked this calibration over a turn or
-    // against the phone yet: streaming waits for that (the compensated field
-    // is judged meanwhile, so a good turn or an agreeing phone lifts it).
-    reset_evidence(*d);
-    set_state(id, *d, msg::HEALTH_INVALID, Cause::kRadioUnverified, 0.0,
-              "audio changed: compensated, but the calibration is unverified until phone or gyro agree", now_ns);
-  }
-  if (o_.invalidate_on_audio_change && (audio_changed || radio_started) && d->has_calibration &&
-      d->cause != Cause::kPhone && !d->interference.identified) {
-    // Streaming moves the offsets by ~10 uT, building up over seconds and
-    // returning as slowly after (paper §III-B): up to ~30 deg of heading. A
-    // calibration fitted in the other radio state is wrong until verified.
-    reset_evidence(*d);
-    set_state(id, *d, msg::HEALTH_INVALID, Cause::kRadio, 0.0,
-              audio_changed ? (batch.audio_active() ? "audio started: interference offset changing"
-                                                    : "audio stopped: interference offset changing")
-                            : "radio started: interference offset changing",
-              now_ns);
+      d->cause != Cause::kPhone) {
+    if (!d->interference.identified) {
+      // Streaming moves the offsets by ~10 uT, building up over seconds and
+      // returning as slowly after (paper §III-B): up to ~30 deg of heading. A
+      // calibration fitted in the other radio state is wrong until verified.
+      reset_evidence(*d);
+      set_state(id, *d, msg::HEALTH_INVALID, Cause::kRadio, 0.0,
+                audio_changed ? (batch.audio_active() ? "audio started: interference offset changing"
+                                                      : "audio stopped: interference offset changing")
+                              : "radio started: interference offset changing",
+                now_ns);
+    } else if (!d->verified && d->state != msg::HEALTH_INVALID) {
+      // Compensated, but nothing has checked this calibration over a turn or
+      // against the phone yet: streaming waits for that (the compensated field
+      // is judged meanwhile, so a good turn or an agreeing phone lifts it).
+      reset_evidence(*d);
+      set_state(id, *d, msg::HEALTH_INVALID, Cause::kRadioUnverified, 0.0,
+                "audio changed: compensated, but the calibration is unverified until phone or gyro agree", now_ns);
+    }
   }
   for (const auto& s : batch.samples()) {
     if (!finite3(s.x_ut(), s.y_ut(), s.z_ut())) {
@@ -223,7 +226,7 @@ void DriftMonitor::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
         continue;
       }
       reject_("mag_time_reset");
-      d->magnitudes.clear();
+      clear_field_records(*d);
     }
     d->mag_backwards_run = 0;
     d->last_mag_ns = s.sample_time_ns();
@@ -233,8 +236,10 @@ void DriftMonitor::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
         Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()) - d->interference_level.offset_ut(d->interference),
         d->field_cal);
     const bool up_fresh = d->up_ns != INT64_MIN && std::abs(static_cast<double>(s.sample_time_ns() - d->up_ns)) * 1e-9 < 0.5;
-    d->magnitudes.push_back({s.sample_time_ns(), c.norm(), d->version,
-                             up_fresh ? c.dot(d->up_body) : std::numeric_limits<double>::quiet_NaN()});
+    const MagRecord record{s.sample_time_ns(), c.norm(), d->version,
+                           up_fresh ? c.dot(d->up_body) : std::numeric_limits<double>::quiet_NaN()};
+    d->magnitudes.push_back(record);
+    d->field_window.add(record);
   }
   // Headings follow their magnetometer samples within a few packets.
   while (!d->magnitudes.empty() && d->magnitudes.back().t - d->magnitudes.front().t > seconds_to_ns(5.0))
@@ -249,22 +254,15 @@ void DriftMonitor::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
   }
 }
 
-bool DriftMonitor::field_means(const Device& d, int64_t newest_ns, double* b, double* v) const {
-  const int64_t from = newest_ns - seconds_to_ns(o_.field_drift_window_s);
-  double sum_b = 0, sum_v = 0;
-  size_t n = 0, nv = 0;
-  int64_t first = INT64_MAX;
-  for (const MagRecord& m : d.magnitudes) {
-    if (m.t < from || m.version != d.version) continue;
-    sum_b += m.magnitude_ut;
-    ++n;
-    if (std::isfinite(m.vertical_ut)) sum_v += m.vertical_ut, ++nv;
-    first = std::min(first, m.t);
-  }
+bool DriftMonitor::field_means(Device& d, int64_t newest_ns, double* b, double* v) const {
+  FieldWindow& w = d.field_window;
+  w.keep_from(newest_ns - seconds_to_ns(o_.field_drift_window_s));
+  const size_t n = w.records.size();
   // A window mostly covered, so a gap or a version change does not judge on a few samples.
-  if (n < 10 || static_cast<double>(newest_ns - first) * 1e-9 < 0.8 * o_.field_drift_window_s) return false;
-  *b = sum_b / static_cast<double>(n);
-  *v = nv * 10 >= n * 9 ? sum_v / static_cast<double>(nv) : std::numeric_limits<double>::quiet_NaN();
+  if (n < 10 || static_cast<double>(newest_ns - w.records.front().t) * 1e-9 < 0.8 * o_.field_drift_window_s)
+    return false;
+  *b = w.sum_b / static_cast<double>(n);
+  *v = w.n_v * 10 >= n * 9 ? w.sum_v / static_cast<double>(w.n_v) : std::numeric_limits<double>::quiet_NaN();
   return true;
 }
 
@@ -391,7 +389,7 @@ void DriftMonitor::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
   // A refit that moved the offsets little keeps what verified them.
   if (d->verified && (d->field_cal.offset_ut - d->verified_offset_ut).norm() > kVerifiedMoveUt) d->verified = false;
   if (!d->has_calibration || cal.version() > d->version) {
-    d->magnitudes.clear();
+    clear_field_records(*d);
     adopt_version(id, *d, cal.version(), now_ns);
   }
   d->field_cal_known = true;
@@ -413,7 +411,7 @@ void DriftMonitor::on_interference(const msg::InterferenceModel& m, int64_t now_
     // The compensated field steps here: headings and magnitudes either side
     // of it would fake a jump. The series restarts after the headings that
     // may still carry the old compensation.
-    d->magnitudes.clear();
+    clear_field_records(*d);
     d->history.clear();
     d->yaw.reset_series();
     reset_evidence(*d);
@@ -450,7 +448,7 @@ void DriftMonitor::adopt_version(const std::string& id, Device& d, uint32_t vers
   reset_evidence(d);
   d.yaw.reset_series();
   d.history.clear();
-  d.magnitudes.clear();
+  clear_field_records(d);
   queue(id, d, now_ns);
 }
 

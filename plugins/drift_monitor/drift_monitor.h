@@ -99,6 +99,7 @@
 #include "yaw_consistency.h"
 #include "earmag/domain/interference.h"
 
+#include <cmath>
 #include <cstdint>
 #include <deque>
 #include <functional>
@@ -213,6 +214,31 @@ class DriftMonitor {
     uint32_t version;
     double vertical_ut;  // along the heading stage's up direction; NaN without a fresh one
   };
+  // The calibrated |B| and vertical component of the newest samples of one
+  // calibration version, with running sums: their means over the field-drift
+  // window cost nothing per batch.
+  struct FieldWindow {
+    std::deque<MagRecord> records;
+    double sum_b = 0, sum_v = 0;
+    size_t n_v = 0;  // records with a vertical component
+    void clear() {
+      records.clear();
+      sum_b = sum_v = 0;
+      n_v = 0;
+    }
+    void add(const MagRecord& m) {
+      records.push_back(m);
+      sum_b += m.magnitude_ut;
+      if (std::isfinite(m.vertical_ut)) sum_v += m.vertical_ut, ++n_v;
+    }
+    void keep_from(int64_t t) {
+      while (!records.empty() && records.front().t < t) {
+        sum_b -= records.front().magnitude_ut;
+        if (std::isfinite(records.front().vertical_ut)) sum_v -= records.front().vertical_ut, --n_v;
+        records.pop_front();
+      }
+    }
+  };
   struct Device {
     explicit Device(const YawConsistency::Options& o) : yaw(o) {}
     YawConsistency yaw;
@@ -272,6 +298,7 @@ class DriftMonitor {
     bool any_reference = false;
     std::deque<HeadingRecord> history;
     std::deque<MagRecord> magnitudes;
+    FieldWindow field_window;  // the field-drift check's window of the same records
   };
 
   Device* device(const std::string& id, int64_t now_ns);
@@ -283,9 +310,11 @@ class DriftMonitor {
   double magnitude_at(const Device& d, int64_t t, uint32_t version) const;
   void note_data(const std::string& id, Device& d, int64_t t, int64_t now_ns);
   // The window means of |B| and the vertical component (false when the window is too thin).
-  bool field_means(const Device& d, int64_t newest_ns, double* b, double* v) const;
+  bool field_means(Device& d, int64_t newest_ns, double* b, double* v) const;
   void judge_field_drift(const std::string& id, Device& d, int64_t newest_ns, int64_t now_ns);
   static void reset_evidence(Device& d);
+  // Forgets the calibrated-field records (a new version, a clock reset, a compensation step).
+  static void clear_field_records(Device& d);
   static void verify(Device& d);
 
   MonitorOptions o_;

@@ -1,6 +1,5 @@
 #include "calibration_message.h"
 
-
 namespace earmag::heading {
 
 FieldCalibration field_calibration_of(const msg::Calibration& c) {
@@ -17,6 +16,5 @@ bool usable_provisional(const msg::Calibration& c) {
 bool headings_may_use(const msg::Calibration& c) {
   return c.state() == msg::CALIBRATION_COMMITTED || usable_provisional(c);
 }
-
 
 }  // namespace earmag::heading

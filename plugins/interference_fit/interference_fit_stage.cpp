@@ -1,7 +1,6 @@
 #include "interference_fit_stage.h"
 #include "earmag/domain/interference_message.h"
 
-#include "calibration_message.h"
 #include "heading_stage.h"  // is_valid_device_id
 #include "util/idle_table.h"
 
@@ -137,13 +136,11 @@ void InterferenceFitStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
       continue;
     }
     const int64_t t = s.sample_time_ns();
-    if (d->audio_known && audio != d->audio && !edge) {
+    if (d->level.started() && audio != d->level.audio_active() && !edge) {
       edge = true;
       if (d->pending) advance_edge(id, *d, d->last_mag_ns, /*cut=*/true);
       start_edge(id, *d, t, audio);
     }
-    d->audio_known = true;
-    d->audio = audio;
     d->last_mag_ns = t;
     d->level.advance(t, audio, volume, d->model);
     d->mag.push_back({t, v});
@@ -153,7 +150,6 @@ void InterferenceFitStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
 }
 
 void InterferenceFitStage::start_edge(const std::string& id, Device& d, int64_t t, bool audio_on) {
-  ++d.edges_seen;
   // Which source plays is not known until the window says (another player,
   // a call): nothing is applied meanwhile, even with one profile known.
   if (audio_on && d.model.identified)
@@ -407,7 +403,6 @@ void InterferenceFitStage::withdraw(const std::string& id, Device& d, int64_t sa
 }
 
 void InterferenceFitStage::publish(const std::string& id, Device& d, int64_t sample_ns, const std::string& reason) {
-  d.reason = reason;
   msg::InterferenceModel m;
   m.device_id(id);
   m.sample_time_ns(sample_ns);

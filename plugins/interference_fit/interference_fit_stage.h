@@ -131,15 +131,11 @@ class InterferenceFitStage {
     std::deque<MagRecord> mag;
     std::deque<GyroRecord> gyro;
     Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();
-    bool audio_known = false;
-    bool audio = false;
     double volume = 0.0;
     domain::InterferenceLevel level;
     domain::InterferenceModel model;
     uint32_t version = 0;
-    std::string reason = "no edge seen yet";
     std::optional<msg::InterferenceModel> last;  // the newest publication
-    uint32_t edges_seen = 0;
     std::optional<Edge> pending;
     int64_t last_edge_ns = INT64_MIN;
     // Identified models, one per music player, call profile... (the newest

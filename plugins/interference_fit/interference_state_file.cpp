@@ -1,7 +1,6 @@
 #include "interference_state_file.h"
 #include "earmag/domain/interference_message.h"
 
-#include "calibration_message.h"
 #include "heading_stage.h"  // is_valid_device_id
 #include "util/state_files.h"
 

@@ -264,15 +264,13 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_mag(const msg::M
     // one once the transient has settled: a shape the model does not know (an
     // overshoot, a second time constant) is largest in the seconds after an
     // edge, and a reference there would carry it into the calibration.
-    if (d->audio_known && b.audio_active() != d->audio) d->audio_edge_ns = s.sample_time_ns();
-    d->audio_known = true;
-    d->audio = b.audio_active();
+    const domain::InterferenceLevel& level = d->interference_level;
     d->interference_level.advance(s.sample_time_ns(), b.audio_active(), b.audio_volume(), d->interference);
-    const Eigen::Vector3d c = Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()) -
-                              (d->committed ? Eigen::Vector3d::Zero() : d->interference_level.offset_ut(d->interference));
-    const bool settled = d->audio_edge_ns == INT64_MIN ||
-                         static_cast<double>(s.sample_time_ns() - d->audio_edge_ns) * 1e-9 >= o_.interference_settle_s;
+    const bool settled = level.edge_ns() == INT64_MIN ||
+                         static_cast<double>(s.sample_time_ns() - level.edge_ns()) * 1e-9 >= o_.interference_settle_s;
     const bool compensated = d->interference.identified && settled && !d->committed;
+    const Eigen::Vector3d c = Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()) -
+                              (d->committed ? Eigen::Vector3d::Zero() : level.offset_ut(d->interference));
     const bool radio = streaming && !compensated;
     switch (d->mag.offer({s.sample_time_ns(), static_cast<float>(c.x()), static_cast<float>(c.y()),
                           static_cast<float>(c.z()), radio})) {

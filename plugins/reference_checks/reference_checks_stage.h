@@ -195,8 +195,6 @@ class ReferenceChecksStage {
     int64_t up_arrived_ns = INT64_MIN;  // host clock of the newest orientation: whether they flow
     domain::InterferenceModel interference;
     domain::InterferenceLevel interference_level;
-    bool audio_known = false, audio = false;
-    int64_t audio_edge_ns = INT64_MIN;  // sample time audio last started or stopped
     bool committed = false;             // a COMMITTED calibration was published (ever, for this bud)
     int64_t last_seen_ns = 0;  // host clock
   };

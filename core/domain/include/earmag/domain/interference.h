@@ -52,7 +52,8 @@ class InterferenceLevel {
   double advance(int64_t t_ns, bool audio_active, double volume, const InterferenceModel& model) {
     if (audio_active && std::isfinite(volume) && volume >= 0.0 && volume <= 1.0) volume_ = volume;
     const double drive = audio_active ? 1.0 : 0.0;
-    if (!started_) {
+    const bool first = !started_;
+    if (first) {
       // Streaming at the first sample: it has been for long, most likely.
       level_ = drive;
       started_ = true;
@@ -62,13 +63,18 @@ class InterferenceLevel {
       level_ = drive + (level_ - drive) * std::exp(-dt / std::max(tau, 1e-3));
     }
     if (t_ns > last_ns_) last_ns_ = t_ns;
+    if (!first && audio_active != audio_) edge_ns_ = t_ns;
     audio_ = audio_active;
     return level_;
   }
 
   double level() const { return level_; }
   double volume() const { return volume_; }
+  // The audio flag of the newest sample; meaningful once started().
   bool audio_active() const { return audio_; }
+  bool started() const { return started_; }
+  // The sample time audio last started or stopped (INT64_MIN: not since the first sample).
+  int64_t edge_ns() const { return edge_ns_; }
   // What the interference adds to the raw reading now, µT (zero when the model is not identified).
   Eigen::Vector3d offset_ut(const InterferenceModel& model) const {
     if (!model.identified) return Eigen::Vector3d::Zero();
@@ -79,6 +85,7 @@ class InterferenceLevel {
   bool started_ = false;
   bool audio_ = false;
   int64_t last_ns_ = INT64_MIN;
+  int64_t edge_ns_ = INT64_MIN;
   double level_ = 0.0;
   double volume_ = 0.0;
 };
