@@ -45,4 +45,37 @@ bool make_room(Map& table, size_t max_entries, int64_t now_ns, double idle_s, co
                    [](const auto&) { return true; });
 }
 
+// What a bounded table admits: its size, how long an entry must be silent to
+// make room, and the counter names of the three refusals or evictions.
+struct TableLimits {
+  size_t max_entries;
+  double idle_s;
+  const char* bad_id_reason;   // e.g. "bad_device_id"
+  const char* full_reason;     // e.g. "too_many_devices"
+  const char* evicted_reason;  // e.g. "device_evicted_idle"
+};
+
+// The entry of id, seen now (last_seen_ns = now_ns): the one in the table, or
+// a new one from make() when the id is valid and there is room; nullptr, and
+// the reason counted, when refused. The sequence every per-device stage runs
+// on each input.
+template <typename Map, typename Reject, typename Make>
+typename Map::mapped_type* find_or_admit(Map& table, const typename Map::key_type& id, bool id_valid, int64_t now_ns,
+                                         const TableLimits& limits, const Reject& reject, const Make& make) {
+  auto it = table.find(id);
+  if (it != table.end()) {
+    it->second.last_seen_ns = now_ns;
+    return &it->second;
+  }
+  if (!id_valid) {
+    reject(limits.bad_id_reason);
+    return nullptr;
+  }
+  if (!make_room(table, limits.max_entries, now_ns, limits.idle_s, reject, limits.full_reason, limits.evicted_reason))
+    return nullptr;
+  auto& entry = table.emplace(id, make()).first->second;
+  entry.last_seen_ns = now_ns;
+  return &entry;
+}
+
 }  // namespace earmag::util

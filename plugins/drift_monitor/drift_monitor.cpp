@@ -59,21 +59,10 @@ DriftMonitor::DriftMonitor(MonitorOptions options, Reject reject)
     : o_(options), reject_(std::move(reject)) {}
 
 DriftMonitor::Device* DriftMonitor::device(const std::string& id, int64_t now_ns) {
-  auto it = devices_.find(id);
-  if (it != devices_.end()) {
-    it->second.last_seen_ns = now_ns;
-    return &it->second;
-  }
-  if (!heading::is_valid_device_id(id)) {
-    reject_("bad_device_id");
-    return nullptr;
-  }
-  if (!util::make_room(devices_, o_.max_devices, now_ns, o_.device_idle_timeout_s, reject_, "too_many_devices",
-                       "device_evicted_idle"))
-    return nullptr;
-  Device& d = devices_.emplace(id, Device(o_.yaw)).first->second;
-  d.last_seen_ns = now_ns;
-  return &d;
+  return util::find_or_admit(devices_, id, heading::is_valid_device_id(id), now_ns,
+                             {o_.max_devices, o_.device_idle_timeout_s, "bad_device_id", "too_many_devices",
+                              "device_evicted_idle"},
+                             reject_, [this] { return Device(o_.yaw); });
 }
 
 void DriftMonitor::note_data(const std::string& id, Device& d, int64_t t, int64_t now_ns) {

@@ -29,22 +29,14 @@ bool is_valid_device_id(const std::string& id) {
 }
 
 HeadingStage::Device* HeadingStage::device(const std::string& id, int64_t now_ns) {
-  auto it = devices_.find(id);
-  if (it != devices_.end()) {
-    it->second.last_seen_ns = now_ns;
-    return &it->second;
-  }
-  if (!is_valid_device_id(id)) {
-    reject_("bad_device_id");
-    return nullptr;
-  }
-  if (!util::make_room(devices_, options_.max_devices, now_ns, options_.device_idle_timeout_s, reject_,
-                       "too_many_devices", "device_evicted_idle"))
-    return nullptr;
-  Device& d = devices_[id];
-  d.attitude = make_attitude();
-  d.last_seen_ns = now_ns;
-  return &d;
+  return util::find_or_admit(devices_, id, is_valid_device_id(id), now_ns,
+                             {options_.max_devices, options_.device_idle_timeout_s, "bad_device_id",
+                              "too_many_devices", "device_evicted_idle"},
+                             reject_, [this] {
+                               Device d;
+                               d.attitude = make_attitude();
+                               return d;
+                             });
 }
 
 void HeadingStage::restart_timeline(Device& d) {

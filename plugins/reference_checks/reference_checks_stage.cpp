@@ -188,21 +188,10 @@ std::string candidate_problem(const msg::AlignmentCandidate& c, double max_windo
 }
 
 ReferenceChecksStage::Device* ReferenceChecksStage::device(const std::string& id, int64_t now_ns) {
-  auto it = devices_.find(id);
-  if (it != devices_.end()) {
-    it->second.last_seen_ns = now_ns;
-    return &it->second;
-  }
-  if (device_side(id) < 0) {
-    reject_("bad_device_id");
-    return nullptr;
-  }
-  if (!util::make_room(devices_, o_.max_devices, now_ns, o_.device_idle_timeout_s, reject_, "too_many_devices",
-                       "device_evicted_idle"))
-    return nullptr;
-  Device& d = devices_.emplace(id, Device(o_)).first->second;
-  d.last_seen_ns = now_ns;
-  return &d;
+  return util::find_or_admit(devices_, id, device_side(id) >= 0, now_ns,
+                             {o_.max_devices, o_.device_idle_timeout_s, "bad_device_id", "too_many_devices",
+                              "device_evicted_idle"},
+                             reject_, [this] { return Device(o_); });
 }
 
 ReferenceChecksStage::User* ReferenceChecksStage::user(const std::string& id, int64_t now_ns) {
