@@ -16,13 +16,17 @@ set(EARMAG_IDL_FILES common sensors phone calibration heading truth diagnostics)
 # Files without a struct produce no PubSubTypes.
 set(EARMAG_IDL_WITHOUT_TOPICS common)
 
-set(gen_dir "${CMAKE_CURRENT_BINARY_DIR}/gen")
+# Generated under an earmag/msg/ prefix, as installed: code includes <earmag/msg/calibration.h>.
+set(gen_root "${CMAKE_CURRENT_BINARY_DIR}/gen")
+set(gen_dir "${gen_root}/earmag/msg")
 set(idl_paths "")
 set(type_sources "")
+set(type_headers "")
 set(dds_sources "")
 foreach(name IN LISTS EARMAG_IDL_FILES)
   list(APPEND idl_paths "${CMAKE_CURRENT_SOURCE_DIR}/${name}.idl")
   list(APPEND type_sources "${gen_dir}/${name}.cxx")
+  list(APPEND type_headers "${gen_dir}/${name}.h")
   if(NOT name IN_LIST EARMAG_IDL_WITHOUT_TOPICS)
     list(APPEND dds_sources "${gen_dir}/${name}PubSubTypes.cxx")
   endif()
@@ -38,10 +42,13 @@ add_custom_command(
   VERBATIM)
 
 add_library(earmag_msgs STATIC ${type_sources})
-target_include_directories(earmag_msgs SYSTEM PUBLIC "${gen_dir}"
+target_include_directories(earmag_msgs SYSTEM PUBLIC $<BUILD_INTERFACE:${gen_root}> $<INSTALL_INTERFACE:include>
   $<TARGET_PROPERTY:fastrtps,INTERFACE_INCLUDE_DIRECTORIES>)  # header-only fixed_string
 target_link_libraries(earmag_msgs PUBLIC fastcdr)
-set_target_properties(earmag_msgs PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+set_target_properties(earmag_msgs PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON
+  EXPORT_NAME msgs)
+# Part of the installed SDK (core/sdk/CMakeLists.txt exports it).
+install(FILES ${type_headers} DESTINATION include/earmag/msg)
 
 add_library(earmag_msgs_dds STATIC ${dds_sources})
 target_link_libraries(earmag_msgs_dds PUBLIC earmag_msgs fastrtps)

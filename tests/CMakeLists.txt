@@ -7,6 +7,8 @@ add_subdirectory(replay)
 
 earmag_add_gtest(NAME cdr_decode_test SOURCES sdk/cdr_decode_test.cpp
   LIBS earmag_sdk_headers earmag_msgs LABELS unit)
+earmag_add_gtest(NAME stage_harness_test SOURCES sdk/stage_harness_test.cpp
+  LIBS earmag::sdk earmag_test_support ${CMAKE_DL_LIBS} LABELS unit)
 earmag_add_gtest(NAME config_errors_test SOURCES config/config_errors_test.cpp
   LIBS earmag_host earmag_test_support LABELS unit)
 earmag_add_gtest(NAME plugin_loader_test SOURCES host/plugin_loader_test.cpp
@@ -34,7 +36,16 @@ earmag_add_gtest(NAME gateway_capacity_test SOURCES scale/gateway_capacity_test.
 # The tests load the test plugins and run the earmag binary: build them first.
 add_subdirectory(interop)
 
-foreach(t config_errors_test plugin_loader_test lifecycle_test host_process_test cli_test sim_record_test
+foreach(t stage_harness_test config_errors_test plugin_loader_test lifecycle_test host_process_test cli_test sim_record_test
     distributed_replay_test pipeline_cli_test gateway_capacity_test)
   add_dependencies(${t} earmag_test_plugins earmag_all_plugins earmag)
 endforeach()
+
+# The partner SDK from an install: examples/plugin-template built out of tree
+# against it, tested, loaded and run in an installed host over DDS.
+get_property(sdk_domain GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN)
+math(EXPR next_domain "${sdk_domain} + 1")
+set_property(GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN ${next_domain})
+add_test(NAME sdk_install_test
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/sdk_install_test.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${sdk_domain})
+set_tests_properties(sdk_install_test PROPERTIES TIMEOUT 600 LABELS "process;sdk;dds")

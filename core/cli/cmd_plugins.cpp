@@ -124,9 +124,11 @@ int list(const PluginsOptions& o) {
   }
   if (o.json) std::cout << all.dump(2) << "\n";
   if (files.empty() && !o.json) std::cout << "no plugins found\n";
-  // A configured plugin that does not load is a failure; a stray broken file in
-  // a search directory only is worth the message.
-  return (!o.config.empty() && failed > 0) ? kExitPlugin : kExitOk;
+  // A plugin that was asked for (a config's, or one in a directory named with
+  // --dir, where a partner checks what they built) and does not load is a
+  // failure; a stray broken file on the default search path is worth the message.
+  const bool asked = !o.config.empty() || !o.dirs.empty();
+  return (asked && failed > 0) ? kExitPlugin : kExitOk;
 }
 
 }  // namespace

@@ -206,10 +206,13 @@ std::vector<std::string> default_plugin_search_path() {
   const std::string exe = exe_dir();
   if (!exe.empty()) {
     dirs.push_back((fs::path(exe) / ".." / "lib" / "earmag" / "plugins").lexically_normal().string());
-    dirs.push_back((fs::path(exe) / ".." / "plugins").lexically_normal().string());
+    // Only a binary that runs from the build tree looks into the build tree: an
+    // installed copy of it must find the installed plugins, never stale ones.
+    std::error_code ec;
+    const std::string build_bin(EARMAG_BUILD_BIN_DIR);
+    if (!build_bin.empty() && fs::equivalent(exe, build_bin, ec))
+      dirs.push_back(EARMAG_BUILD_PLUGIN_DIR);
   }
-  if (std::string(EARMAG_BUILD_PLUGIN_DIR).size() > 0) dirs.push_back(EARMAG_BUILD_PLUGIN_DIR);
-  // The build tree is both <exe>/../plugins and the compiled-in directory: list each once.
   std::vector<std::string> unique;
   for (const auto& d : dirs) {
     const std::string norm = fs::path(d).lexically_normal().string();

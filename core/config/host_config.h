@@ -65,8 +65,9 @@ struct HostConfig {
 };
 
 // Where plugins are looked for when the config does not name a path: the
-// config's plugin_path, $EARMAG_PLUGIN_PATH, <exe>/../lib/earmag/plugins and
-// the build tree's plugin directory.
+// config's plugin_path, $EARMAG_PLUGIN_PATH, <exe>/../lib/earmag/plugins and,
+// for a binary running from the build tree's bin/ only, the build tree's
+// plugin directory.
 std::vector<std::string> default_plugin_search_path();
 
 // Finds a plugin library by name ("heading" -> libearmag_heading.so) or path.

@@ -1,11 +1,13 @@
 # earmag_domain: the estimation code stages share (Eigen only, no I/O).
 # Static and position independent, hidden symbols: plugins link it into their .so.
 add_library(earmag_domain STATIC src/orientation_filter.cpp src/interference_edge_fit.cpp)
-target_include_directories(earmag_domain PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(earmag_domain PUBLIC Eigen3::Eigen PRIVATE earmag_warnings)
+target_include_directories(earmag_domain PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(earmag_domain PUBLIC Eigen3::Eigen PRIVATE $<BUILD_INTERFACE:earmag_warnings>)
 target_compile_features(earmag_domain PUBLIC cxx_std_17)
 set_target_properties(earmag_domain PROPERTIES POSITION_INDEPENDENT_CODE ON
-  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON EXPORT_NAME domain)
+add_library(earmag::domain ALIAS earmag_domain)
 
 if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME orientation_filter_test SOURCES src/orientation_filter_test.cpp
@@ -22,7 +24,13 @@ endif()
 
 # earmag_domain_msgs: what published messages mean to the domain code (needs the message types).
 add_library(earmag_domain_msgs STATIC msgs/src/interference_message.cpp)
-target_include_directories(earmag_domain_msgs PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/msgs/include)
-target_link_libraries(earmag_domain_msgs PUBLIC earmag_domain earmag_msgs PRIVATE earmag_warnings)
+target_include_directories(earmag_domain_msgs PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/msgs/include> $<INSTALL_INTERFACE:include>)
+target_link_libraries(earmag_domain_msgs PUBLIC earmag_domain earmag_msgs PRIVATE
+  $<BUILD_INTERFACE:earmag_warnings>)
 set_target_properties(earmag_domain_msgs PROPERTIES POSITION_INDEPENDENT_CODE ON
-  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON EXPORT_NAME domain_msgs)
+add_library(earmag::domain_msgs ALIAS earmag_domain_msgs)
+
+# Part of the installed SDK (cmake/EarmagInstall.cmake exports the targets).
+install(DIRECTORY include/earmag msgs/include/earmag DESTINATION include)

@@ -2,12 +2,12 @@
 
 #include "msgs/message_json.h"
 
-#include <calibrationPubSubTypes.h>
-#include <diagnosticsPubSubTypes.h>
-#include <headingPubSubTypes.h>
-#include <phonePubSubTypes.h>
-#include <sensorsPubSubTypes.h>
-#include <truthPubSubTypes.h>
+#include <earmag/msg/calibrationPubSubTypes.h>
+#include <earmag/msg/diagnosticsPubSubTypes.h>
+#include <earmag/msg/headingPubSubTypes.h>
+#include <earmag/msg/phonePubSubTypes.h>
+#include <earmag/msg/sensorsPubSubTypes.h>
+#include <earmag/msg/truthPubSubTypes.h>
 
 
 namespace earmag::msgs {

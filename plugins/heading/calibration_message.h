@@ -2,7 +2,7 @@
 // definition for the heading stage, the drift monitor and the fitters.
 #pragma once
 
-#include "calibration.h"
+#include <earmag/msg/calibration.h>
 #include "heading_math.h"
 
 namespace earmag::heading {

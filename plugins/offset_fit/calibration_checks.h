@@ -1,7 +1,7 @@
 // Small judgements on a published calibration that offset_fit's decisions share.
 #pragma once
 
-#include "calibration.h"
+#include <earmag/msg/calibration.h>
 #include "fit_reference.h"
 #include "calibration_message.h"
 #include "heading_math.h"

@@ -24,7 +24,7 @@ class Cli : public ::testing::Test {
 TEST_F(Cli, VersionAndHelp) {
   auto v = run_cli({"--version"});
   EXPECT_EQ(v.exit_code, 0);
-  EXPECT_EQ(v.out.rfind("earmag 0.1.0 (plugin ABI 3)", 0), 0u) << v.out;
+  EXPECT_EQ(v.out.rfind("earmag 1.0.0 (plugin ABI 3)", 0), 0u) << v.out;
   for (const char* sub : {"run", "plugins", "echo", "status", "demo", "field"}) {
     auto h = run_cli({sub, "--help"});
     EXPECT_EQ(h.exit_code, 0) << sub;
@@ -108,8 +108,10 @@ TEST_F(Cli, PluginsListsNameVersionAbiAndPorts) {
   EXPECT_EQ(j["inputs"][0]["topic"], "raw/mag");
   EXPECT_EQ(j["outputs"][0]["type"], "earmag::msg::Heading");
 
+  // A directory named with --dir is what the caller asked about: one plugin
+  // in it that does not load fails the command (exit 4), the listing still complete.
   auto broken = run_cli({"plugins", "--json", "--dir", test::test_plugin_dir()});
-  ASSERT_EQ(broken.exit_code, 0);
+  ASSERT_EQ(broken.exit_code, 4);
   const auto b = nlohmann::json::parse(broken.out);
   int errors = 0, ok = 0;
   for (const auto& p : b) (p.contains("error") ? errors : ok)++;

@@ -2,8 +2,8 @@
 # directory so `earmag plugins` on the real plugin path never lists them.
 set(EARMAG_TEST_PLUGIN_DIR "${CMAKE_BINARY_DIR}/test-plugins" CACHE INTERNAL "")
 
-earmag_add_plugin(NAME probe SOURCES probe.cpp OUTPUT_DIR "${EARMAG_TEST_PLUGIN_DIR}")
-earmag_add_plugin(NAME throwing_configure SOURCES throwing_configure.cpp OUTPUT_DIR "${EARMAG_TEST_PLUGIN_DIR}")
+earmag_add_plugin(NAME probe SOURCES probe.cpp OUTPUT_DIR "${EARMAG_TEST_PLUGIN_DIR}" NO_INSTALL)
+earmag_add_plugin(NAME throwing_configure SOURCES throwing_configure.cpp OUTPUT_DIR "${EARMAG_TEST_PLUGIN_DIR}" NO_INSTALL)
 
 # Hand-written against the C ABI, without the SDK.
 function(earmag_add_c_test_plugin name)

@@ -6,12 +6,12 @@
 // into the CDR bytes that cross the plugin ABI.
 #pragma once
 
-#include <calibration.h>
-#include <diagnostics.h>
-#include <heading.h>
-#include <phone.h>
-#include <sensors.h>
-#include <truth.h>
+#include <earmag/msg/calibration.h>
+#include <earmag/msg/diagnostics.h>
+#include <earmag/msg/heading.h>
+#include <earmag/msg/phone.h>
+#include <earmag/msg/sensors.h>
+#include <earmag/msg/truth.h>
 
 #include <fastcdr/Cdr.h>
 #include <fastcdr/FastBuffer.h>

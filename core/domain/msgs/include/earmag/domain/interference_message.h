@@ -4,7 +4,7 @@
 // itself (its restored state).
 #pragma once
 
-#include "calibration.h"
+#include <earmag/msg/calibration.h>
 #include "earmag/domain/interference.h"
 
 namespace earmag::domain {

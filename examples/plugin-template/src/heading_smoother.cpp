@@ -1,0 +1,77 @@
+#include "heading_smoother.h"
+
+#include <cmath>
+
+namespace smoother {
+namespace {
+
+constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+
+double wrap_360(double deg) {
+  double w = std::fmod(deg, 360.0);
+  if (w < 0) w += 360.0;
+  return w >= 360.0 ? 0.0 : w;
+}
+
+// A device id as earmag writes it: "<user>/<left|right>" (docs/conventions.md).
+bool well_formed_device(const std::string& id) {
+  const auto slash = id.find('/');
+  if (slash == std::string::npos || slash == 0) return false;
+  const std::string side = id.substr(slash + 1);
+  return side == "left" || side == "right";
+}
+
+}  // namespace
+
+std::optional<earmag::msg::Heading> HeadingSmoother::update(const earmag::msg::Heading& h,
+                                                            const char** reject) {
+  *reject = nullptr;
+  const std::string device = h.device_id().to_string();
+  if (!well_formed_device(device)) {
+    *reject = "bad_device_id";
+    return std::nullopt;
+  }
+  if (!std::isfinite(h.heading_deg()) || !std::isfinite(h.uncertainty_deg())) {
+    *reject = "non_finite_heading";
+    return std::nullopt;
+  }
+  auto it = state_.find(device);
+  if (it == state_.end()) {
+    if (static_cast<int>(state_.size()) >= opt_.max_devices) {
+      *reject = "too_many_devices";
+      return std::nullopt;
+    }
+    it = state_.emplace(device, State{}).first;
+  }
+  State& st = it->second;
+  if (st.running && h.sample_time_ns() < st.t_ns) {
+    *reject = "time_backwards";
+    return std::nullopt;
+  }
+  earmag::msg::Heading out = h;
+  if (!h.valid()) {  // nothing to smooth: say so downstream, start afresh next time
+    st.running = false;
+    return out;
+  }
+  const double a = h.heading_deg() * kDegToRad;
+  const double dt_s = (h.sample_time_ns() - st.t_ns) * 1e-9;
+  const bool restart = !st.running || dt_s > opt_.max_gap_s ||
+                       h.calibration_version() != st.calibration_version;
+  if (restart) {
+    st.c = std::cos(a);
+    st.s = std::sin(a);
+  } else {
+    const double k = 1.0 - std::exp(-dt_s / opt_.time_constant_s);
+    st.c += k * (std::cos(a) - st.c);
+    st.s += k * (std::sin(a) - st.s);
+  }
+  st.t_ns = h.sample_time_ns();
+  st.calibration_version = h.calibration_version();
+  st.running = true;
+  const double smoothed = wrap_360(std::atan2(st.s, st.c) / kDegToRad);
+  out.heading_deg(static_cast<float>(smoothed));
+  out.facing_heading_deg(static_cast<float>(wrap_360(smoothed + h.facing_heading_deg() - h.heading_deg())));
+  return out;
+}
+
+}  // namespace smoother

@@ -1,0 +1,73 @@
+// The template's stage, as built (the .so a host loads), through the SDK's
+// stage harness: what it publishes, what it refuses and counts.
+#include "earmag/testing/stage_harness.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+namespace {
+
+using earmag::testing::PluginLibrary;
+using earmag::testing::StageHarness;
+
+earmag::msg::Heading heading(const std::string& dev, int64_t t_ns, float deg, bool valid = true) {
+  earmag::msg::Heading h;
+  h.device_id(dev);
+  h.sample_time_ns(t_ns);
+  h.heading_deg(deg);
+  h.facing_heading_deg(deg);
+  h.valid(valid);
+  h.calibration_version(1);
+  return h;
+}
+
+class Smoother : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_EQ(h_.set("time_constant_s", "1.0").configure(), "");
+    ASSERT_EQ(h_.activate(), "");
+  }
+  PluginLibrary lib_ = PluginLibrary::open(PLUGIN_FILE);
+  StageHarness h_{lib_.table()};
+};
+
+TEST_F(Smoother, AveragesAcrossNorthOnTheCircle) {
+  ASSERT_EQ(h_.deliver("heading", heading("u/left", 0, 359.0f)), "");
+  ASSERT_EQ(h_.deliver("heading", heading("u/left", 1'000'000'000, 1.0f)), "");
+  const auto out = h_.published<earmag::msg::Heading>("heading/smoothed");
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_FLOAT_EQ(out[0].heading_deg(), 359.0f);
+  // After one time constant 63 % of the 2° step: 359 + 1.26 = 0.26°, never near 180°.
+  EXPECT_NEAR(out[1].heading_deg(), 0.264f, 0.01f);
+}
+
+TEST_F(Smoother, InvalidHeadingsPassThroughAndRestart) {
+  ASSERT_EQ(h_.deliver("heading", heading("u/left", 0, 10.0f)), "");
+  ASSERT_EQ(h_.deliver("heading", heading("u/left", 100'000'000, 50.0f, false)), "");
+  ASSERT_EQ(h_.deliver("heading", heading("u/left", 200'000'000, 90.0f)), "");
+  const auto out = h_.published<earmag::msg::Heading>("heading/smoothed");
+  ASSERT_EQ(out.size(), 3u);
+  EXPECT_FALSE(out[1].valid());
+  EXPECT_FLOAT_EQ(out[2].heading_deg(), 90.0f);  // restarted, not pulled towards 10°
+}
+
+TEST_F(Smoother, RefusesBadInputWithACounter) {
+  ASSERT_EQ(h_.deliver("heading", heading("u/left", 1'000, std::numeric_limits<float>::quiet_NaN())), "");
+  ASSERT_EQ(h_.deliver("heading", heading("no-side", 1'000, 10.0f)), "");
+  ASSERT_EQ(h_.deliver("heading", heading("u/left", 2'000, 10.0f)), "");
+  ASSERT_EQ(h_.deliver("heading", heading("u/left", 1'000, 10.0f)), "");
+  EXPECT_EQ(h_.rejects("non_finite_heading"), 1u);
+  EXPECT_EQ(h_.rejects("bad_device_id"), 1u);
+  EXPECT_EQ(h_.rejects("time_backwards"), 1u);
+  EXPECT_EQ(h_.publication_count("heading/smoothed"), 1u);
+}
+
+TEST(SmootherParams, OutOfRangeIsRefusedAsTheHostWould) {
+  PluginLibrary lib = PluginLibrary::open(PLUGIN_FILE);
+  StageHarness h(lib.table());
+  EXPECT_EQ(h.set("time_constant_s", "0").configure(), "time_constant_s: '0' is out of range");
+}
+
+}  // namespace

@@ -1,0 +1,112 @@
+// The SDK's stage harness (earmag/testing/stage_harness.hpp) behaves as the
+// host does where a partner's test relies on it: parameters refused as a
+// config would be, writes suppressed outside activation, timers on the manual
+// clock, rejections counted, a plugin's exception reported. Driven through the
+// real probe plugin's and heading plugin's shared objects.
+#include "earmag/testing/stage_harness.hpp"
+
+#include "support/test_env.h"
+
+#include <gtest/gtest.h>
+
+namespace earmag::testing {
+namespace {
+
+msg::MagBatch batch(const std::string& dev, uint32_t seq, int samples) {
+  msg::MagBatch b;
+  b.device_id(dev);
+  b.packet_sequence(seq);
+  for (int i = 0; i < samples; ++i) b.samples().push_back(msg::MagSample{});
+  return b;
+}
+
+class Harness : public ::testing::Test {
+ protected:
+  PluginLibrary probe_ = PluginLibrary::open(test::test_plugin("probe"));
+};
+
+TEST_F(Harness, ParametersAreCheckedLikeAConfig) {
+  {
+    StageHarness h(probe_.table());
+    EXPECT_EQ(h.set("no_such", "1").configure(), "no parameter 'no_such'");
+  }
+  {
+    StageHarness h(probe_.table());
+    EXPECT_EQ(h.set("gain", "11").configure(), "gain: '11' is out of range");
+  }
+  {
+    StageHarness h(probe_.table());
+    EXPECT_EQ(h.set("work_us", "1.5").configure(), "work_us: '1.5' is not an integer");
+  }
+  {
+    StageHarness h(probe_.table());
+    EXPECT_EQ(h.set("enabled", "yes").configure(), "enabled: 'yes' is not true or false");
+  }
+  StageHarness h(probe_.table());
+  ASSERT_EQ(h.set("label", "L").configure(), "");
+  EXPECT_EQ(h.resolved_params().at("label"), "L");
+  EXPECT_EQ(h.resolved_params().at("gain"), "1.0");  // the declared default
+}
+
+TEST_F(Harness, PublishesOnlyWhileActiveAndCountsTheRest) {
+  StageHarness h(probe_.table());
+  ASSERT_EQ(h.configure(), "");
+  EXPECT_EQ(h.suppressed_writes(), 1u);  // the probe publishes from on_configure
+  ASSERT_EQ(h.activate(), "");
+  h.set_time(5'000);
+  ASSERT_EQ(h.deliver("raw/mag", batch("u/left", 1, 3)), "");
+  ASSERT_EQ(h.deliver("raw/mag", batch("u/left", 2, 0)), "");
+  const auto out = h.published<msg::Heading>("heading");
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].device_id(), "u/left");
+  EXPECT_EQ(out[0].sample_time_ns(), 5'000);  // ctx.now_ns() is the manual clock
+  EXPECT_EQ(out[1].heading_deg(), 2.0f);
+  EXPECT_EQ(h.rejects("empty_batch"), 1u);
+  ASSERT_EQ(h.deactivate(), "");
+  EXPECT_EQ(h.suppressed_writes(), 2u);  // and from on_deactivate
+  EXPECT_EQ(h.publication_count("heading"), 2u);
+}
+
+TEST_F(Harness, TimersFireAsTheClockPassesThem) {
+  StageHarness h(probe_.table());
+  ASSERT_EQ(h.set("timer_period_ms", "100").configure(), "");
+  ASSERT_EQ(h.activate(), "");
+  ASSERT_EQ(h.advance(350'000'000), "");  // 100, 200, 300 ms
+  ASSERT_EQ(h.deliver("raw/mag", batch("u/left", 1, 1)), "");
+  EXPECT_EQ(h.published<msg::Heading>("heading").back().calibration_version(), 3u);
+  ASSERT_EQ(h.advance(50'000'000), "");  // 400 ms
+  ASSERT_EQ(h.deliver("raw/mag", batch("u/left", 2, 1)), "");
+  EXPECT_EQ(h.published<msg::Heading>("heading").back().calibration_version(), 4u);
+  EXPECT_THROW(h.set_time(0), std::logic_error);
+}
+
+TEST_F(Harness, ReportsWhatThePluginThrowsAndUndeclaredTopics) {
+  StageHarness h(probe_.table());
+  ASSERT_EQ(h.set("poison_sequence", "7").configure(), "");
+  ASSERT_EQ(h.activate(), "");
+  EXPECT_EQ(h.deliver("raw/mag", batch("u/left", 7, 1)), "on_data failed: on_data: poisoned batch 7");
+  EXPECT_EQ(h.deliver("raw/imu", batch("u/left", 1, 1)), "the plugin has no reader on 'raw/imu'");
+  // A subscription to a topic the plugin did not declare fails its configure, as in the host.
+  StageHarness undeclared(probe_.table());
+  EXPECT_EQ(undeclared.set("subscribe_also", "raw/other").configure(),
+            "configure failed: configure: cannot subscribe to 'raw/other'");
+  ASSERT_FALSE(undeclared.log().empty());  // and the harness says why, as the host logs it
+  EXPECT_EQ(undeclared.log().back().second, "'raw/other' [earmag::msg::MagBatch] is not a declared input");
+}
+
+TEST_F(Harness, DrivesARealStage) {
+  PluginLibrary heading = PluginLibrary::open(test::plugin_dir() + "/libearmag_heading.so");
+  StageHarness h(heading.table());
+  ASSERT_EQ(h.configure(), "");
+  ASSERT_EQ(h.activate(), "");
+  msg::MagBatch b = batch("u0/left", 1, 1);
+  b.samples()[0].x_ut(std::nanf(""));
+  ASSERT_EQ(h.deliver("raw/mag", b), "");
+  EXPECT_EQ(h.publication_count("heading"), 0u);
+  EXPECT_GE(h.all_rejects().size(), 1u);  // the NaN is counted, under the stage's own reason
+  EXPECT_THROW(PluginLibrary::open(test::test_plugin_dir() + "/libearmag_not_a_plugin.so"),
+               std::runtime_error);
+}
+
+}  // namespace
+}  // namespace earmag::testing
