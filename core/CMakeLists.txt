@@ -14,6 +14,8 @@ add_subdirectory(domain)
 add_subdirectory(wmm)
 add_subdirectory(mcap)
 add_subdirectory(sim)
+# The fitter plugins' shared code (references in, Calibration out): offset_fit, paper_fit, sphere_fit, fixed_heading_fit.
+add_subdirectory(fit)
 
 # Message catalogue and JSON views (host side: needs the DDS type supports).
 add_library(earmag_msgs_catalog STATIC

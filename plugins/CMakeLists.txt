@@ -5,7 +5,7 @@ add_subdirectory(glance_events)
 add_subdirectory(reference_checks)
 add_subdirectory(drift_monitor)
 add_subdirectory(lr_fusion)
-add_subdirectory(fit_common)
+
 add_subdirectory(offset_fit)
 add_subdirectory(paper_fit)
 add_subdirectory(sphere_fit)

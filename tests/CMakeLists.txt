@@ -4,6 +4,8 @@ add_subdirectory(plugins)
 add_library(earmag_test_support INTERFACE)
 target_include_directories(earmag_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 add_subdirectory(replay)
+add_subdirectory(pipeline)
+add_subdirectory(bench)
 
 earmag_add_gtest(NAME cdr_decode_test SOURCES sdk/cdr_decode_test.cpp
   LIBS earmag_sdk_headers earmag_msgs LABELS unit)
@@ -49,3 +51,13 @@ set_property(GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN ${next_domain})
 add_test(NAME sdk_install_test
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/sdk_install_test.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${sdk_domain})
 set_tests_properties(sdk_install_test PROPERTIES TIMEOUT 600 LABELS "process;sdk;dds")
+
+# The dependency rule: no plugin includes another plugin's headers, core includes none.
+add_test(NAME plugin_boundaries_test
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/sdk/plugin_boundaries.cmake)
+set_tests_properties(plugin_boundaries_test PROPERTIES TIMEOUT 60 LABELS "unit;sdk")
+
+# A plugin built against the previous commit's SDK loads and runs in this host (docs/plugins.md, "Compatibility").
+add_test(NAME sdk_abi_test
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/sdk_abi_test.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(sdk_abi_test PROPERTIES TIMEOUT 600 LABELS "process;sdk")

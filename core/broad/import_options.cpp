@@ -1,6 +1,7 @@
 #include "broad/import_options.h"
 
 #include "broad/protocol.h"
+#include "earmag/domain/ids.h"
 
 #include <charconv>
 #include <cmath>
@@ -53,15 +54,6 @@ bool digits(std::string_view s, size_t pos, size_t n, int64_t* out) {
   return true;
 }
 
-bool valid_user_id(const std::string& id) {
-  if (id.empty() || id.size() > 64) return false;
-  for (const char ch : id) {
-    const auto c = static_cast<unsigned char>(ch);
-    if (c == '/' || c < 0x21 || c == 0x7f) return false;
-  }
-  return true;
-}
-
 }  // namespace
 
 Eigen::Vector3d soft_scale() { return Eigen::Vector3d(1.04, 0.97, 1.00); }
@@ -83,7 +75,7 @@ Status validate(const ImportOptions& o) {
     return make_error("--phone-noise must be a 1-sigma in degrees within 0..180, got " + num(o.phone_noise_deg));
   if (!std::isfinite(o.bad_phone) || o.bad_phone < 0.0 || o.bad_phone > 1.0)
     return make_error("--bad-phone must be a share within 0..1, got " + num(o.bad_phone));
-  if (!valid_user_id(o.user))
+  if (!domain::is_valid_user_id(o.user))
     return make_error("--user '" + o.user + "' is not a user id (1-64 printable characters, no '/' or blanks)");
   if (o.side != "left" && o.side != "right")
     return make_error("--device-side must be left or right, got '" + o.side + "'");

@@ -4,7 +4,7 @@
 #include "cli/signals.h"
 #include "dds/typed_endpoints.h"
 #include "eval/heading_errors.h"
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
 #include "msgs/message_json.h"
 #include "util/subprocess.h"
 
@@ -47,7 +47,7 @@ struct Track {
         q->pop_front();
         auto t = truth.at(e.t_ns);
         if (!t) continue;
-        const double err = heading::angle_diff_deg(e.heading_deg, *t);
+        const double err = domain::angle_diff_deg(e.heading_deg, *t);
         if (q == &pending) {
           calibrated.add(e.t_ns, err, e.valid);
           last_heading = e.heading_deg;
@@ -158,7 +158,7 @@ int run_pipeline_demo(const PipelineDemoOptions& o) {
     const Eigen::Vector3d up = it->second.q.toRotationMatrix().transpose() * Eigen::Vector3d::UnitZ();
     Track& tr = tracks[dev];
     for (const auto& s : b.samples()) {
-      const auto hc = heading::tilt_compensated_heading({s.x_ut(), s.y_ut(), s.z_ut()}, up, 0.05);
+      const auto hc = domain::tilt_compensated_heading({s.x_ut(), s.y_ut(), s.z_ut()}, up, 0.05);
       if (hc) tr.pending_raw.push_back({s.sample_time_ns(), hc->heading_deg, true});
     }
     tr.settle();

@@ -1,7 +1,7 @@
 #include "cli/sim_plot.h"
 
 #include "earmag/messages.hpp"
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
 #include "plot/svg_plot.h"
 
 #include <Eigen/Geometry>
@@ -63,8 +63,8 @@ void SimPlot::observe(const sim::OutMessage& m) {
     const Eigen::Vector3d raw(s.x_ut(), s.y_ut(), s.z_ut());
     Eigen::Vector3d oracle;
     for (int k = 0; k < 3; ++k) oracle[k] = (raw[k] - truth_.offset[k]) / truth_.scale[k];
-    const auto u = heading::tilt_compensated_heading(raw, up, 0.05);
-    const auto o = heading::tilt_compensated_heading(oracle, up, 0.05);
+    const auto u = domain::tilt_compensated_heading(raw, up, 0.05);
+    const auto o = domain::tilt_compensated_heading(oracle, up, 0.05);
     t_.push_back(static_cast<double>(s.sample_time_ns() - t0_) * 1e-9);
     true_.push_back(truth_.heading_deg);
     uncal_.push_back(u ? u->heading_deg : NAN);
@@ -89,8 +89,8 @@ Status SimPlot::write(const std::string& path, const std::string& title) const {
     truth.points.emplace_back(t_[i], true_[i]);
     uncal.points.emplace_back(t_[i], uncal_[i]);
     oracle.points.emplace_back(t_[i], oracle_[i]);
-    e_uncal.push_back(heading::angle_diff_deg(uncal_[i], true_[i]));
-    e_oracle.push_back(heading::angle_diff_deg(oracle_[i], true_[i]));
+    e_uncal.push_back(domain::angle_diff_deg(uncal_[i], true_[i]));
+    e_oracle.push_back(domain::angle_diff_deg(oracle_[i], true_[i]));
   }
   headings.series = {uncal, oracle, truth};
   plot::Panel mag;

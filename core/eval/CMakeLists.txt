@@ -8,10 +8,11 @@ add_library(earmag_eval STATIC
   eval_report.cpp
   eval_plot.cpp)
 target_include_directories(earmag_eval PUBLIC ${PROJECT_SOURCE_DIR}/core)
-# earmag_heading_core: the heading plugin's math and default options (baselines);
-# earmag_msgs_catalog: the generated types and enum names; earmag_util: rsvg-convert.
+# earmag_domain: the heading math, sample checks and filter the baselines share
+# with the heading stage; earmag_msgs_catalog: the generated types and enum
+# names; earmag_util: rsvg-convert. Never a plugin's code.
 target_link_libraries(earmag_eval
-  PUBLIC earmag_mcap earmag_msgs_catalog earmag_heading_core earmag_plot earmag_util
+  PUBLIC earmag_mcap earmag_msgs_catalog earmag_domain earmag_plot earmag_util
          nlohmann_json::nlohmann_json
   PRIVATE earmag_warnings)
 

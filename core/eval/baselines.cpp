@@ -13,27 +13,19 @@ namespace {
 constexpr double kDegToRad = M_PI / 180.0;
 constexpr double kRadToDeg = 180.0 / M_PI;
 
-bool finite3(const std::array<double, 3>& v) {
-  return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
-}
-
 Eigen::Vector3d vec(const std::array<double, 3>& v) { return {v[0], v[1], v[2]}; }
 
-// The heading stage's rules for an IMU sample it feeds to gravity.
-bool usable_imu(const ImuSample& s, const heading::StageOptions& o) {
-  return finite3(s.accel_mps2) && finite3(s.gyro_radps) && vec(s.accel_mps2).norm() <= o.max_accel_mps2 &&
-         vec(s.gyro_radps).norm() <= o.max_gyro_radps;
+// The heading stage's rules for the samples it takes.
+bool usable_imu(const ImuSample& s, const domain::SampleLimits& l) {
+  return domain::check_imu_sample(vec(s.accel_mps2), vec(s.gyro_radps), l) == nullptr;
 }
 
-bool usable_mag(const MagSample& s, const heading::StageOptions& o) {
-  if (!finite3(s.field_ut)) return false;
-  for (double c : s.field_ut)
-    if (std::abs(c) > o.max_field_ut) return false;
-  return true;
+bool usable_mag(const MagSample& s, const domain::SampleLimits& l) {
+  return domain::check_mag_sample(vec(s.field_ut), l) == nullptr;
 }
 
 double heading_or_nan(const Eigen::Vector3d& field, const Eigen::Vector3d& up, double min_level) {
-  const auto tc = heading::tilt_compensated_heading(field, up, min_level);
+  const auto tc = domain::tilt_compensated_heading(field, up, min_level);
   return tc ? tc->heading_deg : NAN;
 }
 
@@ -41,10 +33,9 @@ double heading_or_nan(const Eigen::Vector3d& field, const Eigen::Vector3d& up, d
 
 std::vector<BaselineSample> device_baselines(const std::vector<MagSample>& mag, const std::vector<ImuSample>& imu,
                                              const std::vector<TruthSample>& truth, const BaselineOptions& options) {
-  const heading::StageOptions& o = options.stage;
-  const double min_level = std::cos(o.max_tilt_deg * kDegToRad);
-  heading::GravityEstimator gravity(o.compass.gravity);
-  domain::OrientationFilter filter(o.filter);
+  const double min_level = options.rules.min_forward_level();
+  domain::GravityEstimator gravity(options.gravity);
+  domain::OrientationFilter filter(options.filter);
   std::vector<BaselineSample> out;
   out.reserve(mag.size());
   size_t next_imu = 0, next_truth = 0;
@@ -55,18 +46,18 @@ std::vector<BaselineSample> device_baselines(const std::vector<MagSample>& mag, 
     // to the magnetometer sample's time, each strictly later than the last.
     for (; next_imu < imu.size() && imu[next_imu].t_ns <= m.t_ns; ++next_imu) {
       const ImuSample& s = imu[next_imu];
-      if (!usable_imu(s, o)) continue;
+      if (!usable_imu(s, options.limits)) continue;
       if (gravity.initialized() && s.t_ns <= gravity.last_time_ns()) continue;
       gravity.update(vec(s.accel_mps2), vec(s.gyro_radps), s.t_ns);
       filter.update_imu(s.t_ns, vec(s.gyro_radps), vec(s.accel_mps2));
     }
     for (; next_truth < truth.size() && truth[next_truth].t_ns <= m.t_ns; ++next_truth)
       if (truth[next_truth].has_calibration) model = &truth[next_truth];
-    if (!usable_mag(m, o) || m.t_ns <= last_mag_ns) continue;
+    if (!usable_mag(m, options.limits) || m.t_ns <= last_mag_ns) continue;
     last_mag_ns = m.t_ns;
     const bool gravity_fresh =
         gravity.initialized() &&
-        std::abs(static_cast<double>(m.t_ns - gravity.last_time_ns())) * 1e-9 <= o.max_gravity_age_s;
+        std::abs(static_cast<double>(m.t_ns - gravity.last_time_ns())) * 1e-9 <= options.rules.max_gravity_age_s;
     if (!gravity_fresh) continue;
     BaselineSample b;
     b.t_ns = m.t_ns;
@@ -110,10 +101,10 @@ std::vector<BaselineSample> fused_baselines(const std::vector<BudBaseline>& buds
       const auto bud = buds[i].truth->match(b.t_ns);
       const auto head = head_truth.match(b.t_ns);
       if (!bud || !head) continue;
-      const double mounting = heading::angle_diff_deg(bud->heading_deg, head->heading_deg);
-      events.push_back(Facing{b.t_ns, i, {heading::wrap_360(b.uncalibrated_deg - mounting),
-                                          heading::wrap_360(b.oracle_deg - mounting),
-                                          heading::wrap_360(b.compass_oracle_deg - mounting)}});
+      const double mounting = domain::angle_diff_deg(bud->heading_deg, head->heading_deg);
+      events.push_back(Facing{b.t_ns, i, {domain::wrap_360(b.uncalibrated_deg - mounting),
+                                          domain::wrap_360(b.oracle_deg - mounting),
+                                          domain::wrap_360(b.compass_oracle_deg - mounting)}});
     }
   }
   std::stable_sort(events.begin(), events.end(), [](const Facing& a, const Facing& b) { return a.t_ns < b.t_ns; });
@@ -141,7 +132,7 @@ std::vector<BaselineSample> fused_baselines(const std::vector<BudBaseline>& buds
         sy += std::sin(v.value * kDegToRad);
         ++n;
       }
-      *result[k] = n > 0 ? heading::wrap_360(std::atan2(sy, sx) * kRadToDeg) : NAN;
+      *result[k] = n > 0 ? domain::wrap_360(std::atan2(sy, sx) * kRadToDeg) : NAN;
     }
     out.push_back(s);
   }

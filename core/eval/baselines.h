@@ -38,7 +38,9 @@
 
 #include "eval/heading_errors.h"
 #include "eval/recording_data.h"
-#include "heading_stage.h"
+#include "earmag/domain/heading_math.h"
+#include "earmag/domain/orientation_filter.h"
+#include "earmag/domain/sample_checks.h"
 
 #include <cstdint>
 #include <vector>
@@ -46,8 +48,12 @@
 namespace earmag::eval {
 
 struct BaselineOptions {
-  // The heading plugin's defaults (its parameters default to these values).
-  heading::StageOptions stage;
+  // What the heading stage takes and heads, at the heading plugins' defaults
+  // (the domain library's; their parameters default to these values).
+  domain::SampleLimits limits;
+  domain::HeadingRules rules;
+  domain::GravityEstimator::Options gravity;  // compass_heading's tilt
+  domain::OrientationFilterOptions filter;    // heading's filter
   // lr_fusion's default max_skew_s: the other bud's sample must be this recent.
   double fused_max_skew_s = 0.2;
 };

@@ -87,7 +87,7 @@ TEST(Baselines, OracleIsExactAndUncalibratedMatchesTheOffsetsForALevelNoiselessB
   uint64_t n = 0;
   for (double t : times_80hz(1.0, 20.0)) {
     const auto raw = raw_field(pose(psi(t), 0.0), model);
-    const double e = heading::angle_diff_deg(std::atan2(raw[1], raw[0]) / kDeg, psi(t));
+    const double e = domain::angle_diff_deg(std::atan2(raw[1], raw[0]) / kDeg, psi(t));
     sq += e * e;
     ++n;
   }
@@ -134,14 +134,14 @@ TEST(Baselines, TiltedBudIsCompensatedWithTheRecordedImu) {
   // pitched body field: far from 70 deg.
   Model none;
   const auto body = raw_field(pose(70.0, 30.0), none);
-  EXPECT_GT(std::abs(heading::angle_diff_deg(std::atan2(body[1], body[0]) / kDeg, 70.0)), 5.0);
+  EXPECT_GT(std::abs(domain::angle_diff_deg(std::atan2(body[1], body[0]) / kDeg, 70.0)), 5.0);
   // Uncalibrated: the raw field seen in the world frame points az (clockwise)
   // away from north, so the heading it gives is off by -az.
   const auto raw = raw_field(pose(70.0, 30.0), model);
   const Eigen::Vector3d w = pose(70.0, 30.0) * Eigen::Vector3d(raw[0], raw[1], raw[2]);
   const double az = std::atan2(-w.y(), w.x()) / kDeg;
   EXPECT_NEAR(*d.uncalibrated.rmse_deg, std::abs(az), 1e-3);
-  EXPECT_GT(std::abs(std::abs(az) - std::abs(heading::angle_diff_deg(std::atan2(raw[1], raw[0]) / kDeg, 70.0))), 1.0);
+  EXPECT_GT(std::abs(std::abs(az) - std::abs(domain::angle_diff_deg(std::atan2(raw[1], raw[0]) / kDeg, 70.0))), 1.0);
 }
 
 TEST(Baselines, OracleUsesTheTrueModelAtOrBeforeEachSample) {
@@ -164,7 +164,7 @@ TEST(Baselines, OracleUsesTheTrueModelAtOrBeforeEachSample) {
 // and 100 + e_r, and their circular mean is e_r / 2 off.
 double right_uncalibrated_error(const Model& right) {
   const auto raw = raw_field(pose(90.0, 0.0), right);
-  return heading::angle_diff_deg(std::atan2(raw[1], raw[0]) / kDeg, 90.0);
+  return domain::angle_diff_deg(std::atan2(raw[1], raw[0]) / kDeg, 90.0);
 }
 
 void write_still_user(SyntheticRecording& r, const Model& right, double right_mag_end_s) {

@@ -1,7 +1,8 @@
 #include "eval/recording_metrics.h"
 
 #include "earmag/messages.hpp"
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
+#include "earmag/domain/ids.h"
 #include "msgs/message_json.h"
 
 #include <algorithm>
@@ -101,7 +102,7 @@ void score_estimates(const std::vector<EstimateSample>& estimates, const TruthSe
       continue;
     }
     // An invalid heading enters only the counts, so its value (maybe none) does not matter.
-    const double err = std::isfinite(e.heading_deg) ? heading::angle_diff_deg(e.heading_deg, t->heading_deg) : 0.0;
+    const double err = std::isfinite(e.heading_deg) ? domain::angle_diff_deg(e.heading_deg, t->heading_deg) : 0.0;
     const bool counted = after_start && t->scored;
     if (keep_trace)
       m.trace.estimates.push_back({e.t_ns, static_cast<float>(e.heading_deg), static_cast<float>(t->heading_deg),
@@ -137,18 +138,18 @@ void score_baselines(const std::vector<BaselineSample>& baselines, const TruthSe
     const auto t = truth.match(b.t_ns);
     if (!t || !t->scored) continue;
     if (std::isfinite(b.uncalibrated_deg)) {
-      const double e = heading::angle_diff_deg(b.uncalibrated_deg, t->heading_deg);
+      const double e = domain::angle_diff_deg(b.uncalibrated_deg, t->heading_deg);
       uncal.add(b.t_ns, e, true);
       if (keep_trace) m.trace.uncalibrated_abs_error.emplace_back(b.t_ns, static_cast<float>(std::abs(e)));
     }
     if (std::isfinite(b.oracle_deg)) {
-      const double e = heading::angle_diff_deg(b.oracle_deg, t->heading_deg);
+      const double e = domain::angle_diff_deg(b.oracle_deg, t->heading_deg);
       oracle.add(b.t_ns, e, true);
       for (auto& [k, a] : oracle_after) a.add(b.t_ns, e, true);
       if (keep_trace) m.trace.oracle_abs_error.emplace_back(b.t_ns, static_cast<float>(std::abs(e)));
     }
     if (std::isfinite(b.compass_oracle_deg))
-      compass.add(b.t_ns, heading::angle_diff_deg(b.compass_oracle_deg, t->heading_deg), true);
+      compass.add(b.t_ns, domain::angle_diff_deg(b.compass_oracle_deg, t->heading_deg), true);
   }
   m.uncalibrated = stats_of(uncal.summary());
   m.oracle = stats_of(oracle.summary());
@@ -262,7 +263,7 @@ RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& o
     if (!d.headings.empty() || !d.calibrations.empty() || !d.references.empty() || d.rejected_headings > 0)
       device_ids.insert(id);
   for (const auto& [id, t] : data.truth)
-    if (heading::is_valid_device_id(id)) device_ids.insert(id);  // not "<user>/head" or other entities
+    if (domain::is_valid_device_id(id)) device_ids.insert(id);  // not "<user>/head" or other entities
 
   const DeviceData empty_device;
   std::map<std::string, std::vector<BaselineSample>> baselines;

@@ -2,9 +2,10 @@
 # between unlocks, phone vs earbud at them -> calibration/health per device.
 # earmag_drift_core also carries the gyro-agreement tracker (yaw_consistency)
 # that lr_fusion uses.
-add_library(earmag_drift_core STATIC yaw_consistency.cpp drift_monitor.cpp)
+add_library(earmag_drift_core STATIC drift_monitor.cpp)
 target_include_directories(earmag_drift_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(earmag_drift_core PUBLIC earmag_heading_core PRIVATE earmag_warnings)
+target_link_libraries(earmag_drift_core PUBLIC earmag_sdk_headers earmag_msgs earmag_util_headers earmag_domain
+  earmag_domain_msgs PRIVATE earmag_warnings)
 set_target_properties(earmag_drift_core PROPERTIES CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON)
 
@@ -12,8 +13,5 @@ earmag_add_plugin(NAME drift_monitor SOURCES drift_monitor_plugin.cpp LIBS earma
 
 if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME drift_monitor_test SOURCES drift_monitor_test.cpp
-    LIBS earmag_drift_core LABELS unit)
-  # The simulator's raw data through the heading stage and the monitor (~2 s).
-  earmag_add_gtest(NAME drift_monitor_sim_test SOURCES drift_monitor_sim_test.cpp
-    LIBS earmag_drift_core earmag_sim LABELS unit)
+    LIBS earmag_drift_core earmag_test_support LABELS unit)
 endif()

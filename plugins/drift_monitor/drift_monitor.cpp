@@ -1,12 +1,12 @@
 #include "drift_monitor.h"
 #include "earmag/domain/interference_message.h"
-#include "calibration_message.h"
+#include "earmag/domain/calibration_message.h"
 #include "earmag/domain/attitude_frames.h"
 
 #include <Eigen/Geometry>
 #include "util/idle_table.h"
 
-#include "heading_stage.h"  // is_valid_device_id: one definition of a device id
+#include "earmag/domain/ids.h"
 
 #include <algorithm>
 #include <cmath>
@@ -59,7 +59,7 @@ DriftMonitor::DriftMonitor(MonitorOptions options, Reject reject)
     : o_(options), reject_(std::move(reject)) {}
 
 DriftMonitor::Device* DriftMonitor::device(const std::string& id, int64_t now_ns) {
-  return util::find_or_admit(devices_, id, heading::is_valid_device_id(id), now_ns,
+  return util::find_or_admit(devices_, id, domain::is_valid_device_id(id), now_ns,
                              {o_.max_devices, o_.device_idle_timeout_s, "bad_device_id", "too_many_devices",
                               "device_evicted_idle"},
                              reject_, [this] { return Device(o_.yaw); });
@@ -148,7 +148,7 @@ void DriftMonitor::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
         continue;
       }
       reject_("imu_time_reset");
-      d->yaw = YawConsistency(o_.yaw);
+      d->yaw = domain::YawConsistency(o_.yaw);
     }
     d->imu_backwards_run = 0;
     d->last_imu_ns = s.sample_time_ns();
@@ -221,7 +221,7 @@ void DriftMonitor::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
     d->last_mag_ns = s.sample_time_ns();
     d->interference_level.advance(s.sample_time_ns(), batch.audio_active(), batch.audio_volume(), d->interference);
     if (!d->field_cal_known) continue;
-    const Eigen::Vector3d c = heading::apply_calibration(
+    const Eigen::Vector3d c = domain::apply_calibration(
         Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()) - d->interference_level.offset_ut(d->interference),
         d->field_cal);
     const bool up_fresh = d->up_ns != INT64_MIN && std::abs(static_cast<double>(s.sample_time_ns() - d->up_ns)) * 1e-9 < 0.5;
@@ -347,8 +347,8 @@ void DriftMonitor::on_heading(const msg::Heading& h, int64_t now_ns) {
   // The phone judges the calibration, so it is compared with the magnetometer's
   // own facing heading: the filter's may be coasting on the gyro past a wrong
   // offset and agree with the phone although the calibration is wrong.
-  const double mounting = heading::angle_diff_deg(h.heading_deg(), h.facing_heading_deg());
-  d->history.push_back({t, static_cast<float>(heading::wrap_360(h.mag_heading_deg() - mounting)),
+  const double mounting = domain::angle_diff_deg(h.heading_deg(), h.facing_heading_deg());
+  d->history.push_back({t, static_cast<float>(domain::wrap_360(h.mag_heading_deg() - mounting)),
                         h.calibration_version()});
   while (!d->history.empty() && t - d->history.front().t > seconds_to_ns(o_.history_s))
     d->history.pop_front();
@@ -374,7 +374,7 @@ void DriftMonitor::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
   }
   d->residual_deg = std::isfinite(cal.residual_deg()) ? std::max(0.0f, cal.residual_deg()) : 0.0;
   d->provisional = cal.state() == msg::CALIBRATION_PROVISIONAL;
-  d->field_cal = heading::field_calibration_of(cal);
+  d->field_cal = domain::field_calibration_of(cal);
   // A refit that moved the offsets little keeps what verified them.
   if (d->verified && (d->field_cal.offset_ut - d->verified_offset_ut).norm() > kVerifiedMoveUt) d->verified = false;
   if (!d->has_calibration || cal.version() > d->version) {
@@ -479,8 +479,8 @@ void DriftMonitor::on_reference(const msg::CalibrationReference& ref, int64_t no
     if (!older_version) reject_("reference_without_heading");
     return;
   }
-  const double earbud = heading::wrap_360(std::atan2(s, c) * kRadToDeg);
-  const double diff = heading::angle_diff_deg(earbud, ref.phone_heading_deg());
+  const double earbud = domain::wrap_360(std::atan2(s, c) * kRadToDeg);
+  const double diff = domain::angle_diff_deg(earbud, ref.phone_heading_deg());
   const double limit = o_.phone_threshold_deg + o_.residual_factor * d->residual_deg;
   const double confirm = o_.phone_confirm_deg + o_.residual_factor * d->residual_deg;
   if (std::abs(diff) > limit) {
@@ -511,7 +511,7 @@ void DriftMonitor::on_reference(const msg::CalibrationReference& ref, int64_t no
 }
 
 void DriftMonitor::judge_windows(const std::string& id, Device& d, int64_t now_ns) {
-  for (const YawWindow& w : d.yaw.take_windows()) {
+  for (const domain::YawWindow& w : d.yaw.take_windows()) {
     if (!d.has_calibration) continue;
     // The interference offset moves while streaming: not evidence about drift.
     if (d.state == msg::HEALTH_INVALID && d.cause == Cause::kRadio) continue;

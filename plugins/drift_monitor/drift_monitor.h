@@ -95,8 +95,8 @@
 #pragma once
 
 #include "earmag/messages.hpp"
-#include "heading_math.h"
-#include "yaw_consistency.h"
+#include "earmag/domain/heading_math.h"
+#include "earmag/domain/yaw_consistency.h"
 #include "earmag/domain/interference.h"
 
 #include <cmath>
@@ -110,7 +110,7 @@
 namespace earmag::drift {
 
 struct MonitorOptions {
-  YawConsistency::Options yaw;
+  domain::YawConsistency::Options yaw;
   // Gyro vs magnetometer windows.
   double abs_threshold_deg = 5.0;
   double gyro_bias_allowance_dps = 0.75;
@@ -240,14 +240,14 @@ class DriftMonitor {
     }
   };
   struct Device {
-    explicit Device(const YawConsistency::Options& o) : yaw(o) {}
-    YawConsistency yaw;
+    explicit Device(const domain::YawConsistency::Options& o) : yaw(o) {}
+    domain::YawConsistency yaw;
     bool has_calibration = false;
     bool provisional = false;  // the calibration in force is PROVISIONAL
     bool confirmed = false;    // ... and this monitor confirmed it (sent once per version)
     uint32_t version = 0;
     double residual_deg = 0;
-    heading::FieldCalibration field_cal;
+    domain::FieldCalibration field_cal;
     bool field_cal_known = false;
     msg::HealthState state = msg::HEALTH_VALID;
     Cause cause = Cause::kNone;

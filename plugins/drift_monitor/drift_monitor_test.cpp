@@ -1,8 +1,8 @@
 // The drift monitor on synthetic buds: what must stay VALID, what must go
 // INVALID and how fast, the phone check, version resets and bad inputs.
 #include "drift_monitor.h"
-#include "drift_test_util.h"
-#include "yaw_consistency.h"
+#include "support/drift_test_util.h"
+#include "earmag/domain/yaw_consistency.h"
 
 #include <gtest/gtest.h>
 
@@ -94,8 +94,8 @@ TEST(YawConsistency, GyroYawSignMatchesHeading) {
   m.heading_noise_deg = 0;
   m.gyro_noise_dps = 0;
   SyntheticBud bud(m);
-  YawConsistency yc(YawConsistency::Options{});
-  std::vector<YawWindow> windows;
+  domain::YawConsistency yc(domain::YawConsistency::Options{});
+  std::vector<domain::YawWindow> windows;
   for (int i = 0; i < 200; ++i) {
     const msg::ImuBatch imu = bud.imu();
     for (const auto& s : imu.samples())
@@ -128,7 +128,7 @@ TEST(YawConsistency, TheHeadingStagesUpAxisReplacesAnAcceleratedGravityEstimate)
     m.heading_noise_deg = 0;
     m.gyro_noise_dps = 0;
     SyntheticBud bud(m);
-    YawConsistency yc(YawConsistency::Options{});
+    domain::YawConsistency yc(domain::YawConsistency::Options{});
     double worst = 0;
     int long_windows = 0;
     for (int i = 0; i < 200; ++i) {
@@ -160,7 +160,7 @@ TEST(YawConsistency, WrappingHeadingIsUnwrapped) {
   m.heading_noise_deg = 0;
   m.gyro_noise_dps = 0;
   SyntheticBud bud(m);
-  YawConsistency yc(YawConsistency::Options{});
+  domain::YawConsistency yc(domain::YawConsistency::Options{});
   double worst = 0;
   int long_windows = 0;
   for (int i = 0; i < 120; ++i) {

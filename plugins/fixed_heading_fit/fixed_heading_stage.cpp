@@ -44,7 +44,7 @@ std::vector<msg::Calibration> FixedHeadingStage::on_reference(const msg::Calibra
     reject_("reference_degenerate_tilt");
     return out;
   }
-  const heading::FieldCalibration cal{*offset, 1.0};
+  const domain::FieldCalibration cal{*offset, 1.0};
 
   // The paper's sanity check, with the previous reference as the witness.
   std::optional<fit::Reference> previous = d.previous;
@@ -55,9 +55,9 @@ std::vector<msg::Calibration> FixedHeadingStage::on_reference(const msg::Calibra
   std::string why = o_.require_confirmation ? "awaiting a second reference" : "unconfirmed (one reference)";
   if (previous && static_cast<double>(ref.sample_time_ns - previous->sample_time_ns) / kNsPerS <=
                       o_.max_confirmation_age_s) {
-    auto h = heading::tilt_compensated_heading(heading::apply_calibration(previous->field_ut, cal), previous->up,
+    auto h = domain::tilt_compensated_heading(domain::apply_calibration(previous->field_ut, cal), previous->up,
                                                1e-3);
-    residual = h ? heading::angle_diff_deg(h->heading_deg - o_.facing_offset_deg, previous->phone_heading_deg)
+    residual = h ? domain::angle_diff_deg(h->heading_deg - o_.facing_offset_deg, previous->phone_heading_deg)
                  : 180.0;
     spread = fit::heading_span_deg({ref.phone_heading_deg, previous->phone_heading_deg});
     confirmed = std::abs(residual) <= o_.sanity_threshold_deg;

@@ -64,9 +64,9 @@ TEST(FixedHeading, ExactOnANoiseFreeTiltedReference) {
     // The expected field is what the heading stage would call heading ψ.
     auto f = fit::level_frame(r.up);
     const Eigen::Vector3d b = fit::expected_body_field(*f, a.heading_deg, *field);
-    auto h = heading::tilt_compensated_heading(b, r.up, 1e-3);
+    auto h = domain::tilt_compensated_heading(b, r.up, 1e-3);
     ASSERT_TRUE(h);
-    EXPECT_NEAR(heading::angle_diff_deg(h->heading_deg, a.heading_deg), 0.0, 1e-9);
+    EXPECT_NEAR(domain::angle_diff_deg(h->heading_deg, a.heading_deg), 0.0, 1e-9);
     EXPECT_NEAR(b.norm(), field->total_ut, 1e-9);
   }
 }
@@ -118,7 +118,7 @@ TEST_F(FixedStageTest, ProvisionalUntilASecondReferenceAgrees) {
   // (The witness faces the opposite way, where a heading error shows fully;
   // at 90° it would mostly change the magnitude — see the header.)
   fit::Reference off = g.reference({340, 0, 0}, 0, kT0 + 120'000'000'000LL, 3);
-  off.phone_heading_deg = heading::wrap_360(off.phone_heading_deg + 20.0);
+  off.phone_heading_deg = domain::wrap_360(off.phone_heading_deg + 20.0);
   EXPECT_TRUE(feed(*stage, off).empty());
   EXPECT_EQ(rejects_["sanity_check_failed"], 1);
 }
@@ -128,7 +128,7 @@ TEST_F(FixedStageTest, WithoutACommitAFailedCheckIsProvisionalWithTheReason) {
   Generator g(bud(0), wmm_cambridge(), quiet(), 4);
   feed(*stage, g.reference({40, 0, 0}, 0, kT0, 1));
   fit::Reference off = g.reference({100, 0, 0}, 0, kT0 + 60'000'000'000LL, 2);
-  off.phone_heading_deg = heading::wrap_360(off.phone_heading_deg + 20.0);
+  off.phone_heading_deg = domain::wrap_360(off.phone_heading_deg + 20.0);
   const auto out = feed(*stage, off);
   ASSERT_EQ(out.size(), 1u);
   EXPECT_EQ(out[0].state(), msg::CALIBRATION_PROVISIONAL);

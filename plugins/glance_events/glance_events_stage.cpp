@@ -29,7 +29,7 @@ GlanceStage::User* GlanceStage::user(const std::string& id, int64_t now_ns) {
 }
 
 void GlanceStage::on_event(const msg::PhoneEvent& e, int64_t now_ns) {
-  if (const char* reason = phone::validate_event(e, o_.limits, now_ns)) {
+  if (const char* reason = domain::validate_event(e, o_.limits, now_ns)) {
     reject_(reason);
     return;
   }
@@ -46,7 +46,7 @@ void GlanceStage::on_event(const msg::PhoneEvent& e, int64_t now_ns) {
 
 std::vector<msg::AlignmentCandidate> GlanceStage::on_state(const msg::PhoneState& s, int64_t now_ns) {
   std::vector<msg::AlignmentCandidate> out;
-  if (const char* reason = phone::validate_state(s, o_.limits, now_ns)) {
+  if (const char* reason = domain::validate_state(s, o_.limits, now_ns)) {
     reject_(reason);
     return out;
   }
@@ -54,18 +54,18 @@ std::vector<msg::AlignmentCandidate> GlanceStage::on_state(const msg::PhoneState
   User* u = user(id, now_ns);
   if (u == nullptr) return out;
   const int64_t previous_ns = u->history.newest_ns();
-  switch (u->history.offer(phone::to_sample(s))) {
-    case phone::History::Offer::kBackwards:
+  switch (u->history.offer(domain::to_sample(s))) {
+    case domain::History::Offer::kBackwards:
       reject_("phone_state_time_backwards");
       return out;
-    case phone::History::Offer::kReset:
+    case domain::History::Offer::kReset:
       reject_("phone_state_time_reset");
       u->events.reset();
       u->put_away_ns.clear();
       u->session_start_ns = INT64_MIN;
       u->last_centre_ns = INT64_MIN;
       break;
-    case phone::History::Offer::kAccepted:
+    case domain::History::Offer::kAccepted:
       break;
   }
   const int64_t t = s.sample_time_ns();
@@ -85,7 +85,7 @@ std::vector<msg::AlignmentCandidate> GlanceStage::on_state(const msg::PhoneState
     u->verdict = Verdict::kNotInUse;
     return out;
   }
-  const phone::WindowStats w = phone::window_stats(u->history.samples(), start, t);
+  const domain::WindowStats w = domain::window_stats(u->history.samples(), start, t);
   u->verdict = judge(*u, w, start, t);
   if (u->verdict != Verdict::kGlance) return out;
 
@@ -93,8 +93,8 @@ std::vector<msg::AlignmentCandidate> GlanceStage::on_state(const msg::PhoneState
   c.user_id(id);
   c.source(msg::CANDIDATE_GLANCE);
   c.receive_time_ns(now_ns);
-  phone::fill_candidate(w, start, t, c);
-  u->last_candidate_id = phone::next_candidate_id(u->last_candidate_id, c.sample_time_ns());
+  domain::fill_candidate(w, start, t, c);
+  u->last_candidate_id = domain::next_candidate_id(u->last_candidate_id, c.sample_time_ns());
   c.candidate_id(u->last_candidate_id);
   u->last_centre_ns = c.sample_time_ns();
   ++u->session_candidates;
@@ -102,7 +102,7 @@ std::vector<msg::AlignmentCandidate> GlanceStage::on_state(const msg::PhoneState
   return out;
 }
 
-Verdict GlanceStage::judge(const User& u, const phone::WindowStats& w, int64_t start_ns, int64_t end_ns) const {
+Verdict GlanceStage::judge(const User& u, const domain::WindowStats& w, int64_t start_ns, int64_t end_ns) const {
   if (w.count < o_.min_samples || w.count == 0) return Verdict::kTooFewSamples;
   const int64_t centre = start_ns + (end_ns - start_ns) / 2;
   if ((o_.max_per_session > 0 && u.session_candidates >= o_.max_per_session) ||

@@ -50,7 +50,7 @@
 #pragma once
 
 #include "earmag/messages.hpp"
-#include "phone_window.h"
+#include "earmag/domain/phone_window.h"
 
 #include <deque>
 #include <functional>
@@ -72,8 +72,8 @@ struct StageOptions {
   double max_tilt_deg = 70.0;           // and at most this (flat is 90)
   double min_spacing_s = 10.0;          // between candidate centres, per user
   uint32_t max_per_session = 1;         // 0: unlimited
-  phone::History::Options history{5.0, 256, 40};
-  phone::Limits limits;
+  domain::History::Options history{5.0, 256, 40};
+  domain::Limits limits;
   uint32_t max_users = 1024;
   double user_idle_timeout_s = 600;
   uint32_t recent_events = 32;
@@ -107,9 +107,9 @@ class GlanceStage {
 
  private:
   struct User {
-    User(const phone::History::Options& o, uint32_t recent_events) : history(o), events(recent_events) {}
-    phone::History history;
-    phone::EventLog events;
+    User(const domain::History::Options& o, uint32_t recent_events) : history(o), events(recent_events) {}
+    domain::History history;
+    domain::EventLog events;
     std::deque<int64_t> put_away_ns;      // recent lock / screen-off event times
     int64_t session_start_ns = INT64_MIN;  // INT64_MIN: not in a session
     uint32_t session_candidates = 0;
@@ -120,7 +120,7 @@ class GlanceStage {
   };
 
   User* user(const std::string& id, int64_t now_ns);
-  Verdict judge(const User& u, const phone::WindowStats& w, int64_t start_ns, int64_t end_ns) const;
+  Verdict judge(const User& u, const domain::WindowStats& w, int64_t start_ns, int64_t end_ns) const;
 
   StageOptions o_;
   Reject reject_;

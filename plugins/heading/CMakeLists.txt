@@ -1,5 +1,5 @@
 # heading: raw magnetometer + IMU + calibration -> calibrated heading per device.
-add_library(earmag_heading_core STATIC heading_math.cpp calibration_message.cpp attitude.cpp heading_stage.cpp)
+add_library(earmag_heading_core STATIC attitude.cpp heading_stage.cpp)
 target_include_directories(earmag_heading_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_heading_core PUBLIC earmag_sdk_headers earmag_msgs earmag_util_headers earmag_domain earmag_domain_msgs
   Eigen3::Eigen PRIVATE earmag_warnings)
@@ -11,8 +11,6 @@ earmag_add_plugin(NAME heading SOURCES heading_plugin.cpp LIBS earmag_heading_co
 earmag_add_plugin(NAME compass_heading SOURCES compass_heading_plugin.cpp LIBS earmag_heading_core)
 
 if(EARMAG_BUILD_TESTS)
-  earmag_add_gtest(NAME heading_math_test SOURCES heading_math_test.cpp
-    LIBS earmag_heading_core LABELS unit)
   earmag_add_gtest(NAME heading_stage_test SOURCES heading_stage_test.cpp
     LIBS earmag_heading_core LABELS unit)
 endif()

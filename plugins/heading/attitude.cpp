@@ -46,7 +46,7 @@ class CompassAttitude final : public Attitude {
     AttitudeSample s;
     s.tilt_known = gravity_.initialized() && fresh(t_ns, gravity_.last_time_ns(), max_age_s);
     if (!s.tilt_known) return s;
-    s.tilt = tilt_compensated_heading(field, gravity_.up(), min_level);
+    s.tilt = domain::tilt_compensated_heading(field, gravity_.up(), min_level);
     if (!s.tilt) return s;
     s.converged = true;
     s.mag_heading_deg = s.tilt->heading_deg;
@@ -67,7 +67,7 @@ class CompassAttitude final : public Attitude {
 
   void calibration_changed() override {}
   void restart() override {
-    gravity_ = GravityEstimator(o_.gravity);
+    gravity_ = domain::GravityEstimator(o_.gravity);
     have_heading_ = false;
   }
 
@@ -84,7 +84,7 @@ class CompassAttitude final : public Attitude {
 
  private:
   CompassOptions o_;
-  GravityEstimator gravity_;
+  domain::GravityEstimator gravity_;
   bool have_heading_ = false;
   double last_heading_deg_ = 0, last_sigma_deg_ = 180;
 };
@@ -114,7 +114,7 @@ class FilterAttitude final : public Attitude {
     s.tilt_known = have_imu_ && filter_.tilt_initialized() && fresh(t_ns, filter_.last_imu_ns(), max_age_s) &&
                    ahead_s <= filter_.options().max_imu_gap_s && filter_.orientation_6d_at(t_ns, &q6);
     if (!s.tilt_known) return s;
-    s.tilt = tilt_compensated_heading(field, q6.conjugate() * Eigen::Vector3d::UnitZ(), min_level);
+    s.tilt = domain::tilt_compensated_heading(field, q6.conjugate() * Eigen::Vector3d::UnitZ(), min_level);
     if (!s.tilt) return s;
     // The magnetometer's own heading: the field seen with the tilt when it was
     // measured (stamp − latency), the heading then carried to the stamp by the

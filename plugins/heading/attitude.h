@@ -21,7 +21,7 @@
 #pragma once
 
 #include "earmag/domain/orientation_filter.h"
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
 
 #include <Eigen/Core>
 
@@ -39,7 +39,7 @@ struct AttitudeSample {
   // sample (pitch, roll, the field's horizontal and vertical parts);
   // heading_deg replaced by the estimator's heading. nullopt: the x axis is
   // too close to vertical for a heading.
-  std::optional<TiltCompensated> tilt;
+  std::optional<domain::TiltCompensated> tilt;
   double mag_heading_deg = 0;  // the magnetometer's own heading (no gyro), [0, 360)
   double sigma_deg = 180;      // the estimator's 1σ, calibration error excluded
   bool field_anomaly = false;  // disturbed for longer than the estimator may coast through it
@@ -60,7 +60,7 @@ struct AttitudeState {
 };
 
 struct CompassOptions {
-  GravityEstimator::Options gravity;
+  domain::GravityEstimator::Options gravity;
   double mag_noise_ut = 0.4;           // 1σ white noise of the magnetometer
   double tilt_uncertainty_deg = 1.0;   // 1σ of the gravity estimate when still
 };

@@ -32,11 +32,11 @@
 namespace earmag::heading {
 
 inline void read_stage_params(const sdk::Params& p, StageOptions& o) {
-  o.max_gravity_age_s = p.get_double("max_gravity_age_s");
+  o.rules.max_gravity_age_s = p.get_double("max_gravity_age_s");
   o.default_calibration_uncertainty_deg = p.get_double("default_calibration_uncertainty_deg");
   o.provisional_valid_s = p.get_double("provisional_valid_s");
-  o.max_tilt_deg = p.get_double("max_tilt_deg");
-  o.max_field_ut = p.get_double("max_field_ut");
+  o.rules.max_tilt_deg = p.get_double("max_tilt_deg");
+  o.limits.max_field_ut = p.get_double("max_field_ut");
   o.max_devices = static_cast<uint32_t>(p.get_int("max_devices"));
   o.device_idle_timeout_s = p.get_double("device_idle_timeout_s");
   o.max_clock_skew_s = p.get_double("max_clock_skew_s");

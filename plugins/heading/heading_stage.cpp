@@ -1,7 +1,9 @@
 #include "heading_stage.h"
 #include "earmag/domain/interference_message.h"
-#include "calibration_message.h"
+#include "earmag/domain/calibration_message.h"
 #include "earmag/domain/attitude_frames.h"
+#include "earmag/domain/ids.h"
+#include "earmag/domain/sample_checks.h"
 #include "util/idle_table.h"
 
 #include <algorithm>
@@ -21,15 +23,8 @@ bool finite3(float a, float b, float c) {
 
 }  // namespace
 
-bool is_valid_device_id(const std::string& id) {
-  const auto slash = id.find('/');
-  if (slash == std::string::npos || slash == 0) return false;
-  const std::string side = id.substr(slash + 1);
-  return side == "left" || side == "right";
-}
-
 HeadingStage::Device* HeadingStage::device(const std::string& id, int64_t now_ns) {
-  return util::find_or_admit(devices_, id, is_valid_device_id(id), now_ns,
+  return util::find_or_admit(devices_, id, domain::is_valid_device_id(id), now_ns,
                              {options_.max_devices, options_.device_idle_timeout_s, "bad_device_id",
                               "too_many_devices", "device_evicted_idle"},
                              reject_, [this] {
@@ -56,13 +51,13 @@ std::unique_ptr<Attitude> HeadingStage::make_attitude() const {
 }
 
 bool HeadingStage::user_matches(const std::string& device_id, const std::string& user_id) {
-  if (user_id.empty() || device_id.compare(0, user_id.size() + 1, user_id + "/") == 0) return true;
+  if (domain::user_matches_device(device_id, user_id)) return true;
   reject_("user_mismatch");
   return false;
 }
 
 bool HeadingStage::plausible_time(int64_t sample_ns, int64_t now_ns) const {
-  return std::abs(static_cast<double>(sample_ns - now_ns)) * 1e-9 <= options_.max_clock_skew_s;
+  return domain::plausible_time(sample_ns, now_ns, options_.max_clock_skew_s);
 }
 
 std::optional<msg::Orientation> HeadingStage::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
@@ -71,19 +66,10 @@ std::optional<msg::Orientation> HeadingStage::on_imu(const msg::ImuBatch& batch,
   if (d == nullptr || !user_matches(id, batch.user_id().to_string())) return std::nullopt;
   bool took = false;
   for (const auto& s : batch.samples()) {
-    if (!finite3(s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2()) ||
-        !finite3(s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps())) {
-      reject_("imu_not_finite");
-      continue;
-    }
     const Eigen::Vector3d a(s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2());
     const Eigen::Vector3d g(s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps());
-    if (a.norm() > options_.max_accel_mps2 || g.norm() > options_.max_gyro_radps) {
-      reject_("imu_out_of_range");
-      continue;
-    }
-    if (a.squaredNorm() == 0) {
-      reject_("imu_zero_accel");  // a sensor reporting nothing, not a free fall
+    if (const char* why = domain::check_imu_sample(a, g, options_.limits)) {
+      reject_(why);
       continue;
     }
     if (!plausible_time(s.sample_time_ns(), now_ns)) {
@@ -137,7 +123,7 @@ msg::Orientation HeadingStage::make_orientation(const Device& d, const std::stri
   a.converged = st.converged;
   a.field_anomaly = st.field_anomaly;
   const double level = std::hypot(x.x(), x.y());
-  if (level >= std::cos(options_.max_tilt_deg * kDegToRad)) a.tilt = TiltCompensated{};
+  if (level >= options_.rules.min_forward_level()) a.tilt = domain::TiltCompensated{};
   const msg::HeadingInvalidReason reason = validity(d, a);
   o.heading_valid(reason == msg::HEADING_OK);
   o.invalid_reason(reason);
@@ -236,13 +222,8 @@ std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64
   if (batch.audio_active() && !(std::isfinite(volume) && volume >= 0.0 && volume <= 1.0))
     reject_("mag_volume_out_of_range");  // headed with the last good volume
   for (const auto& s : batch.samples()) {
-    if (!finite3(s.x_ut(), s.y_ut(), s.z_ut())) {
-      reject_("mag_not_finite");
-      continue;
-    }
-    if (std::abs(s.x_ut()) > options_.max_field_ut || std::abs(s.y_ut()) > options_.max_field_ut ||
-        std::abs(s.z_ut()) > options_.max_field_ut) {
-      reject_("mag_out_of_range");
+    if (const char* why = domain::check_mag_sample(Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()), options_.limits)) {
+      reject_(why);
       continue;
     }
     if (!plausible_time(s.sample_time_ns(), now_ns)) {
@@ -260,14 +241,14 @@ std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64
     d->mag_backwards_run = 0;
     d->last_mag_ns = s.sample_time_ns();
     d->interference_level.advance(s.sample_time_ns(), batch.audio_active(), volume, d->interference);
-    std::optional<TiltCompensated> tilt;
+    std::optional<domain::TiltCompensated> tilt;
     out.push_back(make_heading(*d, batch, s, now_ns, &tilt));
     if (tilt) gate_field(*d, *tilt, out.back());
   }
   return out;
 }
 
-void HeadingStage::gate_field(Device& d, const TiltCompensated& tilt, msg::Heading& h) {
+void HeadingStage::gate_field(Device& d, const domain::TiltCompensated& tilt, msg::Heading& h) {
   if (options_.estimator != StageOptions::Estimator::kCompass) return;  // the filter coasts instead
   if (!h.valid() || !d.calibration || options_.field_anomaly_ut <= 0) return;
   const Eigen::Vector3d offset(d.calibration->offset_x_ut(), d.calibration->offset_y_ut(),
@@ -331,7 +312,7 @@ double HeadingStage::calibration_sigma_deg(const Device& d) const {
 }
 
 bool HeadingStage::usable_provisional(const Device& d) {
-  return d.calibration && heading::usable_provisional(*d.calibration);
+  return d.calibration && domain::usable_provisional(*d.calibration);
 }
 
 msg::HeadingInvalidReason HeadingStage::validity(const Device& d, const AttitudeSample& a) const {
@@ -339,7 +320,7 @@ msg::HeadingInvalidReason HeadingStage::validity(const Device& d, const Attitude
   if (!a.tilt) return msg::HEADING_DEGENERATE_TILT;
   if (!d.calibration) return msg::HEADING_NO_CALIBRATION;
   if (d.calibration->state() == msg::CALIBRATION_DROPPED) return msg::HEADING_CALIBRATION_DROPPED;
-  if (!headings_may_use(*d.calibration) || (usable_provisional(d) && d.provisional_expired))
+  if (!domain::headings_may_use(*d.calibration) || (usable_provisional(d) && d.provisional_expired))
     return msg::HEADING_CALIBRATION_PROVISIONAL;
   // Health judged this calibration (or a newer one the stage has not seen yet).
   if (d.health == msg::HEALTH_INVALID && d.health_version >= d.calibration->version())
@@ -350,7 +331,7 @@ msg::HeadingInvalidReason HeadingStage::validity(const Device& d, const Attitude
 }
 
 msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, const msg::MagSample& s,
-                                        int64_t now_ns, std::optional<TiltCompensated>* tilt) {
+                                        int64_t now_ns, std::optional<domain::TiltCompensated>* tilt) {
   msg::Heading h;
   h.device_id(batch.device_id());
   const std::string device_id = batch.device_id().to_string();
@@ -361,9 +342,9 @@ msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, c
   h.heading_deg(0.0f);
   h.uncertainty_deg(180.0f);
 
-  FieldCalibration cal;
+  domain::FieldCalibration cal;
   if (d.calibration) {
-    cal = field_calibration_of(*d.calibration);
+    cal = domain::field_calibration_of(*d.calibration);
     h.calibration_version(d.calibration->version());
   }
   if (usable_provisional(d)) {
@@ -374,13 +355,13 @@ msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, c
   }
   const Eigen::Vector3d raw =
       Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()) - d.interference_level.offset_ut(d.interference);
-  const Eigen::Vector3d field = apply_calibration(raw, cal);
+  const Eigen::Vector3d field = domain::apply_calibration(raw, cal);
   const AttitudeSample a =
-      d.attitude->mag(s.sample_time_ns(), field, options_.max_gravity_age_s, std::cos(options_.max_tilt_deg * kDegToRad));
+      d.attitude->mag(s.sample_time_ns(), field, options_.rules.max_gravity_age_s, options_.rules.min_forward_level());
   const msg::HeadingInvalidReason reason = validity(d, a);
   h.invalid_reason(reason);
   if (!a.tilt_known || !a.tilt) return h;
-  const TiltCompensated& tc = *a.tilt;
+  const domain::TiltCompensated& tc = *a.tilt;
   if (tilt != nullptr) *tilt = tc;
   // What the interference model may leave, as heading: its residual at this level.
   d.interference_sigma_deg =
@@ -398,7 +379,7 @@ msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, c
   // The facing direction: the phone references it, fusion fuses it.
   const double offset = d.calibration && std::isfinite(d.calibration->facing_offset_deg())
                             ? d.calibration->facing_offset_deg() : 0.0;
-  h.facing_heading_deg(deg360(wrap_360(tc.heading_deg - offset)));
+  h.facing_heading_deg(deg360(domain::wrap_360(tc.heading_deg - offset)));
   h.pitch_deg(static_cast<float>(tc.pitch_deg));
   h.roll_deg(static_cast<float>(tc.roll_deg));
 

@@ -28,8 +28,9 @@
 
 #include "earmag/messages.hpp"
 #include "attitude.h"
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
 #include "earmag/domain/interference.h"
+#include "earmag/domain/sample_checks.h"
 
 #include <functional>
 #include <map>
@@ -45,7 +46,8 @@ struct StageOptions {
   Estimator estimator = Estimator::kFilter;
   domain::OrientationFilterOptions filter;       // kFilter
   CompassOptions compass;                        // kCompass
-  double max_gravity_age_s = 0.5;
+  domain::HeadingRules rules;                    // gravity age, tilt: when a heading is defined
+  domain::SampleLimits limits;                   // which raw samples are readings
   double default_calibration_uncertainty_deg = 2.0;
   // Headings from a usable PROVISIONAL calibration (one reference, a restored
   // prior) are valid for this long from its first sample, then invalid
@@ -60,10 +62,6 @@ struct StageOptions {
   // through it as a disturbance. A refit that moves them less keeps its state.
   double filter_restart_offset_ut = 2.0;
   double orientation_period_s = 0.1;             // at most one orientation per device per this
-  double max_tilt_deg = 75.0;                    // x axis beyond this from level: undefined
-  double max_field_ut = 1000.0;                  // a sample above this is not a sensor reading
-  double max_accel_mps2 = 160.0;                 // 16 g: the usual accelerometer range
-  double max_gyro_radps = 35.0;                  // 2000 °/s
   uint32_t max_devices = 1024;
   double device_idle_timeout_s = 600;            // a full table evicts devices silent this long
   double max_clock_skew_s = 600;                 // sample time this far from the host clock: implausible
@@ -141,7 +139,7 @@ class HeadingStage {
   // tilt (when not null) receives the calibrated field's tilt-compensated
   // parts, set whenever the heading has a value.
   msg::Heading make_heading(Device& d, const msg::MagBatch& batch, const msg::MagSample& s,
-                            int64_t now_ns, std::optional<TiltCompensated>* tilt);
+                            int64_t now_ns, std::optional<domain::TiltCompensated>* tilt);
   // Why a heading of d with this attitude is not valid (HEADING_OK if it is).
   msg::HeadingInvalidReason validity(const Device& d, const AttitudeSample& a) const;
   double calibration_sigma_deg(const Device& d) const;
@@ -154,14 +152,12 @@ class HeadingStage {
   // Marks h invalid (HEADING_FIELD_ANOMALY) when its calibrated |B| or
   // vertical component (from tilt) is far from the recent value, and
   // otherwise folds it into that value.
-  void gate_field(Device& d, const TiltCompensated& tilt, msg::Heading& h);
+  void gate_field(Device& d, const domain::TiltCompensated& tilt, msg::Heading& h);
 
   StageOptions options_;
   Reject reject_;
   std::map<std::string, Device> devices_;
 };
 
-// "<user>/<left|right>", user non-empty without '/'.
-bool is_valid_device_id(const std::string& id);
 
 }  // namespace earmag::heading

@@ -493,7 +493,7 @@ struct TurningBud {
           mag.samples().push_back(m);
           mag_truth.push_back(heading_deg);
         }
-        heading_deg = wrap_360(heading_deg + rate_dps(t) * 0.01);
+        heading_deg = domain::wrap_360(heading_deg + rate_dps(t) * 0.01);
       }
       const auto now = imu.samples().back().sample_time_ns();
       if (auto o = st.on_imu(imu, now)) orientations.push_back(*o);
@@ -506,7 +506,7 @@ struct TurningBud {
     double worst = 0;
     for (size_t i = 0; i < headings.size(); ++i)
       if (headings[i].valid())
-        worst = std::max(worst, std::abs(angle_diff_deg(magnetometer ? headings[i].mag_heading_deg()
+        worst = std::max(worst, std::abs(domain::angle_diff_deg(magnetometer ? headings[i].mag_heading_deg()
                                                                      : headings[i].heading_deg(), truth[i])));
     return worst;
   }
@@ -574,7 +574,7 @@ TEST_F(FilterStageTest, PublishesOrientationAtItsPeriod) {
   EXPECT_NEAR(q.norm(), 1.0, 1e-5);
   EXPECT_NEAR(domain::OrientationFilter::heading_of(q), o.heading_deg(), 1e-3);
   // The heading at the newest IMU sample: the bud's true heading then, one IMU step before `heading_deg`.
-  EXPECT_LT(std::abs(angle_diff_deg(o.heading_deg(), bud_.heading_deg)), 1.5);
+  EXPECT_LT(std::abs(domain::angle_diff_deg(o.heading_deg(), bud_.heading_deg)), 1.5);
   EXPECT_NE(o.mag_state(), msg::MAG_FIELD_NOT_ESTIMATED);
 }
 

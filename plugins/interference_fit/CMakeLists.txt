@@ -3,7 +3,8 @@
 # calibration/interference per device (the heading stage subtracts it).
 add_library(earmag_interference_fit_core STATIC interference_fit_stage.cpp interference_state_file.cpp)
 target_include_directories(earmag_interference_fit_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(earmag_interference_fit_core PUBLIC earmag_heading_core earmag_domain earmag_state_files
+target_link_libraries(earmag_interference_fit_core PUBLIC earmag_sdk_headers earmag_msgs earmag_util_headers
+  earmag_domain earmag_domain_msgs earmag_state_files
   nlohmann_json::nlohmann_json PRIVATE earmag_warnings)
 set_target_properties(earmag_interference_fit_core PROPERTIES CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON)

@@ -1,8 +1,10 @@
 #include "interference_fit_stage.h"
 #include "earmag/domain/interference_message.h"
 
-#include "heading_stage.h"  // is_valid_device_id
+#include "earmag/domain/ids.h"
 #include "util/idle_table.h"
+
+#include <Eigen/Cholesky>
 
 #include <algorithm>
 #include <cmath>
@@ -42,7 +44,7 @@ __attribute__((format(printf, 1, 2))) std::string format(const char* fmt, ...) {
 }  // namespace
 
 InterferenceFitStage::Device* InterferenceFitStage::device(const std::string& id, int64_t now_ns) {
-  return util::find_or_admit(devices_, id, heading::is_valid_device_id(id), now_ns,
+  return util::find_or_admit(devices_, id, domain::is_valid_device_id(id), now_ns,
                              {o_.max_devices, o_.device_idle_timeout_s, "bad_device_id", "too_many_devices",
                               "device_evicted_idle"},
                              reject_, [] { return Device{}; });

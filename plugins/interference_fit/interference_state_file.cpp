@@ -1,7 +1,7 @@
 #include "interference_state_file.h"
 #include "earmag/domain/interference_message.h"
 
-#include "heading_stage.h"  // is_valid_device_id
+#include "earmag/domain/ids.h"
 #include "util/state_files.h"
 
 #include <nlohmann/json.hpp>
@@ -59,7 +59,7 @@ bool from_json(const nlohmann::json& j, msg::InterferenceModel* m, std::string* 
   double fv = 0, t = 0, version = 0, build = 0, recover = 0, residual = 0, edges = 0, r[3], a[3];
   if (!number(j, "format_version", &fv) || fv != kFormatVersion) return *why = "unknown format_version", false;
   const std::string id = s("device_id");
-  if (!heading::is_valid_device_id(id)) return *why = "bad device_id", false;
+  if (!domain::is_valid_device_id(id)) return *why = "bad device_id", false;
   auto ident = j.find("identified");
   if (!number(j, "sample_time_ns", &t) || !number(j, "version", &version) || version < 0 || version > 4e9 ||
       !number(j, "build_tau_s", &build) || !number(j, "recover_tau_s", &recover) ||

@@ -1,8 +1,8 @@
 #include "lr_fusion.h"
 #include "util/idle_table.h"
 
-#include "heading_math.h"
-#include "heading_stage.h"  // is_valid_device_id: one definition of a device id
+#include "earmag/domain/heading_math.h"
+#include "earmag/domain/ids.h"
 
 #include <algorithm>
 #include <cmath>
@@ -32,7 +32,7 @@ bool follows_head(msg::HeadingInvalidReason r) {
 LrFusion::LrFusion(FusionOptions options, Reject reject) : o_(options), reject_(std::move(reject)) {}
 
 LrFusion::User* LrFusion::user_for(const std::string& device_id, Side** side, int64_t now_ns) {
-  if (!heading::is_valid_device_id(device_id)) {
+  if (!domain::is_valid_device_id(device_id)) {
     reject_("bad_device_id");
     return nullptr;
   }
@@ -113,7 +113,7 @@ void LrFusion::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
         continue;
       }
       reject_("imu_time_reset");
-      s->yaw = drift::YawConsistency(o_.yaw);
+      s->yaw = domain::YawConsistency(o_.yaw);
     }
     s->imu_backwards_run = 0;
     s->last_imu_ns = x.sample_time_ns();
@@ -190,7 +190,7 @@ void LrFusion::update_flag(User& u, int64_t t) {
                     std::abs(static_cast<double>(l.t - r.t)) * 1e-9 <= o_.flag_max_skew_s &&
                     std::abs(static_cast<double>(t - std::min(l.t, r.t))) * 1e-9 <= o_.max_skew_s;
   if (!both) return;
-  const double d = heading::angle_diff_deg(heading::angle_diff_deg(l.facing_deg, r.facing_deg), u.bias_deg);
+  const double d = domain::angle_diff_deg(domain::angle_diff_deg(l.facing_deg, r.facing_deg), u.bias_deg);
   if (u.flagged == 0) {
     if (std::abs(d) <= o_.flag_threshold_deg) {
       u.disagree_since = INT64_MIN;
@@ -243,7 +243,7 @@ msg::FusedHeading LrFusion::fuse(const std::string& user_id, User& u, int64_t t,
   auto present = [&](const Side& s) { return s.has_heading && s.valid && std::llabs(t - s.t) <= skew; };
   const bool left_present = present(u.left), right_present = present(u.right);
   f.disagreement_deg(left_present && right_present
-                         ? static_cast<float>(std::abs(heading::angle_diff_deg(u.left.facing_deg, u.right.facing_deg)))
+                         ? static_cast<float>(std::abs(domain::angle_diff_deg(u.left.facing_deg, u.right.facing_deg)))
                          : -1.0f);
   f.flagged_device(u.flagged == 0 ? std::string() : user_id + (u.flagged == 1 ? "/left" : "/right"));
 
@@ -279,10 +279,10 @@ msg::FusedHeading LrFusion::fuse(const std::string& user_id, User& u, int64_t t,
     ss += x.weight * std::sin(x.heading * kDegToRad);
     sc += x.weight * std::cos(x.heading * kDegToRad);
   }
-  const double mean = heading::wrap_360(std::atan2(ss, sc) * kRadToDeg);
+  const double mean = domain::wrap_360(std::atan2(ss, sc) * kRadToDeg);
   double spread = 0;
   for (const auto& x : terms) {
-    const double dev = heading::angle_diff_deg(x.heading, mean);
+    const double dev = domain::angle_diff_deg(x.heading, mean);
     spread += x.weight * dev * dev;
   }
   spread /= sw;

@@ -60,7 +60,7 @@
 #pragma once
 
 #include "earmag/messages.hpp"
-#include "yaw_consistency.h"
+#include "earmag/domain/yaw_consistency.h"
 
 #include <cstdint>
 #include <functional>
@@ -72,7 +72,7 @@
 namespace earmag::fusion {
 
 struct FusionOptions {
-  drift::YawConsistency::Options yaw;   // the gyro-agreement tracker of each side
+  domain::YawConsistency::Options yaw;   // the gyro-agreement tracker of each side
   double gyro_abs_threshold_deg = 5.0;
   double gyro_bias_allowance_dps = 0.75;
   double gyro_rel_threshold = 0.05;
@@ -113,8 +113,8 @@ class LrFusion {
 
  private:
   struct Side {
-    explicit Side(const drift::YawConsistency::Options& o) : yaw(o) {}
-    drift::YawConsistency yaw;
+    explicit Side(const domain::YawConsistency::Options& o) : yaw(o) {}
+    domain::YawConsistency yaw;
     bool has_heading = false;
     int64_t t = INT64_MIN;
     double facing_deg = 0;
@@ -133,7 +133,7 @@ class LrFusion {
     uint32_t imu_backwards_run = 0;
   };
   struct User {
-    explicit User(const drift::YawConsistency::Options& o) : left(o), right(o) {}
+    explicit User(const domain::YawConsistency::Options& o) : left(o), right(o) {}
     Side left, right;
     int64_t last_output_ns = INT64_MIN;
     int64_t last_seen_ns = 0;

@@ -1,6 +1,6 @@
 // Left/right fusion: the circular weighted mean, health, one-sided operation,
 // flagging the bud that disagrees with its gyro, the mounting bias, bad inputs.
-#include "drift_test_util.h"
+#include "support/drift_test_util.h"
 #include "lr_fusion.h"
 
 #include <gtest/gtest.h>
@@ -66,7 +66,7 @@ TEST_F(FusionTest, CircularMeanAcrossNorth) {
   EXPECT_TRUE(f->left_used());
   EXPECT_TRUE(f->right_used());
   // The arithmetic mean would be 180.
-  EXPECT_LT(std::abs(heading::angle_diff_deg(f->heading_deg(), 0.0)), 1e-3);
+  EXPECT_LT(std::abs(domain::angle_diff_deg(f->heading_deg(), 0.0)), 1e-3);
   EXPECT_GE(f->heading_deg(), 0.0f);
   EXPECT_LT(f->heading_deg(), 360.0f);
   EXPECT_NEAR(f->disagreement_deg(), 20.0, 1e-3);
@@ -202,7 +202,7 @@ TEST_F(FusionTest, FlagsAndExcludesTheBudThatDisagreesWithItsGyro) {
       EXPECT_FALSE(f.left_used());
       EXPECT_TRUE(f.right_used());
       // Excluded, so the fused value is the right bud's, not the midpoint 15 deg off.
-      EXPECT_LT(std::abs(heading::angle_diff_deg(f.heading_deg(), head.true_facing(f))), 5.0) << t;
+      EXPECT_LT(std::abs(domain::angle_diff_deg(f.heading_deg(), head.true_facing(f))), 5.0) << t;
     }
     if (t > 22.5) {
       EXPECT_EQ(f.flagged_device().to_string(), "u/left") << t;
@@ -234,7 +234,7 @@ TEST_F(FusionTest, LearnsTheMountingBiasAndKeepsTheMidpointWithOneBud) {
   Head head([](double) { return 0.0; }, +3.0, -3.0);
   auto both = head.run(*fusion_, 300);
   EXPECT_NEAR(fusion_->bias_deg("u"), 6.0, 0.5);
-  EXPECT_NEAR(heading::angle_diff_deg(both.back().heading_deg(), head.true_facing(both.back())), 0.0, 1.0);
+  EXPECT_NEAR(domain::angle_diff_deg(both.back().heading_deg(), head.true_facing(both.back())), 0.0, 1.0);
   std::vector<msg::FusedHeading> alone;
   for (int i = 0; i < 40; ++i) {
     const int64_t now = head.left->t_ns() + 60 * kMs;
@@ -247,7 +247,7 @@ TEST_F(FusionTest, LearnsTheMountingBiasAndKeepsTheMidpointWithOneBud) {
   EXPECT_FALSE(alone.back().right_used());
   double worst = 0;
   for (const auto& f : alone)
-    worst = std::max(worst, std::abs(heading::angle_diff_deg(f.heading_deg(), head.true_facing(f))));
+    worst = std::max(worst, std::abs(domain::angle_diff_deg(f.heading_deg(), head.true_facing(f))));
   EXPECT_LT(worst, 4.0);  // without the bias the left alone is 3 deg off plus noise
 
   FusionOptions o;

@@ -6,18 +6,18 @@
 
 namespace earmag::offset_fit {
 
-bool usable_provisional(const msg::Calibration* c) { return c != nullptr && heading::usable_provisional(*c); }
+bool usable_provisional(const msg::Calibration* c) { return c != nullptr && domain::usable_provisional(*c); }
 
 double residual_at(const msg::Calibration& c, const fit::Reference& r) {
-  return heading_residual_deg(r, heading::field_calibration_of(c), c.facing_offset_deg());
+  return heading_residual_deg(r, domain::field_calibration_of(c), c.facing_offset_deg());
 }
 
-FieldSpread field_spread(const std::vector<fit::Reference>& refs, const heading::FieldCalibration& cal) {
+FieldSpread field_spread(const std::vector<fit::Reference>& refs, const domain::FieldCalibration& cal) {
   FieldSpread f;
   if (refs.size() < 2) return f;
   std::vector<double> total, vertical;
   for (const auto& r : refs) {
-    const Eigen::Vector3d m = heading::apply_calibration(r.field_ut, cal);
+    const Eigen::Vector3d m = domain::apply_calibration(r.field_ut, cal);
     total.push_back(m.norm());
     vertical.push_back(m.dot(r.up));
   }

@@ -3,14 +3,14 @@
 
 #include <earmag/msg/calibration.h>
 #include "fit_reference.h"
-#include "calibration_message.h"
-#include "heading_math.h"
+#include "earmag/domain/calibration_message.h"
+#include "earmag/domain/heading_math.h"
 
 #include <vector>
 
 namespace earmag::offset_fit {
 
-// heading::usable_provisional, for a calibration that may be absent.
+// domain::usable_provisional, for a calibration that may be absent.
 bool usable_provisional(const msg::Calibration* c);
 
 // The heading residual (deg) of a calibration at a reference: its facing
@@ -23,6 +23,6 @@ struct FieldSpread {
   double total_ut = 0;
   double vertical_ut = 0;
 };
-FieldSpread field_spread(const std::vector<fit::Reference>& refs, const heading::FieldCalibration& cal);
+FieldSpread field_spread(const std::vector<fit::Reference>& refs, const domain::FieldCalibration& cal);
 
 }  // namespace earmag::offset_fit

@@ -112,7 +112,7 @@ bool OffsetFitStage::commit_confirmed(const std::string& id, Device& d, const ms
   // Headings agreeing at two orientations can hide a field model that is
   // wrong (a gateway configured for another place: another inclination); the
   // references' calibrated |B| and vertical component cannot.
-  const FieldSpread spread = field_spread(d.refs, heading::field_calibration_of(confirmed));
+  const FieldSpread spread = field_spread(d.refs, domain::field_calibration_of(confirmed));
   if (!(std::max(spread.total_ut, spread.vertical_ut) <= o_.max_field_spread_ut)) {
     reject_("fit_residual_too_large");
     d.reason = fit::format("not confirmed: the references disagree on the field under the one-reference "

@@ -97,7 +97,7 @@ void OffsetFitStage::prune(Device& d, int64_t now_ns) {
     for (size_t i = 0; i < d.refs.size(); ++i)
       for (size_t j = i + 1; j < d.refs.size(); ++j) {
         const double gap =
-            std::abs(heading::angle_diff_deg(d.refs[i].phone_heading_deg, d.refs[j].phone_heading_deg));
+            std::abs(domain::angle_diff_deg(d.refs[i].phone_heading_deg, d.refs[j].phone_heading_deg));
         if (gap < closest) {
           closest = gap;
           victim = i;
@@ -228,10 +228,10 @@ std::vector<msg::Calibration> OffsetFitStage::on_health(const msg::CalibrationHe
 double unknown_z_turn_deg(const std::vector<fit::Reference>& refs, const SolveResult& res, double z_sigma_ut) {
   double worst = 0;
   for (const double sign : {1.0, -1.0}) {  // not symmetric: the field's vertical part adds on one side
-    heading::FieldCalibration moved = res.calibration;
+    domain::FieldCalibration moved = res.calibration;
     moved.offset_ut.z() += sign * z_sigma_ut;
     for (const auto& r : refs) {
-      const double turn = std::abs(heading::angle_diff_deg(heading_residual_deg(r, moved, res.facing_offset_deg),
+      const double turn = std::abs(domain::angle_diff_deg(heading_residual_deg(r, moved, res.facing_offset_deg),
                                                            heading_residual_deg(r, res.calibration, res.facing_offset_deg)));
       if (!std::isfinite(turn)) return std::numeric_limits<double>::infinity();  // no heading there: unknown
       worst = std::max(worst, turn);

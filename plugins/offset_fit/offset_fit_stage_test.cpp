@@ -107,7 +107,7 @@ TEST_F(StageTest, CommitsWellSpreadReferencesWithGrowingVersions) {
   EXPECT_GT(last.residual_deg(), 0.0f);
   EXPECT_EQ(last.reason().to_string().rfind("committed:", 0), 0u) << last.reason().to_string();
   // The heading the heading stage will compute is the bud's own.
-  heading::FieldCalibration cal{offsets(last), last.scale_ratio()};
+  domain::FieldCalibration cal{offsets(last), last.scale_ratio()};
   EXPECT_LT(g.max_heading_error_deg(cal, kTilt), 1.5);
   EXPECT_TRUE(rejects_.empty());
 }
@@ -128,7 +128,7 @@ TEST_F(StageTest, TheFirstReferenceGivesAUsableProvisionalCalibrationWithItsSigm
   EXPECT_EQ(c.reason().to_string().rfind("provisional: one reference", 0), 0u) << c.reason().to_string();
   // Exact inputs (the synthetic field is WMM's): the offsets themselves.
   EXPECT_LT((offsets(c) - b.offset_ut).norm(), 0.5);
-  heading::FieldCalibration cal{offsets(c), 1.0};
+  domain::FieldCalibration cal{offsets(c), 1.0};
   EXPECT_LT(g.max_heading_error_deg(cal, kTilt), 1.0);
   // Its sigma holds at least the phone's default 3 deg and the mounting
   // yaw's prior 3 deg, and what a tilt and field error add.
@@ -159,8 +159,8 @@ TEST_F(StageTest, TheSecondAgreeingReferenceCommits) {
   ASSERT_EQ(out[1].state(), msg::CALIBRATION_COMMITTED) << out[1].reason().to_string();
   EXPECT_TRUE(out[1].usable());
   EXPECT_EQ(out[1].reference_count(), 2u);
-  heading::FieldCalibration cal{offsets(out[1]), out[1].scale_ratio()};
-  heading::FieldCalibration cal0{offsets(out[0]), out[0].scale_ratio()};
+  domain::FieldCalibration cal{offsets(out[1]), out[1].scale_ratio()};
+  domain::FieldCalibration cal0{offsets(out[0]), out[0].scale_ratio()};
   std::printf("prov %.2f (sigma %.2f) committed %.2f %s\n", g.max_heading_error_deg(cal0, kTilt), out[0].heading_sigma_deg(), g.max_heading_error_deg(cal, kTilt), out[1].reason().to_string().c_str());
   EXPECT_LT(g.max_heading_error_deg(cal, kTilt), 6.0);  // the mounting yaw (4 deg) is barely seen yet
 }
@@ -169,7 +169,7 @@ TEST_F(StageTest, ABadFirstReferenceIsCaughtByTheSecondAndForgottenAtTheThird) {
   auto stage = make();
   Generator g(bud_a(), EarthField{}, noise_1deg(), 44);
   auto refs = g.references(3, 30, 60, kTilt);
-  refs[0].phone_heading_deg = heading::wrap_360(refs[0].phone_heading_deg + 30.0);  // a mild anomaly
+  refs[0].phone_heading_deg = domain::wrap_360(refs[0].phone_heading_deg + 30.0);  // a mild anomaly
   const auto first = feed(*stage, {refs[0]});
   ASSERT_EQ(first.size(), 1u);
   EXPECT_TRUE(first[0].usable());  // nothing can tell yet
@@ -183,7 +183,7 @@ TEST_F(StageTest, ABadFirstReferenceIsCaughtByTheSecondAndForgottenAtTheThird) {
   ASSERT_EQ(c.state(), msg::CALIBRATION_COMMITTED) << c.reason().to_string();
   EXPECT_EQ(c.reference_count(), 2u);  // the bad one forgotten
   EXPECT_EQ(rejects_["references_outdated_by_disagreement"], 1);
-  heading::FieldCalibration cal{offsets(c), c.scale_ratio()};
+  domain::FieldCalibration cal{offsets(c), c.scale_ratio()};
   EXPECT_LT(g.max_heading_error_deg(cal, kTilt), 8.0);
 }
 
@@ -205,7 +205,7 @@ TEST_F(StageTest, WhenTwoReferencesDisagreeTheGyroVerdictTellsWhichWasBad) {
   auto stage = make();
   Generator g(bud_a(), EarthField{}, noise_1deg(), 46);
   auto refs = g.references(2, 30, 40, kTilt);
-  refs[0].phone_heading_deg = heading::wrap_360(refs[0].phone_heading_deg + 30.0);
+  refs[0].phone_heading_deg = domain::wrap_360(refs[0].phone_heading_deg + 30.0);
   feed(*stage, {refs[0]});
   const auto conflict = feed(*stage, {refs[1]});
   ASSERT_EQ(conflict.size(), 1u);
@@ -219,7 +219,7 @@ TEST_F(StageTest, WhenTwoReferencesDisagreeTheGyroVerdictTellsWhichWasBad) {
   EXPECT_EQ(out[1].state(), msg::CALIBRATION_PROVISIONAL);
   EXPECT_TRUE(out[1].usable());
   EXPECT_EQ(stage->reference_count("u0/left"), 1u);
-  heading::FieldCalibration cal{offsets(out[1]), 1.0};
+  domain::FieldCalibration cal{offsets(out[1]), 1.0};
   EXPECT_LT(g.max_heading_error_deg(cal, kTilt), 8.0);
 }
 
@@ -251,7 +251,7 @@ TEST_F(StageTest, ANarrowArcCommitsTheFacingDirectionAndAWideArcThenSeparatesThe
   EXPECT_NE(narrow.reason().to_string().find("narrow arc"), std::string::npos) << narrow.reason().to_string();
   // φ held at its prior (0): the offsets carry the 4° mounting yaw ...
   EXPECT_NEAR(narrow.facing_offset_deg(), 0.0, 1e-6);
-  const heading::FieldCalibration cal{offsets(narrow), narrow.scale_ratio()};
+  const domain::FieldCalibration cal{offsets(narrow), narrow.scale_ratio()};
   // ... so the facing direction is right over the references' arc and within
   // ~2|φ|·sin(Δ/2) (+ noise) a quarter turn away, while the bud's own heading
   // is off by about the mounting yaw.
@@ -275,7 +275,7 @@ TEST_F(StageTest, SanityCheckFailureBlocksTheCommit) {
   auto stage = make(o);
   Generator g(bud_a(), EarthField{}, noise_1deg(), 13);
   auto refs = g.references(10, 0, 330, kTilt);
-  refs.back().phone_heading_deg = heading::wrap_360(refs.back().phone_heading_deg + 25.0);
+  refs.back().phone_heading_deg = domain::wrap_360(refs.back().phone_heading_deg + 25.0);
   const auto out = feed(*stage, refs);
   ASSERT_EQ(out.size(), 1u);
   EXPECT_EQ(out[0].state(), msg::CALIBRATION_PROVISIONAL);
@@ -294,7 +294,7 @@ TEST_F(StageTest, RobustToOneOutlierReferenceInTheMiddle) {
   auto stage = make();
   Generator g(bud_a(), EarthField{}, noise_1deg(), 14);
   auto refs = g.references(12, 0, 330, kTilt);
-  refs[6].phone_heading_deg = heading::wrap_360(refs[6].phone_heading_deg - 40.0);
+  refs[6].phone_heading_deg = domain::wrap_360(refs[6].phone_heading_deg - 40.0);
   const auto out = feed(*stage, refs);
   ASSERT_FALSE(out.empty());
   const msg::Calibration& last = out.back();
@@ -369,7 +369,7 @@ TEST_F(StageTest, SanityFailuresInARowDropACommittedCalibration) {
   EXPECT_EQ(stage->reference_count("u0/left"), 2u);
   ASSERT_EQ(out.size(), 2u);
   EXPECT_EQ(out[1].state(), msg::CALIBRATION_COMMITTED) << out[1].reason().to_string();
-  EXPECT_LT(after.max_heading_error_deg(heading::FieldCalibration{offsets(out[1]), 1.0}, kTilt), 8.0);
+  EXPECT_LT(after.max_heading_error_deg(domain::FieldCalibration{offsets(out[1]), 1.0}, kTilt), 8.0);
 
   out = feed(*stage, std::vector<fit::Reference>(fresh.begin() + static_cast<std::ptrdiff_t>(fed), fresh.end()));
   ASSERT_FALSE(out.empty());
@@ -793,7 +793,7 @@ TEST_F(StageTest, ARestoredPriorRefutedByTheFirstReferenceIsNoLongerVouchedFor) 
   ASSERT_FALSE(second.empty());
   EXPECT_EQ(second.back().state(), msg::CALIBRATION_COMMITTED) << second.back().reason().to_string();
   EXPECT_EQ(second.back().reference_count(), 2u);
-  heading::FieldCalibration cal{offsets(second.back()), second.back().scale_ratio()};
+  domain::FieldCalibration cal{offsets(second.back()), second.back().scale_ratio()};
   EXPECT_LT(after.max_heading_error_deg(cal, kTilt), 6.0);
 }
 

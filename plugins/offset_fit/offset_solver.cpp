@@ -139,11 +139,11 @@ double normalised_condition(Eigen::MatrixXd j) {
 
 }  // namespace
 
-double heading_residual_deg(const fit::Reference& r, const heading::FieldCalibration& cal,
+double heading_residual_deg(const fit::Reference& r, const domain::FieldCalibration& cal,
                             double facing_offset_deg) {
-  auto h = heading::tilt_compensated_heading(heading::apply_calibration(r.field_ut, cal), r.up, 1e-3);
+  auto h = domain::tilt_compensated_heading(domain::apply_calibration(r.field_ut, cal), r.up, 1e-3);
   if (!h) return std::numeric_limits<double>::quiet_NaN();
-  return heading::angle_diff_deg(h->heading_deg - facing_offset_deg, r.phone_heading_deg);
+  return domain::angle_diff_deg(h->heading_deg - facing_offset_deg, r.phone_heading_deg);
 }
 
 namespace {
@@ -247,7 +247,7 @@ SolveResult refine(const std::vector<fit::Reference>& refs, const std::vector<Ei
   double sum2 = 0;
   int inliers = 0;
   for (int k = 0; k < n; ++k) {
-    const Eigen::Vector3d m = heading::apply_calibration(raw[k], out.calibration);
+    const Eigen::Vector3d m = domain::apply_calibration(raw[k], out.calibration);
     out.mean_total_ut += m.norm() / n;
     out.mean_horizontal_ut += (m - m.dot(frames[k].up) * frames[k].up).norm() / n;
     const double e = heading_residual_deg(refs[k], out.calibration, out.facing_offset_deg);
@@ -326,7 +326,7 @@ SolveResult solve(const std::vector<fit::Reference>& refs, const SolveOptions& o
     for (int k = 0; k < n; ++k) h[k] = refs[k].phone_heading_deg + phi;
     const fit::LinearFit lin = fit::tilt_linear_fit(raw, frames, h, o.estimate_z, o.prior_offset_ut, 1e-3);
     if (!lin.ok) continue;
-    heading::FieldCalibration cal{lin.offset_ut, ratio_prior};
+    domain::FieldCalibration cal{lin.offset_ut, ratio_prior};
     double cost = 0;
     if (o.estimate_facing_offset && o.facing_offset_prior_sigma_deg > 0) {
       const double p = (phi - phi_prior) * o.reference_noise_deg / o.facing_offset_prior_sigma_deg;

@@ -63,7 +63,7 @@
 #pragma once
 
 #include "fit_reference.h"
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
 
 #include <Eigen/Core>
 
@@ -113,7 +113,7 @@ enum Param { kOffsetX = 0, kOffsetY, kOffsetZ, kScaleRatio, kFacingOffset, kPara
 struct SolveResult {
   bool converged = false;
   std::string message;                    // why not, when not
-  heading::FieldCalibration calibration;
+  domain::FieldCalibration calibration;
   double facing_offset_deg = 0;           // φ: bud heading minus phone (facing) heading
   std::vector<double> residuals_deg;      // e_k per reference, in input order
   double rms_deg = 0;                     // RMS of the inlier residuals
@@ -136,7 +136,7 @@ SolveResult solve(const std::vector<fit::Reference>& refs, const SolveOptions& o
 
 // e = wrap(ψ − φ − p) for one reference under a calibration: the residual the
 // solver minimises, for checks outside it (sanity check, tests).
-double heading_residual_deg(const fit::Reference& r, const heading::FieldCalibration& cal,
+double heading_residual_deg(const fit::Reference& r, const domain::FieldCalibration& cal,
                             double facing_offset_deg);
 
 }  // namespace earmag::offset_fit

@@ -144,7 +144,7 @@ TEST(OffsetSolver, RobustLossSurvivesOneOutlierReference) {
     for (uint64_t seed = 1; seed <= 5; ++seed) {
       Generator g(test_bud(), EarthField{}, phone_noise(1.0), seed);
       auto refs = g.references(12, 0, 330, kTilt);
-      refs[5].phone_heading_deg = heading::wrap_360(refs[5].phone_heading_deg + 40.0);
+      refs[5].phone_heading_deg = domain::wrap_360(refs[5].phone_heading_deg + 40.0);
       SolveOptions robust = with_magnitude(full_model());
       robust.loss = loss;
       SolveOptions plain = with_magnitude(full_model());
@@ -233,15 +233,15 @@ TEST(OffsetSolver, NarrowArcIsReportedAsPoorlyConditioned) {
 TEST(OffsetSolver, ResidualMatchesTheHeadingStageFormula) {
   Generator g(test_bud(), EarthField{}, phone_noise(0.0), 6);
   const auto refs = g.references(3, 0, 200, kTilt);
-  const heading::FieldCalibration cal{test_bud().offset_ut, 1.0};
+  const domain::FieldCalibration cal{test_bud().offset_ut, 1.0};
   for (const auto& r : refs) {
-    const auto h = heading::tilt_compensated_heading(heading::apply_calibration(r.field_ut, cal), r.up, 1e-3);
+    const auto h = domain::tilt_compensated_heading(domain::apply_calibration(r.field_ut, cal), r.up, 1e-3);
     ASSERT_TRUE(h);
     // The bud's heading is the phone's plus the mounting yaw, up to the
     // measurement noise of the generator.
-    EXPECT_NEAR(heading::angle_diff_deg(h->heading_deg, r.phone_heading_deg), 4.0, 0.7);
+    EXPECT_NEAR(domain::angle_diff_deg(h->heading_deg, r.phone_heading_deg), 4.0, 0.7);
     EXPECT_NEAR(heading_residual_deg(r, cal, 4.0),
-                heading::angle_diff_deg(h->heading_deg, r.phone_heading_deg) - 4.0, 1e-9);
+                domain::angle_diff_deg(h->heading_deg, r.phone_heading_deg) - 4.0, 1e-9);
   }
 }
 

@@ -10,7 +10,7 @@ constexpr double kNsPerS = 1e9;
 }
 
 double paper_heading_deg(const Eigen::Vector3d& raw, const Eigen::Vector2d& offset) {
-  return heading::wrap_360(std::atan2(raw.y() - offset.y(), raw.x() - offset.x()) * fit::kRadToDeg);
+  return domain::wrap_360(std::atan2(raw.y() - offset.y(), raw.x() - offset.x()) * fit::kRadToDeg);
 }
 
 PaperFitStage::PaperFitStage(StageOptions options, fit::RejectFn reject, fit::LogFn warn)
@@ -85,11 +85,11 @@ void PaperFitStage::evaluate(const std::string& id, Device& d, int64_t now_ns, s
   const Eigen::Vector2d offset = lin.offset_ut.head<2>();
   double sum2 = 0;
   for (const auto& r : d.refs) {
-    const double e = heading::angle_diff_deg(paper_heading_deg(r.field_ut, offset), r.phone_heading_deg);
+    const double e = domain::angle_diff_deg(paper_heading_deg(r.field_ut, offset), r.phone_heading_deg);
     sum2 += e * e;
   }
   const fit::Reference& newest = d.refs.back();
-  const double sanity = heading::angle_diff_deg(paper_heading_deg(newest.field_ut, offset), newest.phone_heading_deg);
+  const double sanity = domain::angle_diff_deg(paper_heading_deg(newest.field_ut, offset), newest.phone_heading_deg);
   const bool sane = std::abs(sanity) <= o_.sanity_threshold_deg;
 
   msg::Calibration c;

@@ -149,7 +149,7 @@ TEST_F(PaperStageTest, SanityFailureIsProvisionalThenKeepsTheCommittedOne) {
   // The newest of three references 40° off: eq. (2) spreads the error, and
   // the newest still disagrees beyond 10°.
   auto bad = refs;
-  bad[2].phone_heading_deg = heading::wrap_360(bad[2].phone_heading_deg + 40.0);
+  bad[2].phone_heading_deg = domain::wrap_360(bad[2].phone_heading_deg + 40.0);
   auto out = feed(*stage, {bad[0], bad[1], bad[2]});
   ASSERT_EQ(out.size(), 1u);  // two references: exactly solvable, committed
   EXPECT_EQ(out[0].state(), msg::CALIBRATION_COMMITTED);

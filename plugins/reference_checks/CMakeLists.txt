@@ -14,7 +14,4 @@ if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME reference_checks_test SOURCES reference_checks_stage_test.cpp window_gravity_test.cpp
     LIBS earmag_reference_checks_core LABELS unit)
   # Both detectors and the checks on simulated sessions, against the simulator's answer key.
-  earmag_add_gtest(NAME reference_checks_sim_test SOURCES reference_checks_sim_test.cpp
-    LIBS earmag_reference_checks_core earmag_unlock_events_core earmag_glance_events_core earmag_sim
-    LABELS unit)
 endif()

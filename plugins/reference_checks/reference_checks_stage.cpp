@@ -1,6 +1,8 @@
 #include "reference_checks_stage.h"
 #include "earmag/domain/interference_message.h"
 #include "earmag/domain/attitude_frames.h"
+#include "earmag/domain/ids.h"
+#include "earmag/domain/units.h"
 #include "util/idle_table.h"
 
 #include "wmm/wmm.h"
@@ -14,24 +16,15 @@
 namespace earmag::reference_checks {
 namespace {
 
-constexpr double kRadToDeg = 180.0 / M_PI;
-constexpr double kStandardGravity = 9.80665;  // m/s², the length given to an attitude's up direction
+using domain::kRadToDeg;
+using domain::kStandardGravity;  // the length given to an attitude's up direction
 constexpr size_t kDetailMax = 128;  // the IDL bound of CalibrationReference.detail
 const char* const kSides[2] = {"left", "right"};
 
 int64_t to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1e9)); }
 
-bool valid_user_id(const std::string& id) {
-  if (id.empty() || id.size() > 64) return false;
-  for (const char ch : id) {
-    const auto c = static_cast<unsigned char>(ch);
-    if (c == '/' || c < 0x21 || c == 0x7f) return false;
-  }
-  return true;
-}
-
 bool plausible(int64_t t_ns, int64_t now_ns, double max_skew_s) {
-  return std::abs(static_cast<double>(t_ns) - static_cast<double>(now_ns)) * 1e-9 <= max_skew_s;
+  return domain::plausible_time(t_ns, now_ns, max_skew_s);
 }
 
 __attribute__((format(printf, 1, 2))) std::string format(const char* fmt, ...) {
@@ -149,7 +142,7 @@ Result<ExpectedField> FieldReference::at(int64_t time_ns) const {
 
 int device_side(const std::string& device_id) {
   const auto slash = device_id.find('/');
-  if (slash == std::string::npos || !valid_user_id(device_id.substr(0, slash))) return -1;
+  if (slash == std::string::npos || !domain::is_valid_user_id(device_id.substr(0, slash))) return -1;
   const std::string side = device_id.substr(slash + 1);
   if (side == "left") return 0;
   if (side == "right") return 1;
@@ -224,7 +217,7 @@ std::vector<std::pair<int, std::string>> ReferenceChecksStage::buds_of(const std
 }
 
 bool ReferenceChecksStage::batch_ids_ok(const std::string& device_id, const std::string& user_id) {
-  if (user_id.empty() || device_id.compare(0, user_id.size() + 1, user_id + "/") == 0) return true;
+  if (domain::user_matches_device(device_id, user_id)) return true;
   reject_("user_mismatch");
   return false;
 }
@@ -381,7 +374,7 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_candidate(const 
                                                                           int64_t now_ns) {
   std::vector<msg::CalibrationReference> out;
   const std::string uid = c.user_id().to_string();
-  if (!valid_user_id(uid)) {
+  if (!domain::is_valid_user_id(uid)) {
     reject_("bad_user_id");
     return out;
   }

@@ -1,6 +1,6 @@
 #include "sphere_fit_stage.h"
 
-#include "heading_stage.h"  // is_valid_device_id
+#include "earmag/domain/ids.h"
 
 #include <algorithm>
 #include <cmath>
@@ -27,7 +27,7 @@ size_t SphereFitStage::restore() {
 std::vector<msg::Calibration> SphereFitStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
   std::vector<msg::Calibration> out;
   const std::string id = batch.device_id().to_string();
-  if (!heading::is_valid_device_id(id)) {
+  if (!domain::is_valid_device_id(id)) {
     reject_("bad_device_id");
     return out;
   }

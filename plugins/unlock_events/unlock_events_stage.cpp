@@ -27,25 +27,25 @@ UnlockStage::User* UnlockStage::user(const std::string& id, int64_t now_ns) {
 
 std::vector<msg::AlignmentCandidate> UnlockStage::on_state(const msg::PhoneState& s, int64_t now_ns) {
   std::vector<msg::AlignmentCandidate> out;
-  if (const char* reason = phone::validate_state(s, o_.limits, now_ns)) {
+  if (const char* reason = domain::validate_state(s, o_.limits, now_ns)) {
     reject_(reason);
     return out;
   }
   const std::string id = s.user_id().to_string();
   User* u = user(id, now_ns);
   if (u == nullptr) return out;
-  switch (u->history.offer(phone::to_sample(s))) {
-    case phone::History::Offer::kBackwards:
+  switch (u->history.offer(domain::to_sample(s))) {
+    case domain::History::Offer::kBackwards:
       reject_("phone_state_time_backwards");
       return out;
-    case phone::History::Offer::kReset:
+    case domain::History::Offer::kReset:
       // The phone's clock restarted: open windows and event order refer to
       // the old timeline and can never be completed on the new one.
       reject_("phone_state_time_reset");
       u->pending.clear();
       u->events.reset();
       break;
-    case phone::History::Offer::kAccepted:
+    case domain::History::Offer::kAccepted:
       break;
   }
   const int64_t newest = u->history.newest_ns();
@@ -55,7 +55,7 @@ std::vector<msg::AlignmentCandidate> UnlockStage::on_state(const msg::PhoneState
 
 std::vector<msg::AlignmentCandidate> UnlockStage::on_event(const msg::PhoneEvent& e, int64_t now_ns) {
   std::vector<msg::AlignmentCandidate> out;
-  if (const char* reason = phone::validate_event(e, o_.limits, now_ns)) {
+  if (const char* reason = domain::validate_event(e, o_.limits, now_ns)) {
     reject_(reason);
     return out;
   }
@@ -103,7 +103,7 @@ void UnlockStage::close(const std::string& id, User& u, int64_t now_ns, Ready re
 
 void UnlockStage::finish(const std::string& id, User& u, const Pending& p, int64_t now_ns,
                          std::vector<msg::AlignmentCandidate>& out) {
-  const phone::WindowStats w = phone::window_stats(u.history.samples(), p.start_ns, p.end_ns);
+  const domain::WindowStats w = domain::window_stats(u.history.samples(), p.start_ns, p.end_ns);
   if (w.count < o_.min_samples || w.count == 0) {
     reject_("too_few_phone_samples");
     return;
@@ -112,8 +112,8 @@ void UnlockStage::finish(const std::string& id, User& u, const Pending& p, int64
   c.user_id(id);
   c.source(msg::CANDIDATE_UNLOCK);
   c.receive_time_ns(now_ns);
-  phone::fill_candidate(w, p.start_ns, p.end_ns, c);
-  u.last_candidate_id = phone::next_candidate_id(u.last_candidate_id, c.sample_time_ns());
+  domain::fill_candidate(w, p.start_ns, p.end_ns, c);
+  u.last_candidate_id = domain::next_candidate_id(u.last_candidate_id, c.sample_time_ns());
   c.candidate_id(u.last_candidate_id);
   out.push_back(c);
 }

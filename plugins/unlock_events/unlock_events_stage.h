@@ -23,11 +23,11 @@
 // states or events going back in time, event kinds outside the enum, duplicate
 // events, implausible times, and inputs beyond the bounds on users and open
 // windows. Candidate ids are unique and increasing per user
-// (phone::next_candidate_id).
+// (domain::next_candidate_id).
 #pragma once
 
 #include "earmag/messages.hpp"
-#include "phone_window.h"
+#include "earmag/domain/phone_window.h"
 
 #include <functional>
 #include <map>
@@ -41,8 +41,8 @@ struct StageOptions {
   double after_s = 0.25;          // window end after the unlock
   double timeout_s = 1.0;         // after the event arrived: close with what is there
   uint32_t min_samples = 3;       // fewer phone states in the window: no candidate
-  phone::History::Options history;  // per-user phone state buffer
-  phone::Limits limits;
+  domain::History::Options history;  // per-user phone state buffer
+  domain::Limits limits;
   uint32_t max_users = 1024;
   double user_idle_timeout_s = 600;  // a full table evicts users silent this long
   uint32_t max_pending = 8;       // open windows per user
@@ -71,9 +71,9 @@ class UnlockStage {
     int64_t deadline_ns;  // host clock
   };
   struct User {
-    User(const phone::History::Options& o, uint32_t recent_events) : history(o), events(recent_events) {}
-    phone::History history;
-    phone::EventLog events;
+    User(const domain::History::Options& o, uint32_t recent_events) : history(o), events(recent_events) {}
+    domain::History history;
+    domain::EventLog events;
     std::vector<Pending> pending;           // in window order
     uint64_t last_candidate_id = 0;
     int64_t last_seen_ns = 0;               // host clock

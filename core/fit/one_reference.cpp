@@ -1,6 +1,6 @@
 #include "one_reference.h"
 
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
 
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -78,21 +78,21 @@ std::optional<OneReferenceCalibration> one_reference_calibration(const Reference
 
   // The heading this calibration gives where the bud holds the reference's
   // tilt and faces anywhere: each shift's error, and R's, added in squares.
-  const heading::FieldCalibration nominal{*offset, 1.0};
+  const domain::FieldCalibration nominal{*offset, 1.0};
   double worst = 0;
   for (int step = 0; step < 24; ++step) {
     const double psi = 15.0 * step;
     const Eigen::Vector3d raw = expected_body_field(*frame, psi, e) + *offset;
-    auto error_with = [&](const heading::FieldCalibration& cal) {
-      auto h = heading::tilt_compensated_heading(heading::apply_calibration(raw, cal), r.up, 1e-3);
-      return h ? heading::angle_diff_deg(h->heading_deg, psi) : 180.0;
+    auto error_with = [&](const domain::FieldCalibration& cal) {
+      auto h = domain::tilt_compensated_heading(domain::apply_calibration(raw, cal), r.up, 1e-3);
+      return h ? domain::angle_diff_deg(h->heading_deg, psi) : 180.0;
     };
     double ss = 0;
     for (const Shift& s : shifts) {
-      const heading::FieldCalibration moved{*offset + *s, 1.0};
+      const domain::FieldCalibration moved{*offset + *s, 1.0};
       ss += std::pow(error_with(moved), 2);
     }
-    heading::FieldCalibration gain = nominal;
+    domain::FieldCalibration gain = nominal;
     gain.scale_ratio = 1.0 + u.scale_ratio;
     ss += std::pow(error_with(gain), 2);
     worst = std::max(worst, ss);

@@ -1,6 +1,6 @@
 #include "fit_reference.h"
 
-#include "heading_stage.h"  // is_valid_device_id: one definition of a device id
+#include "earmag/domain/ids.h"
 
 #include <Eigen/Geometry>
 
@@ -18,7 +18,7 @@ CheckedReference check_reference(const msg::CalibrationReference& r, const Refer
     return out;
   }
   const std::string id = r.device_id().to_string();
-  if (!heading::is_valid_device_id(id)) {
+  if (!domain::is_valid_device_id(id)) {
     out.reject = "bad_device_id";
     return out;
   }
@@ -81,7 +81,7 @@ std::optional<LevelFrame> level_frame(const Eigen::Vector3d& up, double min_forw
   if (!std::isfinite(n) || n < 1e-9) return std::nullopt;
   LevelFrame f;
   f.up = up / n;
-  // Same construction as heading::tilt_compensated_heading, so the fit's
+  // Same construction as domain::tilt_compensated_heading, so the fit's
   // heading is the heading stage's heading.
   f.forward = Eigen::Vector3d::UnitX() - f.up.x() * f.up;
   const double level = f.forward.norm();
@@ -93,7 +93,7 @@ std::optional<LevelFrame> level_frame(const Eigen::Vector3d& up, double min_forw
 
 double heading_span_deg(std::vector<double> h) {
   if (h.size() < 2) return 0.0;
-  for (double& x : h) x = heading::wrap_360(x);
+  for (double& x : h) x = domain::wrap_360(x);
   std::sort(h.begin(), h.end());
   double largest_gap = 360.0 - h.back() + h.front();
   for (size_t i = 1; i < h.size(); ++i) largest_gap = std::max(largest_gap, h[i] - h[i - 1]);

@@ -1,4 +1,4 @@
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
 
 #include "earmag/domain/attitude_frames.h"
 
@@ -7,25 +7,8 @@
 #include <algorithm>
 #include <cmath>
 
-namespace earmag::heading {
+namespace earmag::domain {
 
-namespace {
-constexpr double kRadToDeg = 180.0 / M_PI;
-}
-
-double wrap_360(double deg) {
-  double w = std::fmod(deg, 360.0);
-  if (w < 0) w += 360.0;
-  // fmod of a tiny negative number plus 360 can round to exactly 360.
-  return w >= 360.0 ? 0.0 : w;
-}
-
-double angle_diff_deg(double a, double b) {
-  double d = std::fmod(a - b, 360.0);
-  if (d > 180.0) d -= 360.0;
-  if (d <= -180.0) d += 360.0;
-  return d;
-}
 
 Eigen::Vector3d apply_calibration(const Eigen::Vector3d& raw_ut, const FieldCalibration& cal) {
   Eigen::Vector3d m = raw_ut - cal.offset_ut;
@@ -92,4 +75,4 @@ void GravityEstimator::update(const Eigen::Vector3d& accel, const Eigen::Vector3
   last_ns_ = t_ns;
 }
 
-}  // namespace earmag::heading
+}  // namespace earmag::domain

@@ -1,7 +1,7 @@
 #include "calibration_book.h"
-#include "calibration_message.h"
+#include "earmag/domain/calibration_message.h"
 
-#include "heading_stage.h"  // is_valid_device_id
+#include "earmag/domain/ids.h"
 #include "util/state_files.h"
 
 #include <algorithm>
@@ -122,7 +122,7 @@ std::optional<msg::Calibration> calibration_from_json(const nlohmann::json& j, s
   double d = 0;
   bool b = false;
   if (!get_string(j, "device_id", 64, &s, error)) return std::nullopt;
-  if (!heading::is_valid_device_id(s)) {
+  if (!domain::is_valid_device_id(s)) {
     *error = "bad device_id '" + s + "'";
     return std::nullopt;
   }
@@ -366,7 +366,7 @@ bool CalibrationBook::committed(const std::string& id) const {
 std::vector<msg::Calibration> CalibrationBook::usable_calibrations() const {
   std::vector<msg::Calibration> out;
   for (const auto& [id, d] : devices_)
-    if (d.current && heading::headings_may_use(*d.current)) out.push_back(*d.current);
+    if (d.current && domain::headings_may_use(*d.current)) out.push_back(*d.current);
   return out;
 }
 
@@ -375,7 +375,7 @@ bool CalibrationBook::invalidates(const msg::CalibrationHealth& h) const {
     reject_("health_invalid_state");
     return false;
   }
-  if (!heading::is_valid_device_id(h.device_id().to_string())) {
+  if (!domain::is_valid_device_id(h.device_id().to_string())) {
     reject_("bad_device_id");
     return false;
   }

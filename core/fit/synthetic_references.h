@@ -14,7 +14,7 @@
 
 #include "earmag/messages.hpp"
 #include "fit_reference.h"
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
 
 #include <Eigen/Geometry>
 
@@ -38,7 +38,7 @@ inline Eigen::Matrix3d rotation_hpr(double heading_deg, double pitch_deg, double
 
 // Heading of a body's x axis, clockwise from north (east is world −y).
 inline double heading_of(const Eigen::Matrix3d& body_to_world) {
-  return heading::wrap_360(std::atan2(-body_to_world(1, 0), body_to_world(0, 0)) * kRadToDeg);
+  return domain::wrap_360(std::atan2(-body_to_world(1, 0), body_to_world(0, 0)) * kRadToDeg);
 }
 
 struct Bud {
@@ -93,9 +93,9 @@ class Generator {
     r.device_id = "u0/left";
     r.candidate_id = id;
     r.sample_time_ns = t_ns;
-    r.phone_heading_deg = heading::wrap_360(a.heading_deg + phone_error_deg);
+    r.phone_heading_deg = domain::wrap_360(a.heading_deg + phone_error_deg);
     r.field_ut = raw_field(a) + Eigen::Vector3d(normal(noise_.mag_ut), normal(noise_.mag_ut), normal(noise_.mag_ut));
-    const Eigen::Vector3d g = bud_to_world(a).transpose() * Eigen::Vector3d(0, 0, heading::kStandardGravity) +
+    const Eigen::Vector3d g = bud_to_world(a).transpose() * Eigen::Vector3d(0, 0, domain::kStandardGravity) +
                               Eigen::Vector3d(normal(noise_.gravity_mps2), normal(noise_.gravity_mps2),
                                               normal(noise_.gravity_mps2));
     r.up = g.normalized();
@@ -121,15 +121,15 @@ class Generator {
   // Largest |calibrated heading − true bud heading| over random attitudes
   // (all headings, head tilt within ±tilt_deg): how good the calibration is
   // where it is used, not only at the references.
-  double max_heading_error_deg(const heading::FieldCalibration& cal, double tilt_deg, int trials = 720) {
+  double max_heading_error_deg(const domain::FieldCalibration& cal, double tilt_deg, int trials = 720) {
     double worst = 0;
     for (int i = 0; i < trials; ++i) {
       const Attitude a{uniform(0, 360), uniform(-tilt_deg, tilt_deg), uniform(-tilt_deg, tilt_deg)};
       const Eigen::Matrix3d r = bud_to_world(a);
       const Eigen::Vector3d up = r.transpose() * Eigen::Vector3d::UnitZ();
-      auto h = heading::tilt_compensated_heading(heading::apply_calibration(raw_field(a), cal), up, 1e-3);
+      auto h = domain::tilt_compensated_heading(domain::apply_calibration(raw_field(a), cal), up, 1e-3);
       if (!h) continue;
-      worst = std::max(worst, std::abs(heading::angle_diff_deg(h->heading_deg, true_bud_heading(a))));
+      worst = std::max(worst, std::abs(domain::angle_diff_deg(h->heading_deg, true_bud_heading(a))));
     }
     return worst;
   }
@@ -137,15 +137,15 @@ class Generator {
   // Largest |calibrated heading − facing_offset − head heading| for head
   // headings in [h_lo, h_hi]: how well the facing direction (what lr_fusion
   // fuses) comes out over that arc.
-  double max_facing_error_deg(const heading::FieldCalibration& cal, double facing_offset_deg, double tilt_deg,
+  double max_facing_error_deg(const domain::FieldCalibration& cal, double facing_offset_deg, double tilt_deg,
                               double h_lo, double h_hi, int trials = 360) {
     double worst = 0;
     for (int i = 0; i < trials; ++i) {
       const Attitude a{uniform(h_lo, h_hi), uniform(-tilt_deg, tilt_deg), uniform(-tilt_deg, tilt_deg)};
       const Eigen::Vector3d up = bud_to_world(a).transpose() * Eigen::Vector3d::UnitZ();
-      auto h = heading::tilt_compensated_heading(heading::apply_calibration(raw_field(a), cal), up, 1e-3);
+      auto h = domain::tilt_compensated_heading(domain::apply_calibration(raw_field(a), cal), up, 1e-3);
       if (!h) continue;
-      worst = std::max(worst, std::abs(heading::angle_diff_deg(h->heading_deg - facing_offset_deg, a.heading_deg)));
+      worst = std::max(worst, std::abs(domain::angle_diff_deg(h->heading_deg - facing_offset_deg, a.heading_deg)));
     }
     return worst;
   }
@@ -174,7 +174,7 @@ inline msg::CalibrationReference to_message(const Reference& r) {
   m.mean_field_x_ut(static_cast<float>(r.field_ut.x()));
   m.mean_field_y_ut(static_cast<float>(r.field_ut.y()));
   m.mean_field_z_ut(static_cast<float>(r.field_ut.z()));
-  const Eigen::Vector3d g = r.up * heading::kStandardGravity;
+  const Eigen::Vector3d g = r.up * domain::kStandardGravity;
   m.mean_gravity_x_mps2(static_cast<float>(g.x()));
   m.mean_gravity_y_mps2(static_cast<float>(g.y()));
   m.mean_gravity_z_mps2(static_cast<float>(g.z()));

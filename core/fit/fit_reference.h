@@ -13,12 +13,12 @@
 // projected on the plane normal to gravity (forward), up, and left = up ×
 // forward (docs/conventions.md, FLU). A calibrated field m seen by a body
 // facing heading ψ satisfies m·forward = |h| cos ψ and m·left = |h| sin ψ,
-// exactly what heading::tilt_compensated_heading computes, so the fitters'
+// exactly what domain::tilt_compensated_heading computes, so the fitters'
 // model and the heading stage's output can never disagree on a convention.
 #pragma once
 
 #include "earmag/messages.hpp"
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
 
 #include <Eigen/Core>
 

@@ -3,12 +3,12 @@
 #pragma once
 
 #include <earmag/msg/calibration.h>
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
 
-namespace earmag::heading {
+namespace earmag::domain {
 
-// Its offsets and R as apply_calibration takes them.
-FieldCalibration field_calibration_of(const msg::Calibration& c);
+// Its offsets and R as domain::apply_calibration takes them.
+domain::FieldCalibration field_calibration_of(const msg::Calibration& c);
 
 // Headings from it may be valid: COMMITTED, or PROVISIONAL with usable set
 // (one reference, a restored prior); never DROPPED.
@@ -17,4 +17,4 @@ bool headings_may_use(const msg::Calibration& c);
 // PROVISIONAL with usable set: headings from it are valid and provisional.
 bool usable_provisional(const msg::Calibration& c);
 
-}  // namespace earmag::heading
+}  // namespace earmag::domain

@@ -20,6 +20,8 @@
 // gravity. `fill_candidate` copies them into the message.
 #pragma once
 
+#include "earmag/domain/ids.h"
+#include "earmag/domain/units.h"
 #include "earmag/messages.hpp"
 
 #include <cstdint>
@@ -27,7 +29,7 @@
 #include <string>
 #include <vector>
 
-namespace earmag::phone {
+namespace earmag::domain {
 
 // Limits beyond which a phone state is not a reading but a fault.
 struct Limits {
@@ -50,8 +52,6 @@ struct Sample {
   bool locked = true;
 };
 
-// "<user>": non-empty, at most 64 characters, printable, without '/'.
-bool is_valid_user_id(const std::string& id);
 
 // Returns nullptr when the state is usable, else the reject reason:
 // "bad_user_id", "phone_state_not_finite", "phone_state_out_of_range",
@@ -60,8 +60,6 @@ const char* validate_state(const msg::PhoneState& s, const Limits& limits, int64
 
 Sample to_sample(const msg::PhoneState& s);
 
-// Whether `t_ns` is within max_clock_skew_s of the host clock.
-bool plausible_time(int64_t t_ns, int64_t now_ns, double max_clock_skew_s);
 
 // One user's phone states, in increasing time, bounded by age and count.
 class History {
@@ -118,11 +116,6 @@ struct CircularMean {
 };
 CircularMean circular_mean(const double* headings_deg, size_t n);
 
-// Wraps degrees into [0, 360) (a value rounding up to 360 becomes 0).
-double wrap_360(double deg);
-// a − b wrapped to (−180, 180].
-double angle_diff_deg(double a, double b);
-
 // Returns nullptr when the event is well formed, else the reject reason:
 // "bad_user_id", "phone_event_unknown_kind", "phone_event_time_implausible".
 const char* validate_event(const msg::PhoneEvent& e, const Limits& limits, int64_t now_ns);
@@ -160,4 +153,4 @@ void fill_candidate(const WindowStats& w, int64_t start_ns, int64_t end_ns, msg:
 // duplicates of old ones).
 uint64_t next_candidate_id(uint64_t last_id, int64_t centre_ns);
 
-}  // namespace earmag::phone
+}  // namespace earmag::domain

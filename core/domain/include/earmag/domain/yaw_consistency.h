@@ -47,7 +47,7 @@
 // range, time increasing) and decides what a discrepancy means.
 #pragma once
 
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
 
 #include <Eigen/Core>
 
@@ -55,7 +55,7 @@
 #include <deque>
 #include <vector>
 
-namespace earmag::drift {
+namespace earmag::domain {
 
 struct YawWindow {
   int64_t end_ns = 0;
@@ -78,7 +78,7 @@ struct YawWindow {
 class YawConsistency {
  public:
   struct Options {
-    heading::GravityEstimator::Options gravity;
+    domain::GravityEstimator::Options gravity;
     double window_s = 3.0;        // long window
     double jump_window_s = 1.0;   // short window; 0 disables it
     double hop_s = 0.25;          // spacing of window end times
@@ -153,7 +153,7 @@ class YawConsistency {
   int block_count(double length_s, bool is_short) const;
 
   Options o_;
-  heading::GravityEstimator gravity_;
+  domain::GravityEstimator gravity_;
   Eigen::Vector3d external_up_ = Eigen::Vector3d::UnitZ();
   int64_t external_up_ns_ = INT64_MIN;
   bool external_up_valid_ = false;
@@ -170,4 +170,4 @@ class YawConsistency {
   double bias_dps_ = 0;
 };
 
-}  // namespace earmag::drift
+}  // namespace earmag::domain

@@ -1,30 +1,15 @@
-#include "phone_window.h"
+#include "earmag/domain/phone_window.h"
 
 #include <algorithm>
 #include <cmath>
 
-namespace earmag::phone {
+namespace earmag::domain {
 namespace {
 
-constexpr double kRadToDeg = 180.0 / M_PI;
-constexpr double kDegToRad = M_PI / 180.0;
 
 bool finite(float v) { return std::isfinite(v); }
 
 }  // namespace
-
-bool is_valid_user_id(const std::string& id) {
-  if (id.empty() || id.size() > 64) return false;
-  for (const char ch : id) {
-    const auto c = static_cast<unsigned char>(ch);
-    if (c == '/' || c < 0x21 || c == 0x7f) return false;
-  }
-  return true;
-}
-
-bool plausible_time(int64_t t_ns, int64_t now_ns, double max_clock_skew_s) {
-  return std::abs(static_cast<double>(t_ns) - static_cast<double>(now_ns)) * 1e-9 <= max_clock_skew_s;
-}
 
 const char* validate_state(const msg::PhoneState& s, const Limits& limits, int64_t now_ns) {
   if (!is_valid_user_id(s.user_id().to_string())) return "bad_user_id";
@@ -99,22 +84,6 @@ History::Offer History::offer(const Sample& s) {
   while (!samples_.empty() && (samples_.size() > o_.max_samples || samples_.front().time_ns < s.time_ns - keep_ns))
     samples_.pop_front();
   return result;
-}
-
-double wrap_360(double deg) {
-  double w = std::fmod(deg, 360.0);
-  if (w < 0) w += 360.0;
-  // fmod of a tiny negative plus 360 can round to exactly 360; and a float
-  // conversion of 359.99999999 would too: keep [0, 360) in both.
-  if (w >= 360.0 || static_cast<float>(w) >= 360.0f) w = 0.0;
-  return w;
-}
-
-double angle_diff_deg(double a, double b) {
-  double d = std::fmod(a - b, 360.0);
-  if (d <= -180.0) d += 360.0;
-  if (d > 180.0) d -= 360.0;
-  return d;
 }
 
 CircularMean circular_mean(const double* headings_deg, size_t n) {
@@ -204,4 +173,4 @@ uint64_t next_candidate_id(uint64_t last_id, int64_t centre_ns) {
   return std::max(last_id + 1, by_time);
 }
 
-}  // namespace earmag::phone
+}  // namespace earmag::domain

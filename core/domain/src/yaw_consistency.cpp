@@ -1,18 +1,12 @@
-#include "yaw_consistency.h"
+#include "earmag/domain/yaw_consistency.h"
+#include "earmag/domain/units.h"
 
 #include <Eigen/Geometry>
 
 #include <algorithm>
 #include <cmath>
 
-namespace earmag::drift {
-namespace {
-
-constexpr double kRadToDeg = 180.0 / M_PI;
-
-int64_t seconds_to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1e9)); }
-
-}  // namespace
+namespace earmag::domain {
 
 YawConsistency::YawConsistency(Options o) : o_(o), gravity_(o.gravity) {}
 
@@ -115,7 +109,7 @@ void YawConsistency::process(const Pending& p) {
 
   const bool first = series_.empty();
   // Unwrap: at tens of Hz the head cannot turn 180° between two samples.
-  const double mag = first ? p.heading : series_.back().mag + heading::angle_diff_deg(p.heading, series_.back().mag);
+  const double mag = first ? p.heading : series_.back().mag + domain::angle_diff_deg(p.heading, series_.back().mag);
   series_.push_back({p.t, mag, yaw, rot, p.magnitude, up()});
   if (first) {
     next_long_end_ = p.t + seconds_to_ns(o_.window_s);
@@ -237,4 +231,4 @@ std::vector<YawWindow> YawConsistency::take_windows() {
   return w;
 }
 
-}  // namespace earmag::drift
+}  // namespace earmag::domain

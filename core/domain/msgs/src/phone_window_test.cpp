@@ -1,13 +1,13 @@
 // The phone window helpers shared by both detectors: circular statistics,
 // validation, the bounded history.
-#include "phone_window.h"
+#include "earmag/domain/phone_window.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <limits>
 
-namespace earmag::phone {
+namespace earmag::domain {
 namespace {
 
 constexpr int64_t kT0 = 1'767'225'600'000'000'000LL;  // 2026-01-01
@@ -191,4 +191,4 @@ TEST(FillCandidate, CentreAndWrappedHeading) {
 }
 
 }  // namespace
-}  // namespace earmag::phone
+}  // namespace earmag::domain

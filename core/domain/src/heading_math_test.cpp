@@ -1,5 +1,5 @@
 // The heading math on known vectors: level, tilted, wrap-around, degenerate and NaN.
-#include "heading_math.h"
+#include "earmag/domain/heading_math.h"
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
@@ -7,7 +7,7 @@
 #include <cmath>
 #include <limits>
 
-namespace earmag::heading {
+namespace earmag::domain {
 namespace {
 
 constexpr double kDeg = M_PI / 180.0;
@@ -187,4 +187,4 @@ TEST(Gravity, LongGapRestartsFromAccelerometer) {
 }
 
 }  // namespace
-}  // namespace earmag::heading
+}  // namespace earmag::domain

@@ -1,24 +1,21 @@
-// The math of the heading stage, free of any plugin or DDS code so it can be
-// unit-tested on known vectors.
+// Heading and field math: calibration applied to a raw field, the
+// tilt-compensated heading, the gravity estimate of the compass. Free of any
+// plugin or DDS code; used by the heading stage, the fitters, the monitors,
+// eval and the CLI.
 //
 // Frames: earbud body frame x forward, y left, z up (FLU). The accelerometer
 // measures specific force, so at rest it reads +g along the body's up
 // direction. Heading is clockwise from magnetic north, degrees in [0, 360).
 #pragma once
 
+#include "earmag/domain/units.h"
+
 #include <Eigen/Core>
 
 #include <cstdint>
 #include <optional>
 
-namespace earmag::heading {
-
-constexpr double kStandardGravity = 9.80665;  // m/s², CGPM 1901
-
-// Wraps degrees into [0, 360).
-double wrap_360(double deg);
-// Smallest signed difference a − b in degrees, in (−180, 180].
-double angle_diff_deg(double a, double b);
+namespace earmag::domain {
 
 // Hard-iron offsets (µT) and the paper's scale ratio R = S_y/S_x, applied as
 // diag(1, R, 1) · (raw − offset).
@@ -76,4 +73,4 @@ class GravityEstimator {
   double disagreement_ = 0;
 };
 
-}  // namespace earmag::heading
+}  // namespace earmag::domain

@@ -94,7 +94,7 @@ TEST(LevelFrame, MatchesTheHeadingStage) {
   // A field at heading ψ in this frame reads ψ through tilt_compensated_heading.
   const double psi = 1.1;
   const Eigen::Vector3d m = 19 * (std::cos(psi) * f->forward + std::sin(psi) * f->left) - 45 * up;
-  auto h = heading::tilt_compensated_heading(m, up, 1e-3);
+  auto h = domain::tilt_compensated_heading(m, up, 1e-3);
   ASSERT_TRUE(h);
   EXPECT_NEAR(h->heading_deg, psi * kRadToDeg, 1e-9);
   EXPECT_FALSE(level_frame(Eigen::Vector3d::UnitX(), 0.1));  // x vertical: no heading

@@ -10,7 +10,7 @@ add_library(earmag_fit_common STATIC
   one_reference.cpp)
 target_include_directories(earmag_fit_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_fit_common
-  PUBLIC earmag_heading_core earmag_sdk_headers earmag_msgs earmag_wmm Eigen3::Eigen
+  PUBLIC earmag_domain earmag_domain_msgs earmag_util_headers earmag_sdk_headers earmag_msgs earmag_wmm Eigen3::Eigen
          nlohmann_json::nlohmann_json earmag_state_files
   PRIVATE earmag_warnings)
 set_target_properties(earmag_fit_common PROPERTIES CXX_VISIBILITY_PRESET hidden
@@ -19,11 +19,4 @@ set_target_properties(earmag_fit_common PROPERTIES CXX_VISIBILITY_PRESET hidden
 if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME fit_common_test SOURCES fit_common_test.cpp
     LIBS earmag_fit_common LABELS unit)
-endif()
-
-if(EARMAG_BUILD_BENCHMARKS)
-  find_package(benchmark REQUIRED)
-  add_executable(fit_bench fit_bench.cpp)
-  target_link_libraries(fit_bench PRIVATE benchmark::benchmark earmag_offset_fit_core
-    earmag_sphere_fit_core earmag_fixed_heading_fit_core earmag_warnings)
 endif()

@@ -51,7 +51,7 @@ class Truth {
       const auto& b = pts_[i];
       if (a.first > t || b.first - a.first > 200'000'000) return false;
       const double f = static_cast<double>(t - a.first) / static_cast<double>(b.first - a.first);
-      *out = heading::wrap_360(a.second + f * heading::angle_diff_deg(b.second, a.second));
+      *out = domain::wrap_360(a.second + f * domain::angle_diff_deg(b.second, a.second));
       return true;
     }
     return false;
@@ -121,9 +121,9 @@ RunResult run(const sim::Scenario& scenario, uint64_t seed, double duration_s) {
         monitor.on_heading(h, now);
         double tr = 0;
         if (!cal.count(id) || !truth[id].at(h.sample_time_ns(), &tr)) continue;
-        const double err = heading::angle_diff_deg(h.heading_deg(), tr);
+        const double err = domain::angle_diff_deg(h.heading_deg(), tr);
         r.errors[id].push_back({(h.sample_time_ns() - so.start_time_ns) * 1e-9, err, h.valid(),
-                                heading::angle_diff_deg(h.mag_heading_deg(), tr)});
+                                domain::angle_diff_deg(h.mag_heading_deg(), tr)});
         ++r.counted;
         if (h.valid() && std::abs(err) > 10) ++r.silent;
       }

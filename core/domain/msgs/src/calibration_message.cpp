@@ -1,9 +1,9 @@
-#include "calibration_message.h"
+#include "earmag/domain/calibration_message.h"
 
-namespace earmag::heading {
+namespace earmag::domain {
 
-FieldCalibration field_calibration_of(const msg::Calibration& c) {
-  FieldCalibration cal;
+domain::FieldCalibration field_calibration_of(const msg::Calibration& c) {
+  domain::FieldCalibration cal;
   cal.offset_ut = {c.offset_x_ut(), c.offset_y_ut(), c.offset_z_ut()};
   cal.scale_ratio = c.scale_ratio();
   return cal;
@@ -17,4 +17,4 @@ bool headings_may_use(const msg::Calibration& c) {
   return c.state() == msg::CALIBRATION_COMMITTED || usable_provisional(c);
 }
 
-}  // namespace earmag::heading
+}  // namespace earmag::domain

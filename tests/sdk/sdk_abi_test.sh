@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# The compatibility promise of docs/plugins.md, checked on every commit: a
+# plugin built against the previous commit's SDK (its plugin_sdk.cpp, its
+# headers, its IDL's generated types) loads in this commit's host and
+# exchanges messages with it unchanged (no rebuild). The plugin decodes the
+# host's MagBatch and publishes a Heading computed from it; the test
+# recomputes every value from the recording.
+# Usage: sdk_abi_test.sh BUILD_DIR SOURCE_DIR
+# Needs the repository's history (the previous commit); a checkout without it
+# cannot run this check and fails saying so.
+set -euo pipefail
+build="$(cd "$1" && pwd)"; src="$(cd "$2" && pwd)"
+earmag="$build/bin/earmag"
+work="$(mktemp -d "${TMPDIR:-/tmp}/earmag-abi-XXXXXX")"
+trap 'rm -rf "$work"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+
+prev="$(git -C "$src" rev-parse --verify -q 'HEAD~1^{commit}')" ||
+  fail "no previous commit in $src: this check needs the repository's history (a full clone)"
+mkdir "$work/prev"
+git -C "$src" archive "$prev" core/sdk idl | tar -x -C "$work/prev" || fail "git archive $prev"
+echo "sdk_abi_test: plugin built against the SDK of $(git -C "$src" log -1 --format='%h %s' "$prev" | cut -c1-80)"
+
+cmake -S "$src/tests/sdk/abi" -B "$work/abi" -G Ninja -DPREV_SRC="$work/prev" > "$work/cfg.log" 2>&1 ||
+  { cat "$work/cfg.log"; fail "configure"; }
+cmake --build "$work/abi" > "$work/build.log" 2>&1 || { cat "$work/build.log"; fail "build against the previous SDK"; }
+
+"$earmag" plugins --dir "$work/abi/plugins" --json > "$work/list.json" || { cat "$work/list.json"; fail "this host does not load it"; }
+
+cat > "$work/host.yaml" <<YAML
+host:
+  id: abi
+  domain_id: 0
+  profile_file: $src/deploy/profiles/udp_loopback.xml
+plugins:
+  - plugin: $work/abi/plugins/libearmag_abi_probe.so
+    params: { offset_deg: 10 }
+YAML
+"$earmag" sim --scenario large-angles --duration 30 --seed 3 --out "$work/in.mcap" -q > /dev/null
+"$earmag" --log-level error replay "$work/in.mcap" --lockstep --config "$work/host.yaml" --out "$work/out.mcap" -q \
+  > "$work/replay.log" 2>&1 || { cat "$work/replay.log"; fail "lockstep replay with the plugin"; }
+"$earmag" echo raw/mag --from "$work/in.mcap" > "$work/mag.jsonl"
+"$earmag" echo heading --from "$work/out.mcap" > "$work/heading.jsonl"
+python3 - "$work/mag.jsonl" "$work/heading.jsonl" <<'PY' || fail "messages across the boundary"
+import json, math, sys
+mags = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+outs = [json.loads(l) for l in open(sys.argv[2]) if l.strip()]
+expect = {}
+for m in mags:
+    if m["samples"]:
+        s = m["samples"][0]
+        expect[(m["device_id"], s["sample_time_ns"])] = (math.degrees(math.atan2(s["y_ut"], s["x_ut"])) + 10 + 720) % 360
+assert len(outs) == len(expect) > 100, (len(outs), len(expect))
+worst = 0.0
+for h in outs:
+    e = expect[(h["device_id"], h["sample_time_ns"])]
+    worst = max(worst, abs((h["heading_deg"] - e + 180) % 360 - 180))
+assert worst < 1e-3, worst
+print(f"sdk_abi_test: {len(outs)} headings from the previous SDK's plugin, worst difference {worst:.2e} deg")
+PY
