@@ -9,6 +9,8 @@ add_subdirectory(bench)
 
 earmag_add_gtest(NAME cdr_decode_test SOURCES sdk/cdr_decode_test.cpp
   LIBS earmag_sdk_headers earmag_msgs LABELS unit)
+earmag_add_gtest(NAME param_schema_test SOURCES sdk/param_schema_test.cpp
+  LIBS earmag::sdk LABELS unit)
 earmag_add_gtest(NAME stage_harness_test SOURCES sdk/stage_harness_test.cpp
   LIBS earmag::sdk earmag_test_support ${CMAKE_DL_LIBS} LABELS unit)
 earmag_add_gtest(NAME config_errors_test SOURCES config/config_errors_test.cpp

@@ -3,10 +3,14 @@
 #include "cli/exit_codes.h"
 #include "config/host_config.h"
 #include "host/plugin_library.h"
+#include "earmag/number_text.hpp"
 
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <set>
@@ -18,6 +22,7 @@ struct PluginsOptions {
   std::string config;
   std::vector<std::string> dirs;
   bool json = false;
+  bool markdown = false;
   bool verbose = false;
 };
 
@@ -80,6 +85,43 @@ void print_text(const nlohmann::json& j, bool verbose) {
   }
 }
 
+std::string cell(std::string text) {  // a Markdown table cell: no pipes, no line breaks
+  for (char& c : text)
+    if (c == '\n') c = ' ';
+  std::string out;
+  for (char c : text) out += c == '|' ? std::string("\\|") : std::string(1, c);
+  return out;
+}
+
+// docs/parameters.md: every plugin's parameters from its own declarations.
+void print_markdown(const std::vector<nlohmann::json>& plugins) {
+  std::cout << "# Plugin parameters\n\n"
+               "Generated from each plugin's declarations (its ParamSchema, earmag/params.hpp): "
+               "`build/bin/earmag plugins --markdown --dir build/plugins > docs/parameters.md`. "
+               "`cli_test` fails when this page and the plugins disagree. The host config's `site:` and "
+               "`limits:` blocks set the parameters of those names for every plugin that declares them "
+               "([configuration.md](configuration.md)).\n";
+  for (const auto& j : plugins) {
+    std::cout << "\n## " << j["name"].get<std::string>() << " " << j["version"].get<std::string>() << "\n\n"
+              << cell(j["description"].get<std::string>()) << "\n\n";
+    if (j["params"].empty()) {
+      std::cout << "No parameters.\n";
+      continue;
+    }
+    std::cout << "| parameter | type | default | range | unit | description |\n|---|---|---|---|---|---|\n";
+    for (const auto& p : j["params"]) {
+      std::string range = "–";
+      if (p.contains("range"))
+        range = sdk::shortest_text(p["range"][0].get<double>()) + " .. " + sdk::shortest_text(p["range"][1].get<double>());
+      const std::string def = p["default"].get<std::string>();
+      std::cout << "| `" << p["name"].get<std::string>() << "` | " << p["type"].get<std::string>() << " | "
+                << (def.empty() ? "(empty)" : "`" + cell(def) + "`") << " | " << range << " | "
+                << cell(p["unit"].get<std::string>()) << " | " << cell(p["description"].get<std::string>())
+                << " |\n";
+    }
+  }
+}
+
 int list(const PluginsOptions& o) {
   std::vector<std::string> files;
   std::vector<std::string> errors;
@@ -109,6 +151,7 @@ int list(const PluginsOptions& o) {
     }
   }
   nlohmann::json all = nlohmann::json::array();
+  std::vector<nlohmann::json> described;
   int failed = 0;
   for (const auto& f : files) {
     auto lib = host::PluginLibrary::open(f);
@@ -120,10 +163,16 @@ int list(const PluginsOptions& o) {
     }
     const auto j = describe(**lib);
     if (o.json) all.push_back(j);
+    else if (o.markdown) described.push_back(j);
     else print_text(j, o.verbose);
   }
   if (o.json) std::cout << all.dump(2) << "\n";
-  if (files.empty() && !o.json) std::cout << "no plugins found\n";
+  if (o.markdown) {
+    std::sort(described.begin(), described.end(),
+              [](const auto& a, const auto& b) { return a["name"] < b["name"]; });
+    print_markdown(described);
+  }
+  if (files.empty() && !o.json && !o.markdown) std::cout << "no plugins found\n";
   // A plugin that was asked for (a config's, or one in a directory named with
   // --dir, where a partner checks what they built) and does not load is a
   // failure; a stray broken file on the default search path is worth the message.
@@ -139,6 +188,7 @@ void add_plugins_command(CLI::App& app, int* exit_code) {
   cmd->add_option("-c,--config", opts->config, "list the plugins of this host config instead");
   cmd->add_option("--dir", opts->dirs, "search these directories instead of the plugin path");
   cmd->add_flag("--json", opts->json, "machine-readable output");
+  cmd->add_flag("--markdown", opts->markdown, "every parameter as a Markdown reference page (docs/parameters.md)");
   cmd->add_flag("-v,--verbose", opts->verbose, "also list every parameter");
   cmd->callback([opts, exit_code] { *exit_code = list(*opts); });
 }

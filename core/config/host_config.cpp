@@ -151,6 +151,27 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
   return Status::Ok();
 }
 
+// site: and limits: give every plugin that declares one of their parameters
+// its value (a plugin's own params override it): one place for the site and
+// the input limits many stages share.
+Status parse_shared(const YamlChecker& y, const YAML::Node& root, HostConfig& cfg) {
+  for (const char* block : {"site", "limits"}) {
+    const YAML::Node node = root[block];
+    if (!node) continue;
+    if (!node.IsMap()) return y.error_at(node, std::string("'") + block + "' must be a map");
+    const Status keys = std::string(block) == "site"
+                            ? y.only_keys(node, block, {"latitude_deg", "longitude_deg", "altitude_km", "decimal_year"})
+                            : y.only_keys(node, block, {"max_clock_skew_s", "max_field_ut"});
+    if (!keys) return keys;
+    for (const auto& kv : node) {
+      const std::string key = kv.first.Scalar();
+      if (!kv.second.IsScalar()) return y.error_at(kv.second, std::string(block) + "." + key + " must be a number");
+      cfg.shared[key] = SharedParam{std::string(block) + "." + key, kv.second};
+    }
+  }
+  return Status::Ok();
+}
+
 Status parse_plugin(const YamlChecker& y, const YAML::Node& node, size_t index,
                     const std::string& base, const std::vector<std::string>& search,
                     std::set<std::string>& names, HostConfig& cfg) {
@@ -260,7 +281,7 @@ Result<HostConfig> parse_host_config(const std::string& text, const std::string&
     return make_error(path + ":" + std::to_string(e.mark.line + 1) + ": invalid YAML: " + e.msg);
   }
   if (!root.IsMap()) return make_error(path + ":1: a host config must be a map with 'host' and 'plugins'");
-  if (auto s = y.only_keys(root, "top level", {"host", "plugins"}); !s) return s.error();
+  if (auto s = y.only_keys(root, "top level", {"host", "site", "limits", "plugins"}); !s) return s.error();
 
   HostConfig cfg;
   cfg.file = path;
@@ -278,11 +299,14 @@ Result<HostConfig> parse_host_config(const std::string& text, const std::string&
   if (!plugins.IsSequence()) return y.error_at(plugins, "'plugins' must be a list");
   if (plugins.size() == 0) return y.error_at(plugins, "'plugins' is empty: nothing to run");
 
+  if (auto s = parse_shared(y, root, cfg); !s) return s.error();
+
   std::vector<std::string> search = cfg.plugin_path;
   for (auto& d : default_plugin_search_path()) search.push_back(d);
   std::set<std::string> names;
   for (size_t i = 0; i < plugins.size(); ++i)
     if (auto s = parse_plugin(y, plugins[i], i, base, search, names, cfg); !s) return s.error();
+  for (auto& p : cfg.plugins) p.shared = cfg.shared;
   return cfg;
 }
 
@@ -308,6 +332,46 @@ Status check_remaps(const PluginConfig& plugin, const earmag_plugin_v1& table) {
   return Status::Ok();
 }
 
+namespace {
+
+// One value checked against its declaration: the declared type, within
+// [min, max] when min <= max; the text the plugin receives.
+Result<std::string> param_value(const YamlChecker& y, const earmag_param_decl& d, const YAML::Node& value,
+                                const std::string& label, const std::string& where) {
+  const bool ranged = d.min_value <= d.max_value;
+  switch (d.type) {
+    case EARMAG_PARAM_BOOL: {
+      auto v = y.bool_value(value, label);
+      if (!v) return v.error();
+      return std::string(*v ? "true" : "false");
+    }
+    case EARMAG_PARAM_INT: {
+      auto v = ranged ? y.int_value(value, label, static_cast<int64_t>(d.min_value), static_cast<int64_t>(d.max_value))
+                      : y.int_value(value, label, INT64_MIN, INT64_MAX);
+      if (!v) return v.error();
+      return std::to_string(*v);
+    }
+    case EARMAG_PARAM_DOUBLE: {
+      auto v = ranged ? y.double_value(value, label, d.min_value, d.max_value)
+                      : y.double_value(value, label, -HUGE_VAL, HUGE_VAL);
+      if (!v) return v.error();
+      std::ostringstream os;
+      os.precision(17);
+      os << *v;
+      return os.str();
+    }
+    case EARMAG_PARAM_STRING: {
+      auto v = y.string_value(value, label);
+      if (!v) return v.error();
+      return *v;
+    }
+    default:
+      return make_error(where + ": the plugin declares parameter '" + d.name + "' with an unknown type");
+  }
+}
+
+}  // namespace
+
 Result<std::vector<std::pair<std::string, std::string>>> resolve_params(
     const PluginConfig& plugin, const std::string& config_file, const earmag_plugin_v1& table) {
   YamlChecker y(config_file);
@@ -329,45 +393,18 @@ Result<std::vector<std::pair<std::string, std::string>>> resolve_params(
                                         ") has no parameter '" + key + "' (declared: " +
                                         (declared.empty() ? "none" : declared) + ")");
       if (given.count(key)) return y.error_at(kv.first, "parameter '" + key + "' given twice");
-      const earmag_param_decl& d = *it->second;
-      const std::string label = plugin.name + "." + key;
-      const bool ranged = d.min_value <= d.max_value;
-      switch (d.type) {
-        case EARMAG_PARAM_BOOL: {
-          auto v = y.bool_value(kv.second, label);
-          if (!v) return v.error();
-          given[key] = *v ? "true" : "false";
-          break;
-        }
-        case EARMAG_PARAM_INT: {
-          auto v = ranged ? y.int_value(kv.second, label, static_cast<int64_t>(d.min_value),
-                                        static_cast<int64_t>(d.max_value))
-                          : y.int_value(kv.second, label, INT64_MIN, INT64_MAX);
-          if (!v) return v.error();
-          given[key] = std::to_string(*v);
-          break;
-        }
-        case EARMAG_PARAM_DOUBLE: {
-          auto v = ranged ? y.double_value(kv.second, label, d.min_value, d.max_value)
-                          : y.double_value(kv.second, label, -HUGE_VAL, HUGE_VAL);
-          if (!v) return v.error();
-          std::ostringstream os;
-          os.precision(17);
-          os << *v;
-          given[key] = os.str();
-          break;
-        }
-        case EARMAG_PARAM_STRING: {
-          auto v = y.string_value(kv.second, label);
-          if (!v) return v.error();
-          given[key] = *v;
-          break;
-        }
-        default:
-          return make_error(plugin.where + ": plugin '" + plugin.name + "' declares parameter '" +
-                            key + "' with an unknown type");
-      }
+      auto v = param_value(y, *it->second, kv.second, plugin.name + "." + key, plugin.where);
+      if (!v) return v.error();
+      given[key] = *v;
     }
+  }
+  // The config's site: and limits: for what the plugin declares and does not set itself.
+  for (const auto& [key, shared] : plugin.shared) {
+    auto it = decls.find(key);
+    if (it == decls.end() || given.count(key)) continue;
+    auto v = param_value(y, *it->second, shared.value, shared.label + " (for " + plugin.name + ")", plugin.where);
+    if (!v) return v.error();
+    given[key] = *v;
   }
   std::vector<std::pair<std::string, std::string>> out;
   for (uint32_t i = 0; i < table.param_count; ++i) {

@@ -34,11 +34,19 @@
 
 namespace earmag::config {
 
+// A value of the config's site: or limits: block, given to every plugin that
+// declares a parameter of its name.
+struct SharedParam {
+  std::string label;  // "site.latitude_deg", for messages
+  YAML::Node value;
+};
+
 struct PluginConfig {
   std::string name;          // instance name, unique in the host
   std::string plugin;        // as written in the config
   std::string library_path;  // resolved, existing file
   YAML::Node params;         // map (possibly empty); values checked by resolve_params
+  std::map<std::string, SharedParam> shared;  // the config's site: and limits:, by parameter name
   std::map<std::string, std::string> remaps;
   std::map<std::string, std::string> remap_where;  // remap key -> "file:line"
   std::string where;         // "file:line" of the entry, for messages
@@ -61,6 +69,7 @@ struct HostConfig {
   dds::Capacity capacity;
   double capacity_idle_timeout_s = 600.0;  // a silent id's place goes to a newcomer after this
   std::vector<std::string> plugin_path;  // absolute directories searched for plugins
+  std::map<std::string, SharedParam> shared;  // site: and limits:, by parameter name
   std::vector<PluginConfig> plugins;
 };
 

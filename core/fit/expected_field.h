@@ -11,6 +11,7 @@
 #pragma once
 
 #include "util/result.h"
+#include "wmm/site.h"
 #include "wmm/wmm.h"
 
 #include <cstdint>
@@ -23,10 +24,8 @@ struct ExpectedField {
   double total_ut = 0;       // F
 };
 
-struct FieldSource {
-  wmm::GeodeticPoint location{52.2, 0.12, 0.0};  // Cambridge UK, the simulator's default
-  double decimal_year = 0;  // 0: the year of the data's sample time
-};
+// The site: its place, and its date (0: the year of the data's sample time).
+using FieldSource = wmm::Site;
 
 // Decimal year (WMM convention) of a UNIX time in ns.
 double decimal_year_from_unix_ns(int64_t t_ns);

@@ -6,6 +6,7 @@
 // options and calls start().
 #pragma once
 
+#include "earmag/params.hpp"
 #include "earmag/plugin.hpp"
 #include "fit_reference.h"
 
@@ -14,13 +15,20 @@
 
 namespace earmag::fit {
 
-// The ReferenceLimits parameters, declared alike by every fitter.
-inline void read_reference_limits(const sdk::Params& p, ReferenceLimits& limits) {
-  limits.max_field_ut = p.get_double("max_field_ut");
-  limits.min_gravity_mps2 = p.get_double("min_gravity_mps2");
-  limits.max_gravity_mps2 = p.get_double("max_gravity_mps2");
-  limits.max_tilt_deg = p.get_double("max_tilt_deg");
-  limits.accept_radio_active = p.get_bool("use_radio_active_references");
+// The ReferenceLimits parameters, declared once for every fitter (a fitter's
+// schema takes them with .group("", EARMAG_FIELD(limits), reference_limit_params())).
+inline sdk::ParamSchema<ReferenceLimits> reference_limit_params() {
+  return sdk::ParamSchema<ReferenceLimits>()
+      .number("max_field_ut", EARMAG_FIELD(max_field_ut), 10, 100000, "uT",
+              "References with a field component beyond this are rejected.")
+      .number("min_gravity_mps2", EARMAG_FIELD(min_gravity_mps2), 0, 9.8, "m/s^2",
+              "References whose mean specific force is below this are rejected (not at rest).")
+      .number("max_gravity_mps2", EARMAG_FIELD(max_gravity_mps2), 9.9, 200, "m/s^2",
+              "References whose mean specific force is above this are rejected (not at rest).")
+      .flag("use_radio_active_references", EARMAG_FIELD(accept_radio_active),
+            "Use references taken while the radio streamed (they carry its ~10 uT offset); else counted and ignored.")
+      .number("max_tilt_deg", EARMAG_FIELD(max_tilt_deg), 10, 89, "deg",
+              "References with the x axis beyond this from level are rejected.");
 }
 
 // Stage: constructed from (options, reject, warn); restore(), on_reference(),

@@ -7,6 +7,8 @@
 // is an error naming file:line, as is a value of the wrong type or range.
 #include "sim/scenario.h"
 
+#include "earmag/number_text.hpp"
+
 #include "config/yaml_check.h"
 #include "sim/scenario_schema.h"
 
@@ -211,20 +213,8 @@ class Reader {
   Status status_;
 };
 
-// The shortest decimal that reads back to the same double; integers
-// without an exponent (40, not 4e+01).
-std::string shortest(double v) {
-  char buf[40];
-  if (v == std::floor(v) && std::abs(v) < 1e15) {
-    std::snprintf(buf, sizeof buf, "%.0f", v);
-    return buf;
-  }
-  for (int precision = 1; precision <= 17; ++precision) {
-    std::snprintf(buf, sizeof buf, "%.*g", precision, v);
-    if (std::strtod(buf, nullptr) == v) break;
-  }
-  return buf;
-}
+// The shortest decimal that reads back to the same double (earmag/number_text.hpp).
+std::string shortest(double v) { return sdk::shortest_text(v); }
 
 // Writes every field of a Scenario, following the schema.
 class Writer {

@@ -5,6 +5,9 @@ host:
   domain_id: 0
   profile_file: ../profiles/udp_loopback.xml
   namespace: earmag
+# Where the users are: the Earth's field the phones must measure (WMM at this site),
+# for every stage that declares the site (reference_checks, offset_fit, fixed_heading_fit).
+site: { latitude_deg: 52.51, longitude_deg: 13.32 }
 plugins:
   - plugin: unlock_events
   - plugin: reference_checks
@@ -12,12 +15,7 @@ plugins:
       # The compass's orientation is its 0.5 s gravity estimate: references keep
       # the accelerometer span of window_gravity.h, as before the filter existed.
       use_orientation: false
-      latitude_deg: 52.51
-      longitude_deg: 13.32
   - plugin: offset_fit
-    params:
-      latitude_deg: 52.51
-      longitude_deg: 13.32
   - plugin: drift_monitor
   - plugin: compass_heading
   - plugin: lr_fusion

@@ -4,16 +4,13 @@ host:
   domain_id: 0
   profile_file: ../profiles/udp_loopback.xml
   namespace: earmag
+# Where the users are: the Earth's field the phones must measure (WMM at this site),
+# for every stage that declares the site (reference_checks, offset_fit, fixed_heading_fit).
+site: { latitude_deg: 52.51, longitude_deg: 13.32 }
 plugins:
   - plugin: unlock_events
   - plugin: reference_checks
-    params:
-      latitude_deg: 52.51
-      longitude_deg: 13.32
   - plugin: fixed_heading_fit
-    params:
-      latitude_deg: 52.51
-      longitude_deg: 13.32
   - plugin: drift_monitor
   - plugin: heading
   - plugin: lr_fusion

@@ -8,6 +8,9 @@ host:
   # What this gateway serves at once; every DDS endpoint is sized from it and a
   # device past it is refused by name (docs/configuration.md, "Sizing host.capacity").
   capacity: { devices: 1024, users: 512 }
+# Where the users are: the Earth's field the phones must measure (WMM at this site),
+# for every stage that declares the site (reference_checks, offset_fit, fixed_heading_fit).
+site: { latitude_deg: 52.2, longitude_deg: 0.12 }
 plugins:
   - plugin: unlock_events
   - plugin: reference_checks
@@ -15,14 +18,9 @@ plugins:
       # The compass's orientation is its 0.5 s gravity estimate: references keep
       # the accelerometer span of window_gravity.h, as before the filter existed.
       use_orientation: false
-      # The gateway's location, for the Earth's field the phone must measure.
-      latitude_deg: 52.2
-      longitude_deg: 0.12
   - plugin: offset_fit
-    params:
-      latitude_deg: 52.2
-      longitude_deg: 0.12
-      # state_dir: /var/lib/earmag/calibrations   # persist committed calibrations here
+    # params:
+    #   state_dir: /var/lib/earmag/calibrations   # persist committed calibrations here
   - plugin: interference_fit
   - plugin: drift_monitor
   - plugin: compass_heading

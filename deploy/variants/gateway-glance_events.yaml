@@ -4,18 +4,15 @@ host:
   domain_id: 0
   profile_file: ../profiles/udp_loopback.xml
   namespace: earmag
+# Where the users are: the Earth's field the phones must measure (WMM at this site),
+# for every stage that declares the site (reference_checks, offset_fit, fixed_heading_fit).
+site: { latitude_deg: 52.2, longitude_deg: 0.12 }
 plugins:
   - plugin: glance_events
   - plugin: reference_checks
-    params:
-      # The gateway's location, for the Earth's field the phone must measure.
-      latitude_deg: 52.2
-      longitude_deg: 0.12
   - plugin: offset_fit
-    params:
-      latitude_deg: 52.2
-      longitude_deg: 0.12
-      # state_dir: /var/lib/earmag/calibrations   # persist committed calibrations here
+    # params:
+    #   state_dir: /var/lib/earmag/calibrations   # persist committed calibrations here
   - plugin: interference_fit
   - plugin: drift_monitor
   - plugin: heading

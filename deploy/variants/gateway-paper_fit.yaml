@@ -4,13 +4,12 @@ host:
   domain_id: 0
   profile_file: ../profiles/udp_loopback.xml
   namespace: earmag
+# Where the users are: the Earth's field the phones must measure (WMM at this site),
+# for every stage that declares the site (reference_checks, offset_fit, fixed_heading_fit).
+site: { latitude_deg: 52.2, longitude_deg: 0.12 }
 plugins:
   - plugin: unlock_events
   - plugin: reference_checks
-    params:
-      # The gateway's location, for the Earth's field the phone must measure.
-      latitude_deg: 52.2
-      longitude_deg: 0.12
   - plugin: paper_fit
   - plugin: interference_fit
   - plugin: drift_monitor

@@ -516,117 +516,140 @@ void DriftMonitor::judge_windows(const std::string& id, Device& d, int64_t now_n
     // The interference offset moves while streaming: not evidence about drift.
     if (d.state == msg::HEALTH_INVALID && d.cause == Cause::kRadio) continue;
     if (w.short_window) {
-      // A jump is a step the gyro did not turn for. Walking keeps the head
-      // nodding (a long gyro path) without turning it, so the heading step is
-      // gated on yaw; the magnitude step also on tilt, because an imperfect
-      // 3-D calibration (an unfitted z offset) makes |B| follow the tilt.
-      const bool no_turn = w.max_rotation_deg < o_.jump_max_rotation_deg;
-      const bool still = no_turn && w.max_tilt_deg < o_.magnitude_max_tilt_deg;
-      d.jump_run = no_turn && std::abs(w.discrepancy_deg) >= o_.jump_threshold_deg ? d.jump_run + 1 : 0;
-      d.magnitude_run = still && w.has_magnitude && o_.magnitude_step_ut > 0 &&
-                                std::abs(w.magnitude_change_ut) >= o_.magnitude_step_ut
-                            ? d.magnitude_run + 1
-                            : 0;
-      if (d.jump_run >= o_.jump_windows) {
-        d.good_run = 0;
-        d.span_started = false;
-        set_state(id, d, msg::HEALTH_INVALID, Cause::kJump, w.discrepancy_deg,
-                  format("heading jumped %.1f deg with %.1f deg of gyro yaw", w.discrepancy_deg,
-                         w.gyro_change_deg),
-                  now_ns);
-      } else if (d.magnitude_run >= o_.jump_windows) {
-        d.good_run = 0;
-        d.span_started = false;
-        set_state(id, d, msg::HEALTH_INVALID, Cause::kMagnitude, w.discrepancy_deg,
-                  format("field magnitude stepped %.1f uT with %.1f deg of tilt", w.magnitude_change_ut,
-                         w.max_tilt_deg),
-                  now_ns);
-      }
+      judge_jump_window(id, d, w, now_ns);
       continue;
     }
-
-    if (d.state == msg::HEALTH_SUSPECT && d.cause == Cause::kGyro && o_.suspect_timeout_s > 0 &&
-        w.end_ns - d.suspect_since_ns >= seconds_to_ns(o_.suspect_timeout_s)) {
-      // Probation over without a turn that clears it: a heading that drifted
-      // against a still gyro stays wrong while the head keeps still.
-      set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, d.discrepancy_deg,
-                format("suspect for %.0f s without confirmation (%.1f deg)", o_.suspect_timeout_s,
-                       d.discrepancy_deg),
-                now_ns);
-    }
+    expire_suspect(id, d, w, now_ns);
     // Judged on the largest block discrepancy and rotation inside the window,
     // not just its ends: a turn out and back can end where it started.
-    const double rotation = w.max_rotation_deg;
     const double tolerance = o_.abs_threshold_deg + o_.gyro_bias_allowance_dps * w.length_s +
-                             o_.rel_threshold * rotation;
+                             o_.rel_threshold * w.max_rotation_deg;
     const double disc = std::abs(w.max_discrepancy_deg);
-    if (disc > tolerance) {
-      // Bad windows form one episode unless a whole window length passed without one.
-      if (d.last_bad_end_ns != INT64_MIN && w.end_ns - d.last_bad_end_ns > seconds_to_ns(w.length_s))
-        d.bad_run = 0;
-      d.last_bad_end_ns = w.end_ns;
-      ++d.bad_run;
-      ++d.bad_since_good;
-      d.good_run = 0;
-      d.span_started = false;
-      const std::string why = format("gyro and magnetometer disagree by %.1f deg over %.1f deg of rotation",
-                                     w.max_discrepancy_deg, w.max_rotation_deg);
-      if (d.state == msg::HEALTH_VALID && d.bad_run >= o_.suspect_windows) {
-        d.suspect_since_ns = w.end_ns;
-        set_state(id, d, msg::HEALTH_SUSPECT, Cause::kGyro, w.max_discrepancy_deg, why, now_ns);
-      }
-      // Once suspect, bad windows add up until a good one: a wrong offset
-      // shows only while the head moves, in separate bursts.
-      if (d.state == msg::HEALTH_SUSPECT && d.bad_since_good >= o_.invalid_windows)
-        set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, w.max_discrepancy_deg, why, now_ns);
-      if (d.provisional && d.state != msg::HEALTH_INVALID && d.bad_run >= o_.provisional_invalid_windows)
-        set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, w.max_discrepancy_deg, "provisional: " + why, now_ns);
-      // INVALID because unverified (a gap) or condemned at one orientation (the
-      // phone) and now the gyro sees the offsets wrong too: no single phone
-      // agreement may clear that any more.
-      if (d.state == msg::HEALTH_INVALID &&
-          (d.cause == Cause::kGap || d.cause == Cause::kPhone || d.cause == Cause::kRadioUnverified) &&
-          d.bad_run >= o_.suspect_windows)
-        set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, w.max_discrepancy_deg, why, now_ns);
-    } else if (rotation >= o_.min_rotation_deg && disc <= o_.good_fraction * tolerance) {
-      d.bad_run = 0;
-      d.bad_since_good = 0;
-      ++d.good_run;
-      const double a = w.yaw_deg - w.gyro_change_deg, b = w.yaw_deg;
-      if (!d.span_started) {
-        d.span_min = std::min(a, b);
-        d.span_max = std::max(a, b);
-        d.span_started = true;
-      } else {
-        d.span_min = std::min({d.span_min, a, b});
-        d.span_max = std::max({d.span_max, a, b});
-      }
-      if (d.good_run >= o_.recover_windows && d.span_max - d.span_min >= o_.recover_span_deg) verify(d);
-      if (d.state == msg::HEALTH_VALID) {
-        d.discrepancy_deg = static_cast<float>(w.max_discrepancy_deg);
-        if (d.provisional && !d.confirmed && d.good_run >= o_.recover_windows &&
-            d.span_max - d.span_min >= o_.confirm_span_deg) {
-          d.confirmed = true;
-          set_state(id, d, msg::HEALTH_VALID, Cause::kNone, w.max_discrepancy_deg,
-                    format("confirmed: gyro and magnetometer agree over %.0f deg of yaw", d.span_max - d.span_min),
-                    now_ns, true);
-        }
-      } else if ((d.state == msg::HEALTH_SUSPECT || d.cause == Cause::kRadioUnverified ||
-                  (o_.gyro_recovers_invalid && d.cause != Cause::kPhone)) &&
-                 d.good_run >= o_.recover_windows && d.span_max - d.span_min >= o_.recover_span_deg) {
-        set_state(id, d, msg::HEALTH_VALID, Cause::kNone, w.max_discrepancy_deg,
-                  format("gyro and magnetometer agree again over %.0f deg of yaw", d.span_max - d.span_min),
-                  now_ns);
-      }
-    } else {
-      // Proof of a right calibration must be one continuous turn: spans
-      // pieced together from separate small turns can all sit where a wrong
-      // offset's error is flat.
-      d.good_run = 0;
-      d.span_started = false;
-      if (d.state == msg::HEALTH_VALID) d.discrepancy_deg = static_cast<float>(w.max_discrepancy_deg);
-    }
+    if (disc > tolerance)
+      on_bad_window(id, d, w, now_ns);
+    else if (w.max_rotation_deg >= o_.min_rotation_deg && disc <= o_.good_fraction * tolerance)
+      on_good_window(id, d, w, now_ns);
+    else
+      on_neutral_window(d, w);
   }
+}
+
+// A short window: a step of the heading or of |B| the gyro did not turn for.
+void DriftMonitor::judge_jump_window(const std::string& id, Device& d, const domain::YawWindow& w, int64_t now_ns) {
+  // A jump is a step the gyro did not turn for. Walking keeps the head
+  // nodding (a long gyro path) without turning it, so the heading step is
+  // gated on yaw; the magnitude step also on tilt, because an imperfect
+  // 3-D calibration (an unfitted z offset) makes |B| follow the tilt.
+  const bool no_turn = w.max_rotation_deg < o_.jump_max_rotation_deg;
+  const bool still = no_turn && w.max_tilt_deg < o_.magnitude_max_tilt_deg;
+  d.jump_run = no_turn && std::abs(w.discrepancy_deg) >= o_.jump_threshold_deg ? d.jump_run + 1 : 0;
+  d.magnitude_run = still && w.has_magnitude && o_.magnitude_step_ut > 0 &&
+                            std::abs(w.magnitude_change_ut) >= o_.magnitude_step_ut
+                        ? d.magnitude_run + 1
+                        : 0;
+  if (d.jump_run >= o_.jump_windows) {
+    d.good_run = 0;
+    d.span_started = false;
+    set_state(id, d, msg::HEALTH_INVALID, Cause::kJump, w.discrepancy_deg,
+              format("heading jumped %.1f deg with %.1f deg of gyro yaw", w.discrepancy_deg,
+                     w.gyro_change_deg),
+              now_ns);
+  } else if (d.magnitude_run >= o_.jump_windows) {
+    d.good_run = 0;
+    d.span_started = false;
+    set_state(id, d, msg::HEALTH_INVALID, Cause::kMagnitude, w.discrepancy_deg,
+              format("field magnitude stepped %.1f uT with %.1f deg of tilt", w.magnitude_change_ut,
+                     w.max_tilt_deg),
+              now_ns);
+  }
+}
+
+// SUSPECT for longer than suspect_timeout_s without a turn that clears it.
+void DriftMonitor::expire_suspect(const std::string& id, Device& d, const domain::YawWindow& w, int64_t now_ns) {
+  if (d.state == msg::HEALTH_SUSPECT && d.cause == Cause::kGyro && o_.suspect_timeout_s > 0 &&
+      w.end_ns - d.suspect_since_ns >= seconds_to_ns(o_.suspect_timeout_s)) {
+    // Probation over without a turn that clears it: a heading that drifted
+    // against a still gyro stays wrong while the head keeps still.
+    set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, d.discrepancy_deg,
+              format("suspect for %.0f s without confirmation (%.1f deg)", o_.suspect_timeout_s,
+                     d.discrepancy_deg),
+              now_ns);
+  }
+}
+
+// Gyro and magnetometer disagree beyond the tolerance: SUSPECT, then INVALID.
+void DriftMonitor::on_bad_window(const std::string& id, Device& d, const domain::YawWindow& w, int64_t now_ns) {
+  // Bad windows form one episode unless a whole window length passed without one.
+  if (d.last_bad_end_ns != INT64_MIN && w.end_ns - d.last_bad_end_ns > seconds_to_ns(w.length_s))
+    d.bad_run = 0;
+  d.last_bad_end_ns = w.end_ns;
+  ++d.bad_run;
+  ++d.bad_since_good;
+  d.good_run = 0;
+  d.span_started = false;
+  const std::string why = format("gyro and magnetometer disagree by %.1f deg over %.1f deg of rotation",
+                                 w.max_discrepancy_deg, w.max_rotation_deg);
+  if (d.state == msg::HEALTH_VALID && d.bad_run >= o_.suspect_windows) {
+    d.suspect_since_ns = w.end_ns;
+    set_state(id, d, msg::HEALTH_SUSPECT, Cause::kGyro, w.max_discrepancy_deg, why, now_ns);
+  }
+  // Once suspect, bad windows add up until a good one: a wrong offset
+  // shows only while the head moves, in separate bursts.
+  if (d.state == msg::HEALTH_SUSPECT && d.bad_since_good >= o_.invalid_windows)
+    set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, w.max_discrepancy_deg, why, now_ns);
+  if (d.provisional && d.state != msg::HEALTH_INVALID && d.bad_run >= o_.provisional_invalid_windows)
+    set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, w.max_discrepancy_deg, "provisional: " + why, now_ns);
+  // INVALID because unverified (a gap) or condemned at one orientation (the
+  // phone) and now the gyro sees the offsets wrong too: no single phone
+  // agreement may clear that any more.
+  if (d.state == msg::HEALTH_INVALID &&
+      (d.cause == Cause::kGap || d.cause == Cause::kPhone || d.cause == Cause::kRadioUnverified) &&
+      d.bad_run >= o_.suspect_windows)
+    set_state(id, d, msg::HEALTH_INVALID, Cause::kGyro, w.max_discrepancy_deg, why, now_ns);
+}
+
+// They agree over a turn: the span of agreeing yaw grows; it verifies,
+// confirms (a provisional calibration) or recovers the device.
+void DriftMonitor::on_good_window(const std::string& id, Device& d, const domain::YawWindow& w, int64_t now_ns) {
+  d.bad_run = 0;
+  d.bad_since_good = 0;
+  ++d.good_run;
+  const double a = w.yaw_deg - w.gyro_change_deg, b = w.yaw_deg;
+  if (!d.span_started) {
+    d.span_min = std::min(a, b);
+    d.span_max = std::max(a, b);
+    d.span_started = true;
+  } else {
+    d.span_min = std::min({d.span_min, a, b});
+    d.span_max = std::max({d.span_max, a, b});
+  }
+  if (d.good_run >= o_.recover_windows && d.span_max - d.span_min >= o_.recover_span_deg) verify(d);
+  if (d.state == msg::HEALTH_VALID) {
+    d.discrepancy_deg = static_cast<float>(w.max_discrepancy_deg);
+    if (d.provisional && !d.confirmed && d.good_run >= o_.recover_windows &&
+        d.span_max - d.span_min >= o_.confirm_span_deg) {
+      d.confirmed = true;
+      set_state(id, d, msg::HEALTH_VALID, Cause::kNone, w.max_discrepancy_deg,
+                format("confirmed: gyro and magnetometer agree over %.0f deg of yaw", d.span_max - d.span_min),
+                now_ns, true);
+    }
+  } else if ((d.state == msg::HEALTH_SUSPECT || d.cause == Cause::kRadioUnverified ||
+              (o_.gyro_recovers_invalid && d.cause != Cause::kPhone)) &&
+             d.good_run >= o_.recover_windows && d.span_max - d.span_min >= o_.recover_span_deg) {
+    set_state(id, d, msg::HEALTH_VALID, Cause::kNone, w.max_discrepancy_deg,
+              format("gyro and magnetometer agree again over %.0f deg of yaw", d.span_max - d.span_min),
+              now_ns);
+  }
+}
+
+// Neither: too little rotation to tell, or between the good and bad bounds.
+void DriftMonitor::on_neutral_window(Device& d, const domain::YawWindow& w) {
+  // Proof of a right calibration must be one continuous turn: spans
+  // pieced together from separate small turns can all sit where a wrong
+  // offset's error is flat.
+  d.good_run = 0;
+  d.span_started = false;
+  if (d.state == msg::HEALTH_VALID) d.discrepancy_deg = static_cast<float>(w.max_discrepancy_deg);
 }
 
 void DriftMonitor::set_state(const std::string& id, Device& d, msg::HealthState s, Cause cause,

@@ -304,6 +304,11 @@ class DriftMonitor {
   Device* device(const std::string& id, int64_t now_ns);
   void adopt_version(const std::string& id, Device& d, uint32_t version, int64_t now_ns);
   void judge_windows(const std::string& id, Device& d, int64_t now_ns);
+  void judge_jump_window(const std::string& id, Device& d, const domain::YawWindow& w, int64_t now_ns);
+  void expire_suspect(const std::string& id, Device& d, const domain::YawWindow& w, int64_t now_ns);
+  void on_bad_window(const std::string& id, Device& d, const domain::YawWindow& w, int64_t now_ns);
+  void on_good_window(const std::string& id, Device& d, const domain::YawWindow& w, int64_t now_ns);
+  void on_neutral_window(Device& d, const domain::YawWindow& w);
   void set_state(const std::string& id, Device& d, msg::HealthState s, Cause cause, double discrepancy,
                  const std::string& reason, int64_t now_ns, bool announce = false);
   void queue(const std::string& id, const Device& d, int64_t now_ns);

@@ -3,6 +3,7 @@
 // live in drift_monitor.h; this file declares parameters and ports and wires
 // the monitor to the host.
 #include "drift_monitor.h"
+#include "earmag/params.hpp"
 #include "earmag/plugin.hpp"
 
 #include <algorithm>
@@ -12,106 +13,107 @@
 namespace earmag::drift {
 namespace {
 
-const earmag_param_decl kParams[] = {
-    // Gyro vs magnetometer windows.
-    {"window_s", EARMAG_PARAM_DOUBLE, "3.0", 1.0, 20.0, "s",
-     "Length of the sliding windows comparing gyro yaw with the heading change."},
-    {"hop_s", EARMAG_PARAM_DOUBLE, "0.25", 0.05, 5.0, "s", "Spacing of window end times."},
-    {"block_s", EARMAG_PARAM_DOUBLE, "0.5", 0.05, 5.0, "s",
-     "Windows are cut into blocks this long and compared block by block (averages out noise)."},
-    {"abs_threshold_deg", EARMAG_PARAM_DOUBLE, "5.0", 0.5, 90.0, "deg",
-     "Absolute part of the tolerated gyro/magnetometer discrepancy per window."},
-    {"gyro_bias_allowance_dps", EARMAG_PARAM_DOUBLE, "0.75", 0.0, 10.0, "deg/s",
-     "Residual gyro bias tolerated, times the window length, on top of the absolute part."},
-    {"rel_threshold", EARMAG_PARAM_DOUBLE, "0.05", 0.0, 1.0, "",
-     "Relative part of the tolerance, times the rotation in the window (gyro scale, residuals)."},
-    {"min_rotation_deg", EARMAG_PARAM_DOUBLE, "15", 1.0, 180.0, "deg",
-     "A window is evidence of a good calibration only if the head turned at least this much."},
-    {"good_fraction", EARMAG_PARAM_DOUBLE, "0.4", 0.05, 1.0, "",
-     "A turning window is good when its discrepancy stays within this fraction of the tolerance."},
-    {"suspect_windows", EARMAG_PARAM_INT, "3", 1, 1000, "",
-     "Bad windows in one episode that make the calibration SUSPECT."},
-    {"invalid_windows", EARMAG_PARAM_INT, "6", 1, 1000, "",
-     "Bad windows since the last good one that make a SUSPECT calibration INVALID."},
-    {"provisional_invalid_windows", EARMAG_PARAM_INT, "1", 1, 1000, "",
-     "Bad windows in one episode that make a PROVISIONAL calibration (one reference, a restored prior) "
-     "INVALID at once: nothing confirmed it yet."},
-    {"confirm_span_deg", EARMAG_PARAM_DOUBLE, "120", 10.0, 360.0, "deg",
-     "One continuous turn of this much yaw in good windows confirms a PROVISIONAL calibration "
-     "(CalibrationHealth.confirmed); the heading stage keeps trusting it."},
-    {"suspect_timeout_s", EARMAG_PARAM_DOUBLE, "3.0", 0.0, 3600.0, "s",
-     "SUSPECT (from the gyro check) for this long without a clearing turn becomes INVALID; 0: never."},
-    {"recover_windows", EARMAG_PARAM_INT, "4", 1, 1000, "",
-     "Good windows in a row needed to return to VALID."},
-    {"recover_span_deg", EARMAG_PARAM_DOUBLE, "120", 0.0, 360.0, "deg",
-     "Yaw the good windows of one run must span to return to VALID."},
-    {"gyro_recovers_invalid", EARMAG_PARAM_BOOL, "false", 1, 0, "",
-     "Let gyro agreement lift INVALID too (otherwise only SUSPECT; INVALID waits for a new version)."},
-    {"bias_time_constant_s", EARMAG_PARAM_DOUBLE, "30", 0.0, 3600.0, "s",
-     "Time constant of the gyro yaw-bias estimate learnt while the head is still; 0 disables it."},
-    {"max_bias_dps", EARMAG_PARAM_DOUBLE, "2.0", 0.0, 20.0, "deg/s", "Bound on the estimated gyro yaw bias."},
-    // Jumps.
-    {"jump_window_s", EARMAG_PARAM_DOUBLE, "1.0", 0.2, 10.0, "s",
-     "Length of the short windows that look for heading or field steps."},
-    {"jump_threshold_deg", EARMAG_PARAM_DOUBLE, "6.0", 0.5, 180.0, "deg",
-     "Heading step with no gyro rotation that is an offset jump."},
-    {"jump_max_rotation_deg", EARMAG_PARAM_DOUBLE, "5.0", 0.1, 90.0, "deg",
-     "A short window counts for jumps only if the gyro's total rotation in it stays below this."},
-    {"magnitude_step_ut", EARMAG_PARAM_DOUBLE, "3.0", 0.0, 1000.0, "uT",
-     "Step of the calibrated field magnitude with no rotation that is an offset jump; 0 disables it."},
-    {"jump_windows", EARMAG_PARAM_INT, "3", 1, 100, "",
-     "Consecutive short windows showing a step before it is taken as a jump."},
-    // Phone vs earbud.
-    {"phone_threshold_deg", EARMAG_PARAM_DOUBLE, "10", 1.0, 180.0, "deg",
-     "Phone vs earbud heading difference at an accepted reference beyond which the calibration is INVALID."},
-    {"phone_confirm_deg", EARMAG_PARAM_DOUBLE, "5", 0.0, 180.0, "deg",
-     "Difference within which a reference confirms the calibration VALID."},
-    {"residual_factor", EARMAG_PARAM_DOUBLE, "1.0", 0.0, 10.0, "",
-     "Both phone limits grow by this times the calibration's RMS residual."},
-    {"reference_window_s", EARMAG_PARAM_DOUBLE, "0.5", 0.02, 10.0, "s",
-     "Headings within this window centred on the reference time are averaged for the check."},
-    {"history_s", EARMAG_PARAM_DOUBLE, "15", 1.0, 600.0, "s",
-     "How long headings are kept for references that arrive late."},
-    // Gaps and radio.
-    {"gap_suspect_s", EARMAG_PARAM_DOUBLE, "3", 0.0, 3600.0, "s",
-     "A device silent this long comes back SUSPECT; 0 disables."},
-    {"gap_invalid_s", EARMAG_PARAM_DOUBLE, "10", 0.0, 3600.0, "s",
-     "A device silent this long (charging case) comes back INVALID until confirmed; 0 disables."},
-    {"use_orientation", EARMAG_PARAM_BOOL, "true", 1, 0, "",
-     "Measure the gyro's yaw about the heading stage's up direction (topic orientation) while one is "
-     "fresh, instead of the monitor's own gravity estimate."},
-    {"invalidate_on_audio_change", EARMAG_PARAM_BOOL, "true", 1, 0, "",
-     "Audio starting or stopping (or the radio starting) makes the health INVALID with cause RADIO (paper III-B)."},
-    {"radio_recover_s", EARMAG_PARAM_DOUBLE, "10", 0, 3600, "s",
-     "Radio and audio quiet this long end a RADIO-cause INVALID: the interference offset has returned."},
-    // Field level.
-    {"field_drift_window_s", EARMAG_PARAM_DOUBLE, "4", 0.5, 5.0, "s", "Averaging window of the calibrated |B|."},
-    {"field_drift_hold_s", EARMAG_PARAM_DOUBLE, "3", 0.0, 600.0, "s",
-     "How long the field must stay out of field_drift_ut before the verdict (a passing magnet is the step detector's)."},
-    {"field_drift_ut", EARMAG_PARAM_DOUBLE, "2.5", 0.0, 1000.0, "uT",
-     "Calibrated |B| or vertical component further than this from their values over the calibration's first "
-     "field_baseline_s for field_drift_hold_s makes it INVALID (cause MAGNITUDE): a creep; 0 disables."},
-    {"field_baseline_s", EARMAG_PARAM_DOUBLE, "20", 1.0, 3600.0, "s",
-     "Interference-free time over which a calibration version's own |B| and vertical component are learnt."},
-    {"max_gap_s", EARMAG_PARAM_DOUBLE, "0.5", 0.02, 10.0, "s",
-     "A longer gap in IMU or heading samples restarts the window series."},
-    // Gravity estimate for the yaw axis.
-    {"gravity_time_constant_s", EARMAG_PARAM_DOUBLE, "0.5", 0.01, 10.0, "s",
-     "Time constant with which the accelerometer corrects the gyro-propagated up direction."},
-    {"accel_tolerance_mps2", EARMAG_PARAM_DOUBLE, "1.5", 0.0, 20.0, "m/s^2",
-     "The accelerometer corrects the up direction only when | |a| - g | is below this."},
-    // Publication and bookkeeping.
-    {"publish_period_s", EARMAG_PARAM_DOUBLE, "1.0", 0.05, 3600.0, "s",
-     "Health of every device with a calibration is republished this often (besides on changes)."},
-    {"max_field_ut", EARMAG_PARAM_DOUBLE, "1000", 10.0, 100000.0, "uT",
-     "Magnetometer samples with a component beyond this are rejected as not a reading."},
-    {"max_devices", EARMAG_PARAM_INT, "1024", 1, 1000000, "",
-     "Bound on tracked devices; samples of further devices are rejected (too_many_devices)."},
-    {"device_idle_timeout_s", EARMAG_PARAM_DOUBLE, "600", 1, 1e7, "s",
-     "A device silent this long is no longer published, and makes room when the table is full."},
-    {"time_reset_after", EARMAG_PARAM_INT, "40", 2, 100000, "",
-     "After this many samples in a row going backwards, the device's clock is taken as reset."},
+// The monitor's options and the plugin's own: how often every verdict is republished.
+struct PluginOptions : MonitorOptions {
+  double publish_period_s = 1.0;
 };
+
+const sdk::ParamSchema<PluginOptions> kParams =
+    sdk::ParamSchema<PluginOptions>()
+        .number("window_s", EARMAG_FIELD(yaw.window_s), 1.0, 20.0, "s",
+                "Length of the sliding windows comparing gyro yaw with the heading change.")
+        .number("hop_s", EARMAG_FIELD(yaw.hop_s), 0.05, 5.0, "s",
+                "Spacing of window end times.")
+        .number("block_s", EARMAG_FIELD(yaw.edge_s), 0.05, 5.0, "s",
+                "Windows are cut into blocks this long and compared block by block (averages out noise).")
+        .number("abs_threshold_deg", EARMAG_FIELD(abs_threshold_deg), 0.5, 90.0, "deg",
+                "Absolute part of the tolerated gyro/magnetometer discrepancy per window.")
+        .number("gyro_bias_allowance_dps", EARMAG_FIELD(gyro_bias_allowance_dps), 0.0, 10.0, "deg/s",
+                "Residual gyro bias tolerated, times the window length, on top of the absolute part.")
+        .number("rel_threshold", EARMAG_FIELD(rel_threshold), 0.0, 1.0, "",
+                "Relative part of the tolerance, times the rotation in the window (gyro scale, residuals).")
+        .number("min_rotation_deg", EARMAG_FIELD(min_rotation_deg), 1.0, 180.0, "deg",
+                "A window is evidence of a good calibration only if the head turned at least this much.")
+        .number("good_fraction", EARMAG_FIELD(good_fraction), 0.05, 1.0, "",
+                "A turning window is good when its discrepancy stays within this fraction of the tolerance.")
+        .integer("suspect_windows", EARMAG_FIELD(suspect_windows), 1, 1000, "",
+                "Bad windows in one episode that make the calibration SUSPECT.")
+        .integer("invalid_windows", EARMAG_FIELD(invalid_windows), 1, 1000, "",
+                "Bad windows since the last good one that make a SUSPECT calibration INVALID.")
+        .integer("provisional_invalid_windows", EARMAG_FIELD(provisional_invalid_windows), 1, 1000, "",
+                "Bad windows in one episode that make a PROVISIONAL calibration (one reference, a restored prior) INVALID at once: nothing confirmed it yet.")
+        .number("confirm_span_deg", EARMAG_FIELD(confirm_span_deg), 10.0, 360.0, "deg",
+                "One continuous turn of this much yaw in good windows confirms a PROVISIONAL calibration (CalibrationHealth.confirmed); the heading stage keeps trusting it.")
+        .number("suspect_timeout_s", EARMAG_FIELD(suspect_timeout_s), 0.0, 3600.0, "s",
+                "SUSPECT (from the gyro check) for this long without a clearing turn becomes INVALID; 0: never.")
+        .integer("recover_windows", EARMAG_FIELD(recover_windows), 1, 1000, "",
+                "Good windows in a row needed to return to VALID.")
+        .number("recover_span_deg", EARMAG_FIELD(recover_span_deg), 0.0, 360.0, "deg",
+                "Yaw the good windows of one run must span to return to VALID.")
+        .flag("gyro_recovers_invalid", EARMAG_FIELD(gyro_recovers_invalid),
+              "Let gyro agreement lift INVALID too (otherwise only SUSPECT; INVALID waits for a new version).")
+        .number("bias_time_constant_s", EARMAG_FIELD(yaw.bias_time_constant_s), 0.0, 3600.0, "s",
+                "Time constant of the gyro yaw-bias estimate learnt while the head is still; 0 disables it.")
+        .number("max_bias_dps", EARMAG_FIELD(yaw.max_bias_dps), 0.0, 20.0, "deg/s",
+                "Bound on the estimated gyro yaw bias.")
+        .number("jump_window_s", EARMAG_FIELD(yaw.jump_window_s), 0.2, 10.0, "s",
+                "Length of the short windows that look for heading or field steps.")
+        .number("jump_threshold_deg", EARMAG_FIELD(jump_threshold_deg), 0.5, 180.0, "deg",
+                "Heading step with no gyro rotation that is an offset jump.")
+        .number("jump_max_rotation_deg", EARMAG_FIELD(jump_max_rotation_deg), 0.1, 90.0, "deg",
+                "A short window counts for jumps only if the gyro's total rotation in it stays below this.")
+        .number("magnitude_step_ut", EARMAG_FIELD(magnitude_step_ut), 0.0, 1000.0, "uT",
+                "Step of the calibrated field magnitude with no rotation that is an offset jump; 0 disables it.")
+        .integer("jump_windows", EARMAG_FIELD(jump_windows), 1, 100, "",
+                "Consecutive short windows showing a step before it is taken as a jump.")
+        .number("phone_threshold_deg", EARMAG_FIELD(phone_threshold_deg), 1.0, 180.0, "deg",
+                "Phone vs earbud heading difference at an accepted reference beyond which the calibration is INVALID.")
+        .number("phone_confirm_deg", EARMAG_FIELD(phone_confirm_deg), 0.0, 180.0, "deg",
+                "Difference within which a reference confirms the calibration VALID.")
+        .number("residual_factor", EARMAG_FIELD(residual_factor), 0.0, 10.0, "",
+                "Both phone limits grow by this times the calibration's RMS residual.")
+        .number("reference_window_s", EARMAG_FIELD(reference_window_s), 0.02, 10.0, "s",
+                "Headings within this window centred on the reference time are averaged for the check.")
+        .number("history_s", EARMAG_FIELD(history_s), 1.0, 600.0, "s",
+                "How long headings are kept for references that arrive late.")
+        .number("gap_suspect_s", EARMAG_FIELD(gap_suspect_s), 0.0, 3600.0, "s",
+                "A device silent this long comes back SUSPECT; 0 disables.")
+        .number("gap_invalid_s", EARMAG_FIELD(gap_invalid_s), 0.0, 3600.0, "s",
+                "A device silent this long (charging case) comes back INVALID until confirmed; 0 disables.")
+        .flag("use_orientation", EARMAG_FIELD(use_orientation),
+              "Measure the gyro's yaw about the heading stage's up direction (topic orientation) while one is fresh, instead of the monitor's own gravity estimate.")
+        .flag("invalidate_on_audio_change", EARMAG_FIELD(invalidate_on_audio_change),
+              "Audio starting or stopping (or the radio starting) makes the health INVALID with cause RADIO (paper III-B).")
+        .number("radio_recover_s", EARMAG_FIELD(radio_recover_s), 0, 3600, "s",
+                "Radio and audio quiet this long end a RADIO-cause INVALID: the interference offset has returned.")
+        .number("field_drift_window_s", EARMAG_FIELD(field_drift_window_s), 0.5, 5.0, "s",
+                "Averaging window of the calibrated |B|.")
+        .number("field_drift_hold_s", EARMAG_FIELD(field_drift_hold_s), 0.0, 600.0, "s",
+                "How long the field must stay out of field_drift_ut before the verdict (a passing magnet is the step detector's).")
+        .number("field_drift_ut", EARMAG_FIELD(field_drift_ut), 0.0, 1000.0, "uT",
+                "Calibrated |B| or vertical component further than this from their values over the calibration's first field_baseline_s for field_drift_hold_s makes it INVALID (cause MAGNITUDE): a creep; 0 disables.")
+        .number("field_baseline_s", EARMAG_FIELD(field_baseline_s), 1.0, 3600.0, "s",
+                "Interference-free time over which a calibration version's own |B| and vertical component are learnt.")
+        .number("max_gap_s", EARMAG_FIELD(yaw.max_gap_s), 0.02, 10.0, "s",
+                "A longer gap in IMU or heading samples restarts the window series.")
+        .number("gravity_time_constant_s", EARMAG_FIELD(yaw.gravity.time_constant_s), 0.01, 10.0, "s",
+                "Time constant with which the accelerometer corrects the gyro-propagated up direction.")
+        .number("accel_tolerance_mps2", EARMAG_FIELD(yaw.gravity.accel_tolerance_mps2), 0.0, 20.0, "m/s^2",
+                "The accelerometer corrects the up direction only when | |a| - g | is below this.")
+        .number("publish_period_s", EARMAG_FIELD(publish_period_s), 0.05, 3600.0, "s",
+                "Health of every device with a calibration is republished this often (besides on changes).")
+        .number("max_field_ut", EARMAG_FIELD(max_field_ut), 10.0, 100000.0, "uT",
+                "Magnetometer samples with a component beyond this are rejected as not a reading.")
+        .integer("max_devices", EARMAG_FIELD(max_devices), 1, 1000000, "",
+                "Bound on tracked devices; samples of further devices are rejected (too_many_devices).")
+        .number("device_idle_timeout_s", EARMAG_FIELD(device_idle_timeout_s), 1, 1e7, "s",
+                "A device silent this long is no longer published, and makes room when the table is full.")
+        .integer("time_reset_after", EARMAG_FIELD(time_reset_after), 2, 100000, "",
+                "After this many samples in a row going backwards, the device's clock is taken as reset.")
+        .rule("block_s must be at most half of window_s",
+              [](const PluginOptions& o) { return o.yaw.edge_s * 2 <= o.yaw.window_s; })
+        .rule("phone_confirm_deg must not exceed phone_threshold_deg",
+              [](const PluginOptions& o) { return o.phone_confirm_deg <= o.phone_threshold_deg; });
 
 const earmag_port_decl kInputs[] = {
     {"raw/imu", "earmag::msg::ImuBatch", "gyro (yaw rotation) and accelerometer (up axis) per device"},
@@ -135,56 +137,8 @@ int64_t seconds_to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1
 class DriftMonitorPlugin : public sdk::Plugin {
  public:
   void on_configure(sdk::Context& ctx, const sdk::Params& p) override {
-    MonitorOptions o;
-    o.yaw.window_s = p.get_double("window_s");
-    o.yaw.hop_s = p.get_double("hop_s");
-    o.yaw.edge_s = p.get_double("block_s");
-    o.yaw.jump_window_s = p.get_double("jump_window_s");
-    o.yaw.jump_edge_s = std::min(o.yaw.edge_s, o.yaw.jump_window_s / 4);
-    o.yaw.max_gap_s = p.get_double("max_gap_s");
-    o.yaw.bias_time_constant_s = p.get_double("bias_time_constant_s");
-    o.yaw.max_bias_dps = p.get_double("max_bias_dps");
-    o.yaw.gravity.time_constant_s = p.get_double("gravity_time_constant_s");
-    o.yaw.gravity.accel_tolerance_mps2 = p.get_double("accel_tolerance_mps2");
-    if (o.yaw.edge_s * 2 > o.yaw.window_s)
-      throw sdk::ConfigError("block_s must be at most half of window_s");
-    o.abs_threshold_deg = p.get_double("abs_threshold_deg");
-    o.gyro_bias_allowance_dps = p.get_double("gyro_bias_allowance_dps");
-    o.rel_threshold = p.get_double("rel_threshold");
-    o.min_rotation_deg = p.get_double("min_rotation_deg");
-    o.good_fraction = p.get_double("good_fraction");
-    o.suspect_windows = static_cast<uint32_t>(p.get_int("suspect_windows"));
-    o.invalid_windows = static_cast<uint32_t>(p.get_int("invalid_windows"));
-    o.provisional_invalid_windows = static_cast<uint32_t>(p.get_int("provisional_invalid_windows"));
-    o.confirm_span_deg = p.get_double("confirm_span_deg");
-    o.suspect_timeout_s = p.get_double("suspect_timeout_s");
-    o.recover_windows = static_cast<uint32_t>(p.get_int("recover_windows"));
-    o.recover_span_deg = p.get_double("recover_span_deg");
-    o.gyro_recovers_invalid = p.get_bool("gyro_recovers_invalid");
-    o.jump_threshold_deg = p.get_double("jump_threshold_deg");
-    o.jump_max_rotation_deg = p.get_double("jump_max_rotation_deg");
-    o.magnitude_step_ut = p.get_double("magnitude_step_ut");
-    o.jump_windows = static_cast<uint32_t>(p.get_int("jump_windows"));
-    o.phone_threshold_deg = p.get_double("phone_threshold_deg");
-    o.phone_confirm_deg = p.get_double("phone_confirm_deg");
-    if (o.phone_confirm_deg > o.phone_threshold_deg)
-      throw sdk::ConfigError("phone_confirm_deg must not exceed phone_threshold_deg");
-    o.residual_factor = p.get_double("residual_factor");
-    o.reference_window_s = p.get_double("reference_window_s");
-    o.history_s = p.get_double("history_s");
-    o.gap_suspect_s = p.get_double("gap_suspect_s");
-    o.gap_invalid_s = p.get_double("gap_invalid_s");
-    o.invalidate_on_audio_change = p.get_bool("invalidate_on_audio_change");
-    o.use_orientation = p.get_bool("use_orientation");
-    o.radio_recover_s = p.get_double("radio_recover_s");
-    o.field_drift_window_s = p.get_double("field_drift_window_s");
-    o.field_drift_hold_s = p.get_double("field_drift_hold_s");
-    o.field_drift_ut = p.get_double("field_drift_ut");
-    o.field_baseline_s = p.get_double("field_baseline_s");
-    o.max_field_ut = p.get_double("max_field_ut");
-    o.max_devices = static_cast<uint32_t>(p.get_int("max_devices"));
-    o.device_idle_timeout_s = p.get_double("device_idle_timeout_s");
-    o.time_reset_after = static_cast<uint32_t>(p.get_int("time_reset_after"));
+    PluginOptions o = kParams.read(p);
+    o.yaw.jump_edge_s = std::min(o.yaw.edge_s, o.yaw.jump_window_s / 4);  // follows from the two
 
     ctx_ = &ctx;
     monitor_ = std::make_unique<DriftMonitor>(o, [&ctx](const char* r) { ctx.reject(r); });
@@ -219,7 +173,7 @@ class DriftMonitorPlugin : public sdk::Plugin {
           monitor_->on_interference(m, ctx_->now_ns());
           flush();
         });
-    ctx.every(seconds_to_ns(p.get_double("publish_period_s")), [this](int64_t now) {
+    ctx.every(seconds_to_ns(o.publish_period_s), [this](int64_t now) {
       monitor_->tick(now);
       flush();
     });

@@ -8,28 +8,32 @@
 namespace earmag::heading {
 namespace {
 
-const earmag_param_decl kParams[] = {
-    EARMAG_HEADING_STAGE_PARAMS,
-    {"gravity_time_constant_s", EARMAG_PARAM_DOUBLE, "0.5", 0.01, 10.0, "s",
-     "Time constant with which the accelerometer corrects the gyro-propagated gravity."},
-    {"use_gyro", EARMAG_PARAM_BOOL, "true", 1, 0, "",
-     "Propagate gravity with the gyroscope between accelerometer corrections."},
-    {"accel_tolerance_mps2", EARMAG_PARAM_DOUBLE, "1.5", 0.0, 20.0, "m/s^2",
-     "The accelerometer corrects gravity only when | |a| - g | is below this (not during steps)."},
-    {"mag_noise_ut", EARMAG_PARAM_DOUBLE, "0.4", 0.0, 100.0, "uT",
-     "Magnetometer white noise (1 sigma), for the heading uncertainty."},
-    {"tilt_uncertainty_deg", EARMAG_PARAM_DOUBLE, "1.0", 0.0, 45.0, "deg",
-     "1 sigma error of the gravity direction when the head is still."},
-    {"field_anomaly_ut", EARMAG_PARAM_DOUBLE, "8", 0.0, 1000.0, "uT",
-     "A heading whose calibrated |B| leaves its recent value by more than this (or the fraction "
-     "below) is invalid, HEADING_FIELD_ANOMALY: a magnet or steel near the head. 0: no gate."},
-    {"field_anomaly_fraction", EARMAG_PARAM_DOUBLE, "0.15", 0.0, 10.0, "",
-     "The same gate relative to the recent |B|; the larger of the two applies."},
-    {"field_reference_tau_s", EARMAG_PARAM_DOUBLE, "10", 0.01, 3600.0, "s",
-     "Time constant of the recent |B| the gate compares with (valid headings only)."},
-    {"field_anomaly_relearn_s", EARMAG_PARAM_DOUBLE, "30", 0.1, 86400.0, "s",
-     "An anomaly lasting this long is taken as the new normal and the recent |B| is learnt anew."},
-};
+StageOptions defaults() {
+  StageOptions o;
+  o.estimator = StageOptions::Estimator::kCompass;
+  return o;
+}
+
+const sdk::ParamSchema<StageOptions> kParams =
+    stage_params(defaults())
+        .number("gravity_time_constant_s", EARMAG_FIELD(compass.gravity.time_constant_s), 0.01, 10.0, "s",
+                "Time constant with which the accelerometer corrects the gyro-propagated gravity.")
+        .flag("use_gyro", EARMAG_FIELD(compass.gravity.use_gyro),
+              "Propagate gravity with the gyroscope between accelerometer corrections.")
+        .number("accel_tolerance_mps2", EARMAG_FIELD(compass.gravity.accel_tolerance_mps2), 0.0, 20.0, "m/s^2",
+                "The accelerometer corrects gravity only when | |a| - g | is below this (not during steps).")
+        .number("mag_noise_ut", EARMAG_FIELD(compass.mag_noise_ut), 0.0, 100.0, "uT",
+                "Magnetometer white noise (1 sigma), for the heading uncertainty.")
+        .number("tilt_uncertainty_deg", EARMAG_FIELD(compass.tilt_uncertainty_deg), 0.0, 45.0, "deg",
+                "1 sigma error of the gravity direction when the head is still.")
+        .number("field_anomaly_ut", EARMAG_FIELD(field_anomaly_ut), 0.0, 1000.0, "uT",
+                "A heading whose calibrated |B| leaves its recent value by more than this (or the fraction below) is invalid, HEADING_FIELD_ANOMALY: a magnet or steel near the head. 0: no gate.")
+        .number("field_anomaly_fraction", EARMAG_FIELD(field_anomaly_fraction), 0.0, 10.0, "",
+                "The same gate relative to the recent |B|; the larger of the two applies.")
+        .number("field_reference_tau_s", EARMAG_FIELD(field_reference_tau_s), 0.01, 3600.0, "s",
+                "Time constant of the recent |B| the gate compares with (valid headings only).")
+        .number("field_anomaly_relearn_s", EARMAG_FIELD(field_anomaly_relearn_s), 0.1, 86400.0, "s",
+                "An anomaly lasting this long is taken as the new normal and the recent |B| is learnt anew.");
 
 const earmag_port_decl kInputs[] = {EARMAG_HEADING_STAGE_INPUTS};
 const earmag_port_decl kOutputs[] = {EARMAG_HEADING_STAGE_OUTPUTS};
@@ -37,18 +41,7 @@ const earmag_port_decl kOutputs[] = {EARMAG_HEADING_STAGE_OUTPUTS};
 class CompassHeadingPlugin : public HeadingSlotPlugin {
  public:
   void on_configure(sdk::Context& ctx, const sdk::Params& p) override {
-    StageOptions o;
-    o.estimator = StageOptions::Estimator::kCompass;
-    read_stage_params(p, o);
-    o.compass.gravity.time_constant_s = p.get_double("gravity_time_constant_s");
-    o.compass.gravity.use_gyro = p.get_bool("use_gyro");
-    o.compass.gravity.accel_tolerance_mps2 = p.get_double("accel_tolerance_mps2");
-    o.compass.mag_noise_ut = p.get_double("mag_noise_ut");
-    o.compass.tilt_uncertainty_deg = p.get_double("tilt_uncertainty_deg");
-    o.field_anomaly_ut = p.get_double("field_anomaly_ut");
-    o.field_anomaly_fraction = p.get_double("field_anomaly_fraction");
-    o.field_reference_tau_s = p.get_double("field_reference_tau_s");
-    o.field_anomaly_relearn_s = p.get_double("field_anomaly_relearn_s");
+    const StageOptions o = kParams.read(p);
     start(ctx, o);
   }
 };

@@ -3,45 +3,37 @@
 // heading stage are the same whichever attitude estimator runs.
 #pragma once
 
+#include "earmag/params.hpp"
 #include "earmag/plugin.hpp"
 #include "heading_stage.h"
 
-// Entries of an earmag_param_decl array (plugins list them first, then their own).
-#define EARMAG_HEADING_STAGE_PARAMS                                                                          \
-  {"max_gravity_age_s", EARMAG_PARAM_DOUBLE, "0.5", 0.01, 10.0, "s",                                         \
-   "A heading needs an IMU sample at most this far from the magnetometer sample."},                          \
-      {"default_calibration_uncertainty_deg", EARMAG_PARAM_DOUBLE, "2.0", 0.0, 90.0, "deg",                  \
-       "Calibration uncertainty used when the calibration reports no residual."},                            \
-      {"provisional_valid_s", EARMAG_PARAM_DOUBLE, "5", 0.0, 1e6, "s",                                       \
-       "Headings from a usable PROVISIONAL calibration are valid this long, then wait for its commit (0: until then)."}, \
-      {"max_tilt_deg", EARMAG_PARAM_DOUBLE, "75", 10.0, 89.0, "deg",                                         \
-       "Beyond this angle between the x axis and the horizontal, heading is undefined (invalid)."},          \
-      {"max_field_ut", EARMAG_PARAM_DOUBLE, "1000", 10.0, 100000.0, "uT",                                    \
-       "Magnetometer samples with a component beyond this are rejected as not a reading."},                  \
-      {"max_devices", EARMAG_PARAM_INT, "1024", 1, 1000000, "",                                              \
-       "Bound on tracked devices; samples of further devices are rejected (too_many_devices)."},             \
-      {"device_idle_timeout_s", EARMAG_PARAM_DOUBLE, "600", 1, 1e7, "s",                                     \
-       "When the device table is full, a device silent this long makes room for a new one."},                \
-      {"max_clock_skew_s", EARMAG_PARAM_DOUBLE, "600", 1, 1e9, "s",                                          \
-       "Samples whose time is further than this from the host clock are rejected (implausible)."},           \
-      {"time_reset_after", EARMAG_PARAM_INT, "40", 2, 100000, "",                                            \
-       "After this many samples in a row going backwards, the device's clock is taken as reset."},           \
-      {"orientation_period_s", EARMAG_PARAM_DOUBLE, "0.1", 0.0, 60.0, "s",                                   \
-       "At most one orientation message per device per this period (0: one per IMU batch)."}
-
 namespace earmag::heading {
 
-inline void read_stage_params(const sdk::Params& p, StageOptions& o) {
-  o.rules.max_gravity_age_s = p.get_double("max_gravity_age_s");
-  o.default_calibration_uncertainty_deg = p.get_double("default_calibration_uncertainty_deg");
-  o.provisional_valid_s = p.get_double("provisional_valid_s");
-  o.rules.max_tilt_deg = p.get_double("max_tilt_deg");
-  o.limits.max_field_ut = p.get_double("max_field_ut");
-  o.max_devices = static_cast<uint32_t>(p.get_int("max_devices"));
-  o.device_idle_timeout_s = p.get_double("device_idle_timeout_s");
-  o.max_clock_skew_s = p.get_double("max_clock_skew_s");
-  o.time_reset_after = static_cast<uint32_t>(p.get_int("time_reset_after"));
-  o.orientation_period_s = p.get_double("orientation_period_s");
+// The parameters both heading-slot plugins declare first; each plugin adds its
+// estimator's own. defaults: the options the plugin runs with when nothing is
+// set (its estimator chosen).
+inline sdk::ParamSchema<StageOptions> stage_params(StageOptions defaults) {
+  return sdk::ParamSchema<StageOptions>(std::move(defaults))
+      .number("max_gravity_age_s", EARMAG_FIELD(rules.max_gravity_age_s), 0.01, 10.0, "s",
+              "A heading needs an IMU sample at most this far from the magnetometer sample.")
+      .number("default_calibration_uncertainty_deg", EARMAG_FIELD(default_calibration_uncertainty_deg), 0.0, 90.0,
+              "deg", "Calibration uncertainty used when the calibration reports no residual.")
+      .number("provisional_valid_s", EARMAG_FIELD(provisional_valid_s), 0.0, 1e6, "s",
+              "Headings from a usable PROVISIONAL calibration are valid this long, then wait for its commit (0: until then).")
+      .number("max_tilt_deg", EARMAG_FIELD(rules.max_tilt_deg), 10.0, 89.0, "deg",
+              "Beyond this angle between the x axis and the horizontal, heading is undefined (invalid).")
+      .number("max_field_ut", EARMAG_FIELD(limits.max_field_ut), 10.0, 100000.0, "uT",
+              "Magnetometer samples with a component beyond this are rejected as not a reading.")
+      .integer("max_devices", EARMAG_FIELD(max_devices), 1, 1000000, "",
+               "Bound on tracked devices; samples of further devices are rejected (too_many_devices).")
+      .number("device_idle_timeout_s", EARMAG_FIELD(device_idle_timeout_s), 1, 1e7, "s",
+              "When the device table is full, a device silent this long makes room for a new one.")
+      .number("max_clock_skew_s", EARMAG_FIELD(max_clock_skew_s), 1, 1e9, "s",
+              "Samples whose time is further than this from the host clock are rejected (implausible).")
+      .integer("time_reset_after", EARMAG_FIELD(time_reset_after), 2, 100000, "",
+               "After this many samples in a row going backwards, the device's clock is taken as reset.")
+      .number("orientation_period_s", EARMAG_FIELD(orientation_period_s), 0.0, 60.0, "s",
+              "At most one orientation message per device per this period (0: one per IMU batch).");
 }
 
 // Subscribes the stage to its four inputs and publishes headings and

@@ -9,27 +9,30 @@
 namespace earmag::heading {
 namespace {
 
-const earmag_param_decl kParams[] = {
-    EARMAG_HEADING_STAGE_PARAMS,
-    {"filter_restart_offset_ut", EARMAG_PARAM_DOUBLE, "2.0", 0.0, 1000.0, "uT",
-     "A new calibration whose offsets moved more than this makes the filter learn the corrected field "
-     "anew (instead of coasting through it as a disturbance)."},
-    {"tau_acc_s", EARMAG_PARAM_DOUBLE, "3.0", 0.1, 60.0, "s",
-     "Averaging time of the accelerometer in the inertial frame (accelerations cancel, gravity stays)."},
-    {"mag_norm_threshold", EARMAG_PARAM_DOUBLE, "0.1", 0.01, 1.0, "",
-     "Relative departure of |B| from the learned field counted as a magnetic disturbance."},
-    {"mag_dip_threshold_deg", EARMAG_PARAM_DOUBLE, "10", 1.0, 90.0, "deg",
-     "Departure of the dip angle from the learned field counted as a magnetic disturbance."},
-    {"mag_max_rejection_s", EARMAG_PARAM_DOUBLE, "60", 0.0, 3600.0, "s",
-     "Longest coasting on the gyro through a disturbance; after it the heading is invalid "
-     "(HEADING_FIELD_ANOMALY) until the field is undisturbed or a new one is accepted."},
-    {"mag_heading_noise_deg", EARMAG_PARAM_DOUBLE, "3.0", 0.1, 45.0, "deg",
-     "1 sigma of one magnetometer heading (noise, tilt, the field's non-uniformity), for the uncertainty."},
-    {"estimate_mag_latency", EARMAG_PARAM_BOOL, "true", 1, 0, "",
-     "Estimate the magnetometer's lag behind the IMU online."},
-    {"max_mag_latency_s", EARMAG_PARAM_DOUBLE, "0.05", 0.0, 0.5, "s",
-     "The latency estimate is clamped to +-this."},
-};
+StageOptions defaults() {
+  StageOptions o;
+  o.estimator = StageOptions::Estimator::kFilter;
+  return o;
+}
+
+const sdk::ParamSchema<StageOptions> kParams =
+    stage_params(defaults())
+        .number("filter_restart_offset_ut", EARMAG_FIELD(filter_restart_offset_ut), 0.0, 1000.0, "uT",
+                "A new calibration whose offsets moved more than this makes the filter learn the corrected field anew (instead of coasting through it as a disturbance).")
+        .number("tau_acc_s", EARMAG_FIELD(filter.tau_acc_s), 0.1, 60.0, "s",
+                "Averaging time of the accelerometer in the inertial frame (accelerations cancel, gravity stays).")
+        .number("mag_norm_threshold", EARMAG_FIELD(filter.mag_norm_threshold), 0.01, 1.0, "",
+                "Relative departure of |B| from the learned field counted as a magnetic disturbance.")
+        .number("mag_dip_threshold_deg", EARMAG_FIELD(filter.mag_dip_threshold_deg), 1.0, 90.0, "deg",
+                "Departure of the dip angle from the learned field counted as a magnetic disturbance.")
+        .number("mag_max_rejection_s", EARMAG_FIELD(filter.mag_max_rejection_s), 0.0, 3600.0, "s",
+                "Longest coasting on the gyro through a disturbance; after it the heading is invalid (HEADING_FIELD_ANOMALY) until the field is undisturbed or a new one is accepted.")
+        .number("mag_heading_noise_deg", EARMAG_FIELD(filter.mag_heading_noise_deg), 0.1, 45.0, "deg",
+                "1 sigma of one magnetometer heading (noise, tilt, the field's non-uniformity), for the uncertainty.")
+        .flag("estimate_mag_latency", EARMAG_FIELD(filter.estimate_mag_latency),
+              "Estimate the magnetometer's lag behind the IMU online.")
+        .number("max_mag_latency_s", EARMAG_FIELD(filter.max_mag_latency_s), 0.0, 0.5, "s",
+                "The latency estimate is clamped to +-this.");
 
 const earmag_port_decl kInputs[] = {EARMAG_HEADING_STAGE_INPUTS};
 const earmag_port_decl kOutputs[] = {EARMAG_HEADING_STAGE_OUTPUTS};
@@ -37,17 +40,7 @@ const earmag_port_decl kOutputs[] = {EARMAG_HEADING_STAGE_OUTPUTS};
 class HeadingPlugin : public HeadingSlotPlugin {
  public:
   void on_configure(sdk::Context& ctx, const sdk::Params& p) override {
-    StageOptions o;
-    o.estimator = StageOptions::Estimator::kFilter;
-    read_stage_params(p, o);
-    o.filter_restart_offset_ut = p.get_double("filter_restart_offset_ut");
-    o.filter.tau_acc_s = p.get_double("tau_acc_s");
-    o.filter.mag_norm_threshold = p.get_double("mag_norm_threshold");
-    o.filter.mag_dip_threshold_deg = p.get_double("mag_dip_threshold_deg");
-    o.filter.mag_max_rejection_s = p.get_double("mag_max_rejection_s");
-    o.filter.mag_heading_noise_deg = p.get_double("mag_heading_noise_deg");
-    o.filter.estimate_mag_latency = p.get_bool("estimate_mag_latency");
-    o.filter.max_mag_latency_s = p.get_double("max_mag_latency_s");
+    const StageOptions o = kParams.read(p);
     start(ctx, o);
   }
 };

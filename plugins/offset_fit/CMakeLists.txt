@@ -4,7 +4,7 @@ if(NOT TARGET Ceres::ceres)
   find_package(Ceres 2.1 REQUIRED)
 endif()
 
-add_library(earmag_offset_fit_core STATIC offset_solver.cpp offset_fit_stage.cpp first_calibration.cpp
+add_library(earmag_offset_fit_core STATIC offset_solver.cpp offset_fit_stage.cpp fit_judgement.cpp first_calibration.cpp
   calibration_checks.cpp)
 target_include_directories(earmag_offset_fit_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_offset_fit_core PUBLIC earmag_fit_common

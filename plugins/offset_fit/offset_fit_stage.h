@@ -189,13 +189,39 @@ class OffsetFitStage {
   };
 
   struct Judgement;
+  struct FitPlan;
+  struct FitAttempt;
   // Fits refs and judges the fit against the checks; publishes nothing.
   // count: whether to count what it distrusts (not for trial subsets).
+  // The steps: fit_judgement.h.
   Judgement judge(const std::vector<fit::Reference>& refs, const msg::Calibration* cur, bool count);
+  FitPlan plan_fit(const std::vector<fit::Reference>& refs, const msg::Calibration* cur);
+  SolveOptions free_parameters(const FitPlan& plan, double magnitude_ut, double vertical_ut) const;
+  FitAttempt fit_with(const std::vector<fit::Reference>& refs, const FitPlan& plan, double magnitude_ut,
+                      double vertical_ut) const;
+  // Whether the fit agrees with the magnitude it was constrained by; *note says how far off when not.
+  bool magnitude_agrees(const FitPlan& plan, const SolveResult& res, std::string* note) const;
+  std::string fit_summary(const FitPlan& plan, const FitAttempt& a, const std::string& magnitude_note) const;
   Device* device(const std::string& id);
   void prune(Device& d, int64_t now_ns);
-  // Fits and decides; appends publications to out.
+  // Fits and decides; appends publications to out. Its steps below.
   void evaluate(const std::string& id, Device& d, int64_t now_ns, std::vector<msg::Calibration>& out);
+  struct InForce {
+    bool committed = false;  // a committed calibration is in force
+    bool vouched = false;    // a usable PROVISIONAL one is
+    bool in_force = false;   // either
+    double off_deg = 0;      // its heading residual at the newest reference
+    double limit_deg = 0;    // what it may be: sanity_threshold_deg plus its own residual
+    bool agrees = true;      // |off_deg| <= limit_deg
+  };
+  InForce in_force_at_newest(const msg::Calibration* cur, const Device& d) const;
+  void hold_to_the_calibration_in_force(const InForce& f, const Device& d, Judgement& j) const;
+  bool settle_without_a_fit(const std::string& id, Device& d, const msg::Calibration* cur, const InForce& f,
+                            const Judgement& j, int64_t now_ns, std::vector<msg::Calibration>& out);
+  void publish_judgement(const std::string& id, Device& d, const msg::Calibration* cur, bool committed,
+                         const Judgement& j, int64_t now_ns, std::vector<msg::Calibration>& out);
+  void count_failed_check(const std::string& id, Device& d, const msg::Calibration& cur, const std::string& why,
+                          int64_t now_ns, std::vector<msg::Calibration>& out);
   // The provisional calibration of a device whose only reference is d.refs.back().
   void publish_first_reference(const std::string& id, Device& d, int64_t now_ns, std::vector<msg::Calibration>& out);
   // Without a commit, when the references disagree: the newest run, or all

@@ -2,6 +2,8 @@
 // calibration references (accepted or rejected with the reason). The checks
 // live in reference_checks_stage.h; this file declares parameters and ports
 // and wires the stage to the host.
+#include "earmag/params.hpp"
+#include "wmm/site_params.h"
 #include "earmag/plugin.hpp"
 #include "reference_checks_stage.h"
 
@@ -14,85 +16,73 @@ namespace {
 // smallest allowed timeout, so a verdict is at most 10 % late.
 constexpr int64_t kTickNs = 20'000'000;
 
-const earmag_param_decl kParams[] = {
-    {"latitude_deg", EARMAG_PARAM_DOUBLE, "52.2", -90.0, 90.0, "deg",
-     "Gateway latitude (WGS-84, north positive) for the World Magnetic Model field."},
-    {"longitude_deg", EARMAG_PARAM_DOUBLE, "0.12", -180.0, 180.0, "deg",
-     "Gateway longitude (east positive)."},
-    {"altitude_km", EARMAG_PARAM_DOUBLE, "0", -1.0, 850.0, "km",
-     "Gateway height above the WGS-84 ellipsoid."},
-    {"decimal_year", EARMAG_PARAM_DOUBLE, "0", 0.0, 2030.0, "year",
-     "Date of the WMM field (e.g. 2026.5); 0 = each candidate's own time. A fixed date must lie "
-     "in WMM2025's validity (2025.0-2030.0)."},
-    {"field_tolerance", EARMAG_PARAM_DOUBLE, "0.25", 0.01, 10.0, "",
-     "Relative tolerance of the phone's |B| around the WMM total intensity (REJECT_FIELD_MAGNITUDE)."},
-    {"max_screen_roll_deg", EARMAG_PARAM_DOUBLE, "45", 1.0, 179.0, "deg",
-     "Portrait: the phone's gravity within this angle of the screen's up axis, in the screen "
-     "plane; beyond it |g_x| dominates (REJECT_LANDSCAPE)."},
-    {"max_flat_tilt_deg", EARMAG_PARAM_DOUBLE, "80", 10.0, 90.0, "deg",
-     "A phone tilted further from vertical lies flat: portrait cannot be told (REJECT_LANDSCAPE)."},
-    {"max_phone_accuracy_deg", EARMAG_PARAM_DOUBLE, "15", 0.0, 360.0, "deg",
-     "A reported phone heading accuracy above this is rejected (REJECT_PHONE_ACCURACY); unknown passes."},
-    {"max_phone_spread_deg", EARMAG_PARAM_DOUBLE, "5", 0.0, 180.0, "deg",
-     "Phone heading spread (circular std) over the window above this: the phone moved "
-     "(REJECT_PHONE_ACCURACY)."},
-    {"min_mag_samples", EARMAG_PARAM_INT, "8", 1, 100000, "",
-     "Earbud magnetometer samples needed in the window (REJECT_TOO_FEW_SAMPLES)."},
-    {"min_imu_samples", EARMAG_PARAM_INT, "5", 1, 100000, "",
-     "Earbud IMU samples needed in the window (REJECT_TOO_FEW_SAMPLES)."},
-    {"max_gyro_radps", EARMAG_PARAM_DOUBLE, "0.5", 0.01, 35.0, "rad/s",
-     "Largest earbud |gyro| allowed in the window; a walking head bob peaks near 0.2 rad/s, a "
-     "head turn near 2 rad/s (REJECT_HEAD_MOVEMENT)."},
-    {"max_mag_heading_change_deg", EARMAG_PARAM_DOUBLE, "20", 0.1, 180.0, "deg",
-     "Largest change of the raw earbud field over the window, as the yaw that would cause it "
-     "(REJECT_HEAD_MOVEMENT)."},
-    {"mag_smoothing_s", EARMAG_PARAM_DOUBLE, "0.05", 0.0, 1.0, "s",
-     "Boxcar smoothing of the field before measuring its change (noise, radio noise, speaker tone)."},
-    {"interference_settle_s", EARMAG_PARAM_DOUBLE, "10", 0.0, 600.0, "s",
-     "With an identified interference model and before the bud's first committed calibration, samples taken while streaming are "
-     "compensated and count as quiet this long after audio started or stopped (the transient settled)."},
-    {"radio_policy", EARMAG_PARAM_STRING, "reject", 1, 0, "",
-     "Radio/audio active during the window: reject (REJECT_RADIO_ACTIVE) | accept | flag "
-     "(accepted with radio_active = true)."},
-    {"gravity_half_window_s", EARMAG_PARAM_DOUBLE, "2.0", 0.0, 4.5, "s",
-     "A reference's up direction averages the accelerometer up to this long either side of it (what "
-     "has arrived), rotated into one body frame by the gyro: a walk's steps cancel out (0 = the "
-     "window's own mean)."},
-    {"gravity_max_gap_s", EARMAG_PARAM_DOUBLE, "0.25", 0.001, 10.0, "s",
-     "An IMU gap longer than this ends the span of the up direction (the rotation across it is unknown)."},
-    {"use_orientation", EARMAG_PARAM_BOOL, "true", 1, 0, "",
-     "Take a reference's up direction from the heading stage's attitude (topic orientation) when it "
-     "covers the reference's time; otherwise from the accelerometer span above."},
-    {"orientation_max_gap_s", EARMAG_PARAM_DOUBLE, "0.25", 0.01, 10.0, "s",
-     "The two orientations around a reference's time may be at most this far apart."},
-    {"timeout_s", EARMAG_PARAM_DOUBLE, "2.0", 0.2, 60.0, "s",
-     "After a candidate arrived (host clock), buds whose samples do not reach the window end "
-     "are judged with what is there."},
-    {"max_window_s", EARMAG_PARAM_DOUBLE, "5", 0.01, 60.0, "s",
-     "A candidate window longer than this is ill-formed (REJECT_INVALID_INPUT)."},
-    {"buffer_s", EARMAG_PARAM_DOUBLE, "10", 1.0, 600.0, "s",
-     "Raw samples kept per device and stream; older windows are REJECT_STALE."},
-    {"max_buffer_samples", EARMAG_PARAM_INT, "2048", 16, 10000000, "",
-     "Hard bound on the samples kept per device and stream, whatever the rate."},
-    {"max_devices", EARMAG_PARAM_INT, "1024", 1, 1000000, "",
-     "Bound on tracked devices; data of further devices are rejected (too_many_devices)."},
-    {"max_users", EARMAG_PARAM_INT, "1024", 1, 1000000, "",
-     "Bound on tracked users; candidates of further users are rejected (too_many_users)."},
-    {"device_idle_timeout_s", EARMAG_PARAM_DOUBLE, "600", 1.0, 1e7, "s",
-     "A bud silent this long gets no more references; in a full table it makes room."},
-    {"max_pending_per_user", EARMAG_PARAM_INT, "16", 1, 10000, "",
-     "Candidates awaiting earbud data per user; more are rejected (too_many_pending_candidates)."},
-    {"max_field_ut", EARMAG_PARAM_DOUBLE, "1000", 10.0, 100000.0, "uT",
-     "Earbud magnetometer samples with a component beyond this are rejected as not a reading."},
-    {"max_accel_mps2", EARMAG_PARAM_DOUBLE, "160", 10.0, 10000.0, "m/s^2",
-     "Earbud IMU samples with |accel| beyond this are rejected."},
-    {"max_gyro_range_radps", EARMAG_PARAM_DOUBLE, "35", 1.0, 1000.0, "rad/s",
-     "Earbud IMU samples with |gyro| beyond this are rejected."},
-    {"max_clock_skew_s", EARMAG_PARAM_DOUBLE, "600", 1.0, 1e9, "s",
-     "Samples and candidates whose time is further than this from the host clock are rejected."},
-    {"time_reset_after", EARMAG_PARAM_INT, "40", 2, 100000, "",
-     "After this many samples in a row going backwards, the device's clock is taken as reset."},
+// The stage's options and the site its expected field is computed for.
+struct PluginOptions : StageOptions {
+  wmm::Site site;
 };
+
+const sdk::ParamSchema<PluginOptions> kParams =
+    sdk::ParamSchema<PluginOptions>()
+        .group("", EARMAG_FIELD(site), wmm::site_params())
+        .number("field_tolerance", EARMAG_FIELD(field_tolerance), 0.01, 10.0, "",
+                "Relative tolerance of the phone's |B| around the WMM total intensity (REJECT_FIELD_MAGNITUDE).")
+        .number("max_screen_roll_deg", EARMAG_FIELD(max_screen_roll_deg), 1.0, 179.0, "deg",
+                "Portrait: the phone's gravity within this angle of the screen's up axis, in the screen plane; beyond it |g_x| dominates (REJECT_LANDSCAPE).")
+        .number("max_flat_tilt_deg", EARMAG_FIELD(max_flat_tilt_deg), 10.0, 90.0, "deg",
+                "A phone tilted further from vertical lies flat: portrait cannot be told (REJECT_LANDSCAPE).")
+        .number("max_phone_accuracy_deg", EARMAG_FIELD(max_phone_accuracy_deg), 0.0, 360.0, "deg",
+                "A reported phone heading accuracy above this is rejected (REJECT_PHONE_ACCURACY); unknown passes.")
+        .number("max_phone_spread_deg", EARMAG_FIELD(max_phone_spread_deg), 0.0, 180.0, "deg",
+                "Phone heading spread (circular std) over the window above this: the phone moved (REJECT_PHONE_ACCURACY).")
+        .integer("min_mag_samples", EARMAG_FIELD(min_mag_samples), 1, 100000, "",
+                "Earbud magnetometer samples needed in the window (REJECT_TOO_FEW_SAMPLES).")
+        .integer("min_imu_samples", EARMAG_FIELD(min_imu_samples), 1, 100000, "",
+                "Earbud IMU samples needed in the window (REJECT_TOO_FEW_SAMPLES).")
+        .number("max_gyro_radps", EARMAG_FIELD(max_gyro_radps), 0.01, 35.0, "rad/s",
+                "Largest earbud |gyro| allowed in the window; a walking head bob peaks near 0.2 rad/s, a head turn near 2 rad/s (REJECT_HEAD_MOVEMENT).")
+        .number("max_mag_heading_change_deg", EARMAG_FIELD(max_mag_heading_change_deg), 0.1, 180.0, "deg",
+                "Largest change of the raw earbud field over the window, as the yaw that would cause it (REJECT_HEAD_MOVEMENT).")
+        .number("mag_smoothing_s", EARMAG_FIELD(mag_smoothing_s), 0.0, 1.0, "s",
+                "Boxcar smoothing of the field before measuring its change (noise, radio noise, speaker tone).")
+        .number("interference_settle_s", EARMAG_FIELD(interference_settle_s), 0.0, 600.0, "s",
+                "With an identified interference model and before the bud's first committed calibration, samples taken while streaming are compensated and count as quiet this long after audio started or stopped (the transient settled).")
+        .choice("radio_policy", EARMAG_FIELD(radio_policy),
+                {{"reject", RadioPolicy::kReject}, {"accept", RadioPolicy::kAccept}, {"flag", RadioPolicy::kFlag}},
+                "Radio/audio active during the window: reject (REJECT_RADIO_ACTIVE), accept, or flag (accepted with radio_active = true).")
+        .number("gravity_half_window_s", EARMAG_FIELD(gravity_half_window_s), 0.0, 4.5, "s",
+                "A reference's up direction averages the accelerometer up to this long either side of it (what has arrived), rotated into one body frame by the gyro: a walk's steps cancel out (0 = the window's own mean).")
+        .number("gravity_max_gap_s", EARMAG_FIELD(gravity_max_gap_s), 0.001, 10.0, "s",
+                "An IMU gap longer than this ends the span of the up direction (the rotation across it is unknown).")
+        .flag("use_orientation", EARMAG_FIELD(use_orientation),
+              "Take a reference's up direction from the heading stage's attitude (topic orientation) when it covers the reference's time; otherwise from the accelerometer span above.")
+        .number("orientation_max_gap_s", EARMAG_FIELD(orientation_max_gap_s), 0.01, 10.0, "s",
+                "The two orientations around a reference's time may be at most this far apart.")
+        .number("timeout_s", EARMAG_FIELD(timeout_s), 0.2, 60.0, "s",
+                "After a candidate arrived (host clock), buds whose samples do not reach the window end are judged with what is there.")
+        .number("max_window_s", EARMAG_FIELD(max_window_s), 0.01, 60.0, "s",
+                "A candidate window longer than this is ill-formed (REJECT_INVALID_INPUT).")
+        .number("buffer_s", EARMAG_FIELD(mag_buffer.keep_s), 1.0, 600.0, "s",
+                "Raw samples kept per device and stream; older windows are REJECT_STALE.")
+        .integer("max_buffer_samples", EARMAG_FIELD(mag_buffer.max_samples), 16, 10000000, "",
+                "Hard bound on the samples kept per device and stream, whatever the rate.")
+        .integer("max_devices", EARMAG_FIELD(max_devices), 1, 1000000, "",
+                "Bound on tracked devices; data of further devices are rejected (too_many_devices).")
+        .integer("max_users", EARMAG_FIELD(max_users), 1, 1000000, "",
+                "Bound on tracked users; candidates of further users are rejected (too_many_users).")
+        .number("device_idle_timeout_s", EARMAG_FIELD(device_idle_timeout_s), 1.0, 1e7, "s",
+                "A bud silent this long gets no more references; in a full table it makes room.")
+        .integer("max_pending_per_user", EARMAG_FIELD(max_pending_per_user), 1, 10000, "",
+                "Candidates awaiting earbud data per user; more are rejected (too_many_pending_candidates).")
+        .number("max_field_ut", EARMAG_FIELD(max_field_ut), 10.0, 100000.0, "uT",
+                "Earbud magnetometer samples with a component beyond this are rejected as not a reading.")
+        .number("max_accel_mps2", EARMAG_FIELD(max_accel_mps2), 10.0, 10000.0, "m/s^2",
+                "Earbud IMU samples with |accel| beyond this are rejected.")
+        .number("max_gyro_range_radps", EARMAG_FIELD(max_gyro_range_radps), 1.0, 1000.0, "rad/s",
+                "Earbud IMU samples with |gyro| beyond this are rejected.")
+        .number("max_clock_skew_s", EARMAG_FIELD(max_clock_skew_s), 1.0, 1e9, "s",
+                "Samples and candidates whose time is further than this from the host clock are rejected.")
+        .integer("time_reset_after", EARMAG_FIELD(mag_buffer.time_reset_after), 2, 100000, "",
+                "After this many samples in a row going backwards, the device's clock is taken as reset.");
 
 const earmag_port_decl kInputs[] = {
     {"alignment/candidate", "earmag::msg::AlignmentCandidate", "moments the user faces the phone"},
@@ -113,41 +103,13 @@ const earmag_port_decl kOutputs[] = {
 class ReferenceChecksPlugin : public sdk::Plugin {
  public:
   void on_configure(sdk::Context& ctx, const sdk::Params& p) override {
-    StageOptions o;
-    o.field_tolerance = p.get_double("field_tolerance");
-    o.max_screen_roll_deg = p.get_double("max_screen_roll_deg");
-    o.max_flat_tilt_deg = p.get_double("max_flat_tilt_deg");
-    o.max_phone_accuracy_deg = p.get_double("max_phone_accuracy_deg");
-    o.max_phone_spread_deg = p.get_double("max_phone_spread_deg");
-    o.min_mag_samples = static_cast<uint32_t>(p.get_int("min_mag_samples"));
-    o.min_imu_samples = static_cast<uint32_t>(p.get_int("min_imu_samples"));
-    o.max_gyro_radps = p.get_double("max_gyro_radps");
-    o.max_mag_heading_change_deg = p.get_double("max_mag_heading_change_deg");
-    o.mag_smoothing_s = p.get_double("mag_smoothing_s");
-    o.interference_settle_s = p.get_double("interference_settle_s");
-    auto policy = parse_radio_policy(p.get_string("radio_policy"));
-    if (!policy) throw sdk::ConfigError("reference_checks: " + policy.error().message);
-    o.radio_policy = *policy;
-    o.gravity_half_window_s = p.get_double("gravity_half_window_s");
-    o.gravity_max_gap_s = p.get_double("gravity_max_gap_s");
-    o.use_orientation = p.get_bool("use_orientation");
-    o.orientation_max_gap_s = p.get_double("orientation_max_gap_s");
-    o.timeout_s = p.get_double("timeout_s");
-    o.max_window_s = p.get_double("max_window_s");
-    o.mag_buffer.keep_s = o.imu_buffer.keep_s = p.get_double("buffer_s");
-    o.mag_buffer.max_samples = o.imu_buffer.max_samples = static_cast<uint32_t>(p.get_int("max_buffer_samples"));
-    o.mag_buffer.time_reset_after = o.imu_buffer.time_reset_after =
-        static_cast<uint32_t>(p.get_int("time_reset_after"));
-    o.max_devices = static_cast<uint32_t>(p.get_int("max_devices"));
-    o.max_users = static_cast<uint32_t>(p.get_int("max_users"));
-    o.device_idle_timeout_s = p.get_double("device_idle_timeout_s");
-    o.max_pending_per_user = static_cast<uint32_t>(p.get_int("max_pending_per_user"));
-    o.max_field_ut = p.get_double("max_field_ut");
-    o.max_accel_mps2 = p.get_double("max_accel_mps2");
-    o.max_gyro_range_radps = p.get_double("max_gyro_range_radps");
-    o.max_clock_skew_s = p.get_double("max_clock_skew_s");
-    auto field = FieldReference::create(p.get_double("latitude_deg"), p.get_double("longitude_deg"),
-                                        p.get_double("altitude_km"), p.get_double("decimal_year"));
+    PluginOptions o = kParams.read(p);
+    // One set of buffer parameters for both sensors' windows.
+    o.imu_buffer.keep_s = o.mag_buffer.keep_s;
+    o.imu_buffer.max_samples = o.mag_buffer.max_samples;
+    o.imu_buffer.time_reset_after = o.mag_buffer.time_reset_after;
+    auto field = FieldReference::create(o.site.location.latitude_deg, o.site.location.longitude_deg,
+                                        o.site.location.altitude_km, o.site.decimal_year);
     if (!field) throw sdk::ConfigError("reference_checks: " + field.error().message);
     ctx_ = &ctx;
     stage_ = std::make_unique<ReferenceChecksStage>(o, std::move(*field), [&ctx](const char* r) { ctx.reject(r); });

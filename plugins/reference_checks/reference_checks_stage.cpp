@@ -96,6 +96,89 @@ std::string compose_detail(const std::vector<Failure>& fs) {
   return d;
 }
 
+// --- The data checks of one reference (paper §IV-C), in the order their
+// reasons take precedence: each adds its failures to the list, the verdict
+// is the first one's reason, and the detail names the others.
+
+struct CheckInput {
+  const msg::AlignmentCandidate& c;
+  const WindowSummary& w;
+  const ExpectedField& field;
+  const StageOptions& o;
+  const std::string& stream_gap;  // why a stream has no data for the window; "" when both have
+};
+using Check = void (*)(const CheckInput&, std::vector<Failure>&);
+
+// The phone in an undisturbed field ("matches that of the Earth's field").
+void phone_field_magnitude(const CheckInput& in, std::vector<Failure>& fs) {
+  const double phone_b = in.c.phone_field_magnitude_ut();
+  const double off = in.field.total_ut > 0 ? std::abs(phone_b - in.field.total_ut) / in.field.total_ut : 1.0;
+  if (off > in.o.field_tolerance)
+    fs.push_back({msg::REJECT_FIELD_MAGNITUDE,
+                  format("phone |B| %.1f uT vs WMM %.1f uT: %.0f%% off (tolerance %.0f%%)", phone_b,
+                         in.field.total_ut, off * 100, in.o.field_tolerance * 100)});
+}
+
+// Portrait ("a reference off by 90 deg").
+void phone_portrait(const CheckInput& in, std::vector<Failure>& fs) {
+  const double gx = in.c.phone_gravity_x_mps2(), gy = in.c.phone_gravity_y_mps2(), gz = in.c.phone_gravity_z_mps2();
+  const double tilt_deg = std::atan2(std::abs(gz), std::hypot(gx, gy)) * kRadToDeg;
+  const double roll_deg = std::atan2(std::abs(gx), gy) * kRadToDeg;
+  if (tilt_deg > in.o.max_flat_tilt_deg) {
+    fs.push_back({msg::REJECT_LANDSCAPE,
+                  format("phone lies flat (%.0f deg from vertical): portrait cannot be told", tilt_deg)});
+  } else if (roll_deg > in.o.max_screen_roll_deg) {
+    fs.push_back({msg::REJECT_LANDSCAPE,
+                  roll_deg > 135 ? format("phone upside down (gravity %.0f deg from screen up)", roll_deg)
+                                 : format("phone in landscape: gravity %.0f deg from screen up, |gx| %.1f > |gy| %.1f",
+                                          roll_deg, std::abs(gx), std::abs(gy))});
+  }
+}
+
+// The phone's own heading quality: its reported accuracy, and its heading held in the window.
+void phone_heading_quality(const CheckInput& in, std::vector<Failure>& fs) {
+  if (in.c.phone_heading_accuracy_deg() >= 0 && in.c.phone_heading_accuracy_deg() > in.o.max_phone_accuracy_deg)
+    fs.push_back({msg::REJECT_PHONE_ACCURACY, format("phone reports accuracy %.1f deg > %.1f deg",
+                                                     double(in.c.phone_heading_accuracy_deg()),
+                                                     in.o.max_phone_accuracy_deg)});
+  if (in.c.phone_heading_spread_deg() > in.o.max_phone_spread_deg)
+    fs.push_back({msg::REJECT_PHONE_ACCURACY,
+                  format("phone heading spread %.1f deg > %.1f deg: the phone moved in the window",
+                         double(in.c.phone_heading_spread_deg()), in.o.max_phone_spread_deg)});
+}
+
+// The bud's data are there and, when they are, the head held still ("no sharp
+// head movements occurred"): the gyro first, then the field's own change.
+void bud_data_and_stillness(const CheckInput& in, std::vector<Failure>& fs) {
+  if (!in.stream_gap.empty()) {
+    fs.push_back({msg::REJECT_STALE, in.stream_gap});
+    return;
+  }
+  if (in.w.mag_count < in.o.min_mag_samples || in.w.imu_count < in.o.min_imu_samples) {
+    const double window_s = static_cast<double>(in.c.window_end_ns() - in.c.window_start_ns()) * 1e-9;
+    fs.push_back({msg::REJECT_TOO_FEW_SAMPLES,
+                  format("%u mag / %u imu samples in %.2f s (need %u / %u)", in.w.mag_count, in.w.imu_count,
+                         window_s, in.o.min_mag_samples, in.o.min_imu_samples)});
+    return;
+  }
+  if (in.w.max_gyro_radps > in.o.max_gyro_radps)
+    fs.push_back({msg::REJECT_HEAD_MOVEMENT,
+                  format("head moved: gyro %.2f rad/s > %.2f rad/s", in.w.max_gyro_radps, in.o.max_gyro_radps)});
+  else if (in.w.mag_heading_change_deg > in.o.max_mag_heading_change_deg)
+    fs.push_back({msg::REJECT_HEAD_MOVEMENT,
+                  format("head moved: field changed %.1f uT (~%.0f deg) > %.0f deg", in.w.field_change_ut,
+                         in.w.mag_heading_change_deg, in.o.max_mag_heading_change_deg)});
+}
+
+// Radio and audio (§III: a streaming radio offsets the field by ~10 uT).
+void radio_quiet(const CheckInput& in, std::vector<Failure>& fs) {
+  if (in.w.radio_active && in.o.radio_policy == RadioPolicy::kReject)
+    fs.push_back({msg::REJECT_RADIO_ACTIVE, "radio/audio active during the window"});
+}
+
+constexpr Check kChecks[] = {phone_field_magnitude, phone_portrait, phone_heading_quality, bud_data_and_stillness,
+                             radio_quiet};
+
 }  // namespace
 
 Result<RadioPolicy> parse_radio_policy(const std::string& s) {
@@ -527,59 +610,13 @@ msg::CalibrationReference ReferenceChecksStage::judge(const Pending& p, const st
   r.phone_field_magnitude_ut(c.phone_field_magnitude_ut());
   r.phone_heading_accuracy_deg(c.phone_heading_accuracy_deg());
 
+  const std::string gap = [&] {
+    const std::string mag_gap = stream_gap(d.mag, "mag", c.window_start_ns(), c.window_end_ns());
+    return mag_gap.empty() ? stream_gap(d.imu, "imu", c.window_start_ns(), c.window_end_ns()) : mag_gap;
+  }();
+  const CheckInput in{c, w, p.field, o_, gap};
   std::vector<Failure> fs;
-  // 1. The phone in an undisturbed field (§IV-C: "matches that of the Earth's field").
-  const double phone_b = c.phone_field_magnitude_ut();
-  const double off = p.field.total_ut > 0 ? std::abs(phone_b - p.field.total_ut) / p.field.total_ut : 1.0;
-  if (off > o_.field_tolerance)
-    fs.push_back({msg::REJECT_FIELD_MAGNITUDE,
-                  format("phone |B| %.1f uT vs WMM %.1f uT: %.0f%% off (tolerance %.0f%%)", phone_b,
-                         p.field.total_ut, off * 100, o_.field_tolerance * 100)});
-  // 2. Portrait (§IV-C: "a reference off by 90 deg").
-  const double gx = c.phone_gravity_x_mps2(), gy = c.phone_gravity_y_mps2(), gz = c.phone_gravity_z_mps2();
-  const double in_screen = std::hypot(gx, gy);
-  const double tilt_deg = std::atan2(std::abs(gz), in_screen) * kRadToDeg;
-  const double roll_deg = std::atan2(std::abs(gx), gy) * kRadToDeg;
-  if (tilt_deg > o_.max_flat_tilt_deg) {
-    fs.push_back({msg::REJECT_LANDSCAPE,
-                  format("phone lies flat (%.0f deg from vertical): portrait cannot be told", tilt_deg)});
-  } else if (roll_deg > o_.max_screen_roll_deg) {
-    fs.push_back({msg::REJECT_LANDSCAPE,
-                  roll_deg > 135 ? format("phone upside down (gravity %.0f deg from screen up)", roll_deg)
-                                 : format("phone in landscape: gravity %.0f deg from screen up, |gx| %.1f > |gy| %.1f",
-                                          roll_deg, std::abs(gx), std::abs(gy))});
-  }
-  // 3. The phone's own heading quality.
-  if (c.phone_heading_accuracy_deg() >= 0 && c.phone_heading_accuracy_deg() > o_.max_phone_accuracy_deg)
-    fs.push_back({msg::REJECT_PHONE_ACCURACY, format("phone reports accuracy %.1f deg > %.1f deg",
-                                                     double(c.phone_heading_accuracy_deg()), o_.max_phone_accuracy_deg)});
-  if (c.phone_heading_spread_deg() > o_.max_phone_spread_deg)
-    fs.push_back({msg::REJECT_PHONE_ACCURACY,
-                  format("phone heading spread %.1f deg > %.1f deg: the phone moved in the window",
-                         double(c.phone_heading_spread_deg()), o_.max_phone_spread_deg)});
-  // 4. The bud's data are there.
-  const double window_s = static_cast<double>(c.window_end_ns() - c.window_start_ns()) * 1e-9;
-  std::string gap = stream_gap(d.mag, "mag", c.window_start_ns(), c.window_end_ns());
-  if (gap.empty()) gap = stream_gap(d.imu, "imu", c.window_start_ns(), c.window_end_ns());
-  if (!gap.empty()) {
-    fs.push_back({msg::REJECT_STALE, gap});
-  } else if (w.mag_count < o_.min_mag_samples || w.imu_count < o_.min_imu_samples) {
-    fs.push_back({msg::REJECT_TOO_FEW_SAMPLES,
-                  format("%u mag / %u imu samples in %.2f s (need %u / %u)", w.mag_count, w.imu_count, window_s,
-                         o_.min_mag_samples, o_.min_imu_samples)});
-  } else {
-    // 5. The head held still (§IV-C: "no sharp head movements occurred").
-    if (w.max_gyro_radps > o_.max_gyro_radps)
-      fs.push_back({msg::REJECT_HEAD_MOVEMENT,
-                    format("head moved: gyro %.2f rad/s > %.2f rad/s", w.max_gyro_radps, o_.max_gyro_radps)});
-    else if (w.mag_heading_change_deg > o_.max_mag_heading_change_deg)
-      fs.push_back({msg::REJECT_HEAD_MOVEMENT,
-                    format("head moved: field changed %.1f uT (~%.0f deg) > %.0f deg", w.field_change_ut,
-                           w.mag_heading_change_deg, o_.max_mag_heading_change_deg)});
-  }
-  // 6. Radio and audio (§III: a streaming radio offsets the field by ~10 uT).
-  if (w.radio_active && o_.radio_policy == RadioPolicy::kReject)
-    fs.push_back({msg::REJECT_RADIO_ACTIVE, "radio/audio active during the window"});
+  for (const Check check : kChecks) check(in, fs);
   r.radio_active(w.radio_active && o_.radio_policy != RadioPolicy::kAccept);
 
   if (fs.empty()) {

@@ -1,6 +1,8 @@
 // The `unlock_events` stage plugin: phone unlocks -> alignment candidates.
 // The rules live in unlock_events_stage.h; this file declares parameters and
 // ports and wires the stage to the host.
+#include "earmag/domain/phone_window_params.h"
+#include "earmag/params.hpp"
 #include "earmag/plugin.hpp"
 #include "unlock_events_stage.h"
 
@@ -13,35 +15,30 @@ namespace {
 // smallest allowed timeout, so a window closes at most 10 % late.
 constexpr int64_t kTickNs = 20'000'000;
 
-const earmag_param_decl kParams[] = {
-    {"before_s", EARMAG_PARAM_DOUBLE, "0.25", 0.0, 5.0, "s",
-     "The window starts this long before the unlock (paper V-A: 0.5 s of samples suffices)."},
-    {"after_s", EARMAG_PARAM_DOUBLE, "0.25", 0.0, 5.0, "s",
-     "The window ends this long after the unlock."},
-    {"timeout_s", EARMAG_PARAM_DOUBLE, "1.0", 0.2, 60.0, "s",
-     "If no phone state later than the window end has arrived this long after the unlock event "
-     "(host clock), the window is closed with the states it has."},
-    {"min_samples", EARMAG_PARAM_INT, "3", 1, 10000, "",
-     "A window with fewer phone states is not published (counted too_few_phone_samples)."},
-    {"buffer_s", EARMAG_PARAM_DOUBLE, "10", 1.0, 600.0, "s",
-     "Phone states kept per user; must exceed before_s plus the event's delivery delay."},
-    {"max_buffer_samples", EARMAG_PARAM_INT, "512", 16, 1000000, "",
-     "Hard bound on the phone states kept per user, whatever the rate."},
-    {"max_users", EARMAG_PARAM_INT, "1024", 1, 1000000, "",
-     "Bound on tracked users; inputs of further users are rejected (too_many_users)."},
-    {"user_idle_timeout_s", EARMAG_PARAM_DOUBLE, "600", 1.0, 1e7, "s",
-     "When the user table is full, a user silent this long makes room for a new one."},
-    {"max_pending", EARMAG_PARAM_INT, "8", 1, 1000, "",
-     "Open windows per user; further unlocks are rejected (too_many_pending_windows)."},
-    {"max_field_ut", EARMAG_PARAM_DOUBLE, "1000", 10.0, 100000.0, "uT",
-     "Phone states with a field component beyond this are rejected as not a reading."},
-    {"max_gravity_mps2", EARMAG_PARAM_DOUBLE, "160", 10.0, 10000.0, "m/s^2",
-     "Phone states with a gravity vector longer than this are rejected."},
-    {"max_clock_skew_s", EARMAG_PARAM_DOUBLE, "600", 1.0, 1e9, "s",
-     "States and events whose time is further than this from the host clock are rejected."},
-    {"time_reset_after", EARMAG_PARAM_INT, "40", 2, 100000, "",
-     "After this many phone states in a row going backwards, the phone's clock is taken as reset."},
-};
+const sdk::ParamSchema<StageOptions> kParams =
+    sdk::ParamSchema<StageOptions>()
+        .number("before_s", EARMAG_FIELD(before_s), 0.0, 5.0, "s",
+                "The window starts this long before the unlock (paper V-A: 0.5 s of samples suffices).")
+        .number("after_s", EARMAG_FIELD(after_s), 0.0, 5.0, "s",
+                "The window ends this long after the unlock.")
+        .number("timeout_s", EARMAG_FIELD(timeout_s), 0.2, 60.0, "s",
+                "If no phone state later than the window end has arrived this long after the unlock event (host clock), the window is closed with the states it has.")
+        .integer("min_samples", EARMAG_FIELD(min_samples), 1, 10000, "",
+                "A window with fewer phone states is not published (counted too_few_phone_samples).")
+        .number("buffer_s", EARMAG_FIELD(history.keep_s), 1.0, 600.0, "s",
+                "Phone states kept per user; must exceed before_s plus the event's delivery delay.")
+        .integer("max_users", EARMAG_FIELD(max_users), 1, 1000000, "",
+                "Bound on tracked users; inputs of further users are rejected (too_many_users).")
+        .number("user_idle_timeout_s", EARMAG_FIELD(user_idle_timeout_s), 1.0, 1e7, "s",
+                "When the user table is full, a user silent this long makes room for a new one.")
+        .integer("max_pending", EARMAG_FIELD(max_pending), 1, 1000, "",
+                "Open windows per user; further unlocks are rejected (too_many_pending_windows).")
+        .group("", EARMAG_FIELD(history), domain::phone_history_params())
+        .group("", EARMAG_FIELD(limits), domain::phone_limit_params())
+        .rule("unlock_events: before_s + after_s must be > 0 (an empty window has no samples)",
+              [](const StageOptions& o) { return o.before_s + o.after_s > 0.0; })
+        .rule("unlock_events: buffer_s must exceed before_s + after_s",
+              [](const StageOptions& o) { return o.history.keep_s > o.before_s + o.after_s; });
 
 const earmag_port_decl kInputs[] = {
     {"phone/event", "earmag::msg::PhoneEvent", "unlock (and screen/lock) events per user"},
@@ -56,24 +53,7 @@ const earmag_port_decl kOutputs[] = {
 class UnlockEventsPlugin : public sdk::Plugin {
  public:
   void on_configure(sdk::Context& ctx, const sdk::Params& p) override {
-    StageOptions o;
-    o.before_s = p.get_double("before_s");
-    o.after_s = p.get_double("after_s");
-    o.timeout_s = p.get_double("timeout_s");
-    o.min_samples = static_cast<uint32_t>(p.get_int("min_samples"));
-    o.history.keep_s = p.get_double("buffer_s");
-    o.history.max_samples = static_cast<uint32_t>(p.get_int("max_buffer_samples"));
-    o.history.time_reset_after = static_cast<uint32_t>(p.get_int("time_reset_after"));
-    o.max_users = static_cast<uint32_t>(p.get_int("max_users"));
-    o.user_idle_timeout_s = p.get_double("user_idle_timeout_s");
-    o.max_pending = static_cast<uint32_t>(p.get_int("max_pending"));
-    o.limits.max_field_ut = p.get_double("max_field_ut");
-    o.limits.max_gravity_mps2 = p.get_double("max_gravity_mps2");
-    o.limits.max_clock_skew_s = p.get_double("max_clock_skew_s");
-    if (o.before_s + o.after_s <= 0.0)
-      throw sdk::ConfigError("unlock_events: before_s + after_s must be > 0 (an empty window has no samples)");
-    if (o.history.keep_s <= o.before_s + o.after_s)
-      throw sdk::ConfigError("unlock_events: buffer_s must exceed before_s + after_s");
+    const StageOptions o = kParams.read(p);
     ctx_ = &ctx;
     stage_ = std::make_unique<UnlockStage>(o, [&ctx](const char* r) { ctx.reject(r); });
     out_ = ctx.advertise<msg::AlignmentCandidate>("alignment/candidate");

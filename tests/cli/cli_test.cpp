@@ -123,6 +123,15 @@ TEST_F(Cli, PluginsListsNameVersionAbiAndPorts) {
   EXPECT_NE(cfg.err.find("missing: activate, on_data, on_timer"), std::string::npos) << cfg.err;
 }
 
+// docs/parameters.md is the plugins' own declarations, regenerated; a plugin
+// whose parameters change without the page fails here.
+TEST_F(Cli, TheParameterReferenceIsTheDeclarations) {
+  auto r = run_cli({"plugins", "--markdown", "--dir", test::plugin_dir()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.out, test::read_file(test::source_dir() + "/docs/parameters.md"))
+      << "regenerate: build/bin/earmag plugins --markdown --dir build/plugins > docs/parameters.md";
+}
+
 TEST_F(Cli, EchoPrintsJsonLines) {
   dds::ParticipantOptions o;
   o.domain_id = test::kDomain;

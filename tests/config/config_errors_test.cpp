@@ -43,7 +43,11 @@ TEST_P(BadConfig, FailsWithFileLineAndReason) {
 INSTANTIATE_TEST_SUITE_P(
     EveryCase, BadConfig,
     ::testing::Values(
-        BadCase{"unknown_top_level_key.yaml", ":3: unknown key 'plugin' in top level (allowed: host, plugins)"},
+        BadCase{"unknown_top_level_key.yaml", ":3: unknown key 'plugin' in top level (allowed: host, site, limits, plugins)"},
+        BadCase{"site_unknown_key.yaml", ":4: unknown key 'latitude' in site (allowed: latitude_deg, longitude_deg, altitude_km, decimal_year)"},
+        BadCase{"site_out_of_range.yaml", ":4: site.latitude_deg (for reference_checks) = 95 is out of range [-90, 90]"},
+        BadCase{"limits_wrong_type.yaml", ":4: limits.max_clock_skew_s (for heading) must be a number, got 'soon'"},
+        BadCase{"site_not_a_map.yaml", ":3: 'site' must be a map"},
         BadCase{"unknown_host_key.yaml", ":3: unknown key 'domian_id' in host"},
         BadCase{"domain_not_integer.yaml", ":3: host.domain_id must be an integer, got 'three'"},
         BadCase{"domain_out_of_range.yaml", ":3: host.domain_id = 300 is out of range [0, 232]"},
@@ -94,7 +98,31 @@ TEST(BadConfigDetail, EveryBadFileHasACase) {
   size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(test::source_dir() + "/tests/config/bad"))
     files += e.path().extension() == ".yaml";
-  EXPECT_EQ(files, 32u);
+  EXPECT_EQ(files, 36u);
+}
+
+// site: and limits: reach every plugin that declares their parameters, and a
+// plugin's own value wins.
+TEST(GoodConfig, SiteAndLimitsReachEveryPluginThatDeclaresThem) {
+  auto cfg = config::load_host_config(test::source_dir() + "/tests/config/good/site.yaml");
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  std::map<std::string, std::map<std::string, std::string>> resolved;
+  for (const auto& p : cfg->plugins) {
+    auto lib = host::PluginLibrary::open(p.library_path);
+    ASSERT_TRUE(lib) << lib.error().message;
+    auto params = config::resolve_params(p, cfg->file, (*lib)->table());
+    ASSERT_TRUE(params) << params.error().message;
+    resolved[p.name] = std::map<std::string, std::string>(params->begin(), params->end());
+  }
+  EXPECT_EQ(resolved["reference_checks"].at("latitude_deg"), "-33.899999999999999");
+  EXPECT_EQ(resolved["reference_checks"].at("longitude_deg"), "18.399999999999999");
+  EXPECT_EQ(resolved["reference_checks"].at("decimal_year"), "2026.5");
+  EXPECT_EQ(resolved["reference_checks"].at("altitude_km"), "0");  // not in site: the default
+  EXPECT_EQ(resolved["offset_fit"].at("latitude_deg"), "10");
+  EXPECT_EQ(resolved["offset_fit"].at("longitude_deg"), "18.399999999999999");
+  EXPECT_EQ(resolved["heading"].at("max_clock_skew_s"), "30");
+  EXPECT_EQ(resolved["reference_checks"].at("max_clock_skew_s"), "30");
+  EXPECT_EQ(resolved["heading"].count("latitude_deg"), 0u);  // not declared there: not passed
 }
 
 TEST(GoodConfig, EveryKeyIsRead) {
@@ -128,7 +156,7 @@ TEST(GoodConfig, EveryKeyIsRead) {
   EXPECT_EQ(m.at("max_tilt_deg"), "60");
   EXPECT_EQ(m.at("max_devices"), "16");
   EXPECT_EQ(m.at("tau_acc_s"), "2");
-  EXPECT_EQ(m.at("mag_heading_noise_deg"), "3.0");  // a default
+  EXPECT_EQ(m.at("mag_heading_noise_deg"), "3");  // a default, as the schema writes it (shortest form)
   EXPECT_EQ(params->size(), (*lib)->table().param_count);
 }
 

@@ -9,6 +9,8 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
+
 namespace earmag::testing {
 namespace {
 
@@ -106,6 +108,24 @@ TEST_F(Harness, DrivesARealStage) {
   EXPECT_GE(h.all_rejects().size(), 1u);  // the NaN is counted, under the stage's own reason
   EXPECT_THROW(PluginLibrary::open(test::test_plugin_dir() + "/libearmag_not_a_plugin.so"),
                std::runtime_error);
+}
+
+// The shipped plugins' schemas (earmag/params.hpp) check at configure what
+// the host's range check cannot: cross-field rules and choices.
+TEST(RealPlugins, RefuseWhatTheirSchemaForbids) {
+  auto configure = [](const char* plugin, std::map<std::string, std::string> params) {
+    PluginLibrary lib = PluginLibrary::open(test::plugin_dir() + "/libearmag_" + plugin + ".so");
+    StageHarness h(lib.table());
+    for (const auto& [k, v] : params) h.set(k, v);
+    return h.configure();
+  };
+  EXPECT_EQ(configure("lr_fusion", {{"flag_threshold_deg", "5"}}),
+            "configure failed: configure: unflag_threshold_deg must not exceed flag_threshold_deg");
+  EXPECT_EQ(configure("offset_fit", {{"robust_loss", "tukey"}}),
+            "configure failed: configure: robust_loss: 'tukey' is not one of huber, cauchy, none");
+  EXPECT_EQ(configure("reference_checks", {{"decimal_year", "2040"}}),
+            "configure failed: configure: decimal_year: a fixed date must lie within WMM2025's validity (2025.0-2030.0)");
+  EXPECT_EQ(configure("offset_fit", {{"robust_loss", "cauchy"}, {"latitude_deg", "-33.9"}}), "");
 }
 
 }  // namespace

@@ -1,20 +1,23 @@
 // The template's plugin: the smoother as an earmag stage. Everything the host
-// needs to know is declared here, once: parameters (type, default, range,
-// unit), the input and the output.
+// needs to know is declared here, once: parameters (earmag/params.hpp: type,
+// default, range, unit), the input and the output.
 #include "heading_smoother.h"
 
+#include "earmag/params.hpp"
 #include "earmag/plugin.hpp"
 
 namespace {
 
-const earmag_param_decl kParams[] = {
-    {"time_constant_s", EARMAG_PARAM_DOUBLE, "0.5", 0.01, 60, "s",
-     "Low-pass time constant: a step is 63 % through after this long."},
-    {"max_gap_s", EARMAG_PARAM_DOUBLE, "2.0", 0.01, 3600, "s",
-     "A device silent for longer restarts from its next heading."},
-    {"max_devices", EARMAG_PARAM_INT, "1024", 1, 100000, "",
-     "Devices tracked at most; more are refused (counted too_many_devices)."},
-};
+// Declared once: each parameter bound to the field it sets, its default the
+// field's own (smoother::Options), its range checked by the host.
+const earmag::sdk::ParamSchema<smoother::Options> kParams =
+    earmag::sdk::ParamSchema<smoother::Options>()
+        .number("time_constant_s", EARMAG_FIELD(time_constant_s), 0.01, 60, "s",
+                "Low-pass time constant: a step is 63 % through after this long.")
+        .number("max_gap_s", EARMAG_FIELD(max_gap_s), 0.01, 3600, "s",
+                "A device silent for longer restarts from its next heading.")
+        .integer("max_devices", EARMAG_FIELD(max_devices), 1, 100000, "",
+                 "Devices tracked at most; more are refused (counted too_many_devices).");
 const earmag_port_decl kInputs[] = {{"heading", "earmag::msg::Heading", "per-bud headings"}};
 const earmag_port_decl kOutputs[] = {
     {"heading/smoothed", "earmag::msg::Heading", "the same headings, smoothed on the circle"}};
@@ -22,11 +25,7 @@ const earmag_port_decl kOutputs[] = {
 class HeadingSmootherPlugin : public earmag::sdk::Plugin {
  public:
   void on_configure(earmag::sdk::Context& ctx, const earmag::sdk::Params& p) override {
-    smoother::Options o;
-    o.time_constant_s = p.get_double("time_constant_s");
-    o.max_gap_s = p.get_double("max_gap_s");
-    o.max_devices = static_cast<int>(p.get_int("max_devices"));
-    smoother_.emplace(o);
+    smoother_.emplace(kParams.read(p));
     out_ = ctx.advertise<earmag::msg::Heading>("heading/smoothed");
     ctx.subscribe<earmag::msg::Heading>(
         "heading", [this, &ctx](const earmag::msg::Heading& h, const earmag::sdk::SampleInfo&) {

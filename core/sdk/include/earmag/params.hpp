@@ -1,0 +1,230 @@
+// A plugin's parameters, declared once: each one bound to the field of the
+// plugin's options struct that it sets.
+//
+// Why: a parameter used to be written three times (the ABI declaration with
+// its textual default, the options struct with its own default, and a hand
+// copy in on_configure), and the three could disagree. A ParamSchema is the
+// one declaration: the ABI table (what the host validates a config against,
+// and `earmag plugins -v` and docs/parameters.md show) is generated from it,
+// with every default taken from a default-constructed options struct, and
+// read() fills the typed options from the resolved values, then checks what
+// the host cannot: choices among names, and rules across fields.
+//
+//   struct Options { double gain = 1; int taps = 4; Mode mode = Mode::kFast; };
+//   const earmag::sdk::ParamSchema<Options> kSchema = earmag::sdk::ParamSchema<Options>()
+//       .number("gain", EARMAG_FIELD(gain), 0, 10, "", "Output gain.")
+//       .integer("taps", EARMAG_FIELD(taps), 1, 64, "", "Filter taps.")
+//       .choice("mode", EARMAG_FIELD(mode), {{"fast", Mode::kFast}, {"exact", Mode::kExact}},
+//               "Speed or accuracy.")
+//       .rule("taps must be even in exact mode", [](const Options& o) { return ... ; });
+//   EARMAG_PLUGIN(MyPlugin, "my_plugin", "1.0.0", "...", kSchema, kInputs, kOutputs)
+//   // in on_configure:  const Options o = kSchema.read(params);
+//
+// group() adds another schema's parameters under a prefix ("filter."): the
+// config writes them nested (`filter: { tau_s: 2 }`) or dotted.
+//
+// Errors: read() throws ConfigError naming the parameter (a choice not
+// among the names, a rule that does not hold); declaring the same name twice
+// is a programming error (std::logic_error at static initialisation).
+#pragma once
+
+#include "earmag/number_text.hpp"
+#include "earmag/plugin.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <deque>
+#include <functional>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <utility>
+#include <vector>
+
+// The accessor of a field (or a nested field) of the options, for ParamSchema:
+//   .number("gyro_window_s", EARMAG_FIELD(yaw.window_s), 1, 20, "s", "...")
+#define EARMAG_FIELD(member) [](auto& earmag_options_) -> auto& { return earmag_options_.member; }
+
+namespace earmag::sdk {
+
+template <typename Options>
+class ParamSchema {
+ public:
+  explicit ParamSchema(Options defaults = Options{}) : defaults_(std::move(defaults)) {}
+  // Copies rebuild the ABI table over their own strings.
+  ParamSchema(const ParamSchema& o) : defaults_(o.defaults_), entries_(o.entries_), rules_(o.rules_) { rebuild(); }
+  ParamSchema(ParamSchema&& o) noexcept(false)
+      : defaults_(std::move(o.defaults_)), entries_(std::move(o.entries_)), rules_(std::move(o.rules_)) {
+    rebuild();
+  }
+  ParamSchema& operator=(const ParamSchema&) = delete;
+  ParamSchema& operator=(ParamSchema&&) = delete;
+
+  // A real number in [min, max] (min > max: unbounded).
+  template <typename Get>
+  ParamSchema& number(const char* name, Get field, double min, double max, const char* unit,
+                      const char* description) {
+    return add(name, EARMAG_PARAM_DOUBLE, min, max, unit, description,
+               [field](Options& o) { return shortest_text(field(o)); },
+               [field](Options& o, const Params& p, const std::string& n) {
+                 field(o) = static_cast<std::remove_reference_t<decltype(field(o))>>(p.get_double(n));
+               });
+  }
+
+  // An integer in [min, max] (any integral field: int, uint32_t, int64_t, ...).
+  template <typename Get>
+  ParamSchema& integer(const char* name, Get field, double min, double max, const char* unit,
+                       const char* description) {
+    return add(name, EARMAG_PARAM_INT, min, max, unit, description,
+               [field](Options& o) { return std::to_string(static_cast<long long>(field(o))); },
+               [field](Options& o, const Params& p, const std::string& n) {
+                 field(o) = static_cast<std::remove_reference_t<decltype(field(o))>>(p.get_int(n));
+               });
+  }
+
+  template <typename Get>
+  ParamSchema& flag(const char* name, Get field, const char* description) {
+    return add(name, EARMAG_PARAM_BOOL, 1, 0, "", description,
+               [field](Options& o) { return std::string(field(o) ? "true" : "false"); },
+               [field](Options& o, const Params& p, const std::string& n) { field(o) = p.get_bool(n); });
+  }
+
+  template <typename Get>
+  ParamSchema& text(const char* name, Get field, const char* description) {
+    return add(name, EARMAG_PARAM_STRING, 1, 0, "", description, [field](Options& o) { return field(o); },
+               [field](Options& o, const Params& p, const std::string& n) { field(o) = p.get_string(n); });
+  }
+
+  // One of a set of names, each standing for a value of the field (an enum).
+  // Declared to the host as a string whose description lists the names.
+  template <typename Get, typename Value = std::remove_reference_t<std::invoke_result_t<Get, Options&>>>
+  ParamSchema& choice(const char* name, Get field, std::vector<std::pair<std::string, Value>> names,
+                      const char* description) {
+    std::string listed = std::string(description) + " One of:";
+    for (size_t i = 0; i < names.size(); ++i) listed += (i ? ", " : " ") + names[i].first;
+    listed += ".";
+    return add(
+        name, EARMAG_PARAM_STRING, 1, 0, "", listed,
+        [field, names](Options& o) {
+          for (const auto& [n, v] : names)
+            if (v == field(o)) return n;
+          throw std::logic_error("ParamSchema: a choice's default is none of its names");
+        },
+        [field, names](Options& o, const Params& p, const std::string& n) {
+          const std::string given = p.get_string(n);
+          for (const auto& [label, v] : names)
+            if (label == given) {
+              field(o) = v;
+              return;
+            }
+          std::string all;
+          for (const auto& [label, v] : names) all += (all.empty() ? "" : ", ") + label;
+          throw ConfigError(n + ": '" + given + "' is not one of " + all);
+        });
+  }
+
+  // A rule across fields that read() checks after every value is set; message
+  // says what must hold ("unflag_threshold_deg must not exceed flag_threshold_deg").
+  ParamSchema& rule(std::string message, std::function<bool(const Options&)> holds) {
+    rules_.push_back({std::move(message), std::move(holds)});
+    return *this;
+  }
+
+  // Every parameter (and rule) of sub, under prefix ("filter."), bound through
+  // sub_of, which returns the sub-struct of Options the group sets.
+  template <typename Sub, typename SubOf>
+  ParamSchema& group(const std::string& prefix, SubOf sub_of, const ParamSchema<Sub>& sub) {
+    for (const auto& e : sub.entries_) {
+      auto def = e.default_text;
+      auto rd = e.read;
+      add((prefix + e.name).c_str(), e.type, e.min, e.max, e.unit.c_str(), e.description,
+          [sub_of, def](Options& o) { return def(sub_of(o)); },
+          [sub_of, rd](Options& o, const Params& p, const std::string& n) { rd(sub_of(o), p, n); });
+    }
+    const std::string group_name = !prefix.empty() && prefix.back() == '.' ? prefix.substr(0, prefix.size() - 1) : prefix;
+    for (const auto& r : sub.rules_) {
+      auto holds = r.holds;
+      rules_.push_back({group_name.empty() ? r.message : group_name + ": " + r.message,
+                        [sub_of, holds](const Options& o) {
+                          Options copy = o;
+                          return holds(sub_of(copy));
+                        }});
+    }
+    return *this;
+  }
+
+  // --- What the ABI needs: the declarations, defaults written out.
+  const earmag_param_decl* decls() const { return decls_.empty() ? nullptr : decls_.data(); }
+  uint32_t count() const { return static_cast<uint32_t>(decls_.size()); }
+
+  // --- What on_configure needs.
+  // The options: the defaults, every declared value over them, then the rules.
+  Options read(const Params& p) const {
+    Options o = defaults_;
+    read_into(p, o);
+    return o;
+  }
+  // The same over options the caller prepared (fields no parameter sets keep their values).
+  void read_into(const Params& p, Options& o) const {
+    for (const auto& e : entries_) e.read(o, p, e.name);
+    for (const auto& r : rules_)
+      if (!r.holds(o)) throw ConfigError(r.message);
+  }
+  const Options& defaults() const { return defaults_; }
+
+ private:
+  template <typename>
+  friend class ParamSchema;
+
+  struct Entry {
+    std::string name;
+    uint32_t type;
+    double min, max;
+    std::string unit;
+    std::string description;
+    std::function<std::string(Options&)> default_text;
+    std::function<void(Options&, const Params&, const std::string&)> read;
+    std::string default_value;  // default_text of the defaults, kept for the ABI table
+  };
+  struct Rule {
+    std::string message;
+    std::function<bool(const Options&)> holds;
+  };
+
+  ParamSchema& add(const char* name, uint32_t type, double min, double max, const char* unit,
+                   std::string description, std::function<std::string(Options&)> default_text,
+                   std::function<void(Options&, const Params&, const std::string&)> read) {
+    for (const auto& e : entries_)
+      if (e.name == name) throw std::logic_error(std::string("ParamSchema: '") + name + "' declared twice");
+    Options copy = defaults_;
+    Entry e{name, type, min, max, unit, std::move(description), std::move(default_text), std::move(read), ""};
+    e.default_value = e.default_text(copy);
+    entries_.push_back(std::move(e));
+    rebuild();
+    return *this;
+  }
+
+  // The ABI table over the entries' strings (the deque never moves them).
+  void rebuild() {
+    decls_.clear();
+    for (const auto& x : entries_)
+      decls_.push_back({x.name.c_str(), x.type, x.default_value.c_str(), x.min, x.max, x.unit.c_str(),
+                        x.description.c_str()});
+  }
+
+
+  Options defaults_;
+  std::deque<Entry> entries_;
+  std::vector<earmag_param_decl> decls_;
+  std::vector<Rule> rules_;
+};
+
+namespace detail {
+template <typename Options>
+const earmag_param_decl* data_of(const ParamSchema<Options>& s) { return s.decls(); }
+template <typename Options>
+uint32_t count_of(const ParamSchema<Options>& s) { return s.count(); }
+}  // namespace detail
+
+}  // namespace earmag::sdk
