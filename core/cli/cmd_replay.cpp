@@ -15,6 +15,7 @@
 #include <chrono>
 #include <cstdio>
 #include <iostream>
+#include <cstdlib>
 #include <map>
 #include <memory>
 #include <set>
@@ -34,6 +35,7 @@ struct ReplayOptions {
   std::string topics;           // comma-separated filter
   std::vector<std::string> remaps;  // from=to
   int wait_for = 0;
+  std::vector<std::string> wait_for_topic;  // TOPIC=N: at least N subscribers on that topic
   bool quiet = false;
 };
 
@@ -95,15 +97,32 @@ int replay(const ReplayOptions& o) {
     std::cerr << "earmag replay: nothing to replay\n";
     return kExitNoData;
   }
-  // Wait for subscribers on every writer's topic, at least N each.
-  if (o.wait_for > 0) {
+  // Wait for subscribers on every writer's topic: at least --wait-for each,
+  // and --wait-for-topic's count where given (a topic several hosts read: a
+  // host that matches after the first sample misses it).
+  std::map<std::string, int> need_on;
+  for (const auto& spec : o.wait_for_topic) {
+    const auto eq = spec.rfind('=');
+    int n = 0;
+    if (eq == std::string::npos || eq == 0 || (n = std::atoi(spec.c_str() + eq + 1)) <= 0) {
+      std::cerr << "earmag replay: --wait-for-topic wants TOPIC=N (N > 0), got '" << spec << "'\n";
+      return kExitUsage;
+    }
+    need_on[spec.substr(0, eq)] = n;
+  }
+  if (o.wait_for > 0 || !need_on.empty()) {
     const auto start = Clock::now();
     for (;;) {
-      int least = INT32_MAX;
-      for (const auto& [id, w] : writers) least = std::min(least, w->matched_readers());
-      if (least >= o.wait_for) break;
+      std::string short_topic;
+      for (const auto& [id, w] : writers) {
+        const std::string& topic = reader->channels().at(id).topic;
+        auto it = need_on.find(topic);
+        const int need = std::max(o.wait_for, it == need_on.end() ? 0 : it->second);
+        if (w->matched_readers() < need) short_topic = topic;
+      }
+      if (short_topic.empty()) break;
       if (Clock::now() - start > std::chrono::seconds(60)) {
-        std::cerr << "earmag replay: fewer than " << o.wait_for << " subscribers after 60 s\n";
+        std::cerr << "earmag replay: too few subscribers on " << short_topic << " after 60 s\n";
         return kExitNoData;
       }
       if (poll_stop() != 0) return kExitInterrupted;
@@ -169,6 +188,8 @@ void add_replay_command(CLI::App& app, int* exit_code) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--topics", o->topics, "comma-separated topics to replay (default: all)");
   cmd->add_option("--remap", o->remaps, "FROM=TO topic remap (repeatable)");
+  cmd->add_option("--wait-for-topic", o->wait_for_topic,
+                  "TOPIC=N: also wait for N subscribers on that topic (repeatable)");
   cmd->add_option("--wait-for", o->wait_for, "wait for N subscribers on every topic before the first message")
       ->check(CLI::Range(0, 1000));
   cmd->add_flag("-q,--quiet", o->quiet, "no progress bar");

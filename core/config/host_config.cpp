@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <functional>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -381,19 +382,39 @@ Result<std::vector<std::pair<std::string, std::string>>> resolve_params(
     decls[table.params[i].name] = &table.params[i];
     declared += (declared.empty() ? "" : ", ") + std::string(table.params[i].name);
   }
-  std::map<std::string, std::string> given;
-  if (plugin.params && plugin.params.IsMap()) {
-    for (const auto& kv : plugin.params) {
+  // A group's parameters may be written nested (filter: { tau_s: 2 }) or
+  // dotted (filter.tau_s: 2): both name "filter.tau_s".
+  struct Entry {
+    std::string key;
+    YAML::Node key_node, value;
+  };
+  std::vector<Entry> entries;
+  std::function<Status(const YAML::Node&, const std::string&)> flatten = [&](const YAML::Node& map,
+                                                                            const std::string& prefix) -> Status {
+    for (const auto& kv : map) {
       auto key_value = y.string_value(kv.first, "parameter name");
       if (!key_value) return key_value.error();
-      const std::string key = *key_value;
+      const std::string key = prefix + *key_value;
+      if (kv.second.IsMap() && !decls.count(key)) {
+        if (auto st = flatten(kv.second, key + "."); !st) return st;
+        continue;
+      }
+      entries.push_back({key, kv.first, kv.second});
+    }
+    return Status::Ok();
+  };
+  std::map<std::string, std::string> given;
+  if (plugin.params && plugin.params.IsMap()) {
+    if (auto st = flatten(plugin.params, ""); !st) return st.error();
+    for (const auto& kv : entries) {
+      const std::string& key = kv.key;
       auto it = decls.find(key);
       if (it == decls.end())
-        return y.error_at(kv.first, "plugin '" + plugin.name + "' (" + table.name +
-                                        ") has no parameter '" + key + "' (declared: " +
-                                        (declared.empty() ? "none" : declared) + ")");
-      if (given.count(key)) return y.error_at(kv.first, "parameter '" + key + "' given twice");
-      auto v = param_value(y, *it->second, kv.second, plugin.name + "." + key, plugin.where);
+        return y.error_at(kv.key_node, "plugin '" + plugin.name + "' (" + table.name +
+                                           ") has no parameter '" + key + "' (declared: " +
+                                           (declared.empty() ? "none" : declared) + ")");
+      if (given.count(key)) return y.error_at(kv.key_node, "parameter '" + key + "' given twice");
+      auto v = param_value(y, *it->second, kv.value, plugin.name + "." + key, plugin.where);
       if (!v) return v.error();
       given[key] = *v;
     }

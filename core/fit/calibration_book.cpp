@@ -111,36 +111,38 @@ nlohmann::json calibration_to_json(const msg::Calibration& c) {
   };
 }
 
-std::optional<msg::Calibration> calibration_from_json(const nlohmann::json& j, std::string* error) {
-  if (!j.is_object()) {
-    *error = "calibration is not an object";
-    return std::nullopt;
-  }
-  msg::Calibration c;
+namespace {
+
+// Which device, when, which version, in which state.
+bool read_identity(const nlohmann::json& j, msg::Calibration& c, std::string* error) {
   std::string s;
   int64_t i = 0;
-  double d = 0;
-  bool b = false;
-  if (!get_string(j, "device_id", 64, &s, error)) return std::nullopt;
+  if (!get_string(j, "device_id", 64, &s, error)) return false;
   if (!domain::is_valid_device_id(s)) {
     *error = "bad device_id '" + s + "'";
-    return std::nullopt;
+    return false;
   }
   c.device_id(s);
-  if (!get_int(j, "sample_time_ns", INT64_MIN, INT64_MAX, &i, error)) return std::nullopt;
+  if (!get_int(j, "sample_time_ns", INT64_MIN, INT64_MAX, &i, error)) return false;
   c.sample_time_ns(i);
-  if (!get_int(j, "receive_time_ns", INT64_MIN, INT64_MAX, &i, error)) return std::nullopt;
+  if (!get_int(j, "receive_time_ns", INT64_MIN, INT64_MAX, &i, error)) return false;
   c.receive_time_ns(i);
-  if (!get_int(j, "version", 1, UINT32_MAX, &i, error)) return std::nullopt;
+  if (!get_int(j, "version", 1, UINT32_MAX, &i, error)) return false;
   c.version(static_cast<uint32_t>(i));
-  if (!get_string(j, "state", 16, &s, error)) return std::nullopt;
+  if (!get_string(j, "state", 16, &s, error)) return false;
   if (s == "PROVISIONAL") c.state(msg::CALIBRATION_PROVISIONAL);
   else if (s == "COMMITTED") c.state(msg::CALIBRATION_COMMITTED);
   else if (s == "DROPPED") c.state(msg::CALIBRATION_DROPPED);
   else {
     *error = "unknown state '" + s + "'";
-    return std::nullopt;
+    return false;
   }
+  return true;
+}
+
+// The fit: offsets, R, residual, span, φ within what a calibration can be;
+// how many references, by which fitter, why.
+bool read_fit(const nlohmann::json& j, msg::Calibration& c, std::string* error) {
   // Offsets beyond a magnetometer's full scale, or a ratio the heading stage
   // refuses, are not a calibration anyone wrote.
   const struct { const char* key; float& (msg::Calibration::*field)(); double lo, hi; } numbers[] = {
@@ -152,37 +154,59 @@ std::optional<msg::Calibration> calibration_from_json(const nlohmann::json& j, s
       {"heading_spread_deg", &msg::Calibration::heading_spread_deg, 0, 360},
       {"facing_offset_deg", &msg::Calibration::facing_offset_deg, -180, 180},
   };
+  double d = 0;
   for (const auto& n : numbers) {
-    if (!get_number(j, n.key, &d, error)) return std::nullopt;
+    if (!get_number(j, n.key, &d, error)) return false;
     if (d < n.lo || d > n.hi) {
       *error = std::string("'") + n.key + "' out of range";
-      return std::nullopt;
+      return false;
     }
     (c.*n.field)() = static_cast<float>(d);
   }
-  if (!get_bool(j, "scale_ratio_estimated", &b, error)) return std::nullopt;
+  bool b = false;
+  int64_t i = 0;
+  std::string s;
+  if (!get_bool(j, "scale_ratio_estimated", &b, error)) return false;
   c.scale_ratio_estimated(b);
-  if (!get_int(j, "reference_count", 0, UINT32_MAX, &i, error)) return std::nullopt;
+  if (!get_int(j, "reference_count", 0, UINT32_MAX, &i, error)) return false;
   c.reference_count(static_cast<uint32_t>(i));
-  if (!get_string(j, "fitter", 32, &s, error)) return std::nullopt;
+  if (!get_string(j, "fitter", 32, &s, error)) return false;
   c.fitter(s);
-  if (!get_string(j, "reason", 128, &s, error)) return std::nullopt;
+  if (!get_string(j, "reason", 128, &s, error)) return false;
   c.reason(s);
-  // Absent from state written before IDL 3: a committed calibration was the
-  // only usable one then, with its residual for a sigma.
+  return true;
+}
+
+// IDL 3's usable and heading_sigma_deg. Absent from state written before: a
+// committed calibration was the only usable one then, with its residual for a sigma.
+bool read_usability(const nlohmann::json& j, msg::Calibration& c, std::string* error) {
   c.usable(c.state() == msg::CALIBRATION_COMMITTED);
+  bool b = false;
+  double d = 0;
   if (j.contains("usable")) {
-    if (!get_bool(j, "usable", &b, error)) return std::nullopt;
+    if (!get_bool(j, "usable", &b, error)) return false;
     c.usable(b && c.state() != msg::CALIBRATION_DROPPED);
   }
   if (j.contains("heading_sigma_deg")) {
-    if (!get_number(j, "heading_sigma_deg", &d, error)) return std::nullopt;
+    if (!get_number(j, "heading_sigma_deg", &d, error)) return false;
     if (!(d >= 0 && d <= 180)) {
       *error = "'heading_sigma_deg' out of range";
-      return std::nullopt;
+      return false;
     }
     c.heading_sigma_deg(static_cast<float>(d));
   }
+  return true;
+}
+
+}  // namespace
+
+std::optional<msg::Calibration> calibration_from_json(const nlohmann::json& j, std::string* error) {
+  if (!j.is_object()) {
+    *error = "calibration is not an object";
+    return std::nullopt;
+  }
+  msg::Calibration c;
+  if (!read_identity(j, c, error) || !read_fit(j, c, error) || !read_usability(j, c, error)) return std::nullopt;
   return c;
 }
 

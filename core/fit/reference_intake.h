@@ -74,4 +74,18 @@ inline bool in_time_order(int64_t* last_time_ns, const Reference& ref, const Rej
   return true;
 }
 
+// The whole intake of a fitter that keeps one reference per time: the
+// reference admitted, the device's slot, and the time order. The device, with
+// the reference in *ref, or nullptr once the reason is counted.
+template <typename Device>
+Device* admit_to_device(std::map<std::string, Device>& devices, const msg::CalibrationReference& m,
+                        const ReferenceLimits& limits, const ReferenceTiming& timing, size_t max_devices,
+                        int64_t now_ns, const RejectFn& reject, std::optional<Reference>* ref) {
+  *ref = admit_reference(m, limits, timing, now_ns, reject);
+  if (!*ref) return nullptr;
+  Device* d = device_slot(devices, (*ref)->device_id, max_devices, reject);
+  if (d == nullptr || !in_time_order(&d->last_time_ns, **ref, reject)) return nullptr;
+  return d;
+}
+
 }  // namespace earmag::fit

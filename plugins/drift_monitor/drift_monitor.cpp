@@ -7,6 +7,7 @@
 #include "util/idle_table.h"
 
 #include "earmag/domain/ids.h"
+#include "earmag/domain/sample_checks.h"
 
 #include <algorithm>
 #include <cmath>
@@ -162,74 +163,10 @@ void DriftMonitor::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
   const std::string id = batch.device_id().to_string();
   Device* d = device(id, now_ns);
   if (d == nullptr) return;
-  const bool audio_changed = d->interference_known && batch.audio_active() != d->audio_active;
-  const bool radio_started = d->interference_known && batch.radio_active() && !d->radio_active;
   const bool quiet = !batch.audio_active() && !batch.radio_active();
   const int64_t batch_ns = batch.samples().empty() ? now_ns : batch.samples().back().sample_time_ns();
-  if (!quiet) d->quiet_since_ns = INT64_MIN;
-  else if (d->quiet_since_ns == INT64_MIN) d->quiet_since_ns = batch_ns;
-  d->interference_known = true;
-  d->audio_active = batch.audio_active();
-  d->radio_active = batch.radio_active();
-  if (d->state == msg::HEALTH_INVALID && d->cause == Cause::kRadio && quiet &&
-      static_cast<double>(batch_ns - d->quiet_since_ns) * 1e-9 >= o_.radio_recover_s) {
-    reset_evidence(*d);
-    set_state(id, *d, msg::HEALTH_INVALID, Cause::kRadioUnverified, 0.0,
-              format("radio and audio quiet for %.0f s: unverified until phone or gyro agree", o_.radio_recover_s),
-              now_ns, true);
-  }
-  if (o_.invalidate_on_audio_change && (audio_changed || radio_started) && d->has_calibration &&
-      d->cause != Cause::kPhone) {
-    if (!d->interference.identified) {
-      // Streaming moves the offsets by ~10 uT, building up over seconds and
-      // returning as slowly after (paper §III-B): up to ~30 deg of heading. A
-      // calibration fitted in the other radio state is wrong until verified.
-      reset_evidence(*d);
-      set_state(id, *d, msg::HEALTH_INVALID, Cause::kRadio, 0.0,
-                audio_changed ? (batch.audio_active() ? "audio started: interference offset changing"
-                                                      : "audio stopped: interference offset changing")
-                              : "radio started: interference offset changing",
-                now_ns);
-    } else if (!d->verified && d->state != msg::HEALTH_INVALID) {
-      // Compensated, but nothing has checked this calibration over a turn or
-      // against the phone yet: streaming waits for that (the compensated field
-      // is judged meanwhile, so a good turn or an agreeing phone lifts it).
-      reset_evidence(*d);
-      set_state(id, *d, msg::HEALTH_INVALID, Cause::kRadioUnverified, 0.0,
-                "audio changed: compensated, but the calibration is unverified until phone or gyro agree", now_ns);
-    }
-  }
-  for (const auto& s : batch.samples()) {
-    if (!finite3(s.x_ut(), s.y_ut(), s.z_ut())) {
-      reject_("mag_not_finite");
-      continue;
-    }
-    if (std::abs(s.x_ut()) > o_.max_field_ut || std::abs(s.y_ut()) > o_.max_field_ut ||
-        std::abs(s.z_ut()) > o_.max_field_ut) {
-      reject_("mag_out_of_range");
-      continue;
-    }
-    if (s.sample_time_ns() <= d->last_mag_ns) {
-      if (++d->mag_backwards_run < o_.time_reset_after) {
-        reject_("mag_time_backwards");
-        continue;
-      }
-      reject_("mag_time_reset");
-      clear_field_records(*d);
-    }
-    d->mag_backwards_run = 0;
-    d->last_mag_ns = s.sample_time_ns();
-    d->interference_level.advance(s.sample_time_ns(), batch.audio_active(), batch.audio_volume(), d->interference);
-    if (!d->field_cal_known) continue;
-    const Eigen::Vector3d c = domain::apply_calibration(
-        Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()) - d->interference_level.offset_ut(d->interference),
-        d->field_cal);
-    const bool up_fresh = d->up_ns != INT64_MIN && std::abs(static_cast<double>(s.sample_time_ns() - d->up_ns)) * 1e-9 < 0.5;
-    const MagRecord record{s.sample_time_ns(), c.norm(), d->version,
-                           up_fresh ? c.dot(d->up_body) : std::numeric_limits<double>::quiet_NaN()};
-    d->magnitudes.push_back(record);
-    d->field_window.add(record);
-  }
+  follow_radio_and_audio(id, *d, batch, batch_ns, now_ns);
+  for (const auto& s : batch.samples()) take_mag_sample(*d, s, batch);
   // Headings follow their magnetometer samples within a few packets.
   while (!d->magnitudes.empty() && d->magnitudes.back().t - d->magnitudes.front().t > seconds_to_ns(5.0))
     d->magnitudes.pop_front();
@@ -241,6 +178,81 @@ void DriftMonitor::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
   } else {
     d->drift_bad_since_ns = INT64_MIN;
   }
+}
+
+// The batch's radio and audio state: a long quiet ends a radio verdict (the
+// calibration is then unverified), and an audio or radio edge invalidates a
+// calibration the interference model cannot yet vouch for.
+void DriftMonitor::follow_radio_and_audio(const std::string& id, Device& d, const msg::MagBatch& batch,
+                                          int64_t batch_ns, int64_t now_ns) {
+  const bool audio_changed = d.interference_known && batch.audio_active() != d.audio_active;
+  const bool radio_started = d.interference_known && batch.radio_active() && !d.radio_active;
+  const bool quiet = !batch.audio_active() && !batch.radio_active();
+  if (!quiet) d.quiet_since_ns = INT64_MIN;
+  else if (d.quiet_since_ns == INT64_MIN) d.quiet_since_ns = batch_ns;
+  d.interference_known = true;
+  d.audio_active = batch.audio_active();
+  d.radio_active = batch.radio_active();
+  if (d.state == msg::HEALTH_INVALID && d.cause == Cause::kRadio && quiet &&
+      static_cast<double>(batch_ns - d.quiet_since_ns) * 1e-9 >= o_.radio_recover_s) {
+    reset_evidence(d);
+    set_state(id, d, msg::HEALTH_INVALID, Cause::kRadioUnverified, 0.0,
+              format("radio and audio quiet for %.0f s: unverified until phone or gyro agree", o_.radio_recover_s),
+              now_ns, true);
+  }
+  if (!(o_.invalidate_on_audio_change && (audio_changed || radio_started) && d.has_calibration &&
+        d.cause != Cause::kPhone))
+    return;
+  if (!d.interference.identified) {
+    // Streaming moves the offsets by ~10 uT, building up over seconds and
+    // returning as slowly after (paper §III-B): up to ~30 deg of heading. A
+    // calibration fitted in the other radio state is wrong until verified.
+    reset_evidence(d);
+    set_state(id, d, msg::HEALTH_INVALID, Cause::kRadio, 0.0,
+              audio_changed ? (batch.audio_active() ? "audio started: interference offset changing"
+                                                    : "audio stopped: interference offset changing")
+                            : "radio started: interference offset changing",
+              now_ns);
+  } else if (!d.verified && d.state != msg::HEALTH_INVALID) {
+    // Compensated, but nothing has checked this calibration over a turn or
+    // against the phone yet: streaming waits for that (the compensated field
+    // is judged meanwhile, so a good turn or an agreeing phone lifts it).
+    reset_evidence(d);
+    set_state(id, d, msg::HEALTH_INVALID, Cause::kRadioUnverified, 0.0,
+              "audio changed: compensated, but the calibration is unverified until phone or gyro agree", now_ns);
+  }
+}
+
+// One magnetometer sample: checked, in time order, the interference level
+// advanced, and (with a calibration) its calibrated |B| and vertical
+// component recorded for the field checks.
+void DriftMonitor::take_mag_sample(Device& d, const msg::MagSample& s, const msg::MagBatch& batch) {
+  const Eigen::Vector3d raw(s.x_ut(), s.y_ut(), s.z_ut());
+  domain::SampleLimits limits;
+  limits.max_field_ut = o_.max_field_ut;
+  if (const char* why = domain::check_mag_sample(raw, limits)) {
+    reject_(why);
+    return;
+  }
+  if (s.sample_time_ns() <= d.last_mag_ns) {
+    if (++d.mag_backwards_run < o_.time_reset_after) {
+      reject_("mag_time_backwards");
+      return;
+    }
+    reject_("mag_time_reset");
+    clear_field_records(d);
+  }
+  d.mag_backwards_run = 0;
+  d.last_mag_ns = s.sample_time_ns();
+  d.interference_level.advance(s.sample_time_ns(), batch.audio_active(), batch.audio_volume(), d.interference);
+  if (!d.field_cal_known) return;
+  const Eigen::Vector3d c =
+      domain::apply_calibration(raw - d.interference_level.offset_ut(d.interference), d.field_cal);
+  const bool up_fresh = d.up_ns != INT64_MIN && std::abs(static_cast<double>(s.sample_time_ns() - d.up_ns)) * 1e-9 < 0.5;
+  const MagRecord record{s.sample_time_ns(), c.norm(), d.version,
+                         up_fresh ? c.dot(d.up_body) : std::numeric_limits<double>::quiet_NaN()};
+  d.magnitudes.push_back(record);
+  d.field_window.add(record);
 }
 
 bool DriftMonitor::field_means(Device& d, int64_t newest_ns, double* b, double* v) const {
@@ -459,28 +471,42 @@ void DriftMonitor::on_reference(const msg::CalibrationReference& ref, int64_t no
   d->last_candidate_id = ref.candidate_id();
   if (!d->has_calibration) return;  // nothing to judge yet; the fitter uses it
 
+  bool older_version = false;
+  const std::optional<double> earbud = facing_around(*d, ref.sample_time_ns(), &older_version);
+  if (!earbud) {
+    // Headings of an older version around the reference: the fitter has
+    // already moved on (likely using this very reference), nothing to check.
+    if (!older_version) reject_("reference_without_heading");
+    return;
+  }
+  judge_phone_check(id, *d, domain::angle_diff_deg(*earbud, ref.phone_heading_deg()), now_ns);
+}
+
+// The bud's facing heading around t (reference_window_s): the circular mean of
+// this calibration version's headings, nullopt when there are none
+// (*older_version: there were some of an older one).
+std::optional<double> DriftMonitor::facing_around(const Device& d, int64_t t_ns, bool* older_version) const {
   const int64_t half = seconds_to_ns(o_.reference_window_s / 2);
   double s = 0, c = 0;
   uint32_t n = 0;
-  bool older_version = false;
-  for (const auto& r : d->history) {
-    if (r.t < ref.sample_time_ns() - half || r.t > ref.sample_time_ns() + half) continue;
-    if (r.version != d->version) {
-      older_version = true;
+  for (const auto& r : d.history) {
+    if (r.t < t_ns - half || r.t > t_ns + half) continue;
+    if (r.version != d.version) {
+      *older_version = true;
       continue;
     }
     s += std::sin(r.facing_deg * kDegToRad);
     c += std::cos(r.facing_deg * kDegToRad);
     ++n;
   }
-  if (n == 0) {
-    // Headings of an older version around the reference: the fitter has
-    // already moved on (likely using this very reference), nothing to check.
-    if (!older_version) reject_("reference_without_heading");
-    return;
-  }
-  const double earbud = domain::wrap_360(std::atan2(s, c) * kRadToDeg);
-  const double diff = domain::angle_diff_deg(earbud, ref.phone_heading_deg());
+  if (n == 0) return std::nullopt;
+  return domain::wrap_360(std::atan2(s, c) * kRadToDeg);
+}
+
+// The phone's heading against the bud's: far off condemns the calibration,
+// close confirms what may be confirmed by one orientation.
+void DriftMonitor::judge_phone_check(const std::string& id, Device& dev, double diff, int64_t now_ns) {
+  Device* d = &dev;
   const double limit = o_.phone_threshold_deg + o_.residual_factor * d->residual_deg;
   const double confirm = o_.phone_confirm_deg + o_.residual_factor * d->residual_deg;
   if (std::abs(diff) > limit) {

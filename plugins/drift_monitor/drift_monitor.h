@@ -104,6 +104,7 @@
 #include <deque>
 #include <functional>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -303,6 +304,11 @@ class DriftMonitor {
 
   Device* device(const std::string& id, int64_t now_ns);
   void adopt_version(const std::string& id, Device& d, uint32_t version, int64_t now_ns);
+  void follow_radio_and_audio(const std::string& id, Device& d, const msg::MagBatch& batch, int64_t batch_ns,
+                              int64_t now_ns);
+  void take_mag_sample(Device& d, const msg::MagSample& s, const msg::MagBatch& batch);
+  std::optional<double> facing_around(const Device& d, int64_t t_ns, bool* older_version) const;
+  void judge_phone_check(const std::string& id, Device& d, double diff, int64_t now_ns);
   void judge_windows(const std::string& id, Device& d, int64_t now_ns);
   void judge_jump_window(const std::string& id, Device& d, const domain::YawWindow& w, int64_t now_ns);
   void expire_suspect(const std::string& id, Device& d, const domain::YawWindow& w, int64_t now_ns);

@@ -60,6 +60,18 @@ class FixedHeadingStage {
     std::optional<fit::Reference> previous;
     int64_t last_time_ns = INT64_MIN;
   };
+  // The sanity check of a candidate against the previous reference.
+  struct Confirmation {
+    bool confirmed = false;  // commit it
+    bool failed = false;     // the witness disagreed
+    double residual_deg = 0; // its heading residual at the witness
+    double spread_deg = 0;   // heading span of the two references
+    std::string why;
+  };
+  Confirmation confirm(const fit::Reference& ref, const std::optional<fit::Reference>& previous,
+                       const domain::FieldCalibration& cal) const;
+  msg::Calibration calibration_of(const fit::Reference& ref, const Eigen::Vector3d& offset, const Confirmation& k,
+                                  bool had_previous) const;
 
   StageOptions o_;
   fit::RejectFn reject_;

@@ -7,25 +7,18 @@
 namespace earmag::glance_events {
 namespace {
 
-constexpr double kRadToDeg = 180.0 / M_PI;
-constexpr double kStandardGravity = 9.80665;  // m/s², CGPM 1901
+using domain::kRadToDeg;
+using domain::kStandardGravity;
 
-int64_t to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1e9)); }
+int64_t to_ns(double s) { return domain::seconds_to_ns(s); }
 
 }  // namespace
 
+// Ids are checked before (domain::validate_state, validate_event): a user here is well formed.
 GlanceStage::User* GlanceStage::user(const std::string& id, int64_t now_ns) {
-  auto it = users_.find(id);
-  if (it != users_.end()) {
-    it->second.last_seen_ns = now_ns;
-    return &it->second;
-  }
-  if (!util::make_room(users_, o_.max_users, now_ns, o_.user_idle_timeout_s, reject_, "too_many_users",
-                       "user_evicted_idle"))
-    return nullptr;
-  User& u = users_.emplace(id, User(o_.history, o_.recent_events)).first->second;
-  u.last_seen_ns = now_ns;
-  return &u;
+  return util::find_or_admit(users_, id, true, now_ns,
+                             {o_.max_users, o_.user_idle_timeout_s, "bad_user_id", "too_many_users", "user_evicted_idle"},
+                             reject_, [this] { return User(o_.history, o_.recent_events); });
 }
 
 void GlanceStage::on_event(const msg::PhoneEvent& e, int64_t now_ns) {

@@ -148,81 +148,97 @@ double heading_residual_deg(const fit::Reference& r, const domain::FieldCalibrat
 
 namespace {
 
-// Levenberg–Marquardt from one start point, then residuals, σ's and the
-// condition number at the solution.
-SolveResult refine(const std::vector<fit::Reference>& refs, const std::vector<Eigen::Vector3d>& raw,
-                   const std::vector<fit::LevelFrame>& frames, const SolveOptions& o, const Eigen::Vector3d& start,
-                   double start_phi, double ratio_prior, double phi_prior) {
-  SolveResult out;
-  const int n = static_cast<int>(refs.size());
-  const double phi_max = std::max(0.0, o.max_facing_offset_deg);
-  const double omax = o.max_offset_ut;
-  double oxy[2] = {std::clamp(start.x(), -omax, omax), std::clamp(start.y(), -omax, omax)};
-  double oz[1] = {std::clamp(start.z(), -omax, omax)};
-  double ratio[1] = {ratio_prior};
-  double phi[1] = {start_phi};
+// The unknowns as Ceres holds them: one parameter block each.
+struct Unknowns {
+  double oxy[2];
+  double oz[1];
+  double ratio[1];
+  double phi[1];
+};
+// Which SolveResult::sigma entries each free block's Jacobian columns are.
+struct FreeBlocks {
+  std::vector<double*> blocks;
+  std::vector<int> index;
+};
 
-  ceres::Problem problem;
+// One heading residual per reference; with the field known, its |B| and vertical component too.
+void add_residuals(ceres::Problem& problem, const std::vector<fit::Reference>& refs,
+                   const std::vector<Eigen::Vector3d>& raw, const std::vector<fit::LevelFrame>& frames,
+                   const SolveOptions& o, Unknowns& u) {
   ceres::LossFunction* loss = make_loss(o);  // shared; the problem deletes it once
+  const int n = static_cast<int>(refs.size());
   for (int k = 0; k < n; ++k) {
     auto* cost = new ceres::AutoDiffCostFunction<HeadingCost, 1, 2, 1, 1, 1>(
         new HeadingCost{raw[k], frames[k].forward, frames[k].left, refs[k].phone_heading_deg});
-    problem.AddResidualBlock(cost, loss, oxy, oz, ratio, phi);
+    problem.AddResidualBlock(cost, loss, u.oxy, u.oz, u.ratio, u.phi);
   }
   if (o.expected_field_ut > 0 && o.magnitude_weight_deg_per_ut > 0) {
     for (int k = 0; k < n; ++k) {
       auto* cost = new ceres::AutoDiffCostFunction<MagnitudeCost, 1, 2, 1, 1>(
           new MagnitudeCost{raw[k], o.expected_field_ut, o.magnitude_weight_deg_per_ut});
-      problem.AddResidualBlock(cost, loss, oxy, oz, ratio);
+      problem.AddResidualBlock(cost, loss, u.oxy, u.oz, u.ratio);
     }
   }
   if (o.vertical_weight_deg_per_ut > 0 && std::isfinite(o.expected_vertical_ut)) {
     for (int k = 0; k < n; ++k) {
       auto* cost = new ceres::AutoDiffCostFunction<VerticalCost, 1, 2, 1, 1>(
           new VerticalCost{raw[k], refs[k].up.normalized(), o.expected_vertical_ut, o.vertical_weight_deg_per_ut});
-      problem.AddResidualBlock(cost, loss, oxy, oz, ratio);
+      problem.AddResidualBlock(cost, loss, u.oxy, u.oz, u.ratio);
     }
   }
-  // Which SolveResult::sigma entries each free block's Jacobian columns are.
-  std::vector<double*> free_blocks = {oxy};
-  std::vector<int> free_index = {kOffsetX, kOffsetY};
+}
+
+// Bounds the estimated unknowns and holds the others constant (φ with its prior).
+FreeBlocks free_the_estimated(ceres::Problem& problem, const SolveOptions& o, Unknowns& u, double phi_prior,
+                              int* free_parameters) {
+  const double omax = o.max_offset_ut;
+  const double phi_max = std::max(0.0, o.max_facing_offset_deg);
+  FreeBlocks f;
+  std::vector<double*>& free_blocks = f.blocks;
+  std::vector<int>& free_index = f.index;
+  free_blocks = {u.oxy};
+  free_index = {kOffsetX, kOffsetY};
   for (int i = 0; i < 2; ++i) {
-    problem.SetParameterLowerBound(oxy, i, -omax);
-    problem.SetParameterUpperBound(oxy, i, omax);
+    problem.SetParameterLowerBound(u.oxy, i, -omax);
+    problem.SetParameterUpperBound(u.oxy, i, omax);
   }
-  out.free_parameters = 2;
+  *free_parameters = 2;
   if (o.estimate_z) {
-    problem.SetParameterLowerBound(oz, 0, -omax);
-    problem.SetParameterUpperBound(oz, 0, omax);
-    free_blocks.push_back(oz);
+    problem.SetParameterLowerBound(u.oz, 0, -omax);
+    problem.SetParameterUpperBound(u.oz, 0, omax);
+    free_blocks.push_back(u.oz);
     free_index.push_back(kOffsetZ);
-    ++out.free_parameters;
+    ++*free_parameters;
   } else {
-    problem.SetParameterBlockConstant(oz);
+    problem.SetParameterBlockConstant(u.oz);
   }
   if (o.estimate_scale_ratio) {
-    problem.SetParameterLowerBound(ratio, 0, o.min_scale_ratio);
-    problem.SetParameterUpperBound(ratio, 0, o.max_scale_ratio);
-    free_blocks.push_back(ratio);
+    problem.SetParameterLowerBound(u.ratio, 0, o.min_scale_ratio);
+    problem.SetParameterUpperBound(u.ratio, 0, o.max_scale_ratio);
+    free_blocks.push_back(u.ratio);
     free_index.push_back(kScaleRatio);
-    ++out.free_parameters;
+    ++*free_parameters;
   } else {
-    problem.SetParameterBlockConstant(ratio);
+    problem.SetParameterBlockConstant(u.ratio);
   }
   if (o.estimate_facing_offset && phi_max > 0) {
     if (o.facing_offset_prior_sigma_deg > 0)
       problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PriorCost, 1, 1>(new PriorCost{
                                    phi_prior, o.reference_noise_deg / o.facing_offset_prior_sigma_deg}),
-                               nullptr, phi);
-    problem.SetParameterLowerBound(phi, 0, -phi_max);
-    problem.SetParameterUpperBound(phi, 0, phi_max);
-    free_blocks.push_back(phi);
+                               nullptr, u.phi);
+    problem.SetParameterLowerBound(u.phi, 0, -phi_max);
+    problem.SetParameterUpperBound(u.phi, 0, phi_max);
+    free_blocks.push_back(u.phi);
     free_index.push_back(kFacingOffset);
-    ++out.free_parameters;
+    ++*free_parameters;
   } else {
-    problem.SetParameterBlockConstant(phi);
+    problem.SetParameterBlockConstant(u.phi);
   }
 
+  return f;
+}
+
+ceres::Solver::Summary run_solver(ceres::Problem& problem, const SolveOptions& o) {
   ceres::Solver::Options so;
   so.linear_solver_type = ceres::DENSE_QR;
   so.max_num_iterations = o.max_iterations;
@@ -234,16 +250,13 @@ SolveResult refine(const std::vector<fit::Reference>& refs, const std::vector<Ei
   so.parameter_tolerance = 1e-10;
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
-  out.iterations = static_cast<int>(summary.iterations.size());
-  if (!summary.IsSolutionUsable() || !std::isfinite(oxy[0]) || !std::isfinite(oxy[1]) ||
-      !std::isfinite(oz[0]) || !std::isfinite(ratio[0]) || !std::isfinite(phi[0])) {
-    out.message = "solver failed: " + summary.message;
-    return out;
-  }
+  return summary;
+}
 
-  out.calibration.offset_ut = Eigen::Vector3d(oxy[0], oxy[1], oz[0]);
-  out.calibration.scale_ratio = ratio[0];
-  out.facing_offset_deg = phi[0];
+// Residuals at the solution: the mean field, each reference's heading residual, rms over inliers.
+void residuals_at_solution(const std::vector<fit::Reference>& refs, const std::vector<Eigen::Vector3d>& raw,
+                           const std::vector<fit::LevelFrame>& frames, const SolveOptions& o, SolveResult& out) {
+  const int n = static_cast<int>(refs.size());
   double sum2 = 0;
   int inliers = 0;
   for (int k = 0; k < n; ++k) {
@@ -261,6 +274,12 @@ SolveResult refine(const std::vector<fit::Reference>& refs, const std::vector<Ei
   }
   out.rms_deg = inliers > 0 ? std::sqrt(sum2 / inliers) : std::numeric_limits<double>::infinity();
 
+}
+
+// The σ's and the condition number from the Jacobian of the free blocks.
+void observability(ceres::Problem& problem, const FreeBlocks& f, const SolveOptions& o, SolveResult& out) {
+  const std::vector<double*>& free_blocks = f.blocks;
+  const std::vector<int>& free_index = f.index;
   ceres::Problem::EvaluateOptions eo;
   eo.parameter_blocks = free_blocks;
   eo.apply_loss_function = true;  // an outlier the loss ignores tells nothing about observability
@@ -282,9 +301,128 @@ SolveResult refine(const std::vector<fit::Reference>& refs, const std::vector<Ei
     for (size_t c = 0; c < free_index.size(); ++c)
       out.sigma(free_index[c]) = o.reference_noise_deg * std::sqrt(std::max(0.0, cov(c, c)));
   }
+}
+
+// Levenberg–Marquardt from one start point, then residuals, σ's and the
+// condition number at the solution.
+SolveResult refine(const std::vector<fit::Reference>& refs, const std::vector<Eigen::Vector3d>& raw,
+                   const std::vector<fit::LevelFrame>& frames, const SolveOptions& o, const Eigen::Vector3d& start,
+                   double start_phi, double ratio_prior, double phi_prior) {
+  SolveResult out;
+  const double omax = o.max_offset_ut;
+  Unknowns u{{std::clamp(start.x(), -omax, omax), std::clamp(start.y(), -omax, omax)},
+             {std::clamp(start.z(), -omax, omax)}, {ratio_prior}, {start_phi}};
+  ceres::Problem problem;
+  add_residuals(problem, refs, raw, frames, o, u);
+  const FreeBlocks f = free_the_estimated(problem, o, u, phi_prior, &out.free_parameters);
+  const ceres::Solver::Summary summary = run_solver(problem, o);
+  out.iterations = static_cast<int>(summary.iterations.size());
+  if (!summary.IsSolutionUsable() || !std::isfinite(u.oxy[0]) || !std::isfinite(u.oxy[1]) ||
+      !std::isfinite(u.oz[0]) || !std::isfinite(u.ratio[0]) || !std::isfinite(u.phi[0])) {
+    out.message = "solver failed: " + summary.message;
+    return out;
+  }
+  out.calibration.offset_ut = Eigen::Vector3d(u.oxy[0], u.oxy[1], u.oz[0]);
+  out.calibration.scale_ratio = u.ratio[0];
+  out.facing_offset_deg = u.phi[0];
+  residuals_at_solution(refs, raw, frames, o, out);
+  observability(problem, f, o, out);
   out.converged = true;
   out.final_cost = summary.final_cost;
   return out;
+}
+
+}  // namespace
+
+namespace {
+
+// The start point: eq. (2) linear, on a grid of facing offsets (φ's prior
+// counted), the lowest robust cost of the headings.
+struct LinearStart {
+  Eigen::Vector3d offset_ut;
+  double phi_deg;
+};
+LinearStart linear_start(const std::vector<fit::Reference>& refs, const std::vector<Eigen::Vector3d>& raw,
+                         const std::vector<fit::LevelFrame>& frames, const SolveOptions& o, double phi_max,
+                         double phi_prior, double ratio_prior) {
+  const int n = static_cast<int>(refs.size());
+  std::vector<double> phis;
+  if (o.estimate_facing_offset) {
+    for (double p = -std::floor(phi_max); p <= phi_max + 1e-9; p += 1.0) phis.push_back(p);
+  } else {
+    phis.push_back(phi_prior);
+  }
+  double best_cost = std::numeric_limits<double>::infinity();
+  LinearStart st{o.prior_offset_ut, phi_prior};
+  for (double phi : phis) {
+    std::vector<double> h(n);
+    for (int k = 0; k < n; ++k) h[k] = refs[k].phone_heading_deg + phi;
+    const fit::LinearFit lin = fit::tilt_linear_fit(raw, frames, h, o.estimate_z, o.prior_offset_ut, 1e-3);
+    if (!lin.ok) continue;
+    domain::FieldCalibration cal{lin.offset_ut, ratio_prior};
+    double cost = 0;
+    if (o.estimate_facing_offset && o.facing_offset_prior_sigma_deg > 0) {
+      const double p = (phi - phi_prior) * o.reference_noise_deg / o.facing_offset_prior_sigma_deg;
+      cost += p * p;
+    }
+    for (int k = 0; k < n; ++k) {
+      const double e = heading_residual_deg(refs[k], cal, phi);
+      cost += std::isfinite(e) ? robust_cost(e, o) : robust_cost(180.0, o);
+    }
+    if (cost < best_cost) {
+      best_cost = cost;
+      st.offset_ut = lin.offset_ut;
+      st.phi_deg = phi;
+    }
+  }
+
+  return st;
+}
+
+  // With the magnitude residual on, |m| = F has two roots along up for z
+  // (the field pointing down through the bud, or up), and a local solver
+  // started near one stays there; at references of one tilt the headings
+  // barely tell them apart (the wrong root only shows as tilt changes). So z
+  // starts where the references' mean vertical component is the expected
+  // one: WMM's sign (expected_vertical_ut) when known — the field points
+  // down in the northern hemisphere — else both roots, keeping the better fit.
+struct Start {
+  double z;
+  bool preferred;
+};
+std::vector<Start> z_starts(const std::vector<Eigen::Vector3d>& raw, const std::vector<fit::LevelFrame>& frames,
+                            const SolveOptions& o, const Eigen::Vector3d& start_offset) {
+  const int n = static_cast<int>(raw.size());
+  std::vector<Start> starts = {{o.estimate_z ? start_offset.z() : o.prior_offset_ut.z(), true}};
+  if (o.estimate_z && o.expected_field_ut > 0) {
+    std::vector<double> verticals;
+    if (std::isfinite(o.expected_vertical_ut)) {
+      verticals = {o.expected_vertical_ut};
+    } else {
+      double h = 0;
+      for (int k = 0; k < n; ++k) {
+        const Eigen::Vector3d m = raw[k] - start_offset;
+        h += (m - m.dot(frames[k].up) * frames[k].up).norm() / n;
+      }
+      const double v = std::sqrt(std::max(0.0, o.expected_field_ut * o.expected_field_ut - h * h));
+      verticals = {-v, v};
+    }
+    starts.clear();
+    for (double v : verticals) {
+      // (raw_k − (o_x, o_y, z))·u_k = v, least squares over k.
+      double num = 0, den = 0;
+      for (int k = 0; k < n; ++k) {
+        const Eigen::Vector3d& u = frames[k].up;
+        const Eigen::Vector3d q(raw[k].x() - start_offset.x(), raw[k].y() - start_offset.y(), raw[k].z());
+        num += u.z() * (q.dot(u) - v);
+        den += u.z() * u.z();
+      }
+      // Without a known sign the downward root (northern hemisphere) breaks ties.
+      if (den > 1e-9) starts.push_back({num / den, v <= 0});
+    }
+    if (starts.empty()) starts.push_back({start_offset.z(), true});
+  }
+  return starts;
 }
 
 }  // namespace
@@ -307,79 +445,13 @@ SolveResult solve(const std::vector<fit::Reference>& refs, const SolveOptions& o
     frames.push_back(*f);
     raw.push_back(r.field_ut);
   }
-
-  // --- Start point: eq. (2) linear, on a grid of facing offsets. -----------
   const double phi_max = std::max(0.0, o.max_facing_offset_deg);
   const double phi_prior = std::clamp(o.prior_facing_offset_deg, -phi_max, phi_max);
   const double ratio_prior = std::clamp(o.prior_scale_ratio, o.min_scale_ratio, o.max_scale_ratio);
-  std::vector<double> phis;
-  if (o.estimate_facing_offset) {
-    for (double p = -std::floor(phi_max); p <= phi_max + 1e-9; p += 1.0) phis.push_back(p);
-  } else {
-    phis.push_back(phi_prior);
-  }
-  double best_cost = std::numeric_limits<double>::infinity();
-  Eigen::Vector3d start = o.prior_offset_ut;
-  double start_phi = phi_prior;
-  for (double phi : phis) {
-    std::vector<double> h(n);
-    for (int k = 0; k < n; ++k) h[k] = refs[k].phone_heading_deg + phi;
-    const fit::LinearFit lin = fit::tilt_linear_fit(raw, frames, h, o.estimate_z, o.prior_offset_ut, 1e-3);
-    if (!lin.ok) continue;
-    domain::FieldCalibration cal{lin.offset_ut, ratio_prior};
-    double cost = 0;
-    if (o.estimate_facing_offset && o.facing_offset_prior_sigma_deg > 0) {
-      const double p = (phi - phi_prior) * o.reference_noise_deg / o.facing_offset_prior_sigma_deg;
-      cost += p * p;
-    }
-    for (int k = 0; k < n; ++k) {
-      const double e = heading_residual_deg(refs[k], cal, phi);
-      cost += std::isfinite(e) ? robust_cost(e, o) : robust_cost(180.0, o);
-    }
-    if (cost < best_cost) {
-      best_cost = cost;
-      start = lin.offset_ut;
-      start_phi = phi;
-    }
-  }
-
-  // With the magnitude residual on, |m| = F has two roots along up for z
-  // (the field pointing down through the bud, or up), and a local solver
-  // started near one stays there; at references of one tilt the headings
-  // barely tell them apart (the wrong root only shows as tilt changes). So z
-  // starts where the references' mean vertical component is the expected
-  // one: WMM's sign (expected_vertical_ut) when known — the field points
-  // down in the northern hemisphere — else both roots, keeping the better fit.
-  struct Start { double z; bool preferred; };
-  std::vector<Start> starts = {{o.estimate_z ? start.z() : o.prior_offset_ut.z(), true}};
-  if (o.estimate_z && o.expected_field_ut > 0) {
-    std::vector<double> verticals;
-    if (std::isfinite(o.expected_vertical_ut)) {
-      verticals = {o.expected_vertical_ut};
-    } else {
-      double h = 0;
-      for (int k = 0; k < n; ++k) {
-        const Eigen::Vector3d m = raw[k] - start;
-        h += (m - m.dot(frames[k].up) * frames[k].up).norm() / n;
-      }
-      const double v = std::sqrt(std::max(0.0, o.expected_field_ut * o.expected_field_ut - h * h));
-      verticals = {-v, v};
-    }
-    starts.clear();
-    for (double v : verticals) {
-      // (raw_k − (o_x, o_y, z))·u_k = v, least squares over k.
-      double num = 0, den = 0;
-      for (int k = 0; k < n; ++k) {
-        const Eigen::Vector3d& u = frames[k].up;
-        const Eigen::Vector3d q(raw[k].x() - start.x(), raw[k].y() - start.y(), raw[k].z());
-        num += u.z() * (q.dot(u) - v);
-        den += u.z() * u.z();
-      }
-      // Without a known sign the downward root (northern hemisphere) breaks ties.
-      if (den > 1e-9) starts.push_back({num / den, v <= 0});
-    }
-    if (starts.empty()) starts.push_back({start.z(), true});
-  }
+  const LinearStart st = linear_start(refs, raw, frames, o, phi_max, phi_prior, ratio_prior);
+  const Eigen::Vector3d& start = st.offset_ut;
+  const double start_phi = st.phi_deg;
+  const std::vector<Start> starts = z_starts(raw, frames, o, start);
   std::vector<SolveResult> results;
   for (const Start& s0 : starts)
     results.push_back(refine(refs, raw, frames, o, Eigen::Vector3d(start.x(), start.y(), s0.z), start_phi,

@@ -29,12 +29,11 @@ size_t PaperFitStage::restore() {
 
 std::vector<msg::Calibration> PaperFitStage::on_reference(const msg::CalibrationReference& m, int64_t now_ns) {
   std::vector<msg::Calibration> out;
-  const auto admitted =
-      fit::admit_reference(m, o_.limits, {o_.max_reference_age_s, o_.max_clock_skew_s}, now_ns, reject_);
-  if (!admitted) return out;
+  std::optional<fit::Reference> admitted;
+  Device* slot = fit::admit_to_device(devices_, m, o_.limits, {o_.max_reference_age_s, o_.max_clock_skew_s},
+                                      o_.max_devices, now_ns, reject_, &admitted);
+  if (slot == nullptr) return out;
   const fit::Reference& ref = *admitted;
-  Device* slot = fit::device_slot(devices_, ref.device_id, o_.max_devices, reject_);
-  if (slot == nullptr || !fit::in_time_order(&slot->last_time_ns, ref, reject_)) return out;
   Device& d = *slot;
   d.refs.push_back(ref);
   const double max_age_ns = o_.max_reference_age_s * kNsPerS;

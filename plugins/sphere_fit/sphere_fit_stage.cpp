@@ -1,6 +1,8 @@
 #include "sphere_fit_stage.h"
 
 #include "earmag/domain/ids.h"
+#include "earmag/domain/sample_checks.h"
+#include "earmag/domain/units.h"
 
 #include <algorithm>
 #include <cmath>
@@ -24,62 +26,65 @@ size_t SphereFitStage::restore() {
   return loaded.size();
 }
 
-std::vector<msg::Calibration> SphereFitStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
-  std::vector<msg::Calibration> out;
+// The batch's device, when the batch may be used at all; nullptr once counted.
+SphereFitStage::Device* SphereFitStage::device_of(const msg::MagBatch& batch) {
   const std::string id = batch.device_id().to_string();
   if (!domain::is_valid_device_id(id)) {
     reject_("bad_device_id");
-    return out;
+    return nullptr;
   }
-  const std::string user = batch.user_id().to_string();
-  if (!user.empty() && id.compare(0, user.size() + 1, user + "/") != 0) {
+  if (!domain::user_matches_device(id, batch.user_id().to_string())) {
     reject_("user_mismatch");
-    return out;
+    return nullptr;
   }
   if (o_.skip_radio_active && (batch.radio_active() || batch.audio_active())) {
     reject_("mag_radio_active");
-    return out;
+    return nullptr;
   }
   auto it = devices_.find(id);
   if (it == devices_.end()) {
     if (devices_.size() >= o_.max_devices) {
       reject_("too_many_devices");
-      return out;
+      return nullptr;
     }
     it = devices_.emplace(id, Device{}).first;
   }
-  Device& d = it->second;
-  const double min_sep2 = o_.min_separation_ut * o_.min_separation_ut;
-  for (const auto& s : batch.samples()) {
-    const Eigen::Vector3d p(s.x_ut(), s.y_ut(), s.z_ut());
-    if (!p.allFinite()) {
-      reject_("mag_not_finite");
-      continue;
-    }
-    if (p.cwiseAbs().maxCoeff() > o_.max_field_ut) {
-      reject_("mag_out_of_range");
-      continue;
-    }
-    if (std::abs(static_cast<double>(s.sample_time_ns() - now_ns)) / kNsPerS > o_.max_clock_skew_s) {
-      reject_("mag_time_implausible");
-      continue;
-    }
-    if (s.sample_time_ns() <= d.last_time_ns) {
-      reject_("mag_time_backwards");
-      continue;
-    }
-    d.last_time_ns = s.sample_time_ns();
-    bool spread = true;
-    for (const auto& k : d.samples)
-      if ((k.p - p).squaredNorm() < min_sep2) {
-        spread = false;
-        break;
-      }
-    if (!spread) continue;  // close to a kept sample: adds weight, not coverage
-    d.samples.push_back({p, s.sample_time_ns()});
-    if (d.samples.size() > o_.max_samples) d.samples.erase(d.samples.begin());
-    ++d.new_since_fit;
+  return &it->second;
+}
+
+// One sample: checked, in time order, and kept when it adds coverage (not
+// within min_separation_ut of a kept one).
+void SphereFitStage::take(Device& d, const msg::MagSample& s, int64_t now_ns) {
+  const Eigen::Vector3d p(s.x_ut(), s.y_ut(), s.z_ut());
+  domain::SampleLimits limits;
+  limits.max_field_ut = o_.max_field_ut;
+  if (const char* why = domain::check_mag_sample(p, limits)) {
+    reject_(why);
+    return;
   }
+  if (!domain::plausible_time(s.sample_time_ns(), now_ns, o_.max_clock_skew_s)) {
+    reject_("mag_time_implausible");
+    return;
+  }
+  if (s.sample_time_ns() <= d.last_time_ns) {
+    reject_("mag_time_backwards");
+    return;
+  }
+  d.last_time_ns = s.sample_time_ns();
+  const double min_sep2 = o_.min_separation_ut * o_.min_separation_ut;
+  for (const auto& k : d.samples)
+    if ((k.p - p).squaredNorm() < min_sep2) return;  // close to a kept sample: adds weight, not coverage
+  d.samples.push_back({p, s.sample_time_ns()});
+  if (d.samples.size() > o_.max_samples) d.samples.erase(d.samples.begin());
+  ++d.new_since_fit;
+}
+
+std::vector<msg::Calibration> SphereFitStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
+  std::vector<msg::Calibration> out;
+  Device* dp = device_of(batch);
+  if (dp == nullptr) return out;
+  Device& d = *dp;
+  for (const auto& s : batch.samples()) take(d, s, now_ns);
   const double max_age_ns = o_.max_sample_age_s * kNsPerS;
   d.samples.erase(std::remove_if(d.samples.begin(), d.samples.end(),
                                  [&](const Sample& k) { return static_cast<double>(now_ns - k.t_ns) > max_age_ns; }),
@@ -90,7 +95,7 @@ std::vector<msg::Calibration> SphereFitStage::on_mag(const msg::MagBatch& batch,
     // adding spread-out samples: this is where such a user stays.
     d.reason = fit::format("collecting: %zu of %u spread-out samples", d.samples.size(), min_samples);
   } else if (d.new_since_fit >= o_.refit_every) {
-    fit(id, d, now_ns, out);
+    fit(batch.device_id().to_string(), d, now_ns, out);
   }
   return out;
 }

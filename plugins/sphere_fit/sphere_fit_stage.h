@@ -79,6 +79,8 @@ class SphereFitStage {
     uint32_t new_since_fit = 0;
     std::string reason;
   };
+  Device* device_of(const msg::MagBatch& batch);
+  void take(Device& d, const msg::MagSample& s, int64_t now_ns);
   void fit(const std::string& id, Device& d, int64_t now_ns, std::vector<msg::Calibration>& out);
 
   StageOptions o_;

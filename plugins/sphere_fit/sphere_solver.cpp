@@ -45,14 +45,13 @@ Eigen::Vector3d direction_coverage(const std::vector<Eigen::Vector3d>& samples, 
   return Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov, Eigen::EigenvaluesOnly).eigenvalues();
 }
 
-SphereFit fit_sphere(const std::vector<Eigen::Vector3d>& samples, const SphereOptions& o) {
-  SphereFit out;
+namespace {
+
+// The linear sphere fit, centred on the samples' mean for conditioning:
+// its centre and r², or why there is none (*reason set).
+bool linear_sphere(const std::vector<Eigen::Vector3d>& samples, Eigen::Vector3d* centre, double* r2,
+                   std::string* reason) {
   const int n = static_cast<int>(samples.size());
-  if (n < 10) {
-    out.reason = "too few samples";
-    return out;
-  }
-  // Linear fit, centred on the samples' mean for conditioning.
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (const auto& p : samples) mean += p;
   mean /= n;
@@ -66,24 +65,22 @@ SphereFit fit_sphere(const std::vector<Eigen::Vector3d>& samples, const SphereOp
   Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(a);
   qr.setThreshold(1e-9);
   if (qr.rank() < 4) {
-    out.reason = "poor coverage: samples coplanar";
-    return out;
+    *reason = "poor coverage: samples coplanar";
+    return false;
   }
   const Eigen::Vector4d x = qr.solve(b);
-  const Eigen::Vector3d centre = mean + x.head<3>();
-  const double r2 = x(3) + x.head<3>().squaredNorm();
-  if (!std::isfinite(r2) || r2 <= 0) {
-    out.reason = "no sphere through the samples";
-    return out;
+  *centre = mean + x.head<3>();
+  *r2 = x(3) + x.head<3>().squaredNorm();
+  if (!std::isfinite(*r2) || *r2 <= 0) {
+    *reason = "no sphere through the samples";
+    return false;
   }
-  out.coverage = direction_coverage(samples, centre);
-  if (!(out.coverage(0) >= o.min_coverage_eigenvalue)) {
-    out.reason = fit::format("poor coverage: smallest direction eigenvalue %.3f < %.3f", out.coverage(0),
-                     o.min_coverage_eigenvalue);
-    return out;
-  }
+  return true;
+}
 
-  // Geometric refinement.
+// The geometric refinement from the linear fit (gains too when the coverage allows).
+bool refine_sphere(const std::vector<Eigen::Vector3d>& samples, const SphereOptions& o, const Eigen::Vector3d& centre,
+                   double r2, SphereFit& out) {
   double c[3] = {centre.x(), centre.y(), centre.z()};
   double r[1] = {std::sqrt(r2)};
   double g[2] = {1.0, 1.0};
@@ -111,11 +108,33 @@ SphereFit fit_sphere(const std::vector<Eigen::Vector3d>& samples, const SphereOp
   ceres::Solve(so, &problem, &summary);
   if (!summary.IsSolutionUsable() || !std::isfinite(c[0] + c[1] + c[2] + r[0] + g[0] + g[1])) {
     out.reason = "solver failed: " + summary.message;
-    return out;
+    return false;
   }
   out.center_ut = Eigen::Vector3d(c[0], c[1], c[2]);
   out.radius_ut = r[0];
   out.gains = Eigen::Vector3d(1.0, g[0], g[1]);
+  return true;
+}
+
+}  // namespace
+
+SphereFit fit_sphere(const std::vector<Eigen::Vector3d>& samples, const SphereOptions& o) {
+  SphereFit out;
+  const int n = static_cast<int>(samples.size());
+  if (n < 10) {
+    out.reason = "too few samples";
+    return out;
+  }
+  Eigen::Vector3d centre;
+  double r2 = 0;
+  if (!linear_sphere(samples, &centre, &r2, &out.reason)) return out;
+  out.coverage = direction_coverage(samples, centre);
+  if (!(out.coverage(0) >= o.min_coverage_eigenvalue)) {
+    out.reason = fit::format("poor coverage: smallest direction eigenvalue %.3f < %.3f", out.coverage(0),
+                             o.min_coverage_eigenvalue);
+    return out;
+  }
+  if (!refine_sphere(samples, o, centre, r2, out)) return out;
   double sum2 = 0;
   for (const auto& p : samples) {
     const double e = (out.gains.asDiagonal() * (p - out.center_ut)).norm() - out.radius_ut;

@@ -48,6 +48,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"site_out_of_range.yaml", ":4: site.latitude_deg (for reference_checks) = 95 is out of range [-90, 90]"},
         BadCase{"limits_wrong_type.yaml", ":4: limits.max_clock_skew_s (for heading) must be a number, got 'soon'"},
         BadCase{"site_not_a_map.yaml", ":3: 'site' must be a map"},
+        BadCase{"param_nested_unknown.yaml", ":7: plugin 'probe' (probe) has no parameter 'nested.levle' (declared: "},
         BadCase{"unknown_host_key.yaml", ":3: unknown key 'domian_id' in host"},
         BadCase{"domain_not_integer.yaml", ":3: host.domain_id must be an integer, got 'three'"},
         BadCase{"domain_out_of_range.yaml", ":3: host.domain_id = 300 is out of range [0, 232]"},
@@ -98,7 +99,7 @@ TEST(BadConfigDetail, EveryBadFileHasACase) {
   size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(test::source_dir() + "/tests/config/bad"))
     files += e.path().extension() == ".yaml";
-  EXPECT_EQ(files, 36u);
+  EXPECT_EQ(files, 37u);
 }
 
 // site: and limits: reach every plugin that declares their parameters, and a
@@ -123,6 +124,22 @@ TEST(GoodConfig, SiteAndLimitsReachEveryPluginThatDeclaresThem) {
   EXPECT_EQ(resolved["heading"].at("max_clock_skew_s"), "30");
   EXPECT_EQ(resolved["reference_checks"].at("max_clock_skew_s"), "30");
   EXPECT_EQ(resolved["heading"].count("latitude_deg"), 0u);  // not declared there: not passed
+}
+
+// A group's parameters written nested or dotted name the same parameter.
+TEST(GoodConfig, GroupedParametersNestedOrDotted) {
+  test::add_test_plugins_to_search_path();
+  auto cfg = config::load_host_config(test::source_dir() + "/tests/config/good/nested.yaml");
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  ASSERT_EQ(cfg->plugins.size(), 2u);
+  for (const auto& [p, expected] : {std::pair{&cfg->plugins[0], "3"}, std::pair{&cfg->plugins[1], "4"}}) {
+    auto lib = host::PluginLibrary::open(p->library_path);
+    ASSERT_TRUE(lib) << lib.error().message;
+    auto params = config::resolve_params(*p, cfg->file, (*lib)->table());
+    ASSERT_TRUE(params) << params.error().message;
+    const std::map<std::string, std::string> resolved(params->begin(), params->end());
+    EXPECT_EQ(resolved.at("nested.level"), expected);
+  }
 }
 
 TEST(GoodConfig, EveryKeyIsRead) {

@@ -126,7 +126,14 @@ TEST(DistributedReplay, LockstepAndThreeHostsOverDdsAgree) {
   ASSERT_TRUE(rec) << rec.error().message;
   // Every participant discovers every other (1 s announcements on the loopback profile).
   std::this_thread::sleep_for(std::chrono::seconds(3));
-  auto play = test::run_cli({"replay", input, "--rate", "4", "--wait-for", "1", "-q", "--domain", domain}, 120);
+  // Every host that reads a topic matched before the first sample: the raw
+  // topics have three hosts and the recorder, the phone's one host and the
+  // recorder (best effort: a late match loses the first samples, and the
+  // heading filter that missed them would start from another state).
+  auto play = test::run_cli({"replay", input, "--rate", "4", "--wait-for", "1", "--wait-for-topic", "raw/mag=4",
+                             "--wait-for-topic", "raw/imu=4", "--wait-for-topic", "phone/state=2",
+                             "--wait-for-topic", "phone/event=2", "-q", "--domain", domain},
+                            120);
   ASSERT_EQ(play.exit_code, 0) << play.err;
   std::this_thread::sleep_for(std::chrono::seconds(2));  // the last outputs in flight
   rec->signal(SIGINT);

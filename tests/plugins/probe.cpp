@@ -24,6 +24,7 @@ const earmag_param_decl kParams[] = {
     {"gain", EARMAG_PARAM_DOUBLE, "1.0", 0.0, 10.0, "", "Unused; a double for parameter tests."},
     {"enabled", EARMAG_PARAM_BOOL, "true", 1, 0, "", "Unused; a bool for parameter tests."},
     {"subscribe_also", EARMAG_PARAM_STRING, "", 1, 0, "", "Also subscribe to this (undeclared) topic."},
+    {"nested.level", EARMAG_PARAM_INT, "0", 0, 10, "", "A grouped parameter, for the config's nested form."},
 };
 const earmag_port_decl kInputs[] = {{"raw/mag", "earmag::msg::MagBatch", "anything"}};
 const earmag_port_decl kOutputs[] = {{"heading", "earmag::msg::Heading", "what the probe saw"}};

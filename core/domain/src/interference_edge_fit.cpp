@@ -182,6 +182,44 @@ double systematic_residual(const EdgeWindow& w, const Basis& basis, const Vector
   return count == 0 ? 0.0 : std::sqrt(ss / (3.0 * static_cast<double>(count)));
 }
 
+// The best time constant on the log grid, refined by a parabola in log tau
+// (or the given one when tau_steps is 1); "" or why there is none.
+std::string search_tau(const EdgeWindow& w, const Basis& basis, double weight, const EdgeFitOptions& o, double* tau) {
+  if (o.tau_steps == 1) {  // the time constant is given
+    *tau = o.min_tau_s;
+    return std::isfinite(solve_at(w, basis, weight, *tau).rss) ? "" : "the least-squares solve failed";
+  }
+  const double log_min = std::log(o.min_tau_s), log_max = std::log(o.max_tau_s);
+  const int steps = std::max(o.tau_steps, 3);
+  const auto tau_at = [&](double k) { return std::exp(log_min + (log_max - log_min) * k / std::max(steps - 1, 1)); };
+  std::vector<double> rss(static_cast<size_t>(steps));
+  int best = 0;
+  for (int k = 0; k < steps; ++k) {
+    rss[k] = solve_at(w, basis, weight, tau_at(k)).rss;
+    if (rss[k] < rss[best]) best = k;
+  }
+  if (!std::isfinite(rss[best])) return "the least-squares solve failed";
+  if (best == 0 || best == steps - 1)
+    return "the time constant is at the end of the searched range (no step of the expected shape)";
+  const double ym = rss[best - 1], y0 = rss[best], yp = rss[best + 1];
+  const double denom = ym - 2.0 * y0 + yp;
+  const double shift = denom > 0.0 ? std::clamp(0.5 * (ym - yp) / denom, -0.5, 0.5) : 0.0;
+  *tau = tau_at(best + shift);
+  return "";
+}
+
+// The gyro bias's linearised effect on each sample, from an Earth field e.
+std::vector<Eigen::Matrix3d> bias_jacobians(const Rotations& rot, const Eigen::Vector3d& e, size_t n) {
+  std::vector<Eigen::Matrix3d> jac(n);
+  for (size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d v = rot.c[i] * e;
+    Eigen::Matrix3d vx;
+    vx << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+    jac[i] = -vx * rot.c[i] * rot.s[i];
+  }
+  return jac;
+}
+
 }  // namespace
 
 EdgeFit fit_edge(const EdgeWindow& w, const EdgeFitOptions& o) {
@@ -202,51 +240,21 @@ EdgeFit fit_edge(const EdgeWindow& w, const EdgeFitOptions& o) {
   }
   out.rotation_deg = turned_rad * 180.0 / M_PI;
 
-  const double log_min = std::log(o.min_tau_s), log_max = std::log(o.max_tau_s);
-  const int steps = o.tau_steps == 1 ? 1 : std::max(o.tau_steps, 3);
   const double dof = std::max<double>(1.0, 3.0 * static_cast<double>(n) - kN);
-  const auto tau_at = [&](double k) { return std::exp(log_min + (log_max - log_min) * k / std::max(steps - 1, 1)); };
-  // The best time constant on the grid, refined by a parabola in log tau.
-  const auto search = [&](const Basis& basis, double weight, double* tau) -> std::string {
-    if (o.tau_steps == 1) {  // the time constant is given
-      *tau = o.min_tau_s;
-      return std::isfinite(solve_at(w, basis, weight, *tau).rss) ? "" : "the least-squares solve failed";
-    }
-    std::vector<double> rss(static_cast<size_t>(steps));
-    int best = 0;
-    for (int k = 0; k < steps; ++k) {
-      rss[k] = solve_at(w, basis, weight, tau_at(k)).rss;
-      if (rss[k] < rss[best]) best = k;
-    }
-    if (!std::isfinite(rss[best])) return "the least-squares solve failed";
-    if (best == 0 || best == steps - 1)
-      return "the time constant is at the end of the searched range (no step of the expected shape)";
-    const double ym = rss[best - 1], y0 = rss[best], yp = rss[best + 1];
-    const double denom = ym - 2.0 * y0 + yp;
-    const double shift = denom > 0.0 ? std::clamp(0.5 * (ym - yp) / denom, -0.5, 0.5) : 0.0;
-    *tau = tau_at(best + shift);
-    return "";
-  };
   // Pass 1 without the bias; pass 2 with it, its Jacobian from pass 1's Earth field.
   double tau = 0.0;
   const Basis without_bias = make_basis(w, rot, {});
-  if (const std::string why = search(without_bias, 0.0, &tau); !why.empty()) {
+  if (const std::string why = search_tau(w, without_bias, 0.0, o, &tau); !why.empty()) {
     out.why = why;
     return out;
   }
   const Solve first = solve_at(w, without_bias, 0.0, tau);
   const Eigen::Vector3d e = first.theta.segment<3>(3);
-  std::vector<Eigen::Matrix3d> jac(n);
-  for (size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d v = rot.c[i] * e;
-    Eigen::Matrix3d vx;
-    vx << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-    jac[i] = -vx * rot.c[i] * rot.s[i];
-  }
+  const std::vector<Eigen::Matrix3d> jac = bias_jacobians(rot, e, n);
   const double noise = std::max(0.1, std::sqrt(first.rss / dof));
   const double weight = noise * noise / (kBiasPriorRadps * kBiasPriorRadps);
   const Basis with_bias = make_basis(w, rot, jac);
-  if (const std::string why = search(with_bias, weight, &tau); !why.empty()) {
+  if (const std::string why = search_tau(w, with_bias, weight, o, &tau); !why.empty()) {
     out.why = why;
     return out;
   }

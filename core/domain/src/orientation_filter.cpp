@@ -278,7 +278,26 @@ FilterInput OrientationFilter::update_imu(int64_t t_ns, const Vec3& gyr, const V
 void OrientationFilter::imu_step(double dt, const Vec3& gyr, const Vec3& acc) {
   const int64_t dt_ns = static_cast<int64_t>(std::llround(dt * 1e9));
   const bool first = hist_n_ == 0;
-  // --- rest detection [VQF]: gyro and acc close to their 0.5 s low-passes for rest_min_s.
+  detect_rest(dt, dt_ns, gyr, acc);
+
+  // --- strapdown integration of the bias-corrected gyro
+  const Vec3 w = gyr - bias_;
+  if (dt > 0) {
+    q_gyr_ = q_gyr_ * exp_step(w, dt);
+    q_gyr_.normalize();
+  }
+  const double trust_q = accelerometer_trust(dt, dt_ns, acc, w, first);
+  const TiltStep t = tilt_step(dt, dt_ns, acc, opt_.tau_acc_s / trust_q);
+
+  const Quat q6 = q_acc_ * q_gyr_;
+  // --- gyro bias [VQF]
+  bias_step(dt, q6, t.corr_rate, t.was_ready ? trust_q : 0.0);
+  propagate_uncertainty(dt, w, q6.toRotationMatrix(), t);
+  remember_gyro(w);
+}
+
+// Rest detection [VQF]: gyro and acc close to their 0.5 s low-passes for rest_min_s.
+void OrientationFilter::detect_rest(double dt, int64_t dt_ns, const Vec3& gyr, const Vec3& acc) {
   c_rest_.set(opt_.rest_filter_tau_s, dt_ns);
   const Vec3& g_lp = rest_gyr_lp_.step(gyr, c_rest_, dt, opt_.rest_filter_tau_s);
   const Vec3& a_lp = rest_acc_lp_.step(acc, c_rest_, dt, opt_.rest_filter_tau_s);
@@ -295,13 +314,10 @@ void OrientationFilter::imu_step(double dt, const Vec3& gyr, const Vec3& acc) {
     rest_ = false;
   }
 
-  // --- strapdown integration of the bias-corrected gyro
-  const Vec3 w = gyr - bias_;
-  if (dt > 0) {
-    q_gyr_ = q_gyr_ * exp_step(w, dt);
-    q_gyr_.normalize();
-  }
+}
 
+// The accelerometer's trust (trust_), and its value quantised for the tilt filter.
+double OrientationFilter::accelerometer_trust(double dt, int64_t dt_ns, const Vec3& acc, const Vec3& w, bool first) {
   // --- accelerometer trust: low-passed (|f| − g)²; under strong dynamics the
   // inertial-frame low-pass averages longer (tau_acc_s / trust), which keeps it unbiased
   // (every sample still enters) and lowers the noise that vibration leaves in it.
@@ -324,17 +340,23 @@ void OrientationFilter::imu_step(double dt, const Vec3& gyr, const Vec3& acc) {
                       opt_.accel_min_trust, 1.0);
   // quantised to 1/32 so that the filter coefficients are recomputed only when it moves
   const double trust_q = std::max(opt_.accel_min_trust, std::round(trust_ * 32.0) / 32.0);
-  const double tau_acc = opt_.tau_acc_s / trust_q;
+  return trust_q;
 
+}
+
+// The tilt: the specific force low-passed in the strapdown (inertial) frame [VQF], q_acc_ aligned to it.
+OrientationFilter::TiltStep OrientationFilter::tilt_step(double dt, int64_t dt_ns, const Vec3& acc, double tau_acc) {
   // --- tilt: low-pass the specific force in the strapdown (inertial) frame [VQF]
   c_acc_.set(tau_acc, dt_ns);
-  const bool was_ready = acc_lp_.ready;
+  TiltStep t;
+  t.was_ready = acc_lp_.ready;
+  const bool was_ready = t.was_ready;
   const int n_before = acc_lp_.n;
   const Vec3& a_inertial_lp = acc_lp_.step(q_gyr_ * acc, c_acc_, dt, opt_.tau_acc_s);
   Vec3 a6 = q_acc_ * a_inertial_lp;
   const double an = a6.norm();
-  Vec3 corr_rate = Vec3::Zero();  // rotation rate of the correction, tilt frame (rad/s)
-  double k_tilt = 0;
+  Vec3& corr_rate = t.corr_rate;  // rotation rate of the correction, tilt frame (rad/s)
+  double& k_tilt = t.k_tilt;
   if (an > 1e-9) {
     a6 /= an;
     const double h = std::hypot(a6.x(), a6.y());
@@ -349,13 +371,13 @@ void OrientationFilter::imu_step(double dt, const Vec3& gyr, const Vec3& acc) {
     }
   }
 
-  const Quat q6 = q_acc_ * q_gyr_;
-  const Eigen::Matrix3d R6 = q6.toRotationMatrix();
+  return t;
+}
 
-  // --- gyro bias [VQF]
-  bias_step(dt, q6, corr_rate, was_ready ? trust_q : 0.0);
-
-  // --- uncertainty propagation (rad², per axis)
+// Uncertainty propagation (rad², per axis): heading and tilt with their bias covariances.
+void OrientationFilter::propagate_uncertainty(double dt, const Vec3& w, const Eigen::Matrix3d& R6, const TiltStep& t) {
+  const double k_tilt = t.k_tilt;
+  const bool was_ready = t.was_ready;
   const Vec3 zb = R6.row(2).transpose();  // world vertical in body
   const double var_bv = zb.dot(bias_P_ * zb);
   var_bv_ = var_bv;
@@ -383,7 +405,10 @@ void OrientationFilter::imu_step(double dt, const Vec3& gyr, const Vec3& acc) {
   P_hh_ = std::min(P_hh_, sq(kPi));
   P_tt_ = std::min(P_tt_, sq(kPi / 2));
 
-  // --- history for the magnetometer
+}
+
+// The gyro's orientation at this IMU sample, for the magnetometer's samples to look up.
+void OrientationFilter::remember_gyro(const Vec3& w) {
   HistoryEntry& e = hist_[static_cast<size_t>(hist_head_)];
   e.t_ns = t_imu_;
   e.q_gyr = q_gyr_;
@@ -549,7 +574,36 @@ FilterInput OrientationFilter::process_mag(int64_t t_ns, const Vec3& mag) {
   const double norm = m6.norm();
   if (norm < 1e-9) return FilterInput::kAccepted;
 
-  // --- disturbance detection [VQF]: norm and dip against the learned reference
+  detect_disturbance(m6, norm, dt, dt_ns);
+  // --- heading correction: δ follows −azimuth(field in the tilt frame)
+  const double innov = wrap_pi(-std::atan2(m6.y(), m6.x()) - delta_);
+  last_innov_ = innov;
+  const MagGain g = heading_gain(dt);
+  delta_ = wrap_pi(delta_ + g.k * innov);
+  // the heading drift the gyro shows: the mean rate of the correction (settled filter,
+  // trusted field only: a disturbed field's corrections say nothing about the gyro)
+  if (g.k > 0 && dt > 0 && !g.init_step && heading_init_ && !mag_dist_)
+    drift_rate_ += gc_kdrift_ * (g.k * innov / dt - drift_rate_);
+  // --- vertical gyro bias from the heading correction (departure from [VQF], which
+  // leaves it to rest phases): the same measurement model as the tilt's, with the
+  // heading filter's first-order low-pass. A residual vertical bias β makes the
+  // strapdown turn by β·t, and δ then corrects at the rate −β once settled.
+  if (opt_.mag_bias_estimation && dt > 0 && !g.init_step) vertical_bias_step(qg, innov, g, dt);
+  heading_sigma_step(g, dt);
+  // --- latency: regress the zero-lag innovation on the vertical rate (see header).
+  // Both are high-passed (mag_latency_highpass_s) so that slowly varying heading
+  // errors (the field's non-uniformity along the path, δ still converging) cannot
+  // masquerade as a lag; shocks (low accelerometer trust) and disturbed fields are
+  // left out. The slope's standard error treats residuals as correlated over
+  // mag_error_correlation_s; the estimate is the posterior mean with a prior
+  // N(mag_latency_init_s, (max_mag_latency_s/2)²).
+  if (opt_.estimate_mag_latency && heading_init_ && dt > 0) latency_step(qg0, w0, mag, norm, dt);
+  return FilterInput::kAccepted;
+}
+
+// Disturbance detection [VQF]: the field's norm and dip against the learned
+// reference, and a new homogeneous field learnt while the head rotates.
+void OrientationFilter::detect_disturbance(const Vec3& m6, double norm, double dt, int64_t dt_ns) {
   if (dt > 0) c_mag_cur_.set(opt_.mag_current_tau_s, dt_ns);
   const Eigen::Vector2d nd_raw(norm, -std::asin(std::clamp(m6.z() / norm, -1.0, 1.0)));
   const Eigen::Vector2d nd = dt > 0 ? mag_nd_lp_.step(nd_raw, c_mag_cur_, dt, opt_.mag_current_tau_s) : nd_raw;
@@ -599,13 +653,18 @@ FilterInput OrientationFilter::process_mag(int64_t t_ns, const Vec3& mag) {
     mag_cand_dip_ = nd[1];
   }
 
-  // --- heading correction: δ follows −azimuth(field in the tilt frame)
-  const double innov = wrap_pi(-std::atan2(m6.y(), m6.x()) - delta_);
-  last_innov_ = innov;
+}
+
+// The heading correction's gain for this sample: coasting (0) through a
+// disturbance, reduced when reconverging, a running mean at the start [VQF].
+OrientationFilter::MagGain OrientationFilter::heading_gain(double dt) {
+  MagGain g;
   const double tau_h = heading_tau_s();
-  const double k_base = gain_from_tau(dt, tau_h);
-  double k = k_base;
-  double r_scale = 1.0;
+  g.k_base = gain_from_tau(dt, tau_h);
+  double& k = g.k;
+  k = g.k_base;
+  double& r_scale = g.r_scale;
+  r_scale = 1.0;
   if (mag_dist_) {
     if (mag_reject_t_ <= opt_.mag_max_rejection_s) {
       mag_reject_t_ += dt;
@@ -622,7 +681,8 @@ FilterInput OrientationFilter::process_mag(int64_t t_ns, const Vec3& mag) {
     mag_reject_t_ = std::max(mag_reject_t_ - opt_.mag_rejection_factor * dt, 0.0);
     mag_state_ = mag_reject_t_ > 0 ? MagState::kReconverging : MagState::kUndisturbed;
   }
-  bool init_step = false;
+  bool& init_step = g.init_step;
+  init_step = false;
   if (k_mag_init_ != 0.0) {
     // the first tau_mag_s: a running mean (gain 1/N) instead of a slow start [VQF]
     if (k < k_mag_init_) {
@@ -632,43 +692,42 @@ FilterInput OrientationFilter::process_mag(int64_t t_ns, const Vec3& mag) {
     k_mag_init_ = k_mag_init_ / (k_mag_init_ + 1);
     if (k_mag_init_ * opt_.tau_mag_s < dt) k_mag_init_ = 0.0;
   }
-  delta_ = wrap_pi(delta_ + k * innov);
-  // the heading drift the gyro shows: the mean rate of the correction (settled filter,
-  // trusted field only: a disturbed field's corrections say nothing about the gyro)
-  if (k > 0 && dt > 0 && !init_step && heading_init_ && !mag_dist_)
-    drift_rate_ += gc_kdrift_ * (k * innov / dt - drift_rate_);
+  return g;
+}
 
-  // --- vertical gyro bias from the heading correction (departure from [VQF], which
-  // leaves it to rest phases): the same measurement model as the tilt's, with the
-  // heading filter's first-order low-pass. A residual vertical bias β makes the
-  // strapdown turn by β·t, and δ then corrects at the rate −β once settled.
-  if (opt_.mag_bias_estimation && dt > 0 && !init_step) {
-    const Vec3 r3 = (q_acc_ * qg).conjugate() * Vec3::UnitZ();  // world up in body
-    const double kl = k_base;  // the heading filter's own low-pass
-    if (!mb_init_) {
-      mb_r3_ = r3;
-      mb_r3b_ = r3.dot(bias_);
-      mb_init_ = true;
-    } else {
-      mb_r3_ += kl * (r3 - mb_r3_);
-      mb_r3b_ += kl * (r3.dot(bias_) - mb_r3b_);
-    }
-    if (!mag_dist_ && k > 0 && acc_lp_.ready) {
-      const double clip = opt_.bias_clip_dps * kDeg;
-      const double e = std::clamp(-k * innov / dt + mb_r3b_ - mb_r3_.dot(bias_), -clip, clip);
-      const double V = sq(0.1 * kDeg) * dt / opt_.bias_forgetting_time_s;
-      const double p = sq(opt_.bias_sigma_mag_dps * kDeg);
-      const double W = p * p / V + p;
-      const Vec3 PH = bias_P_ * mb_r3_;
-      const double S = mb_r3_.dot(PH) + W;
-      const Vec3 K = PH / S;
-      bias_ += K * e;
-      bias_P_ -= K * PH.transpose();
-      bias_P_ = 0.5 * (bias_P_ + bias_P_.transpose()).eval();
-      bias_ = bias_.cwiseMax(-clip).cwiseMin(clip);
-    }
+// The vertical gyro bias from the heading correction: one Kalman step.
+void OrientationFilter::vertical_bias_step(const Quat& qg, double innov, const MagGain& g, double dt) {
+  const double k = g.k;
+  const Vec3 r3 = (q_acc_ * qg).conjugate() * Vec3::UnitZ();  // world up in body
+  const double kl = g.k_base;  // the heading filter's own low-pass
+  if (!mb_init_) {
+    mb_r3_ = r3;
+    mb_r3b_ = r3.dot(bias_);
+    mb_init_ = true;
+  } else {
+    mb_r3_ += kl * (r3 - mb_r3_);
+    mb_r3b_ += kl * (r3.dot(bias_) - mb_r3b_);
   }
+  if (!mag_dist_ && k > 0 && acc_lp_.ready) {
+    const double clip = opt_.bias_clip_dps * kDeg;
+    const double e = std::clamp(-k * innov / dt + mb_r3b_ - mb_r3_.dot(bias_), -clip, clip);
+    const double V = sq(0.1 * kDeg) * dt / opt_.bias_forgetting_time_s;
+    const double p = sq(opt_.bias_sigma_mag_dps * kDeg);
+    const double W = p * p / V + p;
+    const Vec3 PH = bias_P_ * mb_r3_;
+    const double S = mb_r3_.dot(PH) + W;
+    const Vec3 K = PH / S;
+    bias_ += K * e;
+    bias_P_ -= K * PH.transpose();
+    bias_P_ = 0.5 * (bias_P_ + bias_P_.transpose()).eval();
+    bias_ = bias_.cwiseMax(-clip).cwiseMin(clip);
+  }
+}
 
+void OrientationFilter::heading_sigma_step(const MagGain& g, double dt) {
+  const double k = g.k;
+  const bool init_step = g.init_step;
+  const double r_scale = g.r_scale;
   // σ: Joseph form with the gain used; R of one sample is the correlated noise scaled
   // to the sample interval (an error correlated over T_c counts as T_c/dt samples' worth).
   const double sm = sq(opt_.mag_heading_noise_deg * kDeg) * r_scale;
@@ -682,69 +741,62 @@ FilterInput OrientationFilter::process_mag(int64_t t_ns, const Vec3& mag) {
     if (heading_init_t_ >= 0.5) heading_init_ = true;  // 0.5 s of field after the tilt is known
   }
 
-  // --- latency: regress the zero-lag innovation on the vertical rate (see header).
-  // Both are high-passed (mag_latency_highpass_s) so that slowly varying heading
-  // errors (the field's non-uniformity along the path, δ still converging) cannot
-  // masquerade as a lag; shocks (low accelerometer trust) and disturbed fields are
-  // left out. The slope's standard error treats residuals as correlated over
-  // mag_error_correlation_s; the estimate is the posterior mean with a prior
-  // N(mag_latency_init_s, (max_mag_latency_s/2)²).
-  if (opt_.estimate_mag_latency && heading_init_ && dt > 0) {
-    const Quat q60 = q_acc_ * qg0;
-    const Vec3 m0 = q60 * mag;
-    const double e0 = wrap_pi(-std::atan2(m0.y(), m0.x()) - delta_);
-    // d/dτ of the field's azimuth in the tilt frame as the orientation moves (ṁ = ω × m,
-    // both in the tilt frame): the exact first-order effect of a lag, which for a turn
-    // about a tilted axis differs from ω_z (the vertical field is rotated into the horizontal).
-    const Vec3 mdot = (q60 * w0).cross(m0);
-    const double h2 = m0.x() * m0.x() + m0.y() * m0.y();
-    // Only where the azimuth is well defined (horizontal part ≥ 15 % of the field, i.e.
-    // an apparent inclination below ~81°): near-vertical fields give huge, meaningless
-    // α̇ that would dominate the regression.
-    const bool defined = h2 >= sq(0.15 * norm);
-    const double wz0 = defined ? (m0.x() * mdot.y() - m0.y() * mdot.x()) / h2 : 0.0;
-    const double khp = gc_khp_;
-    // Only a field that is not known to be disturbed may teach the latency.
-    const bool field_ok = mag_state_ != MagState::kDisturbedCoasting && (!mag_dist_ || mag_ref_norm_ == 0.0);
-    if (defined) {
-      if (!lat_hp_init_) {
-        lat_lp_e_ = e0;
-        lat_lp_w_ = wz0;
-        lat_hp_init_ = true;
-      }
-      lat_lp_e_ += khp * wrap_pi(e0 - lat_lp_e_);
-      lat_lp_w_ += khp * (wz0 - lat_lp_w_);
-      const double x = wz0 - lat_lp_w_, y = wrap_pi(e0 - lat_lp_e_);
-      if (field_ok && trust_ >= 0.5) {
-        // Huber weight against the current fit (outliers: a local disturbance within the
-        // norm threshold, a shock): full weight within 3σ of the residual
-        const double sr = std::sqrt(std::max(lat_resid_, sq(opt_.mag_heading_noise_deg * kDeg) * 0.01));
-        const double r = std::fabs(y + latency_s_ * x);
-        const double u = (opt_.mag_latency_huber && r > 3 * sr) ? 3 * sr / r : 1.0;
-        const double wdt = dt * u;
-        const double f = gc_flat_;
-        lr_w_ = f * lr_w_ + wdt;
-        lr_x_ = f * lr_x_ + wdt * x;
-        lr_y_ = f * lr_y_ + wdt * y;
-        lr_xx_ = f * lr_xx_ + wdt * x * x;
-        lr_xy_ = f * lr_xy_ + wdt * x * y;
-        lr_yy_ = f * lr_yy_ + wdt * y * y;
-        const double mx = lr_x_ / lr_w_, my = lr_y_ / lr_w_;
-        const double sxx = lr_xx_ - lr_w_ * mx * mx, sxy = lr_xy_ - lr_w_ * mx * my, syy = lr_yy_ - lr_w_ * my * my;
-        if (sxx > 0) {
-          const double slope = sxy / sxx;
-          lat_resid_ = std::max(syy - slope * sxy, 0.0) / lr_w_;  // rad²
-          // Σ (x − x̄)² over independent stretches: the time sum / correlation time
-          const double info = sxx / std::max(opt_.mag_error_correlation_s, dt);
-          const double var_meas = lat_resid_ / std::max(info, 1e-30) + 1e-12;
-          const double var0 = sq(0.5 * opt_.max_mag_latency_s);
-          const double L = (-slope / var_meas + opt_.mag_latency_init_s / var0) / (1 / var_meas + 1 / var0);
-          latency_s_ = std::clamp(L, -opt_.max_mag_latency_s, opt_.max_mag_latency_s);
-        }
+}
+
+void OrientationFilter::latency_step(const Quat& qg0, const Vec3& w0, const Vec3& mag, double norm, double dt) {
+  const Quat q60 = q_acc_ * qg0;
+  const Vec3 m0 = q60 * mag;
+  const double e0 = wrap_pi(-std::atan2(m0.y(), m0.x()) - delta_);
+  // d/dτ of the field's azimuth in the tilt frame as the orientation moves (ṁ = ω × m,
+  // both in the tilt frame): the exact first-order effect of a lag, which for a turn
+  // about a tilted axis differs from ω_z (the vertical field is rotated into the horizontal).
+  const Vec3 mdot = (q60 * w0).cross(m0);
+  const double h2 = m0.x() * m0.x() + m0.y() * m0.y();
+  // Only where the azimuth is well defined (horizontal part ≥ 15 % of the field, i.e.
+  // an apparent inclination below ~81°): near-vertical fields give huge, meaningless
+  // α̇ that would dominate the regression.
+  const bool defined = h2 >= sq(0.15 * norm);
+  const double wz0 = defined ? (m0.x() * mdot.y() - m0.y() * mdot.x()) / h2 : 0.0;
+  const double khp = gc_khp_;
+  // Only a field that is not known to be disturbed may teach the latency.
+  const bool field_ok = mag_state_ != MagState::kDisturbedCoasting && (!mag_dist_ || mag_ref_norm_ == 0.0);
+  if (defined) {
+    if (!lat_hp_init_) {
+      lat_lp_e_ = e0;
+      lat_lp_w_ = wz0;
+      lat_hp_init_ = true;
+    }
+    lat_lp_e_ += khp * wrap_pi(e0 - lat_lp_e_);
+    lat_lp_w_ += khp * (wz0 - lat_lp_w_);
+    const double x = wz0 - lat_lp_w_, y = wrap_pi(e0 - lat_lp_e_);
+    if (field_ok && trust_ >= 0.5) {
+      // Huber weight against the current fit (outliers: a local disturbance within the
+      // norm threshold, a shock): full weight within 3σ of the residual
+      const double sr = std::sqrt(std::max(lat_resid_, sq(opt_.mag_heading_noise_deg * kDeg) * 0.01));
+      const double r = std::fabs(y + latency_s_ * x);
+      const double u = (opt_.mag_latency_huber && r > 3 * sr) ? 3 * sr / r : 1.0;
+      const double wdt = dt * u;
+      const double f = gc_flat_;
+      lr_w_ = f * lr_w_ + wdt;
+      lr_x_ = f * lr_x_ + wdt * x;
+      lr_y_ = f * lr_y_ + wdt * y;
+      lr_xx_ = f * lr_xx_ + wdt * x * x;
+      lr_xy_ = f * lr_xy_ + wdt * x * y;
+      lr_yy_ = f * lr_yy_ + wdt * y * y;
+      const double mx = lr_x_ / lr_w_, my = lr_y_ / lr_w_;
+      const double sxx = lr_xx_ - lr_w_ * mx * mx, sxy = lr_xy_ - lr_w_ * mx * my, syy = lr_yy_ - lr_w_ * my * my;
+      if (sxx > 0) {
+        const double slope = sxy / sxx;
+        lat_resid_ = std::max(syy - slope * sxy, 0.0) / lr_w_;  // rad²
+        // Σ (x − x̄)² over independent stretches: the time sum / correlation time
+        const double info = sxx / std::max(opt_.mag_error_correlation_s, dt);
+        const double var_meas = lat_resid_ / std::max(info, 1e-30) + 1e-12;
+        const double var0 = sq(0.5 * opt_.max_mag_latency_s);
+        const double L = (-slope / var_meas + opt_.mag_latency_init_s / var0) / (1 / var_meas + 1 / var0);
+        latency_s_ = std::clamp(L, -opt_.max_mag_latency_s, opt_.max_mag_latency_s);
       }
     }
   }
-  return FilterInput::kAccepted;
 }
 
 }  // namespace earmag::domain

@@ -375,9 +375,32 @@ class OrientationFilter {
   };
 
   void imu_step(double dt, const Vec3& gyr, const Vec3& acc);
+  // imu_step's steps.
+  struct TiltStep {
+    Vec3 corr_rate = Vec3::Zero();  // rotation rate of the tilt correction, tilt frame (rad/s)
+    double k_tilt = 0;              // its gain (0: no correction)
+    bool was_ready = false;         // the low-pass had initialised before this sample
+  };
+  void detect_rest(double dt, int64_t dt_ns, const Vec3& gyr, const Vec3& acc);
+  double accelerometer_trust(double dt, int64_t dt_ns, const Vec3& acc, const Vec3& w, bool first);
+  TiltStep tilt_step(double dt, int64_t dt_ns, const Vec3& acc, double tau_acc);
+  void propagate_uncertainty(double dt, const Vec3& w, const Eigen::Matrix3d& R6, const TiltStep& t);
+  void remember_gyro(const Vec3& w);
   void bias_step(double dt, const Quat& q6, const Vec3& corr_rate, double weight);
   bool gyro_quat_at(int64_t t_ns, Quat* q, Vec3* w) const;
   FilterInput process_mag(int64_t t_ns, const Vec3& mag);
+  // process_mag's steps.
+  struct MagGain {
+    double k_base = 0;       // the heading filter's gain from its time constant
+    double k = 0;            // the gain used: 0 while coasting, reduced while reconverging
+    double r_scale = 1.0;    // how much less a disturbed field's heading is worth
+    bool init_step = false;  // the running mean of the first tau_mag_s
+  };
+  void detect_disturbance(const Vec3& m6, double norm, double dt, int64_t dt_ns);
+  MagGain heading_gain(double dt);
+  void vertical_bias_step(const Quat& qg, double innov, const MagGain& g, double dt);
+  void heading_sigma_step(const MagGain& g, double dt);
+  void latency_step(const Quat& qg0, const Vec3& w0, const Vec3& mag, double norm, double dt);
   void drain_pending_mag();
   void forget_field();  // the learned field, its candidate, the heading's initialisation
   bool too_far_ahead(int64_t t_ns, int64_t previous_ns) const;
