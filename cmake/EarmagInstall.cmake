@@ -3,7 +3,8 @@
 # library), the stage test harness (header-only, earmag/testing/) and
 # earmag_add_plugin. Layout under the prefix:
 #   include/earmag/{plugin_abi.h,plugin.hpp,messages.hpp,msg/,domain/,testing/}
-#   lib/libearmag_{plugin_sdk,msgs,domain,domain_msgs}.a   (static, PIC, hidden)
+#   include/earmag/{wmm,util}/   the WMM and the result type the domain library uses
+#   lib/libearmag_{plugin_sdk,msgs,domain,domain_msgs,wmm}.a   (static, PIC, hidden)
 #   lib/cmake/earmag/   the package: config, version, targets, EarmagPlugin.cmake
 #   lib/pkgconfig/earmag-sdk.pc
 #   lib/earmag/plugins/ the plugins an installed host loads by name
@@ -13,7 +14,7 @@
 include(CMakePackageConfigHelpers)
 
 install(TARGETS earmag_sdk earmag_sdk_headers earmag_plugin_sdk earmag_msgs
-                earmag_domain earmag_domain_msgs
+                earmag_domain earmag_domain_msgs earmag_wmm earmag_util_headers
   EXPORT earmagTargets
   ARCHIVE DESTINATION lib
   INCLUDES DESTINATION include)

@@ -2,7 +2,10 @@
 
 # Header-only helpers of core/util/ that plugins may use (util/result.h, util/idle_table.h).
 add_library(earmag_util_headers INTERFACE)
-target_include_directories(earmag_util_headers INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(earmag_util_headers INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:include/earmag>)
+set_target_properties(earmag_util_headers PROPERTIES EXPORT_NAME util_headers)
+install(FILES util/result.h util/idle_table.h DESTINATION include/earmag/util)
 # State files of stages that persist (util/state_files.h), linked into their plugins.
 add_library(earmag_state_files STATIC util/state_files.cpp)
 target_include_directories(earmag_state_files PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -1,11 +1,13 @@
-# earmag_domain: the code stages share (Eigen only, no I/O): ids, units and
-# angles, heading and field math, the orientation filter, the interference model.
+# earmag_domain: the code stages share (Eigen and the WMM, no I/O): ids, units
+# and angles, heading and field math, the expected field, the orientation
+# filter, the interference model.
 # Static and position independent, hidden symbols: plugins link it into their .so.
 add_library(earmag_domain STATIC src/ids.cpp src/units.cpp src/heading_math.cpp
-  src/yaw_consistency.cpp src/sample_checks.cpp src/orientation_filter.cpp src/interference_edge_fit.cpp)
+  src/yaw_consistency.cpp src/sample_checks.cpp src/expected_field.cpp src/orientation_filter.cpp src/interference_edge_fit.cpp)
 target_include_directories(earmag_domain PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(earmag_domain PUBLIC Eigen3::Eigen PRIVATE $<BUILD_INTERFACE:earmag_warnings>)
+target_link_libraries(earmag_domain PUBLIC Eigen3::Eigen earmag_wmm earmag_util_headers
+  PRIVATE $<BUILD_INTERFACE:earmag_warnings>)
 target_compile_features(earmag_domain PUBLIC cxx_std_17)
 set_target_properties(earmag_domain PROPERTIES POSITION_INDEPENDENT_CODE ON
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON EXPORT_NAME domain)

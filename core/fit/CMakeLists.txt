@@ -1,12 +1,11 @@
 # fit_common: what the calibration fitters share — reference checks and
 # geometry, the paper's eq. (2) as linear least squares, per-device
-# publication bookkeeping with persisted state, the Earth's field — plus the
-# fitters' benchmark (it times all four, so it lives with what they share).
+# publication bookkeeping with persisted state (the Earth's field is the
+# domain library's, earmag/domain/expected_field.h).
 add_library(earmag_fit_common STATIC
   fit_reference.cpp
   linear_heading_fit.cpp
   calibration_book.cpp
-  expected_field.cpp
   one_reference.cpp)
 target_include_directories(earmag_fit_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_fit_common

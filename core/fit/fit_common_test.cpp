@@ -2,7 +2,7 @@
 // JSON forms and file names of the persisted state, the atomic write, and the
 // Earth-field helpers.
 #include "calibration_book.h"
-#include "expected_field.h"
+#include "earmag/domain/expected_field.h"
 #include "fit_reference.h"
 #include "linear_heading_fit.h"
 #include "one_reference.h"
@@ -38,7 +38,7 @@ TEST(MaxPairwiseAngle, IsTheWidestPair) {
 // One reference, whole calibration: exact inputs give the offsets exactly,
 // and the heading sigma grows with each input's.
 TEST(OneReference, ExactInputsGiveTheOffsetsAndTheSigmaFollowsTheInputs) {
-  ExpectedField e;
+  domain::ExpectedField e;
   e.horizontal_ut = 19.0;
   e.down_ut = 45.0;
   e.total_ut = std::hypot(19.0, 45.0);
@@ -76,7 +76,7 @@ TEST(OneReference, ExactInputsGiveTheOffsetsAndTheSigmaFollowsTheInputs) {
   ASSERT_TRUE(ten);
   EXPECT_NEAR(ten->heading_sigma_deg, 10.0, 0.5);
   // No horizontal field, or a vertical x axis: no calibration.
-  ExpectedField vertical = e;
+  domain::ExpectedField vertical = e;
   vertical.horizontal_ut = 0;
   EXPECT_FALSE(one_reference_calibration(r, 70.0, vertical, u));
   Reference nose_up = r;
@@ -205,15 +205,15 @@ TEST(StateFiles, AtomicWriteReplacesAndLeavesNoTemporary) {
 }
 
 TEST(ExpectedField, WmmAtCambridgeAndDecimalYears) {
-  EXPECT_NEAR(decimal_year_from_unix_ns(1767225600000000000LL), 2026.0, 1e-12);          // 2026-01-01
-  EXPECT_NEAR(decimal_year_from_unix_ns(1767225600000000000LL + 43200000000000LL), 2026.0 + 0.5 / 365, 1e-9);
-  auto f = wmm_field(FieldSource{}, 1767225600000000000LL);
+  EXPECT_NEAR(domain::decimal_year_from_unix_ns(1767225600000000000LL), 2026.0, 1e-12);          // 2026-01-01
+  EXPECT_NEAR(domain::decimal_year_from_unix_ns(1767225600000000000LL + 43200000000000LL), 2026.0 + 0.5 / 365, 1e-9);
+  auto f = domain::wmm_field(domain::FieldSource{}, 1767225600000000000LL);
   ASSERT_TRUE(f);
   // docs/simulation.md: H 19.17 µT, Z 45.43 µT, F 49.31 µT.
   EXPECT_NEAR(f->horizontal_ut, 19.17, 0.01);
   EXPECT_NEAR(f->down_ut, 45.43, 0.01);
   EXPECT_NEAR(f->total_ut, 49.31, 0.01);
-  EXPECT_FALSE(wmm_field(FieldSource{}, 2208988800000000000LL));  // 2040
+  EXPECT_FALSE(domain::wmm_field(domain::FieldSource{}, 2208988800000000000LL));  // 2040
 }
 
 TEST(CheckReference, AcceptsAGoodOneAndNormalisesGravity) {

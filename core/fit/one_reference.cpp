@@ -10,13 +10,13 @@
 
 namespace earmag::fit {
 
-Eigen::Vector3d expected_body_field(const LevelFrame& f, double bud_heading_deg, const ExpectedField& e) {
+Eigen::Vector3d expected_body_field(const LevelFrame& f, double bud_heading_deg, const domain::ExpectedField& e) {
   const double psi = bud_heading_deg * kDegToRad;
   return e.horizontal_ut * std::cos(psi) * f.forward + e.horizontal_ut * std::sin(psi) * f.left - e.down_ut * f.up;
 }
 
 std::optional<Eigen::Vector3d> fixed_heading_offset(const Reference& r, double bud_heading_deg,
-                                                    const ExpectedField& e) {
+                                                    const domain::ExpectedField& e) {
   auto f = level_frame(r.up);
   if (!f) return std::nullopt;
   return Eigen::Vector3d(r.field_ut - expected_body_field(*f, bud_heading_deg, e));
@@ -25,10 +25,10 @@ std::optional<Eigen::Vector3d> fixed_heading_offset(const Reference& r, double b
 namespace {
 
 // The field with its inclination turned by d_deg and its magnitude scaled by k.
-ExpectedField perturbed(const ExpectedField& e, double d_deg, double k) {
+domain::ExpectedField perturbed(const domain::ExpectedField& e, double d_deg, double k) {
   const double total = std::hypot(e.horizontal_ut, e.down_ut) * k;
   const double dip = std::atan2(e.down_ut, e.horizontal_ut) + d_deg * kDegToRad;
-  ExpectedField p;
+  domain::ExpectedField p;
   p.horizontal_ut = total * std::cos(dip);
   p.down_ut = total * std::sin(dip);
   p.total_ut = total;
@@ -38,7 +38,7 @@ ExpectedField perturbed(const ExpectedField& e, double d_deg, double k) {
 }  // namespace
 
 std::optional<OneReferenceCalibration> one_reference_calibration(const Reference& r, double bud_heading_deg,
-                                                                 const ExpectedField& e,
+                                                                 const domain::ExpectedField& e,
                                                                  const OneReferenceUncertainty& u) {
   if (!(e.horizontal_ut > 0)) return std::nullopt;
   const std::optional<LevelFrame> frame = level_frame(r.up);

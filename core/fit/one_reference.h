@@ -30,7 +30,7 @@
 // Units: µT, degrees, vectors in the bud's body frame (x forward, y left, z up).
 #pragma once
 
-#include "expected_field.h"
+#include "earmag/domain/expected_field.h"
 #include "fit_reference.h"
 
 #include <Eigen/Core>
@@ -39,11 +39,11 @@
 namespace earmag::fit {
 
 // The field a bud facing bud_heading_deg with level frame f should measure.
-Eigen::Vector3d expected_body_field(const LevelFrame& f, double bud_heading_deg, const ExpectedField& e);
+Eigen::Vector3d expected_body_field(const LevelFrame& f, double bud_heading_deg, const domain::ExpectedField& e);
 
 // offset = raw − expected (see above). nullopt when the reference has no level frame.
 std::optional<Eigen::Vector3d> fixed_heading_offset(const Reference& r, double bud_heading_deg,
-                                                    const ExpectedField& e);
+                                                    const domain::ExpectedField& e);
 
 // 1σ of what a one-reference calibration assumes.
 struct OneReferenceUncertainty {
@@ -62,7 +62,7 @@ struct OneReferenceCalibration {
 
 // nullopt when the reference has no level frame or the field no horizontal part.
 std::optional<OneReferenceCalibration> one_reference_calibration(const Reference& r, double bud_heading_deg,
-                                                                 const ExpectedField& e,
+                                                                 const domain::ExpectedField& e,
                                                                  const OneReferenceUncertainty& u);
 
 }  // namespace earmag::fit

@@ -45,8 +45,12 @@ std::string_view embedded_wmm2025_cof() { return std::string_view(kText, sizeof(
 add_library(earmag_wmm STATIC
   wmm.cpp
   "${CMAKE_CURRENT_BINARY_DIR}/wmm2025_cof.cpp")
-target_include_directories(earmag_wmm PUBLIC ${PROJECT_SOURCE_DIR}/core)
-target_link_libraries(earmag_wmm PRIVATE earmag_warnings)
+target_include_directories(earmag_wmm PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/core>
+  $<INSTALL_INTERFACE:include/earmag>)
+target_link_libraries(earmag_wmm PUBLIC earmag_util_headers PRIVATE $<BUILD_INTERFACE:earmag_warnings>)
+set_target_properties(earmag_wmm PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME wmm)
+# Part of the installed SDK (the domain library's expected field needs it).
+install(FILES wmm.h site.h site_params.h DESTINATION include/earmag/wmm)
 target_compile_features(earmag_wmm PUBLIC cxx_std_17)
 
 if(EARMAG_BUILD_TESTS)

@@ -17,7 +17,8 @@ find_package(earmag 1 REQUIRED)
 # The stage's logic, a plain library the unit test can also reach directly.
 add_library(heading_smoother_core STATIC src/heading_smoother.cpp)
 target_include_directories(heading_smoother_core PUBLIC src)
-target_link_libraries(heading_smoother_core PUBLIC earmag::sdk)
+# earmag::domain: the ids and angle rules every in-tree stage uses.
+target_link_libraries(heading_smoother_core PUBLIC earmag::sdk earmag::domain)
 set_target_properties(heading_smoother_core PROPERTIES POSITION_INDEPENDENT_CODE ON
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_compile_options(heading_smoother_core PRIVATE -Wall -Wextra -Werror)

@@ -69,7 +69,7 @@ std::vector<msg::Calibration> FixedHeadingStage::on_reference(const msg::Calibra
   if (slot == nullptr) return out;
   const fit::Reference& ref = *admitted;
   Device& d = *slot;
-  auto field = fit::wmm_field(o_.field_source, ref.sample_time_ns);
+  auto field = domain::wmm_field(o_.field_source, ref.sample_time_ns);
   if (!field) {
     reject_("wmm_unavailable");
     if (!wmm_warned_) {

@@ -22,7 +22,7 @@
 #pragma once
 
 #include "calibration_book.h"
-#include "expected_field.h"
+#include "earmag/domain/expected_field.h"
 #include "fit_reference.h"
 #include "one_reference.h"
 
@@ -35,7 +35,7 @@ namespace earmag::fixed_heading_fit {
 
 struct StageOptions {
   fit::ReferenceLimits limits;
-  fit::FieldSource field_source;
+  domain::FieldSource field_source;
   double facing_offset_deg = 0.0;    // bud heading minus phone heading, when known (e.g. from offset_fit)
   bool require_confirmation = true;
   double sanity_threshold_deg = 8.0;

@@ -21,7 +21,7 @@ constexpr int64_t kT0 = 1767225600000000000LL;  // 2026-01-01, inside WMM2025
 
 // The synthetic world's field made equal to what the stage will ask WMM for.
 EarthField wmm_cambridge() {
-  auto f = fit::wmm_field(fit::FieldSource{}, kT0);
+  auto f = domain::wmm_field(domain::FieldSource{}, kT0);
   EXPECT_TRUE(f);
   EarthField e;
   e.horizontal_ut = f->horizontal_ut;
@@ -51,7 +51,7 @@ TEST(FixedHeading, ExactOnANoiseFreeTiltedReference) {
   Generator g(bud(0), wmm_cambridge(), quiet(), 1);
   for (const Attitude a : {Attitude{30, 0, 0}, Attitude{200, -25, 10}, Attitude{310, 15, -30}}) {
     const fit::Reference r = g.reference(a, 0, kT0, 1);
-    auto field = fit::wmm_field(fit::FieldSource{}, kT0);
+    auto field = domain::wmm_field(domain::FieldSource{}, kT0);
     ASSERT_TRUE(field);
     const auto o = fit::fixed_heading_offset(r, r.phone_heading_deg, *field);
     ASSERT_TRUE(o);
@@ -75,7 +75,7 @@ TEST(FixedHeading, MountingYawIsTheFacingOffset) {
   // A level head with the bud mounted 4° off: exact only when told.
   Generator g(bud(4.0), wmm_cambridge(), quiet(), 2);
   const fit::Reference r = g.reference({120, 0, 0}, 0, kT0, 1);
-  auto field = fit::wmm_field(fit::FieldSource{}, kT0);
+  auto field = domain::wmm_field(domain::FieldSource{}, kT0);
   const auto exact = fit::fixed_heading_offset(r, r.phone_heading_deg + 4.0, *field);
   const auto naive = fit::fixed_heading_offset(r, r.phone_heading_deg, *field);
   EXPECT_LT((*exact - bud(4).offset_ut).norm(), 1e-6);

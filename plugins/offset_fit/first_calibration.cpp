@@ -32,8 +32,8 @@ namespace earmag::offset_fit {
 
 std::optional<msg::Calibration> OffsetFitStage::one_reference_candidate(const std::string& id,
                                                                         const fit::Reference& r, std::string* why) {
-  fit::ExpectedField e;
-  if (auto w = fit::wmm_field(o_.field_source, r.sample_time_ns)) e = *w;
+  domain::ExpectedField e;
+  if (auto w = domain::wmm_field(o_.field_source, r.sample_time_ns)) e = *w;
   if (!(e.horizontal_ut > 0)) {
     *why = "one reference needs the Earth's field (WMM) at the site";
     return std::nullopt;

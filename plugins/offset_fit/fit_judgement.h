@@ -39,7 +39,7 @@ struct OffsetFitStage::FitPlan {
   bool narrow = false;          // spread below min_heading_spread_deg
   bool hold_phi = false;        // narrow and narrow_arc_commit: φ held, the field fixes the offsets
   bool committed = false;       // a committed calibration is the prior
-  fit::ExpectedField field;     // WMM at the site, at the newest reference
+  domain::ExpectedField field;     // WMM at the site, at the newest reference
   SolveOptions base;            // the solver options with the prior
   double magnitude_ut = 0;      // the |B| to fit to (WMM's, or the phones' median over a narrow arc)
   double vertical_ut = 0;       // its vertical component (NaN: none)

@@ -106,17 +106,17 @@ void OffsetFitStage::prune(Device& d, int64_t now_ns) {
   }
 }
 
-fit::ExpectedField OffsetFitStage::expected_field(int64_t t_ns) {
-  fit::ExpectedField none;
+domain::ExpectedField OffsetFitStage::expected_field(int64_t t_ns) {
+  domain::ExpectedField none;
   switch (o_.magnitude) {
     case MagnitudeSource::kNone: return none;
     case MagnitudeSource::kFixed: {
-      fit::ExpectedField f;
+      domain::ExpectedField f;
       f.total_ut = o_.expected_field_ut;  // horizontal unknown (0)
       return f;
     }
     case MagnitudeSource::kWmm: {
-      auto f = fit::wmm_field(o_.field_source, t_ns);
+      auto f = domain::wmm_field(o_.field_source, t_ns);
       if (f) return *f;
       reject_("wmm_unavailable");
       if (!wmm_warned_) {

@@ -70,7 +70,7 @@
 #pragma once
 
 #include "calibration_book.h"
-#include "expected_field.h"
+#include "earmag/domain/expected_field.h"
 #include "fit_reference.h"
 #include "offset_solver.h"
 #include "one_reference.h"
@@ -146,7 +146,7 @@ struct StageOptions {
   MagnitudeSource magnitude = MagnitudeSource::kWmm;
   double expected_field_ut = 0;           // kFixed
   double magnitude_tolerance = 0.1;       // relative disagreement beyond which the magnitude is not trusted
-  fit::FieldSource field_source;          // kWmm
+  domain::FieldSource field_source;          // kWmm
   SolveOptions solver;                    // loss, bounds, weights; the estimate_* flags are set per fit
   uint32_t max_devices = 1024;
   std::string state_dir;                  // empty: no persistence
@@ -242,7 +242,7 @@ class OffsetFitStage {
   // when the previous reference agrees with it, committed with the
   // references that agree. false when they disagree.
   bool confirm_newest(const std::string& id, Device& d, int64_t now_ns, std::vector<msg::Calibration>& out);
-  fit::ExpectedField expected_field(int64_t t_ns);
+  domain::ExpectedField expected_field(int64_t t_ns);
   nlohmann::json extra(const Device& d) const;
 
   StageOptions o_;

@@ -1,6 +1,7 @@
 #include "reference_checks_stage.h"
 #include "earmag/domain/interference_message.h"
 #include "earmag/domain/attitude_frames.h"
+#include "earmag/domain/expected_field.h"
 #include "earmag/domain/ids.h"
 #include "earmag/domain/units.h"
 #include "util/idle_table.h"
@@ -181,22 +182,6 @@ constexpr Check kChecks[] = {phone_field_magnitude, phone_portrait, phone_headin
 
 }  // namespace
 
-Result<RadioPolicy> parse_radio_policy(const std::string& s) {
-  if (s == "reject") return RadioPolicy::kReject;
-  if (s == "accept") return RadioPolicy::kAccept;
-  if (s == "flag") return RadioPolicy::kFlag;
-  return make_error("radio_policy '" + s + "' is not one of: reject, accept, flag");
-}
-
-double decimal_year_of(int64_t unix_ns) {
-  const auto secs = static_cast<std::time_t>(unix_ns / 1'000'000'000LL);
-  std::tm tm{};
-  gmtime_r(&secs, &tm);
-  const int year = tm.tm_year + 1900;
-  const bool leap = (year % 4 == 0 && year % 100 != 0) || year % 400 == 0;
-  const double day_s = tm.tm_hour * 3600.0 + tm.tm_min * 60.0 + tm.tm_sec;
-  return year + (tm.tm_yday + day_s / 86400.0) / (leap ? 366.0 : 365.0);
-}
 
 Result<FieldReference> FieldReference::create(double latitude_deg, double longitude_deg, double altitude_km,
                                               double decimal_year) {
@@ -217,7 +202,7 @@ Result<FieldReference> FieldReference::create(double latitude_deg, double longit
 
 Result<ExpectedField> FieldReference::at(int64_t time_ns) const {
   if (decimal_year_ > 0) return fixed_;
-  auto e = wmm::Model::wmm2025().evaluate({latitude_deg_, longitude_deg_, altitude_km_}, decimal_year_of(time_ns),
+  auto e = wmm::Model::wmm2025().evaluate({latitude_deg_, longitude_deg_, altitude_km_}, domain::decimal_year_from_unix_ns(time_ns),
                                           /*allow_extrapolation=*/true);
   if (!e) return Error{e.error().message};
   return ExpectedField{e->total_nt * 1e-3, e->horizontal_nt * 1e-3};

@@ -77,8 +77,6 @@
 namespace earmag::reference_checks {
 
 enum class RadioPolicy { kReject, kAccept, kFlag };
-// "reject" | "accept" | "flag"; an Error naming the choices otherwise.
-Result<RadioPolicy> parse_radio_policy(const std::string& s);
 
 // The Earth's field the phone should measure at the gateway, from WMM2025.
 struct ExpectedField {
@@ -102,8 +100,6 @@ class FieldReference {
   ExpectedField fixed_;
 };
 
-// Decimal year (as the WMM counts it) of a UNIX time in ns.
-double decimal_year_of(int64_t unix_ns);
 
 struct StageOptions {
   double field_tolerance = 0.25;           // |phone |B| − F| / F at most

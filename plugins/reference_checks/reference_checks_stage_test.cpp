@@ -1,6 +1,7 @@
 // The data checks: each reject reason triggered by a constructed case and not by
 // a clean one; waiting for coverage and timeouts; bounded buffers; bad inputs.
 #include "reference_checks_stage.h"
+#include "earmag/domain/expected_field.h"
 
 #include <gtest/gtest.h>
 
@@ -157,19 +158,11 @@ TEST(FieldReferenceTest, WmmAtTheGateway) {
   EXPECT_FALSE(FieldReference::create(95.0, 0.12, 0.0, 2026.0));
 }
 
+// The date the expected field is evaluated at (the domain library's, as every stage uses it).
 TEST(DecimalYear, FromUnixTime) {
-  EXPECT_DOUBLE_EQ(decimal_year_of(kT0), 2026.0);
-  EXPECT_NEAR(decimal_year_of(kT0 + 182LL * 86400 * 1'000'000'000LL), 2026.0 + 182.0 / 365.0, 1e-9);
-  EXPECT_NEAR(decimal_year_of(kT0 + 43200LL * 1'000'000'000LL), 2026.0 + 0.5 / 365.0, 1e-9);
-}
-
-TEST(RadioPolicyTest, Parse) {
-  EXPECT_EQ(*parse_radio_policy("reject"), RadioPolicy::kReject);
-  EXPECT_EQ(*parse_radio_policy("accept"), RadioPolicy::kAccept);
-  EXPECT_EQ(*parse_radio_policy("flag"), RadioPolicy::kFlag);
-  auto bad = parse_radio_policy("maybe");
-  ASSERT_FALSE(bad);
-  EXPECT_NE(bad.error().message.find("reject, accept, flag"), std::string::npos);
+  EXPECT_DOUBLE_EQ(domain::decimal_year_from_unix_ns(kT0), 2026.0);
+  EXPECT_NEAR(domain::decimal_year_from_unix_ns(kT0 + 182LL * 86400 * 1'000'000'000LL), 2026.0 + 182.0 / 365.0, 1e-9);
+  EXPECT_NEAR(domain::decimal_year_from_unix_ns(kT0 + 43200LL * 1'000'000'000LL), 2026.0 + 0.5 / 365.0, 1e-9);
 }
 
 TEST(Summary, YawChordIsOffsetFreeAndNoiseSmoothed) {

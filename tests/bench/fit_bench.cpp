@@ -96,7 +96,7 @@ BENCHMARK(BM_SphereFit)->Arg(100)->Arg(300)->Unit(benchmark::kMicrosecond);
 
 void BM_FixedHeadingOffset(benchmark::State& state) {
   const auto refs = references(1);
-  const auto field = fit::wmm_field(fit::FieldSource{}, refs[0].sample_time_ns);
+  const auto field = domain::wmm_field(domain::FieldSource{}, refs[0].sample_time_ns);
   for (auto _ : state) {
     auto o = fit::fixed_heading_offset(refs[0], refs[0].phone_heading_deg, *field);
     benchmark::DoNotOptimize(o);

@@ -125,6 +125,8 @@ TEST(RealPlugins, RefuseWhatTheirSchemaForbids) {
             "configure failed: configure: robust_loss: 'tukey' is not one of huber, cauchy, none");
   EXPECT_EQ(configure("reference_checks", {{"decimal_year", "2040"}}),
             "configure failed: configure: decimal_year: a fixed date must lie within WMM2025's validity (2025.0-2030.0)");
+  EXPECT_EQ(configure("reference_checks", {{"radio_policy", "maybe"}}),
+            "configure failed: configure: radio_policy: 'maybe' is not one of reject, accept, flag");
   EXPECT_EQ(configure("offset_fit", {{"robust_loss", "cauchy"}, {"latitude_deg", "-33.9"}}), "");
 }
 

@@ -1,25 +1,15 @@
 #include "heading_smoother.h"
 
+#include "earmag/domain/ids.h"
+#include "earmag/domain/units.h"
+
 #include <cmath>
 
 namespace smoother {
 namespace {
 
-constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
-
-double wrap_360(double deg) {
-  double w = std::fmod(deg, 360.0);
-  if (w < 0) w += 360.0;
-  return w >= 360.0 ? 0.0 : w;
-}
-
-// A device id as earmag writes it: "<user>/<left|right>" (docs/conventions.md).
-bool well_formed_device(const std::string& id) {
-  const auto slash = id.find('/');
-  if (slash == std::string::npos || slash == 0) return false;
-  const std::string side = id.substr(slash + 1);
-  return side == "left" || side == "right";
-}
+using earmag::domain::kDegToRad;
+using earmag::domain::wrap_360;
 
 }  // namespace
 
@@ -27,7 +17,7 @@ std::optional<earmag::msg::Heading> HeadingSmoother::update(const earmag::msg::H
                                                             const char** reject) {
   *reject = nullptr;
   const std::string device = h.device_id().to_string();
-  if (!well_formed_device(device)) {
+  if (!earmag::domain::is_valid_device_id(device)) {  // "<user>/<left|right>", as every stage checks it
     *reject = "bad_device_id";
     return std::nullopt;
   }

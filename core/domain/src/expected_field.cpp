@@ -1,9 +1,9 @@
-#include "expected_field.h"
+#include "earmag/domain/expected_field.h"
 
 #include <cmath>
 #include <ctime>
 
-namespace earmag::fit {
+namespace earmag::domain {
 
 double decimal_year_from_unix_ns(int64_t t_ns) {
   // Floor division, so times before 1970 land on the right day too.
@@ -30,4 +30,4 @@ Result<ExpectedField> wmm_field(const FieldSource& source, int64_t t_ns) {
   return e;
 }
 
-}  // namespace earmag::fit
+}  // namespace earmag::domain

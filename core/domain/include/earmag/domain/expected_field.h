@@ -16,7 +16,7 @@
 
 #include <cstdint>
 
-namespace earmag::fit {
+namespace earmag::domain {
 
 struct ExpectedField {
   double horizontal_ut = 0;  // H
@@ -33,4 +33,4 @@ double decimal_year_from_unix_ns(int64_t t_ns);
 // WMM2025 at the source's place, at its year or (when 0) the year of t_ns.
 Result<ExpectedField> wmm_field(const FieldSource& source, int64_t t_ns);
 
-}  // namespace earmag::fit
+}  // namespace earmag::domain
