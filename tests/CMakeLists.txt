@@ -13,6 +13,8 @@ earmag_add_gtest(NAME param_schema_test SOURCES sdk/param_schema_test.cpp
   LIBS earmag::sdk LABELS unit)
 earmag_add_gtest(NAME stage_harness_test SOURCES sdk/stage_harness_test.cpp
   LIBS earmag::sdk earmag_test_support ${CMAKE_DL_LIBS} LABELS unit)
+earmag_add_gtest(NAME plugin_contract_test SOURCES sdk/plugin_contract_test.cpp
+  LIBS earmag::sdk earmag_test_support ${CMAKE_DL_LIBS} LABELS unit)
 earmag_add_gtest(NAME config_errors_test SOURCES config/config_errors_test.cpp
   LIBS earmag_host earmag_test_support LABELS unit)
 earmag_add_gtest(NAME plugin_loader_test SOURCES host/plugin_loader_test.cpp
@@ -40,7 +42,7 @@ earmag_add_gtest(NAME gateway_capacity_test SOURCES scale/gateway_capacity_test.
 # The tests load the test plugins and run the earmag binary: build them first.
 add_subdirectory(interop)
 
-foreach(t stage_harness_test config_errors_test plugin_loader_test lifecycle_test host_process_test cli_test sim_record_test
+foreach(t stage_harness_test plugin_contract_test config_errors_test plugin_loader_test lifecycle_test host_process_test cli_test sim_record_test
     distributed_replay_test pipeline_cli_test gateway_capacity_test)
   add_dependencies(${t} earmag_test_plugins earmag_all_plugins earmag)
 endforeach()

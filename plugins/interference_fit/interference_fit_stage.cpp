@@ -60,8 +60,13 @@ void InterferenceFitStage::on_orientation(const msg::Orientation& m, int64_t /*n
     reject_("orientation_bias_invalid");
     return;
   }
-  auto it = devices_.find(m.device_id().to_string());
-  if (it == devices_.end()) return;  // known from raw data only
+  const std::string id = m.device_id().to_string();
+  if (!domain::is_valid_device_id(id)) {
+    reject_("bad_device_id");
+    return;
+  }
+  auto it = devices_.find(id);
+  if (it == devices_.end()) return;  // a bud known from raw data only: its next orientation updates the bias
   it->second.gyro_bias = b;
 }
 
