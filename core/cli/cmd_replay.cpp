@@ -103,12 +103,13 @@ int replay(const ReplayOptions& o) {
   std::map<std::string, int> need_on;
   for (const auto& spec : o.wait_for_topic) {
     const auto eq = spec.rfind('=');
-    int n = 0;
-    if (eq == std::string::npos || eq == 0 || (n = std::atoi(spec.c_str() + eq + 1)) <= 0) {
-      std::cerr << "earmag replay: --wait-for-topic wants TOPIC=N (N > 0), got '" << spec << "'\n";
+    char* end = nullptr;
+    const long n = eq == std::string::npos ? 0 : std::strtol(spec.c_str() + eq + 1, &end, 10);
+    if (eq == std::string::npos || eq == 0 || *end != '\0' || n <= 0 || n > 1000) {
+      std::cerr << "earmag replay: --wait-for-topic wants TOPIC=N (N 1..1000), got '" << spec << "'\n";
       return kExitUsage;
     }
-    need_on[spec.substr(0, eq)] = n;
+    need_on[spec.substr(0, eq)] = static_cast<int>(n);
   }
   if (o.wait_for > 0 || !need_on.empty()) {
     const auto start = Clock::now();

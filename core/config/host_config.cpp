@@ -155,7 +155,7 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
 // site: and limits: give every plugin that declares one of their parameters
 // its value (a plugin's own params override it): one place for the site and
 // the input limits many stages share.
-Status parse_shared(const YamlChecker& y, const YAML::Node& root, HostConfig& cfg) {
+Status parse_shared(const YamlChecker& y, const YAML::Node& root, std::map<std::string, SharedParam>& shared) {
   for (const char* block : {"site", "limits"}) {
     const YAML::Node node = root[block];
     if (!node) continue;
@@ -167,7 +167,7 @@ Status parse_shared(const YamlChecker& y, const YAML::Node& root, HostConfig& cf
     for (const auto& kv : node) {
       const std::string key = kv.first.Scalar();
       if (!kv.second.IsScalar()) return y.error_at(kv.second, std::string(block) + "." + key + " must be a number");
-      cfg.shared[key] = SharedParam{std::string(block) + "." + key, kv.second};
+      shared[key] = SharedParam{std::string(block) + "." + key, kv.second};
     }
   }
   return Status::Ok();
@@ -300,14 +300,15 @@ Result<HostConfig> parse_host_config(const std::string& text, const std::string&
   if (!plugins.IsSequence()) return y.error_at(plugins, "'plugins' must be a list");
   if (plugins.size() == 0) return y.error_at(plugins, "'plugins' is empty: nothing to run");
 
-  if (auto s = parse_shared(y, root, cfg); !s) return s.error();
+  std::map<std::string, SharedParam> shared;
+  if (auto s = parse_shared(y, root, shared); !s) return s.error();
 
   std::vector<std::string> search = cfg.plugin_path;
   for (auto& d : default_plugin_search_path()) search.push_back(d);
   std::set<std::string> names;
   for (size_t i = 0; i < plugins.size(); ++i)
     if (auto s = parse_plugin(y, plugins[i], i, base, search, names, cfg); !s) return s.error();
-  for (auto& p : cfg.plugins) p.shared = cfg.shared;
+  for (auto& p : cfg.plugins) p.shared = shared;
   return cfg;
 }
 

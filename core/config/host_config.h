@@ -69,7 +69,6 @@ struct HostConfig {
   dds::Capacity capacity;
   double capacity_idle_timeout_s = 600.0;  // a silent id's place goes to a newcomer after this
   std::vector<std::string> plugin_path;  // absolute directories searched for plugins
-  std::map<std::string, SharedParam> shared;  // site: and limits:, by parameter name
   std::vector<PluginConfig> plugins;
 };
 

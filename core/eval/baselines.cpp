@@ -1,4 +1,5 @@
 #include "eval/baselines.h"
+#include "earmag/domain/units.h"
 
 #include "earmag/domain/orientation_filter.h"
 
@@ -10,8 +11,8 @@
 namespace earmag::eval {
 namespace {
 
-constexpr double kDegToRad = M_PI / 180.0;
-constexpr double kRadToDeg = 180.0 / M_PI;
+using domain::kDegToRad;
+using domain::kRadToDeg;
 
 Eigen::Vector3d vec(const std::array<double, 3>& v) { return {v[0], v[1], v[2]}; }
 

@@ -18,6 +18,7 @@
 #pragma once
 
 #include "earmag/messages.hpp"
+#include "earmag/domain/units.h"
 #include "earmag/domain/heading_math.h"
 
 #include <Eigen/Core>
@@ -29,8 +30,8 @@
 
 namespace earmag::fit {
 
-constexpr double kDegToRad = M_PI / 180.0;
-constexpr double kRadToDeg = 180.0 / M_PI;
+using domain::kDegToRad;
+using domain::kRadToDeg;
 
 struct Reference {
   std::string device_id;

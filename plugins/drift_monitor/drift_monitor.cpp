@@ -1,4 +1,5 @@
 #include "drift_monitor.h"
+#include "earmag/domain/units.h"
 #include "earmag/domain/interference_message.h"
 #include "earmag/domain/calibration_message.h"
 #include "earmag/domain/attitude_frames.h"
@@ -18,8 +19,8 @@
 namespace earmag::drift {
 namespace {
 
-constexpr double kDegToRad = M_PI / 180.0;
-constexpr double kRadToDeg = 180.0 / M_PI;
+using domain::kDegToRad;
+using domain::kRadToDeg;
 
 bool finite3(float a, float b, float c) {
   return std::isfinite(a) && std::isfinite(b) && std::isfinite(c);
@@ -505,18 +506,17 @@ std::optional<double> DriftMonitor::facing_around(const Device& d, int64_t t_ns,
 
 // The phone's heading against the bud's: far off condemns the calibration,
 // close confirms what may be confirmed by one orientation.
-void DriftMonitor::judge_phone_check(const std::string& id, Device& dev, double diff, int64_t now_ns) {
-  Device* d = &dev;
-  const double limit = o_.phone_threshold_deg + o_.residual_factor * d->residual_deg;
-  const double confirm = o_.phone_confirm_deg + o_.residual_factor * d->residual_deg;
+void DriftMonitor::judge_phone_check(const std::string& id, Device& d, double diff, int64_t now_ns) {
+  const double limit = o_.phone_threshold_deg + o_.residual_factor * d.residual_deg;
+  const double confirm = o_.phone_confirm_deg + o_.residual_factor * d.residual_deg;
   if (std::abs(diff) > limit) {
     // Already INVALID from a known offset change: keep that cause, so a later
     // agreeing phone check cannot clear what the gyro or the radio showed.
-    const bool keep = d->state == msg::HEALTH_INVALID && d->cause != Cause::kGap &&
-                      d->cause != Cause::kPhone && d->cause != Cause::kNone &&
-                      d->cause != Cause::kRadioUnverified;
-    reset_evidence(*d);
-    set_state(id, *d, msg::HEALTH_INVALID, keep ? d->cause : Cause::kPhone, diff,
+    const bool keep = d.state == msg::HEALTH_INVALID && d.cause != Cause::kGap &&
+                      d.cause != Cause::kPhone && d.cause != Cause::kNone &&
+                      d.cause != Cause::kRadioUnverified;
+    reset_evidence(d);
+    set_state(id, d, msg::HEALTH_INVALID, keep ? d.cause : Cause::kPhone, diff,
               format("phone check: earbud %.1f deg from the phone (limit %.1f)", diff, limit), now_ns,
               true);
   } else if (std::abs(diff) <= confirm) {
@@ -525,12 +525,12 @@ void DriftMonitor::judge_phone_check(const std::string& id, Device& dev, double 
     // (the gyro saw it, or the radio switched): a wrong offset's heading error
     // depends on the orientation and crosses zero, so the phone can agree at
     // one heading while others are far off.
-    const bool clears = d->state != msg::HEALTH_INVALID || d->cause == Cause::kGap ||
-                        d->cause == Cause::kPhone || d->cause == Cause::kRadioUnverified;
+    const bool clears = d.state != msg::HEALTH_INVALID || d.cause == Cause::kGap ||
+                        d.cause == Cause::kPhone || d.cause == Cause::kRadioUnverified;
     if (clears) {
-      reset_evidence(*d);
-      verify(*d);
-      set_state(id, *d, msg::HEALTH_VALID, Cause::kNone, diff,
+      reset_evidence(d);
+      verify(d);
+      set_state(id, d, msg::HEALTH_VALID, Cause::kNone, diff,
                 format("phone check agrees: %.1f deg (limit %.1f)", diff, confirm), now_ns, true);
     }
   }

@@ -10,7 +10,6 @@ namespace {
 using domain::kRadToDeg;
 using domain::kStandardGravity;
 
-int64_t to_ns(double s) { return domain::seconds_to_ns(s); }
 
 }  // namespace
 
@@ -63,7 +62,7 @@ std::vector<msg::AlignmentCandidate> GlanceStage::on_state(const msg::PhoneState
   }
   const int64_t t = s.sample_time_ns();
   const bool in_use = s.screen_on() && !s.locked();
-  const bool gap = previous_ns == INT64_MIN || t - previous_ns > to_ns(o_.max_gap_s);
+  const bool gap = previous_ns == INT64_MIN || t - previous_ns > domain::seconds_to_ns(o_.max_gap_s);
   if (!in_use) {
     u->session_start_ns = INT64_MIN;
   } else if (u->session_start_ns == INT64_MIN || gap) {
@@ -73,7 +72,7 @@ std::vector<msg::AlignmentCandidate> GlanceStage::on_state(const msg::PhoneState
     u->session_candidates = 0;
   }
 
-  const int64_t start = t - to_ns(o_.window_s);
+  const int64_t start = t - domain::seconds_to_ns(o_.window_s);
   if (u->session_start_ns == INT64_MIN || u->session_start_ns > start) {
     u->verdict = Verdict::kNotInUse;
     return out;
@@ -99,7 +98,7 @@ Verdict GlanceStage::judge(const User& u, const domain::WindowStats& w, int64_t 
   if (w.count < o_.min_samples || w.count == 0) return Verdict::kTooFewSamples;
   const int64_t centre = start_ns + (end_ns - start_ns) / 2;
   if ((o_.max_per_session > 0 && u.session_candidates >= o_.max_per_session) ||
-      (u.last_centre_ns != INT64_MIN && centre - u.last_centre_ns < to_ns(o_.min_spacing_s)))
+      (u.last_centre_ns != INT64_MIN && centre - u.last_centre_ns < domain::seconds_to_ns(o_.min_spacing_s)))
     return Verdict::kTooSoon;
   if (w.heading_spread_deg > o_.max_heading_spread_deg || w.heading_span_deg > o_.max_heading_span_deg)
     return Verdict::kMoving;

@@ -1,4 +1,5 @@
 #include "attitude.h"
+#include "earmag/domain/units.h"
 
 #include <Eigen/Geometry>
 
@@ -7,8 +8,8 @@
 namespace earmag::heading {
 namespace {
 
-constexpr double kRadToDeg = 180.0 / M_PI;
-constexpr double kDegToRad = M_PI / 180.0;
+using domain::kRadToDeg;
+using domain::kDegToRad;
 
 bool fresh(int64_t sample_ns, int64_t imu_ns, double max_age_s) {
   return std::abs(static_cast<double>(sample_ns - imu_ns)) * 1e-9 <= max_age_s;

@@ -1,4 +1,5 @@
 #include "heading_stage.h"
+#include "earmag/domain/units.h"
 #include "earmag/domain/interference_message.h"
 #include "earmag/domain/calibration_message.h"
 #include "earmag/domain/attitude_frames.h"
@@ -15,7 +16,7 @@
 namespace earmag::heading {
 namespace {
 
-constexpr double kDegToRad = M_PI / 180.0;
+using domain::kDegToRad;
 
 bool finite3(float a, float b, float c) {
   return std::isfinite(a) && std::isfinite(b) && std::isfinite(c);

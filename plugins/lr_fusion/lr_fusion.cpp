@@ -1,4 +1,5 @@
 #include "lr_fusion.h"
+#include "earmag/domain/units.h"
 #include "util/idle_table.h"
 
 #include "earmag/domain/heading_math.h"
@@ -10,8 +11,8 @@
 namespace earmag::fusion {
 namespace {
 
-constexpr double kDegToRad = M_PI / 180.0;
-constexpr double kRadToDeg = 180.0 / M_PI;
+using domain::kDegToRad;
+using domain::kRadToDeg;
 
 int64_t seconds_to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1e9)); }
 

@@ -1,4 +1,5 @@
 #include "earbud_window.h"
+#include "earmag/domain/units.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +8,7 @@
 namespace earmag::reference_checks {
 namespace {
 
-constexpr double kRadToDeg = 180.0 / M_PI;
+using domain::kRadToDeg;
 // Pairwise distances grow with the square of the points; beyond this many
 // smoothed points, every k-th is used (the smoothing already averages over
 // the ones skipped).

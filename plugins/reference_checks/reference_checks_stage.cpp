@@ -22,11 +22,7 @@ using domain::kStandardGravity;  // the length given to an attitude's up directi
 constexpr size_t kDetailMax = 128;  // the IDL bound of CalibrationReference.detail
 const char* const kSides[2] = {"left", "right"};
 
-int64_t to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1e9)); }
 
-bool plausible(int64_t t_ns, int64_t now_ns, double max_skew_s) {
-  return domain::plausible_time(t_ns, now_ns, max_skew_s);
-}
 
 __attribute__((format(printf, 1, 2))) std::string format(const char* fmt, ...) {
   char buf[256];
@@ -244,7 +240,7 @@ std::string candidate_problem(const msg::AlignmentCandidate& c, double max_windo
   if (static_cast<double>(c.window_end_ns() - c.window_start_ns()) * 1e-9 > max_window_s)
     return format("window %.2f s longer than %.2f s",
                   static_cast<double>(c.window_end_ns() - c.window_start_ns()) * 1e-9, max_window_s);
-  if (!plausible(c.sample_time_ns(), now_ns, max_clock_skew_s)) return "candidate time far from the host clock";
+  if (!domain::plausible_time(c.sample_time_ns(), now_ns, max_clock_skew_s)) return "candidate time far from the host clock";
   return {};
 }
 
@@ -306,7 +302,7 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_mag(const msg::M
       reject_("mag_out_of_range");
       continue;
     }
-    if (!plausible(s.sample_time_ns(), now_ns, o_.max_clock_skew_s)) {
+    if (!domain::plausible_time(s.sample_time_ns(), now_ns, o_.max_clock_skew_s)) {
       reject_("mag_time_implausible");
       continue;
     }
@@ -372,7 +368,7 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_imu(const msg::I
       reject_("imu_out_of_range");
       continue;
     }
-    if (!plausible(s.sample_time_ns(), now_ns, o_.max_clock_skew_s)) {
+    if (!domain::plausible_time(s.sample_time_ns(), now_ns, o_.max_clock_skew_s)) {
       reject_("imu_time_implausible");
       continue;
     }
@@ -395,7 +391,7 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_orientation(cons
     case domain::QuaternionCheck::kNotUnit: reject_("orientation_not_unit"); return out;
     case domain::QuaternionCheck::kUnit: break;
   }
-  if (!plausible(o.sample_time_ns(), now_ns, o_.max_clock_skew_s)) {
+  if (!domain::plausible_time(o.sample_time_ns(), now_ns, o_.max_clock_skew_s)) {
     reject_("orientation_time_implausible");
     return out;
   }
@@ -470,7 +466,7 @@ std::vector<msg::CalibrationReference> ReferenceChecksStage::on_candidate(const 
 
   Pending p;
   p.candidate = c;
-  p.deadline_ns = now_ns + to_ns(o_.timeout_s);
+  p.deadline_ns = now_ns + domain::seconds_to_ns(o_.timeout_s);
   auto f = field_.at(c.sample_time_ns());
   if (!f) {
     // Only reachable with an automatic date the model cannot evaluate.

@@ -5,11 +5,6 @@
 #include <cmath>
 
 namespace earmag::unlock_events {
-namespace {
-
-int64_t to_ns(double s) { return domain::seconds_to_ns(s); }
-
-}  // namespace
 
 // Ids are checked before (domain::validate_state, validate_event): a user here is well formed.
 UnlockStage::User* UnlockStage::user(const std::string& id, int64_t now_ns) {
@@ -66,7 +61,7 @@ std::vector<msg::AlignmentCandidate> UnlockStage::on_event(const msg::PhoneEvent
     return out;
   }
   const int64_t t = e.sample_time_ns();
-  u->pending.push_back({t - to_ns(o_.before_s), t + to_ns(o_.after_s), now_ns + to_ns(o_.timeout_s)});
+  u->pending.push_back({t - domain::seconds_to_ns(o_.before_s), t + domain::seconds_to_ns(o_.after_s), now_ns + domain::seconds_to_ns(o_.timeout_s)});
   // The event may come after the states that close its window.
   const int64_t newest = u->history.newest_ns();
   close(id, *u, now_ns, [newest](const Pending& p) { return newest > p.end_ns; }, out);

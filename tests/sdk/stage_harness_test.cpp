@@ -80,6 +80,8 @@ TEST_F(Harness, TimersFireAsTheClockPassesThem) {
   ASSERT_EQ(h.deliver("raw/mag", batch("u/left", 2, 1)), "");
   EXPECT_EQ(h.published<msg::Heading>("heading").back().calibration_version(), 4u);
   EXPECT_THROW(h.set_time(0), std::logic_error);
+  // A UNIX start time set after configure would fire 1.7e10 times: an error, not a hang.
+  EXPECT_THROW(h.set_time(1'767'225'600'000'000'000), std::logic_error);
 }
 
 TEST_F(Harness, ReportsWhatThePluginThrowsAndUndeclaredTopics) {

@@ -350,24 +350,21 @@ OrientationFilter::TiltStep OrientationFilter::tilt_step(double dt, int64_t dt_n
   c_acc_.set(tau_acc, dt_ns);
   TiltStep t;
   t.was_ready = acc_lp_.ready;
-  const bool was_ready = t.was_ready;
   const int n_before = acc_lp_.n;
   const Vec3& a_inertial_lp = acc_lp_.step(q_gyr_ * acc, c_acc_, dt, opt_.tau_acc_s);
   Vec3 a6 = q_acc_ * a_inertial_lp;
   const double an = a6.norm();
-  Vec3& corr_rate = t.corr_rate;  // rotation rate of the correction, tilt frame (rad/s)
-  double& k_tilt = t.k_tilt;
   if (an > 1e-9) {
     a6 /= an;
     const double h = std::hypot(a6.x(), a6.y());
     // While the low-pass initialises it is a running mean; either way align to it.
-    k_tilt = was_ready ? gain_from_tau(dt, tau_acc) : 1.0 / (n_before + 1);
+    t.k_tilt = t.was_ready ? gain_from_tau(dt, tau_acc) : 1.0 / (n_before + 1);
     if (h > 1e-12) {
       const double theta = std::atan2(h, a6.z());  // angle from the low-passed gravity to +z
       const Vec3 axis(a6.y() / h, -a6.x() / h, 0.0);
       q_acc_ = Quat(Eigen::AngleAxisd(theta, axis)) * q_acc_;
       q_acc_.normalize();
-      if (dt > 0) corr_rate = axis * (theta / dt);
+      if (dt > 0) t.corr_rate = axis * (theta / dt);
     }
   }
 
@@ -661,33 +658,28 @@ OrientationFilter::MagGain OrientationFilter::heading_gain(double dt) {
   MagGain g;
   const double tau_h = heading_tau_s();
   g.k_base = gain_from_tau(dt, tau_h);
-  double& k = g.k;
-  k = g.k_base;
-  double& r_scale = g.r_scale;
-  r_scale = 1.0;
+  g.k = g.k_base;
   if (mag_dist_) {
     if (mag_reject_t_ <= opt_.mag_max_rejection_s) {
       mag_reject_t_ += dt;
-      k = 0;
+      g.k = 0;
       mag_state_ = MagState::kDisturbedCoasting;
     } else {
-      k /= opt_.mag_rejection_factor;
+      g.k /= opt_.mag_rejection_factor;
       // a field known to be disturbed: its heading error is taken as ~10× an undisturbed
       // one's; the first field, not yet verified (no reference learned), as 2×
-      r_scale = mag_ref_norm_ == 0.0 ? sq(opt_.mag_rejection_factor) : 100.0;
+      g.r_scale = mag_ref_norm_ == 0.0 ? sq(opt_.mag_rejection_factor) : 100.0;
       mag_state_ = MagState::kReconverging;
     }
   } else {
     mag_reject_t_ = std::max(mag_reject_t_ - opt_.mag_rejection_factor * dt, 0.0);
     mag_state_ = mag_reject_t_ > 0 ? MagState::kReconverging : MagState::kUndisturbed;
   }
-  bool& init_step = g.init_step;
-  init_step = false;
   if (k_mag_init_ != 0.0) {
     // the first tau_mag_s: a running mean (gain 1/N) instead of a slow start [VQF]
-    if (k < k_mag_init_) {
-      k = k_mag_init_;
-      init_step = true;
+    if (g.k < k_mag_init_) {
+      g.k = k_mag_init_;
+      g.init_step = true;
     }
     k_mag_init_ = k_mag_init_ / (k_mag_init_ + 1);
     if (k_mag_init_ * opt_.tau_mag_s < dt) k_mag_init_ = 0.0;

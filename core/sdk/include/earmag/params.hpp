@@ -31,9 +31,6 @@
 #include "earmag/number_text.hpp"
 #include "earmag/plugin.hpp"
 
-#include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <deque>
 #include <functional>
 #include <stdexcept>
@@ -162,16 +159,11 @@ class ParamSchema {
   // The options: the defaults, every declared value over them, then the rules.
   Options read(const Params& p) const {
     Options o = defaults_;
-    read_into(p, o);
-    return o;
-  }
-  // The same over options the caller prepared (fields no parameter sets keep their values).
-  void read_into(const Params& p, Options& o) const {
     for (const auto& e : entries_) e.read(o, p, e.name);
     for (const auto& r : rules_)
       if (!r.holds(o)) throw ConfigError(r.message);
+    return o;
   }
-  const Options& defaults() const { return defaults_; }
 
  private:
   template <typename>
@@ -197,22 +189,22 @@ class ParamSchema {
                    std::function<void(Options&, const Params&, const std::string&)> read) {
     for (const auto& e : entries_)
       if (e.name == name) throw std::logic_error(std::string("ParamSchema: '") + name + "' declared twice");
-    Options copy = defaults_;
+    Options copy = defaults_;  // the accessors take a mutable struct
     Entry e{name, type, min, max, unit, std::move(description), std::move(default_text), std::move(read), ""};
     e.default_value = e.default_text(copy);
     entries_.push_back(std::move(e));
-    rebuild();
+    decls_.push_back(decl_of(entries_.back()));  // the deque never moves the strings it points into
     return *this;
   }
 
-  // The ABI table over the entries' strings (the deque never moves them).
+  static earmag_param_decl decl_of(const Entry& x) {
+    return {x.name.c_str(), x.type, x.default_value.c_str(), x.min, x.max, x.unit.c_str(), x.description.c_str()};
+  }
+  // A copy's table points into the copy's own strings.
   void rebuild() {
     decls_.clear();
-    for (const auto& x : entries_)
-      decls_.push_back({x.name.c_str(), x.type, x.default_value.c_str(), x.min, x.max, x.unit.c_str(),
-                        x.description.c_str()});
+    for (const auto& x : entries_) decls_.push_back(decl_of(x));
   }
-
 
   Options defaults_;
   std::deque<Entry> entries_;

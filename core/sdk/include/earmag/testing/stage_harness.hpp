@@ -12,10 +12,10 @@
 //
 //   auto plugin = earmag::testing::PluginLibrary::open("build/plugins/libearmag_my_stage.so");
 //   earmag::testing::StageHarness h(plugin.table());
+//   h.set_time(1'767'225'600'000'000'000);    // the start (UNIX ns), before configure: timers count from it
 //   h.set("gain", "2");                       // checked like the host checks a config
 //   ASSERT_EQ(h.configure(), "");             // "" or the error the host would report
 //   ASSERT_EQ(h.activate(), "");
-//   h.set_time(1'000'000'000);
 //   h.deliver("raw/mag", batch);             // a declared input the plugin subscribed to
 //   h.advance(500'000'000);                   // timers due meanwhile fire, in time order
 //   auto out = h.published<earmag::msg::Heading>("heading");
@@ -194,6 +194,14 @@ class StageHarness {
   // Moves the clock to t (never backwards: a programming error), firing what is due.
   std::string set_time(int64_t t_ns) {
     if (t_ns < now_) throw std::logic_error("StageHarness: time goes backwards");
+    // A jump over millions of timer periods (a UNIX time set after configure,
+    // from 0) would run for hours: say so instead. Set the start time first.
+    uint64_t due = 0;
+    for (const auto& [id, tm] : timers_)
+      if (tm.due_ns <= t_ns) due += static_cast<uint64_t>((t_ns - tm.due_ns) / tm.period_ns) + 1;
+    if (due > kMaxFiringsPerStep)
+      throw std::logic_error("StageHarness: the clock would fire " + std::to_string(due) +
+                             " timer callbacks at once; set_time() the start before configure()");
     for (;;) {
       Timer* next = nullptr;
       for (auto& [id, tm] : timers_)
@@ -220,6 +228,7 @@ class StageHarness {
   const std::map<std::string, std::string>& resolved_params() const { return resolved_; }
 
  private:
+  static constexpr uint64_t kMaxFiringsPerStep = 1'000'000;
   struct Timer {
     earmag_handle id;
     int64_t period_ns;
