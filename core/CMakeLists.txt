@@ -42,7 +42,8 @@ add_library(earmag_config STATIC
   config/host_config.cpp
   config/yaml_check.cpp)
 target_include_directories(earmag_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(earmag_config PUBLIC earmag_sdk_headers yaml-cpp PRIVATE earmag_warnings)
+target_link_libraries(earmag_config PUBLIC earmag_sdk_headers yaml-cpp PRIVATE earmag_domain_msgs earmag_plugin_sdk
+  earmag_warnings)
 target_compile_definitions(earmag_config PRIVATE EARMAG_BUILD_PLUGIN_DIR="${EARMAG_PLUGIN_DIR}"
   EARMAG_BUILD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 

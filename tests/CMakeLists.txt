@@ -14,7 +14,7 @@ earmag_add_gtest(NAME param_schema_test SOURCES sdk/param_schema_test.cpp
 earmag_add_gtest(NAME stage_harness_test SOURCES sdk/stage_harness_test.cpp
   LIBS earmag::sdk earmag_test_support ${CMAKE_DL_LIBS} LABELS unit)
 earmag_add_gtest(NAME plugin_contract_test SOURCES sdk/plugin_contract_test.cpp
-  LIBS earmag::sdk earmag_test_support ${CMAKE_DL_LIBS} LABELS unit)
+  LIBS earmag::sdk earmag::domain_msgs earmag_test_support ${CMAKE_DL_LIBS} LABELS unit)
 earmag_add_gtest(NAME config_errors_test SOURCES config/config_errors_test.cpp
   LIBS earmag_host earmag_test_support LABELS unit)
 earmag_add_gtest(NAME plugin_loader_test SOURCES host/plugin_loader_test.cpp

@@ -2,6 +2,7 @@
 #include "cli/commands.h"
 #include "cli/exit_codes.h"
 #include "config/host_config.h"
+#include "earmag/domain/host_settings.h"
 #include "host/plugin_library.h"
 #include "earmag/number_text.hpp"
 
@@ -36,6 +37,20 @@ const char* type_name(uint32_t t) {
   return "?";
 }
 
+nlohmann::json describe_params(const earmag_param_decl* decls, uint32_t count) {
+  nlohmann::json params = nlohmann::json::array();
+  for (uint32_t i = 0; i < count; ++i) {
+    const auto& p = decls[i];
+    nlohmann::json pj = {{"name", p.name}, {"type", type_name(p.type)},
+                         {"default", p.default_value ? p.default_value : ""},
+                         {"unit", p.unit ? p.unit : ""},
+                         {"description", p.description ? p.description : ""}};
+    if (p.min_value <= p.max_value) pj["range"] = {p.min_value, p.max_value};
+    params.push_back(pj);
+  }
+  return params;
+}
+
 nlohmann::json describe(const host::PluginLibrary& lib) {
   const auto& t = lib.table();
   nlohmann::json j = {{"name", t.name}, {"version", t.version}, {"abi", t.abi_version},
@@ -47,17 +62,8 @@ nlohmann::json describe(const host::PluginLibrary& lib) {
   };
   j["inputs"] = ports(t.inputs, t.input_count);
   j["outputs"] = ports(t.outputs, t.output_count);
-  nlohmann::json params = nlohmann::json::array();
-  for (uint32_t i = 0; i < t.param_count; ++i) {
-    const auto& p = t.params[i];
-    nlohmann::json pj = {{"name", p.name}, {"type", type_name(p.type)},
-                         {"default", p.default_value ? p.default_value : ""},
-                         {"unit", p.unit ? p.unit : ""},
-                         {"description", p.description ? p.description : ""}};
-    if (p.min_value <= p.max_value) pj["range"] = {p.min_value, p.max_value};
-    params.push_back(pj);
-  }
-  j["params"] = params;
+  j["params"] = describe_params(t.params, t.param_count);
+  j["host_settings"] = lib.host_settings();
   return j;
 }
 
@@ -70,6 +76,11 @@ void print_text(const nlohmann::json& j, bool verbose) {
     std::cout << "  " << dir << ":";
     for (const auto& p : j[dir])
       std::cout << " " << p["topic"].get<std::string>() << " [" << p["type"].get<std::string>() << "]";
+    std::cout << "\n";
+  }
+  if (!j["host_settings"].empty()) {
+    std::cout << "  host settings:";
+    for (const auto& b : j["host_settings"]) std::cout << " " << b.get<std::string>() << ":";
     std::cout << "\n";
   }
   if (verbose) {
@@ -93,32 +104,46 @@ std::string cell(std::string text) {  // a Markdown table cell: no pipes, no lin
   return out;
 }
 
-// docs/parameters.md: every plugin's parameters from its own declarations.
+void print_param_table(const nlohmann::json& params) {
+  std::cout << "| parameter | type | default | range | unit | description |\n|---|---|---|---|---|---|\n";
+  for (const auto& p : params) {
+    std::string range = "–";
+    if (p.contains("range"))
+      range = sdk::shortest_text(p["range"][0].get<double>()) + " .. " + sdk::shortest_text(p["range"][1].get<double>());
+    const std::string def = p["default"].get<std::string>();
+    std::cout << "| `" << p["name"].get<std::string>() << "` | " << p["type"].get<std::string>() << " | "
+              << (def.empty() ? "(empty)" : "`" + cell(def) + "`") << " | " << range << " | "
+              << cell(p["unit"].get<std::string>()) << " | " << cell(p["description"].get<std::string>()) << " |\n";
+  }
+}
+
+// docs/parameters.md: the host-wide settings and every plugin's parameters,
+// from their own declarations.
 void print_markdown(const std::vector<nlohmann::json>& plugins) {
   std::cout << "# Plugin parameters\n\n"
-               "Generated from each plugin's declarations (its ParamSchema, earmag/params.hpp): "
+               "Generated from the declarations (each plugin's ParamSchema, earmag/params.hpp; the host-wide "
+               "settings' earmag/domain/host_settings.h): "
                "`build/bin/earmag plugins --markdown --dir build/plugins > docs/parameters.md`. "
-               "`cli_test` fails when this page and the plugins disagree. The host config's `site:` and "
-               "`limits:` blocks set the parameters of those names for every plugin that declares them "
-               "([configuration.md](configuration.md)).\n";
+               "`cli_test` fails when this page and the plugins disagree.\n"
+               "\n## Host-wide settings\n\n"
+               "Set once in the host config's `site:` and `limits:` blocks ([configuration.md](configuration.md)) "
+               "and given to every plugin through its context; a plugin lists the blocks it reads. Not plugin "
+               "parameters: a plugin's `params:` cannot set them.\n\n";
+  static const auto host = domain::host_setting_params();
+  print_param_table(describe_params(host.decls(), host.count()));
   for (const auto& j : plugins) {
     std::cout << "\n## " << j["name"].get<std::string>() << " " << j["version"].get<std::string>() << "\n\n"
               << cell(j["description"].get<std::string>()) << "\n\n";
+    if (!j["host_settings"].empty()) {
+      std::string blocks;
+      for (const auto& b : j["host_settings"]) blocks += (blocks.empty() ? "`" : ", `") + b.get<std::string>() + ":`";
+      std::cout << "Reads the host-wide " << blocks << " (above).\n\n";
+    }
     if (j["params"].empty()) {
       std::cout << "No parameters.\n";
       continue;
     }
-    std::cout << "| parameter | type | default | range | unit | description |\n|---|---|---|---|---|---|\n";
-    for (const auto& p : j["params"]) {
-      std::string range = "–";
-      if (p.contains("range"))
-        range = sdk::shortest_text(p["range"][0].get<double>()) + " .. " + sdk::shortest_text(p["range"][1].get<double>());
-      const std::string def = p["default"].get<std::string>();
-      std::cout << "| `" << p["name"].get<std::string>() << "` | " << p["type"].get<std::string>() << " | "
-                << (def.empty() ? "(empty)" : "`" + cell(def) + "`") << " | " << range << " | "
-                << cell(p["unit"].get<std::string>()) << " | " << cell(p["description"].get<std::string>())
-                << " |\n";
-    }
+    print_param_table(j["params"]);
   }
 }
 

@@ -1,6 +1,7 @@
 #include "config/host_config.h"
 
 #include "config/yaml_check.h"
+#include "earmag/domain/host_settings.h"
 
 #include <unistd.h>
 
@@ -8,6 +9,7 @@
 #include <functional>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -152,23 +154,42 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
   return Status::Ok();
 }
 
-// site: and limits: give every plugin that declares one of their parameters
-// its value (a plugin's own params override it): one place for the site and
-// the input limits many stages share.
-Status parse_shared(const YamlChecker& y, const YAML::Node& root, std::map<std::string, SharedParam>& shared) {
-  for (const char* block : {"site", "limits"}) {
+Result<std::string> param_value(const YamlChecker& y, const earmag_param_decl& d, const YAML::Node& value,
+                                const std::string& label, const std::string& where);
+
+// The host-wide settings (site:, limits:): checked against their one
+// declaration (earmag/domain/host_settings.h), every one kept with its value
+// (the config's or the default), for the plugins' contexts.
+Status parse_host_settings(const YamlChecker& y, const YAML::Node& root, HostConfig& cfg) {
+  static const auto schema = domain::host_setting_params();
+  std::map<std::string, const earmag_param_decl*> decls;
+  for (uint32_t i = 0; i < schema.count(); ++i) {
+    decls[schema.decls()[i].name] = &schema.decls()[i];
+    cfg.host_settings[schema.decls()[i].name] = schema.decls()[i].default_value;
+  }
+  for (const char* block : {domain::kSiteBlock, domain::kLimitsBlock}) {
     const YAML::Node node = root[block];
     if (!node) continue;
     if (!node.IsMap()) return y.error_at(node, std::string("'") + block + "' must be a map");
-    const Status keys = std::string(block) == "site"
-                            ? y.only_keys(node, block, {"latitude_deg", "longitude_deg", "altitude_km", "decimal_year"})
-                            : y.only_keys(node, block, {"max_clock_skew_s", "max_field_ut"});
-    if (!keys) return keys;
-    for (const auto& kv : node) {
-      const std::string key = kv.first.Scalar();
-      if (!kv.second.IsScalar()) return y.error_at(kv.second, std::string(block) + "." + key + " must be a number");
-      shared[key] = SharedParam{std::string(block) + "." + key, kv.second};
+    std::vector<std::string> allowed;  // in declaration order
+    for (uint32_t i = 0; i < schema.count(); ++i) {
+      const std::string name = schema.decls()[i].name;
+      if (name.rfind(std::string(block) + ".", 0) == 0) allowed.push_back(name.substr(std::strlen(block) + 1));
     }
+    if (auto s = y.only_keys(node, block, allowed); !s) return s;
+    for (const auto& kv : node) {
+      const std::string name = std::string(block) + "." + kv.first.Scalar();
+      auto v = param_value(y, *decls.at(name), kv.second, name, y.where(node));
+      if (!v) return v.error();
+      cfg.host_settings[name] = *v;
+    }
+    cfg.host_blocks_set.insert(block);
+  }
+  try {
+    schema.read(sdk::Params(cfg.host_settings));  // the rules across settings (a date within the model)
+  } catch (const std::exception& e) {
+    const YAML::Node at = root[domain::kSiteBlock] ? root[domain::kSiteBlock] : root;
+    return y.error_at(at, e.what());
   }
   return Status::Ok();
 }
@@ -300,15 +321,13 @@ Result<HostConfig> parse_host_config(const std::string& text, const std::string&
   if (!plugins.IsSequence()) return y.error_at(plugins, "'plugins' must be a list");
   if (plugins.size() == 0) return y.error_at(plugins, "'plugins' is empty: nothing to run");
 
-  std::map<std::string, SharedParam> shared;
-  if (auto s = parse_shared(y, root, shared); !s) return s.error();
+  if (auto s = parse_host_settings(y, root, cfg); !s) return s.error();
 
   std::vector<std::string> search = cfg.plugin_path;
   for (auto& d : default_plugin_search_path()) search.push_back(d);
   std::set<std::string> names;
   for (size_t i = 0; i < plugins.size(); ++i)
     if (auto s = parse_plugin(y, plugins[i], i, base, search, names, cfg); !s) return s.error();
-  for (auto& p : cfg.plugins) p.shared = shared;
   return cfg;
 }
 
@@ -374,6 +393,21 @@ Result<std::string> param_value(const YamlChecker& y, const earmag_param_decl& d
 
 }  // namespace
 
+namespace {
+
+// The host block ("site") a setting of this bare name belongs to, or "".
+std::string host_setting_block(const std::string& name) {
+  static const auto schema = domain::host_setting_params();
+  for (uint32_t i = 0; i < schema.count(); ++i) {
+    const std::string full = schema.decls()[i].name;
+    const size_t dot = full.find('.');
+    if (full.substr(dot + 1) == name) return full.substr(0, dot);
+  }
+  return "";
+}
+
+}  // namespace
+
 Result<std::vector<std::pair<std::string, std::string>>> resolve_params(
     const PluginConfig& plugin, const std::string& config_file, const earmag_plugin_v1& table) {
   YamlChecker y(config_file);
@@ -410,23 +444,17 @@ Result<std::vector<std::pair<std::string, std::string>>> resolve_params(
     for (const auto& kv : entries) {
       const std::string& key = kv.key;
       auto it = decls.find(key);
-      if (it == decls.end())
-        return y.error_at(kv.key_node, "plugin '" + plugin.name + "' (" + table.name +
-                                           ") has no parameter '" + key + "' (declared: " +
-                                           (declared.empty() ? "none" : declared) + ")");
+      if (it == decls.end()) {
+        const std::string head = "plugin '" + plugin.name + "' (" + table.name + ") has no parameter '" + key + "'";
+        if (const std::string block = host_setting_block(key); !block.empty())
+          return y.error_at(kv.key_node, head + ": it is a host-wide setting, set it in the config's " + block + ": block");
+        return y.error_at(kv.key_node, head + " (declared: " + (declared.empty() ? "none" : declared) + ")");
+      }
       if (given.count(key)) return y.error_at(kv.key_node, "parameter '" + key + "' given twice");
       auto v = param_value(y, *it->second, kv.value, plugin.name + "." + key, plugin.where);
       if (!v) return v.error();
       given[key] = *v;
     }
-  }
-  // The config's site: and limits: for what the plugin declares and does not set itself.
-  for (const auto& [key, shared] : plugin.shared) {
-    auto it = decls.find(key);
-    if (it == decls.end() || given.count(key)) continue;
-    auto v = param_value(y, *it->second, shared.value, shared.label + " (for " + plugin.name + ")", plugin.where);
-    if (!v) return v.error();
-    given[key] = *v;
   }
   std::vector<std::pair<std::string, std::string>> out;
   for (uint32_t i = 0; i < table.param_count; ++i) {

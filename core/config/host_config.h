@@ -28,25 +28,18 @@
 
 #include <cstdint>
 #include <map>
+#include <set>
 #include <string>
 #include <utility>
 #include <vector>
 
 namespace earmag::config {
 
-// A value of the config's site: or limits: block, given to every plugin that
-// declares a parameter of its name.
-struct SharedParam {
-  std::string label;  // "site.latitude_deg", for messages
-  YAML::Node value;
-};
-
 struct PluginConfig {
   std::string name;          // instance name, unique in the host
   std::string plugin;        // as written in the config
   std::string library_path;  // resolved, existing file
   YAML::Node params;         // map (possibly empty); values checked by resolve_params
-  std::map<std::string, SharedParam> shared;  // the config's site: and limits:, by parameter name
   std::map<std::string, std::string> remaps;
   std::map<std::string, std::string> remap_where;  // remap key -> "file:line"
   std::string where;         // "file:line" of the entry, for messages
@@ -70,6 +63,11 @@ struct HostConfig {
   double capacity_idle_timeout_s = 600.0;  // a silent id's place goes to a newcomer after this
   std::vector<std::string> plugin_path;  // absolute directories searched for plugins
   std::vector<PluginConfig> plugins;
+  // site: and limits: (earmag/domain/host_settings.h): every declared setting
+  // by dotted name ("site.latitude_deg"), the config's value or the default,
+  // as text; the plugins read them through their context.
+  std::map<std::string, std::string> host_settings;
+  std::set<std::string> host_blocks_set;  // the blocks the config writes ("site")
 };
 
 // Where plugins are looked for when the config does not name a path: the

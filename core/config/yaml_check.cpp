@@ -20,15 +20,20 @@ Error YamlChecker::error_at(const YAML::Node& node, const std::string& message) 
 
 Status YamlChecker::only_keys(const YAML::Node& map, const std::string& label,
                               std::initializer_list<const char*> allowed) const {
+  return only_keys(map, label, std::vector<std::string>(allowed.begin(), allowed.end()));
+}
+
+Status YamlChecker::only_keys(const YAML::Node& map, const std::string& label,
+                              const std::vector<std::string>& allowed) const {
   std::set<std::string> seen;
   for (const auto& kv : map) {
     if (!kv.first.IsScalar()) return error_at(kv.first, label + ": keys must be plain names");
     const std::string key = kv.first.Scalar();
     bool ok = false;
     std::string list;
-    for (const char* a : allowed) {
+    for (const auto& a : allowed) {
       ok = ok || key == a;
-      list += (list.empty() ? "" : ", ") + std::string(a);
+      list += (list.empty() ? "" : ", ") + a;
     }
     if (!ok) return error_at(kv.first, "unknown key '" + key + "' in " + label + " (allowed: " + list + ")");
     if (!seen.insert(key).second) return error_at(kv.first, "duplicate key '" + key + "' in " + label);

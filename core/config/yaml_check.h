@@ -23,6 +23,7 @@ class YamlChecker {
   // Every key of map is in allowed and appears once.
   Status only_keys(const YAML::Node& map, const std::string& label,
                    std::initializer_list<const char*> allowed) const;
+  Status only_keys(const YAML::Node& map, const std::string& label, const std::vector<std::string>& allowed) const;
 
   Result<std::string> string_value(const YAML::Node& n, const std::string& label) const;
   Result<int64_t> int_value(const YAML::Node& n, const std::string& label, int64_t min,

@@ -6,6 +6,7 @@
 // options and calls start().
 #pragma once
 
+#include "earmag/domain/host_settings.h"
 #include "earmag/params.hpp"
 #include "earmag/plugin.hpp"
 #include "fit_reference.h"
@@ -16,11 +17,11 @@
 namespace earmag::fit {
 
 // The ReferenceLimits parameters, declared once for every fitter (a fitter's
-// schema takes them with .group("", EARMAG_FIELD(limits), reference_limit_params())).
+// schema takes them with .group("", EARMAG_FIELD(limits), reference_limit_params())),
+// the field limit the host's limits: block's.
 inline sdk::ParamSchema<ReferenceLimits> reference_limit_params() {
   return sdk::ParamSchema<ReferenceLimits>()
-      .number("max_field_ut", EARMAG_FIELD(max_field_ut), 10, 100000, "uT",
-              "References with a field component beyond this are rejected.")
+      .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::field_limit_params<ReferenceLimits>())
       .number("min_gravity_mps2", EARMAG_FIELD(min_gravity_mps2), 0, 9.8, "m/s^2",
               "References whose mean specific force is below this are rejected (not at rest).")
       .number("max_gravity_mps2", EARMAG_FIELD(max_gravity_mps2), 9.9, 200, "m/s^2",
@@ -30,6 +31,17 @@ inline sdk::ParamSchema<ReferenceLimits> reference_limit_params() {
       .number("max_tilt_deg", EARMAG_FIELD(max_tilt_deg), 10, 89, "deg",
               "References with the x axis beyond this from level are rejected.");
 }
+
+// Every phone-reference fitter's ports: references in, health verdicts in, calibrations out.
+inline constexpr earmag_port_decl kFitterInputs[] = {
+    {"calibration/reference", "earmag::msg::CalibrationReference",
+     "checked phone references per device (only accepted ones are used)"},
+    {"calibration/health", "earmag::msg::CalibrationHealth",
+     "drift monitor verdicts (INVALID drops the calibration; a fitter that refits starts again)"},
+};
+inline constexpr earmag_port_decl kFitterOutputs[] = {
+    {"calibration", "earmag::msg::Calibration", "PROVISIONAL / COMMITTED / DROPPED calibration per device"},
+};
 
 // Stage: constructed from (options, reject, warn); restore(), on_reference(),
 // on_health() and in_force() return what to publish.

@@ -7,6 +7,27 @@
 
 namespace earmag::host {
 
+namespace {
+
+// A plugin that reads the site while the config sets none runs with the
+// default place (the simulator's, Cambridge UK): anywhere else its expected
+// field is wrong and references are refused on magnitude or dip. Say so once.
+void warn_unset_site(const config::HostConfig& config, const config::PluginConfig& p, const PluginLibrary& lib,
+                     bool& warned) {
+  if (warned || config.host_blocks_set.count("site")) return;
+  for (const auto& block : lib.host_settings())
+    if (block == "site") {
+      spdlog::warn("{}: plugin '{}' reads the host's site:, which {} does not set: it uses the default place "
+                   "(latitude {}, longitude {}); set site: for this gateway",
+                   p.where, p.name, config.file, config.host_settings.at("site.latitude_deg"),
+                   config.host_settings.at("site.longitude_deg"));
+      warned = true;
+      return;
+    }
+}
+
+}  // namespace
+
 Result<std::unique_ptr<Host>> Host::prepare(const config::HostConfig& config,
                                             StartFailure* failure) {
   auto fail = [&](StartFailure kind, Error e) {
@@ -14,6 +35,7 @@ Result<std::unique_ptr<Host>> Host::prepare(const config::HostConfig& config,
     return e;
   };
   std::unique_ptr<Host> host(new Host(config));
+  bool warned_site = false;
   for (const auto& p : config.plugins) {
     auto lib = PluginLibrary::open(p.library_path);
     if (!lib)
@@ -21,6 +43,7 @@ Result<std::unique_ptr<Host>> Host::prepare(const config::HostConfig& config,
                   make_error(p.where + ": plugin '" + p.name + "': " + lib.error().message));
     if (Status s = config::check_remaps(p, (*lib)->table()); !s)
       return fail(StartFailure::kConfig, s.error());
+    warn_unset_site(config, p, **lib, warned_site);
     auto params = config::resolve_params(p, config.file, (*lib)->table());
     if (!params) return fail(StartFailure::kConfig, params.error());
     host->prepared_.push_back(Prepared{std::move(*lib), std::move(*params)});
@@ -95,6 +118,7 @@ Status Host::start_plugins(const HostRuntime& runtime) {
   services.queue_capacity = config_.queue_capacity;
   services.inline_execution = runtime.inline_execution;
   services.executor = runtime.inline_execution ? nullptr : executor_.get();
+  services.host_settings = &config_.host_settings;
   for (size_t i = 0; i < config_.plugins.size(); ++i) {
     const auto& pc = config_.plugins[i];
     instances_.push_back(std::make_unique<PluginInstance>(pc.name, prepared_[i].library, services,

@@ -49,6 +49,7 @@ PluginInstance::PluginInstance(std::string name, std::shared_ptr<PluginLibrary> 
   api_.log = &api_log;
   api_.set_error = &api_set_error;
   api_.instance_name = &api_instance_name;
+  api_.host_setting = &api_host_setting;
 }
 
 PluginInstance::~PluginInstance() {
@@ -515,6 +516,13 @@ void PluginInstance::api_set_error(void* ctx, const char* message) {
 
 const char* PluginInstance::api_instance_name(void* ctx) {
   return static_cast<PluginInstance*>(ctx)->name_.c_str();
+}
+
+const char* PluginInstance::api_host_setting(void* ctx, const char* name) {
+  const auto* settings = static_cast<PluginInstance*>(ctx)->services_.host_settings;
+  if (settings == nullptr || name == nullptr) return nullptr;
+  auto it = settings->find(name);
+  return it == settings->end() ? nullptr : it->second.c_str();
 }
 
 }  // namespace earmag::host

@@ -48,6 +48,9 @@ struct HostServices {
   // Lockstep replay: every call into the plugin runs on the delivering thread,
   // at once (inline strands), instead of on the instance's own thread.
   bool inline_execution = false;
+  // The config's host-wide settings ("site.latitude_deg" -> text), every one
+  // declared, for earmag_host_api.host_setting; null: none.
+  const std::map<std::string, std::string>* host_settings = nullptr;
 };
 
 struct InstanceSnapshot {
@@ -125,6 +128,7 @@ class PluginInstance {
   static void api_log(void* ctx, int level, const char* message);
   static void api_set_error(void* ctx, const char* message);
   static const char* api_instance_name(void* ctx);
+  static const char* api_host_setting(void* ctx, const char* name);
 
   const std::string name_;
   std::shared_ptr<PluginLibrary> library_;

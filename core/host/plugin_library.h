@@ -16,6 +16,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace earmag::host {
 
@@ -37,15 +38,18 @@ class PluginLibrary {
   // Convenience: the same as a Result with the message only.
   static Result<std::shared_ptr<PluginLibrary>> open(const std::string& path);
 
-  const earmag_plugin_v1& table() const { return *table_; }
+  // The plugin's table, at this host's size: fields an older SDK's table lacks are null.
+  const earmag_plugin_v1& table() const { return table_; }
+  // The host-wide setting blocks the plugin reads ("site", "limits"), from its table.
+  std::vector<std::string> host_settings() const;
   const std::string& path() const { return path_; }
 
  private:
-  PluginLibrary(std::string path, void* handle, const earmag_plugin_v1* table)
+  PluginLibrary(std::string path, void* handle, const earmag_plugin_v1& table)
       : path_(std::move(path)), handle_(handle), table_(table) {}
   std::string path_;
   void* handle_;
-  const earmag_plugin_v1* table_;
+  earmag_plugin_v1 table_;  // a copy: the plugin's own may be shorter
 };
 
 }  // namespace earmag::host

@@ -1,7 +1,7 @@
-// The site's parameters, declared once (earmag/params.hpp): a plugin's schema
-// takes them with .group("", EARMAG_FIELD(site), wmm::site_params()). The host
-// config's `site:` block sets them for every plugin that declares them
-// (docs/configuration.md); a plugin's own params override it.
+// The site's settings, declared once (earmag/params.hpp): host-wide, set in
+// the host config's site: block and read by a plugin through its context:
+// .host_group(domain::kSiteBlock, EARMAG_FIELD(site), wmm::site_params())
+// (earmag/domain/host_settings.h; docs/configuration.md).
 #pragma once
 
 #include "earmag/params.hpp"
@@ -13,7 +13,7 @@ inline sdk::ParamSchema<Site> site_params() {
   return sdk::ParamSchema<Site>()
       .number("latitude_deg", EARMAG_FIELD(location.latitude_deg), -90, 90, "deg",
               "Site latitude (WGS-84, north positive) for the World Magnetic Model field "
-              "(default: Cambridge UK, the simulator's; set it per site, or in the host's site: block).")
+              "(default: Cambridge UK, the simulator's; set it for the gateway's site).")
       .number("longitude_deg", EARMAG_FIELD(location.longitude_deg), -180, 180, "deg",
               "Site longitude (east positive).")
       .number("altitude_km", EARMAG_FIELD(location.altitude_km), -1, 850, "km",

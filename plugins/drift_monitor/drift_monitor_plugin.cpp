@@ -3,6 +3,7 @@
 // live in drift_monitor.h; this file declares parameters and ports and wires
 // the monitor to the host.
 #include "drift_monitor.h"
+#include "earmag/domain/host_settings.h"
 #include "earmag/params.hpp"
 #include "earmag/plugin.hpp"
 
@@ -102,8 +103,7 @@ const sdk::ParamSchema<PluginOptions> kParams =
                 "The accelerometer corrects the up direction only when | |a| - g | is below this.")
         .number("publish_period_s", EARMAG_FIELD(publish_period_s), 0.05, 3600.0, "s",
                 "Health of every device with a calibration is republished this often (besides on changes).")
-        .number("max_field_ut", EARMAG_FIELD(max_field_ut), 10.0, 100000.0, "uT",
-                "Magnetometer samples with a component beyond this are rejected as not a reading.")
+        .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::field_limit_params<PluginOptions>())
         .integer("max_devices", EARMAG_FIELD(max_devices), 1, 1000000, "",
                 "Bound on tracked devices; samples of further devices are rejected (too_many_devices).")
         .number("device_idle_timeout_s", EARMAG_FIELD(device_idle_timeout_s), 1, 1e7, "s",

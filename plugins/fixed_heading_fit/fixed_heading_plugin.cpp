@@ -1,8 +1,8 @@
 // The `fixed_heading_fit` stage plugin: one phone reference + WMM -> offsets
 // (ArduPilot's fixed-yaw calibration). Rules in fixed_heading_stage.h; this
 // file declares parameters and ports and wires the stage to the host.
+#include "earmag/domain/host_settings.h"
 #include "earmag/params.hpp"
-#include "wmm/site_params.h"
 #include "earmag/plugin.hpp"
 #include "fitter_plugin.h"
 #include "fixed_heading_stage.h"
@@ -14,7 +14,7 @@ namespace {
 
 const sdk::ParamSchema<StageOptions> kParams =
     sdk::ParamSchema<StageOptions>()
-        .group("", EARMAG_FIELD(field_source), wmm::site_params())
+        .host_group(domain::kSiteBlock, EARMAG_FIELD(field_source), wmm::site_params())
         .number("facing_offset_deg", EARMAG_FIELD(facing_offset_deg), -45, 45, "deg",
                 "Bud heading minus phone (facing) heading assumed for the reference: the mounting yaw, if known.")
         .flag("require_confirmation", EARMAG_FIELD(require_confirmation),
@@ -25,23 +25,12 @@ const sdk::ParamSchema<StageOptions> kParams =
                 "A previous reference older than this cannot confirm a candidate.")
         .number("max_reference_age_s", EARMAG_FIELD(max_reference_age_s), 60, 1e8, "s",
                 "References older than this (host clock) are rejected (reference_stale).")
-        .number("max_clock_skew_s", EARMAG_FIELD(max_clock_skew_s), 1, 1e9, "s",
-                "A reference this far ahead of the host clock is rejected (reference_time_implausible).")
+        .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::clock_limit_params<StageOptions>())
         .group("", EARMAG_FIELD(limits), fit::reference_limit_params())
         .integer("max_devices", EARMAG_FIELD(max_devices), 1, 1000000, "",
                 "Bound on tracked devices; references of further devices are rejected (too_many_devices).")
         .text("state_dir", EARMAG_FIELD(state_dir),
               "Directory for per-device calibrations (JSON, atomic writes), e.g. /var/lib/earmag/fixed_heading_fit; empty: none.");
-
-const earmag_port_decl kInputs[] = {
-    {"calibration/reference", "earmag::msg::CalibrationReference",
-     "checked phone references per device (only accepted ones are used)"},
-    {"calibration/health", "earmag::msg::CalibrationHealth", "drift monitor verdicts (INVALID drops)"},
-};
-
-const earmag_port_decl kOutputs[] = {
-    {"calibration", "earmag::msg::Calibration", "PROVISIONAL / COMMITTED / DROPPED calibration per device"},
-};
 
 class FixedHeadingPlugin : public fit::FitterPlugin<FixedHeadingStage> {
  public:
@@ -57,5 +46,4 @@ class FixedHeadingPlugin : public fit::FitterPlugin<FixedHeadingStage> {
 EARMAG_PLUGIN(earmag::fixed_heading_fit::FixedHeadingPlugin, "fixed_heading_fit", "1.0.0",
               "One-reference calibration (ArduPilot's fixed yaw): offsets = measured field minus the WMM field "
               "expected at the reference's tilt and phone heading; committed once a second reference agrees.",
-              earmag::fixed_heading_fit::kParams, earmag::fixed_heading_fit::kInputs,
-              earmag::fixed_heading_fit::kOutputs)
+              earmag::fixed_heading_fit::kParams, earmag::fit::kFitterInputs, earmag::fit::kFitterOutputs)

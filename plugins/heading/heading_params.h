@@ -3,6 +3,7 @@
 // heading stage are the same whichever attitude estimator runs.
 #pragma once
 
+#include "earmag/domain/host_settings.h"
 #include "earmag/params.hpp"
 #include "earmag/plugin.hpp"
 #include "heading_stage.h"
@@ -22,14 +23,12 @@ inline sdk::ParamSchema<StageOptions> stage_params(StageOptions defaults) {
               "Headings from a usable PROVISIONAL calibration are valid this long, then wait for its commit (0: until then).")
       .number("max_tilt_deg", EARMAG_FIELD(rules.max_tilt_deg), 10.0, 89.0, "deg",
               "Beyond this angle between the x axis and the horizontal, heading is undefined (invalid).")
-      .number("max_field_ut", EARMAG_FIELD(limits.max_field_ut), 10.0, 100000.0, "uT",
-              "Magnetometer samples with a component beyond this are rejected as not a reading.")
+      .host_group(domain::kLimitsBlock, EARMAG_FIELD(limits), domain::field_limit_params<domain::SampleLimits>())
       .integer("max_devices", EARMAG_FIELD(max_devices), 1, 1000000, "",
                "Bound on tracked devices; samples of further devices are rejected (too_many_devices).")
       .number("device_idle_timeout_s", EARMAG_FIELD(device_idle_timeout_s), 1, 1e7, "s",
               "When the device table is full, a device silent this long makes room for a new one.")
-      .number("max_clock_skew_s", EARMAG_FIELD(max_clock_skew_s), 1, 1e9, "s",
-              "Samples whose time is further than this from the host clock are rejected (implausible).")
+      .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::clock_limit_params<StageOptions>())
       .integer("time_reset_after", EARMAG_FIELD(time_reset_after), 2, 100000, "",
                "After this many samples in a row going backwards, the device's clock is taken as reset.")
       .number("orientation_period_s", EARMAG_FIELD(orientation_period_s), 0.0, 60.0, "s",

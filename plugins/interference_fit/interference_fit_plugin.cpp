@@ -2,6 +2,7 @@
 // stage's gyro bias) -> calibration/interference per device. The rules live
 // in interference_fit_stage.h; this file declares parameters and ports, wires
 // the stage to the host and keeps the models across restarts.
+#include "earmag/domain/host_settings.h"
 #include "earmag/params.hpp"
 #include "earmag/plugin.hpp"
 #include "interference_fit_stage.h"
@@ -58,12 +59,10 @@ const sdk::ParamSchema<PluginOptions> kParams =
                 "Longest time constant searched.")
         .text("state_dir", EARMAG_FIELD(state_dir),
               "Directory the identified models are kept in across restarts (one JSON file per device); empty: not kept.")
-        .number("max_field_ut", EARMAG_FIELD(max_field_ut), 10.0, 100000.0, "uT",
-                "Magnetometer components beyond this are rejected as not a reading.")
+        .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::field_limit_params<PluginOptions>())
         .number("max_gyro_radps", EARMAG_FIELD(max_gyro_radps), 1.0, 1000.0, "rad/s",
                 "Gyro rates beyond this are rejected.")
-        .number("max_clock_skew_s", EARMAG_FIELD(max_clock_skew_s), 1.0, 1e9, "s",
-                "Samples whose time is further than this from the host clock are rejected.")
+        .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::clock_limit_params<PluginOptions>())
         .integer("max_devices", EARMAG_FIELD(max_devices), 1, 1000000, "",
                 "Bound on tracked devices; samples of further devices are rejected (too_many_devices).")
         .number("device_idle_timeout_s", EARMAG_FIELD(device_idle_timeout_s), 1, 1e7, "s",

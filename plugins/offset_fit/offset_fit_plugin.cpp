@@ -1,8 +1,8 @@
 // The `offset_fit` stage plugin: calibration references -> calibration.
 // The rules live in offset_fit_stage.h and the math in offset_solver.h; this
 // file declares parameters and ports and wires the stage to the host.
+#include "earmag/domain/host_settings.h"
 #include "earmag/params.hpp"
-#include "wmm/site_params.h"
 #include "earmag/plugin.hpp"
 #include "fitter_plugin.h"
 #include "offset_fit_stage.h"
@@ -18,8 +18,7 @@ const sdk::ParamSchema<StageOptions> kParams =
                 "References kept per device; when full, the older of the two closest in heading is evicted.")
         .number("max_reference_age_s", EARMAG_FIELD(max_reference_age_s), 60, 1e8, "s",
                 "References older than this (host clock) are forgotten: offsets drift.")
-        .number("max_clock_skew_s", EARMAG_FIELD(max_clock_skew_s), 1, 1e9, "s",
-                "A reference this far ahead of the host clock is rejected (reference_time_implausible).")
+        .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::clock_limit_params<StageOptions>())
         .integer("min_references", EARMAG_FIELD(min_references), 2, 1000, "",
                 "References before the first fit. Two give six equations (heading, |B| and vertical component each) for x, y and z: room for the residual and sanity checks to fail.")
         .flag("first_reference_provisional", EARMAG_FIELD(first_reference_provisional),
@@ -108,7 +107,7 @@ const sdk::ParamSchema<StageOptions> kParams =
                 "Expected Earth field magnitude for magnitude_source fixed.")
         .number("magnitude_weight_deg_per_ut", EARMAG_FIELD(solver.magnitude_weight_deg_per_ut), 0, 100, "deg/uT",
                 "Weight of a field-magnitude residual relative to a heading residual.")
-        .group("", EARMAG_FIELD(field_source), wmm::site_params())
+        .host_group(domain::kSiteBlock, EARMAG_FIELD(field_source), wmm::site_params())
         .group("", EARMAG_FIELD(limits), fit::reference_limit_params())
         .integer("max_iterations", EARMAG_FIELD(solver.max_iterations), 1, 10000, "",
                 "Solver iteration limit.")
@@ -120,16 +119,6 @@ const sdk::ParamSchema<StageOptions> kParams =
               [](const StageOptions& o) { return o.magnitude != MagnitudeSource::kFixed || o.expected_field_ut > 0; })
         .rule("min_scale_ratio must be below max_scale_ratio",
               [](const StageOptions& o) { return o.solver.min_scale_ratio < o.solver.max_scale_ratio; });
-
-const earmag_port_decl kInputs[] = {
-    {"calibration/reference", "earmag::msg::CalibrationReference",
-     "checked phone references per device (only accepted ones are used)"},
-    {"calibration/health", "earmag::msg::CalibrationHealth", "drift monitor verdicts (INVALID drops and refits)"},
-};
-
-const earmag_port_decl kOutputs[] = {
-    {"calibration", "earmag::msg::Calibration", "PROVISIONAL / COMMITTED / DROPPED calibration per device"},
-};
 
 class OffsetFitPlugin : public fit::FitterPlugin<OffsetFitStage> {
  public:
@@ -146,4 +135,4 @@ EARMAG_PLUGIN(earmag::offset_fit::OffsetFitPlugin, "offset_fit", "1.0.0",
               "Robust tilt-aware Ceres fit of hard-iron offsets (and R, z, the bud's facing offset when "
               "observable) from phone heading references, with the paper's sanity check, drops on "
               "INVALID health and persisted calibrations.",
-              earmag::offset_fit::kParams, earmag::offset_fit::kInputs, earmag::offset_fit::kOutputs)
+              earmag::offset_fit::kParams, earmag::fit::kFitterInputs, earmag::fit::kFitterOutputs)

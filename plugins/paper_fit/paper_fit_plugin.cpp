@@ -1,6 +1,7 @@
 // The `paper_fit` stage plugin: the paper's two-offset linear fit (eq. 2)
 // with its sanity check, as a baseline. Rules in paper_fit_stage.h; this file
 // declares parameters and ports and wires the stage to the host.
+#include "earmag/domain/host_settings.h"
 #include "earmag/params.hpp"
 #include "earmag/plugin.hpp"
 #include "fitter_plugin.h"
@@ -19,8 +20,7 @@ const sdk::ParamSchema<StageOptions> kParams =
                 "References kept per device; the oldest goes first.")
         .number("max_reference_age_s", EARMAG_FIELD(max_reference_age_s), 60, 1e8, "s",
                 "References older than this (host clock) are forgotten.")
-        .number("max_clock_skew_s", EARMAG_FIELD(max_clock_skew_s), 1, 1e9, "s",
-                "A reference this far ahead of the host clock is rejected (reference_time_implausible).")
+        .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::clock_limit_params<StageOptions>())
         .number("min_heading_spread_deg", EARMAG_FIELD(min_heading_spread_deg), 0, 360, "deg",
                 "References closer in heading than this give parallel eq. (2) lines: no solution.")
         .number("sanity_threshold_deg", EARMAG_FIELD(sanity_threshold_deg), 0.01, 180, "deg",
@@ -32,16 +32,6 @@ const sdk::ParamSchema<StageOptions> kParams =
               "Directory for per-device calibrations (JSON, atomic writes), e.g. /var/lib/earmag/paper_fit; empty: none.")
         .rule("min_references must not exceed max_references",
               [](const StageOptions& o) { return !(o.min_references > o.max_references); });
-
-const earmag_port_decl kInputs[] = {
-    {"calibration/reference", "earmag::msg::CalibrationReference",
-     "checked phone references per device (only accepted ones are used)"},
-    {"calibration/health", "earmag::msg::CalibrationHealth", "drift monitor verdicts (INVALID drops and refits)"},
-};
-
-const earmag_port_decl kOutputs[] = {
-    {"calibration", "earmag::msg::Calibration", "PROVISIONAL / COMMITTED / DROPPED calibration per device"},
-};
 
 class PaperFitPlugin : public fit::FitterPlugin<PaperFitStage> {
  public:
@@ -57,4 +47,4 @@ class PaperFitPlugin : public fit::FitterPlugin<PaperFitStage> {
 EARMAG_PLUGIN(earmag::paper_fit::PaperFitPlugin, "paper_fit", "1.0.0",
               "The paper's calibration: two offsets (x, y), R = 1, level, linear least squares on eq. (2) "
               "over k >= 2 phone references, committed after the sanity check.",
-              earmag::paper_fit::kParams, earmag::paper_fit::kInputs, earmag::paper_fit::kOutputs)
+              earmag::paper_fit::kParams, earmag::fit::kFitterInputs, earmag::fit::kFitterOutputs)

@@ -2,8 +2,8 @@
 // calibration references (accepted or rejected with the reason). The checks
 // live in reference_checks_stage.h; this file declares parameters and ports
 // and wires the stage to the host.
+#include "earmag/domain/host_settings.h"
 #include "earmag/params.hpp"
-#include "wmm/site_params.h"
 #include "earmag/plugin.hpp"
 #include "reference_checks_stage.h"
 
@@ -23,7 +23,9 @@ struct PluginOptions : StageOptions {
 
 const sdk::ParamSchema<PluginOptions> kParams =
     sdk::ParamSchema<PluginOptions>()
-        .group("", EARMAG_FIELD(site), wmm::site_params())
+        .host_group(domain::kSiteBlock, EARMAG_FIELD(site), wmm::site_params())
+        .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::field_limit_params<PluginOptions>())
+        .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::clock_limit_params<PluginOptions>())
         .number("field_tolerance", EARMAG_FIELD(field_tolerance), 0.01, 10.0, "",
                 "Relative tolerance of the phone's |B| around the WMM total intensity (REJECT_FIELD_MAGNITUDE).")
         .number("max_screen_roll_deg", EARMAG_FIELD(max_screen_roll_deg), 1.0, 179.0, "deg",
@@ -73,14 +75,10 @@ const sdk::ParamSchema<PluginOptions> kParams =
                 "A bud silent this long gets no more references; in a full table it makes room.")
         .integer("max_pending_per_user", EARMAG_FIELD(max_pending_per_user), 1, 10000, "",
                 "Candidates awaiting earbud data per user; more are rejected (too_many_pending_candidates).")
-        .number("max_field_ut", EARMAG_FIELD(max_field_ut), 10.0, 100000.0, "uT",
-                "Earbud magnetometer samples with a component beyond this are rejected as not a reading.")
         .number("max_accel_mps2", EARMAG_FIELD(max_accel_mps2), 10.0, 10000.0, "m/s^2",
                 "Earbud IMU samples with |accel| beyond this are rejected.")
         .number("max_gyro_range_radps", EARMAG_FIELD(max_gyro_range_radps), 1.0, 1000.0, "rad/s",
                 "Earbud IMU samples with |gyro| beyond this are rejected.")
-        .number("max_clock_skew_s", EARMAG_FIELD(max_clock_skew_s), 1.0, 1e9, "s",
-                "Samples and candidates whose time is further than this from the host clock are rejected.")
         .integer("time_reset_after", EARMAG_FIELD(mag_buffer.time_reset_after), 2, 100000, "",
                 "After this many samples in a row going backwards, the device's clock is taken as reset.");
 

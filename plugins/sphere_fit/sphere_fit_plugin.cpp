@@ -1,6 +1,7 @@
 // The `sphere_fit` stage plugin: raw magnetometer samples -> calibration,
 // without a phone. Rules in sphere_fit_stage.h, math in sphere_solver.h; this
 // file declares parameters and ports and wires the stage to the host.
+#include "earmag/domain/host_settings.h"
 #include "earmag/params.hpp"
 #include "earmag/plugin.hpp"
 #include "sphere_fit_stage.h"
@@ -40,10 +41,8 @@ const sdk::ParamSchema<StageOptions> kParams =
                 "Huber scale of the geometric residual (0: plain least squares).")
         .flag("skip_radio_active", EARMAG_FIELD(skip_radio_active),
               "Ignore batches sent while the radio or audio was active (they carry the streaming offset).")
-        .number("max_field_ut", EARMAG_FIELD(max_field_ut), 10, 100000, "uT",
-                "Samples with a component beyond this are rejected.")
-        .number("max_clock_skew_s", EARMAG_FIELD(max_clock_skew_s), 1, 1e9, "s",
-                "Samples further than this from the host clock are rejected (mag_time_implausible).")
+        .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::field_limit_params<StageOptions>())
+        .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::clock_limit_params<StageOptions>())
         .integer("max_devices", EARMAG_FIELD(max_devices), 1, 1000000, "",
                 "Bound on tracked devices; samples of further devices are rejected (too_many_devices).")
         .text("state_dir", EARMAG_FIELD(state_dir),

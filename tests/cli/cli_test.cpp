@@ -24,7 +24,7 @@ class Cli : public ::testing::Test {
 TEST_F(Cli, VersionAndHelp) {
   auto v = run_cli({"--version"});
   EXPECT_EQ(v.exit_code, 0);
-  EXPECT_EQ(v.out.rfind("earmag 1.0.0 (plugin ABI 3)", 0), 0u) << v.out;
+  EXPECT_EQ(v.out.rfind("earmag 1.1.0 (plugin ABI 3)", 0), 0u) << v.out;
   for (const char* sub : {"run", "plugins", "echo", "status", "demo", "field"}) {
     auto h = run_cli({sub, "--help"});
     EXPECT_EQ(h.exit_code, 0) << sub;

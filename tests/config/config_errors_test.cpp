@@ -7,6 +7,9 @@
 
 #include <gtest/gtest.h>
 
+#include <set>
+#include <vector>
+
 namespace earmag {
 namespace {
 
@@ -45,8 +48,10 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(
         BadCase{"unknown_top_level_key.yaml", ":3: unknown key 'plugin' in top level (allowed: host, site, limits, plugins)"},
         BadCase{"site_unknown_key.yaml", ":4: unknown key 'latitude' in site (allowed: latitude_deg, longitude_deg, altitude_km, decimal_year)"},
-        BadCase{"site_out_of_range.yaml", ":4: site.latitude_deg (for reference_checks) = 95 is out of range [-90, 90]"},
-        BadCase{"limits_wrong_type.yaml", ":4: limits.max_clock_skew_s (for heading) must be a number, got 'soon'"},
+        BadCase{"site_out_of_range.yaml", ":4: site.latitude_deg = 95 is out of range [-90, 90]"},
+        BadCase{"limits_wrong_type.yaml", ":4: limits.max_clock_skew_s must be a number, got 'soon'"},
+        BadCase{"site_date_outside_model.yaml", ":3: site: decimal_year: a fixed date must lie within WMM2025's validity (2025.0-2030.0)"},
+        BadCase{"site_in_plugin_params.yaml", ":8: plugin 'offset_fit' (offset_fit) has no parameter 'latitude_deg': it is a host-wide setting, set it in the config's site: block"},
         BadCase{"site_not_a_map.yaml", ":3: 'site' must be a map"},
         BadCase{"param_nested_unknown.yaml", ":7: plugin 'probe' (probe) has no parameter 'nested.levle' (declared: "},
         BadCase{"unknown_host_key.yaml", ":3: unknown key 'domian_id' in host"},
@@ -99,31 +104,44 @@ TEST(BadConfigDetail, EveryBadFileHasACase) {
   size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(test::source_dir() + "/tests/config/bad"))
     files += e.path().extension() == ".yaml";
-  EXPECT_EQ(files, 37u);
+  EXPECT_EQ(files, 39u);
 }
 
-// site: and limits: reach every plugin that declares their parameters, and a
-// plugin's own value wins.
-TEST(GoodConfig, SiteAndLimitsReachEveryPluginThatDeclaresThem) {
+// site: and limits: are the host's: every declared setting kept with the
+// config's value or its default, for the plugins' contexts (what reaches a
+// plugin: lifecycle_test's HostSettingsReachThePluginThroughItsContext).
+TEST(GoodConfig, SiteAndLimitsAreHostSettings) {
   auto cfg = config::load_host_config(test::source_dir() + "/tests/config/good/site.yaml");
   ASSERT_TRUE(cfg) << cfg.error().message;
-  std::map<std::string, std::map<std::string, std::string>> resolved;
+  EXPECT_EQ(cfg->host_settings.at("site.latitude_deg"), "-33.899999999999999");
+  EXPECT_EQ(cfg->host_settings.at("site.longitude_deg"), "18.399999999999999");
+  EXPECT_EQ(cfg->host_settings.at("site.decimal_year"), "2026.5");
+  EXPECT_EQ(cfg->host_settings.at("site.altitude_km"), "0");  // not in site: the default
+  EXPECT_EQ(cfg->host_settings.at("limits.max_clock_skew_s"), "30");
+  EXPECT_EQ(cfg->host_settings.at("limits.max_field_ut"), "1000");
+  EXPECT_EQ(cfg->host_settings.size(), 6u);
+  EXPECT_EQ(cfg->host_blocks_set, (std::set<std::string>{"site", "limits"}));
+  // Not plugin parameters: nothing of them is passed as one.
   for (const auto& p : cfg->plugins) {
     auto lib = host::PluginLibrary::open(p.library_path);
     ASSERT_TRUE(lib) << lib.error().message;
     auto params = config::resolve_params(p, cfg->file, (*lib)->table());
     ASSERT_TRUE(params) << params.error().message;
-    resolved[p.name] = std::map<std::string, std::string>(params->begin(), params->end());
+    for (const auto& [name, value] : *params)
+      EXPECT_TRUE(name != "latitude_deg" && name != "max_clock_skew_s" && name != "max_field_ut") << p.name << " " << name;
   }
-  EXPECT_EQ(resolved["reference_checks"].at("latitude_deg"), "-33.899999999999999");
-  EXPECT_EQ(resolved["reference_checks"].at("longitude_deg"), "18.399999999999999");
-  EXPECT_EQ(resolved["reference_checks"].at("decimal_year"), "2026.5");
-  EXPECT_EQ(resolved["reference_checks"].at("altitude_km"), "0");  // not in site: the default
-  EXPECT_EQ(resolved["offset_fit"].at("latitude_deg"), "10");
-  EXPECT_EQ(resolved["offset_fit"].at("longitude_deg"), "18.399999999999999");
-  EXPECT_EQ(resolved["heading"].at("max_clock_skew_s"), "30");
-  EXPECT_EQ(resolved["reference_checks"].at("max_clock_skew_s"), "30");
-  EXPECT_EQ(resolved["heading"].count("latitude_deg"), 0u);  // not declared there: not passed
+  // The plugins say which blocks they read.
+  auto checks = host::PluginLibrary::open(cfg->plugins[0].library_path);
+  ASSERT_TRUE(checks);
+  EXPECT_EQ((*checks)->host_settings(), (std::vector<std::string>{"site", "limits"}));
+}
+
+TEST(GoodConfig, HostSettingsDefaultWithoutSiteOrLimits) {
+  auto cfg = config::load_host_config(test::source_dir() + "/tests/config/good/full.yaml");
+  ASSERT_TRUE(cfg) << cfg.error().message;
+  EXPECT_TRUE(cfg->host_blocks_set.empty());
+  EXPECT_EQ(cfg->host_settings.at("site.latitude_deg"), "52.2");  // the declaration's default
+  EXPECT_EQ(cfg->host_settings.at("limits.max_clock_skew_s"), "600");
 }
 
 // A group's parameters written nested or dotted name the same parameter.

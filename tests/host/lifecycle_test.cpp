@@ -45,7 +45,8 @@ class Lifecycle : public ::testing::Test {
 
   PluginInstance& make(const std::string& plugin, const std::string& name,
                        std::vector<std::pair<std::string, std::string>> params = {},
-                       const Clock* clock = nullptr, uint32_t capacity = 4096) {
+                       const Clock* clock = nullptr, uint32_t capacity = 4096,
+                       const std::map<std::string, std::string>* host_settings = nullptr) {
     auto lib = PluginLibrary::open(test::test_plugin(plugin));
     EXPECT_TRUE(lib) << lib.error().message;
     HostServices s;
@@ -54,6 +55,7 @@ class Lifecycle : public ::testing::Test {
     s.timers = timers_.get();
     s.topics = dds::TopicNames("t");
     s.queue_capacity = capacity;
+    s.host_settings = host_settings;
     instances_.push_back(std::make_unique<PluginInstance>(name, *lib, s, std::map<std::string, std::string>{}));
     params_[instances_.back().get()] = std::move(params);
     return *instances_.back();
@@ -132,6 +134,26 @@ TEST_F(Lifecycle, OutputsSuppressedUntilActive) {
   p.deliver(kProbeReader, batch(3), 0);
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   EXPECT_EQ(outputs(), 1u);
+}
+
+// The config's site: and limits: reach a plugin through its context
+// (earmag_host_api.host_setting), not its parameters.
+TEST_F(Lifecycle, HostSettingsReachThePluginThroughItsContext) {
+  const std::map<std::string, std::string> settings = {{"site.latitude_deg", "-33.9"}};
+  PluginInstance& p = make("probe", "p", {}, nullptr, 4096, &settings);
+  ASSERT_TRUE(p.configure(probe_params({{"label_from_host_setting", "site.latitude_deg"}})));
+  ASSERT_TRUE(p.activate());
+  PluginInstance& q = make("probe", "q", {}, nullptr, 4096, &settings);
+  ASSERT_TRUE(q.configure(probe_params({{"label_from_host_setting", "limits.max_field_ut"}})));
+  ASSERT_TRUE(q.activate());
+  ASSERT_TRUE(test::wait_until([&] { return reader_->matched_writers() > 0; }, 10));
+  p.deliver(kProbeReader, batch(1), 0);
+  ASSERT_TRUE(test::wait_until([&] { return outputs() == 1; }, 10));
+  q.deliver(kProbeReader, batch(2), 0);
+  ASSERT_TRUE(test::wait_until([&] { return outputs() == 2; }, 10));
+  std::lock_guard<std::mutex> lock(m_);
+  EXPECT_EQ(outputs_[0].user_id().to_string(), "-33.9");
+  EXPECT_EQ(outputs_[1].user_id().to_string(), "(unset)");  // a setting the host does not have
 }
 
 TEST_F(Lifecycle, SuppressedAgainAfterDeactivate) {

@@ -35,7 +35,8 @@ constexpr double kDurationS = 90;
 std::string host_config(const test::TempDir& dir, const std::string& name, const std::string& plugins) {
   return dir.write(name + ".yaml", "host:\n  id: " + name + "\n  domain_id: " + std::to_string(test::kDomain) +
                                        "\n  profile_file: " + test::loopback_profile() +
-                                       "\n  namespace: earmag\nplugins:\n" + plugins);
+                                       "\n  namespace: earmag\nsite: { latitude_deg: 52.2, longitude_deg: 0.12 }\nplugins:\n" +
+                                       plugins);
 }
 
 struct Outcome {
@@ -84,10 +85,9 @@ TEST(DistributedReplay, LockstepAndThreeHostsOverDdsAgree) {
     ASSERT_TRUE(st) << st.message();
   }
 
-  const std::string lat = "    params:\n      latitude_deg: 52.2\n      longitude_deg: 0.12\n";
   const std::map<std::string, std::pair<std::string, size_t>> parts = {
-      {"detect", {"  - plugin: unlock_events\n  - plugin: reference_checks\n" + lat, 2}},
-      {"fit", {"  - plugin: offset_fit\n" + lat + "  - plugin: drift_monitor\n", 2}},
+      {"detect", {"  - plugin: unlock_events\n  - plugin: reference_checks\n", 2}},
+      {"fit", {"  - plugin: offset_fit\n  - plugin: drift_monitor\n", 2}},
       {"head", {"  - plugin: heading\n  - plugin: lr_fusion\n", 2}}};
 
   // (a) Lockstep: the same plugins, in one process, in config order.

@@ -25,6 +25,8 @@ const earmag_param_decl kParams[] = {
     {"enabled", EARMAG_PARAM_BOOL, "true", 1, 0, "", "Unused; a bool for parameter tests."},
     {"subscribe_also", EARMAG_PARAM_STRING, "", 1, 0, "", "Also subscribe to this (undeclared) topic."},
     {"nested.level", EARMAG_PARAM_INT, "0", 0, 10, "", "A grouped parameter, for the config's nested form."},
+    {"label_from_host_setting", EARMAG_PARAM_STRING, "", 1, 0, "",
+     "When set, the label is this host-wide setting's value (\"(unset)\" when the host has none)."},
 };
 const earmag_port_decl kInputs[] = {{"raw/mag", "earmag::msg::MagBatch", "anything"}};
 const earmag_port_decl kOutputs[] = {{"heading", "earmag::msg::Heading", "what the probe saw"}};
@@ -36,6 +38,10 @@ class Probe : public earmag::sdk::Plugin {
     poison_ = p.get_int("poison_sequence");
     work_us_ = p.get_int("work_us");
     label_ = p.get_string("label");
+    if (p.has("label_from_host_setting") && !p.get_string("label_from_host_setting").empty()) {
+      std::string v;
+      label_ = p.host_setting(p.get_string("label_from_host_setting"), &v) ? v : "(unset)";
+    }
     out_ = ctx.advertise<earmag::msg::Heading>("heading");
     ctx.subscribe<earmag::msg::MagBatch>("raw/mag", [this](const earmag::msg::MagBatch& m,
                                                            const earmag::sdk::SampleInfo&) {

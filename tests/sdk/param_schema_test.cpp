@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <map>
+#include <string>
 
 namespace earmag::sdk {
 namespace {
@@ -127,6 +129,96 @@ TEST(ParamSchema, ANameDeclaredTwiceIsAProgrammingError) {
                    .number("a", [](Options& o) -> double& { return o.low_deg; }, 0, 1, "", "")
                    .number("a", [](Options& o) -> double& { return o.low_deg; }, 0, 1, "", ""),
                std::logic_error);
+}
+
+// --- Host-wide settings (host_group): read through the context, not declared.
+
+struct Sited {
+  Inner site;
+  double max_skew_s = 600;
+  double own = 1;
+};
+struct SkewOnly {
+  double max_skew_s = 600;
+};
+ParamSchema<SkewOnly> skew_schema() {
+  return ParamSchema<SkewOnly>().number("max_skew_s", [](SkewOnly& o) -> double& { return o.max_skew_s; }, 1, 1e9,
+                                        "s", "Skew.");
+}
+struct Wrapped {
+  Sited sited;
+};
+
+const ParamSchema<Sited> kSited =
+    ParamSchema<Sited>()
+        .host_group("site", [](Sited& o) -> Inner& { return o.site; }, inner_schema())
+        .host_group("limits", EARMAG_WHOLE, ParamSchema<Sited>().number(
+                                                "max_skew_s", EARMAG_FIELD(max_skew_s), 1, 1e9, "s", "Skew."))
+        .number("own", EARMAG_FIELD(own), 0, 10, "", "Own.");
+
+// A host answering host_setting from a map, as earmag_host_api does.
+struct FakeHost {
+  std::map<std::string, std::string> settings;
+  earmag_host_api api{};
+  FakeHost() {
+    api.ctx = this;
+    api.host_setting = [](void* c, const char* n) -> const char* {
+      auto& m = static_cast<FakeHost*>(c)->settings;
+      auto it = m.find(n);
+      return it == m.end() ? nullptr : it->second.c_str();
+    };
+  }
+};
+
+Sited read_sited(std::map<std::string, std::string> host) {
+  FakeHost h;
+  h.settings = std::move(host);
+  const earmag_param own{"own", "2"};
+  return kSited.read(Params(&own, 1, &h.api));
+}
+
+TEST(ParamSchema, HostSettingsAreNotInTheTableButNamedAsBlocks) {
+  ASSERT_EQ(kSited.count(), 1u);
+  const earmag_param_decl* own = kSited.decls();
+  ASSERT_NE(own, nullptr);
+  EXPECT_STREQ(own[0].name, "own");
+  EXPECT_STREQ(kSited.host_settings(), "site,limits");
+  // A group that holds host settings passes them (and their blocks) on, under their host names.
+  const auto wrapped = ParamSchema<Wrapped>().group("inner.", EARMAG_FIELD(sited), kSited);
+  ASSERT_EQ(wrapped.count(), 1u);
+  const earmag_param_decl* decls = wrapped.decls();
+  ASSERT_NE(decls, nullptr);
+  EXPECT_STREQ(decls[0].name, "inner.own");
+  EXPECT_STREQ(wrapped.host_settings(), "site,limits");
+  EXPECT_EQ(ParamSchema<SkewOnly>().host_settings(), nullptr);
+  EXPECT_EQ(skew_schema().host_settings(), nullptr);
+}
+
+TEST(ParamSchema, HostSettingsComeFromTheContextOrStayDefaults) {
+  const Sited d = read_sited({});
+  EXPECT_EQ(d.site.tau_s, 0.0125);  // unset: the struct's default
+  EXPECT_EQ(d.max_skew_s, 600);
+  EXPECT_EQ(d.own, 2);
+  const Sited s = read_sited({{"site.tau_s", "2.5"}, {"limits.max_skew_s", "30"}});
+  EXPECT_EQ(s.site.tau_s, 2.5);
+  EXPECT_EQ(s.max_skew_s, 30);
+}
+
+TEST(ParamSchema, HostSettingsAreCheckedOnArrival) {
+  try {
+    read_sited({{"site.tau_s", "11"}});
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_STREQ(e.what(), "host setting site.tau_s = 11 is out of range [0, 10]");
+  }
+  try {
+    read_sited({{"site.tau_s", "0"}});  // in range, but the group's rule fails
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_STREQ(e.what(), "site: tau_s must be positive");
+  }
+  EXPECT_THROW(read_sited({{"limits.max_skew_s", "soon"}}), ConfigError);
+  EXPECT_THROW(ParamSchema<Sited>().host_group("si.te", EARMAG_FIELD(site), inner_schema()), std::logic_error);
 }
 
 }  // namespace

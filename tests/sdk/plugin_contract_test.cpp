@@ -2,8 +2,11 @@
 // is tested): it configures with its declared defaults, activates, and takes
 // a malformed message on each of its inputs (an id no device or user has, a
 // NaN) without failing, counting a rejection for each: never a crash, never
-// silently lost data.
+// silently lost data. And the host-wide blocks a plugin lists (its table's
+// host_settings) are what it reads.
 #include "earmag/testing/stage_harness.hpp"
+
+#include "earmag/domain/host_settings.h"
 
 #include "support/test_env.h"
 
@@ -123,6 +126,42 @@ TEST(EveryPlugin, RefusesMalformedInputWithACounter) {
     }
   }
   EXPECT_GE(plugins, 13);
+}
+
+// The blocks a plugin's table lists are the ones it reads: an out-of-range
+// value of one of a listed block's settings is refused at configure, and one
+// of a block it does not list changes nothing.
+TEST(EveryPlugin, ReadsTheHostBlocksItLists) {
+  static const auto host = domain::host_setting_params();
+  int readers = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(test::plugin_dir())) {
+    if (entry.path().extension() != ".so") continue;
+    PluginLibrary lib = PluginLibrary::open(entry.path().string());
+    const earmag_plugin_v1* t = lib.table();
+    SCOPED_TRACE(t->name);
+    const std::string listed = t->host_settings ? std::string(",") + t->host_settings + "," : "";
+    readers += !listed.empty();
+    for (const char* block : {domain::kSiteBlock, domain::kLimitsBlock}) {
+      const bool lists = listed.find(std::string(",") + block + ",") != std::string::npos;
+      bool refused = false;
+      for (uint32_t i = 0; i < host.count(); ++i) {
+        const earmag_param_decl& d = host.decls()[i];
+        if (std::string(d.name).rfind(std::string(block) + ".", 0) != 0) continue;
+        StageHarness h(t);
+        h.set_time(1'767'225'600'000'000'000);
+        h.set_host_setting(d.name, sdk::shortest_text(d.max_value + 1));
+        const std::string why = h.configure();
+        if (!lists) {
+          EXPECT_EQ(why, "") << d.name << " refused by a plugin that does not list " << block;
+        }
+        refused = refused || why.find(std::string("host setting ") + d.name) != std::string::npos;
+      }
+      if (lists) {
+        EXPECT_TRUE(refused) << t->name << " lists " << block << ": but reads none of its settings";
+      }
+    }
+  }
+  EXPECT_GE(readers, 10);
 }
 
 }  // namespace

@@ -25,7 +25,7 @@ for p in probe throwing_configure not_a_plugin; do
   [ ! -e "$prefix/lib/earmag/plugins/libearmag_$p.so" ] || fail "test plugin $p installed"
 done
 for f in include/earmag/plugin.hpp include/earmag/msg/calibration.h include/earmag/testing/stage_harness.hpp \
-         include/earmag/domain/orientation_filter.h include/earmag/domain/expected_field.h include/earmag/wmm/wmm.h \
+         include/earmag/domain/orientation_filter.h include/earmag/domain/expected_field.h include/earmag/domain/host_settings.h include/earmag/wmm/wmm.h include/earmag/wmm/site_params.h \
          include/earmag/util/result.h lib/cmake/earmag/earmagConfig.cmake \
          lib/cmake/earmag/earmagConfigVersion.cmake lib/cmake/earmag/EarmagPlugin.cmake lib/pkgconfig/earmag-sdk.pc; do
   [ -f "$prefix/$f" ] || fail "$f not installed"

@@ -125,11 +125,32 @@ TEST(RealPlugins, RefuseWhatTheirSchemaForbids) {
             "configure failed: configure: unflag_threshold_deg must not exceed flag_threshold_deg");
   EXPECT_EQ(configure("offset_fit", {{"robust_loss", "tukey"}}),
             "configure failed: configure: robust_loss: 'tukey' is not one of huber, cauchy, none");
-  EXPECT_EQ(configure("reference_checks", {{"decimal_year", "2040"}}),
-            "configure failed: configure: decimal_year: a fixed date must lie within WMM2025's validity (2025.0-2030.0)");
   EXPECT_EQ(configure("reference_checks", {{"radio_policy", "maybe"}}),
             "configure failed: configure: radio_policy: 'maybe' is not one of reject, accept, flag");
-  EXPECT_EQ(configure("offset_fit", {{"robust_loss", "cauchy"}, {"latitude_deg", "-33.9"}}), "");
+  EXPECT_EQ(configure("offset_fit", {{"robust_loss", "cauchy"}}), "");
+}
+
+// The site and the input limits are host-wide settings, read through the
+// context: not parameters, checked by the plugin's schema when they arrive.
+TEST(RealPlugins, ReadHostSettingsThroughTheContext) {
+  auto configure = [](const char* plugin, std::map<std::string, std::string> params,
+                      std::map<std::string, std::string> host) {
+    PluginLibrary lib = PluginLibrary::open(test::plugin_dir() + "/libearmag_" + plugin + ".so");
+    StageHarness h(lib.table());
+    for (const auto& [k, v] : params) h.set(k, v);
+    for (const auto& [k, v] : host) h.set_host_setting(k, v);
+    return h.configure();
+  };
+  EXPECT_EQ(configure("offset_fit", {}, {{"site.latitude_deg", "-33.9"}, {"limits.max_clock_skew_s", "30"}}), "");
+  EXPECT_EQ(configure("reference_checks", {}, {{"site.decimal_year", "2040"}}),
+            "configure failed: configure: site: decimal_year: a fixed date must lie within WMM2025's validity "
+            "(2025.0-2030.0)");
+  EXPECT_EQ(configure("reference_checks", {}, {{"site.latitude_deg", "95"}}),
+            "configure failed: configure: host setting site.latitude_deg = 95 is out of range [-90, 90]");
+  EXPECT_EQ(configure("heading", {}, {{"limits.max_field_ut", "lots"}}),
+            "configure failed: configure: parameter 'limits.max_field_ut': 'lots' is not a number");
+  // Not a parameter of any plugin any more.
+  EXPECT_NE(configure("offset_fit", {{"latitude_deg", "-33.9"}}, {}).find("latitude_deg"), std::string::npos);
 }
 
 }  // namespace

@@ -7,8 +7,17 @@
 
 namespace earmag::sdk {
 
-Params::Params(const earmag_param* params, uint32_t count) {
+Params::Params(const earmag_param* params, uint32_t count, const earmag_host_api* host) : host_(host) {
   for (uint32_t i = 0; i < count; ++i) values_[params[i].name] = params[i].value;
+}
+
+bool Params::host_setting(const std::string& name, std::string* value) const {
+  // The SDK's create() refused a host without host_setting; a null entry is a broken host.
+  if (host_ == nullptr || host_->host_setting == nullptr) return false;
+  const char* v = host_->host_setting(host_->ctx, name.c_str());
+  if (v == nullptr) return false;
+  *value = v;
+  return true;
 }
 
 const std::string& Params::get_string(const std::string& name) const {

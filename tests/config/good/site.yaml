@@ -5,6 +5,4 @@ limits: { max_clock_skew_s: 30 }
 plugins:
   - plugin: reference_checks
   - plugin: offset_fit
-    params:
-      latitude_deg: 10   # a plugin's own value wins
   - plugin: heading

@@ -23,6 +23,14 @@
 // group() adds another schema's parameters under a prefix ("filter."): the
 // config writes them nested (`filter: { tau_s: 2 }`) or dotted.
 //
+// host_group() binds a schema of host-wide settings (the site, the common
+// input limits: earmag/domain/host_settings.h) that the plugin reads but does
+// not declare: they are set once, in the host config's block of that name
+// (`site: { latitude_deg: 52.2 }`), and reach the plugin through its context
+// (earmag_host_api.host_setting), the sub-schema's defaults where the config
+// is silent. They are not in the plugin's parameter table; the table's
+// host_settings names the blocks.
+//
 // Errors: read() throws ConfigError naming the parameter (a choice not
 // among the names, a rule that does not hold); declaring the same name twice
 // is a programming error (std::logic_error at static initialisation).
@@ -31,6 +39,7 @@
 #include "earmag/number_text.hpp"
 #include "earmag/plugin.hpp"
 
+#include <algorithm>
 #include <deque>
 #include <functional>
 #include <stdexcept>
@@ -42,6 +51,9 @@
 // The accessor of a field (or a nested field) of the options, for ParamSchema:
 //   .number("gyro_window_s", EARMAG_FIELD(yaw.window_s), 1, 20, "s", "...")
 #define EARMAG_FIELD(member) [](auto& earmag_options_) -> auto& { return earmag_options_.member; }
+// The options themselves, for a group whose fields are the options' own:
+//   .host_group("limits", EARMAG_WHOLE, domain::clock_limit_params<Options>())
+#define EARMAG_WHOLE [](auto& earmag_options_) -> auto& { return earmag_options_; }
 
 namespace earmag::sdk {
 
@@ -50,9 +62,15 @@ class ParamSchema {
  public:
   explicit ParamSchema(Options defaults = Options{}) : defaults_(std::move(defaults)) {}
   // Copies rebuild the ABI table over their own strings.
-  ParamSchema(const ParamSchema& o) : defaults_(o.defaults_), entries_(o.entries_), rules_(o.rules_) { rebuild(); }
+  ParamSchema(const ParamSchema& o)
+      : defaults_(o.defaults_), entries_(o.entries_), rules_(o.rules_), host_blocks_(o.host_blocks_) {
+    rebuild();
+  }
   ParamSchema(ParamSchema&& o) noexcept(false)
-      : defaults_(std::move(o.defaults_)), entries_(std::move(o.entries_)), rules_(std::move(o.rules_)) {
+      : defaults_(std::move(o.defaults_)),
+        entries_(std::move(o.entries_)),
+        rules_(std::move(o.rules_)),
+        host_blocks_(std::move(o.host_blocks_)) {
     rebuild();
   }
   ParamSchema& operator=(const ParamSchema&) = delete;
@@ -132,12 +150,72 @@ class ParamSchema {
   // sub_of, which returns the sub-struct of Options the group sets.
   template <typename Sub, typename SubOf>
   ParamSchema& group(const std::string& prefix, SubOf sub_of, const ParamSchema<Sub>& sub) {
+    return bind(prefix, false, sub_of, sub);
+  }
+
+  // Every parameter of sub as the host-wide settings of block ("site"), bound
+  // through sub_of; read() takes "block.name" from the host, not the config.
+  template <typename Sub, typename SubOf>
+  ParamSchema& host_group(const std::string& block, SubOf sub_of, const ParamSchema<Sub>& sub) {
+    if (block.empty() || block.find_first_of(".,") != std::string::npos)
+      throw std::logic_error("ParamSchema: a host block is a plain name ('site')");
+    note_host_block(block);
+    return bind(block + ".", true, sub_of, sub);
+  }
+
+  // --- What the ABI needs: the declarations, defaults written out.
+  const earmag_param_decl* decls() const { return decls_.empty() ? nullptr : decls_.data(); }
+  uint32_t count() const { return static_cast<uint32_t>(decls_.size()); }
+  // The host blocks read ("site,limits"), or null for none.
+  const char* host_settings() const { return host_blocks_.empty() ? nullptr : host_blocks_.c_str(); }
+
+  // --- What on_configure needs.
+  // The options: the defaults, every declared value and host setting over
+  // them, then the rules.
+  Options read(const Params& p) const {
+    Options o = defaults_;
+    for (const auto& e : entries_) {
+      if (!e.from_host) {
+        e.read(o, p, e.name);
+        continue;
+      }
+      std::string v;
+      if (!p.host_setting(e.name, &v)) continue;  // not set in the config: the default
+      // The host checked it against the same declaration; a value out of it
+      // would come from another host's, so say so rather than run with it.
+      const Params one(std::map<std::string, std::string>{{e.name, v}});
+      if (e.type == EARMAG_PARAM_DOUBLE || e.type == EARMAG_PARAM_INT) {
+        const double x = one.get_double(e.name);
+        if (e.min <= e.max && !(x >= e.min && x <= e.max))
+          throw ConfigError("host setting " + e.name + " = " + v + " is out of range [" + shortest_text(e.min) +
+                            ", " + shortest_text(e.max) + "]");
+      }
+      e.read(o, one, e.name);
+    }
+    for (const auto& r : rules_)
+      if (!r.holds(o)) throw ConfigError(r.message);
+    return o;
+  }
+
+ private:
+  template <typename>
+  friend class ParamSchema;
+
+  template <typename Sub, typename SubOf>
+  ParamSchema& bind(const std::string& prefix, bool from_host, SubOf sub_of, const ParamSchema<Sub>& sub) {
     for (const auto& e : sub.entries_) {
       auto def = e.default_text;
       auto rd = e.read;
-      add((prefix + e.name).c_str(), e.type, e.min, e.max, e.unit.c_str(), e.description,
+      // A host setting keeps its host-wide name in whatever group it sits.
+      add((e.from_host ? e.name : prefix + e.name).c_str(), e.type, e.min, e.max, e.unit.c_str(), e.description,
           [sub_of, def](Options& o) { return def(sub_of(o)); },
-          [sub_of, rd](Options& o, const Params& p, const std::string& n) { rd(sub_of(o), p, n); });
+          [sub_of, rd](Options& o, const Params& p, const std::string& n) { rd(sub_of(o), p, n); },
+          from_host || e.from_host);
+    }
+    for (size_t a = 0; a < sub.host_blocks_.size();) {  // the sub-schema's host blocks are this one's too
+      const size_t b = std::min(sub.host_blocks_.find(',', a), sub.host_blocks_.size());
+      note_host_block(sub.host_blocks_.substr(a, b - a));
+      a = b + 1;
     }
     const std::string group_name = !prefix.empty() && prefix.back() == '.' ? prefix.substr(0, prefix.size() - 1) : prefix;
     for (const auto& r : sub.rules_) {
@@ -151,24 +229,6 @@ class ParamSchema {
     return *this;
   }
 
-  // --- What the ABI needs: the declarations, defaults written out.
-  const earmag_param_decl* decls() const { return decls_.empty() ? nullptr : decls_.data(); }
-  uint32_t count() const { return static_cast<uint32_t>(decls_.size()); }
-
-  // --- What on_configure needs.
-  // The options: the defaults, every declared value over them, then the rules.
-  Options read(const Params& p) const {
-    Options o = defaults_;
-    for (const auto& e : entries_) e.read(o, p, e.name);
-    for (const auto& r : rules_)
-      if (!r.holds(o)) throw ConfigError(r.message);
-    return o;
-  }
-
- private:
-  template <typename>
-  friend class ParamSchema;
-
   struct Entry {
     std::string name;
     uint32_t type;
@@ -178,6 +238,7 @@ class ParamSchema {
     std::function<std::string(Options&)> default_text;
     std::function<void(Options&, const Params&, const std::string&)> read;
     std::string default_value;  // default_text of the defaults, kept for the ABI table
+    bool from_host = false;     // a host-wide setting: not in the ABI table
   };
   struct Rule {
     std::string message;
@@ -186,15 +247,23 @@ class ParamSchema {
 
   ParamSchema& add(const char* name, uint32_t type, double min, double max, const char* unit,
                    std::string description, std::function<std::string(Options&)> default_text,
-                   std::function<void(Options&, const Params&, const std::string&)> read) {
+                   std::function<void(Options&, const Params&, const std::string&)> read,
+                   bool from_host = false) {
     for (const auto& e : entries_)
       if (e.name == name) throw std::logic_error(std::string("ParamSchema: '") + name + "' declared twice");
     Options copy = defaults_;  // the accessors take a mutable struct
-    Entry e{name, type, min, max, unit, std::move(description), std::move(default_text), std::move(read), ""};
+    Entry e{name, type, min, max, unit, std::move(description), std::move(default_text), std::move(read), "",
+            from_host};
     e.default_value = e.default_text(copy);
     entries_.push_back(std::move(e));
-    decls_.push_back(decl_of(entries_.back()));  // the deque never moves the strings it points into
+    // The deque never moves the strings the table points into.
+    if (!from_host) decls_.push_back(decl_of(entries_.back()));
     return *this;
+  }
+
+  void note_host_block(const std::string& block) {
+    if (("," + host_blocks_ + ",").find("," + block + ",") == std::string::npos)
+      host_blocks_ += (host_blocks_.empty() ? "" : ",") + block;
   }
 
   static earmag_param_decl decl_of(const Entry& x) {
@@ -203,13 +272,15 @@ class ParamSchema {
   // A copy's table points into the copy's own strings.
   void rebuild() {
     decls_.clear();
-    for (const auto& x : entries_) decls_.push_back(decl_of(x));
+    for (const auto& x : entries_)
+      if (!x.from_host) decls_.push_back(decl_of(x));
   }
 
   Options defaults_;
   std::deque<Entry> entries_;
   std::vector<earmag_param_decl> decls_;
   std::vector<Rule> rules_;
+  std::string host_blocks_;  // "site,limits"
 };
 
 namespace detail {
@@ -217,6 +288,8 @@ template <typename Options>
 const earmag_param_decl* data_of(const ParamSchema<Options>& s) { return s.decls(); }
 template <typename Options>
 uint32_t count_of(const ParamSchema<Options>& s) { return s.count(); }
+template <typename Options>
+const char* host_settings_of(const ParamSchema<Options>& s) { return s.host_settings(); }
 }  // namespace detail
 
 }  // namespace earmag::sdk

@@ -58,20 +58,27 @@ struct SampleInfo {
   int64_t receive_time_ns = 0;  // host receive time, UNIX ns
 };
 
-// The resolved parameters of one configure call. The host has already
-// validated names, types and ranges against the declarations, so a getter only
-// fails (ConfigError) for a name the plugin did not declare: a programming error.
+// The resolved parameters of one configure call, and the host-wide settings
+// (the config's site: and limits:). The host has already validated names, types
+// and ranges against the declarations, so a getter only fails (ConfigError) for
+// a name the plugin did not declare: a programming error.
 class Params {
  public:
-  Params(const earmag_param* params, uint32_t count);
+  // host: where host_setting() asks; null for none (every setting unset).
+  Params(const earmag_param* params, uint32_t count, const earmag_host_api* host = nullptr);
+  explicit Params(std::map<std::string, std::string> values) : values_(std::move(values)) {}
   bool has(const std::string& name) const { return values_.count(name) != 0; }
   const std::string& get_string(const std::string& name) const;
   double get_double(const std::string& name) const;
   int64_t get_int(const std::string& name) const;
   bool get_bool(const std::string& name) const;
+  // A host-wide setting by dotted name ("site.latitude_deg"), as text; false
+  // when the host's config does not set it.
+  bool host_setting(const std::string& name, std::string* value) const;
 
  private:
   std::map<std::string, std::string> values_;
+  const earmag_host_api* host_ = nullptr;
 };
 
 template <typename T>
@@ -201,7 +208,8 @@ template <typename P>
 earmag_plugin_v1 make_table(const char* name, const char* version, const char* description,
                             const earmag_param_decl* params, uint32_t param_count,
                             const earmag_port_decl* inputs, uint32_t input_count,
-                            const earmag_port_decl* outputs, uint32_t output_count) {
+                            const earmag_port_decl* outputs, uint32_t output_count,
+                            const char* host_settings = nullptr) {
   earmag_plugin_v1 t{};
   t.abi_version = EARMAG_PLUGIN_ABI_VERSION;
   t.struct_size = sizeof(earmag_plugin_v1);
@@ -214,12 +222,16 @@ earmag_plugin_v1 make_table(const char* name, const char* version, const char* d
   t.input_count = input_count;
   t.outputs = outputs;
   t.output_count = output_count;
+  t.host_settings = host_settings;
   t.create = [](const earmag_host_api* host) noexcept -> void* {
     // A host of another ABI, or one whose table is shorter than ours, cannot be
     // called safely; refuse before touching it further.
-    if (host == nullptr || host->abi_version != EARMAG_PLUGIN_ABI_VERSION ||
-        host->struct_size < sizeof(earmag_host_api))
+    if (host == nullptr || host->abi_version != EARMAG_PLUGIN_ABI_VERSION) return nullptr;
+    if (host->struct_size < sizeof(earmag_host_api)) {
+      // set_error is in every table of this ABI version: say why.
+      host->set_error(host->ctx, "the plugin needs a newer host (its SDK's host table is larger than this host's)");
       return nullptr;
+    }
     try {
       auto inst = std::make_unique<Instance>(host);
       inst->plugin = std::make_unique<P>();
@@ -234,7 +246,7 @@ earmag_plugin_v1 make_table(const char* name, const char* version, const char* d
   t.destroy = [](void* p) noexcept { delete static_cast<Instance*>(p); };
   t.configure = [](void* p, const earmag_param* ps, uint32_t n) noexcept {
     auto* inst = static_cast<Instance*>(p);
-    return guarded(inst, "configure", [&] { inst->plugin->on_configure(inst->ctx, Params(ps, n)); });
+    return guarded(inst, "configure", [&] { inst->plugin->on_configure(inst->ctx, Params(ps, n, inst->ctx.host())); });
   };
   t.activate = [](void* p) noexcept {
     auto* inst = static_cast<Instance*>(p);
@@ -271,6 +283,10 @@ template <typename T, size_t N>
 constexpr uint32_t count_of(const T (&)[N]) { return static_cast<uint32_t>(N); }
 constexpr std::nullptr_t data_of(std::nullptr_t) { return nullptr; }
 constexpr uint32_t count_of(std::nullptr_t) { return 0; }
+// Host-wide settings come only with a ParamSchema (earmag/params.hpp).
+template <typename T, size_t N>
+constexpr const char* host_settings_of(const T (&)[N]) { return nullptr; }
+constexpr const char* host_settings_of(std::nullptr_t) { return nullptr; }
 }  // namespace earmag::sdk::detail
 
 // Registers PluginClass as this shared object's plugin. Use once per library.
@@ -282,7 +298,8 @@ constexpr uint32_t count_of(std::nullptr_t) { return 0; }
     namespace d = ::earmag::sdk::detail;                                                     \
     static const earmag_plugin_v1 table = d::make_table<PluginClass>(                       \
         name, version, description, d::data_of(params), d::count_of(params),               \
-        d::data_of(inputs), d::count_of(inputs), d::data_of(outputs), d::count_of(outputs)); \
+        d::data_of(inputs), d::count_of(inputs), d::data_of(outputs), d::count_of(outputs), \
+        d::host_settings_of(params));                                                       \
     /* A host of another ABI gets nothing; it reports the mismatch. */                       \
     return host_abi_version == EARMAG_PLUGIN_ABI_VERSION ? &table : nullptr;                 \
   }

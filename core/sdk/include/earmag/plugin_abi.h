@@ -22,6 +22,13 @@
  * once. All calls for an instance (lifecycle, data, timers) are serialized.
  * Host API functions may be called from inside any plugin call.
  *
+ * Compatibility within one ABI version: the two tables below only ever grow at
+ * their end, and each says its size (struct_size). A host serves a plugin whose
+ * table is shorter (an older SDK: it lacks the newer fields); the SDK refuses a
+ * host whose table is shorter than the one it was built with (an older host
+ * cannot serve what it calls). Anything else changed bumps
+ * EARMAG_PLUGIN_ABI_VERSION. Added in SDK 1.1: host_setting and host_settings.
+ *
  * Errors: a plugin call returns EARMAG_OK or EARMAG_FAILED; before failing it
  * should call host->set_error(ctx, "message"). A failing on_data/on_timer puts
  * the instance into the error state: it is isolated, counted on diagnostics,
@@ -117,6 +124,12 @@ typedef struct earmag_host_api {
   void (*set_error)(void* ctx, const char* message);
   /* The instance name from the config. */
   const char* (*instance_name)(void* ctx);
+  /* SDK 1.1. A host-wide setting by its dotted name ("site.latitude_deg",
+   * "limits.max_field_ut"): the config's site: and limits: blocks, which hold
+   * what every plugin of the host shares. The value as text (validated by the
+   * host against the SDK's declaration of the setting), or NULL when the config
+   * does not set it. Owned by the host, valid until destroy. */
+  const char* (*host_setting)(void* ctx, const char* name);
 } earmag_host_api;
 
 typedef struct earmag_plugin_v1 {
@@ -143,7 +156,16 @@ typedef struct earmag_plugin_v1 {
   int (*on_data)(void* instance, earmag_handle reader, const uint8_t* cdr, size_t size,
                  const earmag_sample_info* info);
   int (*on_timer)(void* instance, earmag_handle timer, int64_t now_ns);
+
+  /* SDK 1.1. The host-wide setting blocks the plugin reads through
+   * host->host_setting, comma-separated ("site,limits"), or NULL for none: what
+   * `earmag plugins` lists and the host warns about when its config leaves one
+   * unset. A host reads it only when struct_size covers it. */
+  const char* host_settings;
 } earmag_plugin_v1;
+
+/* The size of an SDK 1.0 table: the shortest a host of this ABI accepts. */
+#define EARMAG_PLUGIN_V1_0_SIZE offsetof(earmag_plugin_v1, host_settings)
 
 /* The exported entry point: returns the table, or NULL if the plugin cannot
  * serve a host of this ABI version. */

@@ -14,6 +14,7 @@
 //   earmag::testing::StageHarness h(plugin.table());
 //   h.set_time(1'767'225'600'000'000'000);    // the start (UNIX ns), before configure: timers count from it
 //   h.set("gain", "2");                       // checked like the host checks a config
+//   h.set_host_setting("site.latitude_deg", "-33.9");  // the host config's site: / limits:
 //   ASSERT_EQ(h.configure(), "");             // "" or the error the host would report
 //   ASSERT_EQ(h.activate(), "");
 //   h.deliver("raw/mag", batch);             // a declared input the plugin subscribed to
@@ -108,6 +109,10 @@ class StageHarness {
     };
     api_.set_error = [](void* c, const char* m) { self(c)->error_ = m ? m : ""; };
     api_.instance_name = [](void* c) { return self(c)->name_.c_str(); };
+    api_.host_setting = [](void* c, const char* name) -> const char* {
+      auto it = self(c)->host_settings_.find(name ? name : "");
+      return it == self(c)->host_settings_.end() ? nullptr : it->second.c_str();
+    };
     instance_ = table_->create(&api_);
     if (instance_ == nullptr)
       throw std::runtime_error("create failed: " + (error_.empty() ? std::string("no reason given") : error_));
@@ -125,6 +130,13 @@ class StageHarness {
   // Sets a parameter for configure(); checked there against the declarations.
   StageHarness& set(const std::string& name, const std::string& value) {
     params_[name] = value;
+    return *this;
+  }
+  // Sets a host-wide setting ("site.latitude_deg", the host config's site: and
+  // limits:) that the plugin reads through its context; unset ones are what a
+  // host config without them gives: the plugin's defaults.
+  StageHarness& set_host_setting(const std::string& name, const std::string& value) {
+    host_settings_[name] = value;
     return *this;
   }
   std::string configure() {
@@ -333,6 +345,7 @@ class StageHarness {
   int64_t now_ = 0;
   earmag_handle next_handle_ = 0;
   std::map<std::string, std::string> params_;
+  std::map<std::string, std::string> host_settings_;
   std::map<std::string, std::string> resolved_;
   std::map<std::string, earmag_handle> readers_;
   std::map<earmag_handle, std::string> writers_;

@@ -2,9 +2,11 @@
 // share, declared once (earmag/params.hpp): a detector's schema takes them
 // with .group("", EARMAG_FIELD(limits), domain::phone_limit_params()) and
 // .group("", EARMAG_FIELD(history), domain::phone_history_params()).
-// Defaults are the detector's own (its options struct).
+// Defaults are the detector's own (its options struct); the field and clock
+// limits are the host's limits: block's (earmag/domain/host_settings.h).
 #pragma once
 
+#include "earmag/domain/host_settings.h"
 #include "earmag/domain/phone_window.h"
 #include "earmag/params.hpp"
 
@@ -12,12 +14,10 @@ namespace earmag::domain {
 
 inline sdk::ParamSchema<Limits> phone_limit_params() {
   return sdk::ParamSchema<Limits>()
-      .number("max_field_ut", EARMAG_FIELD(max_field_ut), 10.0, 100000.0, "uT",
-              "Phone states with a field component beyond this are rejected as not a reading.")
+      .host_group(kLimitsBlock, EARMAG_WHOLE, field_limit_params<Limits>())
+      .host_group(kLimitsBlock, EARMAG_WHOLE, clock_limit_params<Limits>())
       .number("max_gravity_mps2", EARMAG_FIELD(max_gravity_mps2), 10.0, 10000.0, "m/s^2",
-              "Phone states with a gravity vector longer than this are rejected.")
-      .number("max_clock_skew_s", EARMAG_FIELD(max_clock_skew_s), 1.0, 1e9, "s",
-              "States and events whose time is further than this from the host clock are rejected.");
+              "Phone states with a gravity vector longer than this are rejected.");
 }
 
 // The bounds of the per-user history (its length, buffer_s, is each detector's: it depends on its window).
