@@ -52,7 +52,8 @@ Result<eval::RecordingMetrics> load(const std::string& path, const eval::EvalOpt
   return m.error();
 }
 
-int run(const EvalCliOptions& o) {
+// kExitOk, or the exit code after saying on stderr what is wrong with the command line.
+int check_options(const EvalCliOptions& o) {
   const bool comparing = !o.compare.empty();
   if (comparing == !o.file.empty()) {
     std::cerr << "earmag eval: give one recording (RUN.mcap) or two to compare (--compare A B)\n";
@@ -73,35 +74,30 @@ int run(const EvalCliOptions& o) {
       return kExitFailure;
     }
   }
-  eval::EvalOptions options;
-  options.k = o.k;
-  options.recover = o.recover;
-  options.keep_traces = !o.plot.empty();
+  return kExitOk;
+}
 
-  std::vector<eval::RecordingMetrics> runs;
-  for (const std::string& path : comparing ? o.compare : std::vector<std::string>{o.file}) {
-    auto m = load(path, options);
-    if (!m) {
-      std::cerr << "earmag eval: " << m.error().message << "\n";
-      return kExitFailure;
-    }
-    runs.push_back(std::move(*m));
-  }
-
-  if (comparing) {
+// The table or JSON of one run or a comparison of two, and the plot if asked for.
+int print_results(const EvalCliOptions& o, const std::vector<eval::RecordingMetrics>& runs) {
+  if (!o.compare.empty()) {
     if (o.json) std::cout << dump(eval::compare_json(runs[0], runs[1])) << "\n";
     else std::cout << eval::format_comparison(runs[0], runs[1]);
-  } else {
-    if (o.json) std::cout << dump(eval::to_json(runs[0])) << "\n";
-    else std::cout << eval::format_table(runs[0]);
-    if (!o.plot.empty()) {
-      if (Status s = eval::write_plot(runs[0], o.plot); !s) {
-        std::cerr << "earmag eval: " << s.message() << "\n";
-        return kExitFailure;
-      }
-      std::cerr << "earmag eval: plot written to " << o.plot << "\n";
-    }
+    return kExitOk;
   }
+  if (o.json) std::cout << dump(eval::to_json(runs[0])) << "\n";
+  else std::cout << eval::format_table(runs[0]);
+  if (!o.plot.empty()) {
+    if (Status s = eval::write_plot(runs[0], o.plot); !s) {
+      std::cerr << "earmag eval: " << s.message() << "\n";
+      return kExitFailure;
+    }
+    std::cerr << "earmag eval: plot written to " << o.plot << "\n";
+  }
+  return kExitOk;
+}
+
+// Says what was skipped or left nothing to score; kExitNoData if any run scored nothing.
+int report_unscored(const std::vector<eval::RecordingMetrics>& runs) {
   int rc = kExitOk;
   for (const auto& m : runs) {
     uint64_t bad = 0;
@@ -115,6 +111,26 @@ int run(const EvalCliOptions& o) {
     rc = kExitNoData;
   }
   return rc;
+}
+
+int run(const EvalCliOptions& o) {
+  if (const int rc = check_options(o); rc != kExitOk) return rc;
+  eval::EvalOptions options;
+  options.k = o.k;
+  options.recover = o.recover;
+  options.keep_traces = !o.plot.empty();
+
+  std::vector<eval::RecordingMetrics> runs;
+  for (const std::string& path : o.compare.empty() ? std::vector<std::string>{o.file} : o.compare) {
+    auto m = load(path, options);
+    if (!m) {
+      std::cerr << "earmag eval: " << m.error().message << "\n";
+      return kExitFailure;
+    }
+    runs.push_back(std::move(*m));
+  }
+  if (const int rc = print_results(o, runs); rc != kExitOk) return rc;
+  return report_unscored(runs);
 }
 
 }  // namespace

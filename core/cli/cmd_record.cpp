@@ -21,6 +21,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <sstream>
 
 namespace earmag::cli {
@@ -56,103 +57,155 @@ std::string human_bytes(uint64_t b) {
   return buf;
 }
 
-int record(const RecordOptions& o) {
-  std::vector<std::pair<std::string, std::string>> topics;  // logical topic, type
+using TopicList = std::vector<std::pair<std::string, std::string>>;  // logical topic, type
+using Stats = std::map<std::string, std::pair<uint64_t, uint64_t>>;   // topic -> messages, bytes
+
+// --topics as standard topics with their types (all of them by default);
+// empty after saying why on stderr.
+std::optional<TopicList> topics_to_record(const RecordOptions& o) {
+  TopicList topics;
   if (o.topics.empty()) {
     for (const auto& t : msgs::standard_topics()) topics.emplace_back(t.topic, t.type_name);
-  } else {
-    std::stringstream ss(o.topics);
-    std::string t;
-    while (std::getline(ss, t, ',')) {
-      if (t.empty()) continue;
-      const char* type = msgs::type_of_standard_topic(t);
-      if (type == nullptr) {
-        std::cerr << "earmag record: '" << t << "' is not a standard topic (see docs/topics.md)\n";
-        return kExitUsage;
-      }
-      topics.emplace_back(t, type);
+    return topics;
+  }
+  std::stringstream ss(o.topics);
+  std::string t;
+  while (std::getline(ss, t, ',')) {
+    if (t.empty()) continue;
+    const char* type = msgs::type_of_standard_topic(t);
+    if (type == nullptr) {
+      std::cerr << "earmag record: '" << t << "' is not a standard topic (see docs/topics.md)\n";
+      return std::nullopt;
     }
+    topics.emplace_back(t, type);
   }
-  auto writer = recording::RecordingWriter::open(o.out, "earmag record", o.dds.topic_namespace);
-  if (!writer) {
-    std::cerr << "earmag record: " << writer.error().message << "\n";
-    return kExitFailure;
-  }
-  auto ctx = dds::DdsContext::create(o.dds.participant("earmag record"));
-  if (!ctx) {
-    std::cerr << "earmag record: " << ctx.error().message << "\n";
-    return kExitDds;
-  }
-  std::mutex m;
-  std::condition_variable cv;
-  std::deque<Pending> queue;
-  std::map<std::string, std::pair<uint64_t, uint64_t>> stats;  // topic -> messages, bytes
-  std::vector<std::unique_ptr<dds::DdsReader>> readers;
-  for (const auto& [topic, type] : topics) {
-    auto r = (*ctx)->create_reader(o.dds.topics().resolve(topic), type,
-                                   [&, topic = topic, type = type](const dds::DdsReader::Sample& s) {
-                                     std::lock_guard<std::mutex> lock(m);
-                                     queue.push_back({topic, type, unix_ns(), s.source_time_ns, s.cdr});
-                                     cv.notify_one();
-                                   });
-    if (!r) {
-      std::cerr << "earmag record: " << r.error().message << "\n";
-      return kExitDds;
-    }
-    readers.push_back(std::move(*r));
-  }
-  std::fprintf(stderr, "earmag record: %zu topic(s) on %s -> %s\n", topics.size(),
-               (*ctx)->description().c_str(), o.out.c_str());
+  return topics;
+}
 
-  auto drain = [&](std::deque<Pending>& batch) -> Status {
+// Samples are queued by the DDS threads and written to the file by this one.
+class Recorder {
+ public:
+  explicit Recorder(recording::RecordingWriter& writer) : writer_(writer) {}
+
+  void push(Pending p) {
+    std::lock_guard<std::mutex> lock(m_);
+    queue_.push_back(std::move(p));
+    cv_.notify_one();
+  }
+  // What is queued, after waiting up to 100 ms for something.
+  std::deque<Pending> wait_for_batch() {
+    std::deque<Pending> batch;
+    std::unique_lock<std::mutex> lock(m_);
+    cv_.wait_for(lock, std::chrono::milliseconds(100), [&] { return !queue_.empty(); });
+    batch.swap(queue_);
+    return batch;
+  }
+  std::deque<Pending> take_rest() {
+    std::deque<Pending> rest;
+    std::lock_guard<std::mutex> lock(m_);
+    rest.swap(queue_);
+    return rest;
+  }
+  Status write(std::deque<Pending>& batch) {
     for (auto& p : batch) {
-      if (Status s = writer->write(p.topic, p.type_name, static_cast<uint64_t>(p.log_time_ns),
+      if (Status s = writer_.write(p.topic, p.type_name, static_cast<uint64_t>(p.log_time_ns),
                                    static_cast<uint64_t>(p.publish_time_ns > 0 ? p.publish_time_ns : p.log_time_ns),
                                    p.cdr);
           !s)
         return s;
-      auto& st = stats[p.topic];
+      auto& st = stats_[p.topic];
       ++st.first;
       st.second += p.cdr.size();
     }
     batch.clear();
     return Status::Ok();
-  };
+  }
+  const Stats& stats() const { return stats_; }
+
+ private:
+  recording::RecordingWriter& writer_;
+  std::mutex m_;
+  std::condition_variable cv_;
+  std::deque<Pending> queue_;
+  Stats stats_;
+};
+
+using Readers = std::vector<std::unique_ptr<dds::DdsReader>>;
+
+// A reader per topic with its type's QoS; false after saying why on stderr.
+bool subscribe(dds::DdsContext& ctx, const RecordOptions& o, const TopicList& topics, Recorder& recorder,
+               Readers& readers) {
+  for (const auto& [topic, type] : topics) {
+    auto r = ctx.create_reader(o.dds.topics().resolve(topic), type,
+                               [&recorder, topic = topic, type = type](const dds::DdsReader::Sample& s) {
+                                 recorder.push({topic, type, unix_ns(), s.source_time_ns, s.cdr});
+                               });
+    if (!r) {
+      std::cerr << "earmag record: " << r.error().message << "\n";
+      return false;
+    }
+    readers.push_back(std::move(*r));
+  }
+  return true;
+}
+
+void print_live_line(const Stats& stats, double elapsed_s) {
+  std::string line;
+  for (const auto& [t, st] : stats) line += "  " + t + " " + std::to_string(st.first) + " (" + human_bytes(st.second) + ")";
+  std::fprintf(stderr, "\r%6.1f s%s   ", elapsed_s, line.c_str());
+}
+
+// Writes batches until a stop signal, --duration or a write error; the exit code so far.
+int record_until_stopped(const RecordOptions& o, Recorder& recorder) {
   const auto start = Clock::now();
   auto next_line = start + std::chrono::seconds(1);
-  int rc = kExitOk;
   for (;;) {
-    std::deque<Pending> batch;
-    {
-      std::unique_lock<std::mutex> lock(m);
-      cv.wait_for(lock, std::chrono::milliseconds(100), [&] { return !queue.empty(); });
-      batch.swap(queue);
-    }
-    if (Status s = drain(batch); !s) {
+    std::deque<Pending> batch = recorder.wait_for_batch();
+    if (Status s = recorder.write(batch); !s) {
       std::cerr << "\nearmag record: " << s.message() << "\n";
-      rc = kExitFailure;
-      break;
+      return kExitFailure;
     }
     const auto now = Clock::now();
     if (!o.quiet && now >= next_line) {
       next_line = now + std::chrono::seconds(1);
-      std::string line;
-      for (const auto& [t, st] : stats) line += "  " + t + " " + std::to_string(st.first) + " (" + human_bytes(st.second) + ")";
-      std::fprintf(stderr, "\r%6.1f s%s   ", std::chrono::duration<double>(now - start).count(), line.c_str());
+      print_live_line(recorder.stats(), std::chrono::duration<double>(now - start).count());
     }
-    if (poll_stop() != 0) break;
-    if (o.duration_s > 0 && std::chrono::duration<double>(now - start).count() >= o.duration_s) break;
+    if (poll_stop() != 0) return kExitOk;
+    if (o.duration_s > 0 && std::chrono::duration<double>(now - start).count() >= o.duration_s) return kExitOk;
   }
+}
+
+void print_totals(const std::string& out, const Stats& stats) {
+  uint64_t total = 0;
+  for (const auto& [t, st] : stats) total += st.first;
+  std::printf("earmag record: %s: %llu messages\n", out.c_str(), static_cast<unsigned long long>(total));
+  for (const auto& [t, st] : stats)
+    std::printf("  %-22s %10llu  %s\n", t.c_str(), static_cast<unsigned long long>(st.first), human_bytes(st.second).c_str());
+}
+
+int record(const RecordOptions& o) {
+  const auto topics = topics_to_record(o);
+  if (!topics) return kExitUsage;
+  auto writer = recording::RecordingWriter::open(o.out, "earmag record", o.dds.topic_namespace);
+  if (!writer) {
+    std::cerr << "earmag record: " << writer.error().message << "\n";
+    return kExitFailure;
+  }
+  auto ctx = open_dds(o.dds, "earmag record");
+  if (!ctx) return kExitDds;
+  Recorder recorder(*writer);
+  Readers readers;
+  if (!subscribe(*ctx, o, *topics, recorder, readers)) return kExitDds;
+  std::fprintf(stderr, "earmag record: %zu topic(s) on %s -> %s\n", topics->size(), ctx->description().c_str(),
+               o.out.c_str());
+
+  int rc = record_until_stopped(o, recorder);
   // Close the readers first (no callback can run after), then write what they left.
   for (const auto& r : readers) report_dds_loss("earmag record", *r);
   readers.clear();
-  std::deque<Pending> rest;
-  {
-    std::lock_guard<std::mutex> lock(m);
-    rest.swap(queue);
-  }
+  std::deque<Pending> rest = recorder.take_rest();
   if (rc == kExitOk) {
-    if (Status s = drain(rest); !s) {
+    if (Status s = recorder.write(rest); !s) {
       std::cerr << "earmag record: " << s.message() << "\n";
       rc = kExitFailure;
     }
@@ -162,11 +215,7 @@ int record(const RecordOptions& o) {
     return kExitFailure;
   }
   if (!o.quiet) std::fprintf(stderr, "\n");
-  uint64_t total = 0;
-  for (const auto& [t, st] : stats) total += st.first;
-  std::printf("earmag record: %s: %llu messages\n", o.out.c_str(), static_cast<unsigned long long>(total));
-  for (const auto& [t, st] : stats)
-    std::printf("  %-22s %10llu  %s\n", t.c_str(), static_cast<unsigned long long>(st.first), human_bytes(st.second).c_str());
+  print_totals(o.out, recorder.stats());
   return rc;
 }
 

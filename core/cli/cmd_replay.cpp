@@ -18,6 +18,7 @@
 #include <cstdlib>
 #include <map>
 #include <memory>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -48,58 +49,22 @@ std::set<std::string> split(const std::string& s) {
   return out;
 }
 
-int replay(const ReplayOptions& o) {
-  auto reader = mcap::Reader::open(o.file);
-  if (!reader) {
-    std::cerr << "earmag replay: " << reader.error().message << "\n";
-    return kExitFailure;
-  }
+// --remap FROM=TO pairs; empty after saying on stderr which one is malformed.
+std::optional<std::map<std::string, std::string>> parse_remaps(const ReplayOptions& o) {
   std::map<std::string, std::string> remap;
   for (const auto& r : o.remaps) {
     const auto eq = r.find('=');
     if (eq == std::string::npos || eq == 0 || eq + 1 == r.size()) {
       std::cerr << "earmag replay: --remap wants FROM=TO, got '" << r << "'\n";
-      return kExitUsage;
+      return std::nullopt;
     }
     remap[r.substr(0, eq)] = r.substr(eq + 1);
   }
-  const std::set<std::string> wanted = split(o.topics);
-  auto ctx = dds::DdsContext::create(o.dds.participant("earmag replay"));
-  if (!ctx) {
-    std::cerr << "earmag replay: " << ctx.error().message << "\n";
-    return kExitDds;
-  }
-  const dds::TopicNames names(o.dds.topic_namespace, remap);
-  std::map<uint16_t, std::unique_ptr<dds::DdsWriter>> writers;  // channel id -> writer
-  for (const auto& [id, ch] : reader->channels()) {
-    if (!wanted.empty() && !wanted.count(ch.topic)) continue;
-    const auto sit = reader->schemas().find(ch.schema_id);
-    if (sit == reader->schemas().end() || msgs::find_type(sit->second.name) == nullptr || ch.message_encoding != "cdr") {
-      std::fprintf(stderr, "earmag replay: skipping channel '%s' (not an earmag cdr type)\n", ch.topic.c_str());
-      continue;
-    }
-    auto w = (*ctx)->create_writer(names.resolve(ch.topic), sit->second.name);
-    if (!w) {
-      std::cerr << "earmag replay: " << w.error().message << "\n";
-      return kExitDds;
-    }
-    writers.emplace(id, std::move(*w));
-  }
-  for (const auto& t : wanted) {
-    bool found = false;
-    for (const auto& [id, ch] : reader->channels()) found = found || ch.topic == t;
-    if (!found) {
-      std::cerr << "earmag replay: the recording has no topic '" << t << "'\n";
-      return kExitUsage;
-    }
-  }
-  if (writers.empty()) {
-    std::cerr << "earmag replay: nothing to replay\n";
-    return kExitNoData;
-  }
-  // Wait for subscribers on every writer's topic: at least --wait-for each,
-  // and --wait-for-topic's count where given (a topic several hosts read: a
-  // host that matches after the first sample misses it).
+  return remap;
+}
+
+// --wait-for-topic TOPIC=N as topic -> N; empty after saying which one is malformed.
+std::optional<std::map<std::string, int>> parse_wait_for_topic(const ReplayOptions& o) {
   std::map<std::string, int> need_on;
   for (const auto& spec : o.wait_for_topic) {
     const auto eq = spec.rfind('=');
@@ -107,36 +72,94 @@ int replay(const ReplayOptions& o) {
     const long n = eq == std::string::npos ? 0 : std::strtol(spec.c_str() + eq + 1, &end, 10);
     if (eq == std::string::npos || eq == 0 || *end != '\0' || n <= 0 || n > 1000) {
       std::cerr << "earmag replay: --wait-for-topic wants TOPIC=N (N 1..1000), got '" << spec << "'\n";
-      return kExitUsage;
+      return std::nullopt;
     }
     need_on[spec.substr(0, eq)] = static_cast<int>(n);
   }
-  if (o.wait_for > 0 || !need_on.empty()) {
-    const auto start = Clock::now();
-    for (;;) {
-      std::string short_topic;
-      for (const auto& [id, w] : writers) {
-        const std::string& topic = reader->channels().at(id).topic;
-        auto it = need_on.find(topic);
-        const int need = std::max(o.wait_for, it == need_on.end() ? 0 : it->second);
-        if (w->matched_readers() < need) short_topic = topic;
-      }
-      if (short_topic.empty()) break;
-      if (Clock::now() - start > std::chrono::seconds(60)) {
-        std::cerr << "earmag replay: too few subscribers on " << short_topic << " after 60 s\n";
-        return kExitNoData;
-      }
-      if (poll_stop() != 0) return kExitInterrupted;
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  return need_on;
+}
+
+using Writers = std::map<uint16_t, std::unique_ptr<dds::DdsWriter>>;  // channel id -> writer
+
+bool is_earmag_cdr_channel(const mcap::Reader& reader, const mcap::Channel& ch) {
+  const auto sit = reader.schemas().find(ch.schema_id);
+  return sit != reader.schemas().end() && msgs::find_type(sit->second.name) != nullptr &&
+         ch.message_encoding == "cdr";
+}
+
+// A writer per wanted channel of an earmag type (the others are skipped, saying so);
+// false after saying on stderr why a writer could not be made.
+bool create_writers(const mcap::Reader& reader, dds::DdsContext& ctx, const dds::TopicNames& names,
+                    const std::set<std::string>& wanted, Writers& writers) {
+  for (const auto& [id, ch] : reader.channels()) {
+    if (!wanted.empty() && !wanted.count(ch.topic)) continue;
+    if (!is_earmag_cdr_channel(reader, ch)) {
+      std::fprintf(stderr, "earmag replay: skipping channel '%s' (not an earmag cdr type)\n", ch.topic.c_str());
+      continue;
     }
+    auto w = ctx.create_writer(names.resolve(ch.topic), reader.schemas().at(ch.schema_id).name);
+    if (!w) {
+      std::cerr << "earmag replay: " << w.error().message << "\n";
+      return false;
+    }
+    writers.emplace(id, std::move(*w));
   }
-  const auto messages = reader->messages_by_log_time();
-  if (messages.empty()) return kExitNoData;
+  return true;
+}
+
+// The first wanted topic the recording does not have, or "".
+std::string missing_topic(const mcap::Reader& reader, const std::set<std::string>& wanted) {
+  for (const auto& t : wanted) {
+    bool found = false;
+    for (const auto& [id, ch] : reader.channels()) found = found || ch.topic == t;
+    if (!found) return t;
+  }
+  return "";
+}
+
+// Waits for subscribers on every writer's topic: at least --wait-for each,
+// and --wait-for-topic's count where given (a topic several hosts read: a
+// host that matches after the first sample misses it). kExitOk, or the exit
+// code after saying why not.
+int wait_for_subscribers(const ReplayOptions& o, const mcap::Reader& reader, const Writers& writers,
+                         const std::map<std::string, int>& need_on) {
+  if (o.wait_for <= 0 && need_on.empty()) return kExitOk;
+  const auto start = Clock::now();
+  for (;;) {
+    std::string short_topic;
+    for (const auto& [id, w] : writers) {
+      const std::string& topic = reader.channels().at(id).topic;
+      auto it = need_on.find(topic);
+      const int need = std::max(o.wait_for, it == need_on.end() ? 0 : it->second);
+      if (w->matched_readers() < need) short_topic = topic;
+    }
+    if (short_topic.empty()) return kExitOk;
+    if (Clock::now() - start > std::chrono::seconds(60)) {
+      std::cerr << "earmag replay: too few subscribers on " << short_topic << " after 60 s\n";
+      return kExitNoData;
+    }
+    if (poll_stop() != 0) return kExitInterrupted;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+}
+
+struct Sent {
+  uint64_t sent = 0, failed = 0;
+};
+
+void print_progress(uint64_t pos_ns, uint64_t t_first, double span_s, uint64_t sent) {
+  const double pos = static_cast<double>(pos_ns - t_first) * 1e-9;
+  const int bar = span_s > 0 ? static_cast<int>(30 * pos / span_s) : 30;
+  std::fprintf(stderr, "\r[%-30s] %7.1f / %.1f s  %llu sent", std::string(static_cast<size_t>(bar), '#').c_str(),
+               pos, span_s, static_cast<unsigned long long>(sent));
+}
+
+// The messages at their recorded pace (once, or until stopped with --loop);
+// false when a stop signal cut it short.
+bool play(const ReplayOptions& o, const std::vector<mcap::MessageView>& messages, Writers& writers, Sent& n) {
   const uint64_t t_first = messages.front().log_time, t_last = messages.back().log_time;
   const uint64_t t_start = t_first + static_cast<uint64_t>(o.start_offset_s * 1e9);
   const double span_s = static_cast<double>(t_last - t_first) * 1e-9;
-  uint64_t sent = 0, failed = 0;
-  bool interrupted = false;
   do {
     const auto wall0 = Clock::now();
     auto next_line = wall0;
@@ -148,29 +171,53 @@ int replay(const ReplayOptions& o) {
       if (o.rate > 0)
         std::this_thread::sleep_until(wall0 + std::chrono::duration_cast<Clock::duration>(
                                                   std::chrono::duration<double>(at_s / o.rate)));
-      if (!it->second->write(m.data, m.size)) ++failed;
-      ++sent;
+      if (!it->second->write(m.data, m.size)) ++n.failed;
+      ++n.sent;
       if (Clock::now() >= next_line) {
         next_line = Clock::now() + std::chrono::milliseconds(500);
-        if (!o.quiet) {
-          const double pos = static_cast<double>(m.log_time - t_first) * 1e-9;
-          const int bar = span_s > 0 ? static_cast<int>(30 * pos / span_s) : 30;
-          std::fprintf(stderr, "\r[%-30s] %7.1f / %.1f s  %llu sent", std::string(static_cast<size_t>(bar), '#').c_str(),
-                       pos, span_s, static_cast<unsigned long long>(sent));
-        }
-        if (poll_stop() != 0) {
-          interrupted = true;
-          break;
-        }
+        if (!o.quiet) print_progress(m.log_time, t_first, span_s, n.sent);
+        if (poll_stop() != 0) return false;
       }
     }
-  } while (o.loop && !interrupted);
+  } while (o.loop);
+  return true;
+}
+
+int replay(const ReplayOptions& o) {
+  auto reader = mcap::Reader::open(o.file);
+  if (!reader) {
+    std::cerr << "earmag replay: " << reader.error().message << "\n";
+    return kExitFailure;
+  }
+  const auto remap = parse_remaps(o);
+  if (!remap) return kExitUsage;
+  const std::set<std::string> wanted = split(o.topics);
+  auto ctx = open_dds(o.dds, "earmag replay");
+  if (!ctx) return kExitDds;
+  Writers writers;
+  if (!create_writers(*reader, *ctx, dds::TopicNames(o.dds.topic_namespace, *remap), wanted, writers))
+    return kExitDds;
+  if (const std::string t = missing_topic(*reader, wanted); !t.empty()) {
+    std::cerr << "earmag replay: the recording has no topic '" << t << "'\n";
+    return kExitUsage;
+  }
+  if (writers.empty()) {
+    std::cerr << "earmag replay: nothing to replay\n";
+    return kExitNoData;
+  }
+  const auto need_on = parse_wait_for_topic(o);
+  if (!need_on) return kExitUsage;
+  if (const int rc = wait_for_subscribers(o, *reader, writers, *need_on); rc != kExitOk) return rc;
+  const auto messages = reader->messages_by_log_time();
+  if (messages.empty()) return kExitNoData;
+  Sent n;
+  const bool interrupted = !play(o, messages, writers, n);
   if (!o.quiet) std::fprintf(stderr, "\n");
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // reliable samples in flight
   writers.clear();
   std::printf("earmag replay: %llu messages sent from %s (%llu refused by DDS)\n",
-              static_cast<unsigned long long>(sent), o.file.c_str(), static_cast<unsigned long long>(failed));
-  return interrupted ? kExitInterrupted : (failed ? kExitFailure : kExitOk);
+              static_cast<unsigned long long>(n.sent), o.file.c_str(), static_cast<unsigned long long>(n.failed));
+  return interrupted ? kExitInterrupted : (n.failed ? kExitFailure : kExitOk);
 }
 
 }  // namespace

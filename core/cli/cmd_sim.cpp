@@ -15,7 +15,6 @@
 #include <cstdio>
 #include <iostream>
 #include <algorithm>
-#include <algorithm>
 #include <map>
 #include <memory>
 #include <optional>
@@ -40,6 +39,163 @@ struct SimCliOptions {
   double plot_seconds = 120;
 };
 
+// The DDS side of --live: a participant and a writer per topic.
+class LiveOutput {
+ public:
+  // kExitOk once the writers exist and --wait-for readers of raw/mag are
+  // matched; otherwise the exit code, having said why.
+  int open(const SimCliOptions& o) {
+    // The writers hold one instance per simulated device and user.
+    DdsOptions sized = o.dds;
+    sized.capacity.devices = std::max<uint32_t>(sized.capacity.devices, 2 * o.sim.users);
+    sized.capacity.users = std::max<uint32_t>(sized.capacity.users, o.sim.users);
+    ctx_ = open_dds(sized, "earmag sim");
+    if (!ctx_) return kExitDds;
+    // Every topic the simulator emits gets its writer up front, so discovery
+    // runs while we wait for subscribers rather than while data is lost.
+    for (const char* topic : {"raw/mag", "raw/imu", "phone/state", "phone/event", "truth"})
+      if (!add_writer(o, topic, msgs::type_of_standard_topic(topic))) return kExitDds;
+    return wait_for_readers(o);
+  }
+  bool is_open() const { return ctx_ != nullptr; }
+  // Best effort, as a bridge; false only when a new topic's writer cannot be made.
+  bool publish(const SimCliOptions& o, const sim::OutMessage& m) {
+    if (writers_.count(m.topic) == 0 && !add_writer(o, m.topic, m.type_name)) return false;
+    (void)writers_.at(m.topic)->write(m.cdr.data(), m.cdr.size());
+    return true;
+  }
+  void close() {
+    writers_.clear();
+    ctx_.reset();
+  }
+
+ private:
+  bool add_writer(const SimCliOptions& o, const std::string& topic, const std::string& type_name) {
+    auto w = ctx_->create_writer(o.dds.topics().resolve(topic), type_name);
+    if (!w) {
+      std::cerr << "earmag sim: " << w.error().message << "\n";
+      return false;
+    }
+    writers_.emplace(topic, std::move(*w));
+    return true;
+  }
+  int wait_for_readers(const SimCliOptions& o) {
+    const auto wait_start = Clock::now();
+    while (writers_.at("raw/mag")->matched_readers() < o.wait_for) {
+      if (Clock::now() - wait_start > std::chrono::seconds(60)) {
+        std::cerr << "earmag sim: fewer than " << o.wait_for << " readers of raw/mag after 60 s\n";
+        return kExitNoData;
+      }
+      if (poll_stop() != 0) return kExitInterrupted;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return kExitOk;
+  }
+
+  std::unique_ptr<dds::DdsContext> ctx_;
+  std::map<std::string, std::unique_ptr<dds::DdsWriter>> writers_;
+};
+
+int64_t unix_now_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// Live, the pacing clock is anchored at start_time_ns itself, so building
+// the simulator (milliseconds for many users) does not delay every message.
+Clock::time_point pacing_start(const SimCliOptions& o) {
+  auto wall_start = Clock::now();
+  if (o.live) wall_start -= std::chrono::nanoseconds(unix_now_ns() - o.sim.start_time_ns);
+  return wall_start;
+}
+
+// Where the generated messages go, and what became of them.
+struct Outputs {
+  std::optional<recording::RecordingWriter> rec;
+  LiveOutput live;
+  std::optional<SimPlot> plot;
+  uint64_t count = 0;
+  bool interrupted = false;
+};
+
+// A message to the plot, the recording and (paced, at its log time) DDS;
+// kExitOk, or the exit code having said why not.
+int emit(const SimCliOptions& o, const sim::OutMessage& m, double sim_s, Clock::time_point wall_start,
+         Outputs& out) {
+  if (out.plot) out.plot->observe(m);
+  if (out.rec) {
+    if (Status s = out.rec->write(m.topic, m.type_name, static_cast<uint64_t>(m.log_time_ns),
+                                  static_cast<uint64_t>(m.log_time_ns), m.cdr);
+        !s) {
+      std::cerr << "earmag sim: " << s.message() << "\n";
+      return kExitFailure;
+    }
+  }
+  if (out.live.is_open()) {
+    if (o.rate > 0)
+      std::this_thread::sleep_until(wall_start + std::chrono::duration_cast<Clock::duration>(
+                                                     std::chrono::duration<double>(sim_s / o.rate)));
+    if (!out.live.publish(o, m)) return kExitDds;
+  }
+  return kExitOk;
+}
+
+// Runs the simulator to its end or a stop signal, with a progress line once
+// a second; kExitOk, or the exit code of a failed output.
+int generate(const SimCliOptions& o, sim::Simulator& simulator, Clock::time_point wall_start, Outputs& out) {
+  auto next_progress = wall_start + std::chrono::seconds(1);
+  sim::OutMessage m;
+  // Live, each message goes out when its log time (the bridge's receive time) comes.
+  int64_t t0 = o.live ? o.sim.start_time_ns : -1;
+  while (simulator.next(&m)) {
+    if (t0 < 0) t0 = m.log_time_ns;
+    const double sim_s = static_cast<double>(m.log_time_ns - t0) * 1e-9;
+    if (const int rc = emit(o, m, sim_s, wall_start, out); rc != kExitOk) return rc;
+    ++out.count;
+    if ((out.count & 1023) != 0 && !out.live.is_open()) continue;
+    const auto now = Clock::now();
+    if (now < next_progress) continue;
+    next_progress = now + std::chrono::seconds(1);
+    if (!o.quiet)
+      std::fprintf(stderr, "\rearmag sim: %7.1f / %.0f s simulated, %llu messages", sim_s, o.sim.duration_s,
+                   static_cast<unsigned long long>(out.count));
+    if (poll_stop() != 0) {
+      out.interrupted = true;
+      break;
+    }
+  }
+  return kExitOk;
+}
+
+// The plot and the recording's summary (or the count); kExitOk or kExitFailure.
+int finish(const SimCliOptions& o, Outputs& out, double wall) {
+  if (out.plot) {
+    if (Status s = out.plot->write(o.plot, "earmag sim --scenario " + o.scenario + " --seed " +
+                                               std::to_string(o.sim.seed) + ": " + o.plot_device);
+        !s) {
+      std::cerr << "earmag sim: " << s.message() << "\n";
+      return kExitFailure;
+    }
+    std::printf("earmag sim: plot of %s written to %s\n", o.plot_device.c_str(), o.plot.c_str());
+  }
+  if (!out.rec) {
+    std::printf(o.live ? "earmag sim: published %llu messages in %.2f s wall\n"
+                       : "earmag sim: generated %llu messages in %.2f s wall\n",
+                static_cast<unsigned long long>(out.count), wall);
+    return kExitOk;
+  }
+  const auto per_topic = out.rec->per_topic();
+  if (Status s = out.rec->close(); !s) {
+    std::cerr << "earmag sim: " << s.message() << "\n";
+    return kExitFailure;
+  }
+  std::printf("earmag sim: wrote %s: %llu messages in %.2f s wall\n", o.out.c_str(),
+              static_cast<unsigned long long>(out.count), wall);
+  for (const auto& [topic, n] : per_topic)
+    std::printf("  %-14s %10llu\n", topic.c_str(), static_cast<unsigned long long>(n));
+  return kExitOk;
+}
+
 int simulate(SimCliOptions o) {
   auto scenario = sim::resolve_scenario(o.scenario);
   if (!scenario) {
@@ -61,148 +217,36 @@ int simulate(SimCliOptions o) {
     std::cerr << "earmag sim: " << simulator.error().message << "\n";
     return kExitUsage;
   }
-
-  std::optional<recording::RecordingWriter> rec;
+  Outputs out;
   if (!o.out.empty()) {
     auto w = recording::RecordingWriter::open(o.out, "earmag sim", o.dds.topic_namespace);
     if (!w) {
       std::cerr << "earmag sim: " << w.error().message << "\n";
       return kExitFailure;
     }
-    rec.emplace(std::move(*w));
+    out.rec.emplace(std::move(*w));
   }
-  std::unique_ptr<dds::DdsContext> ctx;
-  std::map<std::string, std::unique_ptr<dds::DdsWriter>> writers;
   if (o.live) {
-    // The writers hold one instance per simulated device and user.
-    DdsOptions sized = o.dds;
-    sized.capacity.devices = std::max<uint32_t>(sized.capacity.devices, 2 * o.sim.users);
-    sized.capacity.users = std::max<uint32_t>(sized.capacity.users, o.sim.users);
-    auto c = dds::DdsContext::create(sized.participant("earmag sim"));
-    if (!c) {
-      std::cerr << "earmag sim: " << c.error().message << "\n";
-      return kExitDds;
-    }
-    ctx = std::move(*c);
-    // Every topic the simulator emits gets its writer up front, so discovery
-    // runs while we wait for subscribers rather than while data is lost.
-    for (const char* topic : {"raw/mag", "raw/imu", "phone/state", "phone/event", "truth"}) {
-      auto w = ctx->create_writer(o.dds.topics().resolve(topic), msgs::type_of_standard_topic(topic));
-      if (!w) {
-        std::cerr << "earmag sim: " << w.error().message << "\n";
-        return kExitDds;
-      }
-      writers.emplace(topic, std::move(*w));
-    }
-    const auto wait_start = Clock::now();
-    while (writers.at("raw/mag")->matched_readers() < o.wait_for) {
-      if (Clock::now() - wait_start > std::chrono::seconds(60)) {
-        std::cerr << "earmag sim: fewer than " << o.wait_for << " readers of raw/mag after 60 s\n";
-        return kExitNoData;
-      }
-      if (poll_stop() != 0) return kExitInterrupted;
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-  }
-
-  // Live data must carry live times: every stage checks sample times against
-  // its clock, and latency is measured from them (earmag bench gateway). So the
-  // clock starts now, after the wait for readers, not before it. Recordings
-  // keep the fixed epoch, which makes them reproducible.
-  if (o.live) {
-    o.sim.start_time_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                              std::chrono::system_clock::now().time_since_epoch()).count();
+    if (const int rc = out.live.open(o); rc != kExitOk) return rc;
+    // Live data must carry live times: every stage checks sample times against
+    // its clock, and latency is measured from them (earmag bench gateway). So the
+    // clock starts now, after the wait for readers, not before it. Recordings
+    // keep the fixed epoch, which makes them reproducible.
+    o.sim.start_time_ns = unix_now_ns();
     simulator = sim::Simulator::create(*scenario, o.sim);
     if (!simulator) {
       std::cerr << "earmag sim: " << simulator.error().message << "\n";
       return kExitUsage;
     }
   }
-  // Live, the pacing clock is anchored at start_time_ns itself, so building
-  // the simulator (milliseconds for many users) does not delay every message.
-  auto wall_start = Clock::now();
-  if (o.live)
-    wall_start -= std::chrono::nanoseconds(
-        std::chrono::duration_cast<std::chrono::nanoseconds>(
-            std::chrono::system_clock::now().time_since_epoch()).count() - o.sim.start_time_ns);
-  auto next_progress = wall_start + std::chrono::seconds(1);
-  std::optional<SimPlot> plot;
-  if (!o.plot.empty()) plot.emplace(o.plot_device, o.plot_seconds);
-  sim::OutMessage m;
-  // Live, each message goes out when its log time (the bridge's receive time) comes.
-  int64_t t0 = o.live ? o.sim.start_time_ns : -1;
-  uint64_t count = 0;
-  bool interrupted = false;
-  while (simulator->next(&m)) {
-    if (t0 < 0) t0 = m.log_time_ns;
-    const double sim_s = static_cast<double>(m.log_time_ns - t0) * 1e-9;
-    if (plot) plot->observe(m);
-    if (rec) {
-      if (Status s = rec->write(m.topic, m.type_name, static_cast<uint64_t>(m.log_time_ns),
-                                static_cast<uint64_t>(m.log_time_ns), m.cdr);
-          !s) {
-        std::cerr << "earmag sim: " << s.message() << "\n";
-        return kExitFailure;
-      }
-    }
-    if (ctx) {
-      if (o.rate > 0)
-        std::this_thread::sleep_until(wall_start + std::chrono::duration_cast<Clock::duration>(
-                                                       std::chrono::duration<double>(sim_s / o.rate)));
-      auto it = writers.find(m.topic);
-      if (it == writers.end()) {
-        auto w = ctx->create_writer(o.dds.topics().resolve(m.topic), m.type_name);
-        if (!w) {
-          std::cerr << "earmag sim: " << w.error().message << "\n";
-          return kExitDds;
-        }
-        it = writers.emplace(m.topic, std::move(*w)).first;
-      }
-      (void)it->second->write(m.cdr.data(), m.cdr.size());  // best effort, as a bridge
-    }
-    ++count;
-    if ((count & 1023) == 0 || ctx) {
-      const auto now = Clock::now();
-      if (now >= next_progress) {
-        next_progress = now + std::chrono::seconds(1);
-        if (!o.quiet)
-          std::fprintf(stderr, "\rearmag sim: %7.1f / %.0f s simulated, %llu messages", sim_s,
-                       o.sim.duration_s, static_cast<unsigned long long>(count));
-        if (poll_stop() != 0) {
-          interrupted = true;
-          break;
-        }
-      }
-    }
-  }
-  writers.clear();
-  ctx.reset();
+  const auto wall_start = pacing_start(o);
+  if (!o.plot.empty()) out.plot.emplace(o.plot_device, o.plot_seconds);
+  if (const int rc = generate(o, *simulator, wall_start, out); rc != kExitOk) return rc;
+  out.live.close();
   const double wall = std::chrono::duration<double>(Clock::now() - wall_start).count();
   if (!o.quiet) std::fprintf(stderr, "\r%70s\r", "");
-  if (plot) {
-    if (Status s = plot->write(o.plot, "earmag sim --scenario " + o.scenario + " --seed " +
-                                           std::to_string(o.sim.seed) + ": " + o.plot_device);
-        !s) {
-      std::cerr << "earmag sim: " << s.message() << "\n";
-      return kExitFailure;
-    }
-    std::printf("earmag sim: plot of %s written to %s\n", o.plot_device.c_str(), o.plot.c_str());
-  }
-  if (rec) {
-    const auto per_topic = rec->per_topic();
-    if (Status s = rec->close(); !s) {
-      std::cerr << "earmag sim: " << s.message() << "\n";
-      return kExitFailure;
-    }
-    std::printf("earmag sim: wrote %s: %llu messages in %.2f s wall\n", o.out.c_str(),
-                static_cast<unsigned long long>(count), wall);
-    for (const auto& [topic, n] : per_topic)
-      std::printf("  %-14s %10llu\n", topic.c_str(), static_cast<unsigned long long>(n));
-  } else {
-    std::printf(o.live ? "earmag sim: published %llu messages in %.2f s wall\n" : "earmag sim: generated %llu messages in %.2f s wall\n",
-                static_cast<unsigned long long>(count), wall);
-  }
-  return interrupted ? kExitInterrupted : kExitOk;
+  if (const int rc = finish(o, out, wall); rc != kExitOk) return rc;
+  return out.interrupted ? kExitInterrupted : kExitOk;
 }
 
 }  // namespace

@@ -21,6 +21,9 @@ struct StatusOptions {
   bool json = false;
 };
 
+using PluginKey = std::pair<std::string, std::string>;  // host, plugin
+using TopicKey = std::pair<std::string, std::string>;   // host, input topic
+
 std::string reasons(const msg::Diagnostics& d) {
   std::string s;
   for (const auto& r : d.rejected())
@@ -29,7 +32,7 @@ std::string reasons(const msg::Diagnostics& d) {
 }
 
 // What each host received per input topic, and everything lost on the way in.
-void print_ingress(const std::map<std::pair<std::string, std::string>, msg::IngressDiagnostics>& ingress) {
+void print_ingress(const std::map<TopicKey, msg::IngressDiagnostics>& ingress) {
   if (ingress.empty()) return;
   std::printf("\n%-16s %-30s %7s %10s %10s %8s %9s %8s  %s\n", "HOST", "INPUT TOPIC", "READERS",
               "RECEIVED", "DELIVERED", "LOST", "REFUSED", "ADMITTED", "LOSS");
@@ -48,29 +51,56 @@ void print_ingress(const std::map<std::pair<std::string, std::string>, msg::Ingr
   }
 }
 
-int status(const StatusOptions& o) {
-  auto ctx = dds::DdsContext::create(o.dds.participant("earmag status"));
-  if (!ctx) {
-    std::cerr << "earmag status: " << ctx.error().message << "\n";
-    return kExitDds;
-  }
+// The latest of each, as the DDS threads hear them (hence the mutex).
+struct Heard {
   std::mutex m;
-  std::map<std::pair<std::string, std::string>, msg::Diagnostics> latest;
-  std::map<std::pair<std::string, std::string>, msg::IngressDiagnostics> ingress;
+  std::map<PluginKey, msg::Diagnostics> latest;
+  std::map<TopicKey, msg::IngressDiagnostics> ingress;
+};
+
+void print_json(const Heard& h) {
+  nlohmann::json all = nlohmann::json::array();
+  for (const auto& [k, d] : h.latest) all.push_back(msgs::to_json(d));
+  nlohmann::json topics = nlohmann::json::array();
+  for (const auto& [k, d] : h.ingress) topics.push_back(msgs::to_json(d));
+  std::cout << nlohmann::json{{"plugins", all}, {"ingress", topics}}.dump(2) << "\n";
+}
+
+void print_plugins(const std::map<PluginKey, msg::Diagnostics>& latest) {
+  std::printf("%-16s %-18s %-16s %-12s %10s %10s %8s %6s  %s\n", "HOST", "PLUGIN", "LIBRARY",
+              "STATE", "RECEIVED", "PUBLISHED", "DROPPED", "ERRORS", "REJECTED");
+  for (const auto& [k, d] : latest) {
+    std::string state = msgs::name_of(d.state());
+    state = state.substr(std::string("PLUGIN_").size());
+    std::printf("%-16s %-18s %-16s %-12s %10llu %10llu %8llu %6llu  %s\n", k.first.c_str(),
+                k.second.c_str(), (d.library().to_string() + " " + d.library_version().to_string()).c_str(),
+                state.c_str(), static_cast<unsigned long long>(d.received()),
+                static_cast<unsigned long long>(d.published()),
+                static_cast<unsigned long long>(d.dropped()),
+                static_cast<unsigned long long>(d.errors()), reasons(d).c_str());
+    if (!d.last_error().to_string().empty())
+      std::printf("%-16s   last error: %s\n", "", d.last_error().to_string().c_str());
+  }
+}
+
+int status(const StatusOptions& o) {
+  auto ctx = open_dds(o.dds, "earmag status");
+  if (!ctx) return kExitDds;
+  Heard heard;
   auto reader = dds::make_typed_reader<msg::Diagnostics>(
-      **ctx, o.dds.topics().resolve("diagnostics"), [&](const msg::Diagnostics& d, int64_t) {
-        std::lock_guard<std::mutex> lock(m);
-        latest[{d.host_id().to_string(), d.plugin().to_string()}] = d;
+      *ctx, o.dds.topics().resolve("diagnostics"), [&heard](const msg::Diagnostics& d, int64_t) {
+        std::lock_guard<std::mutex> lock(heard.m);
+        heard.latest[{d.host_id().to_string(), d.plugin().to_string()}] = d;
       });
   if (!reader) {
     std::cerr << "earmag status: " << reader.error().message << "\n";
     return kExitDds;
   }
   auto ingress_reader = dds::make_typed_reader<msg::IngressDiagnostics>(
-      **ctx, o.dds.topics().resolve("diagnostics/ingress"),
-      [&](const msg::IngressDiagnostics& d, int64_t) {
-        std::lock_guard<std::mutex> lock(m);
-        ingress[{d.host_id().to_string(), d.topic().to_string()}] = d;
+      *ctx, o.dds.topics().resolve("diagnostics/ingress"),
+      [&heard](const msg::IngressDiagnostics& d, int64_t) {
+        std::lock_guard<std::mutex> lock(heard.m);
+        heard.ingress[{d.host_id().to_string(), d.topic().to_string()}] = d;
       });
   if (!ingress_reader) {
     std::cerr << "earmag status: " << ingress_reader.error().message << "\n";
@@ -80,33 +110,16 @@ int status(const StatusOptions& o) {
   report_dds_loss("earmag status", **reader);
   reader->reset();
   ingress_reader->reset();
-  std::lock_guard<std::mutex> lock(m);
+  std::lock_guard<std::mutex> lock(heard.m);
   if (o.json) {
-    nlohmann::json all = nlohmann::json::array();
-    for (const auto& [k, d] : latest) all.push_back(msgs::to_json(d));
-    nlohmann::json topics = nlohmann::json::array();
-    for (const auto& [k, d] : ingress) topics.push_back(msgs::to_json(d));
-    std::cout << nlohmann::json{{"plugins", all}, {"ingress", topics}}.dump(2) << "\n";
-  } else if (!latest.empty()) {
-    std::printf("%-16s %-18s %-16s %-12s %10s %10s %8s %6s  %s\n", "HOST", "PLUGIN", "LIBRARY",
-                "STATE", "RECEIVED", "PUBLISHED", "DROPPED", "ERRORS", "REJECTED");
-    for (const auto& [k, d] : latest) {
-      std::string state = msgs::name_of(d.state());
-      state = state.substr(std::string("PLUGIN_").size());
-      std::printf("%-16s %-18s %-16s %-12s %10llu %10llu %8llu %6llu  %s\n", k.first.c_str(),
-                  k.second.c_str(), (d.library().to_string() + " " + d.library_version().to_string()).c_str(),
-                  state.c_str(), static_cast<unsigned long long>(d.received()),
-                  static_cast<unsigned long long>(d.published()),
-                  static_cast<unsigned long long>(d.dropped()),
-                  static_cast<unsigned long long>(d.errors()), reasons(d).c_str());
-      if (!d.last_error().to_string().empty())
-        std::printf("%-16s   last error: %s\n", "", d.last_error().to_string().c_str());
-    }
-    print_ingress(ingress);
+    print_json(heard);
+  } else if (!heard.latest.empty()) {
+    print_plugins(heard.latest);
+    print_ingress(heard.ingress);
   }
-  if (latest.empty()) {
+  if (heard.latest.empty()) {
     if (!o.json)
-      std::cerr << "earmag status: no host published diagnostics on " << (*ctx)->description()
+      std::cerr << "earmag status: no host published diagnostics on " << ctx->description()
                 << " within " << o.wait_s << " s\n";
     return interrupted ? kExitInterrupted : kExitNoData;
   }

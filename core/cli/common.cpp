@@ -36,6 +36,15 @@ void add_dds_options(CLI::App& cmd, DdsOptions& o) {
       ->check(CLI::Range(1, 100000))->capture_default_str();
 }
 
+std::unique_ptr<dds::DdsContext> open_dds(const DdsOptions& o, const std::string& tool) {
+  auto ctx = dds::DdsContext::create(o.participant(tool));
+  if (!ctx) {
+    std::cerr << tool << ": " << ctx.error().message << "\n";
+    return nullptr;
+  }
+  return std::move(*ctx);
+}
+
 std::string deploy_dir() {
   std::error_code ec;
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);

@@ -7,6 +7,7 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdint>
+#include <memory>
 #include <string>
 
 namespace earmag::cli {
@@ -24,6 +25,10 @@ struct DdsOptions {
 };
 
 void add_dds_options(CLI::App& cmd, DdsOptions& o);
+
+// The tool's participant (named TOOL, e.g. "earmag record"); null after saying
+// why on stderr as "TOOL: ...".
+std::unique_ptr<dds::DdsContext> open_dds(const DdsOptions& o, const std::string& tool);
 
 // The UDP loopback profile shipped with earmag: installed next to the binary
 // (<exe>/../share/earmag/profiles) or in the source tree of this build.

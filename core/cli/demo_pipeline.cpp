@@ -1,5 +1,6 @@
 #include "cli/demo_pipeline.h"
 
+#include "cli/demo_host.h"
 #include "cli/exit_codes.h"
 #include "cli/signals.h"
 #include "dds/typed_endpoints.h"
@@ -16,12 +17,12 @@
 #include <iostream>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <thread>
 
 namespace earmag::cli {
 namespace {
-using Clock = std::chrono::steady_clock;
 
 struct Estimate {
   int64_t t_ns;
@@ -68,26 +69,10 @@ struct Orientation {
 
 std::string user_of(const std::string& device) { return device.substr(0, device.find('/')); }
 
-}  // namespace
+bool is_fused(const std::string& id) { return id.find("/fused") != std::string::npos; }
 
-int run_pipeline_demo(const PipelineDemoOptions& o) {
-  const std::string domain = std::to_string(o.dds.domain_id);
-  std::printf("earmag demo: host with %s, scenario %s (seed %llu, %.0f s at %.0fx) on domain %s\n",
-              o.config.c_str(), o.scenario.c_str(), static_cast<unsigned long long>(o.seed), o.duration_s,
-              o.rate, domain.c_str());
-  auto host = Subprocess::start({{self_executable(), "--log-level", "warn", "run", "--config", o.config,
-                                  "--domain", domain, "--host-id", "demo-gateway"},
-                                 "", ""});
-  if (!host) {
-    std::cerr << "earmag demo: " << host.error().message << "\n";
-    return kExitFailure;
-  }
-  auto ctx = dds::DdsContext::create(o.dds.participant("earmag demo"));
-  if (!ctx) {
-    std::cerr << "earmag demo: " << ctx.error().message << "\n";
-    return kExitDds;
-  }
-  const auto names = o.dds.topics();
+// What this process watches, fed by the DDS readers' threads (hence the mutex).
+struct Watch {
   std::mutex m;
   std::map<std::string, Track> tracks;               // device or "<user>/fused"
   std::map<std::string, Orientation> orientation;    // device -> latest true orientation
@@ -96,16 +81,8 @@ int run_pipeline_demo(const PipelineDemoOptions& o) {
   std::map<std::string, uint64_t> ref_outcomes;      // "accepted" or reject reason
   std::set<std::string> users;
 
-  std::vector<std::unique_ptr<dds::DdsReader>> readers;
-  auto add = [&](auto reader) {
-    if (!reader) {
-      std::cerr << "earmag demo: " << reader.error().message << "\n";
-      return false;
-    }
-    readers.push_back(std::move(*reader));
-    return true;
-  };
-  bool ok = add(dds::make_typed_reader<msg::GroundTruth>(**ctx, names.resolve("truth"), [&](const msg::GroundTruth& g, int64_t) {
+  // A user's head truth scores the user's fused heading.
+  void on_truth(const msg::GroundTruth& g) {
     std::lock_guard<std::mutex> lock(m);
     std::string id = g.entity_id().to_string();
     const bool head = id.size() > 5 && id.compare(id.size() - 5, 5, "/head") == 0;
@@ -115,42 +92,45 @@ int run_pipeline_demo(const PipelineDemoOptions& o) {
     tr.truth_until = std::max(tr.truth_until, g.sample_time_ns());
     if (!head) orientation[id] = Orientation{g.sample_time_ns(), Eigen::Quaterniond(g.qw(), g.qx(), g.qy(), g.qz()).normalized()};
     tr.settle();
-  }));
-  ok = ok && add(dds::make_typed_reader<msg::Heading>(**ctx, names.resolve("heading"), [&](const msg::Heading& h, int64_t) {
+  }
+
+  void on_heading(const msg::Heading& h) {
     std::lock_guard<std::mutex> lock(m);
-    const std::string dev = h.device_id().to_string();
-    Track& tr = tracks[dev];
+    Track& tr = tracks[h.device_id().to_string()];
     tr.pending.push_back({h.sample_time_ns(), h.heading_deg(), h.valid()});
     tr.settle();
-  }));
-  ok = ok && add(dds::make_typed_reader<msg::FusedHeading>(**ctx, names.resolve("heading/fused"), [&](const msg::FusedHeading& f, int64_t) {
+  }
+
+  void on_fused(const msg::FusedHeading& f) {
     std::lock_guard<std::mutex> lock(m);
     const std::string user = f.user_id().to_string();
     users.insert(user);
     Track& tr = tracks[user + "/fused"];
     tr.pending.push_back({f.sample_time_ns(), f.heading_deg(), f.valid()});
     tr.settle();
-  }));
-  ok = ok && add(dds::make_typed_reader<msg::Calibration>(**ctx, names.resolve("calibration"), [&](const msg::Calibration& c, int64_t) {
+  }
+
+  // Scoring starts at a bud's first commit (its user's fused heading at the first of its buds').
+  void on_calibration(const msg::Calibration& c) {
     std::lock_guard<std::mutex> lock(m);
     const std::string dev = c.device_id().to_string();
     last_cal_state[dev] = msgs::name_of(c.state());
-    if (c.state() == msg::CALIBRATION_COMMITTED && !first_commit.count(dev)) {
-      first_commit[dev] = c.sample_time_ns();
-      tracks[dev].calibrated.set_start(c.sample_time_ns());
-      tracks[dev].uncalibrated.set_start(c.sample_time_ns());  // the same samples, no calibration
-      Track& fused = tracks[user_of(dev) + "/fused"];
-      if (!fused.calibrated.started()) fused.calibrated.set_start(c.sample_time_ns());
-    }
-  }));
-  ok = ok && add(dds::make_typed_reader<msg::CalibrationReference>(**ctx, names.resolve("calibration/reference"),
-                                                                   [&](const msg::CalibrationReference& r, int64_t) {
+    if (c.state() != msg::CALIBRATION_COMMITTED || first_commit.count(dev)) return;
+    first_commit[dev] = c.sample_time_ns();
+    tracks[dev].calibrated.set_start(c.sample_time_ns());
+    tracks[dev].uncalibrated.set_start(c.sample_time_ns());  // the same samples, no calibration
+    Track& fused = tracks[user_of(dev) + "/fused"];
+    if (!fused.calibrated.started()) fused.calibrated.set_start(c.sample_time_ns());
+  }
+
+  void on_reference(const msg::CalibrationReference& r) {
     std::lock_guard<std::mutex> lock(m);
     ++ref_outcomes[r.accepted() ? std::string("accepted") : std::string(msgs::name_of(r.reason()))];
-  }));
-  ok = ok && add(dds::make_typed_reader<msg::MagBatch>(**ctx, names.resolve("raw/mag"), [&](const msg::MagBatch& b, int64_t) {
-    // The uncalibrated baseline: the same tilt compensation with the true
-    // tilt and no offsets; what a bud without earmag would report.
+  }
+
+  // The uncalibrated baseline: the same tilt compensation with the true
+  // tilt and no offsets; what a bud without earmag would report.
+  void on_raw_mag(const msg::MagBatch& b) {
     std::lock_guard<std::mutex> lock(m);
     const std::string dev = b.device_id().to_string();
     auto it = orientation.find(dev);
@@ -162,40 +142,9 @@ int run_pipeline_demo(const PipelineDemoOptions& o) {
       if (hc) tr.pending_raw.push_back({s.sample_time_ns(), hc->heading_deg, true});
     }
     tr.settle();
-  }));
-  if (!ok) return kExitDds;
+  }
 
-  // The host is ready when its heading and fusion stages are matched.
-  const auto wait_start = Clock::now();
-  while (readers[1]->matched_writers() < 1 || readers[2]->matched_writers() < 1) {
-    if (!host->running()) {
-      std::cerr << "earmag demo: the host exited early (code " << host->wait(0) << ")\n";
-      return kExitFailure;
-    }
-    if (Clock::now() - wait_start > std::chrono::seconds(30)) {
-      std::cerr << "earmag demo: the host's stages did not appear on DDS within 30 s\n";
-      return kExitDds;
-    }
-    if (poll_stop() != 0) return kExitInterrupted;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  // Our raw/mag reader plus at least one of the host's.
-  auto sim = Subprocess::start({{self_executable(), "sim", "--live", "--scenario", o.scenario, "--seed",
-                                 std::to_string(o.seed), "--duration", std::to_string(o.duration_s),
-                                 "--rate", std::to_string(o.rate), "--wait-for", "2", "--domain", domain,
-                                 "--namespace", o.dds.topic_namespace, "-q"},
-                                "/dev/null", ""});
-  if (!sim) {
-    std::cerr << "earmag demo: " << sim.error().message << "\n";
-    return kExitFailure;
-  }
-  bool interrupted = false;
-  while (sim->running()) {
-    if (wait_for_stop(1.0) != 0) {
-      interrupted = true;
-      break;
-    }
-    if (o.quiet) continue;
+  void print_live_line() {
     std::lock_guard<std::mutex> lock(m);
     std::string line;
     for (const auto& [id, tr] : tracks) {
@@ -207,27 +156,79 @@ int run_pipeline_demo(const PipelineDemoOptions& o) {
     }
     std::printf("%s\n", line.empty() ? "  (waiting for headings)" : line.c_str());
   }
-  const int sim_rc = interrupted ? sim->terminate() : sim->wait(5);
-  std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // the last outputs in flight
-  readers.clear();
-  const int host_rc = host->terminate(15);
+};
 
-  std::lock_guard<std::mutex> lock(m);
-  for (auto& [id, tr] : tracks) {
-    tr.truth_until = INT64_MAX;
-    tr.settle();
+using Readers = std::vector<std::unique_ptr<dds::DdsReader>>;
+
+// Every topic the watch reads; false after saying why on stderr. The heading
+// and fused heading readers are readers[1] and readers[2].
+bool subscribe(dds::DdsContext& ctx, const dds::TopicNames& names, Watch& w, Readers& readers) {
+  auto add = [&](auto reader) {
+    if (!reader) {
+      std::cerr << "earmag demo: " << reader.error().message << "\n";
+      return false;
+    }
+    readers.push_back(std::move(*reader));
+    return true;
+  };
+  bool ok = add(dds::make_typed_reader<msg::GroundTruth>(ctx, names.resolve("truth"),
+                                                         [&w](const msg::GroundTruth& g, int64_t) { w.on_truth(g); }));
+  ok = ok && add(dds::make_typed_reader<msg::Heading>(ctx, names.resolve("heading"),
+                                                      [&w](const msg::Heading& h, int64_t) { w.on_heading(h); }));
+  ok = ok && add(dds::make_typed_reader<msg::FusedHeading>(
+                 ctx, names.resolve("heading/fused"), [&w](const msg::FusedHeading& f, int64_t) { w.on_fused(f); }));
+  ok = ok && add(dds::make_typed_reader<msg::Calibration>(
+                 ctx, names.resolve("calibration"), [&w](const msg::Calibration& c, int64_t) { w.on_calibration(c); }));
+  ok = ok && add(dds::make_typed_reader<msg::CalibrationReference>(
+                 ctx, names.resolve("calibration/reference"),
+                 [&w](const msg::CalibrationReference& r, int64_t) { w.on_reference(r); }));
+  ok = ok && add(dds::make_typed_reader<msg::MagBatch>(ctx, names.resolve("raw/mag"),
+                                                       [&w](const msg::MagBatch& b, int64_t) { w.on_raw_mag(b); }));
+  return ok;
+}
+
+// `earmag sim --live` into the domain; --wait-for 2: our raw/mag reader plus
+// at least one of the host's.
+std::optional<Subprocess> start_sim(const PipelineDemoOptions& o, const std::string& domain) {
+  auto sim = Subprocess::start({{self_executable(), "sim", "--live", "--scenario", o.scenario, "--seed",
+                                 std::to_string(o.seed), "--duration", std::to_string(o.duration_s),
+                                 "--rate", std::to_string(o.rate), "--wait-for", "2", "--domain", domain,
+                                 "--namespace", o.dds.topic_namespace, "-q"},
+                                "/dev/null", ""});
+  if (!sim) {
+    std::cerr << "earmag demo: " << sim.error().message << "\n";
+    return std::nullopt;
   }
+  return std::move(*sim);
+}
+
+// A live line a second until the simulator exits; false when a stop signal came first.
+bool watch_while_running(const PipelineDemoOptions& o, Subprocess& sim, Watch& w) {
+  while (sim.running()) {
+    if (wait_for_stop(1.0) != 0) return false;
+    if (!o.quiet) w.print_live_line();
+  }
+  return true;
+}
+
+bool fused_within_limits(const eval::ErrorSummary& c, const PipelineDemoOptions& o) {
+  return c.valid > 0 && c.mean_abs_deg < o.max_mean_error_deg && c.p95_deg < o.max_p95_error_deg;
+}
+
+// One row per track; whether every fused track calibrated within the limits
+// (and there was one).
+bool print_tracks(const PipelineDemoOptions& o, const std::map<std::string, Track>& tracks) {
   std::printf("\nearmag demo: heading error vs ground truth after each bud's first committed calibration (degrees)\n");
   std::printf("  %-12s %8s %7s %8s %7s %7s %8s  %s\n", "", "samples", "valid", "mean|e|", "rmse", "p95",
               "silent", "uncalibrated mean|e| (p95)");
-  bool pass = !interrupted && sim_rc == 0 && host_rc == 0;
+  bool pass = true;
   bool any_fused = false;
   for (const auto& [id, tr] : tracks) {
     const auto c = tr.calibrated.summary();
     const auto u = tr.uncalibrated.summary();
     if (!tr.calibrated.started()) {
       std::printf("  %-12s never calibrated\n", id.c_str());
-      if (id.find("/fused") != std::string::npos) pass = false;
+      if (is_fused(id)) pass = false;
       continue;
     }
     std::printf("  %-12s %8llu %6.1f%% %8.2f %7.2f %7.2f %7.2f%%", id.c_str(),
@@ -236,19 +237,60 @@ int run_pipeline_demo(const PipelineDemoOptions& o) {
                 c.mean_abs_deg, c.rmse_deg, c.p95_deg, 100.0 * c.silent_error_fraction);
     if (u.samples) std::printf("  %.1f (%.1f)", u.mean_abs_deg, u.p95_deg);
     std::printf("\n");
-    if (id.find("/fused") != std::string::npos) {
+    if (is_fused(id)) {
       any_fused = true;
-      if (!(c.valid > 0 && c.mean_abs_deg < o.max_mean_error_deg && c.p95_deg < o.max_p95_error_deg)) pass = false;
+      if (!fused_within_limits(c, o)) pass = false;
     }
   }
+  return pass && any_fused;
+}
+
+// The final report, once the readers are gone; the demo's exit code.
+int report(const PipelineDemoOptions& o, Watch& w, bool interrupted, int sim_rc, int host_rc) {
+  std::lock_guard<std::mutex> lock(w.m);
+  for (auto& [id, tr] : w.tracks) {
+    tr.truth_until = INT64_MAX;
+    tr.settle();
+  }
+  const bool tracks_pass = print_tracks(o, w.tracks);
+  const bool pass = !interrupted && sim_rc == 0 && host_rc == 0 && tracks_pass;
   std::printf("  references:");
-  for (const auto& [k, n] : ref_outcomes) std::printf(" %s=%llu", k.c_str(), static_cast<unsigned long long>(n));
+  for (const auto& [k, n] : w.ref_outcomes) std::printf(" %s=%llu", k.c_str(), static_cast<unsigned long long>(n));
   std::printf("\n  sim exited %d, host exited %d\n", sim_rc, host_rc);
-  if (!any_fused) pass = false;
   if (!pass && !interrupted)
     std::printf("earmag demo: FAILED (wanted fused mean |error| < %.1f deg and p95 < %.1f deg)\n",
                 o.max_mean_error_deg, o.max_p95_error_deg);
   return interrupted ? kExitInterrupted : (pass ? kExitOk : kExitFailure);
+}
+
+}  // namespace
+
+int run_pipeline_demo(const PipelineDemoOptions& o) {
+  const std::string domain = std::to_string(o.dds.domain_id);
+  std::printf("earmag demo: host with %s, scenario %s (seed %llu, %.0f s at %.0fx) on domain %s\n",
+              o.config.c_str(), o.scenario.c_str(), static_cast<unsigned long long>(o.seed), o.duration_s,
+              o.rate, domain.c_str());
+  auto host = start_demo_host(o.config, {"--domain", domain, "--host-id", "demo-gateway"});
+  if (!host) return kExitFailure;
+  auto ctx = open_dds(o.dds, "earmag demo");
+  if (!ctx) return kExitDds;
+  Watch watch;
+  Readers readers;
+  if (!subscribe(*ctx, o.dds.topics(), watch, readers)) return kExitDds;
+
+  // The host is ready when its heading and fusion stages are matched.
+  const auto stages_matched = [&] {
+    return readers[1]->matched_writers() >= 1 && readers[2]->matched_writers() >= 1;
+  };
+  if (const int rc = wait_for_demo_host(*host, stages_matched, 30, "the host's stages"); rc != kExitOk) return rc;
+  auto sim = start_sim(o, domain);
+  if (!sim) return kExitFailure;
+  const bool interrupted = !watch_while_running(o, *sim, watch);
+  const int sim_rc = interrupted ? sim->terminate() : sim->wait(5);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // the last outputs in flight
+  readers.clear();
+  const int host_rc = host->terminate(15);
+  return report(o, watch, interrupted, sim_rc, host_rc);
 }
 
 }  // namespace earmag::cli
