@@ -190,6 +190,139 @@ std::vector<int64_t> accepted_times(const DeviceData& d) {
   return t;  // references are sorted by sample time
 }
 
+// What the recording is, before any scoring.
+RecordingMetrics recording_facts(const RecordingData& data, const EvalOptions& options) {
+  RecordingMetrics r;
+  r.recording = data.name;
+  r.damage = data.damage;
+  r.messages = data.messages;
+  r.ignored_messages = data.ignored_messages;
+  r.decoded = data.decoded;
+  r.undecodable = data.undecodable;
+  r.warnings = data.warnings;
+  r.rejected_truth = data.rejected_truth;
+  r.k = options.k;
+  r.t0_ns = data.first_truth_ns;
+  r.has_truth = !data.truth.empty();
+  return r;
+}
+
+// Every device the pipeline said something about, and every bud with truth.
+std::set<std::string> devices_to_score(const RecordingData& data) {
+  std::set<std::string> ids;
+  for (const auto& [id, d] : data.devices)
+    if (!d.headings.empty() || !d.calibrations.empty() || !d.references.empty() || d.rejected_headings > 0)
+      ids.insert(id);
+  for (const auto& [id, t] : data.truth)
+    if (domain::is_valid_device_id(id)) ids.insert(id);  // not "<user>/head" or other entities
+  return ids;
+}
+
+// Every user with fused headings, and every one whose buds have headings and who has head truth.
+std::set<std::string> users_to_score(const RecordingData& data, const std::map<std::string, EntityMetrics>& devices) {
+  std::set<std::string> ids;
+  for (const auto& [id, u] : data.users) ids.insert(id);
+  for (const auto& [id, m] : devices)
+    if (m.estimates > 0 && data.truth.count(user_of(id) + "/head")) ids.insert(user_of(id));
+  return ids;
+}
+
+// Each bud's series, kept for its user's fused baselines.
+struct BudSeries {
+  std::map<std::string, std::vector<BaselineSample>> baselines;
+  std::map<std::string, TruthSeries> truth;
+};
+
+void count_references(const DeviceData& d, EntityMetrics& m) {
+  for (const ReferenceEvent& ref : d.references)
+    ++m.references[ref.accepted ? std::string("accepted")
+                                : std::string(msgs::name_of(static_cast<msg::RejectReason>(ref.reason)))];
+}
+
+void score_device(const std::string& id, const RecordingData& data, const EvalOptions& options,
+                  std::optional<int64_t> t0, EntityMetrics& m, BudSeries& series) {
+  const DeviceData empty_device;
+  const DeviceData* found = find_or_null(data.devices, id);
+  const DeviceData& d = found != nullptr ? *found : empty_device;
+  const auto* truth_samples = find_or_null(data.truth, id);
+  const TruthSeries& truth =
+      series.truth.emplace(id, series_of(truth_samples, options.max_truth_gap_ns)).first->second;
+  m.id = id;
+  m.estimates = d.headings.size();
+  m.rejected_headings = d.rejected_headings;
+  const std::optional<int64_t> commit = first_commit(d);
+  const std::optional<int64_t> valid = first_valid(d.headings);
+  const std::optional<int64_t> start = earliest(commit, valid);
+  const std::vector<int64_t> accepted = accepted_times(d);
+  if (commit) m.refs_to_first = count_at_or_before(accepted, *commit);
+  count_references(d, m);
+  Scorer scorer(start, options.k, accepted);
+  StreamingState streaming;
+  streaming.add(d.mag);
+  score_estimates(d.headings, truth, streaming, scorer, options.keep_traces, m);
+  finish(scorer, options.k, commit, valid, accepted, t0, m);
+  const std::vector<TruthSample> no_truth;
+  auto& b = series.baselines[id] =
+      device_baselines(d.mag, d.imu, truth_samples ? *truth_samples : no_truth, options.baselines);
+  score_baselines(b, truth, start, after_starts(options.k, accepted), options.keep_traces, m);
+}
+
+// What a user's fused heading is scored with, from its buds.
+struct UserBuds {
+  std::optional<int64_t> commit;            // the earliest of the buds' first commits
+  std::optional<uint64_t> refs_to_first;    // the fewest of the buds'
+  StreamingState streaming;
+  std::vector<int64_t> accepted;            // each accepted candidate at its earliest acceptance, sorted
+  std::vector<BudBaseline> buds;
+};
+
+UserBuds user_buds(const std::string& user, const RecordingData& data,
+                   const std::map<std::string, EntityMetrics>& devices, const BudSeries& series) {
+  UserBuds u;
+  std::map<uint64_t, int64_t> candidates;  // accepted candidate -> earliest acceptance
+  for (const auto& [id, dm] : devices) {
+    if (user_of(id) != user) continue;
+    u.commit = earliest(u.commit, dm.first_commit_ns);
+    if (dm.refs_to_first && (!u.refs_to_first || *dm.refs_to_first < *u.refs_to_first))
+      u.refs_to_first = dm.refs_to_first;
+    if (const DeviceData* d = find_or_null(data.devices, id)) {
+      u.streaming.add(d->mag);
+      for (const ReferenceEvent& ref : d->references) {
+        if (!ref.accepted) continue;
+        auto [it, fresh] = candidates.emplace(ref.candidate_id, ref.t_ns);
+        if (!fresh) it->second = std::min(it->second, ref.t_ns);
+      }
+    }
+    u.buds.push_back(BudBaseline{&series.baselines.at(id), &series.truth.at(id)});
+  }
+  for (const auto& [c, t] : candidates) u.accepted.push_back(t);
+  std::sort(u.accepted.begin(), u.accepted.end());
+  return u;
+}
+
+void score_user(const std::string& user, const RecordingData& data, const EvalOptions& options,
+                const RecordingMetrics& r, const BudSeries& series, EntityMetrics& m) {
+  m.id = user;
+  m.fused = true;
+  const UserData* u = find_or_null(data.users, user);
+  const std::vector<EstimateSample> none;
+  const std::vector<EstimateSample>& fused = u != nullptr ? u->fused : none;
+  m.estimates = fused.size();
+  m.rejected_headings = u != nullptr ? u->rejected_headings : 0;
+  const TruthSeries head = series_of(find_or_null(data.truth, user + "/head"), options.max_truth_gap_ns);
+
+  UserBuds buds = user_buds(user, data, r.devices, series);
+  m.refs_to_first = buds.refs_to_first;
+  m.references["accepted"] = buds.accepted.size();
+  const std::optional<int64_t> valid = first_valid(fused);
+  const std::optional<int64_t> start = earliest(buds.commit, valid);
+  Scorer scorer(start, options.k, buds.accepted);
+  score_estimates(fused, head, buds.streaming, scorer, options.keep_traces, m);
+  finish(scorer, options.k, buds.commit, valid, buds.accepted, r.t0_ns, m);
+  score_baselines(fused_baselines(buds.buds, head, options.baselines), head, start,
+                  after_starts(options.k, buds.accepted), options.keep_traces, m);
+}
+
 }  // namespace
 
 Stats stats_of(const ErrorSummary& s) {
@@ -244,106 +377,11 @@ std::string RecordingMetrics::nothing_to_score() const {
 }
 
 RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& options) {
-  RecordingMetrics r;
-  r.recording = data.name;
-  r.damage = data.damage;
-  r.messages = data.messages;
-  r.ignored_messages = data.ignored_messages;
-  r.decoded = data.decoded;
-  r.undecodable = data.undecodable;
-  r.warnings = data.warnings;
-  r.rejected_truth = data.rejected_truth;
-  r.k = options.k;
-  r.t0_ns = data.first_truth_ns;
-  r.has_truth = !data.truth.empty();
-
-  // Devices: every one the pipeline said something about, and every bud with truth.
-  std::set<std::string> device_ids;
-  for (const auto& [id, d] : data.devices)
-    if (!d.headings.empty() || !d.calibrations.empty() || !d.references.empty() || d.rejected_headings > 0)
-      device_ids.insert(id);
-  for (const auto& [id, t] : data.truth)
-    if (domain::is_valid_device_id(id)) device_ids.insert(id);  // not "<user>/head" or other entities
-
-  const DeviceData empty_device;
-  std::map<std::string, std::vector<BaselineSample>> baselines;
-  std::map<std::string, TruthSeries> truth_of;
-  for (const std::string& id : device_ids) {
-    const DeviceData* found = find_or_null(data.devices, id);
-    const DeviceData& d = found != nullptr ? *found : empty_device;
-    const auto* truth_samples = find_or_null(data.truth, id);
-    const TruthSeries& truth = truth_of.emplace(id, series_of(truth_samples, options.max_truth_gap_ns)).first->second;
-    EntityMetrics& m = r.devices[id];
-    m.id = id;
-    m.estimates = d.headings.size();
-    m.rejected_headings = d.rejected_headings;
-    const std::optional<int64_t> commit = first_commit(d);
-    const std::optional<int64_t> valid = first_valid(d.headings);
-    const std::optional<int64_t> start = earliest(commit, valid);
-    const std::vector<int64_t> accepted = accepted_times(d);
-    if (commit) m.refs_to_first = count_at_or_before(accepted, *commit);
-    for (const ReferenceEvent& ref : d.references)
-      ++m.references[ref.accepted ? std::string("accepted")
-                                  : std::string(msgs::name_of(static_cast<msg::RejectReason>(ref.reason)))];
-    Scorer scorer(start, options.k, accepted);
-    StreamingState streaming;
-    streaming.add(d.mag);
-    score_estimates(d.headings, truth, streaming, scorer, options.keep_traces, m);
-    finish(scorer, options.k, commit, valid, accepted, r.t0_ns, m);
-    const std::vector<TruthSample> no_truth;
-    auto& b = baselines[id] = device_baselines(d.mag, d.imu, truth_samples ? *truth_samples : no_truth,
-                                               options.baselines);
-    score_baselines(b, truth, start, after_starts(options.k, accepted), options.keep_traces, m);
-  }
-
-  // Users: every one with fused headings, and every one whose buds have headings.
-  std::set<std::string> user_ids;
-  for (const auto& [id, u] : data.users) user_ids.insert(id);
-  for (const auto& [id, m] : r.devices)
-    if (m.estimates > 0 && data.truth.count(user_of(id) + "/head")) user_ids.insert(user_of(id));
-
-  for (const std::string& user : user_ids) {
-    EntityMetrics& m = r.fused[user];
-    m.id = user;
-    m.fused = true;
-    const UserData* u = find_or_null(data.users, user);
-    const std::vector<EstimateSample> none;
-    const std::vector<EstimateSample>& fused = u != nullptr ? u->fused : none;
-    m.estimates = fused.size();
-    m.rejected_headings = u != nullptr ? u->rejected_headings : 0;
-    const TruthSeries head = series_of(find_or_null(data.truth, user + "/head"), options.max_truth_gap_ns);
-
-    std::optional<int64_t> commit;
-    StreamingState streaming;
-    std::map<uint64_t, int64_t> candidates;  // accepted candidate -> earliest acceptance
-    std::vector<BudBaseline> buds;
-    for (const auto& [id, dm] : r.devices) {
-      if (user_of(id) != user) continue;
-      commit = earliest(commit, dm.first_commit_ns);
-      if (dm.refs_to_first && (!m.refs_to_first || *dm.refs_to_first < *m.refs_to_first))
-        m.refs_to_first = dm.refs_to_first;
-      if (const DeviceData* d = find_or_null(data.devices, id)) streaming.add(d->mag);
-      if (const DeviceData* d = find_or_null(data.devices, id))
-        for (const ReferenceEvent& ref : d->references) {
-          if (!ref.accepted) continue;
-          auto [it, fresh] = candidates.emplace(ref.candidate_id, ref.t_ns);
-          if (!fresh) it->second = std::min(it->second, ref.t_ns);
-        }
-      buds.push_back(BudBaseline{&baselines.at(id), &truth_of.at(id)});
-    }
-    std::vector<int64_t> accepted;
-    for (const auto& [c, t] : candidates) accepted.push_back(t);
-    std::sort(accepted.begin(), accepted.end());
-    m.references["accepted"] = accepted.size();
-
-    const std::optional<int64_t> valid = first_valid(fused);
-    const std::optional<int64_t> start = earliest(commit, valid);
-    Scorer scorer(start, options.k, accepted);
-    score_estimates(fused, head, streaming, scorer, options.keep_traces, m);
-    finish(scorer, options.k, commit, valid, accepted, r.t0_ns, m);
-    score_baselines(fused_baselines(buds, head, options.baselines), head, start, after_starts(options.k, accepted),
-                    options.keep_traces, m);
-  }
+  RecordingMetrics r = recording_facts(data, options);
+  BudSeries series;
+  for (const std::string& id : devices_to_score(data)) score_device(id, data, options, r.t0_ns, r.devices[id], series);
+  for (const std::string& user : users_to_score(data, r.devices))
+    score_user(user, data, options, r, series, r.fused[user]);
   return r;
 }
 

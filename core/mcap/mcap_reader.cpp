@@ -250,82 +250,111 @@ class Scanner {
     return Status::Ok();
   }
 
+  // What a chunk's records hold, staged until the whole chunk checked out.
+  struct ChunkContents {
+    LastChunk info;
+    std::vector<MessageView> staged;
+    std::uint64_t min_time = 0, max_time = 0;
+  };
+
   Status chunk(const Record& rec, std::size_t* used) {
     Result<Chunk> c = decode_chunk(rec.content, rec.length, used);
     if (!c) return bad_record(rec, c.error());
     const std::string name = "Chunk " + at(rec.pos);
-    if (!c->compression.empty())
-      return problem(name + " is compressed with '" + c->compression +
+    Status s = check_chunk_records_intact(*c, name);
+    if (!s) return s;
+    ChunkContents contents;
+    contents.info.pos = rec.pos;
+    s = read_chunk_records(*c, name, contents);
+    if (!s) return s;
+    if (c->message_start_time != contents.min_time || c->message_end_time != contents.max_time)
+      return problem(name + ": message time range [" + std::to_string(c->message_start_time) +
+                     ", " + std::to_string(c->message_end_time) +
+                     "] does not match its messages [" + std::to_string(contents.min_time) + ", " +
+                     std::to_string(contents.max_time) + "]");
+    adopt_chunk(rec, *c, std::move(contents));
+    return Status::Ok();
+  }
+
+  // Uncompressed, its sizes agreeing, and its CRC (when written) matching.
+  Status check_chunk_records_intact(const Chunk& c, const std::string& name) const {
+    if (!c.compression.empty())
+      return problem(name + " is compressed with '" + c.compression +
                      "'; only uncompressed chunks can be read");
-    if (c->uncompressed_size != c->records_size)
-      return problem(name + ": uncompressed_size " + std::to_string(c->uncompressed_size) +
-                     " differs from its " + std::to_string(c->records_size) + " bytes of records");
-    if (c->uncompressed_crc != 0) {
-      const std::uint32_t actual = crc32(c->records, static_cast<std::size_t>(c->records_size));
-      if (actual != c->uncompressed_crc)
-        return problem(name + ": CRC mismatch (stored " + hex8(c->uncompressed_crc) +
+    if (c.uncompressed_size != c.records_size)
+      return problem(name + ": uncompressed_size " + std::to_string(c.uncompressed_size) +
+                     " differs from its " + std::to_string(c.records_size) + " bytes of records");
+    if (c.uncompressed_crc != 0) {
+      const std::uint32_t actual = crc32(c.records, static_cast<std::size_t>(c.records_size));
+      if (actual != c.uncompressed_crc)
+        return problem(name + ": CRC mismatch (stored " + hex8(c.uncompressed_crc) +
                        ", computed " + hex8(actual) + ")");
     }
+    return Status::Ok();
+  }
 
-    const std::uint64_t base = static_cast<std::uint64_t>(c->records - d_);
-    const std::uint64_t limit = base + c->records_size;
+  Status read_chunk_records(const Chunk& c, const std::string& name, ChunkContents& contents) {
+    const std::uint64_t base = static_cast<std::uint64_t>(c.records - d_);
+    const std::uint64_t limit = base + c.records_size;
     const std::string where = " inside the " + name;
-    LastChunk info;
-    info.pos = rec.pos;
-    std::vector<MessageView> staged;
-    std::uint64_t min_time = 0, max_time = 0;
     for (std::uint64_t p = base; p < limit;) {
       Record inner;
       Status s = record_at(p, limit, where, inner);
-      if (!s) return s;
-      switch (inner.opcode) {
-        case op(Opcode::kSchema):
-          s = add_schema(inner, where, false);
-          break;
-        case op(Opcode::kChannel):
-          s = add_channel(inner, where, false);
-          break;
-        case op(Opcode::kMessage): {
-          MessageView m;
-          s = decode_message_record(inner, where, m);
-          if (!s) break;
-          if (staged.empty()) min_time = max_time = m.log_time;
-          min_time = std::min(min_time, m.log_time);
-          max_time = std::max(max_time, m.log_time);
-          info.by_offset[p - base] = {m.channel_id, m.log_time};
-          ++info.per_channel[m.channel_id];
-          staged.push_back(m);
-          break;
-        }
-        default:
-          if (!is_unknown_opcode(inner.opcode))
-            return problem(std::string(opcode_name(inner.opcode)) + " record " + at(p) + where +
-                           " is not allowed inside a chunk");
-          break;  // unknown record: skipped
-      }
+      if (s) s = chunk_record(inner, p - base, where, contents);
       if (!s) return s;
       p = inner.end();
     }
-    if (c->message_start_time != min_time || c->message_end_time != max_time)
-      return problem(name + ": message time range [" + std::to_string(c->message_start_time) +
-                     ", " + std::to_string(c->message_end_time) +
-                     "] does not match its messages [" + std::to_string(min_time) + ", " +
-                     std::to_string(max_time) + "]");
+    return Status::Ok();
+  }
 
+  // One record inside a chunk, at `offset` in its records.
+  Status chunk_record(const Record& inner, std::uint64_t offset, const std::string& where,
+                      ChunkContents& contents) {
+    switch (inner.opcode) {
+      case op(Opcode::kSchema):
+        return add_schema(inner, where, false);
+      case op(Opcode::kChannel):
+        return add_channel(inner, where, false);
+      case op(Opcode::kMessage): {
+        MessageView m;
+        Status s = decode_message_record(inner, where, m);
+        if (s) stage_chunk_message(m, offset, contents);
+        return s;
+      }
+      default:
+        if (!is_unknown_opcode(inner.opcode))
+          return problem(std::string(opcode_name(inner.opcode)) + " record " + at(inner.pos) +
+                         where + " is not allowed inside a chunk");
+        return Status::Ok();  // unknown record: skipped
+    }
+  }
+
+  static void stage_chunk_message(const MessageView& m, std::uint64_t offset,
+                                  ChunkContents& contents) {
+    if (contents.staged.empty()) contents.min_time = contents.max_time = m.log_time;
+    contents.min_time = std::min(contents.min_time, m.log_time);
+    contents.max_time = std::max(contents.max_time, m.log_time);
+    contents.info.by_offset[offset] = {m.channel_id, m.log_time};
+    ++contents.info.per_channel[m.channel_id];
+    contents.staged.push_back(m);
+  }
+
+  // The chunk's messages join the reader's; its facts are kept to check the
+  // MessageIndex records after it and the summary's ChunkIndex against.
+  void adopt_chunk(const Record& rec, const Chunk& c, ChunkContents contents) {
     const bool trusted = aligned_ && trusted_ == r_.messages_.size();
-    r_.messages_.insert(r_.messages_.end(), staged.begin(), staged.end());
+    r_.messages_.insert(r_.messages_.end(), contents.staged.begin(), contents.staged.end());
     if (trusted) trusted_ = r_.messages_.size();
     ++r_.chunk_count_;
     ChunkInfo ci;
-    ci.start_time = c->message_start_time;
-    ci.end_time = c->message_end_time;
+    ci.start_time = c.message_start_time;
+    ci.end_time = c.message_end_time;
     ci.length = rec.total();
-    ci.records_size = c->records_size;
-    ci.uncompressed_size = c->uncompressed_size;
-    ci.compression = c->compression;
+    ci.records_size = c.records_size;
+    ci.uncompressed_size = c.uncompressed_size;
+    ci.compression = c.compression;
     chunks_[rec.pos] = std::move(ci);
-    last_chunk_ = std::move(info);
-    return Status::Ok();
+    last_chunk_ = std::move(contents.info);
   }
 
   Status message_index(const Record& rec, std::size_t* used) {
@@ -475,80 +504,110 @@ class Scanner {
     std::uint64_t start, length;
   };
 
-  Status summary_and_footer() {
-    const std::uint64_t summary_begin = pos_;
+  // What the summary section holds, staged until it validated.
+  struct Summary {
+    std::uint64_t begin = 0;
     std::uint64_t offsets_begin = 0;  // 0: no Summary Offset section
     std::vector<Group> groups;
     std::vector<std::pair<std::uint64_t, ChunkIndex>> chunk_indexes;
     std::vector<std::pair<std::uint64_t, SummaryOffset>> summary_offsets;
     std::optional<Statistics> statistics;
     std::uint64_t statistics_pos = 0;
-    Record rec;
+  };
+
+  Status summary_and_footer() {
+    Summary sum;
+    sum.begin = pos_;
+    Record footer_rec;
+    Status s = summary_section(sum, footer_rec);
+    if (!s) return s;
+    Result<Footer> footer = footer_and_magic(footer_rec);
+    if (!footer) return footer.error();
+    s = check_footer(*footer, footer_rec.pos, sum);
+    if (s) s = check_summary_offsets(sum.summary_offsets, sum.groups);
+    if (s) s = check_chunk_indexes(sum.chunk_indexes);
+    if (s && sum.statistics) s = check_statistics(*sum.statistics, sum.statistics_pos);
+    if (!s) return s;
+    adopt_summary(std::move(sum), *footer);
+    return Status::Ok();
+  }
+
+  // The summary's records up to the Footer, whose record is left in `rec`.
+  Status summary_section(Summary& sum, Record& rec) {
     for (;;) {
       if (pos_ == n_)
         return problem("file ends " + at(pos_) + " inside the summary, before the Footer");
       Status s = record_at(pos_, n_, "", rec);
       if (!s) return s;
-      if (rec.opcode == op(Opcode::kFooter)) break;
-      const bool is_offset = rec.opcode == op(Opcode::kSummaryOffset);
-      if (offsets_begin != 0 && !is_offset)
-        return problem(std::string(opcode_name(rec.opcode)) + " record " + at(rec.pos) +
-                       " follows the Summary Offset section");
-      if (!is_offset) {
-        if (!groups.empty() && groups.back().opcode == rec.opcode) {
-          groups.back().length += rec.total();
-        } else {
-          for (const Group& g : groups)
-            if (g.opcode == rec.opcode)
-              return problem("summary is not grouped by opcode: a second run of " +
-                             std::string(opcode_name(rec.opcode)) + " records starts " +
-                             at(rec.pos));
-          groups.push_back({rec.opcode, rec.pos, rec.total()});
-        }
-      }
-      switch (rec.opcode) {
-        case op(Opcode::kSchema):
-          s = add_schema(rec, " in the summary", true);
-          break;
-        case op(Opcode::kChannel):
-          s = add_channel(rec, " in the summary", true);
-          break;
-        case op(Opcode::kChunkIndex): {
-          Result<ChunkIndex> ci = decode_chunk_index(rec.content, rec.length);
-          if (!ci) return bad_record(rec, ci.error());
-          chunk_indexes.emplace_back(rec.pos, std::move(*ci));
-          break;
-        }
-        case op(Opcode::kStatistics): {
-          if (statistics) return problem("second Statistics record " + at(rec.pos));
-          Result<Statistics> st = decode_statistics(rec.content, rec.length);
-          if (!st) return bad_record(rec, st.error());
-          statistics = std::move(*st);
-          statistics_pos = rec.pos;
-          break;
-        }
-        case op(Opcode::kSummaryOffset): {
-          if (offsets_begin == 0) offsets_begin = rec.pos;
-          Result<SummaryOffset> so = decode_summary_offset(rec.content, rec.length);
-          if (!so) return bad_record(rec, so.error());
-          summary_offsets.emplace_back(rec.pos, *so);
-          break;
-        }
-        case op(Opcode::kAttachmentIndex):
-        case op(Opcode::kMetadataIndex):
-          break;  // not used by earmag; their records were bounds-checked above
-        default:
-          if (!is_unknown_opcode(rec.opcode)) return not_allowed(rec, "the summary section");
-          break;
-      }
+      if (rec.opcode == op(Opcode::kFooter)) return Status::Ok();
+      s = group_summary_record(rec, sum);
+      if (s) s = summary_record(rec, sum);
       if (!s) return s;
       pos_ = rec.end();
     }
+  }
 
-    // Footer and closing magic.
-    const std::uint64_t footer_pos = rec.pos;
+  // The summary comes grouped by opcode with the Summary Offset section last;
+  // the groups are what the SummaryOffset records describe.
+  Status group_summary_record(const Record& rec, Summary& sum) const {
+    const bool is_offset = rec.opcode == op(Opcode::kSummaryOffset);
+    if (sum.offsets_begin != 0 && !is_offset)
+      return problem(std::string(opcode_name(rec.opcode)) + " record " + at(rec.pos) +
+                     " follows the Summary Offset section");
+    if (is_offset) return Status::Ok();
+    std::vector<Group>& groups = sum.groups;
+    if (!groups.empty() && groups.back().opcode == rec.opcode) {
+      groups.back().length += rec.total();
+      return Status::Ok();
+    }
+    for (const Group& g : groups)
+      if (g.opcode == rec.opcode)
+        return problem("summary is not grouped by opcode: a second run of " +
+                       std::string(opcode_name(rec.opcode)) + " records starts " + at(rec.pos));
+    groups.push_back({rec.opcode, rec.pos, rec.total()});
+    return Status::Ok();
+  }
+
+  Status summary_record(const Record& rec, Summary& sum) {
+    switch (rec.opcode) {
+      case op(Opcode::kSchema):
+        return add_schema(rec, " in the summary", true);
+      case op(Opcode::kChannel):
+        return add_channel(rec, " in the summary", true);
+      case op(Opcode::kChunkIndex): {
+        Result<ChunkIndex> ci = decode_chunk_index(rec.content, rec.length);
+        if (!ci) return bad_record(rec, ci.error());
+        sum.chunk_indexes.emplace_back(rec.pos, std::move(*ci));
+        return Status::Ok();
+      }
+      case op(Opcode::kStatistics): {
+        if (sum.statistics) return problem("second Statistics record " + at(rec.pos));
+        Result<Statistics> st = decode_statistics(rec.content, rec.length);
+        if (!st) return bad_record(rec, st.error());
+        sum.statistics = std::move(*st);
+        sum.statistics_pos = rec.pos;
+        return Status::Ok();
+      }
+      case op(Opcode::kSummaryOffset): {
+        if (sum.offsets_begin == 0) sum.offsets_begin = rec.pos;
+        Result<SummaryOffset> so = decode_summary_offset(rec.content, rec.length);
+        if (!so) return bad_record(rec, so.error());
+        sum.summary_offsets.emplace_back(rec.pos, *so);
+        return Status::Ok();
+      }
+      case op(Opcode::kAttachmentIndex):
+      case op(Opcode::kMetadataIndex):
+        return Status::Ok();  // not used by earmag; their records were bounds-checked above
+      default:
+        if (!is_unknown_opcode(rec.opcode)) return not_allowed(rec, "the summary section");
+        return Status::Ok();
+    }
+  }
+
+  // The Footer record and the closing magic, which must end the file.
+  Result<Footer> footer_and_magic(const Record& rec) const {
     if (rec.length != kFooterContentSize)
-      return problem("Footer " + at(footer_pos) + " has length " + std::to_string(rec.length) +
+      return problem("Footer " + at(rec.pos) + " has length " + std::to_string(rec.length) +
                      ", expected " + std::to_string(kFooterContentSize));
     Result<Footer> footer = decode_footer(rec.content, rec.length);
     if (!footer) return bad_record(rec, footer.error());
@@ -560,41 +619,43 @@ class Scanner {
     if (tail > kMagicSize)
       return problem(std::to_string(tail - kMagicSize) +
                      " unexpected bytes after the closing magic " + at(magic_pos + kMagicSize));
+    return footer;
+  }
 
-    const std::uint64_t summary_end = offsets_begin != 0 ? offsets_begin : footer_pos;
-    const std::uint64_t want_start = summary_end > summary_begin ? summary_begin : 0;
-    if (footer->summary_start != want_start)
+  // The Footer's pointers at the summary and its CRC over it.
+  Status check_footer(const Footer& footer, std::uint64_t footer_pos, const Summary& sum) const {
+    const std::uint64_t summary_end = sum.offsets_begin != 0 ? sum.offsets_begin : footer_pos;
+    const std::uint64_t want_start = summary_end > sum.begin ? sum.begin : 0;
+    if (footer.summary_start != want_start)
       return problem("Footer " + at(footer_pos) + ": summary_start is " +
-                     std::to_string(footer->summary_start) + ", but " +
+                     std::to_string(footer.summary_start) + ", but " +
                      (want_start != 0 ? "the summary starts " + at(want_start)
                                       : std::string("there is no summary section")));
-    if (footer->summary_offset_start != offsets_begin)
+    if (footer.summary_offset_start != sum.offsets_begin)
       return problem("Footer " + at(footer_pos) + ": summary_offset_start is " +
-                     std::to_string(footer->summary_offset_start) + ", but " +
-                     (offsets_begin != 0 ? "the Summary Offset section starts " + at(offsets_begin)
-                                         : std::string("there is no Summary Offset section")));
-    if (footer->summary_crc != 0) {
+                     std::to_string(footer.summary_offset_start) + ", but " +
+                     (sum.offsets_begin != 0
+                          ? "the Summary Offset section starts " + at(sum.offsets_begin)
+                          : std::string("there is no Summary Offset section")));
+    if (footer.summary_crc != 0) {
       const std::uint64_t crc_end = footer_pos + kRecordPrefixSize + 8 + 8;
       const std::uint32_t actual =
-          crc32(d_ + summary_begin, static_cast<std::size_t>(crc_end - summary_begin));
-      if (actual != footer->summary_crc)
+          crc32(d_ + sum.begin, static_cast<std::size_t>(crc_end - sum.begin));
+      if (actual != footer.summary_crc)
         return problem("summary CRC mismatch " + at(footer_pos) + " (Footer stores " +
-                       hex8(footer->summary_crc) + ", computed " + hex8(actual) + ")");
+                       hex8(footer.summary_crc) + ", computed " + hex8(actual) + ")");
     }
+    return Status::Ok();
+  }
 
-    Status s = check_summary_offsets(summary_offsets, groups);
-    if (s) s = check_chunk_indexes(chunk_indexes);
-    if (s && statistics) s = check_statistics(*statistics, statistics_pos);
-    if (!s) return s;
-
-    // Everything validated: the summary may now be trusted and exposed.
+  // Everything validated: the summary may now be trusted and exposed.
+  void adopt_summary(Summary sum, const Footer& footer) {
     r_.schemas_.merge(summary_schemas_);
     r_.channels_.merge(summary_channels_);
-    r_.statistics_ = std::move(statistics);
-    for (auto& [p, ci] : chunk_indexes) r_.chunk_indexes_.push_back(std::move(ci));
-    for (auto& [p, so] : summary_offsets) r_.summary_offsets_.push_back(so);
-    r_.footer_ = *footer;
-    return Status::Ok();
+    r_.statistics_ = std::move(sum.statistics);
+    for (auto& [p, ci] : sum.chunk_indexes) r_.chunk_indexes_.push_back(std::move(ci));
+    for (auto& [p, so] : sum.summary_offsets) r_.summary_offsets_.push_back(so);
+    r_.footer_ = footer;
   }
 
   Status check_summary_offsets(const std::vector<std::pair<std::uint64_t, SummaryOffset>>& offsets,

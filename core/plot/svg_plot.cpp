@@ -41,9 +41,8 @@ double tick_step(double range, int target) {
   return 10 * p;
 }
 
-}  // namespace
-
-std::string to_svg(const Figure& f) {
+// The x range shared by every panel: all points', or [0, 1] when there is none.
+std::pair<double, double> x_range(const Figure& f) {
   double x0 = std::numeric_limits<double>::infinity(), x1 = -x0;
   for (const auto& p : f.panels)
     for (const auto& s : p.series)
@@ -55,6 +54,102 @@ std::string to_svg(const Figure& f) {
     x0 = 0;
     x1 = 1;
   }
+  return {x0, x1};
+}
+
+// A panel's y range: as given, or its finite points' padded by 5% each way.
+std::pair<double, double> y_range(const Panel& p) {
+  double y0 = p.y_min, y1 = p.y_max;
+  if (y1 > y0) return {y0, y1};
+  y0 = std::numeric_limits<double>::infinity();
+  y1 = -y0;
+  for (const auto& s : p.series)
+    for (const auto& [x, y] : s.points)
+      if (std::isfinite(y)) {
+        y0 = std::min(y0, y);
+        y1 = std::max(y1, y);
+      }
+  if (!(y1 > y0)) {
+    y0 = 0;
+    y1 = 1;
+  }
+  const double pad = 0.05 * (y1 - y0);
+  return {y0 - pad, y1 + pad};
+}
+
+// One panel's data-to-pixel mapping.
+struct Scale {
+  double x0, x1, y0, y1;
+  int plot_w, top, height;
+  double sx(double x) const { return kLeft + (x - x0) / (x1 - x0) * plot_w; }
+  double sy(double y) const { return top + height - (y - y0) / (y1 - y0) * height; }
+};
+
+void draw_shading(std::ostringstream& o, const Panel& p, const Scale& c) {
+  for (const auto& [a, b] : p.shaded)
+    o << "<rect x=\"" << num(c.sx(a)) << "\" y=\"" << c.top << "\" width=\"" << num(c.sx(b) - c.sx(a))
+      << "\" height=\"" << c.height << "\" fill=\"#2ca02c\" fill-opacity=\"0.12\"/>\n";
+}
+
+void draw_axes(std::ostringstream& o, const Panel& p, const Scale& c) {
+  o << "<rect x=\"" << kLeft << "\" y=\"" << c.top << "\" width=\"" << c.plot_w << "\" height=\""
+    << c.height << "\" fill=\"none\" stroke=\"#444\"/>\n";
+  const double ys = tick_step(c.y1 - c.y0, 5);
+  for (double y = std::ceil(c.y0 / ys) * ys; y <= c.y1; y += ys)
+    o << "<line x1=\"" << kLeft << "\" x2=\"" << kLeft + c.plot_w << "\" y1=\"" << num(c.sy(y))
+      << "\" y2=\"" << num(c.sy(y)) << "\" stroke=\"#ddd\"/><text x=\"" << kLeft - 6 << "\" y=\""
+      << num(c.sy(y) + 4) << "\" text-anchor=\"end\">" << num(y) << "</text>\n";
+  const double xs = tick_step(c.x1 - c.x0, 10);
+  for (double x = std::ceil(c.x0 / xs) * xs; x <= c.x1; x += xs)
+    o << "<text x=\"" << num(c.sx(x)) << "\" y=\"" << c.top + c.height + 16
+      << "\" text-anchor=\"middle\">" << num(x) << "</text>\n";
+  o << "<text transform=\"translate(16," << c.top + c.height / 2 << ") rotate(-90)\" "
+    << "text-anchor=\"middle\">" << esc(p.y_label) << "</text>\n";
+}
+
+// Dots inside the y range only; a line clamped to it, broken at NaN.
+void draw_series(std::ostringstream& o, const Series& s, const Scale& c) {
+  if (s.dots) {
+    o << "<g fill=\"" << s.color << "\">";
+    for (const auto& [x, y] : s.points)
+      if (std::isfinite(y) && y >= c.y0 && y <= c.y1)
+        o << "<circle cx=\"" << num(c.sx(x)) << "\" cy=\"" << num(c.sy(y)) << "\" r=\"1.2\"/>";
+    o << "</g>\n";
+    return;
+  }
+  o << "<path fill=\"none\" stroke=\"" << s.color << "\" stroke-width=\"1.3\" d=\"";
+  bool pen = false;
+  for (const auto& [x, y] : s.points) {
+    if (!std::isfinite(y)) {
+      pen = false;
+      continue;
+    }
+    o << (pen ? "L" : "M") << num(c.sx(x)) << " " << num(c.sy(std::clamp(y, c.y0, c.y1))) << " ";
+    pen = true;
+  }
+  o << "\"/>\n";
+}
+
+// The series, each with its legend entry left to right, then the shading's.
+void draw_panel_contents(std::ostringstream& o, const Panel& p, const Scale& c) {
+  int legend_x = kLeft + 8;
+  for (const auto& s : p.series) {
+    draw_series(o, s, c);
+    o << "<rect x=\"" << legend_x << "\" y=\"" << c.top + 8 << "\" width=\"12\" height=\"4\" fill=\""
+      << s.color << "\"/><text x=\"" << legend_x + 16 << "\" y=\"" << c.top + 14 << "\">"
+      << esc(s.label) << "</text>\n";
+    legend_x += 28 + 8 * static_cast<int>(s.label.size());
+  }
+  if (!p.shaded.empty() && !p.shaded_label.empty())
+    o << "<rect x=\"" << legend_x << "\" y=\"" << c.top + 6 << "\" width=\"12\" height=\"8\" fill=\"#2ca02c\" "
+      << "fill-opacity=\"0.3\"/><text x=\"" << legend_x + 16 << "\" y=\"" << c.top + 14 << "\">"
+      << esc(p.shaded_label) << "</text>\n";
+}
+
+}  // namespace
+
+std::string to_svg(const Figure& f) {
+  const auto [x0, x1] = x_range(f);
   const int plot_w = f.width - kLeft - kRight;
   const int height = kTop + static_cast<int>(f.panels.size()) * (f.panel_height + kGap) + kBottom - kGap;
   std::ostringstream o;
@@ -63,77 +158,14 @@ std::string to_svg(const Figure& f) {
     << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
     << "<text x=\"" << f.width / 2 << "\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">"
     << esc(f.title) << "</text>\n";
-  auto sx = [&](double x) { return kLeft + (x - x0) / (x1 - x0) * plot_w; };
   for (size_t pi = 0; pi < f.panels.size(); ++pi) {
     const Panel& p = f.panels[pi];
+    const auto [y0, y1] = y_range(p);
     const int top = kTop + static_cast<int>(pi) * (f.panel_height + kGap);
-    double y0 = p.y_min, y1 = p.y_max;
-    if (!(y1 > y0)) {
-      y0 = std::numeric_limits<double>::infinity();
-      y1 = -y0;
-      for (const auto& s : p.series)
-        for (const auto& [x, y] : s.points)
-          if (std::isfinite(y)) {
-            y0 = std::min(y0, y);
-            y1 = std::max(y1, y);
-          }
-      if (!(y1 > y0)) {
-        y0 = 0;
-        y1 = 1;
-      }
-      const double pad = 0.05 * (y1 - y0);
-      y0 -= pad;
-      y1 += pad;
-    }
-    auto sy = [&](double y) { return top + f.panel_height - (y - y0) / (y1 - y0) * f.panel_height; };
-    for (const auto& [a, b] : p.shaded)
-      o << "<rect x=\"" << num(sx(a)) << "\" y=\"" << top << "\" width=\"" << num(sx(b) - sx(a))
-        << "\" height=\"" << f.panel_height << "\" fill=\"#2ca02c\" fill-opacity=\"0.12\"/>\n";
-    // Axes and ticks.
-    o << "<rect x=\"" << kLeft << "\" y=\"" << top << "\" width=\"" << plot_w << "\" height=\""
-      << f.panel_height << "\" fill=\"none\" stroke=\"#444\"/>\n";
-    const double ys = tick_step(y1 - y0, 5);
-    for (double y = std::ceil(y0 / ys) * ys; y <= y1; y += ys)
-      o << "<line x1=\"" << kLeft << "\" x2=\"" << kLeft + plot_w << "\" y1=\"" << num(sy(y))
-        << "\" y2=\"" << num(sy(y)) << "\" stroke=\"#ddd\"/><text x=\"" << kLeft - 6 << "\" y=\""
-        << num(sy(y) + 4) << "\" text-anchor=\"end\">" << num(y) << "</text>\n";
-    const double xs = tick_step(x1 - x0, 10);
-    for (double x = std::ceil(x0 / xs) * xs; x <= x1; x += xs)
-      o << "<text x=\"" << num(sx(x)) << "\" y=\"" << top + f.panel_height + 16
-        << "\" text-anchor=\"middle\">" << num(x) << "</text>\n";
-    o << "<text transform=\"translate(16," << top + f.panel_height / 2 << ") rotate(-90)\" "
-      << "text-anchor=\"middle\">" << esc(p.y_label) << "</text>\n";
-    // Series.
-    int legend_x = kLeft + 8;
-    for (const auto& s : p.series) {
-      if (s.dots) {
-        o << "<g fill=\"" << s.color << "\">";
-        for (const auto& [x, y] : s.points)
-          if (std::isfinite(y) && y >= y0 && y <= y1)
-            o << "<circle cx=\"" << num(sx(x)) << "\" cy=\"" << num(sy(y)) << "\" r=\"1.2\"/>";
-        o << "</g>\n";
-      } else {
-        o << "<path fill=\"none\" stroke=\"" << s.color << "\" stroke-width=\"1.3\" d=\"";
-        bool pen = false;
-        for (const auto& [x, y] : s.points) {
-          if (!std::isfinite(y)) {
-            pen = false;
-            continue;
-          }
-          o << (pen ? "L" : "M") << num(sx(x)) << " " << num(sy(std::clamp(y, y0, y1))) << " ";
-          pen = true;
-        }
-        o << "\"/>\n";
-      }
-      o << "<rect x=\"" << legend_x << "\" y=\"" << top + 8 << "\" width=\"12\" height=\"4\" fill=\""
-        << s.color << "\"/><text x=\"" << legend_x + 16 << "\" y=\"" << top + 14 << "\">"
-        << esc(s.label) << "</text>\n";
-      legend_x += 28 + 8 * static_cast<int>(s.label.size());
-    }
-    if (!p.shaded.empty() && !p.shaded_label.empty())
-      o << "<rect x=\"" << legend_x << "\" y=\"" << top + 6 << "\" width=\"12\" height=\"8\" fill=\"#2ca02c\" "
-        << "fill-opacity=\"0.3\"/><text x=\"" << legend_x + 16 << "\" y=\"" << top + 14 << "\">"
-        << esc(p.shaded_label) << "</text>\n";
+    const Scale c{x0, x1, y0, y1, plot_w, top, f.panel_height};
+    draw_shading(o, p, c);
+    draw_axes(o, p, c);
+    draw_panel_contents(o, p, c);
   }
   o << "<text x=\"" << kLeft + plot_w / 2 << "\" y=\"" << height - 8 << "\" text-anchor=\"middle\">"
     << esc(f.x_label) << "</text>\n</svg>\n";

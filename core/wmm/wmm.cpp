@@ -109,6 +109,104 @@ std::string quoted(std::string_view s) {
   return out;
 }
 
+// The text's lines one at a time, trimmed, numbered from 1.
+class LineCursor {
+ public:
+  explicit LineCursor(const std::string& text) : text_(text) {}
+  bool next(std::string_view& line) {
+    if (pos_ > text_.size()) return false;
+    std::size_t nl = text_.find('\n', pos_);
+    if (nl == std::string::npos) nl = text_.size();
+    line = trim(std::string_view(text_).substr(pos_, nl - pos_));
+    pos_ = nl + 1;
+    ++line_no_;
+    return true;
+  }
+  std::size_t line_no() const { return line_no_; }
+
+ private:
+  const std::string& text_;
+  std::size_t pos_ = 0;
+  std::size_t line_no_ = 0;
+};
+
+struct CofHeader {
+  double epoch = 0.0;
+  std::string name, release_date;
+};
+
+// "epoch model-name release-date"; `where` is "source:line: ".
+Result<CofHeader> parse_header(const std::vector<std::string_view>& f, std::string_view line,
+                               const std::string& where) {
+  if (f.size() != 3) {
+    return make_error(where + "expected the header 'epoch model-name release-date', got " +
+                      quoted(line));
+  }
+  CofHeader h;
+  if (!parse_double(f[0], h.epoch)) {
+    return make_error(where + "header epoch " + quoted(f[0]) + " is not a number");
+  }
+  h.name = std::string(f[1]);
+  h.release_date = std::string(f[2]);
+  return h;
+}
+
+struct CoefficientLine {
+  int n = 0;
+  int m = 0;
+  double values[4] = {};  // g, h, dg, dh
+};
+
+// "n m g h dg dh", checked on its own (not against the lines before it).
+Result<CoefficientLine> parse_coefficient(const std::vector<std::string_view>& f,
+                                          std::string_view line, const std::string& where) {
+  if (f.size() != 6) {
+    return make_error(where + "expected 6 fields 'n m g h dg dh', got " +
+                      std::to_string(f.size()) + " in " + quoted(line));
+  }
+  CoefficientLine c;
+  if (!parse_int(f[0], c.n) || !parse_int(f[1], c.m)) {
+    return make_error(where + "degree and order must be integers, got " + quoted(f[0]) +
+                      " " + quoted(f[1]));
+  }
+  if (c.n < 1 || c.n > N || c.m < 0 || c.m > c.n) {
+    return make_error(where + "degree n=" + std::to_string(c.n) + " order m=" +
+                      std::to_string(c.m) + " is outside 1 <= n <= 12, 0 <= m <= n");
+  }
+  static const char* const kNames[4] = {"g", "h", "dg", "dh"};
+  for (int i = 0; i < 4; ++i) {
+    if (!parse_double(f[2 + i], c.values[i])) {
+      return make_error(where + kNames[i] + " of n=" + std::to_string(c.n) + " m=" +
+                        std::to_string(c.m) + " is not a finite number: " + quoted(f[2 + i]));
+    }
+  }
+  if (c.m == 0 && (c.values[1] != 0.0 || c.values[3] != 0.0)) {
+    return make_error(where + "h and dh must be 0 for order m=0 (n=" + std::to_string(c.n) +
+                      ")");
+  }
+  return c;
+}
+
+// Line (1-based) at which each (n, m) was read; 0 = not yet seen.
+using SeenAt = std::size_t[N + 1][N + 1];
+
+// Every (n, m) read, and the closing line of 9s; `end_where` names the last line read.
+Status check_complete(const SeenAt& seen_at, const std::string& end_where, bool have_end) {
+  for (int n = 1; n <= N; ++n) {
+    for (int m = 0; m <= n; ++m) {
+      if (seen_at[n][m] == 0) {
+        return make_error(end_where + "coefficient n=" + std::to_string(n) + " m=" +
+                          std::to_string(m) + " is missing" +
+                          (have_end ? "" : " (file truncated?)"));
+      }
+    }
+  }
+  if (!have_end) {
+    return make_error(end_where + "file ends without the closing line of 9s (truncated?)");
+  }
+  return Status::Ok();
+}
+
 // ---------------------------------------------------------------------------
 // Schmidt semi-normalised associated Legendre functions
 
@@ -191,35 +289,23 @@ struct Legendre {
 
 Result<Model> Model::from_cof_text(const std::string& text, const std::string& source_name) {
   Model model;
-  // Line (1-based) at which each (n, m) was read; 0 = not yet seen.
-  std::size_t seen_at[N + 1][N + 1] = {};
+  SeenAt seen_at = {};
   bool have_header = false;
   bool have_end = false;
-  std::size_t line_no = 0;
   std::size_t last_line_no = 0;
-
-  std::size_t pos = 0;
-  while (pos <= text.size() && !have_end) {
-    std::size_t nl = text.find('\n', pos);
-    if (nl == std::string::npos) nl = text.size();
-    const std::string_view line = trim(std::string_view(text).substr(pos, nl - pos));
-    pos = nl + 1;
-    ++line_no;
+  LineCursor lines(text);
+  std::string_view line;
+  while (!have_end && lines.next(line)) {
     if (line.empty()) continue;
-    last_line_no = line_no;
-    const std::string where = at_line(source_name, line_no);
-
+    last_line_no = lines.line_no();
+    const std::string where = at_line(source_name, last_line_no);
     const std::vector<std::string_view> f = split_fields(line);
     if (!have_header) {
-      if (f.size() != 3) {
-        return make_error(where + "expected the header 'epoch model-name release-date', got " +
-                          quoted(line));
-      }
-      if (!parse_double(f[0], model.epoch_)) {
-        return make_error(where + "header epoch " + quoted(f[0]) + " is not a number");
-      }
-      model.name_ = std::string(f[1]);
-      model.release_date_ = std::string(f[2]);
+      Result<CofHeader> h = parse_header(f, line, where);
+      if (!h) return h.error();
+      model.epoch_ = h->epoch;
+      model.name_ = std::move(h->name);
+      model.release_date_ = std::move(h->release_date);
       have_header = true;
       continue;
     }
@@ -227,60 +313,27 @@ Result<Model> Model::from_cof_text(const std::string& text, const std::string& s
       have_end = true;
       continue;
     }
-    if (f.size() != 6) {
-      return make_error(where + "expected 6 fields 'n m g h dg dh', got " +
-                        std::to_string(f.size()) + " in " + quoted(line));
-    }
-    int n = 0;
-    int m = 0;
-    if (!parse_int(f[0], n) || !parse_int(f[1], m)) {
-      return make_error(where + "degree and order must be integers, got " + quoted(f[0]) +
-                        " " + quoted(f[1]));
-    }
-    if (n < 1 || n > N || m < 0 || m > n) {
-      return make_error(where + "degree n=" + std::to_string(n) + " order m=" +
-                        std::to_string(m) + " is outside 1 <= n <= 12, 0 <= m <= n");
-    }
-    double values[4];
-    static const char* const kNames[4] = {"g", "h", "dg", "dh"};
-    for (int i = 0; i < 4; ++i) {
-      if (!parse_double(f[2 + i], values[i])) {
-        return make_error(where + kNames[i] + " of n=" + std::to_string(n) + " m=" +
-                          std::to_string(m) + " is not a finite number: " + quoted(f[2 + i]));
-      }
-    }
-    if (m == 0 && (values[1] != 0.0 || values[3] != 0.0)) {
-      return make_error(where + "h and dh must be 0 for order m=0 (n=" + std::to_string(n) +
-                        ")");
-    }
+    Result<CoefficientLine> c = parse_coefficient(f, line, where);
+    if (!c) return c.error();
+    const int n = c->n, m = c->m;
     if (seen_at[n][m] != 0) {
       return make_error(where + "duplicate coefficient n=" + std::to_string(n) + " m=" +
                         std::to_string(m) + " (first at line " +
                         std::to_string(seen_at[n][m]) + ")");
     }
-    seen_at[n][m] = line_no;
-    model.g_[n][m] = values[0];
-    model.h_[n][m] = values[1];
-    model.dg_[n][m] = values[2];
-    model.dh_[n][m] = values[3];
+    seen_at[n][m] = last_line_no;
+    model.g_[n][m] = c->values[0];
+    model.h_[n][m] = c->values[1];
+    model.dg_[n][m] = c->values[2];
+    model.dh_[n][m] = c->values[3];
   }
 
   if (!have_header) {
-    return make_error(at_line(source_name, line_no == 0 ? 1 : line_no) +
+    return make_error(at_line(source_name, lines.line_no() == 0 ? 1 : lines.line_no()) +
                       "empty file, expected the header 'epoch model-name release-date'");
   }
-  const std::string end_where = at_line(source_name, last_line_no);
-  for (int n = 1; n <= N; ++n) {
-    for (int m = 0; m <= n; ++m) {
-      if (seen_at[n][m] == 0) {
-        return make_error(end_where + "coefficient n=" + std::to_string(n) + " m=" +
-                          std::to_string(m) + " is missing" +
-                          (have_end ? "" : " (file truncated?)"));
-      }
-    }
-  }
-  if (!have_end) {
-    return make_error(end_where + "file ends without the closing line of 9s (truncated?)");
+  if (Status s = check_complete(seen_at, at_line(source_name, last_line_no), have_end); !s) {
+    return s.error();
   }
   return model;
 }
