@@ -14,34 +14,15 @@ constexpr int64_t kStatePeriodNs = static_cast<int64_t>(1e9 / protocol::kPhoneRa
 
 int64_t to_ns(double s) { return std::llround(s * 1e9); }
 
-// As core/sim/phone_model.cpp: the phone held in front of the face, in the
-// face's level frame (x forward, y left, z up), screen towards the user,
-// tilted back by tilt_deg. Columns: the phone's x (right), y (up the screen),
-// z (out of the screen).
-Eigen::Matrix3d held_in_front(double tilt_deg) {
-  const double a = tilt_deg / kDegPerRad;
-  Eigen::Matrix3d m;
-  m.col(0) = Eigen::Vector3d(0.0, -1.0, 0.0);
-  m.col(1) = Eigen::Vector3d(std::sin(a), 0.0, std::cos(a));
-  m.col(2) = Eigen::Vector3d(-std::cos(a), 0.0, std::sin(a));
-  return m;
-}
-
-// Rotation about the phone's own z axis (the screen normal), as the simulator.
-Eigen::Matrix3d about_screen_normal(double angle_deg) {
-  const double a = angle_deg / kDegPerRad;
-  Eigen::Matrix3d m;
-  m << std::cos(a), -std::sin(a), 0.0, std::sin(a), std::cos(a), 0.0, 0.0, 0.0, 1.0;
-  return m;
-}
-
 }  // namespace
 
 Eigen::Matrix3d phone_to_world(const Unlock& u) {
-  Eigen::Matrix3d r = sim::rotation_hpr(u.facing_deg, 0.0, 0.0) * held_in_front(u.tilt_deg);
+  Eigen::Matrix3d r =
+      sim::rotation_hpr(u.facing_deg, 0.0, 0.0) * sim::phone_held_in_front(u.tilt_deg / kDegPerRad);
   // Landscape: turned a quarter in the screen plane; the device's top (and
   // its compass heading) points 90° to the side.
-  if (u.kind == UnlockKind::kLandscape) r = r * about_screen_normal(-90.0 * u.landscape_sign);
+  if (u.kind == UnlockKind::kLandscape)
+    r = r * sim::about_screen_normal(-90.0 * u.landscape_sign / kDegPerRad);
   return r;
 }
 

@@ -43,6 +43,28 @@ inline Eigen::Matrix3d rotation_hpr(double heading_deg, double pitch_deg, double
   return r;
 }
 
+// The phone held in front of the face, in the face's level frame (x forward,
+// y left, z up): screen towards the user, tilted back by tilt_rad from
+// vertical. Columns are the phone's x (right), y (up the screen) and z (out
+// of the screen, towards the user). The BROAD import's phone mirrors the
+// simulator's with this too. Radians, so that each caller keeps its own
+// degree conversion and with it its outputs' last bits.
+inline Eigen::Matrix3d phone_held_in_front(double tilt_rad) {
+  Eigen::Matrix3d m;
+  m.col(0) = Eigen::Vector3d(0.0, -1.0, 0.0);
+  m.col(1) = Eigen::Vector3d(std::sin(tilt_rad), 0.0, std::cos(tilt_rad));
+  m.col(2) = Eigen::Vector3d(-std::cos(tilt_rad), 0.0, std::sin(tilt_rad));
+  return m;
+}
+
+// Rotation about the phone's own z axis (the screen normal) by angle_rad.
+inline Eigen::Matrix3d about_screen_normal(double angle_rad) {
+  Eigen::Matrix3d m;
+  const double c = std::cos(angle_rad), s = std::sin(angle_rad);
+  m << c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0;
+  return m;
+}
+
 // Heading of a body's x axis (clockwise from north; east is -y), [0, 360).
 inline double heading_of(const Eigen::Matrix3d& body_to_world) {
   return wrap360(std::atan2(-body_to_world(1, 0), body_to_world(0, 0)) * kRadToDeg);

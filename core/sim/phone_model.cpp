@@ -6,30 +6,6 @@
 #include <cmath>
 
 namespace earmag::sim {
-namespace {
-
-// The phone held in front of the face, in the face's level frame (x forward,
-// y left, z up): screen towards the user, tilted back by tilt_deg from
-// vertical. Columns are the phone's x (right), y (up the screen) and z (out
-// of the screen, towards the user).
-Eigen::Matrix3d held_in_front(double tilt_deg) {
-  const double a = tilt_deg * kDegToRad;
-  Eigen::Matrix3d m;
-  m.col(0) = Eigen::Vector3d(0.0, -1.0, 0.0);
-  m.col(1) = Eigen::Vector3d(std::sin(a), 0.0, std::cos(a));
-  m.col(2) = Eigen::Vector3d(-std::cos(a), 0.0, std::sin(a));
-  return m;
-}
-
-// Rotation about the phone's own z axis (the screen normal) by angle_deg.
-Eigen::Matrix3d about_screen_normal(double angle_deg) {
-  const double a = angle_deg * kDegToRad;
-  Eigen::Matrix3d m;
-  m << std::cos(a), -std::sin(a), 0.0, std::sin(a), std::cos(a), 0.0, 0.0, 0.0, 1.0;
-  return m;
-}
-
-}  // namespace
 
 PhoneModel::PhoneModel(const PhoneParams& phone, const UnlockParams& unlocks, std::vector<PlannedUnlock> plan,
                        const HeadMotion& head, const Eigen::Vector3d& field_world_ut, double pocket_yaw_deg)
@@ -41,12 +17,12 @@ PhoneModel::PhoneModel(const PhoneParams& phone, const UnlockParams& unlocks, st
     Held h;
     h.facing_deg = wrap360(head_.heading_deg(reference_s) + u.alignment_error_deg);
     h.heading_deg = h.facing_deg;
-    h.phone_to_world = rotation_hpr(h.facing_deg, 0.0, 0.0) * held_in_front(u.tilt_deg);
+    h.phone_to_world = rotation_hpr(h.facing_deg, 0.0, 0.0) * phone_held_in_front(u.tilt_deg * kDegToRad);
     h.field_world_ut = field_world_ut_;
     if (u.kind == UnlockKind::kLandscape) {
       // Turned a quarter in the screen plane: the device's top points to the
       // side, and so does its compass heading.
-      h.phone_to_world = h.phone_to_world * about_screen_normal(-90.0 * u.landscape_sign);
+      h.phone_to_world = h.phone_to_world * about_screen_normal(-90.0 * u.landscape_sign * kDegToRad);
       h.heading_deg = wrap360(h.facing_deg + 90.0 * u.landscape_sign);
     }
     if (u.kind == UnlockKind::kAnomaly) {
@@ -88,7 +64,7 @@ PhoneModel::Reading PhoneModel::reading(double t_s, Rng& noise) const {
   } else {
     const double facing = wrap360(head_.body_heading_deg(t_s) + pocket_yaw_deg_);
     r.heading_deg = facing;
-    phone_to_world = rotation_hpr(facing, 0.0, 0.0) * held_in_front(0.0);  // upright
+    phone_to_world = rotation_hpr(facing, 0.0, 0.0) * phone_held_in_front(0.0);  // upright
     field_world = field_world_ut_;
     r.screen_on = false;
     r.locked = true;
