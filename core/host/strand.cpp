@@ -37,15 +37,27 @@ bool Strand::post(Task task) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stopping_ || queue_.size() >= capacity_) return false;
-    queue_.push_back(std::move(task));
-    if (mode_ == Mode::kPooled && !scheduled_) schedule = scheduled_ = true;
+    schedule = enqueue_locked(std::move(task));
   }
+  wake(schedule);
+  return true;
+}
+
+bool Strand::enqueue_locked(Task task) {
+  queue_.push_back(std::move(task));
+  if (mode_ != Mode::kPooled || scheduled_) return false;
+  scheduled_ = true;
+  return true;
+}
+
+// A pooled strand newly scheduled goes to the executor; a threaded one's
+// thread is woken.
+void Strand::wake(bool schedule) {
   if (mode_ == Mode::kPooled) {
     if (schedule) executor_->schedule(this);
   } else {
     cv_.notify_one();
   }
-  return true;
 }
 
 void Strand::run_scheduled() {
@@ -92,14 +104,9 @@ void Strand::run_sync(const Task& fn) {
       fn();  // strand gone: the caller is the only thread left touching the plugin
       return;
     }
-    queue_.push_back(std::move(task));
-    if (mode_ == Mode::kPooled && !scheduled_) schedule = scheduled_ = true;
+    schedule = enqueue_locked(std::move(task));
   }
-  if (mode_ == Mode::kPooled) {
-    if (schedule) executor_->schedule(this);
-  } else {
-    cv_.notify_one();
-  }
+  wake(schedule);
   future.wait();
 }
 

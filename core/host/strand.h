@@ -52,6 +52,9 @@ class Strand {
   void run_scheduled();
 
  private:
+  // Queues a task (the lock held); true when the caller must schedule the strand.
+  bool enqueue_locked(Task task);
+  void wake(bool schedule);
   void loop();
   void drain_inline();
   static void run_task(const Task& task);

@@ -13,7 +13,7 @@ using domain::kStandardGravity;
 
 }  // namespace
 
-// Ids are checked before (domain::validate_state, validate_event): a user here is well formed.
+// Ids are checked before (domain::phone_user validates the message): a user here is well formed.
 GlanceStage::User* GlanceStage::user(const std::string& id, int64_t now_ns) {
   return util::find_or_admit(users_, id, true, now_ns,
                              {o_.max_users, o_.user_idle_timeout_s, "bad_user_id", "too_many_users", "user_evicted_idle"},
@@ -21,16 +21,10 @@ GlanceStage::User* GlanceStage::user(const std::string& id, int64_t now_ns) {
 }
 
 void GlanceStage::on_event(const msg::PhoneEvent& e, int64_t now_ns) {
-  if (const char* reason = domain::validate_event(e, o_.limits, now_ns)) {
-    reject_(reason);
-    return;
-  }
-  User* u = user(e.user_id().to_string(), now_ns);
+  User* u = domain::phone_user(e, o_.limits, now_ns, reject_,
+                               [this](const std::string& id, int64_t t) { return user(id, t); });
   if (u == nullptr) return;
-  if (const char* reason = u->events.offer(e)) {
-    reject_(reason);
-    return;
-  }
+  if (!u->take_event(e, reject_)) return;
   if (e.kind() != msg::PHONE_LOCK && e.kind() != msg::PHONE_SCREEN_OFF) return;
   u->put_away_ns.push_back(e.sample_time_ns());
   while (u->put_away_ns.size() > o_.recent_events) u->put_away_ns.pop_front();
@@ -38,26 +32,20 @@ void GlanceStage::on_event(const msg::PhoneEvent& e, int64_t now_ns) {
 
 std::vector<msg::AlignmentCandidate> GlanceStage::on_state(const msg::PhoneState& s, int64_t now_ns) {
   std::vector<msg::AlignmentCandidate> out;
-  if (const char* reason = domain::validate_state(s, o_.limits, now_ns)) {
-    reject_(reason);
-    return out;
-  }
-  const std::string id = s.user_id().to_string();
-  User* u = user(id, now_ns);
+  User* u = domain::phone_user(s, o_.limits, now_ns, reject_,
+                               [this](const std::string& id, int64_t t) { return user(id, t); });
   if (u == nullptr) return out;
+  const std::string id = s.user_id().to_string();
   const int64_t previous_ns = u->history.newest_ns();
-  switch (u->history.offer(domain::to_sample(s))) {
-    case domain::History::Offer::kBackwards:
-      reject_("phone_state_time_backwards");
+  switch (u->take_state(s, reject_)) {
+    case domain::PhoneTrack::Taken::kRefused:
       return out;
-    case domain::History::Offer::kReset:
-      reject_("phone_state_time_reset");
-      u->events.reset();
+    case domain::PhoneTrack::Taken::kClockReset:  // the session and the put-away times were the old timeline's
       u->put_away_ns.clear();
       u->session_start_ns = INT64_MIN;
       u->last_centre_ns = INT64_MIN;
       break;
-    case domain::History::Offer::kAccepted:
+    case domain::PhoneTrack::Taken::kAccepted:
       break;
   }
   const int64_t t = s.sample_time_ns();

@@ -106,10 +106,8 @@ class GlanceStage {
   Verdict last_verdict(const std::string& user) const;
 
  private:
-  struct User {
-    User(const domain::History::Options& o, uint32_t recent_events) : history(o), events(recent_events) {}
-    domain::History history;
-    domain::EventLog events;
+  struct User : domain::PhoneTrack {
+    using PhoneTrack::PhoneTrack;
     std::deque<int64_t> put_away_ns;      // recent lock / screen-off event times
     int64_t session_start_ns = INT64_MIN;  // INT64_MIN: not in a session
     uint32_t session_candidates = 0;

@@ -35,16 +35,7 @@ const sdk::ParamSchema<StageOptions> kParams =
         .number("field_anomaly_relearn_s", EARMAG_FIELD(field_anomaly_relearn_s), 0.1, 86400.0, "s",
                 "An anomaly lasting this long is taken as the new normal and the recent |B| is learnt anew.");
 
-const earmag_port_decl kInputs[] = {EARMAG_HEADING_STAGE_INPUTS};
-const earmag_port_decl kOutputs[] = {EARMAG_HEADING_STAGE_OUTPUTS};
-
-class CompassHeadingPlugin : public HeadingSlotPlugin {
- public:
-  void on_configure(sdk::Context& ctx, const sdk::Params& p) override {
-    const StageOptions o = kParams.read(p);
-    start(ctx, o);
-  }
-};
+using CompassHeadingPlugin = HeadingSlotPlugin<kParams>;
 
 }  // namespace
 }  // namespace earmag::heading
@@ -52,4 +43,5 @@ class CompassHeadingPlugin : public HeadingSlotPlugin {
 EARMAG_PLUGIN(earmag::heading::CompassHeadingPlugin, "compass_heading", "1.0.0",
               "Baseline heading: applies the latest calibration and tilt-compensates each magnetometer "
               "sample with IMU gravity (a per-sample compass).",
-              earmag::heading::kParams, earmag::heading::kInputs, earmag::heading::kOutputs)
+              earmag::heading::kParams, earmag::heading::kHeadingSlotInputs,
+              earmag::heading::kHeadingSlotOutputs)

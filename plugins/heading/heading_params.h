@@ -35,11 +35,28 @@ inline sdk::ParamSchema<StageOptions> stage_params(StageOptions defaults) {
               "At most one orientation message per device per this period (0: one per IMU batch).");
 }
 
-// Subscribes the stage to its four inputs and publishes headings and
-// orientations: the same wiring for both plugins.
+// The ports both plugins declare.
+inline constexpr earmag_port_decl kHeadingSlotInputs[] = {
+    {"raw/mag", "earmag::msg::MagBatch", "raw magnetometer batches per device"},
+    {"raw/imu", "earmag::msg::ImuBatch", "accelerometer + gyroscope batches per device"},
+    {"calibration", "earmag::msg::Calibration", "latest calibration per device"},
+    {"calibration/health", "earmag::msg::CalibrationHealth", "drift monitor verdicts"},
+    {"calibration/interference", "earmag::msg::InterferenceModel",
+     "the radio/audio interference model per device, subtracted while the buds play"},
+};
+inline constexpr earmag_port_decl kHeadingSlotOutputs[] = {
+    {"heading", "earmag::msg::Heading", "calibrated heading per magnetometer sample"},
+    {"orientation", "earmag::msg::Orientation", "attitude per device (at most one per orientation_period_s)"},
+};
+
+// Reads the options from Schema, subscribes the stage to its inputs and
+// publishes headings and orientations: the same plugin for both estimators,
+// which differ only in their schema (its defaults choose the estimator).
+template <const sdk::ParamSchema<StageOptions>& Schema>
 class HeadingSlotPlugin : public sdk::Plugin {
- protected:
-  void start(sdk::Context& ctx, const StageOptions& o) {
+ public:
+  void on_configure(sdk::Context& ctx, const sdk::Params& p) override {
+    const StageOptions o = Schema.read(p);
     ctx_ = &ctx;
     stage_ = std::make_unique<HeadingStage>(o, [&ctx](const char* r) { ctx.reject(r); });
     out_ = ctx.advertise<msg::Heading>("heading");
@@ -71,15 +88,3 @@ class HeadingSlotPlugin : public sdk::Plugin {
 };
 
 }  // namespace earmag::heading
-
-// The ports both plugins declare.
-#define EARMAG_HEADING_STAGE_INPUTS                                                           \
-  {"raw/mag", "earmag::msg::MagBatch", "raw magnetometer batches per device"},                \
-      {"raw/imu", "earmag::msg::ImuBatch", "accelerometer + gyroscope batches per device"},   \
-      {"calibration", "earmag::msg::Calibration", "latest calibration per device"},           \
-      {"calibration/health", "earmag::msg::CalibrationHealth", "drift monitor verdicts"},   \
-      {"calibration/interference", "earmag::msg::InterferenceModel",                          \
-       "the radio/audio interference model per device, subtracted while the buds play"}
-#define EARMAG_HEADING_STAGE_OUTPUTS                                                                  \
-  {"heading", "earmag::msg::Heading", "calibrated heading per magnetometer sample"},                  \
-      {"orientation", "earmag::msg::Orientation", "attitude per device (at most one per orientation_period_s)"}

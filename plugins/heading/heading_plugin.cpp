@@ -34,16 +34,7 @@ const sdk::ParamSchema<StageOptions> kParams =
         .number("max_mag_latency_s", EARMAG_FIELD(filter.max_mag_latency_s), 0.0, 0.5, "s",
                 "The latency estimate is clamped to +-this.");
 
-const earmag_port_decl kInputs[] = {EARMAG_HEADING_STAGE_INPUTS};
-const earmag_port_decl kOutputs[] = {EARMAG_HEADING_STAGE_OUTPUTS};
-
-class HeadingPlugin : public HeadingSlotPlugin {
- public:
-  void on_configure(sdk::Context& ctx, const sdk::Params& p) override {
-    const StageOptions o = kParams.read(p);
-    start(ctx, o);
-  }
-};
+using HeadingPlugin = HeadingSlotPlugin<kParams>;
 
 }  // namespace
 }  // namespace earmag::heading
@@ -52,4 +43,5 @@ EARMAG_PLUGIN(earmag::heading::HeadingPlugin, "heading", "2.0.0",
               "Orientation filter per earbud (gyro, accelerometer, calibrated magnetometer with disturbance "
               "coasting and online latency): publishes each earbud's heading with uncertainty and validity, "
               "and its orientation.",
-              earmag::heading::kParams, earmag::heading::kInputs, earmag::heading::kOutputs)
+              earmag::heading::kParams, earmag::heading::kHeadingSlotInputs,
+              earmag::heading::kHeadingSlotOutputs)

@@ -31,6 +31,16 @@ T wrap_deg(const T& d) {
   return d - T(360.0 * k);
 }
 
+// m = diag(1, R, 1)(r − o): the calibrated field of a raw reading, as every cost sees it.
+template <typename T>
+struct Calibrated {
+  T x, y, z;
+};
+template <typename T>
+Calibrated<T> calibrated(const Eigen::Vector3d& raw, const T* oxy, const T* oz, const T* ratio) {
+  return {T(raw.x()) - oxy[0], ratio[0] * (T(raw.y()) - oxy[1]), T(raw.z()) - oz[0]};
+}
+
 // e_k = wrap(atan2(m·l, m·f) − φ − p), m = diag(1, R, 1)(r − o).
 struct HeadingCost {
   Eigen::Vector3d raw, forward, left;
@@ -38,11 +48,9 @@ struct HeadingCost {
 
   template <typename T>
   bool operator()(const T* oxy, const T* oz, const T* ratio, const T* phi, T* residual) const {
-    const T mx = T(raw.x()) - oxy[0];
-    const T my = ratio[0] * (T(raw.y()) - oxy[1]);
-    const T mz = T(raw.z()) - oz[0];
-    const T mf = mx * forward.x() + my * forward.y() + mz * forward.z();
-    const T ml = mx * left.x() + my * left.y() + mz * left.z();
+    const Calibrated<T> m = calibrated(raw, oxy, oz, ratio);
+    const T mf = m.x * forward.x() + m.y * forward.y() + m.z * forward.z();
+    const T ml = m.x * left.x() + m.y * left.y() + m.z * left.z();
     const T psi = atan2(ml, mf) * kRadToDeg;
     residual[0] = wrap_deg(psi - phi[0] - T(phone_deg));
     return true;
@@ -56,10 +64,8 @@ struct MagnitudeCost {
 
   template <typename T>
   bool operator()(const T* oxy, const T* oz, const T* ratio, T* residual) const {
-    const T mx = T(raw.x()) - oxy[0];
-    const T my = ratio[0] * (T(raw.y()) - oxy[1]);
-    const T mz = T(raw.z()) - oz[0];
-    residual[0] = weight * (sqrt(mx * mx + my * my + mz * mz) - T(expected_ut));
+    const Calibrated<T> m = calibrated(raw, oxy, oz, ratio);
+    residual[0] = weight * (sqrt(m.x * m.x + m.y * m.y + m.z * m.z) - T(expected_ut));
     return true;
   }
 };
@@ -75,10 +81,8 @@ struct VerticalCost {
 
   template <typename T>
   bool operator()(const T* oxy, const T* oz, const T* ratio, T* residual) const {
-    const T mx = T(raw.x()) - oxy[0];
-    const T my = ratio[0] * (T(raw.y()) - oxy[1]);
-    const T mz = T(raw.z()) - oz[0];
-    residual[0] = weight * (mx * up.x() + my * up.y() + mz * up.z() - T(expected_ut));
+    const Calibrated<T> m = calibrated(raw, oxy, oz, ratio);
+    residual[0] = weight * (m.x * up.x() + m.y * up.y() + m.z * up.z() - T(expected_ut));
     return true;
   }
 };

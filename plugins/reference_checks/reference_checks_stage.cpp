@@ -536,15 +536,26 @@ void ReferenceChecksStage::serve(const std::string& device_id, int64_t now_ns,
                 pending.end());
 }
 
-msg::CalibrationReference ReferenceChecksStage::invalid(const msg::AlignmentCandidate& c,
-                                                        const std::string& device_id, const std::string& why,
-                                                        int64_t now_ns) {
+namespace {
+
+// A reference's identity: the candidate it answers, for which bud, when judged.
+msg::CalibrationReference reference_for(const msg::AlignmentCandidate& c, const std::string& device_id,
+                                        int64_t now_ns) {
   msg::CalibrationReference r;
   r.device_id(device_id);
   r.user_id(c.user_id());
   r.candidate_id(c.candidate_id());
   r.sample_time_ns(c.sample_time_ns());
   r.receive_time_ns(now_ns);
+  return r;
+}
+
+}  // namespace
+
+msg::CalibrationReference ReferenceChecksStage::invalid(const msg::AlignmentCandidate& c,
+                                                        const std::string& device_id, const std::string& why,
+                                                        int64_t now_ns) {
+  msg::CalibrationReference r = reference_for(c, device_id, now_ns);
   r.accepted(false);
   r.reason(msg::REJECT_INVALID_INPUT);
   r.detail(("invalid candidate: " + why).substr(0, kDetailMax));
@@ -563,12 +574,7 @@ msg::CalibrationReference ReferenceChecksStage::judge(const Pending& p, const st
   const msg::AlignmentCandidate& c = p.candidate;
   const WindowSummary w = summarize(d.mag, d.imu, c.window_start_ns(), c.window_end_ns(), o_.mag_smoothing_s,
                                     p.field.horizontal_ut);
-  msg::CalibrationReference r;
-  r.device_id(device_id);
-  r.user_id(c.user_id());
-  r.candidate_id(c.candidate_id());
-  r.sample_time_ns(c.sample_time_ns());
-  r.receive_time_ns(now_ns);
+  msg::CalibrationReference r = reference_for(c, device_id, now_ns);
   r.phone_heading_deg(c.phone_heading_deg());
   r.mean_field_x_ut(static_cast<float>(w.mean_field_ut[0]));
   r.mean_field_y_ut(static_cast<float>(w.mean_field_ut[1]));

@@ -6,7 +6,7 @@
 
 namespace earmag::unlock_events {
 
-// Ids are checked before (domain::validate_state, validate_event): a user here is well formed.
+// Ids are checked before (domain::phone_user validates the message): a user here is well formed.
 UnlockStage::User* UnlockStage::user(const std::string& id, int64_t now_ns) {
   return util::find_or_admit(users_, id, true, now_ns,
                              {o_.max_users, o_.user_idle_timeout_s, "bad_user_id", "too_many_users", "user_evicted_idle"},
@@ -15,25 +15,18 @@ UnlockStage::User* UnlockStage::user(const std::string& id, int64_t now_ns) {
 
 std::vector<msg::AlignmentCandidate> UnlockStage::on_state(const msg::PhoneState& s, int64_t now_ns) {
   std::vector<msg::AlignmentCandidate> out;
-  if (const char* reason = domain::validate_state(s, o_.limits, now_ns)) {
-    reject_(reason);
-    return out;
-  }
-  const std::string id = s.user_id().to_string();
-  User* u = user(id, now_ns);
+  User* u = domain::phone_user(s, o_.limits, now_ns, reject_,
+                               [this](const std::string& id, int64_t t) { return user(id, t); });
   if (u == nullptr) return out;
-  switch (u->history.offer(domain::to_sample(s))) {
-    case domain::History::Offer::kBackwards:
-      reject_("phone_state_time_backwards");
+  const std::string id = s.user_id().to_string();
+  switch (u->take_state(s, reject_)) {
+    case domain::PhoneTrack::Taken::kRefused:
       return out;
-    case domain::History::Offer::kReset:
-      // The phone's clock restarted: open windows and event order refer to
-      // the old timeline and can never be completed on the new one.
-      reject_("phone_state_time_reset");
+    case domain::PhoneTrack::Taken::kClockReset:
+      // Open windows refer to the old timeline and can never be completed on the new one.
       u->pending.clear();
-      u->events.reset();
       break;
-    case domain::History::Offer::kAccepted:
+    case domain::PhoneTrack::Taken::kAccepted:
       break;
   }
   const int64_t newest = u->history.newest_ns();
@@ -43,17 +36,11 @@ std::vector<msg::AlignmentCandidate> UnlockStage::on_state(const msg::PhoneState
 
 std::vector<msg::AlignmentCandidate> UnlockStage::on_event(const msg::PhoneEvent& e, int64_t now_ns) {
   std::vector<msg::AlignmentCandidate> out;
-  if (const char* reason = domain::validate_event(e, o_.limits, now_ns)) {
-    reject_(reason);
-    return out;
-  }
-  const std::string id = e.user_id().to_string();
-  User* u = user(id, now_ns);
+  User* u = domain::phone_user(e, o_.limits, now_ns, reject_,
+                               [this](const std::string& id, int64_t t) { return user(id, t); });
   if (u == nullptr) return out;
-  if (const char* reason = u->events.offer(e)) {
-    reject_(reason);
-    return out;
-  }
+  const std::string id = e.user_id().to_string();
+  if (!u->take_event(e, reject_)) return out;
   if (e.kind() != msg::PHONE_UNLOCK) return out;
 
   if (u->pending.size() >= o_.max_pending) {

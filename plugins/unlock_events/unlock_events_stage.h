@@ -70,10 +70,8 @@ class UnlockStage {
     int64_t end_ns;
     int64_t deadline_ns;  // host clock
   };
-  struct User {
-    User(const domain::History::Options& o, uint32_t recent_events) : history(o), events(recent_events) {}
-    domain::History history;
-    domain::EventLog events;
+  struct User : domain::PhoneTrack {
+    using PhoneTrack::PhoneTrack;
     std::vector<Pending> pending;           // in window order
     uint64_t last_candidate_id = 0;
     int64_t last_seen_ns = 0;               // host clock

@@ -173,4 +173,27 @@ uint64_t next_candidate_id(uint64_t last_id, int64_t centre_ns) {
   return std::max(last_id + 1, by_time);
 }
 
+PhoneTrack::Taken PhoneTrack::take_state(const msg::PhoneState& s, const Reject& reject) {
+  switch (history.offer(to_sample(s))) {
+    case History::Offer::kBackwards:
+      reject("phone_state_time_backwards");
+      return Taken::kRefused;
+    case History::Offer::kReset:
+      reject("phone_state_time_reset");
+      events.reset();
+      return Taken::kClockReset;
+    case History::Offer::kAccepted:
+      break;
+  }
+  return Taken::kAccepted;
+}
+
+bool PhoneTrack::take_event(const msg::PhoneEvent& e, const Reject& reject) {
+  if (const char* reason = events.offer(e)) {
+    reject(reason);
+    return false;
+  }
+  return true;
+}
+
 }  // namespace earmag::domain

@@ -26,6 +26,7 @@
 
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -143,6 +144,43 @@ class EventLog {
   std::deque<Seen> seen_;
   int64_t last_ns_ = INT64_MIN;
 };
+
+// One user's phone as a detector holds it (unlock_events, glance_events): its
+// state history and its event order, and the one way states and events enter
+// them. A detector's per-user record derives from it.
+struct PhoneTrack {
+  using Reject = std::function<void(const char*)>;
+  PhoneTrack(const History::Options& o, uint32_t recent_events) : history(o), events(recent_events) {}
+
+  enum class Taken { kRefused, kAccepted, kClockReset };
+  // A valid state (validate_state) into the history. kRefused: counted
+  // ("phone_state_time_backwards"). kClockReset: the phone's clock restarted
+  // ("phone_state_time_reset" counted, the history and the event order start
+  // again); what the detector keeps of the old timeline is its own to drop.
+  Taken take_state(const msg::PhoneState& s, const Reject& reject);
+  // A valid event (validate_event) into the order; false when refused (counted:
+  // a redelivery or an event going back in time).
+  bool take_event(const msg::PhoneEvent& e, const Reject& reject);
+
+  History history;
+  EventLog events;
+};
+
+inline const char* validate(const msg::PhoneState& s, const Limits& l, int64_t now_ns) { return validate_state(s, l, now_ns); }
+inline const char* validate(const msg::PhoneEvent& e, const Limits& l, int64_t now_ns) { return validate_event(e, l, now_ns); }
+
+// The record of a phone state's or event's user: nullptr (counted) when the
+// message is invalid or its user refused. find: (user id, now_ns) -> record*,
+// the detector's own admission (util::find_or_admit).
+template <typename Msg, typename Find>
+auto phone_user(const Msg& m, const Limits& limits, int64_t now_ns, const PhoneTrack::Reject& reject, Find find)
+    -> decltype(find(std::string(), now_ns)) {
+  if (const char* reason = validate(m, limits, now_ns)) {
+    reject(reason);
+    return nullptr;
+  }
+  return find(m.user_id().to_string(), now_ns);
+}
 
 // Fills the window and phone fields of a candidate (ids, times and source are the caller's).
 void fill_candidate(const WindowStats& w, int64_t start_ns, int64_t end_ns, msg::AlignmentCandidate& c);
