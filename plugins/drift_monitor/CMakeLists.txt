@@ -14,4 +14,7 @@ earmag_add_plugin(NAME drift_monitor SOURCES drift_monitor_plugin.cpp LIBS earma
 if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME drift_monitor_test SOURCES drift_monitor_test.cpp
     LIBS earmag_drift_core earmag_test_support LABELS unit)
+  earmag_add_gtest(NAME drift_monitor_plugin_test SOURCES drift_monitor_plugin_test.cpp
+    LIBS earmag::sdk earmag_test_support ${CMAKE_DL_LIBS} LABELS unit)
+  add_dependencies(drift_monitor_plugin_test earmag_drift_monitor)
 endif()

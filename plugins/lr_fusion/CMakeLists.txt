@@ -13,4 +13,7 @@ earmag_add_plugin(NAME lr_fusion SOURCES lr_fusion_plugin.cpp LIBS earmag_lr_fus
 if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME lr_fusion_test SOURCES lr_fusion_test.cpp
     LIBS earmag_lr_fusion_core earmag_test_support LABELS unit)
+  earmag_add_gtest(NAME lr_fusion_plugin_test SOURCES lr_fusion_plugin_test.cpp
+    LIBS earmag::sdk earmag_test_support ${CMAKE_DL_LIBS} LABELS unit)
+  add_dependencies(lr_fusion_plugin_test earmag_lr_fusion)
 endif()

@@ -19,4 +19,8 @@ if(EARMAG_BUILD_TESTS)
     LIBS earmag_offset_fit_core LABELS unit)
   earmag_add_gtest(NAME offset_fit_stage_test SOURCES offset_fit_stage_test.cpp
     LIBS earmag_offset_fit_core LABELS unit)
+  # Through the built plugin, as a host runs it (the SDK's stage harness).
+  earmag_add_gtest(NAME offset_fit_plugin_test SOURCES offset_fit_plugin_test.cpp
+    LIBS earmag::sdk earmag_fit_common earmag_test_support ${CMAKE_DL_LIBS} LABELS unit)
+  add_dependencies(offset_fit_plugin_test earmag_offset_fit)
 endif()

@@ -150,8 +150,13 @@ class StageHarness {
     return "";
   }
   std::string activate() {
-    if (table_->activate(instance_) != EARMAG_OK) return failure("activate");
+    // Active before on_activate, as in the host: what the plugin publishes
+    // there (a restored calibration, say) goes out.
     active_ = true;
+    if (table_->activate(instance_) != EARMAG_OK) {
+      active_ = false;
+      return failure("activate");
+    }
     return "";
   }
   std::string deactivate() {
