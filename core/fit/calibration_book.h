@@ -78,6 +78,14 @@ class CalibrationBook {
   // Reads every state file of this fitter. Returns what was restored, by
   // device; the book itself now knows each device's calibration and version.
   std::map<std::string, Loaded> load();
+  // load(), for a fitter that keeps nothing of its own across a restart: a
+  // (default) slot in devices for every stored device; how many.
+  template <typename Devices>
+  size_t load_into(Devices& devices) {
+    const auto loaded = load();
+    for (const auto& entry : loaded) devices[entry.first];
+    return loaded.size();
+  }
 
   // Publishes c for its device: sets version (the device's next), fitter and
   // receive time, makes it the device's calibration in force and persists it

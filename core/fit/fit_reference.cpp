@@ -11,61 +11,53 @@
 
 namespace earmag::fit {
 
+namespace {
+
+// Why a reference's identity is unusable, or nullptr.
+const char* identity_problem(const msg::CalibrationReference& r) {
+  if (!r.accepted()) return "reference_not_accepted";
+  const std::string id = r.device_id().to_string();
+  if (!domain::is_valid_device_id(id)) return "bad_device_id";
+  const std::string user = r.user_id().to_string();
+  if (!user.empty() && id.compare(0, user.size() + 1, user + "/") != 0) return "user_mismatch";
+  return nullptr;
+}
+
+// Why its measurements are unusable, or nullptr: the checks in order, each its counter.
+const char* measurement_problem(const msg::CalibrationReference& r, const Eigen::Vector3d& field,
+                                const Eigen::Vector3d& gravity, const ReferenceLimits& limits) {
+  if (!field.allFinite() || !gravity.allFinite() || !std::isfinite(r.phone_heading_deg())) return "reference_not_finite";
+  if (r.phone_heading_deg() < 0.0f || r.phone_heading_deg() >= 360.0f) return "reference_heading_out_of_range";
+  if (field.cwiseAbs().maxCoeff() > limits.max_field_ut || field.norm() < 1e-3) return "reference_field_out_of_range";
+  const double g = gravity.norm();
+  if (g < limits.min_gravity_mps2 || g > limits.max_gravity_mps2) return "reference_gravity_implausible";
+  if (r.sample_count() == 0) return "reference_no_samples";
+  if (!level_frame(gravity, std::cos(limits.max_tilt_deg * kDegToRad))) return "reference_degenerate_tilt";
+  if (r.radio_active() && !limits.accept_radio_active) return "reference_radio_active";
+  return nullptr;
+}
+
+}  // namespace
+
 CheckedReference check_reference(const msg::CalibrationReference& r, const ReferenceLimits& limits) {
   CheckedReference out;
-  if (!r.accepted()) {
-    out.reject = "reference_not_accepted";
-    return out;
-  }
-  const std::string id = r.device_id().to_string();
-  if (!domain::is_valid_device_id(id)) {
-    out.reject = "bad_device_id";
-    return out;
-  }
-  const std::string user = r.user_id().to_string();
-  if (!user.empty() && id.compare(0, user.size() + 1, user + "/") != 0) {
-    out.reject = "user_mismatch";
-    return out;
-  }
   const Eigen::Vector3d field(r.mean_field_x_ut(), r.mean_field_y_ut(), r.mean_field_z_ut());
-  const Eigen::Vector3d gravity(r.mean_gravity_x_mps2(), r.mean_gravity_y_mps2(),
-                                r.mean_gravity_z_mps2());
-  if (!field.allFinite() || !gravity.allFinite() || !std::isfinite(r.phone_heading_deg())) {
-    out.reject = "reference_not_finite";
+  const Eigen::Vector3d gravity(r.mean_gravity_x_mps2(), r.mean_gravity_y_mps2(), r.mean_gravity_z_mps2());
+  if (const char* why = identity_problem(r)) {
+    out.reject = why;
     return out;
   }
-  if (r.phone_heading_deg() < 0.0f || r.phone_heading_deg() >= 360.0f) {
-    out.reject = "reference_heading_out_of_range";
-    return out;
-  }
-  if (field.cwiseAbs().maxCoeff() > limits.max_field_ut || field.norm() < 1e-3) {
-    out.reject = "reference_field_out_of_range";
-    return out;
-  }
-  const double g = gravity.norm();
-  if (g < limits.min_gravity_mps2 || g > limits.max_gravity_mps2) {
-    out.reject = "reference_gravity_implausible";
-    return out;
-  }
-  if (r.sample_count() == 0) {
-    out.reject = "reference_no_samples";
-    return out;
-  }
-  if (!level_frame(gravity, std::cos(limits.max_tilt_deg * kDegToRad))) {
-    out.reject = "reference_degenerate_tilt";
-    return out;
-  }
-  if (r.radio_active() && !limits.accept_radio_active) {
-    out.reject = "reference_radio_active";
+  if (const char* why = measurement_problem(r, field, gravity, limits)) {
+    out.reject = why;
     return out;
   }
   Reference ref;
-  ref.device_id = id;
+  ref.device_id = r.device_id().to_string();
   ref.candidate_id = r.candidate_id();
   ref.sample_time_ns = r.sample_time_ns();
   ref.phone_heading_deg = r.phone_heading_deg();
   ref.field_ut = field;
-  ref.up = gravity / g;
+  ref.up = gravity / gravity.norm();
   ref.sample_count = r.sample_count();
   ref.radio_active = r.radio_active();
   const double pf = r.phone_field_magnitude_ut();

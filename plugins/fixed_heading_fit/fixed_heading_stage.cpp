@@ -14,11 +14,7 @@ FixedHeadingStage::FixedHeadingStage(StageOptions options, fit::RejectFn reject,
       warn_(std::move(warn)),
       book_({"fixed_heading_fit", o_.state_dir}, reject_, warn_) {}
 
-size_t FixedHeadingStage::restore() {
-  const auto loaded = book_.load();
-  for (const auto& [id, l] : loaded) devices_[id];
-  return loaded.size();
-}
+size_t FixedHeadingStage::restore() { return book_.load_into(devices_); }
 
 // The candidate cal against the previous reference, when it is recent enough
 // to witness it (else confirmed only when no confirmation is required).

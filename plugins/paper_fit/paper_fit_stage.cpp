@@ -22,9 +22,7 @@ PaperFitStage::PaperFitStage(StageOptions options, fit::RejectFn reject, fit::Lo
 size_t PaperFitStage::restore() {
   // The paper keeps no references across restarts; the committed
   // calibration and its version do survive (calibration_book.h).
-  const auto loaded = book_.load();
-  for (const auto& [id, l] : loaded) devices_[id];
-  return loaded.size();
+  return book_.load_into(devices_);
 }
 
 std::vector<msg::Calibration> PaperFitStage::on_reference(const msg::CalibrationReference& m, int64_t now_ns) {

@@ -148,28 +148,34 @@ int YawConsistency::block_count(double length_s, bool is_short) const {
   return std::clamp(static_cast<int>(std::lround(length_s / edge_s)), 2, 64);
 }
 
-bool YawConsistency::window(int64_t end, double length_s, bool is_short, YawWindow* out) const {
-  const int64_t start = end - seconds_to_ns(length_s);
-  const int blocks = block_count(length_s, is_short);
-  const double block_ns = static_cast<double>(end - start) / blocks;
-  struct Block {
-    uint32_t n = 0, nm = 0;
-    double mag = 0, yaw = 0, magnitude = 0;
-    Eigen::Vector3d up = Eigen::Vector3d::Zero();
-  };
+namespace {
+
+// One block of a window: sums of what fell into it.
+struct Block {
+  uint32_t n = 0, nm = 0;
+  double mag = 0, yaw = 0, magnitude = 0;
+  Eigen::Vector3d up = Eigen::Vector3d::Zero();
+};
+struct Blocks {
   Block b[64];
-  double rot_first = 0, rot_last = 0;
+  double rot_first = 0, rot_last = 0;  // the integrated rotation at the first and last point
+};
+
+// The series' points in [start, end] summed into `blocks` equal blocks.
+template <typename Series>
+void sum_blocks(const Series& series, int64_t start, int64_t end, int blocks, Blocks& out) {
+  const double block_ns = static_cast<double>(end - start) / blocks;
   bool have_first = false;
-  auto it = std::lower_bound(series_.begin(), series_.end(), start,
-                             [](const SeriesPoint& p, int64_t t) { return p.t < t; });
-  for (; it != series_.end() && it->t <= end; ++it) {
+  auto it = std::lower_bound(series.begin(), series.end(), start,
+                             [](const auto& p, int64_t t) { return p.t < t; });
+  for (; it != series.end() && it->t <= end; ++it) {
     const int k = std::min(blocks - 1, static_cast<int>(static_cast<double>(it->t - start) / block_ns));
     if (!have_first) {
-      rot_first = it->rot;
+      out.rot_first = it->rot;
       have_first = true;
     }
-    rot_last = it->rot;
-    Block& x = b[k];
+    out.rot_last = it->rot;
+    Block& x = out.b[k];
     ++x.n;
     x.mag += it->mag;
     x.yaw += it->yaw;
@@ -179,8 +185,29 @@ bool YawConsistency::window(int64_t end, double length_s, bool is_short, YawWind
       x.magnitude += it->magnitude;
     }
   }
-  const Block& s = b[0];
-  const Block& e = b[blocks - 1];
+}
+
+// The largest angle between the first block's up direction and a later one's.
+double max_tilt_deg(const Blocks& x, int blocks) {
+  double tilt = 0;
+  const Eigen::Vector3d s_up = x.b[0].up.normalized();
+  for (int k = 1; k < blocks; ++k) {
+    if (x.b[k].n == 0) continue;
+    const double c = std::clamp(s_up.dot(x.b[k].up.normalized()), -1.0, 1.0);
+    tilt = std::max(tilt, std::acos(c) * kRadToDeg);
+  }
+  return tilt;
+}
+
+}  // namespace
+
+bool YawConsistency::window(int64_t end, double length_s, bool is_short, YawWindow* out) const {
+  const int64_t start = end - seconds_to_ns(length_s);
+  const int blocks = block_count(length_s, is_short);
+  Blocks x;
+  sum_blocks(series_, start, end, blocks, x);
+  const Block& s = x.b[0];
+  const Block& e = x.b[blocks - 1];
   if (s.n < o_.min_edge_samples || e.n < o_.min_edge_samples) return false;
   // The bias correction of a block grows with its distance from the first.
   const double bias_per_block = bias_dps_ * length_s / blocks;
@@ -193,21 +220,16 @@ bool YawConsistency::window(int64_t end, double length_s, bool is_short, YawWind
   out->discrepancy_deg = out->mag_change_deg - out->gyro_change_deg;
   out->max_discrepancy_deg = out->discrepancy_deg;
   out->max_rotation_deg = std::abs(out->gyro_change_deg);
-  out->max_tilt_deg = 0;
-  const Eigen::Vector3d s_up = s.up.normalized();
-  for (int k = 1; k < blocks; ++k) {
-    if (b[k].n == 0) continue;
-    const double c = std::clamp(s_up.dot(b[k].up.normalized()), -1.0, 1.0);
-    out->max_tilt_deg = std::max(out->max_tilt_deg, std::acos(c) * kRadToDeg);
-  }
-  for (int k = 1; k < blocks - 1; ++k) {
-    if (b[k].n < o_.min_edge_samples) continue;
-    const double rot = b[k].yaw / b[k].n - s_yaw + bias_per_block * k;
-    const double disc = (b[k].mag / b[k].n - s_mag) - rot;
+  out->max_tilt_deg = max_tilt_deg(x, blocks);
+  for (int k = 1; k < blocks - 1; ++k) {  // the interior blocks: the largest disagreement and rotation
+    const Block& m = x.b[k];
+    if (m.n < o_.min_edge_samples) continue;
+    const double rot = m.yaw / m.n - s_yaw + bias_per_block * k;
+    const double disc = (m.mag / m.n - s_mag) - rot;
     if (std::abs(disc) > std::abs(out->max_discrepancy_deg)) out->max_discrepancy_deg = disc;
     out->max_rotation_deg = std::max(out->max_rotation_deg, std::abs(rot));
   }
-  out->total_rotation_deg = rot_last - rot_first;
+  out->total_rotation_deg = x.rot_last - x.rot_first;
   out->yaw_deg = e.yaw / e.n;
   out->has_magnitude = s.nm >= o_.min_edge_samples && e.nm >= o_.min_edge_samples;
   out->magnitude_change_ut = out->has_magnitude ? e.magnitude / e.nm - s.magnitude / s.nm : 0.0;
