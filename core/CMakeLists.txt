@@ -6,10 +6,16 @@ target_include_directories(earmag_util_headers INTERFACE $<BUILD_INTERFACE:${CMA
   $<INSTALL_INTERFACE:include/earmag>)
 set_target_properties(earmag_util_headers PROPERTIES EXPORT_NAME util_headers)
 install(FILES util/result.h util/idle_table.h DESTINATION include/earmag/util)
+# Input files only if regular, read with bounds (util/regular_file.h).
+add_library(earmag_regular_file STATIC util/regular_file.cpp)
+target_include_directories(earmag_regular_file PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(earmag_regular_file PRIVATE earmag_warnings)
+set_target_properties(earmag_regular_file PROPERTIES POSITION_INDEPENDENT_CODE ON
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 # State files of stages that persist (util/state_files.h), linked into their plugins.
 add_library(earmag_state_files STATIC util/state_files.cpp)
 target_include_directories(earmag_state_files PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(earmag_state_files PRIVATE earmag_warnings)
+target_link_libraries(earmag_state_files PUBLIC earmag_regular_file PRIVATE earmag_warnings)
 set_target_properties(earmag_state_files PROPERTIES POSITION_INDEPENDENT_CODE ON
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 add_subdirectory(sdk)
@@ -43,7 +49,7 @@ add_library(earmag_config STATIC
   config/yaml_check.cpp)
 target_include_directories(earmag_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_config PUBLIC earmag_sdk_headers yaml-cpp PRIVATE earmag_domain_msgs earmag_plugin_sdk
-  earmag_warnings)
+  earmag_regular_file earmag_warnings)
 target_compile_definitions(earmag_config PRIVATE EARMAG_BUILD_PLUGIN_DIR="${EARMAG_PLUGIN_DIR}"
   EARMAG_BUILD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 

@@ -17,7 +17,7 @@ add_library(earmag_broad STATIC
 target_include_directories(earmag_broad PUBLIC ${PROJECT_SOURCE_DIR}/core)
 target_link_libraries(earmag_broad
   PUBLIC earmag_sdk_headers earmag_msgs earmag_recording earmag_domain Eigen3::Eigen
-  PRIVATE earmag_warnings)
+  PRIVATE earmag_regular_file earmag_warnings)
 target_compile_features(earmag_broad PUBLIC cxx_std_17)
 
 if(EARMAG_BUILD_TESTS)

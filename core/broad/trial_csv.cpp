@@ -1,10 +1,13 @@
 #include "broad/trial_csv.h"
 
+#include "util/regular_file.h"
+
 #include <charconv>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <sstream>
 #include <string_view>
 
 namespace earmag::broad {
@@ -187,8 +190,12 @@ Result<Trial> parse_trial_csv(std::istream& in, const std::string& name) {
 }
 
 Result<Trial> read_trial_csv(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return make_error(path + ": cannot open: " + std::strerror(errno));
+  // A BROAD trial is tens of MB; a FIFO or a device is refused at once, not waited on.
+  constexpr size_t kMaxTrialBytes = size_t{1} << 30;
+  std::string text;
+  if (const std::string why = util::read_regular_file(path, kMaxTrialBytes, &text); !why.empty())
+    return make_error(path + ": " + why);
+  std::istringstream in(std::move(text));
   return parse_trial_csv(in, path);
 }
 

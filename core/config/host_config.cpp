@@ -1,6 +1,7 @@
 #include "config/host_config.h"
 
 #include "config/yaml_check.h"
+#include "util/regular_file.h"
 #include "earmag/domain/host_settings.h"
 
 #include <unistd.h>
@@ -287,11 +288,10 @@ Result<std::string> find_plugin_library(const std::string& plugin, const std::st
 }
 
 Result<HostConfig> load_host_config(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) return make_error(path + ": cannot open config file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_host_config(ss.str(), path);
+  std::string text;
+  if (const std::string why = util::read_regular_file(path, kMaxConfigBytes, &text); !why.empty())
+    return make_error(path + ": cannot read config file: " + why);
+  return parse_host_config(text, path);
 }
 
 Result<HostConfig> parse_host_config(const std::string& text, const std::string& path) {

@@ -81,7 +81,11 @@ std::vector<std::string> default_plugin_search_path();
 Result<std::string> find_plugin_library(const std::string& plugin, const std::string& base_dir,
                                         const std::vector<std::string>& search_path);
 
-// Parses and validates a host config file.
+// A config file larger than this is refused unread (a config is a few kB).
+inline constexpr size_t kMaxConfigBytes = 1 << 20;
+
+// Parses and validates a host config file: a regular file of at most
+// kMaxConfigBytes (a FIFO or a device is refused at once, not waited on).
 Result<HostConfig> load_host_config(const std::string& path);
 // Same, from text (path is used in messages and to resolve relative paths).
 Result<HostConfig> parse_host_config(const std::string& text, const std::string& path);

@@ -6,7 +6,7 @@ add_library(earmag_mcap STATIC
   mcap_writer.cpp)
 target_include_directories(earmag_mcap PUBLIC ${PROJECT_SOURCE_DIR}/core)
 target_compile_features(earmag_mcap PUBLIC cxx_std_17)
-target_link_libraries(earmag_mcap PRIVATE earmag_warnings)
+target_link_libraries(earmag_mcap PRIVATE earmag_regular_file earmag_warnings)
 
 if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME mcap_roundtrip_test

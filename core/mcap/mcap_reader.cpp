@@ -1,6 +1,7 @@
 #include "mcap/mcap_reader.h"
 
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -12,6 +13,7 @@
 #include <utility>
 
 #include "mcap/crc32.h"
+#include "util/regular_file.h"
 
 namespace earmag::mcap {
 namespace {
@@ -39,27 +41,37 @@ std::string record_size_text(std::uint64_t content_length) {
 
 bool is_unknown_opcode(std::uint8_t opcode) { return opcode > op(Opcode::kDataEnd); }
 
+// The file's bytes. Only a regular file is read (a FIFO would block, a
+// device such as /dev/zero never ends), and a file that does not open with the
+// MCAP magic is read no further than it: junk of any size fails at once, with
+// the scan's own message.
 Result<std::vector<std::uint8_t>> read_file(const std::string& path) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) {
-    const int err = errno;
-    std::string msg = path + ": cannot open: " + std::strerror(err);
+  int fd = -1;
+  if (const std::string why = util::open_regular_file(path, &fd); !why.empty()) {
+    std::string msg = path + ": " + (why.rfind("cannot open", 0) == 0 ? why : why + ": a recording is an MCAP file");
     struct stat st {};
-    if (err == ENOENT && ::stat((path + ".part").c_str(), &st) == 0)
+    if (::stat(path.c_str(), &st) != 0 && errno == ENOENT && ::stat((path + ".part").c_str(), &st) == 0)
       msg += " (but " + path +
              ".part exists: an interrupted recording; read it with "
              "ReadOptions::recovering())";
     return make_error(msg);
   }
+  std::FILE* f = ::fdopen(fd, "rb");
+  if (f == nullptr) {
+    const int err = errno;
+    ::close(fd);
+    return make_error(path + ": cannot open: " + std::strerror(err));
+  }
   std::vector<std::uint8_t> bytes;
-  struct stat st {};
-  if (::fstat(::fileno(f), &st) == 0 && st.st_size > 0)
-    bytes.reserve(static_cast<std::size_t>(st.st_size));
   std::uint8_t buf[1 << 16];
-  for (;;) {
+  for (bool first = true;; first = false) {
     const std::size_t n = std::fread(buf, 1, sizeof buf, f);
     bytes.insert(bytes.end(), buf, buf + n);
     if (n < sizeof buf) break;
+    if (!first) continue;
+    if (std::memcmp(bytes.data(), kMagic, kMagicSize) != 0) break;  // not a recording: no further
+    struct stat st {};
+    if (::fstat(::fileno(f), &st) == 0 && st.st_size > 0) bytes.reserve(static_cast<std::size_t>(st.st_size));
   }
   const bool failed = std::ferror(f) != 0;
   const int err = errno;

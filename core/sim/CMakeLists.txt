@@ -19,7 +19,7 @@ target_include_directories(earmag_sim PUBLIC ${PROJECT_SOURCE_DIR}/core)
 # earmag_config (private): the strict YAML value readers that name file:line.
 target_link_libraries(earmag_sim
   PUBLIC earmag_sdk_headers earmag_msgs earmag_wmm yaml-cpp Eigen3::Eigen
-  PRIVATE earmag_config earmag_warnings)
+  PRIVATE earmag_config earmag_regular_file earmag_warnings)
 target_compile_features(earmag_sim PUBLIC cxx_std_17)
 
 if(EARMAG_BUILD_TESTS)

@@ -100,7 +100,7 @@ TEST(Scenario, ValueErrorsNameTheLine) {
   EXPECT_EQ(parse_error("mag:\n  rate_hz: 80\n  rate_hz: 90\n").message,
             "s.yaml:3: duplicate key 'rate_hz' in mag");
   EXPECT_EQ(load_scenario_file("/nonexistent/x.yaml").error().message,
-            "/nonexistent/x.yaml: cannot open scenario file");
+            "/nonexistent/x.yaml: cannot read scenario file: cannot open: No such file or directory");
 }
 
 // Vibration is new: every preset that existed before it keeps it off (their

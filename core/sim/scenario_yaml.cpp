@@ -5,6 +5,7 @@
 // given replaces that value of the base; lists (audio.sessions, drift,
 // unlocks.times_s) are replaced as a whole. Any key the schema does not know
 // is an error naming file:line, as is a value of the wrong type or range.
+#include "util/regular_file.h"
 #include "sim/scenario.h"
 
 #include "earmag/number_text.hpp"
@@ -329,11 +330,12 @@ Result<Scenario> parse_scenario_yaml(const std::string& text, const std::string&
 }
 
 Result<Scenario> load_scenario_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Error{path + ": cannot open scenario file"};
-  std::ostringstream text;
-  text << in.rdbuf();
-  return parse_scenario_yaml(text.str(), path);
+  // A scenario is a few kB; a FIFO or a device is refused at once, not waited on.
+  constexpr size_t kMaxScenarioBytes = 1 << 20;
+  std::string text;
+  if (const std::string why = util::read_regular_file(path, kMaxScenarioBytes, &text); !why.empty())
+    return Error{path + ": cannot read scenario file: " + why};
+  return parse_scenario_yaml(text, path);
 }
 
 std::string scenario_to_yaml(const Scenario& scenario) {

@@ -1,5 +1,7 @@
 #include "util/state_files.h"
 
+#include "util/regular_file.h"
+
 #include <dirent.h>
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -77,36 +79,7 @@ std::string atomic_write_file(const std::string& dir, const std::string& file_na
 }
 
 std::string read_state_file(const std::string& path, size_t max_bytes, std::string* text) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
-  if (fd < 0) return std::string("cannot open: ") + std::strerror(errno);
-  struct stat st {};
-  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
-    ::close(fd);
-    return "not a regular file";
-  }
-  if (static_cast<size_t>(st.st_size) > max_bytes) {
-    ::close(fd);
-    return "larger than " + std::to_string(max_bytes) + " bytes";
-  }
-  text->clear();
-  char buf[8192];
-  for (;;) {
-    const ssize_t n = ::read(fd, buf, sizeof buf);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0) {
-      const std::string e = std::string("cannot read: ") + std::strerror(errno);
-      ::close(fd);
-      return e;
-    }
-    if (n == 0) break;
-    text->append(buf, static_cast<size_t>(n));
-    if (text->size() > max_bytes) {
-      ::close(fd);
-      return "larger than " + std::to_string(max_bytes) + " bytes";
-    }
-  }
-  ::close(fd);
-  return std::string();
+  return read_regular_file(path, max_bytes, text);
 }
 
 std::vector<std::string> list_json_files(const std::string& dir, std::string* error) {

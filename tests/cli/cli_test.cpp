@@ -4,6 +4,10 @@
 #include "support/test_env.h"
 
 #include <gtest/gtest.h>
+
+#include <sys/stat.h>
+
+#include <algorithm>
 #include <nlohmann/json.hpp>
 
 #include <atomic>
@@ -193,4 +197,31 @@ TEST_F(Cli, FieldPrintsTheWorldMagneticModel) {
 }
 
 }  // namespace
+// Every file a command reads is a regular file: a device (/dev/zero never
+// ends) or a FIFO (its open would wait for a writer, its read forever) is a
+// one-line error at once, not a hang, a crash or an exhausted memory.
+TEST_F(Cli, DevicesAndFifosAsInputAreOneLineErrors) {
+  test::TempDir dir;
+  const std::string fifo = dir.path() + "/in.fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const std::string config = test::source_dir() + "/deploy/gateway.yaml";
+  const std::string out = dir.path() + "/out.mcap";
+  for (const std::string& input : {std::string("/dev/zero"), fifo}) {
+    const std::vector<std::vector<std::string>> commands = {
+        {"eval", input},
+        {"replay", input, "--lockstep", "--config", config, "--out", out},
+        {"run", "--config", input},
+        {"sim", "--scenario", input, "--out", out},
+    };
+    for (const auto& args : commands) {
+      SCOPED_TRACE(args[0] + " " + input);
+      const auto r = run_cli(args, 10);
+      EXPECT_GT(r.exit_code, 0);  // not 0, not killed by the timeout (-1) or a signal
+      EXPECT_NE(r.err.find(input + ": "), std::string::npos) << r.err;
+      EXPECT_NE(r.err.find("not a regular file"), std::string::npos) << r.err;
+      EXPECT_LE(std::count(r.err.begin(), r.err.end(), '\n'), 2) << r.err;
+    }
+  }
+}
+
 }  // namespace earmag

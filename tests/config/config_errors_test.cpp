@@ -223,7 +223,7 @@ TEST(ConfigText, CapacityDevicesAloneGivesTwoBudsPerUser) {
 TEST(ConfigText, MissingFileNamed) {
   auto cfg = config::load_host_config("/nonexistent/gateway.yaml");
   ASSERT_FALSE(cfg);
-  EXPECT_EQ(cfg.error().message, "/nonexistent/gateway.yaml: cannot open config file");
+  EXPECT_EQ(cfg.error().message, "/nonexistent/gateway.yaml: cannot read config file: cannot open: No such file or directory");
 }
 
 }  // namespace

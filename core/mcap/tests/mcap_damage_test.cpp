@@ -5,6 +5,7 @@
 // before the damage: always a prefix of what was written.
 #include <gtest/gtest.h>
 #include <stdlib.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -379,6 +380,39 @@ TEST(McapDamage, StructuralProblemsAreNamed) {
     ASSERT_FALSE(r) << "recovery does not pretend a foreign file is a damaged recording";
     EXPECT_EQ(r.error().message, "zip.mcap: not an MCAP file (bad magic at byte 0)");
   }
+}
+
+// A recording is a regular file: a device or a FIFO is refused at once (one
+// would never end, the other would block the open), and a file of any size
+// that does not start like one is refused after its first bytes.
+TEST(McapInput, DevicesAndFifosAreRefusedAtOnce) {
+  auto z = Reader::open("/dev/zero");
+  ASSERT_FALSE(z);
+  EXPECT_EQ(z.error().message, "/dev/zero: not a regular file (a device): a recording is an MCAP file");
+  ScratchDir dir("input");
+  const std::string fifo = dir.file("in.fifo");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  auto f = Reader::open(fifo);  // no writer: a blocking open would wait forever
+  ASSERT_FALSE(f);
+  EXPECT_EQ(f.error().message, fifo + ": not a regular file (a FIFO): a recording is an MCAP file");
+  auto d = Reader::open(dir.file(""));
+  ASSERT_FALSE(d);
+  EXPECT_TRUE(contains(d.error().message, "not a regular file (a directory)")) << d.error().message;
+}
+
+TEST(McapInput, JunkOfAnySizeIsRefusedAfterItsFirstBytes) {
+  ScratchDir dir("input");
+  const std::string junk = dir.file("junk.mcap");
+  {
+    std::ofstream out(junk, std::ios::binary);
+    out << "not a recording";
+  }
+  // Sparse: 64 GiB of zeros behind the text, on disk as nothing. Read whole,
+  // it would exhaust the memory; it is refused on its first bytes.
+  ASSERT_EQ(::truncate(junk.c_str(), off_t{64} << 30), 0);
+  auto r = Reader::open(junk);
+  ASSERT_FALSE(r);
+  EXPECT_TRUE(contains(r.error().message, "not an MCAP file (bad magic at byte 0)")) << r.error().message;
 }
 
 }  // namespace
