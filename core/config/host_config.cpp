@@ -112,6 +112,8 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
   if (host["profile_file"]) {
     auto v = y.string_value(host["profile_file"], "host.profile_file");
     if (!v) return v.error();
+    if (v->size() > kMaxPathChars)
+      return y.error_at(host["profile_file"], "host.profile_file is longer than " + std::to_string(kMaxPathChars));
     cfg.profile_file = absolute_from(base, *v);
     std::error_code ec;
     if (!fs::is_regular_file(cfg.profile_file, ec))
@@ -120,6 +122,8 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
   if (host["profile"]) {
     auto v = y.string_value(host["profile"], "host.profile");
     if (!v) return v.error();
+    if (v->empty() || v->size() > kMaxTopicChars)
+      return y.error_at(host["profile"], "host.profile must be 1.." + std::to_string(kMaxTopicChars) + " characters");
     cfg.profile_name = *v;
   }
   if (host["namespace"]) {
@@ -127,6 +131,9 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
     if (!v) return v.error();
     if (!v->empty() && (v->front() == '/' || v->back() == '/'))
       return y.error_at(host["namespace"], "host.namespace must not start or end with '/'");
+    if (v->size() > kMaxTopicChars || v->find_first_of(" \t") != std::string::npos)
+      return y.error_at(host["namespace"], "host.namespace must be at most " + std::to_string(kMaxTopicChars) +
+                                               " characters without spaces");
     cfg.topic_namespace = *v;
   }
   if (host["diagnostics_period_s"]) {
@@ -150,6 +157,11 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
   if (host["plugin_path"]) {
     auto v = y.string_list(host["plugin_path"], "host.plugin_path");
     if (!v) return v.error();
+    if (v->size() > kMaxListEntries)
+      return y.error_at(host["plugin_path"], "host.plugin_path has more than " + std::to_string(kMaxListEntries) + " entries");
+    for (const auto& d : *v)
+      if (d.size() > kMaxPathChars)
+        return y.error_at(host["plugin_path"], "a host.plugin_path entry is longer than " + std::to_string(kMaxPathChars));
     for (const auto& d : *v) cfg.plugin_path.push_back(absolute_from(base, d));
   }
   return Status::Ok();
@@ -206,6 +218,8 @@ Status parse_plugin(const YamlChecker& y, const YAML::Node& node, size_t index,
   if (!node["plugin"]) return y.error_at(node, label + ": missing required key 'plugin'");
   auto plugin = y.string_value(node["plugin"], label + ".plugin");
   if (!plugin) return plugin.error();
+  if (plugin->empty() || plugin->size() > kMaxPathChars)
+    return y.error_at(node["plugin"], label + ".plugin must be 1.." + std::to_string(kMaxPathChars) + " characters");
   p.plugin = *plugin;
   p.name = default_instance_name(p.plugin);
   if (node["name"]) {
@@ -230,11 +244,14 @@ Status parse_plugin(const YamlChecker& y, const YAML::Node& node, size_t index,
   if (node["remap"]) {
     auto r = y.string_map(node["remap"], label + ".remap");
     if (!r) return r.error();
+    if (r->size() > kMaxListEntries)
+      return y.error_at(node["remap"], label + ".remap has more than " + std::to_string(kMaxListEntries) + " entries");
     p.remaps = *r;
     for (const auto& kv : node["remap"]) {
       const std::string target = kv.second.Scalar();
       const std::string bare = target.front() == '/' ? target.substr(1) : target;
-      if (bare.empty() || bare.back() == '/' || bare.find_first_of(" \t") != std::string::npos)
+      if (bare.empty() || bare.back() == '/' || bare.find_first_of(" \t") != std::string::npos ||
+          target.size() > kMaxTopicChars)
         return y.error_at(kv.second, "remap target '" + target + "' is not a topic name");
       p.remap_where[kv.first.Scalar()] = y.where(kv.first);
     }
@@ -320,6 +337,9 @@ Result<HostConfig> parse_host_config(const std::string& text, const std::string&
   const YAML::Node plugins = root["plugins"];
   if (!plugins.IsSequence()) return y.error_at(plugins, "'plugins' must be a list");
   if (plugins.size() == 0) return y.error_at(plugins, "'plugins' is empty: nothing to run");
+  if (plugins.size() > kMaxPluginInstances)
+    return y.error_at(plugins, "'plugins' has " + std::to_string(plugins.size()) + " instances, more than " +
+                                   std::to_string(kMaxPluginInstances) + " (a host's limit: split them over hosts)");
 
   if (auto s = parse_host_settings(y, root, cfg); !s) return s.error();
 
@@ -384,6 +404,8 @@ Result<std::string> param_value(const YamlChecker& y, const earmag_param_decl& d
     case EARMAG_PARAM_STRING: {
       auto v = y.string_value(value, label);
       if (!v) return v.error();
+      if (v->size() > kMaxTextParamChars)
+        return y.error_at(value, label + " is longer than " + std::to_string(kMaxTextParamChars) + " characters");
       return *v;
     }
     default:

@@ -81,8 +81,16 @@ std::vector<std::string> default_plugin_search_path();
 Result<std::string> find_plugin_library(const std::string& plugin, const std::string& base_dir,
                                         const std::vector<std::string>& search_path);
 
-// A config file larger than this is refused unread (a config is a few kB).
+// Bounds on what a config may hold (docs/configuration.md): a config larger
+// than kMaxConfigBytes is refused unread (one is a few kB); every string and
+// list has a limit. Plugin instances are capped because every local reader is
+// matched with every local writer at start (quadratic in the instances).
 inline constexpr size_t kMaxConfigBytes = 1 << 20;
+inline constexpr size_t kMaxPluginInstances = 256;
+inline constexpr size_t kMaxTopicChars = 255;       // host.namespace, a remap target
+inline constexpr size_t kMaxPathChars = 4096;       // host.profile_file, host.plugin_path[i], plugins[i].plugin
+inline constexpr size_t kMaxListEntries = 64;       // host.plugin_path, plugins[i].remap
+inline constexpr size_t kMaxTextParamChars = 4096;  // a string parameter's value
 
 // Parses and validates a host config file: a regular file of at most
 // kMaxConfigBytes (a FIFO or a device is refused at once, not waited on).

@@ -51,6 +51,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"site_out_of_range.yaml", ":4: site.latitude_deg = 95 is out of range [-90, 90]"},
         BadCase{"limits_wrong_type.yaml", ":4: limits.max_clock_skew_s must be a number, got 'soon'"},
         BadCase{"site_date_outside_model.yaml", ":3: site: decimal_year: a fixed date must lie within WMM2025's validity (2025.0-2030.0)"},
+        BadCase{"namespace_too_long.yaml", ":3: host.namespace must be at most 255 characters without spaces"},
+        BadCase{"param_text_too_long.yaml", ":6: probe.label is longer than 4096 characters"},
         BadCase{"site_in_plugin_params.yaml", ":8: plugin 'offset_fit' (offset_fit) has no parameter 'latitude_deg': it is a host-wide setting, set it in the config's site: block"},
         BadCase{"site_not_a_map.yaml", ":3: 'site' must be a map"},
         BadCase{"param_nested_unknown.yaml", ":7: plugin 'probe' (probe) has no parameter 'nested.levle' (declared: "},
@@ -104,7 +106,7 @@ TEST(BadConfigDetail, EveryBadFileHasACase) {
   size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(test::source_dir() + "/tests/config/bad"))
     files += e.path().extension() == ".yaml";
-  EXPECT_EQ(files, 39u);
+  EXPECT_EQ(files, 41u);
 }
 
 // site: and limits: are the host's: every declared setting kept with the
@@ -134,6 +136,19 @@ TEST(GoodConfig, SiteAndLimitsAreHostSettings) {
   auto checks = host::PluginLibrary::open(cfg->plugins[0].library_path);
   ASSERT_TRUE(checks);
   EXPECT_EQ((*checks)->host_settings(), (std::vector<std::string>{"site", "limits"}));
+}
+
+// A host's plugin instances are capped (each local reader is matched with
+// each local writer at start): past the cap, an error at once, not a start
+// that takes minutes.
+TEST(BadConfigDetail, TooManyPluginInstances) {
+  std::string text = "host:\n  profile_file: " + test::source_dir() + "/deploy/profiles/udp_loopback.xml\nplugins:\n";
+  for (size_t i = 0; i <= config::kMaxPluginInstances; ++i)
+    text += "  - { plugin: null_sink, name: n" + std::to_string(i) + " }\n";
+  auto cfg = config::parse_host_config(text, "many.yaml");
+  ASSERT_FALSE(cfg);
+  EXPECT_EQ(cfg.error().message,
+            "many.yaml:4: 'plugins' has 257 instances, more than 256 (a host's limit: split them over hosts)");
 }
 
 TEST(GoodConfig, HostSettingsDefaultWithoutSiteOrLimits) {
