@@ -35,32 +35,30 @@ size_t health_of(const StageHarness& h, const std::string& dev) {
   return n;
 }
 
-TEST(DriftMonitorPlugin, RepublishesHealthOnItsTimer) {
-  PluginLibrary lib = PluginLibrary::open(test::plugin_dir() + "/libearmag_drift_monitor.so");
+// Health messages of u0/left's calibration in the 5 s after it arrives, with
+// the given publish_period_s.
+size_t republications(const PluginLibrary& lib, const char* period_s) {
   StageHarness h(lib.table());
   h.set_time(kStart);
-  h.set("publish_period_s", "0.5");
-  ASSERT_EQ(h.configure(), "");
-  ASSERT_EQ(h.activate(), "");
-  ASSERT_EQ(h.deliver("calibration", committed("u0/left", 7)), "");
+  h.set("publish_period_s", period_s);
+  EXPECT_EQ(h.configure(), "");
+  EXPECT_EQ(h.activate(), "");
+  EXPECT_EQ(h.deliver("calibration", committed("u0/left", 7)), "");
   const size_t first = health_of(h, "u0/left");
-  ASSERT_EQ(h.advance(5 * kSecond), "");
+  EXPECT_EQ(h.advance(5 * kSecond), "");
+  return health_of(h, "u0/left") - first;
+}
+
+TEST(DriftMonitorPlugin, RepublishesHealthOnItsTimer) {
+  PluginLibrary lib = PluginLibrary::open(test::plugin_dir() + "/libearmag_drift_monitor.so");
   // Ten periods of 0.5 s: ten republications, give or take the one at the edge.
-  const size_t later = health_of(h, "u0/left") - first;
-  EXPECT_GE(later, 9u);
-  EXPECT_LE(later, 11u);
+  const size_t fast = republications(lib, "0.5");
+  EXPECT_GE(fast, 9u);
+  EXPECT_LE(fast, 11u);
   // The period is the parameter's: twice as long, half as many.
-  StageHarness slow(lib.table());
-  slow.set_time(kStart);
-  slow.set("publish_period_s", "1");
-  ASSERT_EQ(slow.configure(), "");
-  ASSERT_EQ(slow.activate(), "");
-  ASSERT_EQ(slow.deliver("calibration", committed("u0/left", 7)), "");
-  const size_t slow_first = health_of(slow, "u0/left");
-  ASSERT_EQ(slow.advance(5 * kSecond), "");
-  const size_t slow_later = health_of(slow, "u0/left") - slow_first;
-  EXPECT_GE(slow_later, 4u);
-  EXPECT_LE(slow_later, 6u);
+  const size_t slow = republications(lib, "1");
+  EXPECT_GE(slow, 4u);
+  EXPECT_LE(slow, 6u);
 }
 
 }  // namespace
