@@ -7,6 +7,7 @@
 // without --recover) or plot failure; 2 bad command line; 6 nothing to score
 // (no truth, no headings, no committed calibration).
 #include "cli/commands.h"
+#include "cli/signals.h"
 #include "cli/exit_codes.h"
 #include "eval/eval_plot.h"
 #include "eval/eval_report.h"
@@ -147,7 +148,10 @@ void add_eval_command(CLI::App& app, int* exit_code) {
   cmd->add_option("--k", o->k, "after-k references to report (comma-separated)")
       ->delimiter(',')
       ->capture_default_str();
-  cmd->callback([o, exit_code] { *exit_code = run(*o); });
+  cmd->callback([o, exit_code] {
+    exit_promptly_on_stop("eval");
+    *exit_code = run(*o);
+  });
 }
 
 }  // namespace earmag::cli

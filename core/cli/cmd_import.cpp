@@ -5,6 +5,7 @@
 // cannot be written kExitFailure (the message names file:line).
 #include "broad/import.h"
 #include "cli/commands.h"
+#include "cli/signals.h"
 #include "cli/exit_codes.h"
 
 #include <cstdio>
@@ -87,7 +88,10 @@ void add_import_command(CLI::App& app, int* exit_code) {
   b->add_option("--user", c->o.user, "user id")->capture_default_str();
   b->add_option("--device-side", c->o.side, "which bud the sensor plays: left or right")->capture_default_str();
   b->add_option("--start", c->start, "UTC time of t_s = 0, YYYY-MM-DDTHH:MM:SS[.f]Z")->capture_default_str();
-  b->callback([c, exit_code] { *exit_code = import_broad(*c); });
+  b->callback([c, exit_code] {
+    exit_promptly_on_stop("import");
+    *exit_code = import_broad(*c);
+  });
 }
 
 }  // namespace earmag::cli

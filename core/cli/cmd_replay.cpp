@@ -273,6 +273,7 @@ void add_replay_command(CLI::App& app, int* exit_code) {
     ls->replay.input = o->file;
     ls->replay.start_offset_s = o->start_offset_s;
     ls->quiet = o->quiet;
+    exit_promptly_on_stop("replay");
     *exit_code = run_lockstep_replay(*ls);
   });
 }

@@ -1,10 +1,15 @@
 #include "cli/signals.h"
 
 #include <signal.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <cmath>
 #include <ctime>
+#include <string>
+#include <thread>
+
+#include "cli/exit_codes.h"
 
 namespace earmag::cli {
 namespace {
@@ -44,5 +49,19 @@ int wait_for_stop(double timeout_s) {
 }
 
 int poll_stop() { return wait_for_stop(0); }
+
+void exit_promptly_on_stop(const char* command) {
+  const std::string message = std::string("earmag ") + command + ": interrupted\n";
+  std::thread([message] {
+    const sigset_t set = stop_set();
+    int sig = 0;
+    while (sigwait(&set, &sig) != 0) {
+    }
+    // Only async-signal-safe calls from here: the other threads are mid-work.
+    const ssize_t ignored = ::write(2, message.data(), message.size());
+    (void)ignored;
+    ::_exit(kExitInterrupted);
+  }).detach();
+}
 
 }  // namespace earmag::cli

@@ -15,5 +15,11 @@ void unblock_stop_signals();
 int wait_for_stop(double timeout_s);
 // Non-blocking check.
 int poll_stop();
+// For a batch command that does not poll (eval, import, replay --lockstep,
+// plugins, field): a thread that waits for SIGINT/SIGTERM and then ends the
+// process at once, "earmag <command>: interrupted" on stderr and exit code
+// kExitInterrupted (130). An output recording being written is left as its
+// .part file (docs/cli.md). Call once, from the command's callback.
+void exit_promptly_on_stop(const char* command);
 
 }  // namespace earmag::cli

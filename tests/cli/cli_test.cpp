@@ -11,6 +11,8 @@
 #include <nlohmann/json.hpp>
 
 #include <atomic>
+#include <chrono>
+#include <csignal>
 #include <thread>
 
 namespace earmag {
@@ -222,6 +224,27 @@ TEST_F(Cli, DevicesAndFifosAsInputAreOneLineErrors) {
       EXPECT_LE(std::count(r.err.begin(), r.err.end(), '\n'), 2) << r.err;
     }
   }
+}
+
+// A batch command that does not poll for signals (here a lockstep replay of
+// 20 simulated minutes) still ends within a second of SIGINT, with 130.
+TEST_F(Cli, LockstepReplayEndsPromptlyOnSigint) {
+  test::TempDir dir;
+  const std::string in = dir.path() + "/in.mcap";
+  ASSERT_EQ(run_cli({"sim", "--scenario", "wild-outdoor", "--duration", "1200", "--out", in, "-q"}, 120).exit_code, 0);
+  auto p = Subprocess::start({{test::earmag_binary(), "--log-level", "error", "replay", in, "--lockstep", "--config",
+                               test::source_dir() + "/deploy/gateway.yaml", "--out", dir.path() + "/out.mcap", "-q"},
+                              dir.path() + "/stdout", dir.path() + "/stderr"});
+  ASSERT_TRUE(p) << p.error().message;
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  ASSERT_TRUE(p->running()) << "the replay ended before the signal: make the recording longer";
+  const auto sent = std::chrono::steady_clock::now();
+  p->signal(SIGINT);
+  const int rc = p->wait(5);
+  const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
+  EXPECT_EQ(rc, 130);
+  EXPECT_LT(took_s, 1.0);
+  EXPECT_NE(test::read_file(dir.path() + "/stderr").find("earmag replay: interrupted"), std::string::npos);
 }
 
 }  // namespace earmag
