@@ -56,6 +56,13 @@ add_test(NAME sdk_install_test
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/sdk_install_test.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${sdk_domain})
 set_tests_properties(sdk_install_test PROPERTIES TIMEOUT 600 LABELS "process;sdk;dds")
 
+# The shipped systemd unit: valid, and hardened to at most 3.0 by `systemd-analyze security`.
+find_program(SYSTEMD_ANALYZE systemd-analyze REQUIRED)  # Debian package systemd (scripts/deps.txt)
+add_test(NAME systemd_unit_test
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/systemd_unit_test.sh
+    ${PROJECT_SOURCE_DIR}/deploy/systemd/earmag.service $<TARGET_FILE:earmag>)
+set_tests_properties(systemd_unit_test PROPERTIES TIMEOUT 60 LABELS "unit;deploy")
+
 # The dependency rule: no plugin includes another plugin's headers, core includes none.
 add_test(NAME plugin_boundaries_test
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/sdk/plugin_boundaries.cmake)

@@ -116,8 +116,16 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
       return y.error_at(host["profile_file"], "host.profile_file is longer than " + std::to_string(kMaxPathChars));
     cfg.profile_file = absolute_from(base, *v);
     std::error_code ec;
+    // A relative path is the config's, else the install's: an installed
+    // /etc/earmag/gateway.yaml names profiles/udp_loopback.xml as the tree's
+    // deploy/gateway.yaml does, and finds <prefix>/share/earmag/profiles/.
+    const std::string installed = absolute_from(exe_dir() + "/../share/earmag", *v);
+    if (!fs::is_regular_file(cfg.profile_file, ec) && fs::path(*v).is_relative() && !exe_dir().empty() &&
+        fs::is_regular_file(installed, ec))
+      cfg.profile_file = installed;
     if (!fs::is_regular_file(cfg.profile_file, ec))
-      return y.error_at(host["profile_file"], "DDS profile file not found: " + cfg.profile_file);
+      return y.error_at(host["profile_file"], "DDS profile file not found: " + cfg.profile_file +
+                                                  (fs::path(*v).is_relative() ? " (nor " + installed + ")" : ""));
   }
   if (host["profile"]) {
     auto v = y.string_value(host["profile"], "host.profile");

@@ -83,4 +83,10 @@ assert valid, "no valid smoothed heading: the pipeline never calibrated"
 assert all(0 <= r["heading_deg"] < 360 for r in valid), valid[0]
 print(f"heading/smoothed: {len(rows)} samples, {len(valid)} valid")
 PY
+# An installed service config (/etc/earmag/gateway.yaml in deploy/systemd/earmag.service) names
+# its profile relatively, as the tree's deploy/gateway.yaml does: the install's profiles serve it.
+mkdir -p "$work/etc"
+cp "$src/deploy/gateway.yaml" "$work/etc/gateway.yaml"
+"$prefix/bin/earmag" plugins --config "$work/etc/gateway.yaml" > "$work/etc.log" 2>&1 \
+  || { cat "$work/etc.log"; fail "an installed config with a relative profile_file"; }
 echo "sdk_install_test: installed, template built and tested, loaded, ran over DDS (domain $domain)"
