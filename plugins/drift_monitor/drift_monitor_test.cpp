@@ -118,6 +118,37 @@ TEST(YawConsistency, GyroYawSignMatchesHeading) {
   EXPECT_GT(long_windows, 10);
 }
 
+// Headings stop while the IMU streams on (the heading stage refusing the bud's
+// magnetometer, say): the gyro track the monitor keeps for them stays bounded
+// (found by scripts/soak.sh: 41 MB -> 228 MB in 5 minutes with 40 buds), and
+// windows resume once headings come back.
+TEST(YawConsistency, ImuWithoutHeadingsKeepsABoundedTrack) {
+  BudModel m;
+  m.yaw_deg = [](double t) { return 10.0 + 30.0 * t; };
+  m.heading_noise_deg = 0;
+  m.gyro_noise_dps = 0;
+  SyntheticBud bud(m);
+  domain::YawConsistency yc(domain::YawConsistency::Options{});
+  size_t windows = 0, largest_track = 0;
+  for (int i = 0; i < 3000; ++i) {
+    const msg::ImuBatch imu = bud.imu();
+    for (const auto& s : imu.samples())
+      yc.add_imu({s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2()},
+                 {s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps()}, s.sample_time_ns());
+    const bool headings = i < 100 || i >= 2900;  // none for 2800 batches in between
+    if (headings)
+      for (const auto& h : bud.headings()) yc.add_heading(h.sample_time_ns(), h.heading_deg());
+    if (i >= 100 && i < 2900) largest_track = std::max(largest_track, yc.track_size());
+    if (i >= 2900) windows += yc.take_windows().size();
+    else yc.take_windows();
+    bud.next();
+  }
+  // The longest window, its edge, a gap and a margin: 4.5 s of 100 Hz IMU at
+  // most (without the bound: all 14,000 samples of the 140 s without headings).
+  EXPECT_LE(largest_track, 460u) << largest_track;
+  EXPECT_GT(windows, 0u);
+}
+
 // A sustained sideways acceleration (a vehicle's turn) tilts the monitor's own
 // gravity estimate by 17 deg, so the gyro's yaw about it falls 4 % short; the
 // heading stage's attitude (set_up, from topic orientation) keeps it exact.

@@ -52,11 +52,19 @@ void YawConsistency::add_imu(const Eigen::Vector3d& accel, const Eigen::Vector3d
   track_.push_back({t, yaw_deg_, rot_deg_});
   flush_pending();
   // Keep the track from the newest point at or before the oldest heading that
-  // may still need it: the first pending one, or else the last one processed.
-  const int64_t horizon = !pending_.empty() ? pending_.front().t
-                          : !series_.empty() ? series_.back().t
-                                             : t;
+  // may still need it: the first pending one, or else the last one processed;
+  // but never more than a window and a gap behind the newest IMU sample. Without
+  // that bound, a bud whose headings stop while its IMU streams (the heading
+  // stage refusing its magnetometer, say) grows the track without end.
+  const int64_t needed = !pending_.empty() ? pending_.front().t
+                         : !series_.empty() ? series_.back().t
+                                            : t;
+  const int64_t horizon = std::max(needed, t - track_keep_ns());
   while (track_.size() > 2 && track_[1].t <= horizon) track_.pop_front();
+}
+
+int64_t YawConsistency::track_keep_ns() const {
+  return seconds_to_ns(std::max(o_.window_s, o_.jump_window_s) + o_.edge_s + o_.max_gap_s + 0.5);
 }
 
 void YawConsistency::add_heading(int64_t t, double heading_deg, double magnitude_ut) {

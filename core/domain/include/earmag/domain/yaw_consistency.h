@@ -115,6 +115,8 @@ class YawConsistency {
 
   // Number of series restarts caused by gaps (for diagnostics and tests).
   uint64_t gap_restarts() const { return gap_restarts_; }
+  // IMU points kept for headings still to come (bounded whatever the headings do).
+  size_t track_size() const { return track_.size(); }
   bool gravity_initialized() const { return gravity_.initialized(); }
   // The up direction yaw is measured about: the external one while fresh.
   Eigen::Vector3d up() const { return external_up_valid_ ? external_up_ : gravity_.up(); }
@@ -125,6 +127,8 @@ class YawConsistency {
   double bias_dps() const { return bias_dps_; }
 
  private:
+  // How far behind the newest IMU sample the track reaches at most.
+  int64_t track_keep_ns() const;
   struct TrackPoint {
     int64_t t;
     double yaw;  // deg
