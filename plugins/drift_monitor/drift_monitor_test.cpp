@@ -86,21 +86,29 @@ class MonitorTest : public ::testing::Test {
   std::vector<std::pair<int64_t, msg::CalibrationHealth>> health_;
 };
 
-TEST(YawConsistency, GyroYawSignMatchesHeading) {
-  // Turning right at 30 deg/s: heading grows, the gyro reads a negative rate
-  // about up. With the sign wrong the discrepancy would be twice the rotation.
+// A bud turning right at 30 deg/s, without noise.
+BudModel turning_right() {
   BudModel m;
   m.yaw_deg = [](double t) { return 10.0 + 30.0 * t; };
   m.heading_noise_deg = 0;
   m.gyro_noise_dps = 0;
-  SyntheticBud bud(m);
+  return m;
+}
+
+void add_imu(domain::YawConsistency& yc, const msg::ImuBatch& imu) {
+  for (const auto& s : imu.samples())
+    yc.add_imu({s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2()},
+               {s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps()}, s.sample_time_ns());
+}
+
+TEST(YawConsistency, GyroYawSignMatchesHeading) {
+  // Turning right at 30 deg/s: heading grows, the gyro reads a negative rate
+  // about up. With the sign wrong the discrepancy would be twice the rotation.
+  SyntheticBud bud(turning_right());
   domain::YawConsistency yc(domain::YawConsistency::Options{});
   std::vector<domain::YawWindow> windows;
   for (int i = 0; i < 200; ++i) {
-    const msg::ImuBatch imu = bud.imu();
-    for (const auto& s : imu.samples())
-      yc.add_imu({s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2()},
-                 {s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps()}, s.sample_time_ns());
+    add_imu(yc, bud.imu());
     for (const auto& h : bud.headings()) yc.add_heading(h.sample_time_ns(), h.heading_deg());
     for (const auto& w : yc.take_windows()) windows.push_back(w);
     bud.next();
@@ -123,18 +131,11 @@ TEST(YawConsistency, GyroYawSignMatchesHeading) {
 // (found by scripts/soak.sh: 41 MB -> 228 MB in 5 minutes with 40 buds), and
 // windows resume once headings come back.
 TEST(YawConsistency, ImuWithoutHeadingsKeepsABoundedTrack) {
-  BudModel m;
-  m.yaw_deg = [](double t) { return 10.0 + 30.0 * t; };
-  m.heading_noise_deg = 0;
-  m.gyro_noise_dps = 0;
-  SyntheticBud bud(m);
+  SyntheticBud bud(turning_right());
   domain::YawConsistency yc(domain::YawConsistency::Options{});
   size_t windows = 0, largest_track = 0;
   for (int i = 0; i < 3000; ++i) {
-    const msg::ImuBatch imu = bud.imu();
-    for (const auto& s : imu.samples())
-      yc.add_imu({s.accel_x_mps2(), s.accel_y_mps2(), s.accel_z_mps2()},
-                 {s.gyro_x_radps(), s.gyro_y_radps(), s.gyro_z_radps()}, s.sample_time_ns());
+    add_imu(yc, bud.imu());
     const bool headings = i < 100 || i >= 2900;  // none for 2800 batches in between
     if (headings)
       for (const auto& h : bud.headings()) yc.add_heading(h.sample_time_ns(), h.heading_deg());
