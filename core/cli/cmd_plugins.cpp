@@ -129,7 +129,7 @@ void print_markdown(const std::vector<nlohmann::json>& plugins) {
                "Set once in the host config's `site:` and `limits:` blocks ([configuration.md](configuration.md)) "
                "and given to every plugin through its context; a plugin lists the blocks it reads. Not plugin "
                "parameters: a plugin's `params:` cannot set them.\n\n";
-  static const auto host = domain::host_setting_params();
+  const auto& host = domain::host_setting_params();
   print_param_table(describe_params(host.decls(), host.count()));
   for (const auto& j : plugins) {
     std::cout << "\n## " << j["name"].get<std::string>() << " " << j["version"].get<std::string>() << "\n\n"

@@ -119,13 +119,14 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
     // A relative path is the config's, else the install's: an installed
     // /etc/earmag/gateway.yaml names profiles/udp_loopback.xml as the tree's
     // deploy/gateway.yaml does, and finds <prefix>/share/earmag/profiles/.
-    const std::string installed = absolute_from(exe_dir() + "/../share/earmag", *v);
-    if (!fs::is_regular_file(cfg.profile_file, ec) && fs::path(*v).is_relative() && !exe_dir().empty() &&
+    const std::string exe = exe_dir();
+    const std::string installed = exe.empty() ? std::string() : absolute_from(exe + "/../share/earmag", *v);
+    if (!fs::is_regular_file(cfg.profile_file, ec) && fs::path(*v).is_relative() && !installed.empty() &&
         fs::is_regular_file(installed, ec))
       cfg.profile_file = installed;
     if (!fs::is_regular_file(cfg.profile_file, ec))
       return y.error_at(host["profile_file"], "DDS profile file not found: " + cfg.profile_file +
-                                                  (fs::path(*v).is_relative() ? " (nor " + installed + ")" : ""));
+                                                  (fs::path(*v).is_relative() && !installed.empty() ? " (nor " + installed + ")" : ""));
   }
   if (host["profile"]) {
     auto v = y.string_value(host["profile"], "host.profile");
@@ -182,7 +183,7 @@ Result<std::string> param_value(const YamlChecker& y, const earmag_param_decl& d
 // declaration (earmag/domain/host_settings.h), every one kept with its value
 // (the config's or the default), for the plugins' contexts.
 Status parse_host_settings(const YamlChecker& y, const YAML::Node& root, HostConfig& cfg) {
-  static const auto schema = domain::host_setting_params();
+  const auto& schema = domain::host_setting_params();
   std::map<std::string, const earmag_param_decl*> decls;
   for (uint32_t i = 0; i < schema.count(); ++i) {
     decls[schema.decls()[i].name] = &schema.decls()[i];
@@ -427,7 +428,7 @@ namespace {
 
 // The host block ("site") a setting of this bare name belongs to, or "".
 std::string host_setting_block(const std::string& name) {
-  static const auto schema = domain::host_setting_params();
+  const auto& schema = domain::host_setting_params();
   for (uint32_t i = 0; i < schema.count(); ++i) {
     const std::string full = schema.decls()[i].name;
     const size_t dot = full.find('.');

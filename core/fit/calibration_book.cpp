@@ -294,7 +294,7 @@ std::map<std::string, CalibrationBook::Loaded> CalibrationBook::load() {
       warn_("ignoring state file " + path + ": " + why);
     };
     std::string text;
-    if (const std::string e = util::read_state_file(path, kMaxStateFileBytes, &text); !e.empty()) {
+    if (const std::string e = util::read_regular_file(path, kMaxStateFileBytes, &text); !e.empty()) {
       corrupt(e);
       continue;
     }

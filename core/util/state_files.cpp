@@ -1,7 +1,5 @@
 #include "util/state_files.h"
 
-#include "util/regular_file.h"
-
 #include <dirent.h>
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -76,10 +74,6 @@ std::string atomic_write_file(const std::string& dir, const std::string& file_na
     ::close(dfd);
   }
   return std::string();
-}
-
-std::string read_state_file(const std::string& path, size_t max_bytes, std::string* text) {
-  return read_regular_file(path, max_bytes, text);
 }
 
 std::vector<std::string> list_json_files(const std::string& dir, std::string* error) {

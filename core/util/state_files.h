@@ -8,6 +8,8 @@
 // block or exhaust.
 #pragma once
 
+#include "util/regular_file.h"
+
 #include <cstddef>
 #include <string>
 #include <vector>
@@ -22,10 +24,7 @@ std::string state_file_name(const std::string& device_id);
 // fsync), creating the directory if needed. Returns an error message, empty on success.
 std::string atomic_write_file(const std::string& dir, const std::string& file_name, const std::string& text);
 
-// Reads a regular file of at most max_bytes (opened without blocking, so a
-// FIFO in its place cannot hang the caller). Returns an error message, empty
-// on success (*text then holds the file).
-std::string read_state_file(const std::string& path, size_t max_bytes, std::string* text);
+// Reading one: util::read_regular_file (util/regular_file.h), bounded, never blocking on a FIFO.
 
 // The names of dir's *.json files, sorted. A missing directory is empty and
 // no error; anything else unreadable returns the error in *error.

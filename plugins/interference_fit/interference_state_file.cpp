@@ -102,7 +102,7 @@ std::vector<msg::InterferenceModel> StateFiles::load_all() {
       warn_("ignoring interference state file " + path + ": " + why);
     };
     std::string text;
-    if (const std::string e = util::read_state_file(path, kMaxBytes, &text); !e.empty()) {
+    if (const std::string e = util::read_regular_file(path, kMaxBytes, &text); !e.empty()) {
       corrupt(e);
       continue;
     }

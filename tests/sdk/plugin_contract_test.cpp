@@ -132,7 +132,7 @@ TEST(EveryPlugin, RefusesMalformedInputWithACounter) {
 // value of one of a listed block's settings is refused at configure, and one
 // of a block it does not list changes nothing.
 TEST(EveryPlugin, ReadsTheHostBlocksItLists) {
-  static const auto host = domain::host_setting_params();
+  const auto& host = domain::host_setting_params();
   int readers = 0;
   for (const auto& entry : std::filesystem::directory_iterator(test::plugin_dir())) {
     if (entry.path().extension() != ".so") continue;

@@ -63,14 +63,19 @@ class ParamSchema {
   explicit ParamSchema(Options defaults = Options{}) : defaults_(std::move(defaults)) {}
   // Copies rebuild the ABI table over their own strings.
   ParamSchema(const ParamSchema& o)
-      : defaults_(o.defaults_), entries_(o.entries_), rules_(o.rules_), host_blocks_(o.host_blocks_) {
+      : defaults_(o.defaults_),
+        entries_(o.entries_),
+        rules_(o.rules_),
+        host_blocks_(o.host_blocks_),
+        host_blocks_text_(o.host_blocks_text_) {
     rebuild();
   }
   ParamSchema(ParamSchema&& o) noexcept(false)
       : defaults_(std::move(o.defaults_)),
         entries_(std::move(o.entries_)),
         rules_(std::move(o.rules_)),
-        host_blocks_(std::move(o.host_blocks_)) {
+        host_blocks_(std::move(o.host_blocks_)),
+        host_blocks_text_(std::move(o.host_blocks_text_)) {
     rebuild();
   }
   ParamSchema& operator=(const ParamSchema&) = delete;
@@ -167,7 +172,7 @@ class ParamSchema {
   const earmag_param_decl* decls() const { return decls_.empty() ? nullptr : decls_.data(); }
   uint32_t count() const { return static_cast<uint32_t>(decls_.size()); }
   // The host blocks read ("site,limits"), or null for none.
-  const char* host_settings() const { return host_blocks_.empty() ? nullptr : host_blocks_.c_str(); }
+  const char* host_settings() const { return host_blocks_.empty() ? nullptr : host_blocks_text_.c_str(); }
 
   // --- What on_configure needs.
   // The options: the defaults, every declared value and host setting over
@@ -212,11 +217,7 @@ class ParamSchema {
           [sub_of, rd](Options& o, const Params& p, const std::string& n) { rd(sub_of(o), p, n); },
           from_host || e.from_host);
     }
-    for (size_t a = 0; a < sub.host_blocks_.size();) {  // the sub-schema's host blocks are this one's too
-      const size_t b = std::min(sub.host_blocks_.find(',', a), sub.host_blocks_.size());
-      note_host_block(sub.host_blocks_.substr(a, b - a));
-      a = b + 1;
-    }
+    for (const auto& block : sub.host_blocks_) note_host_block(block);  // the sub-schema's are this one's too
     const std::string group_name = !prefix.empty() && prefix.back() == '.' ? prefix.substr(0, prefix.size() - 1) : prefix;
     for (const auto& r : sub.rules_) {
       auto holds = r.holds;
@@ -262,8 +263,9 @@ class ParamSchema {
   }
 
   void note_host_block(const std::string& block) {
-    if (("," + host_blocks_ + ",").find("," + block + ",") == std::string::npos)
-      host_blocks_ += (host_blocks_.empty() ? "" : ",") + block;
+    if (std::find(host_blocks_.begin(), host_blocks_.end(), block) != host_blocks_.end()) return;
+    host_blocks_.push_back(block);
+    host_blocks_text_ += (host_blocks_text_.empty() ? "" : ",") + block;  // what the ABI table points at
   }
 
   static earmag_param_decl decl_of(const Entry& x) {
@@ -280,7 +282,8 @@ class ParamSchema {
   std::deque<Entry> entries_;
   std::vector<earmag_param_decl> decls_;
   std::vector<Rule> rules_;
-  std::string host_blocks_;  // "site,limits"
+  std::vector<std::string> host_blocks_;  // {"site", "limits"}
+  std::string host_blocks_text_;          // "site,limits"
 };
 
 namespace detail {

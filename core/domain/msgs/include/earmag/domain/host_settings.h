@@ -57,11 +57,13 @@ struct HostSettings {
   InputLimits limits;
 };
 
-inline sdk::ParamSchema<HostSettings> host_setting_params() {
-  return sdk::ParamSchema<HostSettings>()
-      .group(std::string(kSiteBlock) + ".", EARMAG_FIELD(site), wmm::site_params())
-      .group(std::string(kLimitsBlock) + ".", EARMAG_FIELD(limits), field_limit_params<InputLimits>())
-      .group(std::string(kLimitsBlock) + ".", EARMAG_FIELD(limits), clock_limit_params<InputLimits>());
+inline const sdk::ParamSchema<HostSettings>& host_setting_params() {
+  static const sdk::ParamSchema<HostSettings> schema =
+      sdk::ParamSchema<HostSettings>()
+          .group(std::string(kSiteBlock) + ".", EARMAG_FIELD(site), wmm::site_params())
+          .group(std::string(kLimitsBlock) + ".", EARMAG_FIELD(limits), field_limit_params<InputLimits>())
+          .group(std::string(kLimitsBlock) + ".", EARMAG_FIELD(limits), clock_limit_params<InputLimits>());
+  return schema;
 }
 
 }  // namespace earmag::domain
