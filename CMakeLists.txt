@@ -49,6 +49,7 @@ add_subdirectory(idl)
 add_subdirectory(core)
 add_subdirectory(plugins)
 include(cmake/EarmagInstall.cmake)
+include(cmake/EarmagPackage.cmake)
 
 if(EARMAG_BUILD_TESTS)
   add_subdirectory(tests)

@@ -16,9 +16,9 @@ include(CMakePackageConfigHelpers)
 install(TARGETS earmag_sdk earmag_sdk_headers earmag_plugin_sdk earmag_msgs
                 earmag_domain earmag_domain_msgs earmag_wmm earmag_util_headers
   EXPORT earmagTargets
-  ARCHIVE DESTINATION lib
+  ARCHIVE DESTINATION lib COMPONENT dev
   INCLUDES DESTINATION include)
-install(EXPORT earmagTargets NAMESPACE earmag:: DESTINATION lib/cmake/earmag)
+install(EXPORT earmagTargets NAMESPACE earmag:: DESTINATION lib/cmake/earmag COMPONENT dev)
 
 # The plugin ABI version, read from the one place it is declared.
 file(STRINGS core/sdk/include/earmag/plugin_abi.h abi_line REGEX "#define EARMAG_PLUGIN_ABI_VERSION ")
@@ -31,7 +31,7 @@ write_basic_package_version_file("${CMAKE_BINARY_DIR}/package/earmagConfigVersio
 install(FILES "${CMAKE_BINARY_DIR}/package/earmagConfig.cmake"
               "${CMAKE_BINARY_DIR}/package/earmagConfigVersion.cmake"
               cmake/EarmagPlugin.cmake
-  DESTINATION lib/cmake/earmag)
+  DESTINATION lib/cmake/earmag COMPONENT dev)
 
 configure_file(cmake/earmag-sdk.pc.in "${CMAKE_BINARY_DIR}/package/earmag-sdk.pc" @ONLY)
-install(FILES "${CMAKE_BINARY_DIR}/package/earmag-sdk.pc" DESTINATION lib/pkgconfig)
+install(FILES "${CMAKE_BINARY_DIR}/package/earmag-sdk.pc" DESTINATION lib/pkgconfig COMPONENT dev)

@@ -1,5 +1,5 @@
 # earmag_add_plugin(NAME <name> SOURCES <files...> [LIBS <targets...>] [OUTPUT_DIR <dir>]
-#                   [NO_INSTALL])
+#                   [NO_INSTALL] [COMPONENT <install component>])
 # Builds libearmag_<name>.so the way every earmag plugin must be built, in this
 # tree and out of it (installed with the SDK: find_package(earmag) provides it):
 #  - hidden visibility, so the only exported symbol is earmag_plugin_entry
@@ -9,9 +9,10 @@
 #    adds: plugins never link Fast DDS.
 # OUTPUT_DIR defaults to EARMAG_PLUGIN_DIR when set, else <build>/plugins.
 # The plugin is installed to <prefix>/lib/earmag/plugins, where an installed
-# host looks for it, unless NO_INSTALL (test plugins).
+# host looks for it, unless NO_INSTALL (test plugins), in install COMPONENT
+# (default "runtime", the component the earmag .deb is made of).
 function(earmag_add_plugin)
-  cmake_parse_arguments(P "NO_INSTALL" "NAME;OUTPUT_DIR" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(P "NO_INSTALL" "NAME;OUTPUT_DIR;COMPONENT" "SOURCES;LIBS" ${ARGN})
   if(NOT P_NAME OR NOT P_SOURCES)
     message(FATAL_ERROR "earmag_add_plugin: NAME and SOURCES are required")
   endif()
@@ -36,6 +37,9 @@ function(earmag_add_plugin)
     target_link_libraries(${target} PRIVATE earmag_warnings)
   endif()
   if(NOT P_NO_INSTALL)
-    install(TARGETS ${target} LIBRARY DESTINATION lib/earmag/plugins)
+    if(NOT P_COMPONENT)
+      set(P_COMPONENT runtime)
+    endif()
+    install(TARGETS ${target} LIBRARY DESTINATION lib/earmag/plugins COMPONENT ${P_COMPONENT})
   endif()
 endfunction()

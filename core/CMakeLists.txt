@@ -5,7 +5,7 @@ add_library(earmag_util_headers INTERFACE)
 target_include_directories(earmag_util_headers INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:include/earmag>)
 set_target_properties(earmag_util_headers PROPERTIES EXPORT_NAME util_headers)
-install(FILES util/result.h util/idle_table.h DESTINATION include/earmag/util)
+install(FILES util/result.h util/idle_table.h DESTINATION include/earmag/util COMPONENT dev)
 # Input files only if regular, read with bounds (util/regular_file.h).
 add_library(earmag_regular_file STATIC util/regular_file.cpp)
 target_include_directories(earmag_regular_file PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

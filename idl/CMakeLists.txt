@@ -48,7 +48,7 @@ target_link_libraries(earmag_msgs PUBLIC fastcdr)
 set_target_properties(earmag_msgs PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON
   EXPORT_NAME msgs)
 # Part of the installed SDK (core/sdk/CMakeLists.txt exports it).
-install(FILES ${type_headers} DESTINATION include/earmag/msg)
+install(FILES ${type_headers} DESTINATION include/earmag/msg COMPONENT dev)
 
 add_library(earmag_msgs_dds STATIC ${dds_sources})
 target_link_libraries(earmag_msgs_dds PUBLIC earmag_msgs fastrtps)

@@ -63,6 +63,17 @@ add_test(NAME systemd_unit_test
     ${PROJECT_SOURCE_DIR}/deploy/systemd/earmag.service $<TARGET_FILE:earmag>)
 set_tests_properties(systemd_unit_test PROPERTIES TIMEOUT 60 LABELS "unit;deploy")
 
+# The .deb packages (cmake/EarmagPackage.cmake): their contents, and the packaged
+# binary, plugins and service config run unpacked (scripts/package-check.sh, in CI,
+# installs them with dpkg -i).
+find_program(DPKG_SHLIBDEPS dpkg-shlibdeps REQUIRED)  # Debian package dpkg-dev (scripts/deps.txt)
+get_property(deb_domain GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN)
+math(EXPR next_domain "${deb_domain} + 1")
+set_property(GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN ${next_domain})
+add_test(NAME package_test
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/package_test.sh ${CMAKE_BINARY_DIR} ${deb_domain})
+set_tests_properties(package_test PROPERTIES TIMEOUT 300 LABELS "process;deploy;dds")
+
 # The dependency rule: no plugin includes another plugin's headers, core includes none.
 add_test(NAME plugin_boundaries_test
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/sdk/plugin_boundaries.cmake)

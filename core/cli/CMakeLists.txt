@@ -35,5 +35,5 @@ target_link_libraries(earmag PRIVATE earmag_host earmag_wmm earmag_util earmag_d
 target_compile_definitions(earmag PRIVATE
   EARMAG_VERSION="${PROJECT_VERSION}"
   EARMAG_SOURCE_DEPLOY_DIR="${PROJECT_SOURCE_DIR}/deploy")
-install(TARGETS earmag RUNTIME DESTINATION bin)
-install(DIRECTORY ${PROJECT_SOURCE_DIR}/deploy/profiles DESTINATION share/earmag)
+install(TARGETS earmag RUNTIME DESTINATION bin COMPONENT runtime)
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/deploy/profiles DESTINATION share/earmag COMPONENT runtime)

@@ -45,4 +45,4 @@ if(EARMAG_BUILD_TESTS)
 endif()
 
 # Part of the installed SDK (cmake/EarmagInstall.cmake exports the targets).
-install(DIRECTORY include/earmag msgs/include/earmag DESTINATION include)
+install(DIRECTORY include/earmag msgs/include/earmag DESTINATION include COMPONENT dev)

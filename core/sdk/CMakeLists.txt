@@ -22,4 +22,4 @@ target_link_libraries(earmag_sdk INTERFACE earmag_plugin_sdk)
 set_target_properties(earmag_sdk PROPERTIES EXPORT_NAME sdk)
 add_library(earmag::sdk ALIAS earmag_sdk)
 
-install(DIRECTORY include/earmag DESTINATION include)
+install(DIRECTORY include/earmag DESTINATION include COMPONENT dev)

@@ -50,7 +50,7 @@ target_include_directories(earmag_wmm PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_
 target_link_libraries(earmag_wmm PUBLIC earmag_util_headers PRIVATE $<BUILD_INTERFACE:earmag_warnings>)
 set_target_properties(earmag_wmm PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME wmm)
 # Part of the installed SDK (the domain library's expected field needs it).
-install(FILES wmm.h site.h site_params.h DESTINATION include/earmag/wmm)
+install(FILES wmm.h site.h site_params.h DESTINATION include/earmag/wmm COMPONENT dev)
 target_compile_features(earmag_wmm PUBLIC cxx_std_17)
 
 if(EARMAG_BUILD_TESTS)

@@ -19,6 +19,8 @@ fail() { echo "FAIL: $*" >&2; exit 1; }
 prefix="$work/prefix"
 
 cmake --install "$build" --prefix "$prefix" > "$work/install.log" || { cat "$work/install.log"; fail "install"; }
+# The packages' /etc config and unit (install component "service") are not part of a plain install.
+! grep -qE "/etc/earmag|systemd/system" "$work/install.log" || fail "a plain install wrote outside its prefix"
 
 # Hygiene: what is installed, and what the installed binary searches.
 for p in probe throwing_configure not_a_plugin; do
