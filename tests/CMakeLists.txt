@@ -74,6 +74,15 @@ add_test(NAME package_test
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/package_test.sh ${CMAKE_BINARY_DIR} ${deb_domain})
 set_tests_properties(package_test PROPERTIES TIMEOUT 300 LABELS "process;deploy;dds")
 
+# kill -9 of the gateway at five points of a live run: no committed calibration,
+# no accepted reference lost, versions never back (issue 15, item 8).
+get_property(crash_domain GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN)
+math(EXPR next_domain "${crash_domain} + 1")
+set_property(GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN ${next_domain})
+add_test(NAME crash_restart_test
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/host/crash_restart_test.sh $<TARGET_FILE:earmag> ${PROJECT_SOURCE_DIR} ${crash_domain})
+set_tests_properties(crash_restart_test PROPERTIES TIMEOUT 300 LABELS "process;dds")
+
 # The dependency rule: no plugin includes another plugin's headers, core includes none.
 add_test(NAME plugin_boundaries_test
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/sdk/plugin_boundaries.cmake)

@@ -23,6 +23,7 @@ struct EchoOptions {
   uint64_t count = 0;
   double timeout_s = 0;
   std::string from;  // a recording instead of DDS
+  bool log_time = false;  // with from: add each message's log time (when it was recorded)
 };
 
 // The type of a topic: given, a standard topic, or a remapped one that ends
@@ -68,6 +69,7 @@ int echo_recording(const EchoOptions& o, const std::string& type, const msgs::Me
       ++malformed;
       continue;
     }
+    if (o.log_time) (*j)["log_time_ns"] = m.log_time;
     std::cout << j->dump() << "\n";
     if (o.count > 0 && ++printed >= o.count) break;
   }
@@ -147,6 +149,9 @@ void add_echo_command(CLI::App& app, int* exit_code) {
   cmd->add_option("--timeout", opts->timeout_s, "give up after this many seconds (exit 6 if short)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--from", opts->from, "print the topic's messages from this recording (MCAP) instead of DDS");
+  cmd->add_flag("--log-time", opts->log_time,
+                 "with --from: add log_time_ns, when the recorder received each message (ns since the epoch)")
+      ->needs("--from");
   add_dds_options(*cmd, opts->dds);
   cmd->callback([opts, exit_code] { *exit_code = echo(*opts); });
 }

@@ -317,26 +317,32 @@ std::map<std::string, CalibrationBook::Loaded> CalibrationBook::load() {
       continue;
     }
     auto cal = j.find("calibration");
-    if (cal == j.end()) {
-      corrupt("no calibration");
+    std::optional<msg::Calibration> c;
+    std::string id;
+    if (cal != j.end()) {
+      c = calibration_from_json(*cal, &error);
+      if (!c) {
+        corrupt(error);
+        continue;
+      }
+      id = c->device_id().to_string();
+    } else if (!get_string(j, "device_id", 64, &id, &error) || !domain::is_valid_device_id(id) ||
+               j.find("extra") == j.end()) {
+      corrupt("neither a calibration nor a device id with state");
       continue;
     }
-    std::optional<msg::Calibration> c = calibration_from_json(*cal, &error);
-    if (!c) {
-      corrupt(error);
-      continue;
-    }
-    const std::string id = c->device_id().to_string();
     if (state_file_name(id) != name) {
       corrupt("device id '" + id + "' does not match the file name");
       continue;
     }
     Loaded l;
-    l.calibration = *c;
+    l.calibration = c;
     if (auto x = j.find("extra"); x != j.end()) l.extra = *x;
     Device& dev = devices_[id];
-    dev.version = std::max(dev.version, c->version());
-    dev.current = *c;
+    if (c) {
+      dev.version = std::max(dev.version, c->version());
+      dev.current = *c;
+    }
     out[id] = std::move(l);
   }
   return out;
@@ -344,7 +350,7 @@ std::map<std::string, CalibrationBook::Loaded> CalibrationBook::load() {
 
 msg::Calibration CalibrationBook::publish(msg::Calibration c, int64_t now_ns, const nlohmann::json& extra) {
   c = publish_unpersisted(std::move(c), now_ns);
-  persist(c.device_id().to_string(), c, extra);
+  persist(c.device_id().to_string(), &c, extra);
   return c;
 }
 
@@ -362,12 +368,15 @@ msg::Calibration CalibrationBook::publish_unpersisted(msg::Calibration c, int64_
   return c;
 }
 
-void CalibrationBook::persist(const std::string& id, const msg::Calibration& c, const nlohmann::json& extra) {
+void CalibrationBook::persist_state(const std::string& id, const nlohmann::json& extra) {
+  persist(id, current(id), extra);
+}
+
+void CalibrationBook::persist(const std::string& id, const msg::Calibration* c, const nlohmann::json& extra) {
   if (options_.state_dir.empty()) return;
-  nlohmann::json j = {{"format", kFormat},
-                      {"format_version", kFormatVersion},
-                      {"fitter", options_.fitter},
-                      {"calibration", calibration_to_json(c)}};
+  nlohmann::json j = {{"format", kFormat}, {"format_version", kFormatVersion}, {"fitter", options_.fitter}};
+  if (c != nullptr) j["calibration"] = calibration_to_json(*c);
+  else j["device_id"] = id;
   if (!extra.is_null()) j["extra"] = extra;
   const std::string error = atomic_write_file(options_.state_dir, state_file_name(id), j.dump(2) + "\n");
   if (!error.empty()) {

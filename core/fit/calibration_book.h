@@ -16,7 +16,10 @@
 // seen. Each device has one JSON file <state_dir>/<escaped device id>.json
 // holding the last published calibration and whatever the fitter adds
 // ("extra": offset_fit keeps its references there, so fitting resumes where it
-// stopped). Writes are atomic: a temporary file in the same directory, fsync,
+// stopped). A fitter whose state changes without a publication (a reference
+// accepted that moves nothing) writes it with persist_state(): a crash must
+// not lose an accepted reference, even one taken before the device's first
+// calibration (then the file holds the device id and the extra alone). Writes are atomic: a temporary file in the same directory, fsync,
 // rename over the old file, fsync of the directory — a crash leaves the old
 // file or the new one, never a torn one. Reading never throws and never
 // aborts: a file that does not parse, has the wrong format, another fitter's
@@ -69,8 +72,8 @@ class CalibrationBook {
   };
 
   struct Loaded {
-    msg::Calibration calibration;
-    nlohmann::json extra;  // null when the file had none
+    std::optional<msg::Calibration> calibration;  // none: state written before the first publication
+    nlohmann::json extra;                         // null when the file had none
   };
 
   CalibrationBook(Options options, RejectFn reject, LogFn warn);
@@ -96,6 +99,10 @@ class CalibrationBook {
   // start must not cost one fsync'd write per device).
   msg::Calibration publish_unpersisted(msg::Calibration c, int64_t now_ns);
 
+  // Persists the fitter's own state with the device's calibration in force
+  // (or with none yet), for a change that publishes nothing.
+  void persist_state(const std::string& device_id, const nlohmann::json& extra);
+
   const msg::Calibration* current(const std::string& device_id) const;
   bool committed(const std::string& device_id) const;
   // Every device's calibration in force that headings may use (COMMITTED, or
@@ -117,7 +124,7 @@ class CalibrationBook {
     uint32_t version = 0;
     std::optional<msg::Calibration> current;
   };
-  void persist(const std::string& device_id, const msg::Calibration& c, const nlohmann::json& extra);
+  void persist(const std::string& device_id, const msg::Calibration* c, const nlohmann::json& extra);
 
   Options options_;
   RejectFn reject_;

@@ -158,6 +158,9 @@ std::vector<msg::Calibration> OffsetFitStage::on_reference(const msg::Calibratio
   d->last_time_ns = ref.sample_time_ns;
   prune(*d, now_ns);
   evaluate(ref.device_id, *d, now_ns, out);
+  // A publication persisted the references with it; without one they are
+  // persisted alone: an accepted reference survives a crash (issue 15).
+  if (out.empty()) book_.persist_state(ref.device_id, extra(*d));
   return out;
 }
 
@@ -191,7 +194,10 @@ std::vector<msg::Calibration> OffsetFitStage::on_health(const msg::CalibrationHe
         h.cause() != msg::HEALTH_CAUSE_NONE && judged && it != devices_.end()) {
       const size_t before = it->second.refs.size();
       forget_older(it->second);
-      if (it->second.refs.size() < before) reject_("references_outdated_by_health");
+      if (it->second.refs.size() < before) {
+        reject_("references_outdated_by_health");
+        book_.persist_state(id, extra(it->second));
+      }
     }
     return out;
   }

@@ -767,6 +767,39 @@ TEST_F(StageTest, PersistenceRoundTripRestoresCalibrationVersionsAndReferences) 
   for (const auto& [name, n] : rejects_) EXPECT_EQ(name.rfind("state_", 0), std::string::npos) << name << " " << n;
 }
 
+// kill -9 between an accepted reference and the next publication used to
+// lose the reference (the state was written with publications only): in the
+// fit-only regime the first three references publish nothing.
+TEST_F(StageTest, ReferencesAcceptedWithoutAPublicationSurviveARestart) {
+  TempDir dir;
+  StageOptions o = fit_only();
+  o.state_dir = dir.path;
+  Generator g(bud_a(), EarthField{}, noise_1deg(), 22);
+  const auto refs = g.references(4, 0, 270, kTilt);
+  {
+    auto a = make(o);
+    EXPECT_TRUE(feed(*a, {refs[0], refs[1], refs[2]}).empty());
+  }
+  {
+    std::ifstream in(dir.path + "/u0%2Fleft.json");
+    const auto j = nlohmann::json::parse(in);
+    EXPECT_FALSE(j.contains("calibration"));
+    EXPECT_EQ(j["device_id"], "u0/left");
+    EXPECT_EQ(j["extra"]["references"].size(), 3u);
+  }
+  auto b = make(o);
+  EXPECT_EQ(b->restore(), 1u);
+  EXPECT_TRUE(b->in_force().empty());
+  EXPECT_EQ(b->reference_count("u0/left"), 3u);
+  // The fourth reference commits from all four, version 1: nothing was published before.
+  const auto out = feed(*b, {refs[3]});
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].state(), msg::CALIBRATION_COMMITTED);
+  EXPECT_EQ(out[0].reference_count(), 4u);
+  EXPECT_EQ(out[0].version(), 1u);
+  for (const auto& [name, n] : rejects_) EXPECT_EQ(name.rfind("state_", 0), std::string::npos) << name << " " << n;
+}
+
 TEST_F(StageTest, ARestoredPriorRefutedByTheFirstReferenceIsNoLongerVouchedFor) {
   TempDir dir;
   StageOptions o;
