@@ -140,6 +140,7 @@ int run(const RunOptions& o) {
       wait = std::min(wait, left);
     }
     sig = signals.wait(wait);
+    (*host)->check_watchdog();
     (*host)->publish_diagnostics();
   }
   spdlog::info("host '{}' stopping ({})", cfg->host_id,

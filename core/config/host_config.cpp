@@ -95,7 +95,7 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
                           HostConfig& cfg) {
   if (auto s = y.only_keys(host, "host", {"id", "domain_id", "profile_file", "profile", "namespace",
                                             "diagnostics_period_s", "queue_capacity",
-                                            "workers", "capacity", "plugin_path"});
+                                            "workers", "watchdog_s", "capacity", "plugin_path"});
       !s)
     return s;
   if (host["id"]) {
@@ -159,6 +159,11 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
     auto v = y.int_value(host["workers"], "host.workers", 0, 64);
     if (!v) return v.error();
     cfg.workers = static_cast<uint32_t>(*v);
+  }
+  if (host["watchdog_s"]) {
+    auto v = y.double_value(host["watchdog_s"], "host.watchdog_s", 0.0, 3600.0);
+    if (!v) return v.error();
+    cfg.watchdog_s = *v;
   }
   if (host["capacity"]) {
     if (Status st = parse_capacity(y, host["capacity"], cfg); !st) return st;

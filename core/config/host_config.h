@@ -57,6 +57,10 @@ struct HostConfig {
   // host.workers: threads the plugin instances' strands share (host/executor.h);
   // 0 gives every instance a thread of its own.
   uint32_t workers = 2;
+  // host.watchdog_s: a plugin callback running longer than this is hung: the
+  // instance goes to ERROR with the callback named and its thread is given up
+  // (host/plugin_instance.h, PluginInstance::watchdog). 0: never.
+  double watchdog_s = 10.0;
   // host.capacity: the devices and users this host serves at once; sizes every
   // DDS endpoint (dds/capacity.h) and the host's admission (host/capacity_gate.h).
   dds::Capacity capacity;

@@ -12,12 +12,17 @@
 //
 // host.workers sets the pool's size (docs/configuration.md, default 2): one
 // worker is the cheapest; two let the rest of the host go on while one stage
-// is slow or blocked.
+// is slow or blocked. A worker stuck in a plugin that never returns is given
+// up (replace_worker: the host's watchdog, host.watchdog_s): detached, and a
+// new one takes its place, so the pool keeps its size. The workers share the
+// executor's state by shared_ptr, so a given-up worker that does return later
+// finds it still there, sees it stopping or carries on.
 #pragma once
 
 #include <condition_variable>
 #include <cstddef>
 #include <deque>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <vector>
@@ -35,15 +40,22 @@ class Executor {
 
   // Queues a strand that has tasks and is not queued yet (Strand calls this).
   void schedule(Strand* strand);
-  size_t threads() const { return threads_.size(); }
+  size_t threads() const;
+  // Gives up the worker running on thread `stuck` (it is inside a plugin call
+  // that does not return) and starts another. false when no worker runs there.
+  bool replace_worker(std::thread::id stuck);
 
  private:
-  void loop();
-  std::mutex mutex_;
-  std::condition_variable cv_;
-  std::deque<Strand*> ready_;
-  size_t idle_ = 0;
-  bool stopping_ = false;
+  struct Shared {
+    std::mutex mutex;
+    std::condition_variable cv;
+    std::deque<Strand*> ready;
+    size_t idle = 0;
+    bool stopping = false;
+  };
+  static void loop(const std::shared_ptr<Shared>& s);
+  std::shared_ptr<Shared> s_ = std::make_shared<Shared>();
+  mutable std::mutex threads_mutex_;  // guards threads_
   std::vector<std::thread> threads_;
 };
 

@@ -5,6 +5,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include <chrono>
+
 namespace earmag::host {
 
 namespace {
@@ -159,6 +161,14 @@ void Host::publish_diagnostics() {
   publish_ingress_diagnostics();
 }
 
+void Host::check_watchdog() {
+  if (config_.watchdog_s <= 0) return;
+  const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                          std::chrono::steady_clock::now().time_since_epoch())
+                          .count();
+  for (const auto& inst : instances_) inst->watchdog(now, static_cast<int64_t>(config_.watchdog_s * 1e9));
+}
+
 void Host::publish_ingress_diagnostics() {
   if (!ingress_diagnostics_ || !dds_transport_) return;
   const int64_t now = clock_->now_ns();
@@ -213,8 +223,17 @@ void Host::stop() {
   dds_transport_.reset();
   live_timers_.reset();
   dds_.reset();
-  // 3. Plugin objects, then (with prepared_) the libraries.
-  for (auto& inst : instances_) inst->destroy_plugin();
+  // 3. Plugin objects, then (with prepared_) the libraries. A hung instance's
+  // call may still be running: it, its plugin object and (through it) its
+  // library are left alive until the process ends.
+  for (auto& inst : instances_) {
+    if (inst->hung()) {
+      spdlog::warn("plugin '{}' is hung: left to the end of the process", inst->name());
+      (void)inst.release();
+      continue;
+    }
+    inst->destroy_plugin();
+  }
   instances_.clear();
   executor_.reset();  // every strand has stopped
   prepared_.clear();

@@ -63,6 +63,9 @@ class Host {
   StartFailure failure() const { return failure_; }
   // Every plugin's Diagnostics and, live, every input topic's IngressDiagnostics.
   void publish_diagnostics();
+  // The watchdog (host.watchdog_s): isolates instances whose callback has not
+  // returned for that long. `earmag run` calls it every diagnostics period.
+  void check_watchdog();
   // Logs what was lost so far (DDS, capacity, packet gaps, plugin queues), or that nothing was.
   void report_loss() const;
   void stop();

@@ -2,10 +2,16 @@
 
 #include <spdlog/spdlog.h>
 
+#include <chrono>
 #include <cstring>
 
 namespace earmag::host {
 namespace {
+
+int64_t steady_now_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
 
 // Diagnostics carry at most this many reasons; the rest are summed into one.
 constexpr size_t kMaxReasons = 31;
@@ -77,6 +83,14 @@ int PluginInstance::call_plugin(const char* what, Fn&& fn) {
     std::lock_guard<std::mutex> lock(mutex_);
     pending_error_.clear();  // this call's detail only, never an earlier one's
   }
+  struct InCall {  // what the watchdog sees, for exactly the call's duration
+    PluginInstance* self;
+    InCall(PluginInstance* s, const char* w) : self(s) {
+      self->call_what_.store(w);
+      self->call_since_ns_.store(steady_now_ns());
+    }
+    ~InCall() { self->call_since_ns_.store(0); }
+  } in_call(this, what);
   // The SDK catches its own exceptions; a plugin written against the C ABI in
   // C++ might not, and nothing may unwind through the host's threads.
   try {
@@ -219,6 +233,12 @@ Status PluginInstance::cleanup() {
 
 void PluginInstance::shutdown() {
   if (state() == msg::PLUGIN_FINALIZED) return;
+  if (hung()) {
+    // No lifecycle call can reach it: its strand is inside the hung call.
+    state_ = msg::PLUGIN_FINALIZED;
+    close_endpoints();
+    return;
+  }
   if (state() == msg::PLUGIN_ACTIVE) {
     if (Status s = deactivate(); !s) spdlog::warn("{}", s.message());
   }
@@ -236,7 +256,34 @@ void PluginInstance::shutdown() {
   close_endpoints();
 }
 
+bool PluginInstance::watchdog(int64_t now_steady_ns, int64_t limit_ns) {
+  const int64_t since = call_since_ns_.load();
+  if (limit_ns <= 0 || since == 0 || now_steady_ns - since <= limit_ns || hung_.load()) return false;
+  const char* what = call_what_.load();
+  const std::string why = fmt::format("{} has not returned for {:.1f} s (host.watchdog_s {:.1f}): hung, isolated",
+                                      what != nullptr ? what : "a callback", (now_steady_ns - since) * 1e-9,
+                                      limit_ns * 1e-9);
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    last_error_ = why;
+  }
+  ++errors_;
+  hung_ = true;
+  if (services_.timers != nullptr) services_.timers->remove_owner(this);
+  const std::thread::id stuck = strand_.running_thread();
+  if (const size_t discarded = strand_.abandon(); discarded > 0) {
+    dropped_ += discarded;
+    std::lock_guard<std::mutex> lock(mutex_);
+    rejected_["host:in_error"] += discarded;
+  }
+  if (services_.executor != nullptr) services_.executor->replace_worker(stuck);
+  spdlog::error("plugin '{}' ({}): {}; the host and the other plugins go on", name_, table_.name, why);
+  state_ = msg::PLUGIN_ERROR;
+  return true;
+}
+
 void PluginInstance::destroy_plugin() {
+  if (hung()) return;  // the hung call may still use the plugin object
   if (state() != msg::PLUGIN_FINALIZED) shutdown();
   release_plugin();  // the strand is stopped: this thread is the only one left
 }

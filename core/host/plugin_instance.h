@@ -80,7 +80,17 @@ class PluginInstance {
   // From any state: deactivate/cleanup as needed, stop the strand, close endpoints.
   void shutdown();
   // Destroys the plugin object. Call after shutdown(), before unloading the library.
+  // Not for a hung instance (hung()): its owner must leak it, and its library.
   void destroy_plugin();
+
+  // The watchdog (host.watchdog_s): when a plugin call has been running for
+  // more than limit_ns (steady clock), the instance is hung: ERROR with the
+  // callback named, its timers and queue dropped, and its thread given up
+  // (the executor starts another worker), so the host and the other plugins
+  // go on. A hung instance is never called again, nor destroyed: the call may
+  // still be running. Returns true when this check found it hung.
+  bool watchdog(int64_t now_steady_ns, int64_t limit_ns);
+  bool hung() const { return hung_.load(); }
 
   msg::PluginState state() const { return static_cast<msg::PluginState>(state_.load()); }
   InstanceSnapshot snapshot() const;
@@ -140,6 +150,11 @@ class PluginInstance {
   Strand strand_;
 
   std::atomic<int> state_{msg::PLUGIN_UNCONFIGURED};
+  // The plugin call in progress, for the watchdog: since when (steady ns, 0
+  // when none) and which callback.
+  std::atomic<int64_t> call_since_ns_{0};
+  std::atomic<const char*> call_what_{nullptr};
+  std::atomic<bool> hung_{false};
   std::atomic<uint64_t> received_{0}, published_{0}, suppressed_{0}, dropped_{0}, errors_{0};
 
   mutable std::mutex mutex_;  // guards the members below

@@ -112,6 +112,10 @@ void Strand::run_sync(const Task& fn) {
 
 size_t Strand::stop() {
   size_t discarded = 0;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (abandoned_) return 0;  // nothing to wait for: its task does not return
+  }
   if (mode_ == Mode::kPooled) {
     std::unique_lock<std::mutex> lock(mutex_);
     stopping_ = true;
@@ -133,6 +137,22 @@ size_t Strand::stop() {
   cv_.notify_all();
   if (thread_.joinable() && thread_.get_id() != std::this_thread::get_id()) thread_.join();
   return discarded;
+}
+
+size_t Strand::abandon() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  stopping_ = true;
+  abandoned_ = true;
+  const size_t discarded = queue_.size();
+  queue_.clear();
+  if (thread_.joinable() && thread_.get_id() != std::this_thread::get_id()) thread_.detach();
+  return discarded;
+}
+
+std::thread::id Strand::running_thread() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (mode_ == Mode::kPooled) return running_ ? running_on_ : std::thread::id();
+  return mode_ == Mode::kThreaded ? thread_.get_id() : std::thread::id();
 }
 
 size_t Strand::pending() const {

@@ -45,7 +45,14 @@ class Strand {
   // Stops accepting tasks, finishes the running one, discards the rest; returns
   // how many were discarded.
   size_t stop();
+  // For a task that will not return (a hung plugin call, found by the host's
+  // watchdog): stops accepting and discards the queue like stop(), but waits
+  // for nothing; a threaded strand's thread is detached. The strand must then
+  // outlive that task, so its owner leaks it. Returns how many were discarded.
+  size_t abandon();
   size_t pending() const;
+  // The thread running a task now (default id when none, or inline).
+  std::thread::id running_thread() const;
 
   // Executor side (kPooled): runs up to a budget of tasks, then schedules the
   // strand again if tasks are left.
@@ -72,6 +79,7 @@ class Strand {
   bool scheduled_ = false;
   bool running_ = false;
   std::thread::id running_on_;
+  bool abandoned_ = false;
 };
 
 }  // namespace earmag::host

@@ -1,6 +1,7 @@
 // The host's guarantees, checked from inside a plugin (the probe) over real
 // DDS on this test's own domain: outputs suppressed until active, callbacks
 // serialized, failures isolated, the host clock, and the shutdown order.
+
 #include "dds/typed_endpoints.h"
 #include "host/host.h"
 #include "host/plugin_instance.h"
@@ -9,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
 #include <mutex>
 #include <thread>
 #include <vector>
@@ -37,6 +39,7 @@ class Lifecycle : public ::testing::Test {
   }
   void TearDown() override {
     instances_.clear();
+    executor_.reset();  // after the instances whose strands run on it
     reader_.reset();
     timers_.reset();
     transport_.reset();
@@ -56,6 +59,7 @@ class Lifecycle : public ::testing::Test {
     s.topics = dds::TopicNames("t");
     s.queue_capacity = capacity;
     s.host_settings = host_settings;
+    s.executor = executor_.get();
     instances_.push_back(std::make_unique<PluginInstance>(name, *lib, s, std::map<std::string, std::string>{}));
     params_[instances_.back().get()] = std::move(params);
     return *instances_.back();
@@ -88,6 +92,7 @@ class Lifecycle : public ::testing::Test {
   std::unique_ptr<DdsTransport> transport_;
   std::unique_ptr<TimerService> timers_;
   std::unique_ptr<dds::DdsReader> reader_;
+  std::unique_ptr<Executor> executor_;  // set before make(): pooled strands; none: a thread each
   std::vector<std::unique_ptr<PluginInstance>> instances_;
   std::map<PluginInstance*, std::vector<std::pair<std::string, std::string>>> params_;
   std::mutex m_;
@@ -314,6 +319,49 @@ TEST_F(Lifecycle, FailingCallbackIsolatesOnlyThatPlugin) {
   ASSERT_TRUE(test::wait_until([&] { return good.snapshot().received == 1; }, 5));
   EXPECT_EQ(good.state(), msg::PLUGIN_ACTIVE);
   EXPECT_EQ(good.snapshot().errors, 0u);
+}
+
+// A callback that never returns (a deadlock in a plugin) used to hold its
+// worker for good: with one worker, every other plugin of the host stopped
+// with it, silently, and shutdown waited forever. The watchdog isolates it.
+TEST_F(Lifecycle, WatchdogIsolatesAHungCallbackAndTheOthersGoOn) {
+  executor_ = std::make_unique<Executor>(1);  // one worker: the hung call holds the whole pool
+  PluginInstance& hung = make("probe", "hung", probe_params({{"hang_sequence", "3"}, {"label", "hung"}}));
+  PluginInstance& good = make("probe", "good", probe_params({{"label", "good"}}));
+  ASSERT_TRUE(hung.configure(params_[&hung]));
+  ASSERT_TRUE(good.configure(params_[&good]));
+  ASSERT_TRUE(hung.activate());
+  ASSERT_TRUE(good.activate());
+  auto steady_ns = [] {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+  };
+  constexpr int64_t kLimitNs = 300'000'000;
+  hung.deliver(kProbeReader, batch(3), 0);
+  ASSERT_TRUE(test::wait_until([&] { return hung.snapshot().received == 1; }, 5));
+  good.deliver(kProbeReader, batch(1), 0);
+  EXPECT_FALSE(hung.watchdog(steady_ns(), kLimitNs));  // not yet past the limit
+  ASSERT_TRUE(test::wait_until([&] { return hung.watchdog(steady_ns(), kLimitNs); }, 5));
+  EXPECT_TRUE(hung.hung());
+  EXPECT_EQ(hung.state(), msg::PLUGIN_ERROR);
+  const InstanceSnapshot s = hung.snapshot();
+  EXPECT_EQ(s.errors, 1u);
+  EXPECT_EQ(s.last_error.rfind("on_data has not returned for ", 0), 0u) << s.last_error;
+  EXPECT_FALSE(hung.watchdog(steady_ns(), kLimitNs));  // reported once
+  // A new worker runs the rest: the neighbour's queued batch, and more.
+  ASSERT_TRUE(test::wait_until([&] { return good.snapshot().received == 1; }, 5));
+  good.deliver(kProbeReader, batch(2), 0);
+  ASSERT_TRUE(test::wait_until([&] { return good.snapshot().received == 2; }, 5));
+  EXPECT_EQ(good.state(), msg::PLUGIN_ACTIVE);
+  EXPECT_EQ(executor_->threads(), 1u);
+  hung.deliver(kProbeReader, batch(4), 0);
+  EXPECT_EQ(hung.snapshot().rejected.at("host:in_error"), 1u);
+  // Shutdown does not wait for the hung call; the instance (and its library)
+  // is left alive for it, as the host leaves it.
+  hung.shutdown();
+  EXPECT_EQ(hung.state(), msg::PLUGIN_FINALIZED);
+  for (auto& inst : instances_)
+    if (inst.get() == &hung) (void)inst.release();
 }
 
 TEST_F(Lifecycle, FailingConfigureReported) {

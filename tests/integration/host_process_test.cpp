@@ -46,6 +46,9 @@ class HostProcess : public ::testing::Test {
         "  profile_file: " + test::loopback_profile() + "\n"
         "  namespace: it\n"
         "  diagnostics_period_s: 0.2\n"
+        // One worker: a hung plugin would hold the whole pool without the watchdog.
+        "  workers: 1\n"
+        "  watchdog_s: 1\n"
         "plugins:\n"
         // The per-sample compass: every pose's heading is exact from its first
         // sample (the orientation filter would settle over seconds).
@@ -53,7 +56,11 @@ class HostProcess : public ::testing::Test {
         "    plugin: compass_heading\n"
         "  - plugin: " + test::test_plugin("probe") + "\n"
         "    params: { poison_sequence: 13 }\n"
-        "    remap: { heading: probe/heading }\n");
+        "    remap: { heading: probe/heading }\n"
+        "  - name: stuck\n"
+        "    plugin: " + test::test_plugin("probe") + "\n"
+        "    params: { hang_sequence: 21 }\n"
+        "    remap: { heading: stuck/heading }\n");
     auto host = Subprocess::start({{test::earmag_binary(), "run", "--config", config}, "",
                                    dir_.path() + "/host.err"});
     ASSERT_TRUE(host) << host.error().message;
@@ -263,6 +270,32 @@ TEST_F(HostProcess, ThrowingPluginIsIsolatedAndReported) {
   EXPECT_NE(st.out.find("probe"), std::string::npos) << st.out;
   EXPECT_NE(st.out.find("ERROR"), std::string::npos) << st.out;
   EXPECT_NE(st.out.find("last error: on_data: poisoned batch 13"), std::string::npos) << st.out;
+}
+
+TEST_F(HostProcess, HungPluginIsIsolatedAndTheHostGoesOn) {
+  publish_calibration("u1/left");
+  ASSERT_EQ(headings_for("u1/left", pose(30, 0, 0)).size(), 4u);
+  publish_pose("u1/left", pose(30, 0, 0), 21);  // the stuck probe never returns from sequence 21
+  ASSERT_TRUE(test::wait_until([&] {
+    std::lock_guard<std::mutex> lock(m_);
+    return diag_.count("stuck") && diag_["stuck"].state() == msg::PLUGIN_ERROR;
+  }, 15)) << test::read_file(dir_.path() + "/host.err");
+  {
+    std::lock_guard<std::mutex> lock(m_);
+    const std::string why = diag_["stuck"].last_error().to_string();
+    EXPECT_EQ(why.rfind("on_data has not returned for ", 0), 0u) << why;
+    EXPECT_NE(why.find("hung"), std::string::npos) << why;
+    EXPECT_EQ(diag_["heading"].state(), msg::PLUGIN_ACTIVE);
+  }
+  // The one worker was given up with the hung call; a new one serves the rest.
+  EXPECT_TRUE(host_->running());
+  EXPECT_EQ(headings_for("u1/left", pose(120, 0, 0)).size(), 4u);
+  // And the host still stops cleanly, without waiting for the hung call.
+  host_->signal(SIGTERM);
+  EXPECT_EQ(host_->wait(20), 0);
+  const std::string log = test::read_file(dir_.path() + "/host.err");
+  EXPECT_NE(log.find("plugin 'stuck' is hung: left to the end of the process"), std::string::npos) << log;
+  EXPECT_NE(log.find("stopped cleanly"), std::string::npos) << log;
 }
 
 TEST_F(HostProcess, SigintShutsDownCleanly) {

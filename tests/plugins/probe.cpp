@@ -18,6 +18,7 @@ namespace {
 
 const earmag_param_decl kParams[] = {
     {"poison_sequence", EARMAG_PARAM_INT, "-1", -1, 1e9, "", "Throw on a batch with this packet_sequence."},
+    {"hang_sequence", EARMAG_PARAM_INT, "-1", -1, 1e9, "", "Never return from the batch with this packet_sequence."},
     {"timer_period_ms", EARMAG_PARAM_INT, "0", 0, 60000, "ms", "A timer period; 0 for none."},
     {"work_us", EARMAG_PARAM_INT, "0", 0, 100000, "us", "Busy time per callback (widens race windows)."},
     {"label", EARMAG_PARAM_STRING, "probe", 1, 0, "", "Written into the user_id of each output."},
@@ -36,6 +37,7 @@ class Probe : public earmag::sdk::Plugin {
   void on_configure(earmag::sdk::Context& ctx, const earmag::sdk::Params& p) override {
     ctx_ = &ctx;
     poison_ = p.get_int("poison_sequence");
+    hang_ = p.has("hang_sequence") ? p.get_int("hang_sequence") : -1;
     work_us_ = p.get_int("work_us");
     label_ = p.get_string("label");
     if (p.has("label_from_host_setting") && !p.get_string("label_from_host_setting").empty()) {
@@ -82,6 +84,8 @@ class Probe : public earmag::sdk::Plugin {
       leave();
       throw std::runtime_error("poisoned batch " + std::to_string(m.packet_sequence()));
     }
+    if (static_cast<int64_t>(m.packet_sequence()) == hang_)
+      for (;;) std::this_thread::sleep_for(std::chrono::milliseconds(100));  // a deadlock, as the host sees it
     if (m.samples().empty()) ctx_->reject("empty_batch");
     earmag::msg::Heading h;
     h.device_id(m.device_id());
@@ -98,6 +102,7 @@ class Probe : public earmag::sdk::Plugin {
   earmag::sdk::Context* ctx_ = nullptr;
   earmag::sdk::Publisher<earmag::msg::Heading> out_;
   int64_t poison_ = -1;
+  int64_t hang_ = -1;
   int64_t work_us_ = 0;
   std::string label_;
   uint64_t received_ = 0;
