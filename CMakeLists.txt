@@ -23,6 +23,17 @@ endif()
 option(EARMAG_BUILD_TESTS "Build the test suite" ON)
 option(EARMAG_BUILD_BENCHMARKS "Build the benchmarks" ON)
 option(EARMAG_WERROR "Treat warnings as errors" OFF)
+# The libFuzzer build (scripts/fuzz.sh): clang, every target with ASan, UBSan
+# and fuzzer coverage, tests/fuzz's targets added.
+option(EARMAG_FUZZ "Build the libFuzzer targets (clang only)" OFF)
+if(EARMAG_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "EARMAG_FUZZ needs clang (CXX=clang++): libFuzzer is clang's")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # Where plugins are installed and looked up by default (relative to the binary).
 set(EARMAG_PLUGIN_DIR "${CMAKE_BINARY_DIR}/plugins" CACHE PATH "Build-tree plugin directory")
@@ -53,4 +64,7 @@ include(cmake/EarmagPackage.cmake)
 
 if(EARMAG_BUILD_TESTS)
   add_subdirectory(tests)
+endif()
+if(EARMAG_FUZZ)
+  add_subdirectory(tests/fuzz "${CMAKE_BINARY_DIR}/fuzz-targets")
 endif()

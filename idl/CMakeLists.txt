@@ -36,7 +36,8 @@ add_custom_command(
   OUTPUT ${type_sources} ${dds_sources}
   COMMAND ${CMAKE_COMMAND} -E make_directory "${gen_dir}"
   COMMAND ${FASTDDSGEN} -replace -d "${gen_dir}" -I "${CMAKE_CURRENT_SOURCE_DIR}" ${idl_paths}
-  DEPENDS ${idl_paths}
+  COMMAND ${CMAKE_COMMAND} "-DFILES=${type_sources}" -P "${PROJECT_SOURCE_DIR}/cmake/BoundGeneratedSequences.cmake"
+  DEPENDS ${idl_paths} "${PROJECT_SOURCE_DIR}/cmake/BoundGeneratedSequences.cmake"
   WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
   COMMENT "fastddsgen: earmag message types"
   VERBATIM)

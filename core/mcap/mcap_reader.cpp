@@ -673,7 +673,10 @@ class Scanner {
   Status check_summary_offsets(const std::vector<std::pair<std::uint64_t, SummaryOffset>>& offsets,
                                const std::vector<Group>& groups) const {
     std::set<std::uint8_t> seen;
-    for (const auto& [p, so] : offsets) {
+    for (const auto& entry : offsets) {
+      // Named, not a structured binding: lambdas capture bindings only from C++20 (clang refuses).
+      const std::uint64_t p = entry.first;
+      const SummaryOffset& so = entry.second;
       const std::string name = "SummaryOffset " + at(p) + " for " + opcode_text(so.group_opcode);
       if (!seen.insert(so.group_opcode).second) return problem(name + " repeats that opcode");
       auto g = std::find_if(groups.begin(), groups.end(),
@@ -691,7 +694,9 @@ class Scanner {
       const std::vector<std::pair<std::uint64_t, ChunkIndex>>& indexes) const {
     if (indexes.empty()) return Status::Ok();
     std::set<std::uint64_t> seen;
-    for (const auto& [p, ci] : indexes) {
+    for (const auto& entry : indexes) {
+      const std::uint64_t p = entry.first;  // not a binding: captured below (C++17)
+      const ChunkIndex& ci = entry.second;
       const std::string name = "ChunkIndex " + at(p);
       auto it = chunks_.find(ci.chunk_start_offset);
       if (it == chunks_.end())

@@ -8,6 +8,30 @@
 #include <fastcdr/Cdr.h>
 #include <fastcdr/FastBuffer.h>
 
+#include <atomic>
+#include <cstdlib>
+#include <cstring>
+#include <new>
+
+// The largest single allocation this test binary made: a decoder that sizes a
+// container from a length on the wire shows here before it fails.
+namespace {
+std::atomic<size_t> g_largest_allocation{0};
+}  // namespace
+void* operator new(size_t n) {
+  size_t seen = g_largest_allocation.load();
+  while (n > seen && !g_largest_allocation.compare_exchange_weak(seen, n)) {
+  }
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+// Paired with the malloc above; GCC cannot see the pairing across the replacement.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, size_t) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
+
 namespace earmag::sdk {
 namespace {
 
@@ -60,6 +84,26 @@ TEST(CdrDecode, OverlongSequenceRejected) {
   EXPECT_FALSE(cdr_decode(too_many.data(), too_many.size(), out));
   const auto huge = raw_batch("u/left", 1000);
   EXPECT_FALSE(cdr_decode(huge.data(), huge.size(), out));
+}
+
+// Found by tests/fuzz/fuzz_cdr (regression input tests/fuzz/regressions/fuzz_cdr/):
+// fastddsgen's code for a sequence of strings resized the vector to the
+// length on the wire before reading a byte of it, so one 150-byte sample
+// claiming millions of ids allocated hundreds of MB (2^32 of them: hundreds
+// of GB). cmake/BoundGeneratedSequences.cmake bounds it first.
+TEST(CdrDecode, ASequenceOfStringsLongerThanTheMessageIsRefusedBeforeAllocation) {
+  msg::IngressDiagnostics d;
+  d.host_id("h");
+  d.topic("earmag/raw/mag");
+  std::vector<uint8_t> bytes = cdr_encode(d);
+  // The two last fields, both empty: refused's length, then worst's.
+  ASSERT_GE(bytes.size(), 12u);
+  const uint32_t claimed = 4'000'000;
+  std::memcpy(bytes.data() + bytes.size() - 8, &claimed, 4);  // little-endian encapsulation (cdr_encode's)
+  g_largest_allocation = 0;
+  msg::IngressDiagnostics out;
+  EXPECT_FALSE(cdr_decode(bytes.data(), bytes.size(), out));
+  EXPECT_LT(g_largest_allocation.load(), 64u * 1024) << "the decoder allocated for the claimed length";
 }
 
 TEST(CdrDecode, TruncatedAndTrailingRejected) {
