@@ -40,7 +40,8 @@ add_library(earmag_dds STATIC
   dds/cdr_passthrough_type.cpp
   dds/dds_context.cpp
   dds/qos.cpp
-  dds/topic_names.cpp)
+  dds/topic_names.cpp
+  dds/writer_tags.cpp)
 target_include_directories(earmag_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_dds PUBLIC earmag_msgs_catalog fastrtps PRIVATE earmag_warnings)
 
@@ -74,6 +75,7 @@ target_link_libraries(earmag_host PUBLIC earmag_dds earmag_config spdlog::spdlog
 if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME ingress_test SOURCES host/ingress_test.cpp LIBS earmag_host LABELS unit)
   earmag_add_gtest(NAME executor_test SOURCES host/executor_test.cpp LIBS earmag_host LABELS unit)
+  earmag_add_gtest(NAME writer_tags_test SOURCES dds/writer_tags_test.cpp LIBS earmag_dds LABELS unit)
 endif()
 
 add_subdirectory(cli)

@@ -95,7 +95,7 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
                           HostConfig& cfg) {
   if (auto s = y.only_keys(host, "host", {"id", "domain_id", "profile_file", "profile", "namespace",
                                             "diagnostics_period_s", "queue_capacity",
-                                            "workers", "watchdog_s", "capacity", "plugin_path"});
+                                            "workers", "watchdog_s", "capacity", "plugin_path", "authority"});
       !s)
     return s;
   if (host["id"]) {
@@ -159,6 +159,22 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
     auto v = y.int_value(host["workers"], "host.workers", 0, 64);
     if (!v) return v.error();
     cfg.workers = static_cast<uint32_t>(*v);
+  }
+  if (host["authority"]) {
+    auto r = y.string_map(host["authority"], "host.authority");
+    if (!r) return r.error();
+    if (r->size() > kMaxListEntries)
+      return y.error_at(host["authority"], "host.authority has more than " + std::to_string(kMaxListEntries) + " entries");
+    for (const auto& kv : host["authority"]) {
+      const std::string topic = kv.first.Scalar(), instance = kv.second.Scalar();
+      if (topic.empty() || topic.front() == '/' || topic.back() == '/' || topic.size() > kMaxTopicChars ||
+          topic.find_first_of(" \t") != std::string::npos)
+        return y.error_at(kv.first, "host.authority: '" + topic + "' is not a topic name");
+      if (instance.empty() || instance.size() > 64 || instance.find_first_of(" \t/") != std::string::npos)
+        return y.error_at(kv.second, "host.authority." + topic + ": '" + instance +
+                                         "' is not a plugin instance name (1..64 characters without spaces or '/')");
+    }
+    cfg.authority = *r;
   }
   if (host["watchdog_s"]) {
     auto v = y.double_value(host["watchdog_s"], "host.watchdog_s", 0.0, 3600.0);

@@ -61,6 +61,9 @@ struct HostConfig {
   // instance goes to ERROR with the callback named and its thread is given up
   // (host/plugin_instance.h, PluginInstance::watchdog). 0: never.
   double watchdog_s = 10.0;
+  // host.authority: logical topic -> the plugin instance (on any host) whose
+  // samples on it this host's plugins accept; e.g. calibration: offset_fit.
+  std::map<std::string, std::string> authority;
   // host.capacity: the devices and users this host serves at once; sizes every
   // DDS endpoint (dds/capacity.h) and the host's admission (host/capacity_gate.h).
   dds::Capacity capacity;

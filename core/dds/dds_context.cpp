@@ -6,6 +6,8 @@
 
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
+#include <fastdds/rtps/common/InstanceHandle.h>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
@@ -15,6 +17,7 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -46,7 +49,43 @@ void forbid_implicit_profiles() {
   (void)done;
 }
 
+// The writer's GUID as a WriterKey, from discovery's GUID or a sample's publication handle.
+WriterKey key_of(const eprosima::fastrtps::rtps::GUID_t& g) {
+  WriterKey k{};
+  std::copy(std::begin(g.guidPrefix.value), std::end(g.guidPrefix.value), k.begin());
+  std::copy(std::begin(g.entityId.value), std::end(g.entityId.value), k.begin() + 12);
+  return k;
+}
+
+WriterKey key_of(const fdds::InstanceHandle_t& h) {
+  eprosima::fastrtps::rtps::GUID_t g;
+  eprosima::fastrtps::rtps::iHandle2GUID(g, h);
+  return key_of(g);
+}
+
 }  // namespace
+
+// Remote writers' tags, as discovery announces them.
+class DdsContext::Discovery : public fdds::DomainParticipantListener {
+ public:
+  explicit Discovery(WriterTags& tags) : tags_(tags) {}
+  void on_publisher_discovery(fdds::DomainParticipant*, eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
+    using Status = eprosima::fastrtps::rtps::WriterDiscoveryInfo::DISCOVERY_STATUS;
+    const WriterKey key = key_of(info.info.guid());
+    switch (info.status) {
+      case Status::DISCOVERED_WRITER:
+      case Status::CHANGED_QOS_WRITER:
+        tags_.set(key, tag_from_user_data(info.info.m_qos.m_userData.data_vec()));
+        break;
+      default:  // REMOVED_WRITER, IGNORED_WRITER
+        tags_.erase(key);
+        break;
+    }
+  }
+
+ private:
+  WriterTags& tags_;
+};
 
 // ---- reader -----------------------------------------------------------------
 
@@ -59,7 +98,8 @@ class DdsReader::Listener : public fdds::DataReaderListener {
     fdds::SampleInfo info;
     while (reader->take_next_sample(&sample, &info) == ReturnCode::RETCODE_OK) {
       if (!info.valid_data) continue;  // disposal / unregistration notices carry no data
-      owner_->callback_(Sample{sample.bytes, to_ns(info.source_timestamp)});
+      const std::string writer = owner_->ctx_->writer_tags_.find(key_of(info.publication_handle));
+      owner_->callback_(Sample{sample.bytes, to_ns(info.source_timestamp), writer});
     }
   }
   void on_sample_lost(fdds::DataReader*, const fdds::SampleLostStatus& s) override {
@@ -151,7 +191,9 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
   qos.name(options.participant_name.empty() ? "earmag" : options.participant_name);
 
   std::unique_ptr<DdsContext> ctx(new DdsContext(options));
-  ctx->participant_ = factory->create_participant(options.domain_id, qos);
+  // Discovery callbacks only (writers' tags); every status goes to the entities' own listeners.
+  ctx->participant_ = factory->create_participant(options.domain_id, qos, ctx->discovery_.get(),
+                                                  fdds::StatusMask::none());
   if (ctx->participant_ == nullptr)
     return make_error("cannot create a DDS participant on domain " +
                       std::to_string(options.domain_id) + " with profile '" +
@@ -169,6 +211,9 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
                       std::filesystem::absolute(options.profile_file).lexically_normal().string();
   return ctx;
 }
+
+DdsContext::DdsContext(ParticipantOptions options)
+    : options_(std::move(options)), discovery_(std::make_unique<Discovery>(writer_tags_)) {}
 
 DdsContext::~DdsContext() {
   if (participant_ == nullptr) return;
@@ -205,14 +250,18 @@ Result<fdds::Topic*> DdsContext::topic_for(const std::string& topic, const std::
 }
 
 Result<std::unique_ptr<DdsWriter>> DdsContext::create_writer(const std::string& topic,
-                                                             const std::string& type_name) {
+                                                             const std::string& type_name,
+                                                             const std::string& writer_tag) {
   std::lock_guard<std::mutex> lock(mutex_);
   auto t = topic_for(topic, type_name);
   if (!t) return t.error();
-  const auto qos = writer_qos(*msgs::find_type(type_name), options_.capacity,
-                              publisher_->get_default_datawriter_qos());
+  auto qos = writer_qos(*msgs::find_type(type_name), options_.capacity,
+                        publisher_->get_default_datawriter_qos());
+  if (!writer_tag.empty()) qos.user_data().data_vec(writer_user_data(writer_tag));
   fdds::DataWriter* w = publisher_->create_datawriter(*t, qos);
   if (w == nullptr) return make_error("cannot create DDS writer on '" + topic + "'");
+  // Known before its first sample can reach a local reader.
+  writer_tags_.set(key_of(w->guid()), writer_tag);
   ++live_endpoints_;
   return std::unique_ptr<DdsWriter>(new DdsWriter(this, w, topic));
 }

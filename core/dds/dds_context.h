@@ -17,6 +17,7 @@
 #pragma once
 
 #include "dds/capacity.h"
+#include "dds/writer_tags.h"
 #include "util/result.h"
 
 #include <atomic>
@@ -79,6 +80,8 @@ class DdsReader {
   struct Sample {
     const std::vector<uint8_t>& cdr;
     int64_t source_time_ns;
+    // Who wrote it (dds/writer_tags.h): its tag, kForeignWriter or kUndiscoveredWriter.
+    const std::string& writer;
   };
   using Callback = std::function<void(const Sample&)>;
 
@@ -127,8 +130,11 @@ class DdsContext {
   DdsContext(const DdsContext&) = delete;
   DdsContext& operator=(const DdsContext&) = delete;
 
+  // writer_tag: announced in the writer's user_data (dds/writer_tags.h), so
+  // that readers can tell who wrote a sample; empty: none.
   Result<std::unique_ptr<DdsWriter>> create_writer(const std::string& topic,
-                                                   const std::string& type_name);
+                                                   const std::string& type_name,
+                                                   const std::string& writer_tag = {});
   // A reader created with enabled = false receives nothing (and does not
   // match writers) until DdsReader::enable(); durable samples arrive then.
   Result<std::unique_ptr<DdsReader>> create_reader(const std::string& topic,
@@ -144,7 +150,8 @@ class DdsContext {
  private:
   friend class DdsWriter;
   friend class DdsReader;
-  explicit DdsContext(ParticipantOptions options) : options_(std::move(options)) {}
+  class Discovery;
+  explicit DdsContext(ParticipantOptions options);
   Result<eprosima::fastdds::dds::Topic*> topic_for(const std::string& topic,
                                                    const std::string& type_name);
   void delete_writer(eprosima::fastdds::dds::DataWriter* w);
@@ -158,6 +165,8 @@ class DdsContext {
   std::mutex mutex_;  // guards topics_ and entity creation/deletion
   std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
   int live_endpoints_ = 0;
+  WriterTags writer_tags_;               // local writers at creation, remote ones by discovery
+  std::unique_ptr<Discovery> discovery_;  // outlives the participant (deleted in ~DdsContext)
 };
 
 }  // namespace earmag::dds

@@ -13,8 +13,9 @@ namespace earmag::dds {
 template <typename T>
 class TypedWriter {
  public:
-  static Result<TypedWriter> create(DdsContext& ctx, const std::string& topic) {
-    auto w = ctx.create_writer(topic, sdk::MsgTraits<T>::type_name);
+  // writer_tag: what readers are told wrote the samples (dds/writer_tags.h).
+  static Result<TypedWriter> create(DdsContext& ctx, const std::string& topic, const std::string& writer_tag = {}) {
+    auto w = ctx.create_writer(topic, sdk::MsgTraits<T>::type_name, writer_tag);
     if (!w) return w.error();
     return TypedWriter(std::move(*w));
   }

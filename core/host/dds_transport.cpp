@@ -32,8 +32,9 @@ DdsTransport::DdsTransport(dds::DdsContext& ctx, double idle_timeout_s)
 DdsTransport::~DdsTransport() = default;
 
 Result<std::unique_ptr<TransportWriter>> DdsTransport::open_writer(const std::string& topic,
-                                                                   const std::string& type_name) {
-  auto w = ctx_.create_writer(topic, type_name);
+                                                                   const std::string& type_name,
+                                                                   const std::string& writer_tag) {
+  auto w = ctx_.create_writer(topic, type_name, writer_tag);
   if (!w) return w.error();
   return std::unique_ptr<TransportWriter>(new Writer(std::move(*w)));
 }

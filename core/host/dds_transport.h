@@ -26,7 +26,8 @@ class DdsTransport final : public Transport {
   explicit DdsTransport(dds::DdsContext& ctx, double idle_timeout_s = 600.0);
   ~DdsTransport() override;
   Result<std::unique_ptr<TransportWriter>> open_writer(const std::string& topic,
-                                                       const std::string& type_name) override;
+                                                       const std::string& type_name,
+                                                       const std::string& writer_tag) override;
   Result<std::unique_ptr<TransportReader>> open_reader(const std::string& topic,
                                                        const std::string& type_name,
                                                        Delivery delivery) override;

@@ -94,7 +94,8 @@ Status Host::start_plugins(const HostRuntime& runtime) {
   started_ns_ = clock_->now_ns();
 
   const dds::TopicNames names(config_.topic_namespace);
-  auto diag = runtime.transport->open_writer(names.resolve("diagnostics"), "earmag::msg::Diagnostics");
+  auto diag = runtime.transport->open_writer(names.resolve("diagnostics"), "earmag::msg::Diagnostics",
+                                             "host:" + config_.host_id);
   if (!diag) {
     failure_ = StartFailure::kDds;
     stop();
@@ -103,7 +104,7 @@ Status Host::start_plugins(const HostRuntime& runtime) {
   diagnostics_ = std::move(*diag);
   if (dds_transport_) {
     auto ingress = runtime.transport->open_writer(names.resolve("diagnostics/ingress"),
-                                                  "earmag::msg::IngressDiagnostics");
+                                                  "earmag::msg::IngressDiagnostics", "host:" + config_.host_id);
     if (!ingress) {
       failure_ = StartFailure::kDds;
       stop();
@@ -121,6 +122,9 @@ Status Host::start_plugins(const HostRuntime& runtime) {
   services.inline_execution = runtime.inline_execution;
   services.executor = runtime.inline_execution ? nullptr : executor_.get();
   services.host_settings = &config_.host_settings;
+  authority_.clear();
+  for (const auto& [topic, instance] : config_.authority) authority_[names.resolve(topic)] = instance;
+  services.authority = &authority_;
   for (size_t i = 0; i < config_.plugins.size(); ++i) {
     const auto& pc = config_.plugins[i];
     instances_.push_back(std::make_unique<PluginInstance>(pc.name, prepared_[i].library, services,

@@ -26,6 +26,7 @@
 #include "host/timer_service.h"
 #include "util/result.h"
 
+#include <map>
 #include <memory>
 #include <string>
 #include <utility>
@@ -94,6 +95,7 @@ class Host {
   std::unique_ptr<DdsTransport> dds_transport_;
   std::unique_ptr<TimerService> live_timers_;
   std::unique_ptr<Executor> executor_;  // live: the strands' workers (host.workers)
+  std::map<std::string, std::string> authority_;  // host.authority by DDS topic (HostServices::authority)
   TimerService* timers_ = nullptr;
   std::unique_ptr<TransportWriter> diagnostics_;
   std::unique_ptr<TransportWriter> ingress_diagnostics_;

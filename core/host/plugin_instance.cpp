@@ -333,6 +333,18 @@ void PluginInstance::on_callback_failure(const char* what) {
   state_ = msg::PLUGIN_ERROR;
 }
 
+void PluginInstance::refuse_unauthorized(const std::string& topic, const std::string& writer,
+                                        const std::string& authority) {
+  count("host:unauthorized:" + writer);
+  constexpr size_t kLoggedWriters = 64;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (unauthorized_logged_.size() >= kLoggedWriters || !unauthorized_logged_.insert(writer).second) return;
+  }
+  spdlog::warn("plugin '{}': refused a sample on {} from writer '{}': host.authority accepts '{}' only",
+               name_, topic, writer, authority);
+}
+
 void PluginInstance::deliver(earmag_handle reader, const std::vector<uint8_t>& cdr,
                              int64_t source_time_ns) {
   const int s = state_.load();
@@ -403,8 +415,17 @@ int PluginInstance::api_open_reader(void* ctx, const char* topic, const char* ty
       std::lock_guard<std::mutex> lock(self->mutex_);
       id = self->next_handle_++;
     }
+    std::string authority;
+    if (self->services_.authority != nullptr)
+      if (auto a = self->services_.authority->find(resolved); a != self->services_.authority->end())
+        authority = a->second;
     auto reader = self->services_.transport->open_reader(
-        resolved, type, [self, id](const std::vector<uint8_t>& cdr, int64_t t) {
+        resolved, type,
+        [self, id, resolved, authority](const std::vector<uint8_t>& cdr, int64_t t, const std::string& writer) {
+          if (!authority.empty() && writer != authority) {
+            self->refuse_unauthorized(resolved, writer, authority);
+            return;
+          }
           self->deliver(id, cdr, t);
         });
     if (!reader) {
@@ -435,7 +456,7 @@ int PluginInstance::api_open_writer(void* ctx, const char* topic, const char* ty
       return EARMAG_FAILED;
     }
     const std::string resolved = self->topics_.resolve(topic);
-    auto writer = self->services_.transport->open_writer(resolved, type);
+    auto writer = self->services_.transport->open_writer(resolved, type, self->name_);
     if (!writer) {
       api_set_error(ctx, writer.error().message.c_str());
       return EARMAG_FAILED;

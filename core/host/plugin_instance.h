@@ -29,6 +29,7 @@
 #include <atomic>
 #include <cstdint>
 #include <map>
+#include <set>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -51,6 +52,10 @@ struct HostServices {
   // The config's host-wide settings ("site.latitude_deg" -> text), every one
   // declared, for earmag_host_api.host_setting; null: none.
   const std::map<std::string, std::string>* host_settings = nullptr;
+  // host.authority, resolved: DDS topic -> the one writer tag (plugin instance)
+  // whose samples this host's plugins may read on it; others are refused and
+  // counted by source ("host:unauthorized:<writer>"). Null or absent: any writer.
+  const std::map<std::string, std::string>* authority = nullptr;
 };
 
 struct InstanceSnapshot {
@@ -123,6 +128,8 @@ class PluginInstance {
   void close_endpoints();
   void release_plugin();
   void on_callback_failure(const char* what);
+  // A sample on a topic with an authority, from another writer (host.authority).
+  void refuse_unauthorized(const std::string& topic, const std::string& writer, const std::string& authority);
   void count(const std::string& reason);
   std::string take_pending_error();
   const earmag_port_decl* find_port(bool output, const char* topic, const char* type,
@@ -164,6 +171,7 @@ class PluginInstance {
   std::map<earmag_handle, ReaderSlot> readers_;
   std::map<earmag_handle, WriterSlot> writers_;
   earmag_handle next_handle_ = 1;
+  std::set<std::string> unauthorized_logged_;  // writers already named in the log (bounded)
 };
 
 }  // namespace earmag::host

@@ -42,7 +42,7 @@ Result<std::unique_ptr<TopicIngress>> TopicIngress::open(dds::DdsContext& ctx,
   TopicIngress* self = in.get();
   auto reader = ctx.create_reader(
       topic, type_name,
-      [self](const dds::DdsReader::Sample& s) { self->on_sample(s.cdr, s.source_time_ns); },
+      [self](const dds::DdsReader::Sample& s) { self->on_sample(s.cdr, s.source_time_ns, s.writer); },
       /*enabled=*/false);
   if (!reader) return reader.error();
   in->reader_ = std::move(*reader);
@@ -70,7 +70,7 @@ Status TopicIngress::enable(SubscriptionId id) {
     if (it == subscriptions_.end() || it->second.enabled) return Status::Ok();
     it->second.enabled = true;
     // What a late joiner would have been sent: the newest sample of each key.
-    for (const auto& [key, sample] : durable_latest_) it->second.delivery(sample.first, sample.second);
+    for (const auto& [key, kept] : durable_latest_) it->second.delivery(kept.cdr, kept.source_time_ns, kept.writer);
     delivered_ += durable_latest_.size();
     enable_reader = !reader_enabled_;
     reader_enabled_ = true;
@@ -126,7 +126,7 @@ void TopicIngress::note_refused(std::string_view id) {
   if (refused_.size() > kRefusedNamed) refused_.pop_front();
 }
 
-void TopicIngress::on_sample(const std::vector<uint8_t>& cdr, int64_t source_time_ns) {
+void TopicIngress::on_sample(const std::vector<uint8_t>& cdr, int64_t source_time_ns, const std::string& writer) {
   std::lock_guard<std::mutex> lock(mutex_);
   ++received_;
   if (!admit(cdr, monotonic_ns())) return;
@@ -134,13 +134,13 @@ void TopicIngress::on_sample(const std::vector<uint8_t>& cdr, int64_t source_tim
     if (const auto key = dds::cdr_leading_string(cdr.data(), cdr.size())) {
       const size_t bound = 4 * static_cast<size_t>(gate_ ? gate_->capacity(IdKind::kDevice) : 1024);
       auto it = durable_latest_.find(*key);
-      if (it != durable_latest_.end()) it->second = {cdr, source_time_ns};
-      else if (durable_latest_.size() < bound) durable_latest_.emplace(std::string(*key), std::make_pair(cdr, source_time_ns));
+      if (it != durable_latest_.end()) it->second = Kept{cdr, source_time_ns, writer};
+      else if (durable_latest_.size() < bound) durable_latest_.emplace(std::string(*key), Kept{cdr, source_time_ns, writer});
     }
   }
   for (auto& [id, sub] : subscriptions_) {
     if (!sub.enabled) continue;
-    sub.delivery(cdr, source_time_ns);
+    sub.delivery(cdr, source_time_ns, writer);
     ++delivered_;
   }
 }

@@ -60,7 +60,7 @@ class TopicIngress {
 
  private:
   TopicIngress(std::string topic, std::string type_name, CapacityGate* gate);
-  void on_sample(const std::vector<uint8_t>& cdr, int64_t source_time_ns);
+  void on_sample(const std::vector<uint8_t>& cdr, int64_t source_time_ns, const std::string& writer);
   bool admit(const std::vector<uint8_t>& cdr, int64_t now_ns);
   void note_refused(std::string_view id);
 
@@ -80,7 +80,12 @@ class TopicIngress {
   std::map<SubscriptionId, Subscription> subscriptions_;
   SubscriptionId next_id_ = 1;
   bool reader_enabled_ = false;
-  std::map<std::string, std::pair<std::vector<uint8_t>, int64_t>, std::less<>> durable_latest_;
+  struct Kept {
+    std::vector<uint8_t> cdr;
+    int64_t source_time_ns;
+    std::string writer;
+  };
+  std::map<std::string, Kept, std::less<>> durable_latest_;
   uint64_t received_ = 0, delivered_ = 0;
   std::atomic<uint64_t> over_capacity_{0};
   std::deque<std::string> refused_;  // distinct, newest last

@@ -33,11 +33,16 @@ class TransportReader {
 class Transport {
  public:
   // Called for every sample, possibly on a transport thread; must be quick.
-  using Delivery = std::function<void(const std::vector<uint8_t>& cdr, int64_t source_time_ns)>;
+  // writer: who wrote it — the tag its writer was opened with (a plugin
+  // instance's name), or dds/writer_tags.h's kForeignWriter / kUndiscoveredWriter.
+  using Delivery =
+      std::function<void(const std::vector<uint8_t>& cdr, int64_t source_time_ns, const std::string& writer)>;
   virtual ~Transport() = default;
   // topic is the resolved (namespaced, remapped) name. Readers open paused.
+  // writer_tag: what readers are told wrote its samples (host.authority).
   virtual Result<std::unique_ptr<TransportWriter>> open_writer(const std::string& topic,
-                                                               const std::string& type_name) = 0;
+                                                               const std::string& type_name,
+                                                               const std::string& writer_tag) = 0;
   virtual Result<std::unique_ptr<TransportReader>> open_reader(const std::string& topic,
                                                                const std::string& type_name,
                                                                Delivery delivery) = 0;

@@ -70,7 +70,7 @@ Result<LockstepReport> run_lockstep(const config::HostConfig& config, const Lock
       ++report.outputs;
       ++report.outputs_per_topic[logical];
       record(logical, p.type_name, static_cast<uint64_t>(p.time_ns), static_cast<uint64_t>(p.time_ns), p.cdr);
-      if (deliver) report.deliveries += transport.deliver(p.topic, p.cdr, p.time_ns);
+      if (deliver) report.deliveries += transport.deliver(p.topic, p.cdr, p.time_ns, p.writer);
     }
   };
   auto drain = [&] { drain_outputs(true); };

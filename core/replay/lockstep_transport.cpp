@@ -7,17 +7,17 @@ namespace {
 
 class Writer final : public host::TransportWriter {
  public:
-  Writer(std::string topic, std::string type, const host::Clock& clock,
+  Writer(std::string topic, std::string type, std::string tag, const host::Clock& clock,
          std::deque<LockstepTransport::Published>& outbox)
-      : topic_(std::move(topic)), type_(std::move(type)), clock_(clock), outbox_(outbox) {}
+      : topic_(std::move(topic)), type_(std::move(type)), tag_(std::move(tag)), clock_(clock), outbox_(outbox) {}
   Status write(const uint8_t* cdr, size_t size) override {
     outbox_.push_back(LockstepTransport::Published{topic_, type_, std::vector<uint8_t>(cdr, cdr + size),
-                                                   clock_.now_ns()});
+                                                   clock_.now_ns(), tag_});
     return Status::Ok();
   }
 
  private:
-  std::string topic_, type_;
+  std::string topic_, type_, tag_;
   const host::Clock& clock_;
   std::deque<LockstepTransport::Published>& outbox_;
 };
@@ -39,12 +39,13 @@ class Reader final : public host::TransportReader {
 }  // namespace
 
 Result<std::unique_ptr<host::TransportWriter>> LockstepTransport::open_writer(const std::string& topic,
-                                                                              const std::string& type_name) {
+                                                                              const std::string& type_name,
+                                                                              const std::string& writer_tag) {
   auto it = writer_types_.find(topic);
   if (it != writer_types_.end() && it->second != type_name)
     return make_error("topic '" + topic + "' already carries " + it->second + ", not " + type_name);
   writer_types_[topic] = type_name;
-  return std::unique_ptr<host::TransportWriter>(new Writer(topic, type_name, clock_, outbox_));
+  return std::unique_ptr<host::TransportWriter>(new Writer(topic, type_name, writer_tag, clock_, outbox_));
 }
 
 Result<std::unique_ptr<host::TransportReader>> LockstepTransport::open_reader(const std::string& topic,
@@ -58,7 +59,7 @@ Result<std::unique_ptr<host::TransportReader>> LockstepTransport::open_reader(co
 }
 
 size_t LockstepTransport::deliver(const std::string& topic, const std::vector<uint8_t>& cdr,
-                                  int64_t source_time_ns) {
+                                  int64_t source_time_ns, const std::string& writer) {
   auto it = readers_.find(topic);
   if (it == readers_.end()) return 0;
   auto& subs = it->second;
@@ -68,7 +69,7 @@ size_t LockstepTransport::deliver(const std::string& topic, const std::vector<ui
   for (size_t i = 0; i < subs.size(); ++i) {
     const auto sub = subs[i];
     if (!sub->enabled || sub->closed) continue;
-    sub->delivery(cdr, source_time_ns);
+    sub->delivery(cdr, source_time_ns, writer);
     ++n;
   }
   return n;

@@ -37,16 +37,21 @@ class LockstepTransport final : public host::Transport {
     std::string type_name;
     std::vector<uint8_t> cdr;
     int64_t time_ns = 0;  // host clock when written
+    std::string writer;   // the writer's tag
   };
+  // The writer a recording's samples are delivered as (host.authority).
+  static constexpr const char* kRecordingWriter = "(recording)";
 
   Result<std::unique_ptr<host::TransportWriter>> open_writer(const std::string& topic,
-                                                             const std::string& type_name) override;
+                                                             const std::string& type_name,
+                                                             const std::string& writer_tag) override;
   Result<std::unique_ptr<host::TransportReader>> open_reader(const std::string& topic,
                                                              const std::string& type_name,
                                                              Delivery delivery) override;
 
   // Hands one sample to every enabled reader of topic; returns how many.
-  size_t deliver(const std::string& topic, const std::vector<uint8_t>& cdr, int64_t source_time_ns);
+  size_t deliver(const std::string& topic, const std::vector<uint8_t>& cdr, int64_t source_time_ns,
+                 const std::string& writer = kRecordingWriter);
   // The oldest sample published and not yet taken; false when none.
   bool take(Published* out);
 

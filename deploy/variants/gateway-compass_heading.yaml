@@ -8,6 +8,9 @@ host:
   # What this gateway serves at once; every DDS endpoint is sized from it and a
   # device past it is refused by name (docs/configuration.md, "Sizing host.capacity").
   capacity: { devices: 1024, users: 512 }
+  # Only these instances' samples are trusted on these topics (docs/configuration.md,
+  # "host.authority"): a calibration from any other writer is refused and counted.
+  authority: { calibration: offset_fit, calibration/interference: interference_fit }
 # Where the users are: the Earth's field the phones must measure (WMM at this site),
 # for every stage that declares the site (reference_checks, offset_fit, fixed_heading_fit).
 site: { latitude_deg: 52.2, longitude_deg: 0.12 }

@@ -4,6 +4,9 @@ host:
   domain_id: 0
   profile_file: ../profiles/udp_loopback.xml
   namespace: earmag
+  # Only these instances' samples are trusted on these topics (docs/configuration.md,
+  # "host.authority"): a calibration from any other writer is refused and counted.
+  authority: { calibration: fixed_heading_fit, calibration/interference: interference_fit }
 # Where the users are: the Earth's field the phones must measure (WMM at this site),
 # for every stage that declares the site (reference_checks, offset_fit, fixed_heading_fit).
 site: { latitude_deg: 52.2, longitude_deg: 0.12 }

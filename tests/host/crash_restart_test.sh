@@ -7,7 +7,8 @@
 #  - every reference accepted on the wire more than a second before the kill
 #    is in the fitter's state file as the kill left it (none lost);
 #  - a calibration in force before the kill is republished after the
-#    restart, same offsets, a higher version, usable;
+#    restart (same offsets, never an older version, usable), or superseded by
+#    a refit from at least the references it had;
 #  - over the whole recording versions never go back, and a version seen
 #    twice is the same calibration (a restart re-offering it).
 # Usage: crash_restart_test.sh EARMAG_BINARY SOURCE_DIR DOMAIN_ID
@@ -115,8 +116,13 @@ for k, kill in enumerate(kills, start=1):
         if not after: problems.append(f"kill {k}: {dev}: nothing republished"); continue
         b, a = before[-1], after[0]
         # Republished: the same offsets (a committed one as the restored prior, or
-        # the same sample re-offered), usable, never an older version.
-        if offsets(a) != offsets(b) or not a["usable"] or a["version"] < b["version"]:
+        # the same sample re-offered), usable, never an older version. Or, when a
+        # reference committed a refit before the recorder matched the new host
+        # (keep-last-1 durability hands a late joiner the newest only), a newer
+        # usable calibration fitted from at least the references held before.
+        republished = offsets(a) == offsets(b) and a["version"] >= b["version"]
+        refitted = a["version"] > b["version"] and a["reference_count"] >= b["reference_count"]
+        if not a["usable"] or not (republished or refitted):
             problems.append(f"kill {k}: {dev}: v{b['version']} {b['state']} {offsets(b)} before, "
                             f"first after v{a['version']} {a['state']} usable={a['usable']} {offsets(a)}")
         if int(a["log_time_ns"]) - kill > 3_000_000_000:

@@ -35,7 +35,11 @@ constexpr double kDurationS = 90;
 std::string host_config(const test::TempDir& dir, const std::string& name, const std::string& plugins) {
   return dir.write(name + ".yaml", "host:\n  id: " + name + "\n  domain_id: " + std::to_string(test::kDomain) +
                                        "\n  profile_file: " + test::loopback_profile() +
-                                       "\n  namespace: earmag\nsite: { latitude_deg: 52.2, longitude_deg: 0.12 }\nplugins:\n" +
+                                       "\n  namespace: earmag"
+                                       // Calibrations only from the fit host's offset_fit: the
+                                       // other hosts must learn its tag from discovery in time.
+                                       "\n  authority: { calibration: offset_fit }"
+                                       "\nsite: { latitude_deg: 52.2, longitude_deg: 0.12 }\nplugins:\n" +
                                        plugins);
 }
 
@@ -144,6 +148,9 @@ TEST(DistributedReplay, LockstepAndThreeHostsOverDdsAgree) {
   std::printf("accepted references: lockstep %zu, dds %zu\n", a.accepted.size(), b.accepted.size());
   ASSERT_GE(a.accepted.size(), 4u);
   EXPECT_EQ(a.accepted, b.accepted);
+  // host.authority refused nothing: offset_fit's tag reached the other hosts before its samples.
+  for (const auto& [name, log] : logs)
+    EXPECT_EQ(test::read_file(log).find("refused a sample on"), std::string::npos) << name << ":\n" << test::read_file(log);
   ASSERT_EQ(a.committed.size(), 2u);  // both buds
   for (const auto& [dev, offsets] : a.committed) {
     ASSERT_TRUE(b.committed.count(dev)) << dev;

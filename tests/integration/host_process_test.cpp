@@ -49,6 +49,8 @@ class HostProcess : public ::testing::Test {
         // One worker: a hung plugin would hold the whole pool without the watchdog.
         "  workers: 1\n"
         "  watchdog_s: 1\n"
+        // Calibrations only from the writer tagged "fitter" (this test's cal_).
+        "  authority: { calibration: fitter }\n"
         "plugins:\n"
         // The per-sample compass: every pose's heading is exact from its first
         // sample (the orientation filter would settle over seconds).
@@ -77,7 +79,7 @@ class HostProcess : public ::testing::Test {
     imu_ = std::make_unique<dds::TypedWriter<msg::ImuBatch>>(
         std::move(*dds::TypedWriter<msg::ImuBatch>::create(*ctx_, "it/raw/imu")));
     cal_ = std::make_unique<dds::TypedWriter<msg::Calibration>>(
-        std::move(*dds::TypedWriter<msg::Calibration>::create(*ctx_, "it/calibration")));
+        std::move(*dds::TypedWriter<msg::Calibration>::create(*ctx_, "it/calibration", "fitter")));
     headings_ = std::move(*dds::make_typed_reader<msg::Heading>(
         *ctx_, "it/heading", [this](const msg::Heading& h, int64_t) {
           std::lock_guard<std::mutex> lock(m_);
@@ -270,6 +272,56 @@ TEST_F(HostProcess, ThrowingPluginIsIsolatedAndReported) {
   EXPECT_NE(st.out.find("probe"), std::string::npos) << st.out;
   EXPECT_NE(st.out.find("ERROR"), std::string::npos) << st.out;
   EXPECT_NE(st.out.find("last error: on_data: poisoned batch 13"), std::string::npos) << st.out;
+}
+
+// The injection of issue 15: a calibration of a higher version from a writer
+// the config does not name (a replayed recording, another tool, a second
+// fitter) was applied by the heading stage. With host.authority it is refused
+// and counted with its source, and the named fitter's calibrations still apply.
+TEST_F(HostProcess, CalibrationsFromAWriterTheConfigDoesNotNameAreRefusedAndCounted) {
+  auto foreign = dds::TypedWriter<msg::Calibration>::create(*ctx_, "it/calibration");  // no tag
+  auto impostor = dds::TypedWriter<msg::Calibration>::create(*ctx_, "it/calibration", "offset_fit");
+  ASSERT_TRUE(foreign && impostor);
+  ASSERT_TRUE(test::wait_until([&] { return foreign->raw().matched_readers() >= 1 && impostor->raw().matched_readers() >= 1; }, 10));
+  msg::Calibration c;
+  c.device_id("u1/left");
+  c.version(4242);
+  c.state(msg::CALIBRATION_COMMITTED);
+  c.offset_x_ut(static_cast<float>(kOffset.x()));
+  c.offset_y_ut(static_cast<float>(kOffset.y()));
+  c.offset_z_ut(static_cast<float>(kOffset.z()));
+  c.scale_ratio(static_cast<float>(1.0 / kGainY));
+  ASSERT_TRUE(foreign->write(c));
+  ASSERT_TRUE(impostor->write(c));
+  // Both refused: the heading stage has no calibration, headings stay invalid.
+  ASSERT_TRUE(test::wait_until([&] {
+    std::lock_guard<std::mutex> lock(m_);
+    if (!diag_.count("heading")) return false;
+    bool foreign_seen = false, impostor_seen = false;
+    for (const auto& r : diag_["heading"].rejected()) {
+      foreign_seen = foreign_seen || (r.reason().to_string() == "host:unauthorized:(foreign)" && r.count() >= 1);
+      impostor_seen = impostor_seen || (r.reason().to_string() == "host:unauthorized:offset_fit" && r.count() >= 1);
+    }
+    return foreign_seen && impostor_seen;
+  }, 10)) << test::read_file(dir_.path() + "/host.err");
+  std::optional<msg::Heading> got;
+  for (uint32_t attempt = 0; attempt < 50 && !got; ++attempt) {
+    const auto times = publish_pose("u1/left", pose(30, 0, 0), attempt);
+    test::wait_until([&] {
+      std::lock_guard<std::mutex> lock(m_);
+      if (auto it = by_time_.find(times.back()); it != by_time_.end()) got = it->second;
+      return got.has_value();
+    }, 0.5);
+  }
+  ASSERT_TRUE(got);
+  EXPECT_FALSE(got->valid()) << "a refused calibration was applied";
+  EXPECT_EQ(got->invalid_reason(), msg::HEADING_NO_CALIBRATION);
+  const std::string log = test::read_file(dir_.path() + "/host.err");
+  EXPECT_NE(log.find("refused a sample on it/calibration from writer '(foreign)': host.authority accepts 'fitter' only"),
+            std::string::npos) << log;
+  // The named writer's calibration (a lower version) applies.
+  publish_calibration("u1/left");
+  EXPECT_EQ(headings_for("u1/left", pose(60, 0, 0)).size(), 4u);
 }
 
 TEST_F(HostProcess, HungPluginIsIsolatedAndTheHostGoesOn) {
