@@ -25,6 +25,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// A plugin instance's name: what diagnostics, remaps and host.authority name it by.
+bool valid_instance_name(const std::string& name) {
+  return !name.empty() && name.size() <= 64 && name.find_first_of(" \t/") == std::string::npos;
+}
+
 std::string machine_host_name() {
   char buf[256] = {0};
   if (gethostname(buf, sizeof(buf) - 1) != 0 || buf[0] == '\0') return "earmag-host";
@@ -170,7 +175,7 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
       if (topic.empty() || topic.front() == '/' || topic.back() == '/' || topic.size() > kMaxTopicChars ||
           topic.find_first_of(" \t") != std::string::npos)
         return y.error_at(kv.first, "host.authority: '" + topic + "' is not a topic name");
-      if (instance.empty() || instance.size() > 64 || instance.find_first_of(" \t/") != std::string::npos)
+      if (!valid_instance_name(instance))
         return y.error_at(kv.second, "host.authority." + topic + ": '" + instance +
                                          "' is not a plugin instance name (1..64 characters without spaces or '/')");
     }
@@ -257,7 +262,7 @@ Status parse_plugin(const YamlChecker& y, const YAML::Node& node, size_t index,
     if (!n) return n.error();
     p.name = *n;
   }
-  if (p.name.empty() || p.name.size() > 64 || p.name.find_first_of(" \t/") != std::string::npos)
+  if (!valid_instance_name(p.name))
     return y.error_at(node["name"] ? node["name"] : node,
                       "plugin instance name '" + p.name + "' must be 1..64 characters without spaces or '/'");
   if (!names.insert(p.name).second)

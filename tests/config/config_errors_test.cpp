@@ -70,6 +70,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"invalid_yaml.yaml", ":6: invalid YAML: "},
         BadCase{"period_not_number.yaml", ":3: host.diagnostics_period_s must be a number, got 'often'"},
         BadCase{"watchdog_out_of_range.yaml", ":3: host.watchdog_s = -1 is out of range [0, 3600]"},
+        BadCase{"authority_not_an_instance.yaml", ":3: host.authority.calibration: 'offset fit' is not a plugin instance name (1..64 characters without spaces or '/')"},
         BadCase{"namespace_slash.yaml", ":3: host.namespace must not start or end with '/'"},
         BadCase{"remap_not_a_map.yaml", ":5: plugins[0].remap must be a map"},
         BadCase{"unknown_plugin_key.yaml", ":5: unknown key 'parameters' in plugins[0] (allowed: name, plugin, params, remap)"},
@@ -107,7 +108,7 @@ TEST(BadConfigDetail, EveryBadFileHasACase) {
   size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(test::source_dir() + "/tests/config/bad"))
     files += e.path().extension() == ".yaml";
-  EXPECT_EQ(files, 42u);
+  EXPECT_EQ(files, 43u);
 }
 
 // site: and limits: are the host's: every declared setting kept with the

@@ -39,7 +39,7 @@ int64_t now_ns() {
 class HostProcess : public ::testing::Test {
  protected:
   void SetUp() override {
-    const std::string config = dir_.write("host.yaml",
+    config_ = dir_.write("host.yaml",
         "host:\n"
         "  id: it-host\n"
         "  domain_id: " + std::to_string(test::kDomain) + "\n"
@@ -63,10 +63,7 @@ class HostProcess : public ::testing::Test {
         "    plugin: " + test::test_plugin("probe") + "\n"
         "    params: { hang_sequence: 21 }\n"
         "    remap: { heading: stuck/heading }\n");
-    auto host = Subprocess::start({{test::earmag_binary(), "run", "--config", config}, "",
-                                   dir_.path() + "/host.err"});
-    ASSERT_TRUE(host) << host.error().message;
-    host_ = std::make_unique<Subprocess>(std::move(*host));
+    start_host();
 
     dds::ParticipantOptions o;
     o.domain_id = test::kDomain;
@@ -100,6 +97,12 @@ class HostProcess : public ::testing::Test {
         30) && host_->running())
         << "host did not match (exit code " << host_->wait(0) << "); its log:\n"
         << test::read_file(dir_.path() + "/host.err");
+  }
+
+  void start_host(const std::string& log = "host.err") {
+    auto host = Subprocess::start({{test::earmag_binary(), "run", "--config", config_}, "", dir_.path() + "/" + log});
+    ASSERT_TRUE(host) << host.error().message;
+    host_ = std::make_unique<Subprocess>(std::move(*host));
   }
 
   void TearDown() override {
@@ -173,6 +176,21 @@ class HostProcess : public ::testing::Test {
   }
 
   // Publishes the pose until all four headings of one batch come back valid.
+  // The heading of the last sample of a pose, valid or not. Best effort: the
+  // first batch after discovery may be lost, so retry.
+  std::optional<msg::Heading> any_heading_for(const std::string& device, const Eigen::Matrix3d& r) {
+    std::optional<msg::Heading> got;
+    for (uint32_t attempt = 0; attempt < 50 && !got; ++attempt) {
+      const auto times = publish_pose(device, r, attempt);
+      test::wait_until([&] {
+        std::lock_guard<std::mutex> lock(m_);
+        if (auto it = by_time_.find(times.back()); it != by_time_.end()) got = it->second;
+        return got.has_value();
+      }, 0.5);
+    }
+    return got;
+  }
+
   std::vector<msg::Heading> headings_for(const std::string& device, const Eigen::Matrix3d& r) {
     for (uint32_t attempt = 0; attempt < 100; ++attempt) {
       const auto times = publish_pose(device, r, 100 + attempt);
@@ -193,6 +211,7 @@ class HostProcess : public ::testing::Test {
   }
 
   test::TempDir dir_;
+  std::string config_;
   int64_t next_t0_ = now_ns();
   std::unique_ptr<Subprocess> host_;
   std::unique_ptr<dds::DdsContext> ctx_;
@@ -229,16 +248,7 @@ TEST_F(HostProcess, PublishesCalibratedTiltCompensatedHeadings) {
 }
 
 TEST_F(HostProcess, UncalibratedDeviceHeadingsAreInvalid) {
-  // Best effort: the first batch after discovery may be lost, so retry.
-  std::optional<msg::Heading> got;
-  for (uint32_t attempt = 0; attempt < 50 && !got; ++attempt) {
-    const auto times = publish_pose("u2/right", pose(45, 0, 0), attempt);
-    test::wait_until([&] {
-      std::lock_guard<std::mutex> lock(m_);
-      if (auto it = by_time_.find(times.back()); it != by_time_.end()) got = it->second;
-      return got.has_value();
-    }, 0.5);
-  }
+  const std::optional<msg::Heading> got = any_heading_for("u2/right", pose(45, 0, 0));
   ASSERT_TRUE(got);
   EXPECT_FALSE(got->valid());
   EXPECT_EQ(got->invalid_reason(), msg::HEADING_NO_CALIBRATION);
@@ -304,15 +314,7 @@ TEST_F(HostProcess, CalibrationsFromAWriterTheConfigDoesNotNameAreRefusedAndCoun
     }
     return foreign_seen && impostor_seen;
   }, 10)) << test::read_file(dir_.path() + "/host.err");
-  std::optional<msg::Heading> got;
-  for (uint32_t attempt = 0; attempt < 50 && !got; ++attempt) {
-    const auto times = publish_pose("u1/left", pose(30, 0, 0), attempt);
-    test::wait_until([&] {
-      std::lock_guard<std::mutex> lock(m_);
-      if (auto it = by_time_.find(times.back()); it != by_time_.end()) got = it->second;
-      return got.has_value();
-    }, 0.5);
-  }
+  const std::optional<msg::Heading> got = any_heading_for("u1/left", pose(30, 0, 0));
   ASSERT_TRUE(got);
   EXPECT_FALSE(got->valid()) << "a refused calibration was applied";
   EXPECT_EQ(got->invalid_reason(), msg::HEADING_NO_CALIBRATION);
@@ -322,6 +324,27 @@ TEST_F(HostProcess, CalibrationsFromAWriterTheConfigDoesNotNameAreRefusedAndCoun
   // The named writer's calibration (a lower version) applies.
   publish_calibration("u1/left");
   EXPECT_EQ(headings_for("u1/left", pose(60, 0, 0)).size(), 4u);
+}
+
+// A host that restarts learns the named writer's tag from discovery before
+// that writer's durable calibration reaches it: the calibration applies at
+// once, with no new publication (were the tag late, it would be refused as
+// "(undiscovered)" and the heading stage would stay without it).
+TEST_F(HostProcess, ARestartedHostTakesTheNamedWritersDurableCalibration) {
+  publish_calibration("u1/left");
+  ASSERT_EQ(headings_for("u1/left", pose(30, 0, 0)).size(), 4u);
+  for (int round = 1; round <= 3; ++round) {
+    ASSERT_EQ(host_->terminate(15), 0);
+    const std::string log = "host." + std::to_string(round) + ".err";
+    start_host(log);
+    ASSERT_TRUE(test::wait_until([&] {
+      return mag_->raw().matched_readers() >= 1 && imu_->raw().matched_readers() >= 1 &&
+             headings_->matched_writers() >= 1;
+    }, 30)) << test::read_file(dir_.path() + "/" + log);
+    EXPECT_EQ(headings_for("u1/left", pose(30 + 40 * round, 0, 0)).size(), 4u) << "round " << round;
+    const std::string text = test::read_file(dir_.path() + "/" + log);
+    EXPECT_EQ(text.find("refused a sample"), std::string::npos) << text;
+  }
 }
 
 TEST_F(HostProcess, HungPluginIsIsolatedAndTheHostGoesOn) {
