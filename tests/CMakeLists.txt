@@ -74,6 +74,16 @@ add_test(NAME package_test
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/package_test.sh ${CMAKE_BINARY_DIR} ${deb_domain})
 set_tests_properties(package_test PROPERTIES TIMEOUT 300 LABELS "process;deploy;dds")
 
+# The discovery-server profile: a gateway, simulated users and a reader, all
+# clients of a Fast DDS discovery server (issue 12, item 5 in part).
+find_program(FAST_DISCOVERY_SERVER fast-discovery-server REQUIRED)  # Debian package fastdds-tools (scripts/deps.txt)
+get_property(ds_domain GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN)
+math(EXPR next_domain "${ds_domain} + 1")
+set_property(GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN ${next_domain})
+add_test(NAME discovery_server_test
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/discovery_server_test.sh $<TARGET_FILE:earmag> ${PROJECT_SOURCE_DIR} ${ds_domain})
+set_tests_properties(discovery_server_test PROPERTIES TIMEOUT 180 LABELS "process;deploy;dds")
+
 # kill -9 of the gateway at five points of a live run: no committed calibration,
 # no accepted reference lost, versions never back (issue 15, item 8).
 get_property(crash_domain GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN)

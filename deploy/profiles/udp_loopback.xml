@@ -10,7 +10,7 @@
   restricted to the loopback interface: nothing leaves the machine.
 
   Loaded explicitly by `earmag run` (host.profile_file) and the other commands
-  (--profile); earmag never reads an implicit DEFAULT_FASTRTPS_PROFILES.xml.
+  (the profile option); earmag never reads an implicit DEFAULT_FASTRTPS_PROFILES.xml.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
