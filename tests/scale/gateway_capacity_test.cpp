@@ -114,7 +114,13 @@ TEST_F(GatewayScale, FortyUsersWithinCapacityLoseNothingInDds) {
   ASSERT_EQ(sent.batches.size(), 80u);
   ASSERT_GT(sent.missing, 0u) << "the scenario should model packet loss";
 
+  // The diagnostics are a snapshot a second old at most, and under load the
+  // last batches may still be on their way: read them again until everything
+  // sent is in, or 15 s have passed (then the comparison below says what is missing).
   auto in = ingress(ns);
+  for (int i = 0; i < 5 && in.count(ns + "/raw/mag") &&
+                  in.at(ns + "/raw/mag")["received"].get<uint64_t>() < sent.total; ++i)
+    in = ingress(ns);
   ASSERT_TRUE(in.count(ns + "/raw/mag")) << "no ingress diagnostics for raw/mag";
   const auto& mag = in.at(ns + "/raw/mag");
   EXPECT_EQ(mag["received"].get<uint64_t>(), sent.total);
