@@ -26,6 +26,14 @@ class SystemClock final : public Clock {
   }
 };
 
+// The host's own monotonic time (steady clock, ns since an arbitrary start):
+// for intervals the host measures itself (timers, idle ids, the watchdog),
+// never for what plugins see.
+inline int64_t monotonic_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
 // Set by a replay driver before each delivery; never goes backwards.
 class ManualClock final : public Clock {
  public:

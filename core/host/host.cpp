@@ -5,8 +5,6 @@
 
 #include <spdlog/spdlog.h>
 
-#include <chrono>
-
 namespace earmag::host {
 
 namespace {
@@ -167,9 +165,7 @@ void Host::publish_diagnostics() {
 
 void Host::check_watchdog() {
   if (config_.watchdog_s <= 0) return;
-  const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                          std::chrono::steady_clock::now().time_since_epoch())
-                          .count();
+  const int64_t now = monotonic_ns();
   for (const auto& inst : instances_) inst->watchdog(now, static_cast<int64_t>(config_.watchdog_s * 1e9));
 }
 

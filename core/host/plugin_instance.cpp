@@ -2,16 +2,10 @@
 
 #include <spdlog/spdlog.h>
 
-#include <chrono>
 #include <cstring>
 
 namespace earmag::host {
 namespace {
-
-int64_t steady_now_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 // Diagnostics carry at most this many reasons; the rest are summed into one.
 constexpr size_t kMaxReasons = 31;
@@ -87,7 +81,7 @@ int PluginInstance::call_plugin(const char* what, Fn&& fn) {
     PluginInstance* self;
     InCall(PluginInstance* s, const char* w) : self(s) {
       self->call_what_.store(w);
-      self->call_since_ns_.store(steady_now_ns());
+      self->call_since_ns_.store(monotonic_ns());
     }
     ~InCall() { self->call_since_ns_.store(0); }
   } in_call(this, what);

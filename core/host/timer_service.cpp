@@ -4,14 +4,6 @@
 #include <chrono>
 
 namespace earmag::host {
-namespace {
-int64_t steady_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-}  // namespace
-
 LiveTimerService::LiveTimerService(const Clock& clock) : clock_(clock), thread_([this] { loop(); }) {}
 
 LiveTimerService::~LiveTimerService() { stop(); }
@@ -19,7 +11,7 @@ LiveTimerService::~LiveTimerService() { stop(); }
 void LiveTimerService::add(const void* owner, int64_t period_ns, Fire fire) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    timers_.push_back(Timer{owner, period_ns, steady_ns() + period_ns, std::move(fire)});
+    timers_.push_back(Timer{owner, period_ns, monotonic_ns() + period_ns, std::move(fire)});
   }
   cv_.notify_all();
 }
@@ -43,7 +35,7 @@ void LiveTimerService::stop() {
 void LiveTimerService::loop() {
   std::unique_lock<std::mutex> lock(mutex_);
   while (!stopping_) {
-    const int64_t now = steady_ns();
+    const int64_t now = monotonic_ns();
     int64_t next = now + 1000000000LL;  // re-check at least every second
     for (auto& t : timers_) {
       if (t.next_ns <= now) {
@@ -54,7 +46,7 @@ void LiveTimerService::loop() {
       }
       next = std::min(next, t.next_ns);
     }
-    cv_.wait_for(lock, std::chrono::nanoseconds(std::max<int64_t>(next - steady_ns(), 0)));
+    cv_.wait_for(lock, std::chrono::nanoseconds(std::max<int64_t>(next - monotonic_ns(), 0)));
   }
 }
 

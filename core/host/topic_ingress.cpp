@@ -2,24 +2,18 @@
 
 #include "dds/capacity.h"
 #include "dds/cdr_header.h"
+#include "host/clock.h"
 #include "msgs/message_catalog.h"
 
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <chrono>
 
 namespace earmag::host {
 namespace {
 
 constexpr size_t kRefusedNamed = 16;  // idl/diagnostics.idl: IngressDiagnostics.refused
 constexpr size_t kWorstNamed = 16;    // IngressDiagnostics.worst
-
-int64_t monotonic_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 }  // namespace
 
