@@ -98,7 +98,9 @@ class DdsReader::Listener : public fdds::DataReaderListener {
     fdds::SampleInfo info;
     while (reader->take_next_sample(&sample, &info) == ReturnCode::RETCODE_OK) {
       if (!info.valid_data) continue;  // disposal / unregistration notices carry no data
-      const std::string writer = owner_->ctx_->writer_tags_.find(key_of(info.publication_handle));
+      static const std::string kNotIdentified;
+      const std::string writer =
+          owner_->identify_writers_ ? owner_->ctx_->writer_tags_.find(key_of(info.publication_handle)) : kNotIdentified;
       owner_->callback_(Sample{sample.bytes, to_ns(info.source_timestamp), writer});
     }
   }
@@ -118,9 +120,9 @@ class DdsReader::Listener : public fdds::DataReaderListener {
   DdsReader* owner_;
 };
 
-DdsReader::DdsReader(DdsContext* ctx, std::string topic, Callback cb)
+DdsReader::DdsReader(DdsContext* ctx, std::string topic, Callback cb, bool identify_writers)
     : ctx_(ctx), listener_(std::make_unique<Listener>(this)), topic_(std::move(topic)),
-      callback_(std::move(cb)) {}
+      callback_(std::move(cb)), identify_writers_(identify_writers) {}
 
 DdsReader::~DdsReader() {
   if (reader_ != nullptr) ctx_->delete_reader(reader_);
@@ -269,11 +271,11 @@ Result<std::unique_ptr<DdsWriter>> DdsContext::create_writer(const std::string& 
 Result<std::unique_ptr<DdsReader>> DdsContext::create_reader(const std::string& topic,
                                                              const std::string& type_name,
                                                              DdsReader::Callback callback,
-                                                             bool enabled) {
+                                                             bool enabled, bool identify_writers) {
   std::lock_guard<std::mutex> lock(mutex_);
   auto t = topic_for(topic, type_name);
   if (!t) return t.error();
-  std::unique_ptr<DdsReader> reader(new DdsReader(this, topic, std::move(callback)));
+  std::unique_ptr<DdsReader> reader(new DdsReader(this, topic, std::move(callback), identify_writers));
   const auto qos = reader_qos(*msgs::find_type(type_name), options_.capacity,
                               subscriber_->get_default_datareader_qos());
   fdds::StatusMask mask = fdds::StatusMask::data_available() << fdds::StatusMask::sample_lost()

@@ -80,7 +80,8 @@ class DdsReader {
   struct Sample {
     const std::vector<uint8_t>& cdr;
     int64_t source_time_ns;
-    // Who wrote it (dds/writer_tags.h): its tag, kForeignWriter or kUndiscoveredWriter.
+    // Who wrote it (dds/writer_tags.h): its tag, kForeignWriter or
+    // kUndiscoveredWriter; empty from a reader that does not identify writers.
     const std::string& writer;
   };
   using Callback = std::function<void(const Sample&)>;
@@ -111,12 +112,13 @@ class DdsReader {
  private:
   friend class DdsContext;
   class Listener;
-  DdsReader(DdsContext* ctx, std::string topic, Callback cb);
+  DdsReader(DdsContext* ctx, std::string topic, Callback cb, bool identify_writers);
   DdsContext* ctx_;
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
   std::unique_ptr<Listener> listener_;
   std::string topic_;
   Callback callback_;
+  const bool identify_writers_;  // look each sample's writer up (a lock and a map per sample)
   std::atomic<uint64_t> lost_{0};
   std::atomic<uint64_t> rejected_instances_{0};
   std::atomic<uint64_t> rejected_samples_{0};
@@ -137,10 +139,12 @@ class DdsContext {
                                                    const std::string& writer_tag = {});
   // A reader created with enabled = false receives nothing (and does not
   // match writers) until DdsReader::enable(); durable samples arrive then.
+  // identify_writers: Sample.writer names each sample's writer; only where
+  // someone asks (host.authority), as it costs a lookup per sample.
   Result<std::unique_ptr<DdsReader>> create_reader(const std::string& topic,
                                                    const std::string& type_name,
                                                    DdsReader::Callback callback,
-                                                   bool enabled = true);
+                                                   bool enabled = true, bool identify_writers = false);
 
   // "domain 12, profile 'earmag' from /path/udp_loopback.xml"
   const std::string& description() const { return description_; }

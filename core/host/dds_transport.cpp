@@ -26,8 +26,8 @@ class IngressReader final : public TransportReader {
   TopicIngress::SubscriptionId id_;
 };
 
-DdsTransport::DdsTransport(dds::DdsContext& ctx, double idle_timeout_s)
-    : ctx_(ctx), gate_(ctx.capacity(), idle_timeout_s) {}
+DdsTransport::DdsTransport(dds::DdsContext& ctx, double idle_timeout_s, std::set<std::string> identified_topics)
+    : ctx_(ctx), gate_(ctx.capacity(), idle_timeout_s), identified_topics_(std::move(identified_topics)) {}
 
 DdsTransport::~DdsTransport() = default;
 
@@ -45,7 +45,7 @@ Result<std::unique_ptr<TransportReader>> DdsTransport::open_reader(const std::st
   std::lock_guard<std::mutex> lock(mutex_);
   auto it = ingress_.find(topic);
   if (it == ingress_.end()) {
-    auto in = TopicIngress::open(ctx_, topic, type_name, &gate_);
+    auto in = TopicIngress::open(ctx_, topic, type_name, &gate_, identified_topics_.count(topic) > 0);
     if (!in) return in.error();
     it = ingress_.emplace(topic, std::move(*in)).first;
   } else if (it->second->type_name() != type_name) {

@@ -15,6 +15,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -23,7 +24,10 @@ namespace earmag::host {
 class DdsTransport final : public Transport {
  public:
   // idle_timeout_s: how long a silent device or user keeps its place at capacity.
-  explicit DdsTransport(dds::DdsContext& ctx, double idle_timeout_s = 600.0);
+  // identified_topics: the topics whose deliveries name each sample's writer
+  // (those with a host.authority); the others' name none.
+  explicit DdsTransport(dds::DdsContext& ctx, double idle_timeout_s = 600.0,
+                        std::set<std::string> identified_topics = {});
   ~DdsTransport() override;
   Result<std::unique_ptr<TransportWriter>> open_writer(const std::string& topic,
                                                        const std::string& type_name,
@@ -41,6 +45,7 @@ class DdsTransport final : public Transport {
 
   dds::DdsContext& ctx_;
   CapacityGate gate_;
+  const std::set<std::string> identified_topics_;
   mutable std::mutex mutex_;  // guards ingress_
   std::map<std::string, std::unique_ptr<TopicIngress>> ingress_;
 };

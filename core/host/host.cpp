@@ -35,6 +35,8 @@ Result<std::unique_ptr<Host>> Host::prepare(const config::HostConfig& config,
     return e;
   };
   std::unique_ptr<Host> host(new Host(config));
+  const dds::TopicNames names(config.topic_namespace);
+  for (const auto& [topic, instance] : config.authority) host->authority_[names.resolve(topic)] = instance;
   bool warned_site = false;
   for (const auto& p : config.plugins) {
     auto lib = PluginLibrary::open(p.library_path);
@@ -68,7 +70,9 @@ Status Host::start() {
   dds_ = std::move(*ctx);
   spdlog::info("host '{}': DDS participant on {}; capacity {} devices, {} users", config_.host_id,
                dds_->description(), config_.capacity.devices, config_.capacity.users);
-  dds_transport_ = std::make_unique<DdsTransport>(*dds_, config_.capacity_idle_timeout_s);
+  std::set<std::string> identified;
+  for (const auto& [topic, instance] : authority_) identified.insert(topic);
+  dds_transport_ = std::make_unique<DdsTransport>(*dds_, config_.capacity_idle_timeout_s, std::move(identified));
   live_timers_ = std::make_unique<LiveTimerService>(system_clock_);
   if (config_.workers > 0) executor_ = std::make_unique<Executor>(config_.workers);
   HostRuntime runtime;
@@ -120,8 +124,6 @@ Status Host::start_plugins(const HostRuntime& runtime) {
   services.inline_execution = runtime.inline_execution;
   services.executor = runtime.inline_execution ? nullptr : executor_.get();
   services.host_settings = &config_.host_settings;
-  authority_.clear();
-  for (const auto& [topic, instance] : config_.authority) authority_[names.resolve(topic)] = instance;
   services.authority = &authority_;
   for (size_t i = 0; i < config_.plugins.size(); ++i) {
     const auto& pc = config_.plugins[i];

@@ -28,6 +28,7 @@
 
 #include <map>
 #include <memory>
+#include <set>
 #include <string>
 #include <utility>
 #include <vector>
@@ -95,7 +96,8 @@ class Host {
   std::unique_ptr<DdsTransport> dds_transport_;
   std::unique_ptr<TimerService> live_timers_;
   std::unique_ptr<Executor> executor_;  // live: the strands' workers (host.workers)
-  std::map<std::string, std::string> authority_;  // host.authority by DDS topic (HostServices::authority)
+  // host.authority by DDS topic (HostServices::authority), resolved once by prepare().
+  std::map<std::string, std::string> authority_;
   TimerService* timers_ = nullptr;
   std::unique_ptr<TransportWriter> diagnostics_;
   std::unique_ptr<TransportWriter> ingress_diagnostics_;

@@ -23,7 +23,7 @@ TopicIngress::TopicIngress(std::string topic, std::string type_name, CapacityGat
 Result<std::unique_ptr<TopicIngress>> TopicIngress::open(dds::DdsContext& ctx,
                                                          const std::string& topic,
                                                          const std::string& type_name,
-                                                         CapacityGate* gate) {
+                                                         CapacityGate* gate, bool identify_writers) {
   const msgs::MessageType* type = msgs::find_type(type_name);
   if (type == nullptr) return make_error("unknown message type '" + type_name + "'");
   std::unique_ptr<TopicIngress> in(new TopicIngress(topic, type_name, gate));
@@ -37,7 +37,7 @@ Result<std::unique_ptr<TopicIngress>> TopicIngress::open(dds::DdsContext& ctx,
   auto reader = ctx.create_reader(
       topic, type_name,
       [self](const dds::DdsReader::Sample& s) { self->on_sample(s.cdr, s.source_time_ns, s.writer); },
-      /*enabled=*/false);
+      /*enabled=*/false, identify_writers);
   if (!reader) return reader.error();
   in->reader_ = std::move(*reader);
   return in;

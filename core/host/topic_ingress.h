@@ -39,8 +39,11 @@ namespace earmag::host {
 class TopicIngress {
  public:
   // gate may be null (no admission). Creates the (paused) DDS reader.
+  // identify_writers: deliveries name each sample's writer (a topic with a
+  // host.authority); otherwise they name none.
   static Result<std::unique_ptr<TopicIngress>> open(dds::DdsContext& ctx, const std::string& topic,
-                                                    const std::string& type_name, CapacityGate* gate);
+                                                    const std::string& type_name, CapacityGate* gate,
+                                                    bool identify_writers = false);
   ~TopicIngress();
 
   using SubscriptionId = uint64_t;
