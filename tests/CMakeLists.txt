@@ -49,12 +49,8 @@ endforeach()
 
 # The partner SDK from an install: examples/plugin-template built out of tree
 # against it, tested, loaded and run in an installed host over DDS.
-get_property(sdk_domain GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN)
-math(EXPR next_domain "${sdk_domain} + 1")
-set_property(GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN ${next_domain})
-add_test(NAME sdk_install_test
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/sdk_install_test.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${sdk_domain})
-set_tests_properties(sdk_install_test PROPERTIES TIMEOUT 600 LABELS "process;sdk;dds")
+earmag_add_dds_script_test(NAME sdk_install_test SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/sdk/sdk_install_test.sh
+  ARGS ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR} TIMEOUT 600 LABELS "process;sdk;dds")
 
 # The shipped systemd unit: valid, and hardened to at most 3.0 by `systemd-analyze security`.
 find_program(SYSTEMD_ANALYZE systemd-analyze REQUIRED)  # Debian package systemd (scripts/deps.txt)
@@ -67,31 +63,19 @@ set_tests_properties(systemd_unit_test PROPERTIES TIMEOUT 60 LABELS "unit;deploy
 # binary, plugins and service config run unpacked (scripts/package-check.sh, in CI,
 # installs them with dpkg -i).
 find_program(DPKG_SHLIBDEPS dpkg-shlibdeps REQUIRED)  # Debian package dpkg-dev (scripts/deps.txt)
-get_property(deb_domain GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN)
-math(EXPR next_domain "${deb_domain} + 1")
-set_property(GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN ${next_domain})
-add_test(NAME package_test
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/package_test.sh ${CMAKE_BINARY_DIR} ${deb_domain})
-set_tests_properties(package_test PROPERTIES TIMEOUT 300 LABELS "process;deploy;dds")
+earmag_add_dds_script_test(NAME package_test SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/deploy/package_test.sh
+  ARGS ${CMAKE_BINARY_DIR} TIMEOUT 300 LABELS "process;deploy;dds")
 
 # The discovery-server profile: a gateway, simulated users and a reader, all
 # clients of a Fast DDS discovery server (issue 12, item 5 in part).
 find_program(FAST_DISCOVERY_SERVER fast-discovery-server REQUIRED)  # Debian package fastdds-tools (scripts/deps.txt)
-get_property(ds_domain GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN)
-math(EXPR next_domain "${ds_domain} + 1")
-set_property(GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN ${next_domain})
-add_test(NAME discovery_server_test
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/discovery_server_test.sh $<TARGET_FILE:earmag> ${PROJECT_SOURCE_DIR} ${ds_domain})
-set_tests_properties(discovery_server_test PROPERTIES TIMEOUT 180 LABELS "process;deploy;dds")
+earmag_add_dds_script_test(NAME discovery_server_test SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/deploy/discovery_server_test.sh
+  ARGS $<TARGET_FILE:earmag> ${PROJECT_SOURCE_DIR} TIMEOUT 180 LABELS "process;deploy;dds")
 
 # kill -9 of the gateway at five points of a live run: no committed calibration,
 # no accepted reference lost, versions never back (issue 15, item 8).
-get_property(crash_domain GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN)
-math(EXPR next_domain "${crash_domain} + 1")
-set_property(GLOBAL PROPERTY EARMAG_NEXT_TEST_DOMAIN ${next_domain})
-add_test(NAME crash_restart_test
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/host/crash_restart_test.sh $<TARGET_FILE:earmag> ${PROJECT_SOURCE_DIR} ${crash_domain})
-set_tests_properties(crash_restart_test PROPERTIES TIMEOUT 300 LABELS "process;dds")
+earmag_add_dds_script_test(NAME crash_restart_test SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/host/crash_restart_test.sh
+  ARGS $<TARGET_FILE:earmag> ${PROJECT_SOURCE_DIR} TIMEOUT 300 LABELS "process;dds")
 
 # The dependency rule: no plugin includes another plugin's headers, core includes none.
 add_test(NAME plugin_boundaries_test
