@@ -47,6 +47,7 @@ find_package(spdlog REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
+find_package(OpenSSL 3 REQUIRED)
 
 include(cmake/EarmagWarnings.cmake)
 include(cmake/EarmagPlugin.cmake)

@@ -1,4 +1,5 @@
-# earmag_add_gtest(NAME <name> SOURCES <files...> [LIBS <targets...>] [LABELS <labels...>])
+# earmag_add_gtest(NAME <name> SOURCES <files...> [LIBS <targets...>] [LABELS <labels...>]
+#                  [WRAPPER <command...>])
 # Builds one GoogleTest binary and registers it with CTest under its own name.
 # Every test gets a distinct DDS domain id (EARMAG_TEST_DOMAIN) so tests that run
 # in parallel never discover each other.
@@ -21,7 +22,7 @@ function(earmag_add_dds_script_test)
 endfunction()
 
 function(earmag_add_gtest)
-  cmake_parse_arguments(T "" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS;WRAPPER" ${ARGN})
   find_package(GTest REQUIRED)
   add_executable(${T_NAME} ${T_SOURCES})
   earmag_take_test_domain(domain)
@@ -32,7 +33,8 @@ function(earmag_add_gtest)
     EARMAG_PLUGIN_BUILD_DIR="${EARMAG_PLUGIN_DIR}")
   target_link_libraries(${T_NAME} PRIVATE GTest::gtest GTest::gtest_main GTest::gmock
     earmag_warnings ${T_LIBS})
-  add_test(NAME ${T_NAME} COMMAND ${T_NAME})
+  # WRAPPER: what runs the binary (e.g. `unshare -rn` for a test that needs a network namespace of its own).
+  add_test(NAME ${T_NAME} COMMAND ${T_WRAPPER} $<TARGET_FILE:${T_NAME}>)
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 300)
   endif()

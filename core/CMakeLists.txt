@@ -45,6 +45,16 @@ add_library(earmag_dds STATIC
 target_include_directories(earmag_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(earmag_dds PUBLIC earmag_msgs_catalog fastrtps PRIVATE earmag_warnings)
 
+# DDS Security: the CA, identities by role, and what a participant loads (security/identity_store.h).
+add_library(earmag_security STATIC
+  security/documents.cpp
+  security/identity_store.cpp
+  security/pki.cpp
+  security/roles.cpp)
+target_include_directories(earmag_security PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(earmag_security PUBLIC earmag_sdk_headers PRIVATE OpenSSL::Crypto earmag_state_files
+  earmag_regular_file earmag_warnings)
+
 add_library(earmag_config STATIC
   config/host_config.cpp
   config/yaml_check.cpp)
@@ -69,13 +79,14 @@ add_library(earmag_host STATIC
   host/timer_service.cpp
   host/sample_time_timers.cpp)
 target_include_directories(earmag_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(earmag_host PUBLIC earmag_dds earmag_config spdlog::spdlog fmt::fmt
+target_link_libraries(earmag_host PUBLIC earmag_dds earmag_config earmag_security spdlog::spdlog fmt::fmt
   Threads::Threads ${CMAKE_DL_LIBS} PRIVATE earmag_warnings)
 
 if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME ingress_test SOURCES host/ingress_test.cpp LIBS earmag_host LABELS unit)
   earmag_add_gtest(NAME executor_test SOURCES host/executor_test.cpp LIBS earmag_host LABELS unit)
   earmag_add_gtest(NAME writer_tags_test SOURCES dds/writer_tags_test.cpp LIBS earmag_dds LABELS unit)
+  earmag_add_gtest(NAME security_test SOURCES security/security_test.cpp LIBS earmag_security LABELS unit)
 endif()
 
 add_subdirectory(cli)

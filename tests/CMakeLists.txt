@@ -39,11 +39,17 @@ earmag_add_gtest(NAME gateway_capacity_test SOURCES scale/gateway_capacity_test.
   LIBS earmag_mcap earmag_msgs earmag_sdk_headers earmag_util earmag_test_support nlohmann_json::nlohmann_json
   LABELS "dds;process;scale")
 
+# DDS Security by role: the gateway, the simulator and this test's probes in a
+# network namespace of their own, where the test may capture lo.
+earmag_add_gtest(NAME security_process_test SOURCES security/security_process_test.cpp
+  LIBS earmag_dds earmag_security earmag_util earmag_test_support LABELS "dds;process;security"
+  WRAPPER unshare -rn)
+
 # The tests load the test plugins and run the earmag binary: build them first.
 add_subdirectory(interop)
 
 foreach(t stage_harness_test plugin_contract_test config_errors_test plugin_loader_test lifecycle_test host_process_test cli_test sim_record_test
-    distributed_replay_test pipeline_cli_test gateway_capacity_test)
+    distributed_replay_test pipeline_cli_test gateway_capacity_test security_process_test)
   add_dependencies(${t} earmag_test_plugins earmag_all_plugins earmag)
 endforeach()
 

@@ -24,13 +24,14 @@ add_executable(earmag
   cmd_eval.cpp
   cmd_import.cpp
   cmd_bench.cpp
+  cmd_security.cpp
   batch_latency.cpp
   sim_plot.cpp
   demo_pipeline.cpp
   demo_host.cpp)
 target_link_libraries(earmag PRIVATE earmag_host earmag_wmm earmag_util earmag_demo_world
   earmag_sim earmag_recording earmag_plot earmag_domain earmag_domain_msgs earmag_plugin_sdk earmag_eval
-  earmag_broad earmag_replay
+  earmag_broad earmag_replay earmag_security
   CLI11::CLI11 earmag_warnings)
 target_compile_definitions(earmag PRIVATE
   EARMAG_VERSION="${PROJECT_VERSION}"

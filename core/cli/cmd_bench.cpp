@@ -21,6 +21,7 @@
 #include "dds/typed_endpoints.h"
 #include "msgs/message_catalog.h"
 #include "plot/svg_plot.h"
+#include "security/identity_store.h"
 #include "sim/scenario.h"
 #include "sim/simulator.h"
 #include "util/process_usage.h"
@@ -39,6 +40,7 @@
 #include <iostream>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -91,7 +93,7 @@ struct SubscriberOptions {
 // Counts what arrives on each topic until SIGINT/SIGTERM, then prints
 // {"received": {...}, "lost": {...}} on stdout.
 int bare_subscriber(const SubscriberOptions& o) {
-  auto ctx = dds::DdsContext::create(o.dds.participant("earmag bench subscriber"));
+  auto ctx = connect(o.dds, "earmag bench subscriber");
   if (!ctx) {
     std::cerr << "earmag bench subscriber: " << ctx.error().message << "\n";
     return kExitDds;
@@ -140,6 +142,7 @@ struct GatewayOptions {
   uint32_t domain_id = 90;
   uint64_t seed = 1;
   bool json_out = false;
+  bool secure = false;  // also run the pipeline under DDS Security, for its cost per message
 };
 
 struct ProcessFigures {
@@ -194,13 +197,19 @@ class Bench {
   Result<double> run_sim(const std::string& scenario_file, const std::string& ns, int readers);
   Result<PhaseResult> plumbing(const std::string& scenario_file);
   Result<PhaseResult> pipeline(const std::string& scenario_file);
+  // A throwaway authority in the scratch directory, and identities for the
+  // host (gateway), the simulator (simulator) and the bench's readers (recorder).
+  Status make_identities();
+  std::string identity(const std::string& name) const { return dir_ + "/security/identities/" + name; }
   std::map<std::string, msg::IngressDiagnostics> host_ingress(dds::DdsContext& ctx,
                                                               const std::string& ns);
   uint32_t capacity_devices() const { return static_cast<uint32_t>(2 * o_.users + 16); }
   std::vector<std::string> dds_args(const std::string& ns) const {
-    return {"--domain", std::to_string(o_.domain_id), "--namespace", ns, "--profile", profile(),
-            "--capacity-devices", std::to_string(capacity_devices()), "--capacity-users",
-            std::to_string(o_.users + 8)};
+    std::vector<std::string> a = {"--domain", std::to_string(o_.domain_id), "--namespace", ns, "--profile", profile(),
+                                  "--capacity-devices", std::to_string(capacity_devices()), "--capacity-users",
+                                  std::to_string(o_.users + 8)};
+    if (secured_) a.insert(a.end(), {"--security", identity("sim")});
+    return a;
   }
   std::string profile() const { return o_.profile.empty() ? default_profile_file() : o_.profile; }
   // This process's own DDS options: the same domain, profile and sizing.
@@ -211,13 +220,31 @@ class Bench {
     d.topic_namespace = ns;
     d.capacity.devices = capacity_devices();
     d.capacity.users = static_cast<uint32_t>(o_.users + 8);
+    if (secured_) d.security_dir = identity("bench");
     return d;
   }
-  void print(const std::map<std::string, uint64_t>& sent, const PhaseResult& a, const PhaseResult& b);
+  void print(const std::map<std::string, uint64_t>& sent, const PhaseResult& a, const PhaseResult& b,
+             const PhaseResult* secured);
 
   GatewayOptions o_;
   std::string dir_;
+  bool secured_ = false;  // the phase running now is secured
 };
+
+Status Bench::make_identities() {
+  security::AuthorityOptions a;
+  a.dir = dir_ + "/security";
+  if (auto s = security::init_authority(a); !s) return s;
+  for (const auto& [name, role] : {std::pair{"gw", "gateway"}, std::pair{"sim", "simulator"},
+                                   std::pair{"bench", "recorder"}}) {
+    security::IdentityOptions i;
+    i.dir = a.dir;
+    i.identity = name;
+    i.role = role;
+    if (auto r = security::add_identity(i); !r) return r.error();
+  }
+  return Status::Ok();
+}
 
 std::string Bench::write_scenario() {
   // No radio latency: a batch goes out at its last sample's time, so latency
@@ -325,7 +352,7 @@ Result<PhaseResult> Bench::plumbing(const std::string& scenario_file) {
     return make_error("the null_sink host did not start: " + slurp(dir_ + "/host-null-sink.err"));
   if (!wait_for_line(dir_ + "/bare.err", "ready", *sub, 30))
     return make_error("the bare subscriber did not start: " + slurp(dir_ + "/bare.err"));
-  auto ctx = dds::DdsContext::create(bench_dds(ns).participant("earmag bench"));
+  auto ctx = connect(bench_dds(ns), "earmag bench");
   if (!ctx) return ctx.error();
 
   auto host0 = process_usage(host->pid()), sub0 = process_usage(sub->pid());
@@ -363,11 +390,13 @@ Result<PhaseResult> Bench::pipeline(const std::string& scenario_file) {
                                    "--profile", profile(), "--host-id", "bench-pipeline",
                                    "--capacity-devices", std::to_string(capacity_devices()),
                                    "--capacity-users", std::to_string(o_.users + 8)};
-  auto host = start(args, "host-pipeline");
+  if (secured_) args.insert(args.end(), {"--security", identity("gw")});
+  const std::string name = secured_ ? "host-pipeline-secured" : "host-pipeline";
+  auto host = start(args, name);
   if (!host) return host.error();
-  if (!wait_for_line(dir_ + "/host-pipeline.err", "plugin(s) from", *host, 60))
-    return make_error("the pipeline host did not start: " + slurp(dir_ + "/host-pipeline.err"));
-  auto ctx = dds::DdsContext::create(bench_dds(ns).participant("earmag bench"));
+  if (!wait_for_line(dir_ + "/" + name + ".err", "plugin(s) from", *host, 60))
+    return make_error("the pipeline host did not start: " + slurp(dir_ + "/" + name + ".err"));
+  auto ctx = connect(bench_dds(ns), "earmag bench");
   if (!ctx) return ctx.error();
   std::mutex m;
   BatchLatency latency;
@@ -410,12 +439,12 @@ Result<PhaseResult> Bench::pipeline(const std::string& scenario_file) {
     r.fused_ms = latency.fused_ms();
   }
   r.processes["pipeline"] = host_figures(*host0, *host1, ingress);
-  r.host_loss = stop_summary(slurp(dir_ + "/host-pipeline.err"));
+  r.host_loss = stop_summary(slurp(dir_ + "/" + name + ".err"));
   return r;
 }
 
 void Bench::print(const std::map<std::string, uint64_t>& sent, const PhaseResult& a,
-                  const PhaseResult& b) {
+                  const PhaseResult& b, const PhaseResult* secured) {
   const auto& bare = a.processes.at("bare");
   const auto& sink = a.processes.at("null_sink");
   const auto& pipe = b.processes.at("pipeline");
@@ -445,6 +474,20 @@ void Bench::print(const std::map<std::string, uint64_t>& sent, const PhaseResult
                             {"cpu_us_per_input_message", per_msg_us(*f)},
                             {"peak_rss_mb", static_cast<double>(f->peak_rss_kb) / 1024.0},
                             {"received", f->received}, {"lost", f->lost}};
+  }
+  const ProcessFigures* sec = secured != nullptr ? &secured->processes.at("pipeline") : nullptr;
+  if (sec != nullptr) {
+    j["processes"]["pipeline_secured"] = {{"cpu_percent_of_one_core", 100.0 * sec->cpu_s / secured->wall_s},
+                                          {"cpu_us_per_input_message", per_msg_us(*sec)},
+                                          {"peak_rss_mb", static_cast<double>(sec->peak_rss_kb) / 1024.0},
+                                          {"received", sec->received}, {"lost", sec->lost}};
+    j["security"] = {{"cpu_us_per_input_message", per_msg_us(*sec) - per_msg_us(pipe)},
+                     {"secured_over_plain", per_msg_us(pipe) > 0 ? per_msg_us(*sec) / per_msg_us(pipe) : 0.0},
+                     {"latency_ms", {{"heading", {{"p50", nearest_rank(secured->heading_ms, 0.5)},
+                                                  {"p99", nearest_rank(secured->heading_ms, 0.99)}}},
+                                     {"fused", {{"p50", nearest_rank(secured->fused_ms, 0.5)},
+                                                {"p99", nearest_rank(secured->fused_ms, 0.99)}}}}},
+                     {"host_loss", secured->host_loss}};
   }
   j["sent"] = sent;
   if (o_.json_out) {
@@ -479,6 +522,18 @@ void Bench::print(const std::map<std::string, uint64_t>& sent, const PhaseResult
   std::printf("    heading/fused  p50 %6.2f  p99 %6.2f  (%zu batches)\n", nearest_rank(b.fused_ms, 0.5),
               nearest_rank(b.fused_ms, 0.99), b.fused_ms.size());
   std::printf("  pipeline host's loss: %s\n", b.host_loss.c_str());
+  if (sec == nullptr) return;
+  std::printf("\n  DDS Security (PKI-DH, access control, AES-GCM on discovery, metadata and payload), same run:\n");
+  std::printf("  %-20s %13.1f%% %13.1f us %7.1f MB\n", "host + pipeline, sec", 100.0 * sec->cpu_s / secured->wall_s,
+              per_msg_us(*sec), static_cast<double>(sec->peak_rss_kb) / 1024.0);
+  std::printf("  security cost per input message: %+.1f us (secured / plain %.2fx); received %llu of %llu inputs\n",
+              per_msg_us(*sec) - per_msg_us(pipe), per_msg_us(pipe) > 0 ? per_msg_us(*sec) / per_msg_us(pipe) : 0.0,
+              static_cast<unsigned long long>(sec->total_received()), static_cast<unsigned long long>(inputs_sent));
+  std::printf("    heading        p50 %6.2f  p99 %6.2f  secured\n", nearest_rank(secured->heading_ms, 0.5),
+              nearest_rank(secured->heading_ms, 0.99));
+  std::printf("    heading/fused  p50 %6.2f  p99 %6.2f  secured\n", nearest_rank(secured->fused_ms, 0.5),
+              nearest_rank(secured->fused_ms, 0.99));
+  std::printf("  secured pipeline host's loss: %s\n", secured->host_loss.c_str());
 }
 
 int Bench::run() {
@@ -504,7 +559,23 @@ int Bench::run() {
     std::cerr << "earmag bench gateway: " << b.error().message << "\n";
     return poll_stop() != 0 ? kExitInterrupted : kExitFailure;
   }
-  print(*sent, *a, *b);
+  std::optional<PhaseResult> c;
+  if (o_.secure) {
+    if (!o_.json_out) std::fprintf(stderr, "earmag bench gateway: pipeline under DDS Security...\n");
+    if (auto s = make_identities(); !s) {
+      std::cerr << "earmag bench gateway: " << s.message() << "\n";
+      return kExitFailure;
+    }
+    secured_ = true;
+    auto r = pipeline(scenario_file);
+    secured_ = false;
+    if (!r) {
+      std::cerr << "earmag bench gateway: secured: " << r.error().message << "\n";
+      return poll_stop() != 0 ? kExitInterrupted : kExitFailure;
+    }
+    c = std::move(*r);
+  }
+  print(*sent, *a, *b, c ? &*c : nullptr);
   return kExitOk;
 }
 
@@ -601,6 +672,8 @@ void add_bench_command(CLI::App& app, int* exit_code) {
   gw->add_option("--domain", g->domain_id, "DDS domain id")->check(CLI::Range(0, 232))->capture_default_str();
   gw->add_option("--seed", g->seed, "simulator seed")->capture_default_str();
   gw->add_flag("--json", g->json_out, "machine-readable output");
+  gw->add_flag("--secure", g->secure,
+               "also run the pipeline under DDS Security (a throwaway CA and identities): its cost per message");
   gw->callback([g, exit_code] { *exit_code = bench_gateway(*g); });
 
   auto s = std::make_shared<SubscriberOptions>();

@@ -335,6 +335,13 @@ void add_demo_command(CLI::App& app, int* exit_code) {
       ->capture_default_str();
   add_dds_options(*cmd, opts->dds);
   cmd->callback([opts, pipeline, cmd, exit_code] {
+    if (!opts->dds.security_dir.empty()) {
+      // One process playing bridge, gateway and viewer: no one identity's role fits it.
+      std::cerr << "earmag demo: --security is not for the demo (one process plays bridge and viewer); secure "
+                   "`earmag run`, `earmag sim --live` and the viewers instead (docs/security.md)\n";
+      *exit_code = kExitUsage;
+      return;
+    }
     if (pipeline->config.empty()) {
       *exit_code = demo(*opts);
       return;

@@ -28,6 +28,7 @@ struct RunOptions {
   std::string host_id;
   int domain_id = -1;
   std::string profile_file;  // overrides host.profile_file
+  std::string security_dir;  // overrides host.security
   uint32_t capacity_devices = 0;  // 0: the config's host.capacity
   uint32_t capacity_users = 0;
 };
@@ -111,6 +112,7 @@ int run(const RunOptions& o) {
   }
   if (o.domain_id >= 0) cfg->domain_id = static_cast<uint32_t>(o.domain_id);
   if (!o.profile_file.empty()) cfg->profile_file = std::filesystem::absolute(o.profile_file).string();
+  if (!o.security_dir.empty()) cfg->security_dir = std::filesystem::absolute(o.security_dir).string();
   if (o.capacity_devices > 0) {
     cfg->capacity.devices = o.capacity_devices;
     cfg->capacity.users = std::max<uint32_t>(1, (o.capacity_devices + 1) / 2);
@@ -163,6 +165,9 @@ void add_run_command(CLI::App& app, int* exit_code) {
       ->check(CLI::Range(0, 232));
   cmd->add_option("--profile", opts->profile_file, "override host.profile_file (a Fast DDS XML profile file)")
       ->check(CLI::ExistingFile);
+  cmd->add_option("--security", opts->security_dir,
+                  "override host.security: the DDS Security identity directory (earmag security add ... --role gateway)")
+      ->check(CLI::ExistingDirectory);
   cmd->add_option("--capacity-devices", opts->capacity_devices,
                   "override host.capacity.devices (users follow at half unless given)")
       ->check(CLI::Range(1, 100000));

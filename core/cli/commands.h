@@ -18,5 +18,6 @@ void add_replay_command(CLI::App& app, int* exit_code);
 void add_eval_command(CLI::App& app, int* exit_code);
 void add_import_command(CLI::App& app, int* exit_code);
 void add_bench_command(CLI::App& app, int* exit_code);
+void add_security_command(CLI::App& app, int* exit_code);
 
 }  // namespace earmag::cli

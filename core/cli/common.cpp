@@ -1,8 +1,11 @@
 #include "cli/common.h"
 
+#include "security/identity_store.h"
+
 #include <fastdds/dds/log/Log.hpp>
 #include <fastdds/dds/log/StdoutErrConsumer.hpp>
 
+#include <ctime>
 #include <filesystem>
 #include <iostream>
 
@@ -13,14 +16,26 @@
 namespace earmag::cli {
 namespace fs = std::filesystem;
 
-dds::ParticipantOptions DdsOptions::participant(const std::string& name) const {
+Result<dds::ParticipantOptions> DdsOptions::participant(const std::string& name) const {
   dds::ParticipantOptions p;
   p.domain_id = domain_id;
   p.profile_file = profile_file.empty() ? default_profile_file() : profile_file;
   p.profile_name = profile_name;
   p.participant_name = name;
   p.capacity = capacity;
+  if (!security_dir.empty()) {
+    auto sec = security::load_identity(security_dir, std::time(nullptr));
+    if (!sec) return sec.error();
+    p.properties = std::move(sec->properties);
+    p.security_summary = sec->summary;
+  }
   return p;
+}
+
+Result<std::unique_ptr<dds::DdsContext>> connect(const DdsOptions& o, const std::string& name) {
+  auto p = o.participant(name);
+  if (!p) return p.error();
+  return dds::DdsContext::create(*p);
 }
 
 void add_dds_options(CLI::App& cmd, DdsOptions& o) {
@@ -34,10 +49,12 @@ void add_dds_options(CLI::App& cmd, DdsOptions& o) {
   cmd.add_option("--capacity-users", o.capacity.users,
                  "users the DDS endpoints are sized for (as host.capacity.users)")
       ->check(CLI::Range(1, 100000))->capture_default_str();
+  cmd.add_option("--security", o.security_dir,
+                 "join a secured domain as this DDS Security identity (a directory of `earmag security add`)");
 }
 
 std::unique_ptr<dds::DdsContext> open_dds(const DdsOptions& o, const std::string& tool) {
-  auto ctx = dds::DdsContext::create(o.participant(tool));
+  auto ctx = connect(o, tool);
   if (!ctx) {
     std::cerr << tool << ": " << ctx.error().message << "\n";
     return nullptr;

@@ -44,6 +44,7 @@ int main(int argc, char** argv) {
   add_eval_command(app, &exit_code);
   add_import_command(app, &exit_code);
   add_bench_command(app, &exit_code);
+  add_security_command(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -100,7 +100,8 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
                           HostConfig& cfg) {
   if (auto s = y.only_keys(host, "host", {"id", "domain_id", "profile_file", "profile", "namespace",
                                             "diagnostics_period_s", "queue_capacity",
-                                            "workers", "watchdog_s", "capacity", "plugin_path", "authority"});
+                                            "workers", "watchdog_s", "capacity", "plugin_path", "authority",
+                                            "security"});
       !s)
     return s;
   if (host["id"]) {
@@ -132,6 +133,18 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
     if (!fs::is_regular_file(cfg.profile_file, ec))
       return y.error_at(host["profile_file"], "DDS profile file not found: " + cfg.profile_file +
                                                   (fs::path(*v).is_relative() && !installed.empty() ? " (nor " + installed + ")" : ""));
+  }
+  if (host["security"]) {
+    auto v = y.string_value(host["security"], "host.security");
+    if (!v) return v.error();
+    if (v->empty() || v->size() > kMaxPathChars)
+      return y.error_at(host["security"], "host.security must be 1.." + std::to_string(kMaxPathChars) +
+                                              " characters (an identity directory of `earmag security add`)");
+    cfg.security_dir = absolute_from(base, *v);
+    std::error_code ec;
+    if (!fs::is_directory(cfg.security_dir, ec))
+      return y.error_at(host["security"], "host.security: no identity directory " + cfg.security_dir +
+                                              " (made by `earmag security add NAME --role gateway --dir DIR`)");
   }
   if (host["profile"]) {
     auto v = y.string_value(host["profile"], "host.profile");

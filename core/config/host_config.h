@@ -51,6 +51,9 @@ struct HostConfig {
   uint32_t domain_id = 0;
   std::string profile_file;    // absolute
   std::string profile_name = "earmag";
+  // host.security: a DDS Security identity directory (`earmag security add`,
+  // security/identity_store.h), absolute; empty: the participant is not secured.
+  std::string security_dir;
   std::string topic_namespace = "earmag";
   double diagnostics_period_s = 1.0;
   uint32_t queue_capacity = 4096;  // per plugin instance

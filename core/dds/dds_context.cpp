@@ -17,8 +17,11 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
+#include <fastdds/rtps/participant/ParticipantDiscoveryInfo.h>
+
 #include <algorithm>
 #include <cstdio>
+#include <set>
 #include <cstdlib>
 #include <filesystem>
 
@@ -65,10 +68,36 @@ WriterKey key_of(const fdds::InstanceHandle_t& h) {
 
 }  // namespace
 
-// Remote writers' tags, as discovery announces them.
+// Remote writers' tags, as discovery announces them; DDS Security's verdicts on remote participants.
 class DdsContext::Discovery : public fdds::DomainParticipantListener {
  public:
   explicit Discovery(WriterTags& tags) : tags_(tags) {}
+
+#if HAVE_SECURITY
+  void onParticipantAuthentication(fdds::DomainParticipant*,
+                                   eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override {
+    if (info.status != eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::UNAUTHORIZED_PARTICIPANT) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++refused_;
+    std::string prefix;
+    char hex[3];
+    for (auto b : info.guid.guidPrefix.value) {
+      std::snprintf(hex, sizeof hex, "%02x", b);
+      prefix += hex;
+    }
+    // Fast DDS retries a handshake: say it once per participant.
+    if (said_.insert(prefix).second && said_.size() <= 64)
+      std::fprintf(stderr,
+                   "earmag: DDS Security refused participant %s: authentication failed (no identity, an "
+                   "identity of another CA or expired, or not permitted on this domain)\n",
+                   prefix.c_str());
+  }
+#endif
+  uint64_t refused() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return refused_;
+  }
+
   void on_publisher_discovery(fdds::DomainParticipant*, eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
     using Status = eprosima::fastrtps::rtps::WriterDiscoveryInfo::DISCOVERY_STATUS;
     const WriterKey key = key_of(info.info.guid());
@@ -85,6 +114,9 @@ class DdsContext::Discovery : public fdds::DomainParticipantListener {
 
  private:
   WriterTags& tags_;
+  mutable std::mutex mutex_;
+  uint64_t refused_ = 0;
+  std::set<std::string> said_;
 };
 
 // ---- reader -----------------------------------------------------------------
@@ -130,7 +162,10 @@ DdsReader::~DdsReader() {
 
 Status DdsReader::enable() {
   if (reader_->enable() != ReturnCode::RETCODE_OK)
-    return make_error("cannot enable DDS reader on '" + topic_ + "'");
+    return make_error("cannot enable DDS reader on '" + topic_ + "'" +
+                      (ctx_->secured() ? ": not permitted by this identity's permissions (" +
+                                             ctx_->options_.security_summary + ")"
+                                       : std::string()));
   return Status::Ok();
 }
 
@@ -191,6 +226,7 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
     return make_error("DDS profile file " + options.profile_file +
                       " has no participant profile named '" + options.profile_name + "'");
   qos.name(options.participant_name.empty() ? "earmag" : options.participant_name);
+  for (const auto& [name, value] : options.properties) qos.properties().properties().emplace_back(name, value);
 
   std::unique_ptr<DdsContext> ctx(new DdsContext(options));
   // Discovery callbacks only (writers' tags); every status goes to the entities' own listeners.
@@ -199,7 +235,9 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
   if (ctx->participant_ == nullptr)
     return make_error("cannot create a DDS participant on domain " +
                       std::to_string(options.domain_id) + " with profile '" +
-                      options.profile_name + "' from " + options.profile_file);
+                      options.profile_name + "' from " + options.profile_file +
+                      (options.properties.empty() ? "" : " and DDS Security " + options.security_summary +
+                                                             " (see the Fast DDS log above)"));
   ctx->publisher_ = ctx->participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
   // Readers start disabled when asked (DdsReader::enable), so a host can open
   // a plugin's inputs at configure and let samples in only once it is active.
@@ -210,12 +248,15 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
     return make_error("cannot create DDS publisher/subscriber");
   ctx->description_ = "domain " + std::to_string(options.domain_id) + ", profile '" +
                       options.profile_name + "' from " +
-                      std::filesystem::absolute(options.profile_file).lexically_normal().string();
+                      std::filesystem::absolute(options.profile_file).lexically_normal().string() +
+                      (options.properties.empty() ? "" : ", secured as " + options.security_summary);
   return ctx;
 }
 
 DdsContext::DdsContext(ParticipantOptions options)
     : options_(std::move(options)), discovery_(std::make_unique<Discovery>(writer_tags_)) {}
+
+uint64_t DdsContext::refused_participants() const { return discovery_->refused(); }
 
 DdsContext::~DdsContext() {
   if (participant_ == nullptr) return;
@@ -261,7 +302,10 @@ Result<std::unique_ptr<DdsWriter>> DdsContext::create_writer(const std::string& 
                         publisher_->get_default_datawriter_qos());
   if (!writer_tag.empty()) qos.user_data().data_vec(writer_user_data(writer_tag));
   fdds::DataWriter* w = publisher_->create_datawriter(*t, qos);
-  if (w == nullptr) return make_error("cannot create DDS writer on '" + topic + "'");
+  if (w == nullptr)
+    return make_error("cannot create DDS writer on '" + topic + "'" +
+                      (secured() ? ": not permitted by this identity's permissions (" + options_.security_summary + ")"
+                                 : std::string()));
   // Known before its first sample can reach a local reader.
   writer_tags_.set(key_of(w->guid()), writer_tag);
   ++live_endpoints_;
@@ -272,19 +316,26 @@ Result<std::unique_ptr<DdsReader>> DdsContext::create_reader(const std::string& 
                                                              const std::string& type_name,
                                                              DdsReader::Callback callback,
                                                              bool enabled, bool identify_writers) {
-  std::lock_guard<std::mutex> lock(mutex_);
-  auto t = topic_for(topic, type_name);
-  if (!t) return t.error();
-  std::unique_ptr<DdsReader> reader(new DdsReader(this, topic, std::move(callback), identify_writers));
-  const auto qos = reader_qos(*msgs::find_type(type_name), options_.capacity,
-                              subscriber_->get_default_datareader_qos());
-  fdds::StatusMask mask = fdds::StatusMask::data_available() << fdds::StatusMask::sample_lost()
-                          << fdds::StatusMask::sample_rejected();
-  reader->reader_ = subscriber_->create_datareader(*t, qos, reader->listener_.get(), mask);
-  if (reader->reader_ == nullptr) return make_error("cannot create DDS reader on '" + topic + "'");
-  ++live_endpoints_;
+  const std::string denied =
+      secured() ? ": not permitted by this identity's permissions (" + options_.security_summary + ")" : "";
+  std::unique_ptr<DdsReader> reader;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto t = topic_for(topic, type_name);
+    if (!t) return t.error();
+    reader.reset(new DdsReader(this, topic, std::move(callback), identify_writers));
+    const auto qos = reader_qos(*msgs::find_type(type_name), options_.capacity,
+                                subscriber_->get_default_datareader_qos());
+    fdds::StatusMask mask = fdds::StatusMask::data_available() << fdds::StatusMask::sample_lost()
+                            << fdds::StatusMask::sample_rejected();
+    reader->reader_ = subscriber_->create_datareader(*t, qos, reader->listener_.get(), mask);
+    if (reader->reader_ == nullptr) return make_error("cannot create DDS reader on '" + topic + "'" + denied);
+    ++live_endpoints_;
+  }
+  // Outside the lock: a reader that fails to enable (DDS Security checks
+  // permissions here) is deleted by its destructor, which takes the lock.
   if (enabled && reader->reader_->enable() != ReturnCode::RETCODE_OK)
-    return make_error("cannot enable DDS reader on '" + topic + "'");
+    return make_error("cannot enable DDS reader on '" + topic + "'" + denied);
   return reader;
 }
 

@@ -46,6 +46,10 @@ struct ParticipantOptions {
   std::string profile_name = "earmag";  // participant profile inside the file
   std::string participant_name;      // shown by DDS tools; defaults to "earmag"
   Capacity capacity;                 // sizes every endpoint's resource limits (dds/capacity.h)
+  // DDS Security: the Fast DDS properties that load its plugins with an
+  // identity's files (security/identity_store.h, load_identity); empty: none.
+  std::vector<std::pair<std::string, std::string>> properties;
+  std::string security_summary;      // said in description(): "identity gw1 (role gateway, ...)"
 };
 
 class DdsContext;
@@ -149,6 +153,10 @@ class DdsContext {
   // "domain 12, profile 'earmag' from /path/udp_loopback.xml"
   const std::string& description() const { return description_; }
   uint32_t domain_id() const { return options_.domain_id; }
+  bool secured() const { return !options_.properties.empty(); }
+  // Remote participants DDS Security refused (a failed handshake: another CA,
+  // an expired identity, no permissions for the domain); each is said once on stderr.
+  uint64_t refused_participants() const;
   const Capacity& capacity() const { return options_.capacity; }
 
  private:

@@ -28,7 +28,8 @@ std::string state_file_name(const std::string& id) {
   return out + ".json";
 }
 
-std::string atomic_write_file(const std::string& dir, const std::string& file_name, const std::string& text) {
+std::string atomic_write_file(const std::string& dir, const std::string& file_name, const std::string& text,
+                              unsigned mode) {
   // mkdir -p, one level at a time; EEXIST is fine.
   for (size_t pos = 1; pos <= dir.size(); ++pos) {
     if (pos == dir.size() || dir[pos] == '/') {
@@ -39,7 +40,9 @@ std::string atomic_write_file(const std::string& dir, const std::string& file_na
   }
   const std::string path = dir + "/" + file_name;
   const std::string tmp = path + ".tmp";
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, mode);
+  // A stale temp file keeps its old mode through O_CREAT: set it.
+  if (fd >= 0) (void)::fchmod(fd, mode);
   if (fd < 0) return "cannot open " + tmp + ": " + std::strerror(errno);
   size_t done = 0;
   while (done < text.size()) {

@@ -21,8 +21,10 @@ namespace earmag::util {
 std::string state_file_name(const std::string& device_id);
 
 // Writes text to dir/file_name atomically (temp + fsync + rename + directory
-// fsync), creating the directory if needed. Returns an error message, empty on success.
-std::string atomic_write_file(const std::string& dir, const std::string& file_name, const std::string& text);
+// fsync), creating the directory if needed; mode: the file's (0600 for a private key).
+// Returns an error message, empty on success.
+std::string atomic_write_file(const std::string& dir, const std::string& file_name, const std::string& text,
+                              unsigned mode = 0644);
 
 // Reading one: util::read_regular_file (util/regular_file.h), bounded, never blocking on a FIFO.
 

@@ -58,7 +58,8 @@ TEST_F(Cli, RunWithUnknownKeyFailsWithOneLine) {
   EXPECT_EQ(r.exit_code, 3);
   EXPECT_EQ(r.err, "earmag run: " + bad("unknown_host_key.yaml") +
                        ":3: unknown key 'domian_id' in host (allowed: id, domain_id, profile_file, "
-                       "profile, namespace, diagnostics_period_s, queue_capacity, workers, watchdog_s, capacity, plugin_path, authority)\n");
+                       "profile, namespace, diagnostics_period_s, queue_capacity, workers, watchdog_s, capacity, plugin_path, authority, "
+            "security)\n");
 }
 
 TEST_F(Cli, RunWithBadParameterIsAConfigError) {

@@ -61,6 +61,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"domain_out_of_range.yaml", ":3: host.domain_id = 300 is out of range [0, 232]"},
         BadCase{"profile_missing.yaml", ":2: DDS profile file not found: "},
         BadCase{"profile_not_given.yaml", ":2: host.profile_file is required"},
+        BadCase{"security_missing.yaml", ":3: host.security: no identity directory "},
         BadCase{"plugin_not_found.yaml", ":5: plugin 'headng' not found (looked for libearmag_headng.so in: "},
         BadCase{"plugin_key_missing.yaml", ":4: plugins[0]: missing required key 'plugin'"},
         BadCase{"plugins_not_a_list.yaml", ":4: 'plugins' must be a list"},
@@ -108,7 +109,7 @@ TEST(BadConfigDetail, EveryBadFileHasACase) {
   size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(test::source_dir() + "/tests/config/bad"))
     files += e.path().extension() == ".yaml";
-  EXPECT_EQ(files, 43u);
+  EXPECT_EQ(files, 44u);
 }
 
 // site: and limits: are the host's: every declared setting kept with the
