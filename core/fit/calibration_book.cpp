@@ -424,8 +424,10 @@ bool CalibrationBook::invalidates(const msg::CalibrationHealth& h) const {
     reject_("health_no_calibration");
     return false;
   }
-  // A verdict on an older version judged a calibration that is no longer in force.
-  if (h.calibration_version() < c->version()) {
+  // A verdict on an older version judged a calibration that is no longer in
+  // force; on a higher one, a calibration of an earlier incarnation of this
+  // fitter (restarted without its state_dir) that a monitor still holds.
+  if (h.calibration_version() != c->version()) {
     reject_("health_stale_version");
     return false;
   }

@@ -381,16 +381,21 @@ void DriftMonitor::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
   const std::string id = cal.device_id().to_string();
   Device* d = device(id, now_ns);
   if (d == nullptr) return;
-  if (d->has_calibration && cal.version() < d->version) {
+  const bool renumbered = d->has_calibration && d->calibration_seen && domain::renumbered(cal, d->last_calibration);
+  if (d->has_calibration && !renumbered &&
+      (cal.version() < d->version ||
+       (d->calibration_seen && domain::order_of(cal, d->last_calibration) == domain::CalibrationOrder::kStale))) {
     reject_("calibration_stale_version");
     return;
   }
+  d->last_calibration = cal;
+  d->calibration_seen = true;
   d->residual_deg = std::isfinite(cal.residual_deg()) ? std::max(0.0f, cal.residual_deg()) : 0.0;
   d->provisional = cal.state() == msg::CALIBRATION_PROVISIONAL;
   d->field_cal = domain::field_calibration_of(cal);
   // A refit that moved the offsets little keeps what verified them.
   if (d->verified && (d->field_cal.offset_ut - d->verified_offset_ut).norm() > kVerifiedMoveUt) d->verified = false;
-  if (!d->has_calibration || cal.version() > d->version) {
+  if (!d->has_calibration || cal.version() > d->version || renumbered) {
     clear_field_records(*d);
     adopt_version(id, *d, cal.version(), now_ns);
   }

@@ -247,6 +247,10 @@ class DriftMonitor {
     bool provisional = false;  // the calibration in force is PROVISIONAL
     bool confirmed = false;    // ... and this monitor confirmed it (sent once per version)
     uint32_t version = 0;
+    // The newest calibration message taken, to tell a restarted fitter's
+    // renumbering from a late duplicate (domain::order_of).
+    msg::Calibration last_calibration;
+    bool calibration_seen = false;
     double residual_deg = 0;
     domain::FieldCalibration field_cal;
     bool field_cal_known = false;

@@ -255,6 +255,36 @@ TEST_F(MonitorTest, HeadingStepWithoutRotationIsInvalidWithinTwoSeconds) {
   EXPECT_EQ(last()->calibration_version(), 1u);
 }
 
+// A fitter restarted without its state_dir numbers from 1 again, published
+// later than the version the monitor judged INVALID: the monitor takes it as
+// the calibration in force (no lockout) and starts afresh; a late duplicate
+// of the old run, older in version and time, is still stale.
+TEST_F(MonitorTest, ARestartedFittersRenumberedCalibrationIsTakenAfresh) {
+  BudModel m;
+  m.yaw_deg = [](double) { return 40.0; };
+  m.error_deg = [](double t) { return t < 20 ? 0.0 : 15.0; };
+  m.calibration_version = 3;
+  SyntheticBud bud(m);
+  msg::Calibration old_run = calibration("u/left", 3);
+  old_run.receive_time_ns(100'000'000'000LL);
+  monitor_->on_calibration(old_run, bud.t_ns());
+  run(bud, 30);
+  ASSERT_GT(first(msg::HEALTH_INVALID), 0);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_INVALID);
+
+  msg::Calibration late = calibration("u/left", 2);
+  late.receive_time_ns(50'000'000'000LL);
+  monitor_->on_calibration(late, bud.t_ns());
+  EXPECT_EQ(rejects_["calibration_stale_version"], 1);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_INVALID);
+
+  msg::Calibration restarted = calibration("u/left", 1);
+  restarted.receive_time_ns(200'000'000'000LL);
+  monitor_->on_calibration(restarted, bud.t_ns());
+  EXPECT_EQ(rejects_["calibration_stale_version"], 1);
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_VALID) << "the verdict on version 3 still held";
+}
+
 TEST_F(MonitorTest, SmallHeadingNoiseIsNoJump) {
   BudModel m;
   m.heading_noise_deg = 2.0;  // twice the magnetometer's

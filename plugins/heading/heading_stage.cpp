@@ -149,10 +149,15 @@ void HeadingStage::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
   }
   Device* d = device(cal.device_id().to_string(), now_ns);
   if (d == nullptr) return;
-  // Versions only grow per device; an older one is a late duplicate.
-  if (d->calibration && cal.version() < d->calibration->version()) {
+  // An older one is a late duplicate; a renumbered one a restarted fitter (domain::order_of).
+  if (d->calibration && domain::order_of(cal, *d->calibration) == domain::CalibrationOrder::kStale) {
     reject_("calibration_stale_version");
     return;
+  }
+  if (d->calibration && domain::renumbered(cal, *d->calibration)) {
+    // Verdicts on the old numbering say nothing about the new: start as with no verdict.
+    d->health = msg::HEALTH_VALID;
+    d->health_version = 0;
   }
   const Eigen::Vector3d offset(cal.offset_x_ut(), cal.offset_y_ut(), cal.offset_z_ut());
   const bool moved = !d->calibration ||

@@ -176,6 +176,52 @@ TEST_F(StageTest, StaleCalibrationVersionIgnored) {
   EXPECT_EQ(out[0].calibration_version(), 5u);
 }
 
+// A fitter restarted without its state_dir numbers from 1 again: its later
+// publication is taken over the higher number held (no lockout), and verdicts
+// on the old numbering are forgotten. A sample of the old run arriving late
+// may win once (a higher version is newer whatever the clocks say); the new
+// run's next publication takes over again. Older in both is stale.
+TEST_F(StageTest, ARestartedFittersRenumberedCalibrationIsTakenAndOldVerdictsForgotten) {
+  stage_.on_imu(level_imu("u/left", 0), 0);
+  const auto published = [&](uint32_t version, msg::CalibrationState st, int64_t at_s) {
+    msg::Calibration c = cal("u/left", version, st);
+    c.receive_time_ns(at_s * 1'000'000'000LL);
+    stage_.on_calibration(c, 0);
+  };
+  const auto version_now = [&](int64_t t_ns) {
+    auto out = stage_.on_mag(mag("u/left", t_ns, 10), 0);
+    return out.empty() ? ~0u : out[0].calibration_version();
+  };
+  published(7, msg::CALIBRATION_COMMITTED, 100);
+  msg::CalibrationHealth h;
+  h.device_id("u/left");
+  h.state(msg::HEALTH_INVALID);
+  h.calibration_version(7);
+  stage_.on_health(h, 0);
+  EXPECT_EQ(stage_.on_mag(mag("u/left", 10'000'000, 10), 0).at(0).invalid_reason(), msg::HEADING_HEALTH_INVALID);
+
+  published(5, msg::CALIBRATION_DROPPED, 90);  // older in both: stale
+  EXPECT_EQ(rejects_["calibration_stale_version"], 1);
+
+  published(1, msg::CALIBRATION_COMMITTED, 200);  // the restarted fitter
+  auto out = stage_.on_mag(mag("u/left", 20'000'000, 10), 0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].valid()) << "the verdict on version 7 still held";
+  EXPECT_EQ(out[0].calibration_version(), 1u);
+
+  published(6, msg::CALIBRATION_COMMITTED, 150);  // the old run's, late
+  EXPECT_EQ(version_now(30'000'000), 6u);
+  published(2, msg::CALIBRATION_COMMITTED, 220);  // the new run goes on
+  EXPECT_EQ(version_now(40'000'000), 2u);
+
+  // A rogue high version from the authorised writer does not lock it out either.
+  published(4242, msg::CALIBRATION_DROPPED, 230);
+  published(3, msg::CALIBRATION_COMMITTED, 240);
+  out = stage_.on_mag(mag("u/left", 50'000'000, 10), 0);
+  EXPECT_TRUE(out.at(0).valid());
+  EXPECT_EQ(out.at(0).calibration_version(), 3u);
+}
+
 TEST_F(StageTest, ProvisionalCalibrationIsNotValid) {
   stage_.on_imu(level_imu("u/left", 0), 0);
   stage_.on_calibration(cal("u/left", 1, msg::CALIBRATION_PROVISIONAL), 0);

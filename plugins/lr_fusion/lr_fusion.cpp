@@ -84,7 +84,9 @@ void LrFusion::on_health(const msg::CalibrationHealth& h, int64_t now_ns) {
   }
   Side* s = nullptr;
   if (user_for(h.device_id().to_string(), &s, now_ns) == nullptr) return;
-  if (s->health_known && h.calibration_version() < s->health_version) {
+  // Older than the last verdict is stale, unless it is about the version the
+  // side's headings now carry: a fitter that restarted its numbering.
+  if (s->health_known && h.calibration_version() < s->health_version && h.calibration_version() != s->version) {
     reject_("health_stale_version");
     return;
   }

@@ -292,6 +292,10 @@ TEST_F(FusionTest, BadInputsAreCounted) {
   fusion_->on_health(health("u/left", msg::HEALTH_INVALID, 5), kStart);
   fusion_->on_health(health("u/left", msg::HEALTH_VALID, 4), kStart);
   EXPECT_EQ(rejects_["health_stale_version"], 1);
+  // A verdict on the version the side's headings carry is never stale: the
+  // fitter restarted its numbering (heading's calibration_version is 1 here).
+  fusion_->on_health(health("u/left", msg::HEALTH_VALID, 1), kStart);
+  EXPECT_EQ(rejects_["health_stale_version"], 1);
 
   msg::ImuBatch imu;
   imu.device_id("u/left");

@@ -570,12 +570,18 @@ TEST_F(StageTest, HealthInvalidDropsForgetsOlderReferencesAndRefits) {
   // A verdict after the newest reference clears them all; a second verdict
   // finds nothing in force to drop.
   auto other = make();
-  feed(*other, refs);
-  out = other->on_health(health(msg::HEALTH_INVALID, 100, now), now);
+  const auto published = feed(*other, refs);
+  ASSERT_FALSE(published.empty());
+  const uint32_t other_v = published.back().version();
+  // A verdict on a version this fitter never published (a monitor still
+  // holding an earlier incarnation's numbering) is not about its calibration.
+  EXPECT_TRUE(other->on_health(health(msg::HEALTH_INVALID, other_v + 50, now), now).empty());
+  EXPECT_EQ(rejects_["health_stale_version"], 2);
+  out = other->on_health(health(msg::HEALTH_INVALID, other_v, now), now);
   ASSERT_EQ(out.size(), 1u);
   EXPECT_EQ(out[0].state(), msg::CALIBRATION_DROPPED);
   EXPECT_EQ(other->reference_count("u0/left"), 0u);
-  EXPECT_TRUE(other->on_health(health(msg::HEALTH_INVALID, 100, now), now).empty());
+  EXPECT_TRUE(other->on_health(health(msg::HEALTH_INVALID, other_v + 1, now), now).empty());
   EXPECT_EQ(rejects_["health_no_calibration"], 1);
 }
 

@@ -326,6 +326,40 @@ TEST_F(HostProcess, CalibrationsFromAWriterTheConfigDoesNotNameAreRefusedAndCoun
   EXPECT_EQ(headings_for("u1/left", pose(60, 0, 0)).size(), 4u);
 }
 
+// The fitter restarts without its state (a new writer, numbering from 1
+// again) while the host keeps running: its later calibration is applied over
+// the higher version the heading stage holds (issue 15: no lockout).
+TEST_F(HostProcess, AFitterThatRestartsItsNumberingIsNotLockedOut) {
+  msg::Calibration c;
+  c.device_id("u1/left");
+  c.version(7);
+  c.state(msg::CALIBRATION_COMMITTED);
+  c.offset_x_ut(static_cast<float>(kOffset.x()));
+  c.offset_y_ut(static_cast<float>(kOffset.y()));
+  c.offset_z_ut(static_cast<float>(kOffset.z()));
+  c.scale_ratio(static_cast<float>(1.0 / kGainY));
+  c.receive_time_ns(now_ns());
+  ASSERT_TRUE(cal_->write(c));
+  auto before = headings_for("u1/left", pose(30, 0, 0));
+  ASSERT_EQ(before.size(), 4u);
+  EXPECT_EQ(before.back().calibration_version(), 7u);
+
+  cal_.reset();  // the fitter dies with its durable sample
+  cal_ = std::make_unique<dds::TypedWriter<msg::Calibration>>(
+      std::move(*dds::TypedWriter<msg::Calibration>::create(*ctx_, "it/calibration", "fitter")));
+  ASSERT_TRUE(test::wait_until([&] { return cal_->raw().matched_readers() >= 1; }, 10));
+  c.version(1);
+  c.receive_time_ns(now_ns());
+  ASSERT_TRUE(cal_->write(c));
+  std::optional<msg::Heading> renumbered;
+  for (int attempt = 0; attempt < 20 && !renumbered; ++attempt) {
+    for (const auto& h : headings_for("u1/left", pose(60, 0, 0)))
+      if (h.calibration_version() == 1u) renumbered = h;
+  }
+  ASSERT_TRUE(renumbered) << "the heading stage kept version 7: the restarted fitter is locked out";
+  EXPECT_TRUE(renumbered->valid());
+}
+
 // A host that restarts learns the named writer's tag from discovery before
 // that writer's durable calibration reaches it: the calibration applies at
 // once, with no new publication (were the tag late, it would be refused as

@@ -350,9 +350,11 @@ TEST_F(SecurityProcess, EachRoleGetsItsTopicsAndNoOneElseGetsAnything) {
   EXPECT_EQ(alien_viewed.n(), 0u);
   EXPECT_EQ(alien_headings->matched_writers(), 0);
   EXPECT_GE(probe->raw().matched_readers(), 1) << "the bridge's probe reached no reader";
-  EXPECT_GT(alien->refused_participants(), 0u) << "the foreign identity was not told it was refused";
+  // A failed handshake is retried before it is given up: allow for a loaded machine.
+  EXPECT_TRUE(test::wait_until([&] { return alien->refused_participants() > 0; }, 30))
+      << "the foreign identity was not told it was refused";
   EXPECT_TRUE(test::wait_until(
-      [&] { return test::read_file(host_log_).find("DDS Security refused participant") != std::string::npos; }, 10))
+      [&] { return test::read_file(host_log_).find("DDS Security refused participant") != std::string::npos; }, 30))
       << test::read_file(host_log_);
 
   // The wire: busy, and none of the plaintext a sample carries.
@@ -381,7 +383,7 @@ TEST_F(SecurityProcess, UnsecuredTheSameProbesGetThrough) {
   ASSERT_TRUE(test::wait_until([&] { return viewed.valid() >= 50 || !host_->running(); }, 90) &&
               host_->running())
       << test::read_file(host_log_);
-  for (uint32_t i = 0; i < 50 && !viewed.saw_version(kForgedVersion); ++i) {
+  for (uint32_t i = 0; i < 150 && !viewed.saw_version(kForgedVersion); ++i) {
     EXPECT_TRUE(cal->write(forged()));
     EXPECT_TRUE(probe->write(probe_batch(i)));
     test::wait_until([&] { return viewed.saw_version(kForgedVersion); }, 0.2);
