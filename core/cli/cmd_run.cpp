@@ -38,7 +38,14 @@ struct RunOptions {
 // is not lost; a second signal, or a shutdown that hangs, ends the process.
 class StopSignals {
  public:
-  StopSignals() : thread_([this] { loop(); }) {}
+  StopSignals() {
+    // Blocked here, before the thread exists: it inherits the mask, so the
+    // SIGUSR1 of a destructor that runs at once (a start that fails within
+    // milliseconds) cannot reach it unblocked and end the process; and the
+    // threads started after (Fast DDS's) leave the signals to sigwait.
+    pthread_sigmask(SIG_BLOCK, &stop_set(), nullptr);
+    thread_ = std::thread([this] { loop(); });
+  }
   ~StopSignals() {
     {
       std::lock_guard<std::mutex> lock(m_);
@@ -61,16 +68,22 @@ class StopSignals {
   }
 
  private:
+  static const sigset_t& stop_set() {
+    static const sigset_t set = [] {
+      sigset_t s;
+      sigemptyset(&s);
+      sigaddset(&s, SIGINT);
+      sigaddset(&s, SIGTERM);
+      sigaddset(&s, SIGUSR1);
+      return s;
+    }();
+    return set;
+  }
+
   void loop() {
-    sigset_t set;
-    sigemptyset(&set);
-    sigaddset(&set, SIGINT);
-    sigaddset(&set, SIGTERM);
-    sigaddset(&set, SIGUSR1);
-    pthread_sigmask(SIG_BLOCK, &set, nullptr);
     for (;;) {
       int sig = 0;
-      if (sigwait(&set, &sig) != 0) continue;
+      if (sigwait(&stop_set(), &sig) != 0) continue;
       std::unique_lock<std::mutex> lock(m_);
       if (done_) return;
       if (sig == SIGUSR1) continue;

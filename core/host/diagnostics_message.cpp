@@ -47,4 +47,23 @@ msg::Diagnostics make_diagnostics(const std::string& host_id, const PluginInstan
   return d;
 }
 
+msg::Diagnostics make_security_diagnostics(const std::string& host_id, uint64_t refused_participants,
+                                           int64_t now_ns, int64_t uptime_ms) {
+  msg::Diagnostics d;
+  d.host_id(host_id);
+  d.plugin("(dds security)");
+  d.sample_time_ns(now_ns);
+  d.receive_time_ns(now_ns);
+  d.library("builtin PKI-DH, Access-Permissions");
+  d.state(msg::PLUGIN_ACTIVE);
+  if (refused_participants > 0) {
+    msg::ReasonCount rc;
+    rc.reason("dds:refused_participant");
+    rc.count(refused_participants);
+    d.rejected().push_back(rc);
+  }
+  d.uptime_ms(static_cast<uint64_t>(uptime_ms < 0 ? 0 : uptime_ms));
+  return d;
+}
+
 }  // namespace earmag::host

@@ -173,6 +173,12 @@ void Host::publish_diagnostics() {
     if (Status s = diagnostics_->write(cdr.data(), cdr.size()); !s)
       spdlog::warn("diagnostics: {}", s.message());
   }
+  if (dds_ && dds_->secured()) {
+    sdk::cdr_encode(make_security_diagnostics(config_.host_id, dds_->refused_participants(), now,
+                                              (now - started_ns_) / 1000000),
+                    cdr);
+    if (Status s = diagnostics_->write(cdr.data(), cdr.size()); !s) spdlog::warn("diagnostics: {}", s.message());
+  }
   publish_ingress_diagnostics();
 }
 

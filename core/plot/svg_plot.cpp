@@ -7,23 +7,14 @@
 #include <limits>
 #include <sstream>
 
+#include "util/xml_escape.h"
+
 namespace earmag::plot {
 namespace {
 
 constexpr int kLeft = 70, kRight = 20, kTop = 40, kGap = 50, kBottom = 45;
 
-std::string esc(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    switch (c) {
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '&': o += "&amp;"; break;
-      default: o += c;
-    }
-  }
-  return o;
-}
+std::string esc(const std::string& s) { return util::xml_escape(s); }
 
 std::string num(double v) {
   if (std::abs(v) < 1e-9) v = 0;  // no "-0.0" tick labels

@@ -1,5 +1,7 @@
 #include "security/documents.h"
 
+#include "util/xml_escape.h"
+
 #include <sstream>
 
 namespace earmag::security {
@@ -17,20 +19,7 @@ void topics_block(std::ostringstream& o, const char* element, const std::vector<
 
 }  // namespace
 
-std::string xml_escape(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&apos;"; break;
-      default: out += c;
-    }
-  }
-  return out;
-}
+std::string xml_escape(const std::string& s) { return util::xml_escape(s); }
 
 std::string governance_xml() {
   std::ostringstream o;

@@ -357,6 +357,18 @@ TEST_F(SecurityProcess, EachRoleGetsItsTopicsAndNoOneElseGetsAnything) {
       [&] { return test::read_file(host_log_).find("DDS Security refused participant") != std::string::npos; }, 30))
       << test::read_file(host_log_);
 
+  // An operator reads diagnostics, where the host counts whom it refused, and not headings.
+  const std::string domain = std::to_string(test::kDomain);
+  const auto status = test::run_cli({"status", "--domain", domain, "--security", identity("op"), "--json",
+                                     "--wait", "4"});
+  EXPECT_EQ(status.exit_code, 0) << status.err;
+  EXPECT_NE(status.out.find("\"(dds security)\""), std::string::npos) << status.out;
+  EXPECT_NE(status.out.find("dds:refused_participant"), std::string::npos) << status.out;
+  const auto op_heading = test::run_cli({"echo", "heading", "--domain", domain, "--security", identity("op"),
+                                         "--count", "1", "--timeout", "3"});
+  EXPECT_EQ(op_heading.exit_code, 5) << op_heading.err;
+  EXPECT_NE(op_heading.err.find("not permitted by this identity's permissions"), std::string::npos) << op_heading.err;
+
   // The wire: busy, and none of the plaintext a sample carries.
   EXPECT_GT(capture.frames(), 1000u);
   EXPECT_FALSE(capture.contains(kProbeDevice)) << "a device id travelled in clear";
