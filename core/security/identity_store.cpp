@@ -139,7 +139,11 @@ Result<ParticipantSecurity> load_identity(const std::string& identity_dir, std::
                       " (re-issue with `earmag security add --replace`)");
 
   ParticipantSecurity out;
-  out.identity = dir.filename().string();
+  // Its name is the certificate's CN: the directory may be called anything
+  // (systemd's credentials directory is the unit's name).
+  const auto cn = info->subject.find("CN=");
+  out.identity = cn == std::string::npos ? dir.filename().string()
+                                         : info->subject.substr(cn + 3, info->subject.find(',', cn) - cn - 3);
   std::string role;
   if (auto r = read(dir / "role")) role = *r;
   while (!role.empty() && (role.back() == '\n' || role.back() == ' ')) role.pop_back();

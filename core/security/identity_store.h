@@ -52,7 +52,7 @@ Result<std::string> add_identity(const IdentityOptions& options);
 // (each failure says which file and why).
 struct ParticipantSecurity {
   std::vector<std::pair<std::string, std::string>> properties;
-  std::string identity;  // the directory's name
+  std::string identity;  // the certificate's CN (the name `security add` gave it)
   std::string role;
   std::string summary;   // "identity gw1 (role gateway, valid until 2027-12-24T10:00:00 UTC)"
 };

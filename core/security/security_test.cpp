@@ -145,6 +145,12 @@ TEST(IdentityStore, InitOnceAddByRoleAndLoadWhatAParticipantNeeds) {
   auto loaded = load_identity(*out, std::time(nullptr));
   ASSERT_TRUE(loaded) << loaded.error().message;
   EXPECT_EQ(loaded->role, "gateway");
+  EXPECT_EQ(loaded->identity, "gw1");
+  // Copied elsewhere (systemd's credentials directory), it is still gw1.
+  fs::copy(*out, d.path() + "/earmag.service");
+  auto moved = load_identity(d.path() + "/earmag.service", std::time(nullptr));
+  ASSERT_TRUE(moved) << moved.error().message;
+  EXPECT_EQ(moved->identity, "gw1");
   std::map<std::string, std::string> props(loaded->properties.begin(), loaded->properties.end());
   EXPECT_EQ(props["dds.sec.auth.plugin"], "builtin.PKI-DH");
   EXPECT_EQ(props["dds.sec.access.plugin"], "builtin.Access-Permissions");
