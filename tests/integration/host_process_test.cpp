@@ -117,18 +117,21 @@ class HostProcess : public ::testing::Test {
     }
   }
 
-  void publish_calibration(const std::string& device) {
+  // The calibration of this test's sensor model (kOffset, kGainY), committed.
+  static msg::Calibration true_calibration(const std::string& device, uint32_t version) {
     msg::Calibration c;
     c.device_id(device);
-    c.version(4);
+    c.version(version);
     c.state(msg::CALIBRATION_COMMITTED);
     c.offset_x_ut(static_cast<float>(kOffset.x()));
     c.offset_y_ut(static_cast<float>(kOffset.y()));
     c.offset_z_ut(static_cast<float>(kOffset.z()));
     c.scale_ratio(static_cast<float>(1.0 / kGainY));
     c.residual_deg(0.8f);
-    ASSERT_TRUE(cal_->write(c));
+    return c;
   }
+
+  void publish_calibration(const std::string& device) { ASSERT_TRUE(cal_->write(true_calibration(device, 4))); }
 
   // One IMU batch at rest in pose r, then a magnetometer batch in the same
   // pose; returns the magnetometer sample times. Each pose starts 1 s of
@@ -293,14 +296,7 @@ TEST_F(HostProcess, CalibrationsFromAWriterTheConfigDoesNotNameAreRefusedAndCoun
   auto impostor = dds::TypedWriter<msg::Calibration>::create(*ctx_, "it/calibration", "offset_fit");
   ASSERT_TRUE(foreign && impostor);
   ASSERT_TRUE(test::wait_until([&] { return foreign->raw().matched_readers() >= 1 && impostor->raw().matched_readers() >= 1; }, 10));
-  msg::Calibration c;
-  c.device_id("u1/left");
-  c.version(4242);
-  c.state(msg::CALIBRATION_COMMITTED);
-  c.offset_x_ut(static_cast<float>(kOffset.x()));
-  c.offset_y_ut(static_cast<float>(kOffset.y()));
-  c.offset_z_ut(static_cast<float>(kOffset.z()));
-  c.scale_ratio(static_cast<float>(1.0 / kGainY));
+  const msg::Calibration c = true_calibration("u1/left", 4242);
   ASSERT_TRUE(foreign->write(c));
   ASSERT_TRUE(impostor->write(c));
   // Both refused: the heading stage has no calibration, headings stay invalid.
@@ -330,14 +326,7 @@ TEST_F(HostProcess, CalibrationsFromAWriterTheConfigDoesNotNameAreRefusedAndCoun
 // again) while the host keeps running: its later calibration is applied over
 // the higher version the heading stage holds (issue 15: no lockout).
 TEST_F(HostProcess, AFitterThatRestartsItsNumberingIsNotLockedOut) {
-  msg::Calibration c;
-  c.device_id("u1/left");
-  c.version(7);
-  c.state(msg::CALIBRATION_COMMITTED);
-  c.offset_x_ut(static_cast<float>(kOffset.x()));
-  c.offset_y_ut(static_cast<float>(kOffset.y()));
-  c.offset_z_ut(static_cast<float>(kOffset.z()));
-  c.scale_ratio(static_cast<float>(1.0 / kGainY));
+  msg::Calibration c = true_calibration("u1/left", 7);
   c.receive_time_ns(now_ns());
   ASSERT_TRUE(cal_->write(c));
   auto before = headings_for("u1/left", pose(30, 0, 0));
