@@ -357,6 +357,19 @@ TEST_F(SecurityProcess, EachRoleGetsItsTopicsAndNoOneElseGetsAnything) {
       [&] { return test::read_file(host_log_).find("DDS Security refused participant") != std::string::npos; }, 30))
       << test::read_file(host_log_);
 
+  // Rotation as docs/security.md has it: the viewer re-issued (--replace) joins the running
+  // gateway with its new key and certificate; nothing on the gateway changes.
+  ASSERT_EQ(test::run_cli({"security", "add", "view", "--role", "viewer", "--dir", dir_->path() + "/authority",
+                           "--replace"})
+                .exit_code,
+            0);
+  auto rotated = participant(identity("view"), &error);
+  ASSERT_NE(rotated, nullptr) << error;
+  HeadingLog rotated_viewed;
+  auto rotated_headings = read_headings(*rotated, rotated_viewed);
+  ASSERT_NE(rotated_headings, nullptr);
+  EXPECT_TRUE(test::wait_until([&] { return rotated_viewed.n() >= 10; }, 20)) << "the rotated viewer got no heading";
+
   // An operator reads diagnostics, where the host counts whom it refused, and not headings.
   const std::string domain = std::to_string(test::kDomain);
   const auto status = test::run_cli({"status", "--domain", domain, "--security", identity("op"), "--json",
