@@ -43,7 +43,7 @@ add_library(earmag_dds STATIC
   dds/topic_names.cpp
   dds/writer_tags.cpp)
 target_include_directories(earmag_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(earmag_dds PUBLIC earmag_msgs_catalog fastrtps PRIVATE earmag_warnings)
+target_link_libraries(earmag_dds PUBLIC earmag_msgs_catalog fastrtps PRIVATE earmag_security earmag_warnings)
 
 # DDS Security: the CA, identities by role, and what a participant loads (security/identity_store.h).
 add_library(earmag_security STATIC
@@ -79,7 +79,7 @@ add_library(earmag_host STATIC
   host/timer_service.cpp
   host/sample_time_timers.cpp)
 target_include_directories(earmag_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(earmag_host PUBLIC earmag_dds earmag_config earmag_security spdlog::spdlog fmt::fmt
+target_link_libraries(earmag_host PUBLIC earmag_dds earmag_config spdlog::spdlog fmt::fmt
   Threads::Threads ${CMAKE_DL_LIBS} PRIVATE earmag_warnings)
 
 if(EARMAG_BUILD_TESTS)

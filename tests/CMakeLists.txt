@@ -42,7 +42,7 @@ earmag_add_gtest(NAME gateway_capacity_test SOURCES scale/gateway_capacity_test.
 # DDS Security by role: the gateway, the simulator and this test's probes in a
 # network namespace of their own, where the test may capture lo.
 earmag_add_gtest(NAME security_process_test SOURCES security/security_process_test.cpp
-  LIBS earmag_dds earmag_security earmag_util earmag_test_support LABELS "dds;process;security"
+  LIBS earmag_dds earmag_util earmag_test_support LABELS "dds;process;security"
   WRAPPER unshare -rn)
 
 # The tests load the test plugins and run the earmag binary: build them first.

@@ -93,7 +93,7 @@ struct SubscriberOptions {
 // Counts what arrives on each topic until SIGINT/SIGTERM, then prints
 // {"received": {...}, "lost": {...}} on stdout.
 int bare_subscriber(const SubscriberOptions& o) {
-  auto ctx = connect(o.dds, "earmag bench subscriber");
+  auto ctx = dds::DdsContext::create(o.dds.participant("earmag bench subscriber"));
   if (!ctx) {
     std::cerr << "earmag bench subscriber: " << ctx.error().message << "\n";
     return kExitDds;
@@ -352,7 +352,7 @@ Result<PhaseResult> Bench::plumbing(const std::string& scenario_file) {
     return make_error("the null_sink host did not start: " + slurp(dir_ + "/host-null-sink.err"));
   if (!wait_for_line(dir_ + "/bare.err", "ready", *sub, 30))
     return make_error("the bare subscriber did not start: " + slurp(dir_ + "/bare.err"));
-  auto ctx = connect(bench_dds(ns), "earmag bench");
+  auto ctx = dds::DdsContext::create(bench_dds(ns).participant("earmag bench"));
   if (!ctx) return ctx.error();
 
   auto host0 = process_usage(host->pid()), sub0 = process_usage(sub->pid());
@@ -396,7 +396,7 @@ Result<PhaseResult> Bench::pipeline(const std::string& scenario_file) {
   if (!host) return host.error();
   if (!wait_for_line(dir_ + "/" + name + ".err", "plugin(s) from", *host, 60))
     return make_error("the pipeline host did not start: " + slurp(dir_ + "/" + name + ".err"));
-  auto ctx = connect(bench_dds(ns), "earmag bench");
+  auto ctx = dds::DdsContext::create(bench_dds(ns).participant("earmag bench"));
   if (!ctx) return ctx.error();
   std::mutex m;
   BatchLatency latency;

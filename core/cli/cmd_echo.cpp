@@ -94,7 +94,7 @@ int echo(const EchoOptions& o) {
     return kExitUsage;
   }
   if (!o.from.empty()) return echo_recording(o, type, *info);
-  auto ctx = connect(o.dds, "earmag echo");
+  auto ctx = dds::DdsContext::create(o.dds.participant("earmag echo"));
   if (!ctx) {
     std::cerr << "earmag echo: " << ctx.error().message << "\n";
     return kExitDds;

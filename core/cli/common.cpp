@@ -1,11 +1,8 @@
 #include "cli/common.h"
 
-#include "security/identity_store.h"
-
 #include <fastdds/dds/log/Log.hpp>
 #include <fastdds/dds/log/StdoutErrConsumer.hpp>
 
-#include <ctime>
 #include <filesystem>
 #include <iostream>
 
@@ -16,26 +13,15 @@
 namespace earmag::cli {
 namespace fs = std::filesystem;
 
-Result<dds::ParticipantOptions> DdsOptions::participant(const std::string& name) const {
+dds::ParticipantOptions DdsOptions::participant(const std::string& name) const {
   dds::ParticipantOptions p;
   p.domain_id = domain_id;
   p.profile_file = profile_file.empty() ? default_profile_file() : profile_file;
   p.profile_name = profile_name;
   p.participant_name = name;
   p.capacity = capacity;
-  if (!security_dir.empty()) {
-    auto sec = security::load_identity(security_dir, std::time(nullptr));
-    if (!sec) return sec.error();
-    p.properties = std::move(sec->properties);
-    p.security_summary = sec->summary;
-  }
+  p.security_dir = security_dir;
   return p;
-}
-
-Result<std::unique_ptr<dds::DdsContext>> connect(const DdsOptions& o, const std::string& name) {
-  auto p = o.participant(name);
-  if (!p) return p.error();
-  return dds::DdsContext::create(*p);
 }
 
 void add_dds_options(CLI::App& cmd, DdsOptions& o) {
@@ -54,7 +40,7 @@ void add_dds_options(CLI::App& cmd, DdsOptions& o) {
 }
 
 std::unique_ptr<dds::DdsContext> open_dds(const DdsOptions& o, const std::string& tool) {
-  auto ctx = connect(o, tool);
+  auto ctx = dds::DdsContext::create(o.participant(tool));
   if (!ctx) {
     std::cerr << tool << ": " << ctx.error().message << "\n";
     return nullptr;

@@ -21,16 +21,13 @@ struct DdsOptions {
   dds::Capacity capacity;  // --capacity-devices/--capacity-users: what the tool's endpoints are sized for
   std::string security_dir;  // --security: a DDS Security identity directory; empty: not secured
 
-  // The participant's options, secured when --security names an identity
-  // (checked now: an expired or foreign identity is an error here).
-  Result<dds::ParticipantOptions> participant(const std::string& name) const;
+  // The participant's options (secured when --security names an identity).
+  dds::ParticipantOptions participant(const std::string& name) const;
   dds::TopicNames topics() const { return dds::TopicNames(topic_namespace); }
 };
 
 void add_dds_options(CLI::App& cmd, DdsOptions& o);
 
-// The participant named NAME, secured as --security says.
-Result<std::unique_ptr<dds::DdsContext>> connect(const DdsOptions& o, const std::string& name);
 // The tool's participant (named TOOL, e.g. "earmag record"); null after saying
 // why on stderr as "TOOL: ...".
 std::unique_ptr<dds::DdsContext> open_dds(const DdsOptions& o, const std::string& tool);

@@ -3,6 +3,7 @@
 #include "dds/cdr_passthrough_type.h"
 #include "dds/qos.h"
 #include "msgs/message_catalog.h"
+#include "security/identity_store.h"
 
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
@@ -21,6 +22,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <ctime>
 #include <set>
 #include <cstdlib>
 #include <filesystem>
@@ -85,8 +87,9 @@ class DdsContext::Discovery : public fdds::DomainParticipantListener {
       std::snprintf(hex, sizeof hex, "%02x", b);
       prefix += hex;
     }
-    // Fast DDS retries a handshake: say it once per participant.
-    if (said_.insert(prefix).second && said_.size() <= 64)
+    // Fast DDS retries a handshake: say it once per participant, for the first
+    // 64 (a scanner making up new ones must not grow this set; all are counted).
+    if (said_.size() < 64 && said_.insert(prefix).second)
       std::fprintf(stderr,
                    "earmag: DDS Security refused participant %s: authentication failed (no identity, an "
                    "identity of another CA or expired, or not permitted on this domain)\n",
@@ -162,10 +165,7 @@ DdsReader::~DdsReader() {
 
 Status DdsReader::enable() {
   if (reader_->enable() != ReturnCode::RETCODE_OK)
-    return make_error("cannot enable DDS reader on '" + topic_ + "'" +
-                      (ctx_->secured() ? ": not permitted by this identity's permissions (" +
-                                             ctx_->options_.security_summary + ")"
-                                       : std::string()));
+    return make_error("cannot enable DDS reader on '" + topic_ + "'" + ctx_->denial());
   return Status::Ok();
 }
 
@@ -226,9 +226,18 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
     return make_error("DDS profile file " + options.profile_file +
                       " has no participant profile named '" + options.profile_name + "'");
   qos.name(options.participant_name.empty() ? "earmag" : options.participant_name);
-  for (const auto& [name, value] : options.properties) qos.properties().properties().emplace_back(name, value);
+  std::string security_summary;
+  if (!options.security_dir.empty()) {
+    // Checked here, before Fast DDS sees the files: an expired or foreign
+    // identity is one sentence naming the file, not a failed handshake later.
+    auto sec = security::load_identity(options.security_dir, std::time(nullptr));
+    if (!sec) return sec.error();
+    for (const auto& [name, value] : sec->properties) qos.properties().properties().emplace_back(name, value);
+    security_summary = sec->summary;
+  }
 
   std::unique_ptr<DdsContext> ctx(new DdsContext(options));
+  ctx->security_summary_ = security_summary;
   // Discovery callbacks only (writers' tags); every status goes to the entities' own listeners.
   ctx->participant_ = factory->create_participant(options.domain_id, qos, ctx->discovery_.get(),
                                                   fdds::StatusMask::none());
@@ -236,7 +245,7 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
     return make_error("cannot create a DDS participant on domain " +
                       std::to_string(options.domain_id) + " with profile '" +
                       options.profile_name + "' from " + options.profile_file +
-                      (options.properties.empty() ? "" : " and DDS Security " + options.security_summary +
+                      (security_summary.empty() ? "" : " and DDS Security " + security_summary +
                                                              " (see the Fast DDS log above)"));
   ctx->publisher_ = ctx->participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
   // Readers start disabled when asked (DdsReader::enable), so a host can open
@@ -249,7 +258,7 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
   ctx->description_ = "domain " + std::to_string(options.domain_id) + ", profile '" +
                       options.profile_name + "' from " +
                       std::filesystem::absolute(options.profile_file).lexically_normal().string() +
-                      (options.properties.empty() ? "" : ", secured as " + options.security_summary);
+                      (security_summary.empty() ? "" : ", secured as " + security_summary);
   return ctx;
 }
 
@@ -257,6 +266,10 @@ DdsContext::DdsContext(ParticipantOptions options)
     : options_(std::move(options)), discovery_(std::make_unique<Discovery>(writer_tags_)) {}
 
 uint64_t DdsContext::refused_participants() const { return discovery_->refused(); }
+
+std::string DdsContext::denial() const {
+  return secured() ? ": not permitted by this identity's permissions (" + security_summary_ + ")" : std::string();
+}
 
 DdsContext::~DdsContext() {
   if (participant_ == nullptr) return;
@@ -303,9 +316,7 @@ Result<std::unique_ptr<DdsWriter>> DdsContext::create_writer(const std::string& 
   if (!writer_tag.empty()) qos.user_data().data_vec(writer_user_data(writer_tag));
   fdds::DataWriter* w = publisher_->create_datawriter(*t, qos);
   if (w == nullptr)
-    return make_error("cannot create DDS writer on '" + topic + "'" +
-                      (secured() ? ": not permitted by this identity's permissions (" + options_.security_summary + ")"
-                                 : std::string()));
+    return make_error("cannot create DDS writer on '" + topic + "'" + denial());
   // Known before its first sample can reach a local reader.
   writer_tags_.set(key_of(w->guid()), writer_tag);
   ++live_endpoints_;
@@ -316,8 +327,6 @@ Result<std::unique_ptr<DdsReader>> DdsContext::create_reader(const std::string& 
                                                              const std::string& type_name,
                                                              DdsReader::Callback callback,
                                                              bool enabled, bool identify_writers) {
-  const std::string denied =
-      secured() ? ": not permitted by this identity's permissions (" + options_.security_summary + ")" : "";
   std::unique_ptr<DdsReader> reader;
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -329,13 +338,13 @@ Result<std::unique_ptr<DdsReader>> DdsContext::create_reader(const std::string& 
     fdds::StatusMask mask = fdds::StatusMask::data_available() << fdds::StatusMask::sample_lost()
                             << fdds::StatusMask::sample_rejected();
     reader->reader_ = subscriber_->create_datareader(*t, qos, reader->listener_.get(), mask);
-    if (reader->reader_ == nullptr) return make_error("cannot create DDS reader on '" + topic + "'" + denied);
+    if (reader->reader_ == nullptr) return make_error("cannot create DDS reader on '" + topic + "'" + denial());
     ++live_endpoints_;
   }
   // Outside the lock: a reader that fails to enable (DDS Security checks
   // permissions here) is deleted by its destructor, which takes the lock.
   if (enabled && reader->reader_->enable() != ReturnCode::RETCODE_OK)
-    return make_error("cannot enable DDS reader on '" + topic + "'" + denied);
+    return make_error("cannot enable DDS reader on '" + topic + "'" + denial());
   return reader;
 }
 

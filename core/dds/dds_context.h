@@ -46,10 +46,9 @@ struct ParticipantOptions {
   std::string profile_name = "earmag";  // participant profile inside the file
   std::string participant_name;      // shown by DDS tools; defaults to "earmag"
   Capacity capacity;                 // sizes every endpoint's resource limits (dds/capacity.h)
-  // DDS Security: the Fast DDS properties that load its plugins with an
-  // identity's files (security/identity_store.h, load_identity); empty: none.
-  std::vector<std::pair<std::string, std::string>> properties;
-  std::string security_summary;      // said in description(): "identity gw1 (role gateway, ...)"
+  // DDS Security: the identity directory to join as (`earmag security add`,
+  // security/identity_store.h); checked and loaded by create(); empty: not secured.
+  std::string security_dir;
 };
 
 class DdsContext;
@@ -153,7 +152,7 @@ class DdsContext {
   // "domain 12, profile 'earmag' from /path/udp_loopback.xml"
   const std::string& description() const { return description_; }
   uint32_t domain_id() const { return options_.domain_id; }
-  bool secured() const { return !options_.properties.empty(); }
+  bool secured() const { return !security_summary_.empty(); }
   // Remote participants DDS Security refused (a failed handshake: another CA,
   // an expired identity, no permissions for the domain); each is said once on stderr.
   uint64_t refused_participants() const;
@@ -169,8 +168,12 @@ class DdsContext {
   void delete_writer(eprosima::fastdds::dds::DataWriter* w);
   void delete_reader(eprosima::fastdds::dds::DataReader* r);
 
+  // ": not permitted by this identity's permissions (...)" when secured, else empty.
+  std::string denial() const;
+
   ParticipantOptions options_;
   std::string description_;
+  std::string security_summary_;  // "identity gw1 (role gateway, valid until ...)"; empty: not secured
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;

@@ -1,7 +1,5 @@
 #include "host/host.h"
 
-#include "security/identity_store.h"
-
 #include "host/diagnostics_message.h"
 #include "host/ingress_report.h"
 
@@ -64,15 +62,7 @@ Status Host::start() {
   opts.profile_name = config_.profile_name;
   opts.participant_name = "earmag host " + config_.host_id;
   opts.capacity = config_.capacity;
-  if (!config_.security_dir.empty()) {
-    auto sec = security::load_identity(config_.security_dir, std::time(nullptr));
-    if (!sec) {
-      failure_ = StartFailure::kDds;  // the identity cannot join: as a participant that cannot be created
-      return sec.error();
-    }
-    opts.properties = sec->properties;
-    opts.security_summary = sec->summary;
-  }
+  opts.security_dir = config_.security_dir;
   auto ctx = dds::DdsContext::create(opts);
   if (!ctx) {
     failure_ = StartFailure::kDds;

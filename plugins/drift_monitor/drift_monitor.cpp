@@ -381,15 +381,19 @@ void DriftMonitor::on_calibration(const msg::Calibration& cal, int64_t now_ns) {
   const std::string id = cal.device_id().to_string();
   Device* d = device(id, now_ns);
   if (d == nullptr) return;
-  const bool renumbered = d->has_calibration && d->calibration_seen && domain::renumbered(cal, d->last_calibration);
-  if (d->has_calibration && !renumbered &&
-      (cal.version() < d->version ||
-       (d->calibration_seen && domain::order_of(cal, d->last_calibration) == domain::CalibrationOrder::kStale))) {
+  // A fitter restarted without its state numbers afresh and is taken; otherwise
+  // older than the version held (perhaps learnt from a heading) is stale.
+  const domain::CalibrationStamp stamp = domain::stamp_of(cal);
+  const bool renumbered = d->last_calibration && domain::renumbered(stamp, *d->last_calibration);
+  const bool stale = d->has_calibration && !renumbered &&
+                     (cal.version() < d->version ||
+                      (d->last_calibration &&
+                       domain::order_of(stamp, *d->last_calibration) == domain::CalibrationOrder::kStale));
+  if (stale) {
     reject_("calibration_stale_version");
     return;
   }
-  d->last_calibration = cal;
-  d->calibration_seen = true;
+  d->last_calibration = stamp;
   d->residual_deg = std::isfinite(cal.residual_deg()) ? std::max(0.0f, cal.residual_deg()) : 0.0;
   d->provisional = cal.state() == msg::CALIBRATION_PROVISIONAL;
   d->field_cal = domain::field_calibration_of(cal);

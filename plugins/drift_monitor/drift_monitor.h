@@ -98,6 +98,7 @@
 #include "earmag/domain/heading_math.h"
 #include "earmag/domain/yaw_consistency.h"
 #include "earmag/domain/interference.h"
+#include "earmag/domain/calibration_message.h"
 
 #include <cmath>
 #include <cstdint>
@@ -248,9 +249,8 @@ class DriftMonitor {
     bool confirmed = false;    // ... and this monitor confirmed it (sent once per version)
     uint32_t version = 0;
     // The newest calibration message taken, to tell a restarted fitter's
-    // renumbering from a late duplicate (domain::order_of).
-    msg::Calibration last_calibration;
-    bool calibration_seen = false;
+    // renumbering from a late duplicate (domain::order_of); none before the first.
+    std::optional<domain::CalibrationStamp> last_calibration;
     double residual_deg = 0;
     domain::FieldCalibration field_cal;
     bool field_cal_known = false;

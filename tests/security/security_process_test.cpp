@@ -16,7 +16,6 @@
 // Runs in its own network namespace (CTest: `unshare -rn`), where it may open
 // a packet socket on lo: nothing outside the test is captured or reached.
 #include "dds/typed_endpoints.h"
-#include "security/identity_store.h"
 #include "support/cli_runner.h"
 #include "support/test_env.h"
 #include "util/subprocess.h"
@@ -33,7 +32,6 @@
 
 #include <atomic>
 #include <cstring>
-#include <ctime>
 #include <mutex>
 #include <set>
 #include <thread>
@@ -184,15 +182,7 @@ class SecurityProcess : public ::testing::Test {
     o.domain_id = test::kDomain;
     o.profile_file = test::loopback_profile();
     o.participant_name = "security test";
-    if (!identity_dir.empty()) {
-      auto sec = security::load_identity(identity_dir, std::time(nullptr));
-      if (!sec) {
-        *error = sec.error().message;
-        return nullptr;
-      }
-      o.properties = sec->properties;
-      o.security_summary = sec->summary;
-    }
+    o.security_dir = identity_dir;
     auto ctx = dds::DdsContext::create(o);
     if (!ctx) {
       *error = ctx.error().message;

@@ -17,15 +17,14 @@ bool headings_may_use(const msg::Calibration& c) {
   return c.state() == msg::CALIBRATION_COMMITTED || usable_provisional(c);
 }
 
-CalibrationOrder order_of(const msg::Calibration& incoming, const msg::Calibration& held) {
-  if (incoming.version() > held.version()) return CalibrationOrder::kNewer;
-  if (incoming.version() == held.version() && incoming.receive_time_ns() == held.receive_time_ns())
-    return CalibrationOrder::kSame;
-  return incoming.receive_time_ns() > held.receive_time_ns() ? CalibrationOrder::kNewer : CalibrationOrder::kStale;
+CalibrationOrder order_of(const CalibrationStamp& incoming, const CalibrationStamp& held) {
+  if (incoming.version > held.version) return CalibrationOrder::kNewer;
+  if (incoming.version == held.version && incoming.published_ns == held.published_ns) return CalibrationOrder::kSame;
+  return incoming.published_ns > held.published_ns ? CalibrationOrder::kNewer : CalibrationOrder::kStale;
 }
 
-bool renumbered(const msg::Calibration& incoming, const msg::Calibration& held) {
-  return incoming.version() <= held.version() && order_of(incoming, held) == CalibrationOrder::kNewer;
+bool renumbered(const CalibrationStamp& incoming, const CalibrationStamp& held) {
+  return incoming.version <= held.version && order_of(incoming, held) == CalibrationOrder::kNewer;
 }
 
 }  // namespace earmag::domain

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <earmag/msg/calibration.h>
+
+#include <cstdint>
 #include "earmag/domain/heading_math.h"
 
 namespace earmag::domain {
@@ -32,9 +34,21 @@ bool usable_provisional(const msg::Calibration& c);
 // Which writer may be believed at all is host.authority's and DDS Security's
 // job; this orders what they let through.
 enum class CalibrationOrder { kStale, kSame, kNewer };
-CalibrationOrder order_of(const msg::Calibration& incoming, const msg::Calibration& held);
+// What the order looks at, for consumers that keep no more of the message.
+struct CalibrationStamp {
+  uint32_t version = 0;
+  int64_t published_ns = 0;  // receive_time_ns
+};
+inline CalibrationStamp stamp_of(const msg::Calibration& c) { return {c.version(), c.receive_time_ns()}; }
+CalibrationOrder order_of(const CalibrationStamp& incoming, const CalibrationStamp& held);
 // kNewer with a version not above the held one: the fitter restarted its numbering,
 // so verdicts on the held version say nothing about this one.
-bool renumbered(const msg::Calibration& incoming, const msg::Calibration& held);
+bool renumbered(const CalibrationStamp& incoming, const CalibrationStamp& held);
+inline CalibrationOrder order_of(const msg::Calibration& incoming, const msg::Calibration& held) {
+  return order_of(stamp_of(incoming), stamp_of(held));
+}
+inline bool renumbered(const msg::Calibration& incoming, const msg::Calibration& held) {
+  return renumbered(stamp_of(incoming), stamp_of(held));
+}
 
 }  // namespace earmag::domain
