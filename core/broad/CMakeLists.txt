@@ -27,11 +27,11 @@ if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME broad_import_test
     SOURCES trial_csv_test.cpp frames_test.cpp import_options_test.cpp unlock_plan_test.cpp
             import_test.cpp data_checks_test.cpp full_trials_test.cpp broad_test_support.cpp
-    LIBS earmag_broad earmag_mcap earmag_unlock_events_core earmag_reference_checks_core
+    LIBS earmag_broad earmag_mcap earmag_unlock_events_core earmag_reference_checks_core earmag_test_support
     LABELS unit)
   # earmag's orientation filter against the VQF anchor on the shared trials.
   earmag_add_gtest(NAME filter_score_test SOURCES filter_score_test.cpp broad_test_support.cpp
-    LIBS earmag_broad earmag_mcap LABELS unit)
+    LIBS earmag_broad earmag_mcap earmag_test_support LABELS unit)
 endif()
 
 # broad_filter_eval TRIAL.csv...: the filter over BROAD trials, one line per trial.

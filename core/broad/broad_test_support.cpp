@@ -1,4 +1,5 @@
 #include "broad_test_support.h"
+#include "support/recorded_messages.h"
 
 #include "mcap/mcap_reader.h"
 
@@ -66,7 +67,7 @@ Decoded decode(const std::string& path) {
     ADD_FAILURE() << r.error().message;
     return d;
   }
-  for (const mcap::MessageView& m : r->messages()) {
+  for (const mcap::MessageView& m : earmag::testing::recorded_messages(*r).views) {
     const std::string& topic = r->channels().at(m.channel_id).topic;
     d.log_times.push_back(m.log_time);
     d.topics.push_back(topic);

@@ -4,6 +4,7 @@
 // them: every good unlock becomes an accepted reference, every bad one is
 // rejected for its own reason.
 #include "broad/import.h"
+#include "support/recorded_messages.h"
 #include "broad_test_support.h"
 #include "mcap/mcap_reader.h"
 #include "reference_checks_stage.h"
@@ -51,7 +52,7 @@ Verdicts run_checks(const std::string& path, double field_tolerance) {
   EXPECT_TRUE(r);
   if (!r) return v;
   int64_t next_tick = 0;
-  for (const mcap::MessageView& m : r->messages_by_log_time()) {
+  for (const mcap::MessageView& m : earmag::testing::recorded_messages_by_log_time(*r).views) {
     const auto now = static_cast<int64_t>(m.log_time);
     if (now >= next_tick) {
       candidates(detector.tick(now), now);

@@ -62,18 +62,22 @@ int echo_recording(const EchoOptions& o, const std::string& type, const msgs::Me
     wanted[id] = true;
   }
   uint64_t printed = 0, malformed = 0;
-  for (const mcap::MessageView& m : reader->messages_by_log_time()) {
-    if (!wanted.count(m.channel_id)) continue;
+  const Status read = reader->for_each(mcap::Reader::Order::kLogTime, [&](const mcap::MessageView& m) {
+    if (!wanted.count(m.channel_id)) return true;
     auto j = info.to_json(m.data, m.size);
     if (!j) {
       ++malformed;
-      continue;
+      return true;
     }
     if (o.log_time) (*j)["log_time_ns"] = m.log_time;
     std::cout << j->dump() << "\n";
-    if (o.count > 0 && ++printed >= o.count) break;
-  }
+    return o.count == 0 || ++printed < o.count;
+  });
   if (malformed > 0) std::cerr << "earmag echo: " << malformed << " malformed samples skipped\n";
+  if (!read) {
+    std::cerr << "earmag echo: " << read.error().message << "\n";
+    return kExitFailure;
+  }
   return kExitOk;
 }
 

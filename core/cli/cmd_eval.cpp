@@ -48,7 +48,7 @@ Result<eval::RecordingMetrics> load(const std::string& path, const eval::EvalOpt
     auto salvaged = mcap::Reader::open(path, mcap::ReadOptions::recovering());
     if (salvaged && salvaged->damage())
       return make_error(m.error().message + "\n  (--recover evaluates the complete prefix: " +
-                        std::to_string(salvaged->messages().size()) + " messages)");
+                        std::to_string(salvaged->message_count()) + " messages)");
   }
   return m.error();
 }

@@ -154,19 +154,22 @@ void print_progress(uint64_t pos_ns, uint64_t t_first, double span_s, uint64_t s
                pos, span_s, static_cast<unsigned long long>(sent));
 }
 
-// The messages at their recorded pace (once, or until stopped with --loop);
-// false when a stop signal cut it short.
-bool play(const ReplayOptions& o, const std::vector<mcap::MessageView>& messages, Writers& writers, Sent& n) {
-  const uint64_t t_first = messages.front().log_time, t_last = messages.back().log_time;
+// The messages at their recorded pace (once, or until stopped with --loop), read
+// chunk by chunk; false when a stop signal cut it short, an Error when the file
+// could not be read again.
+Result<bool> play(const ReplayOptions& o, const mcap::Reader& reader, Writers& writers, Sent& n) {
+  const mcap::Reader::TimeRange span = *reader.log_time_range();
+  const uint64_t t_first = span.first;
   const uint64_t t_start = t_first + static_cast<uint64_t>(o.start_offset_s * 1e9);
-  const double span_s = static_cast<double>(t_last - t_first) * 1e-9;
+  const double span_s = static_cast<double>(span.last - t_first) * 1e-9;
+  bool stopped = false;
   do {
     const auto wall0 = Clock::now();
     auto next_line = wall0;
-    for (const auto& m : messages) {
-      if (m.log_time < t_start) continue;
+    const Status s = reader.for_each(mcap::Reader::Order::kLogTime, [&](const mcap::MessageView& m) {
+      if (m.log_time < t_start) return true;
       auto it = writers.find(m.channel_id);
-      if (it == writers.end()) continue;
+      if (it == writers.end()) return true;
       const double at_s = static_cast<double>(m.log_time - t_start) * 1e-9;
       if (o.rate > 0)
         std::this_thread::sleep_until(wall0 + std::chrono::duration_cast<Clock::duration>(
@@ -176,11 +179,13 @@ bool play(const ReplayOptions& o, const std::vector<mcap::MessageView>& messages
       if (Clock::now() >= next_line) {
         next_line = Clock::now() + std::chrono::milliseconds(500);
         if (!o.quiet) print_progress(m.log_time, t_first, span_s, n.sent);
-        if (poll_stop() != 0) return false;
+        stopped = poll_stop() != 0;
       }
-    }
-  } while (o.loop);
-  return true;
+      return !stopped;
+    });
+    if (!s) return s.error();
+  } while (o.loop && !stopped);
+  return !stopped;
 }
 
 int replay(const ReplayOptions& o) {
@@ -208,11 +213,15 @@ int replay(const ReplayOptions& o) {
   const auto need_on = parse_wait_for_topic(o);
   if (!need_on) return kExitUsage;
   if (const int rc = wait_for_subscribers(o, *reader, writers, *need_on); rc != kExitOk) return rc;
-  const auto messages = reader->messages_by_log_time();
-  if (messages.empty()) return kExitNoData;
+  if (!reader->log_time_range()) return kExitNoData;
   Sent n;
-  const bool interrupted = !play(o, messages, writers, n);
+  const Result<bool> finished = play(o, *reader, writers, n);
   if (!o.quiet) std::fprintf(stderr, "\n");
+  if (!finished) {
+    std::cerr << "earmag replay: " << finished.error().message << "\n";
+    return kExitFailure;
+  }
+  const bool interrupted = !*finished;
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // reliable samples in flight
   writers.clear();
   std::printf("earmag replay: %llu messages sent from %s (%llu refused by DDS)\n",

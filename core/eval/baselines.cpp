@@ -14,7 +14,7 @@ namespace {
 using domain::kDegToRad;
 using domain::kRadToDeg;
 
-Eigen::Vector3d vec(const std::array<double, 3>& v) { return {v[0], v[1], v[2]}; }
+Eigen::Vector3d vec(const std::array<float, 3>& v) { return {v[0], v[1], v[2]}; }
 
 // The heading stage's rules for the samples it takes.
 bool usable_imu(const ImuSample& s, const domain::SampleLimits& l) {

@@ -77,7 +77,7 @@ class Decoder {
       return true;
     }
     dev.headings.push_back(EstimateSample{h_.sample_time_ns(), h_.heading_deg(), h_.valid(),
-                                          static_cast<int>(h_.invalid_reason())});
+                                          static_cast<int16_t>(h_.invalid_reason())});
     return true;
   }
 
@@ -141,7 +141,7 @@ class Decoder {
 
 std::string user_of(const std::string& entity_id) { return entity_id.substr(0, entity_id.find('/')); }
 
-RecordingData load_recording(const mcap::Reader& reader) {
+Result<RecordingData> load_recording(const mcap::Reader& reader) {
   RecordingData d;
   d.name = reader.name();
   if (reader.damage()) d.damage = reader.damage()->message;
@@ -165,18 +165,21 @@ RecordingData load_recording(const mcap::Reader& reader) {
   }
 
   Decoder decoder(d);
-  for (const mcap::MessageView& m : reader.messages()) {
+  // Chunk by chunk: only the decoded fields are kept, never the recording.
+  const Status read = reader.for_each(mcap::Reader::Order::kFile, [&](const mcap::MessageView& m) {
     ++d.messages;
     const auto it = used.find(m.channel_id);
     if (it == used.end()) {
       const auto w = wrong_type.find(m.channel_id);
       if (w != wrong_type.end()) ++d.undecodable[w->second];
       else ++d.ignored_messages;
-      continue;
+      return true;
     }
     if (decoder.decode(it->second->kind, m.data, m.size)) ++d.decoded[it->second->topic];
     else ++d.undecodable[it->second->topic];
-  }
+    return true;
+  });
+  if (!read) return read.error();
 
   for (auto& [id, v] : d.truth) sort_by_time(v);
   for (auto& [id, dev] : d.devices) {

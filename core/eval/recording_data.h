@@ -33,33 +33,36 @@
 
 namespace earmag::eval {
 
+// The series below keep values as the messages carry them, float32: exact, and
+// an hour of a hundred users' samples is held at once (24-40 bytes a sample).
+
 struct TruthSample {
   int64_t t_ns = 0;
-  double heading_deg = 0;       // of the entity's x axis (a head: the facing direction)
+  float heading_deg = 0;        // of the entity's x axis (a head: the facing direction)
   bool scored = true;           // !GroundTruth.unscored
   bool has_calibration = false; // offset/scale below are the true sensor model
-  std::array<double, 3> offset_ut{};
-  std::array<double, 3> scale{};
+  std::array<float, 3> offset_ut{};
+  std::array<float, 3> scale{};
 };
 
 // A heading as a pipeline published it (Heading or FusedHeading).
 struct EstimateSample {
   int64_t t_ns = 0;
-  double heading_deg = 0;   // may be NaN when !valid
+  float heading_deg = 0;       // may be NaN when !valid
   bool valid = false;
-  int invalid_reason = 0;   // msg::HeadingInvalidReason; 0 for fused headings
+  int16_t invalid_reason = 0;  // msg::HeadingInvalidReason; 0 for fused headings
 };
 
 struct MagSample {
   int64_t t_ns = 0;
-  std::array<double, 3> field_ut{};  // raw, body frame
-  bool streaming = false;            // its batch had radio_active or audio_active
+  std::array<float, 3> field_ut{};  // raw, body frame
+  bool streaming = false;           // its batch had radio_active or audio_active
 };
 
 struct ImuSample {
   int64_t t_ns = 0;
-  std::array<double, 3> accel_mps2{};
-  std::array<double, 3> gyro_radps{};
+  std::array<float, 3> accel_mps2{};
+  std::array<float, 3> gyro_radps{};
 };
 
 struct CalibrationEvent {
@@ -105,8 +108,11 @@ struct RecordingData {
 };
 
 // Everything above, each series sorted by sample time (stable: equal times
-// keep recording order). Never fails: problems are counted in the result.
-RecordingData load_recording(const mcap::Reader& reader);
+// keep recording order). Problems in messages are counted in the result; the
+// one error is a file that cannot be read again as it validated (truncated or
+// changed since the Reader opened it). The recording is read chunk by chunk, so
+// memory is what the decoded series take, not the file's size.
+Result<RecordingData> load_recording(const mcap::Reader& reader);
 
 // "u0/left" -> "u0"; an id without '/' is its own user.
 std::string user_of(const std::string& entity_id);

@@ -218,13 +218,12 @@ std::set<std::string> devices_to_score(const RecordingData& data) {
   return ids;
 }
 
-// Every user with fused headings, and every one whose buds have headings and who has head truth.
-std::set<std::string> users_to_score(const RecordingData& data, const std::map<std::string, EntityMetrics>& devices) {
-  std::set<std::string> ids;
-  for (const auto& [id, u] : data.users) ids.insert(id);
-  for (const auto& [id, m] : devices)
-    if (m.estimates > 0 && data.truth.count(user_of(id) + "/head")) ids.insert(user_of(id));
-  return ids;
+// A user is scored when it has fused headings, or its buds have headings and it has head truth.
+bool user_is_scored(const std::string& user, const std::vector<std::string>& bud_ids, const RecordingData& data,
+                    const std::map<std::string, EntityMetrics>& devices) {
+  if (data.users.count(user) != 0) return true;
+  if (data.truth.count(user + "/head") == 0) return false;
+  return std::any_of(bud_ids.begin(), bud_ids.end(), [&](const std::string& id) { return devices.at(id).estimates > 0; });
 }
 
 // Each bud's series, kept for its user's fused baselines.
@@ -376,17 +375,25 @@ std::string RecordingMetrics::nothing_to_score() const {
   return "no heading after the first committed calibration or valid heading matched scored ground truth";
 }
 
+// User by user: a user's fused scores need only its own buds' series, so only
+// one user's are held at a time (an hour of 100 users' baselines would not be).
 RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& options) {
   RecordingMetrics r = recording_facts(data, options);
-  BudSeries series;
-  for (const std::string& id : devices_to_score(data)) score_device(id, data, options, r.t0_ns, r.devices[id], series);
-  for (const std::string& user : users_to_score(data, r.devices))
-    score_user(user, data, options, r, series, r.fused[user]);
+  std::map<std::string, std::vector<std::string>> buds_of;  // user -> device ids
+  for (const std::string& id : devices_to_score(data)) buds_of[user_of(id)].push_back(id);
+  for (const auto& [user, unused] : data.users) buds_of.emplace(user, std::vector<std::string>{});
+  for (const auto& [user, ids] : buds_of) {
+    BudSeries series;
+    for (const std::string& id : ids) score_device(id, data, options, r.t0_ns, r.devices[id], series);
+    if (user_is_scored(user, ids, data, r.devices)) score_user(user, data, options, r, series, r.fused[user]);
+  }
   return r;
 }
 
-RecordingMetrics evaluate(const mcap::Reader& reader, const EvalOptions& options) {
-  return compute_metrics(load_recording(reader), options);
+Result<RecordingMetrics> evaluate(const mcap::Reader& reader, const EvalOptions& options) {
+  Result<RecordingData> data = load_recording(reader);
+  if (!data) return data.error();
+  return compute_metrics(*data, options);
 }
 
 Result<RecordingMetrics> evaluate_file(const std::string& path, const EvalOptions& options) {

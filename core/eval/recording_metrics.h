@@ -151,7 +151,7 @@ struct RecordingMetrics {
 };
 
 RecordingMetrics compute_metrics(const RecordingData& data, const EvalOptions& options);
-RecordingMetrics evaluate(const mcap::Reader& reader, const EvalOptions& options);
+Result<RecordingMetrics> evaluate(const mcap::Reader& reader, const EvalOptions& options);
 // Opens (strictly, or recovering with options.recover) and evaluates a file.
 // The error is the reader's: it names the file and, for damage, the byte offset.
 Result<RecordingMetrics> evaluate_file(const std::string& path, const EvalOptions& options);

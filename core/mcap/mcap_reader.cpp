@@ -8,12 +8,12 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
+#include <queue>
 #include <set>
 #include <unordered_map>
 #include <utility>
 
 #include "mcap/crc32.h"
-#include "util/regular_file.h"
 
 namespace earmag::mcap {
 namespace {
@@ -41,45 +41,6 @@ std::string record_size_text(std::uint64_t content_length) {
 
 bool is_unknown_opcode(std::uint8_t opcode) { return opcode > op(Opcode::kDataEnd); }
 
-// The file's bytes. Only a regular file is read (a FIFO would block, a
-// device such as /dev/zero never ends), and a file that does not open with the
-// MCAP magic is read no further than it: junk of any size fails at once, with
-// the scan's own message.
-Result<std::vector<std::uint8_t>> read_file(const std::string& path) {
-  int fd = -1;
-  if (const std::string why = util::open_regular_file(path, &fd); !why.empty()) {
-    std::string msg = path + ": " + (why.rfind("cannot open", 0) == 0 ? why : why + ": a recording is an MCAP file");
-    struct stat st {};
-    if (::stat(path.c_str(), &st) != 0 && errno == ENOENT && ::stat((path + ".part").c_str(), &st) == 0)
-      msg += " (but " + path +
-             ".part exists: an interrupted recording; read it with "
-             "ReadOptions::recovering())";
-    return make_error(msg);
-  }
-  std::FILE* f = ::fdopen(fd, "rb");
-  if (f == nullptr) {
-    const int err = errno;
-    ::close(fd);
-    return make_error(path + ": cannot open: " + std::strerror(err));
-  }
-  std::vector<std::uint8_t> bytes;
-  std::uint8_t buf[1 << 16];
-  for (bool first = true;; first = false) {
-    const std::size_t n = std::fread(buf, 1, sizeof buf, f);
-    bytes.insert(bytes.end(), buf, buf + n);
-    if (n < sizeof buf) break;
-    if (!first) continue;
-    if (std::memcmp(bytes.data(), kMagic, kMagicSize) != 0) break;  // not a recording: no further
-    struct stat st {};
-    if (::fstat(::fileno(f), &st) == 0 && st.st_size > 0) bytes.reserve(static_cast<std::size_t>(st.st_size));
-  }
-  const bool failed = std::ferror(f) != 0;
-  const int err = errno;
-  std::fclose(f);
-  if (failed) return make_error(path + ": read failed: " + std::strerror(err));
-  return bytes;
-}
-
 }  // namespace
 
 // One validating pass over a file image. Each check that fails produces the Error
@@ -94,10 +55,11 @@ Result<std::vector<std::uint8_t>> read_file(const std::string& path) {
 // Unknown records, records with trailing bytes, and Message records outside chunks
 // (their length is the payload size, so nothing can confirm it) end the aligned
 // stretch; what follows them is kept only if the file validates to the end or the
-// DataEnd CRC vouches for it. On damage, messages_ is cut back to the trusted prefix.
+// DataEnd CRC vouches for it. On damage, segments_ is cut back to the trusted prefix.
 class Scanner {
  public:
-  explicit Scanner(Reader& r) : r_(r), d_(r.bytes_.data()), n_(r.bytes_.size()) {}
+  Scanner(Reader& r, const ReadOptions& options)
+      : r_(r), w_(r.bytes_, std::max<std::uint64_t>(options.read_block_bytes, 1)), n_(r.bytes_.size()) {}
 
   // True when the bytes are not an MCAP file at all (no recovery makes sense).
   bool not_mcap() const { return not_mcap_; }
@@ -107,10 +69,13 @@ class Scanner {
     if (s) s = data_section();
     if (s) s = summary_and_footer();
     if (!s) {
-      r_.messages_.resize(trusted_);
+      r_.segments_.resize(trusted_);
+      all_ = trusted_counts_;
       for (std::uint16_t id : untrusted_schemas_) r_.schemas_.erase(id);
       for (std::uint16_t id : untrusted_channels_) r_.channels_.erase(id);
     }
+    r_.message_count_ = all_.messages;
+    r_.message_counts_ = std::move(all_.per_channel);
     return s;
   }
 
@@ -149,18 +114,27 @@ class Scanner {
                    Record& rec) const {
     const std::uint64_t left = limit - pos;
     rec.pos = pos;
-    rec.opcode = d_[pos];
+    Result<const std::uint8_t*> prefix = w_.view(pos, std::min<std::uint64_t>(left, kRecordPrefixSize));
+    if (!prefix) return prefix.error();
+    rec.opcode = (*prefix)[0];
     if (left < kRecordPrefixSize)
       return problem("truncated record " + at(pos) + where + " (opcode " + opcode_text(rec.opcode) +
                      ", needs at least " + std::to_string(kRecordPrefixSize) + " bytes, " +
                      std::to_string(left) + " left)");
-    rec.length = load_u64(d_ + pos + 1);
+    rec.length = load_u64(*prefix + 1);
     if (rec.length > left - kRecordPrefixSize)
       return problem("truncated record " + at(pos) + where + " (opcode " + opcode_text(rec.opcode) +
                      ", needs " + record_size_text(rec.length) + " bytes, " + std::to_string(left) +
                      " left)");
     if (rec.opcode == 0) return problem("invalid opcode 0x00 " + at(pos) + where);
-    rec.content = d_ + pos + kRecordPrefixSize;
+    if (rec.total() > Reader::kMaxRecordBytes)
+      return problem("record " + at(pos) + where + " (opcode " + opcode_text(rec.opcode) + ") is " +
+                     std::to_string(rec.total()) + " bytes, more than the " +
+                     std::to_string(Reader::kMaxRecordBytes) + " this reader holds at once");
+    // Inside a chunk this is within the chunk's bytes, which stay where they are.
+    Result<const std::uint8_t*> all = w_.view(pos, rec.total());
+    if (!all) return all.error();
+    rec.content = *all + kRecordPrefixSize;
     return Status::Ok();
   }
 
@@ -176,7 +150,9 @@ class Scanner {
 
   Status magic_and_header() {
     const std::size_t m = static_cast<std::size_t>(std::min<std::uint64_t>(n_, kMagicSize));
-    if (m > 0 && std::memcmp(d_, kMagic, m) != 0) {
+    Result<const std::uint8_t*> lead = w_.view(0, m);
+    if (!lead) return lead.error();
+    if (m > 0 && std::memcmp(*lead, kMagic, m) != 0) {
       not_mcap_ = true;
       return problem("not an MCAP file (bad magic at byte 0)");
     }
@@ -265,7 +241,7 @@ class Scanner {
   // What a chunk's records hold, staged until the whole chunk checked out.
   struct ChunkContents {
     LastChunk info;
-    std::vector<MessageView> staged;
+    std::uint64_t messages = 0;
     std::uint64_t min_time = 0, max_time = 0;
   };
 
@@ -277,14 +253,17 @@ class Scanner {
     if (!s) return s;
     ChunkContents contents;
     contents.info.pos = rec.pos;
-    s = read_chunk_records(*c, name, contents);
+    // c->records points into the record's bytes, which begin kRecordPrefixSize before content.
+    const std::uint64_t records_pos =
+        rec.pos + kRecordPrefixSize + static_cast<std::uint64_t>(c->records - rec.content);
+    s = read_chunk_records(records_pos, c->records_size, name, contents);
     if (!s) return s;
     if (c->message_start_time != contents.min_time || c->message_end_time != contents.max_time)
       return problem(name + ": message time range [" + std::to_string(c->message_start_time) +
                      ", " + std::to_string(c->message_end_time) +
                      "] does not match its messages [" + std::to_string(contents.min_time) + ", " +
                      std::to_string(contents.max_time) + "]");
-    adopt_chunk(rec, *c, std::move(contents));
+    adopt_chunk(rec, *c, records_pos, std::move(contents));
     return Status::Ok();
   }
 
@@ -305,9 +284,10 @@ class Scanner {
     return Status::Ok();
   }
 
-  Status read_chunk_records(const Chunk& c, const std::string& name, ChunkContents& contents) {
-    const std::uint64_t base = static_cast<std::uint64_t>(c.records - d_);
-    const std::uint64_t limit = base + c.records_size;
+  // The records of a chunk, at file offsets [base, base + size).
+  Status read_chunk_records(std::uint64_t base, std::uint64_t size, const std::string& name,
+                            ChunkContents& contents) {
+    const std::uint64_t limit = base + size;
     const std::string where = " inside the " + name;
     for (std::uint64_t p = base; p < limit;) {
       Record inner;
@@ -343,20 +323,26 @@ class Scanner {
 
   static void stage_chunk_message(const MessageView& m, std::uint64_t offset,
                                   ChunkContents& contents) {
-    if (contents.staged.empty()) contents.min_time = contents.max_time = m.log_time;
+    if (contents.messages == 0) contents.min_time = contents.max_time = m.log_time;
     contents.min_time = std::min(contents.min_time, m.log_time);
     contents.max_time = std::max(contents.max_time, m.log_time);
     contents.info.by_offset[offset] = {m.channel_id, m.log_time};
     ++contents.info.per_channel[m.channel_id];
-    contents.staged.push_back(m);
+    ++contents.messages;
   }
 
-  // The chunk's messages join the reader's; its facts are kept to check the
-  // MessageIndex records after it and the summary's ChunkIndex against.
-  void adopt_chunk(const Record& rec, const Chunk& c, ChunkContents contents) {
-    const bool trusted = aligned_ && trusted_ == r_.messages_.size();
-    r_.messages_.insert(r_.messages_.end(), contents.staged.begin(), contents.staged.end());
-    if (trusted) trusted_ = r_.messages_.size();
+  // The chunk's messages join the reader's (as a segment to read again); its facts
+  // are kept to check the MessageIndex records after it and the summary's
+  // ChunkIndex against.
+  void adopt_chunk(const Record& rec, const Chunk& c, std::uint64_t records_pos, ChunkContents contents) {
+    const bool trusted = aligned_ && trusted_ == r_.segments_.size();
+    open_run_ = false;
+    if (contents.messages > 0) {
+      r_.segments_.push_back(Reader::Segment{rec.pos, records_pos, c.records_size, contents.min_time,
+                                             contents.max_time, contents.messages, c.uncompressed_crc});
+      for (const auto& [channel, n] : contents.info.per_channel) all_.add(channel, n, contents.min_time, contents.max_time);
+    }
+    if (trusted) trust_all();
     ++r_.chunk_count_;
     ChunkInfo ci;
     ci.start_time = c.message_start_time;
@@ -440,7 +426,7 @@ class Scanner {
         case op(Opcode::kMessage): {
           MessageView m;
           s = decode_message_record(rec, "", m);
-          if (s) r_.messages_.push_back(m);
+          if (s) add_loose_message(rec, m);
           confirmed = false;
           break;
         }
@@ -469,9 +455,33 @@ class Scanner {
           break;
       }
       if (!s) return s;
+      if (rec.opcode != op(Opcode::kMessage)) open_run_ = false;
       if (!confirmed || used != rec.length) aligned_ = false;
       pos_ = rec.end();
     }
+  }
+
+  // A Message record outside any chunk extends the run of them it follows.
+  void add_loose_message(const Record& rec, const MessageView& m) {
+    if (!open_run_) {
+      Reader::Segment seg;
+      seg.record_pos = seg.pos = rec.pos;
+      seg.min_time = seg.max_time = m.log_time;
+      r_.segments_.push_back(seg);
+      open_run_ = true;
+    }
+    Reader::Segment& seg = r_.segments_.back();
+    seg.size = rec.end() - seg.pos;
+    seg.min_time = std::min(seg.min_time, m.log_time);
+    seg.max_time = std::max(seg.max_time, m.log_time);
+    ++seg.messages;
+    all_.add(m.channel_id, 1, m.log_time, m.log_time);
+  }
+
+  // Every message so far survives damage found later.
+  void trust_all() {
+    trusted_ = r_.segments_.size();
+    trusted_counts_ = all_;
   }
 
   Status attachment(const Record& rec, std::size_t* used) {
@@ -498,12 +508,13 @@ class Scanner {
     Result<DataEnd> de = decode_data_end(rec.content, rec.length);
     if (!de) return bad_record(rec, de.error());
     if (de->data_section_crc != 0) {
-      const std::uint32_t actual = crc32(d_, static_cast<std::size_t>(rec.pos));
-      if (actual != de->data_section_crc)
+      Result<std::uint32_t> actual = r_.bytes_.crc(0, rec.pos);
+      if (!actual) return actual.error();
+      if (*actual != de->data_section_crc)
         return problem("data section CRC mismatch " + at(rec.pos) + " (DataEnd stores " +
-                       hex8(de->data_section_crc) + ", computed " + hex8(actual) + ")");
+                       hex8(de->data_section_crc) + ", computed " + hex8(*actual) + ")");
       // Every byte before DataEnd is now vouched for, whatever the parse went through.
-      trusted_ = r_.messages_.size();
+      trust_all();
       untrusted_schemas_.clear();
       untrusted_channels_.clear();
     }
@@ -625,7 +636,9 @@ class Scanner {
     if (!footer) return bad_record(rec, footer.error());
     const std::uint64_t magic_pos = rec.end();
     const std::uint64_t tail = n_ - magic_pos;
-    if (tail < kMagicSize || std::memcmp(d_ + magic_pos, kMagic, kMagicSize) != 0)
+    Result<const std::uint8_t*> magic = w_.view(magic_pos, std::min<std::uint64_t>(tail, kMagicSize));
+    if (!magic) return magic.error();
+    if (tail < kMagicSize || std::memcmp(*magic, kMagic, kMagicSize) != 0)
       return problem(tail < kMagicSize ? "truncated in the closing magic " + at(magic_pos)
                                        : "bad closing magic " + at(magic_pos));
     if (tail > kMagicSize)
@@ -651,11 +664,11 @@ class Scanner {
                           : std::string("there is no Summary Offset section")));
     if (footer.summary_crc != 0) {
       const std::uint64_t crc_end = footer_pos + kRecordPrefixSize + 8 + 8;
-      const std::uint32_t actual =
-          crc32(d_ + sum.begin, static_cast<std::size_t>(crc_end - sum.begin));
-      if (actual != footer.summary_crc)
+      Result<std::uint32_t> actual = r_.bytes_.crc(sum.begin, crc_end);
+      if (!actual) return actual.error();
+      if (*actual != footer.summary_crc)
         return problem("summary CRC mismatch " + at(footer_pos) + " (Footer stores " +
-                       hex8(footer.summary_crc) + ", computed " + hex8(actual) + ")");
+                       hex8(footer.summary_crc) + ", computed " + hex8(*actual) + ")");
     }
     return Status::Ok();
   }
@@ -739,14 +752,8 @@ class Scanner {
   }
 
   Status check_statistics(const Statistics& st, std::uint64_t p) const {
-    std::map<std::uint16_t, std::uint64_t> counts;
-    std::uint64_t first = 0, last = 0;
-    for (const MessageView& m : r_.messages_) {
-      if (counts.empty()) first = last = m.log_time;
-      ++counts[m.channel_id];
-      first = std::min(first, m.log_time);
-      last = std::max(last, m.log_time);
-    }
+    const std::map<std::uint16_t, std::uint64_t>& counts = all_.per_channel;
+    const std::uint64_t first = all_.first_time, last = all_.last_time;
     std::set<std::uint16_t> schema_ids, channel_ids;
     for (const auto& [id, s] : r_.schemas_) schema_ids.insert(id);
     for (const auto& [id, s] : summary_schemas_) schema_ids.insert(id);
@@ -757,8 +764,7 @@ class Scanner {
       return problem(name + ": " + what + " is " + std::to_string(stated) + ", but the file has " +
                      std::to_string(actual));
     };
-    if (st.message_count != r_.messages_.size())
-      return field("message_count", st.message_count, r_.messages_.size());
+    if (st.message_count != all_.messages) return field("message_count", st.message_count, all_.messages);
     if (st.schema_count != schema_ids.size())
       return field("schema_count", st.schema_count, schema_ids.size());
     if (st.channel_count != channel_ids.size())
@@ -791,14 +797,30 @@ class Scanner {
     return Status::Ok();
   }
 
+  // Messages found so far: counts per channel and the log time range.
+  struct Tally {
+    std::uint64_t messages = 0;
+    std::map<std::uint16_t, std::uint64_t> per_channel;
+    std::uint64_t first_time = 0, last_time = 0;
+    void add(std::uint16_t channel, std::uint64_t n, std::uint64_t min_time, std::uint64_t max_time) {
+      if (messages == 0) first_time = last_time = min_time;
+      first_time = std::min(first_time, min_time);
+      last_time = std::max(last_time, max_time);
+      messages += n;
+      per_channel[channel] += n;
+    }
+  };
+
   Reader& r_;
-  const std::uint8_t* d_;
+  mutable Window w_;
   std::uint64_t n_;
   std::uint64_t pos_ = 0;
   bool not_mcap_ = false;
   bool index_run_open_ = false;
+  bool open_run_ = false;    // the last segment is a run of Message records still growing
   bool aligned_ = true;      // every record length so far was confirmed
-  std::size_t trusted_ = 0;  // leading messages_ that survive damage
+  std::size_t trusted_ = 0;  // leading segments that survive damage
+  Tally all_, trusted_counts_;
   std::vector<std::uint16_t> untrusted_schemas_, untrusted_channels_;
   std::optional<LastChunk> last_chunk_;
   std::map<std::uint64_t, ChunkInfo> chunks_;
@@ -809,7 +831,7 @@ class Scanner {
 };
 
 Result<Reader> Reader::scan(Reader r, ReadOptions options) {
-  Scanner scanner(r);
+  Scanner scanner(r, options);
   Status s = scanner.run();
   if (!s) {
     if (!options.recover || scanner.not_mcap()) return s.error();
@@ -819,31 +841,124 @@ Result<Reader> Reader::scan(Reader r, ReadOptions options) {
 }
 
 Result<Reader> Reader::open(const std::string& path, ReadOptions options) {
-  Result<std::vector<std::uint8_t>> bytes = read_file(path);
+  Result<RecordingBytes> bytes = RecordingBytes::open_file(path);
   if (!bytes) return bytes.error();
-  return from_memory(std::move(*bytes), path, options);
+  Reader r;
+  r.name_ = path;
+  r.bytes_ = std::move(*bytes);
+  return scan(std::move(r), options);
 }
 
 Result<Reader> Reader::from_memory(std::vector<std::uint8_t> bytes, std::string name,
                                    ReadOptions options) {
   Reader r;
   r.name_ = std::move(name);
-  r.bytes_ = std::move(bytes);
+  r.bytes_ = RecordingBytes::from_memory(std::move(bytes), r.name_);
   return scan(std::move(r), options);
 }
 
-std::vector<MessageView> Reader::messages_by_log_time() const {
-  std::vector<MessageView> sorted = messages_;
-  std::stable_sort(sorted.begin(), sorted.end(), [](const MessageView& a, const MessageView& b) {
-    return a.log_time < b.log_time;
-  });
-  return sorted;
+// Reads segment `index` again and decodes its Message records into *messages
+// (pointing into *buffer, or into the in-memory image). The scan validated these
+// bytes; what is checked here is that they are still the same.
+Status Reader::load(std::size_t index, bool by_log_time, std::vector<std::uint8_t>* buffer,
+                    std::vector<MessageView>* messages) const {
+  const Segment& seg = segments_[index];
+  auto changed = [&](const std::string& what) {
+    return make_error(name_ + ": the records " + at(seg.record_pos) + " " + what +
+                      " since the file was opened (it changed while being read)");
+  };
+  const std::uint8_t* d = bytes_.memory();
+  if (d != nullptr) {
+    d += seg.pos;
+  } else {
+    if (Status s = bytes_.read(seg.pos, seg.size, buffer); !s) return s;
+    d = buffer->data();
+  }
+  if (seg.crc != 0 && crc32(d, static_cast<std::size_t>(seg.size)) != seg.crc) return changed("fail their CRC");
+  messages->clear();
+  messages->reserve(static_cast<std::size_t>(seg.messages));
+  for (std::uint64_t p = 0; p < seg.size;) {
+    if (seg.size - p < kRecordPrefixSize) return changed("no longer parse");
+    const std::uint8_t opcode = d[p];
+    const std::uint64_t length = load_u64(d + p + 1);
+    if (length > seg.size - p - kRecordPrefixSize) return changed("no longer parse");
+    if (opcode == op(Opcode::kMessage)) {
+      Result<MessageView> m = decode_message(d + p + kRecordPrefixSize, length);
+      if (!m) return changed("no longer parse");
+      messages->push_back(*m);
+    }
+    p += kRecordPrefixSize + length;
+  }
+  if (messages->size() != seg.messages) return changed("hold a different number of messages");
+  if (by_log_time)
+    std::stable_sort(messages->begin(), messages->end(),
+                     [](const MessageView& a, const MessageView& b) { return a.log_time < b.log_time; });
+  return Status::Ok();
 }
 
-std::map<std::uint16_t, std::uint64_t> Reader::message_counts() const {
-  std::map<std::uint16_t, std::uint64_t> counts;
-  for (const MessageView& m : messages_) ++counts[m.channel_id];
-  return counts;
+std::optional<Reader::TimeRange> Reader::log_time_range() const {
+  if (segments_.empty()) return std::nullopt;
+  TimeRange t{segments_.front().min_time, segments_.front().max_time};
+  for (const Segment& seg : segments_) {
+    t.first = std::min(t.first, seg.min_time);
+    t.last = std::max(t.last, seg.max_time);
+  }
+  return t;
+}
+
+Status Reader::for_each(Order order, const Visitor& visit) const {
+  return order == Order::kFile ? for_each_in_file_order(visit) : for_each_by_log_time(visit);
+}
+
+Status Reader::for_each_in_file_order(const Visitor& visit) const {
+  std::vector<std::uint8_t> buffer;
+  std::vector<MessageView> messages;
+  for (std::size_t i = 0; i < segments_.size(); ++i) {
+    if (Status s = load(i, false, &buffer, &messages); !s) return s;
+    for (const MessageView& m : messages)
+      if (!visit(m)) return Status::Ok();
+  }
+  return Status::Ok();
+}
+
+struct Reader::LoadedSegment {
+  std::vector<std::uint8_t> buffer;
+  std::vector<MessageView> messages;  // by log time
+  std::size_t next = 0;
+};
+
+// A k-way merge: segments are opened in order of their first log time when the
+// merge reaches it, so only segments whose time ranges overlap are held at once.
+// Ties go to the earlier segment, and within one to the earlier record, which
+// makes the order the stable sort of every message by log_time.
+Status Reader::for_each_by_log_time(const Visitor& visit) const {
+  std::vector<std::size_t> by_start(segments_.size());
+  for (std::size_t i = 0; i < by_start.size(); ++i) by_start[i] = i;
+  std::stable_sort(by_start.begin(), by_start.end(), [&](std::size_t a, std::size_t b) {
+    return segments_[a].min_time < segments_[b].min_time;
+  });
+  using Head = std::pair<std::uint64_t, std::size_t>;  // (log_time, segment index)
+  std::priority_queue<Head, std::vector<Head>, std::greater<Head>> heads;
+  std::map<std::size_t, LoadedSegment> open;
+  std::size_t next_start = 0;
+  for (;;) {
+    while (next_start < by_start.size() &&
+           (heads.empty() || segments_[by_start[next_start]].min_time <= heads.top().first)) {
+      const std::size_t i = by_start[next_start++];
+      LoadedSegment& seg = open[i];
+      if (Status s = load(i, true, &seg.buffer, &seg.messages); !s) return s;
+      heads.push({seg.messages.front().log_time, i});
+    }
+    if (heads.empty()) return Status::Ok();
+    const std::size_t i = heads.top().second;
+    heads.pop();
+    LoadedSegment& seg = open.at(i);
+    if (!visit(seg.messages[seg.next++])) return Status::Ok();
+    if (seg.next < seg.messages.size())
+      heads.push({seg.messages[seg.next].log_time, i});
+    else
+      open.erase(i);
+  }
 }
 
 std::vector<Message> Recording::sorted_by_log_time() const {
@@ -858,23 +973,50 @@ Recording Recording::copy_of(const Reader& reader) {
   rec.header = reader.header();
   rec.schemas = reader.schemas();
   rec.channels = reader.channels();
-  rec.messages.reserve(reader.messages().size());
-  for (const MessageView& m : reader.messages()) rec.messages.push_back(Message::copy_of(m));
+  rec.messages.reserve(static_cast<std::size_t>(reader.message_count()));
+  // A failure to read the file again leaves a prefix; read_all reports it.
+  rec.read_error = reader.for_each(Reader::Order::kFile, [&](const MessageView& m) {
+    rec.messages.push_back(Message::copy_of(m));
+    return true;
+  });
   rec.statistics = reader.statistics();
   rec.damage = reader.damage();
   return rec;
 }
 
+Result<MessageCopies> copy_messages(const Reader& reader, Reader::Order order) {
+  MessageCopies out;
+  out.views.reserve(static_cast<std::size_t>(reader.message_count()));
+  Status s = reader.for_each(order, [&](const MessageView& m) {
+    MessageView v = m;
+    v.data = nullptr;  // set below, once payloads stops moving
+    out.views.push_back(v);
+    out.payloads.insert(out.payloads.end(), m.data, m.data + m.size);
+    return true;
+  });
+  if (!s) return s.error();
+  std::size_t at_byte = 0;
+  for (MessageView& v : out.views) {
+    v.data = out.payloads.data() + at_byte;
+    at_byte += v.size;
+  }
+  return out;
+}
+
 Result<Recording> read_all(const std::string& path, ReadOptions options) {
   Result<Reader> r = Reader::open(path, options);
   if (!r) return r.error();
-  return Recording::copy_of(*r);
+  Recording rec = Recording::copy_of(*r);
+  if (!rec.read_error) return rec.read_error.error();
+  return rec;
 }
 
 Result<Recording> read_all(std::vector<std::uint8_t> bytes, std::string name, ReadOptions options) {
   Result<Reader> r = Reader::from_memory(std::move(bytes), std::move(name), options);
   if (!r) return r.error();
-  return Recording::copy_of(*r);
+  Recording rec = Recording::copy_of(*r);
+  if (!rec.read_error) return rec.read_error.error();
+  return rec;
 }
 
 }  // namespace earmag::mcap

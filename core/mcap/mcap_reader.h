@@ -41,26 +41,43 @@
 // Usage:
 //   Result<Reader> r = Reader::open("session.mcap");
 //   if (!r) { report(r.error()); return; }
-//   for (const MessageView& m : r->messages()) use(r->channels().at(m.channel_id), m);
+//   Status s = r->for_each(Reader::Order::kLogTime, [&](const MessageView& m) {
+//     use(r->channels().at(m.channel_id), m);
+//     return true;                       // false stops early
+//   });
+//   if (!s) report(s.error());           // e.g. the file was truncated meanwhile
 //
 //   Result<Recording> rec = read_all("session.mcap.part", ReadOptions::recovering());
 //   if (rec && rec->damage) log(rec->damage->message);   // rec->messages still usable
 //
-// Ownership: a Reader owns an in-memory image of the whole file; the MessageView
-// payload pointers it hands out point into that image and stay valid as long as the
-// Reader (moving a Reader keeps them valid; it cannot be copied). Recording owns
-// copies of everything. Times are uint64 ns as recorded. A Reader is immutable after
-// construction and may be shared between threads for reading.
+// Memory: open() validates the file in one forward pass that holds one record (a
+// chunk) at a time and keeps, besides schemas, channels and the summary, one small
+// entry per chunk. for_each() reads the chunks again, one at a time in file order;
+// in log-time order it holds the chunks whose time ranges overlap the current time
+// (a k-way merge), which for a recording written in time order is one or two. So
+// memory is bounded by the chunk size, not the file size. Records larger than
+// kMaxRecordBytes are refused rather than held. read_all() copies every message and
+// is meant for tests and small files.
+//
+// Ownership: a Reader holds the open file (or, from from_memory, the image). The
+// MessageView payload pointers for_each() hands out are valid only during that call
+// of the visitor. Recording owns copies of everything. Times are uint64 ns as
+// recorded. A Reader is immutable after construction and may be shared between
+// threads: each for_each() reads into buffers of its own. Each chunk's CRC is checked
+// again when for_each() reads it, so a file changed since open() is an Error, not
+// different data.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "mcap/mcap_format.h"
+#include "mcap/recording_bytes.h"
 #include "util/result.h"
 
 namespace earmag::mcap {
@@ -68,6 +85,9 @@ namespace earmag::mcap {
 struct ReadOptions {
   // Keep everything before the first problem instead of failing (see above).
   bool recover = false;
+  // How much of a file the validating pass reads at once, at least; a record
+  // longer than this is read whole. Small values are for tests of the reader.
+  std::uint64_t read_block_bytes = std::uint64_t{1} << 20;
 
   static ReadOptions strict() { return ReadOptions{}; }
   static ReadOptions recovering() {
@@ -79,7 +99,10 @@ struct ReadOptions {
 
 class Reader {
  public:
-  // Reads the whole file at `path` into memory and validates it.
+  // The largest record (a chunk, an attachment) read at once; 1 GiB.
+  static constexpr std::uint64_t kMaxRecordBytes = std::uint64_t{1} << 30;
+
+  // Opens the file at `path` and validates it (see Memory above).
   static Result<Reader> open(const std::string& path, ReadOptions options = {});
   // Validates an in-memory file image; `name` stands in for the path in messages.
   static Result<Reader> from_memory(std::vector<std::uint8_t> bytes, std::string name = "<memory>",
@@ -96,12 +119,25 @@ class Reader {
   const std::map<std::uint16_t, Schema>& schemas() const { return schemas_; }
   const std::map<std::uint16_t, Channel>& channels() const { return channels_; }
 
-  // Every message kept, in file order. Payloads point into this Reader.
-  const std::vector<MessageView>& messages() const { return messages_; }
-  // The same messages stably sorted by log_time (equal times keep file order).
-  std::vector<MessageView> messages_by_log_time() const;
-  // Messages kept per channel id.
-  std::map<std::uint16_t, std::uint64_t> message_counts() const;
+  enum class Order {
+    kFile,     // as written
+    kLogTime,  // stably by log_time: equal times keep file order
+  };
+  // Returns true to go on, false to stop.
+  using Visitor = std::function<bool(const MessageView&)>;
+  // Visits every message kept, in `order`. An Error when the file cannot be read
+  // again as it validated (truncated or changed since open()).
+  Status for_each(Order order, const Visitor& visit) const;
+
+  struct TimeRange {
+    std::uint64_t first = 0, last = 0;  // log_time, ns
+  };
+  // The log times of the messages kept; nullopt when there are none.
+  std::optional<TimeRange> log_time_range() const;
+
+  // Messages kept, in all and per channel id.
+  std::uint64_t message_count() const { return message_count_; }
+  const std::map<std::uint16_t, std::uint64_t>& message_counts() const { return message_counts_; }
 
   // Summary records; present only when the whole file validated, since a summary that
   // failed a check cannot be trusted.
@@ -119,15 +155,32 @@ class Reader {
 
  private:
   friend class Scanner;
+  // A stretch of records that holds messages: one chunk's records, or a run of
+  // Message records outside chunks. for_each() reads one at a time.
+  struct Segment {
+    std::uint64_t record_pos = 0;  // the Chunk (or first Message) record, for messages
+    std::uint64_t pos = 0, size = 0;  // the records' bytes in the file
+    std::uint64_t min_time = 0, max_time = 0;
+    std::uint64_t messages = 0;
+    std::uint32_t crc = 0;  // the chunk's uncompressed_crc; 0: none written, or no chunk
+  };
+  struct LoadedSegment;
+
   Reader() = default;
   static Result<Reader> scan(Reader r, ReadOptions options);
+  Status load(std::size_t index, bool by_log_time, std::vector<std::uint8_t>* buffer,
+              std::vector<MessageView>* messages) const;
+  Status for_each_in_file_order(const Visitor& visit) const;
+  Status for_each_by_log_time(const Visitor& visit) const;
 
   std::string name_;
-  std::vector<std::uint8_t> bytes_;
+  RecordingBytes bytes_;
   Header header_;
   std::map<std::uint16_t, Schema> schemas_;
   std::map<std::uint16_t, Channel> channels_;
-  std::vector<MessageView> messages_;
+  std::vector<Segment> segments_;  // file order
+  std::uint64_t message_count_ = 0;
+  std::map<std::uint16_t, std::uint64_t> message_counts_;
   std::optional<Statistics> statistics_;
   std::vector<ChunkIndex> chunk_indexes_;
   std::vector<SummaryOffset> summary_offsets_;
@@ -144,11 +197,27 @@ struct Recording {
   std::vector<Message> messages;  // file order
   std::optional<Statistics> statistics;
   std::optional<Error> damage;  // set only when read with recover and the file is damaged
+  Status read_error;            // copy_of: the file could not be read again (messages: a prefix)
 
   // Stable sort by log_time.
   std::vector<Message> sorted_by_log_time() const;
   static Recording copy_of(const Reader& reader);
 };
+
+// Every message a Reader kept, copied into one buffer, with views into it: for
+// tests and small tools that want a list rather than a visit. Holds the whole
+// recording's payloads; a tool that may meet a large file uses for_each().
+struct MessageCopies {
+  std::vector<std::uint8_t> payloads;
+  std::vector<MessageView> views;  // point into payloads
+
+  MessageCopies() = default;
+  MessageCopies(MessageCopies&&) noexcept = default;  // moving keeps the views valid
+  MessageCopies& operator=(MessageCopies&&) noexcept = default;
+  MessageCopies(const MessageCopies&) = delete;
+  MessageCopies& operator=(const MessageCopies&) = delete;
+};
+Result<MessageCopies> copy_messages(const Reader& reader, Reader::Order order = Reader::Order::kFile);
 
 Result<Recording> read_all(const std::string& path, ReadOptions options = {});
 Result<Recording> read_all(std::vector<std::uint8_t> bytes, std::string name,

@@ -38,17 +38,17 @@ Result<LockstepReport> run_lockstep(const config::HostConfig& config, const Lock
   auto reader = mcap::Reader::open(o.input, o.recover ? mcap::ReadOptions::recovering() : mcap::ReadOptions::strict());
   if (!reader) return fail(host::StartFailure::kNone, reader.error());
   if (reader->damage()) report.damage = reader->damage()->message;
-  const std::vector<mcap::MessageView> messages = reader->messages_by_log_time();
-  if (messages.empty()) return fail(host::StartFailure::kNone, make_error(o.input + ": the recording holds no messages"));
+  const std::optional<mcap::Reader::TimeRange> span = reader->log_time_range();
+  if (!span) return fail(host::StartFailure::kNone, make_error(o.input + ": the recording holds no messages"));
 
   host::StartFailure prep_failure = host::StartFailure::kNone;
   auto host = host::Host::prepare(config, &prep_failure);
   if (!host) return fail(prep_failure, host.error());
 
-  const uint64_t t_first = messages.front().log_time;
+  const uint64_t t_first = span->first;
   const uint64_t t_begin = t_first + static_cast<uint64_t>(std::llround(std::max(0.0, o.start_offset_s) * 1e9));
   const uint64_t t_end = o.duration_s > 0 ? t_begin + static_cast<uint64_t>(std::llround(o.duration_s * 1e9))
-                                          : messages.back().log_time;
+                                          : span->last;
   host::ManualClock clock;
   clock.advance_to(static_cast<int64_t>(t_begin));
   LockstepTransport transport(clock);
@@ -116,11 +116,12 @@ Result<LockstepReport> run_lockstep(const config::HostConfig& config, const Lock
   report.recording_span_s = static_cast<double>(t_end - t_begin) * 1e-9;
   std::vector<uint8_t> bytes;
   uint64_t n = 0;
-  for (const mcap::MessageView& m : messages) {
-    if (m.log_time < t_begin) continue;
-    if (m.log_time > t_end) break;
+  // The recording is read chunk by chunk in log-time order (bounded memory).
+  const Status read_status = reader->for_each(mcap::Reader::Order::kLogTime, [&](const mcap::MessageView& m) {
+    if (m.log_time < t_begin) return true;
+    if (m.log_time > t_end) return false;
     auto it = inputs.find(m.channel_id);
-    if (it == inputs.end()) continue;
+    if (it == inputs.end()) return true;
     const auto t = static_cast<int64_t>(m.log_time);
     while (diag_period_ns > 0 && next_diag <= t) {
       timers.advance_to(next_diag);
@@ -139,11 +140,12 @@ Result<LockstepReport> run_lockstep(const config::HostConfig& config, const Lock
     report.deliveries += got;
     drain();
     if (progress && ++n % 20000 == 0) progress(static_cast<double>(m.log_time - t_begin) * 1e-9, report.recording_span_s);
-    if (!write_status) break;
-  }
+    return write_status.ok();
+  });
   for (const auto& inst : (*host)->instances()) report.instances.emplace_back(inst->name(), inst->snapshot());
   (*host)->stop();  // publishes the final diagnostics into the outbox
   drain_outputs(false);
+  if (!read_status) return fail(host::StartFailure::kNone, read_status.error());
   if (!write_status) return fail(host::StartFailure::kNone, write_status.error());
   report.timer_firings = timers.fired();
   report.timer_skipped = timers.skipped();

@@ -3,6 +3,7 @@
 // live publication recorded over DDS, and a recording stopped by SIGINT that
 // is complete.
 #include "mcap/mcap_reader.h"
+#include "support/recorded_messages.h"
 #include "msgs/message_catalog.h"
 #include "support/cli_runner.h"
 #include "support/test_env.h"
@@ -22,7 +23,7 @@ std::map<std::string, uint64_t> decode_all(const std::string& path) {
   EXPECT_TRUE(r) << (r ? "" : r.error().message);
   std::map<std::string, uint64_t> per_topic;
   if (!r) return per_topic;
-  for (const auto& m : r->messages()) {
+  for (const auto& m : earmag::testing::recorded_messages(*r).views) {
     const auto& ch = r->channels().at(m.channel_id);
     const auto& schema = r->schemas().at(ch.schema_id);
     EXPECT_EQ(schema.encoding, "omgidl");

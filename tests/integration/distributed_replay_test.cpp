@@ -7,6 +7,7 @@
 // between the two is only the transport, the threads and the clock: real DDS
 // between processes, the wall clock instead of the recorded one.
 #include "config/host_config.h"
+#include "support/recorded_messages.h"
 #include "earmag/messages.hpp"
 #include "eval/recording_metrics.h"
 #include "mcap/mcap_reader.h"
@@ -53,7 +54,7 @@ Outcome outcome_of(const std::string& path) {
   auto r = mcap::Reader::open(path);
   EXPECT_TRUE(r) << (r ? "" : r.error().message);
   if (!r) return o;
-  for (const auto& m : r->messages_by_log_time()) {
+  for (const auto& m : earmag::testing::recorded_messages_by_log_time(*r).views) {
     const std::string& topic = r->channels().at(m.channel_id).topic;
     if (topic == "calibration/reference") {
       msg::CalibrationReference ref;

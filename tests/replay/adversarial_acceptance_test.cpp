@@ -16,6 +16,7 @@
 // with the first accepted reference, and the bad one costs no silent error
 // beyond 1 % before the second reference or the gyro check catches it.
 #include "config/host_config.h"
+#include "support/recorded_messages.h"
 #include "earmag/messages.hpp"
 #include "eval/recording_metrics.h"
 #include "mcap/mcap_reader.h"
@@ -77,7 +78,7 @@ ChainRun run_chain(uint64_t seed, const test::TempDir& dir, const std::string& p
   auto r = mcap::Reader::open(result);
   EXPECT_TRUE(r) << (r ? "" : r.error().message);
   if (!r) return out;
-  for (const auto& m : r->messages_by_log_time()) {
+  for (const auto& m : earmag::testing::recorded_messages_by_log_time(*r).views) {
     const std::string& topic = r->channels().at(m.channel_id).topic;
     if (topic == "calibration/reference") {
       msg::CalibrationReference ref;

@@ -11,6 +11,7 @@
 // skipped, saying so, without ../shared/data/broad or $EARMAG_BROAD_DIR. The
 // project's own fixture (tests/fixtures/broad/) is too short for these.
 #include "broad/import.h"
+#include "support/recorded_messages.h"
 #include "broad/trial_csv.h"
 #include "config/host_config.h"
 #include "earmag/messages.hpp"
@@ -55,7 +56,7 @@ std::optional<int64_t> last_drop(const std::string& out, const std::string& devi
   EXPECT_TRUE(r) << (r ? "" : r.error().message);
   if (!r) return std::nullopt;
   std::optional<int64_t> when;
-  for (const auto& m : r->messages_by_log_time()) {
+  for (const auto& m : earmag::testing::recorded_messages_by_log_time(*r).views) {
     if (r->channels().at(m.channel_id).topic != "calibration") continue;
     msg::Calibration c;
     EXPECT_TRUE(sdk::cdr_decode(m.data, m.size, c));

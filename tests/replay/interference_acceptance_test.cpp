@@ -13,6 +13,7 @@
 //    an overshoot, a square-law volume response): silent error < 1 %, the
 //    bud says INVALID where the model does not fit.
 #include "config/host_config.h"
+#include "support/recorded_messages.h"
 #include "eval/recording_metrics.h"
 #include "mcap/mcap_reader.h"
 #include "replay/lockstep_replay.h"
@@ -68,7 +69,7 @@ ChainRun run(const sim::Scenario& scenario, uint64_t seed, double duration_s, co
   EXPECT_TRUE(r) << (r ? "" : r.error().message);
   if (!r) return out;
   std::map<std::string, std::vector<std::pair<int64_t, double>>> truth;
-  for (const auto& m : r->messages_by_log_time()) {
+  for (const auto& m : earmag::testing::recorded_messages_by_log_time(*r).views) {
     const std::string& topic = r->channels().at(m.channel_id).topic;
     if (topic == "truth") {
       msg::GroundTruth g;
@@ -105,7 +106,7 @@ double fused_valid_after_commit(const std::string& result_path, const std::strin
   auto r = mcap::Reader::open(result_path);
   if (!r) return 0.0;
   uint64_t n = 0, valid = 0;
-  for (const auto& m : r->messages()) {
+  for (const auto& m : earmag::testing::recorded_messages(*r).views) {
     if (r->channels().at(m.channel_id).topic != "heading/fused") continue;
     msg::FusedHeading f;
     if (!sdk::cdr_decode(m.data, m.size, f) || f.user_id().to_string() != user || f.sample_time_ns() < commit_ns)
@@ -258,7 +259,7 @@ TEST(InterferenceAcceptance, ModelsPersistAndAreRepublishedAtStart) {
   auto r = mcap::Reader::open(second_out);
   ASSERT_TRUE(r) << r.error().message;
   std::map<std::string, msg::InterferenceModel> restored;
-  for (const auto& m : r->messages_by_log_time()) {
+  for (const auto& m : earmag::testing::recorded_messages_by_log_time(*r).views) {
     if (r->channels().at(m.channel_id).topic != "calibration/interference") continue;
     msg::InterferenceModel model;
     ASSERT_TRUE(sdk::cdr_decode(m.data, m.size, model));

@@ -3,6 +3,7 @@
 // run, every input kept, the calibration chain doing its work, recorded
 // outputs not replayed twice, and clear errors for bad recordings and types.
 #include "config/host_config.h"
+#include "support/recorded_messages.h"
 #include "earmag/messages.hpp"
 #include "mcap/mcap_reader.h"
 #include "recording/recording_writer.h"
@@ -41,7 +42,7 @@ std::map<std::string, uint64_t> per_topic(const std::string& path) {
   EXPECT_TRUE(r) << (r ? "" : r.error().message);
   std::map<std::string, uint64_t> out;
   if (!r) return out;
-  for (const auto& m : r->messages()) ++out[r->channels().at(m.channel_id).topic];
+  for (const auto& m : earmag::testing::recorded_messages(*r).views) ++out[r->channels().at(m.channel_id).topic];
   return out;
 }
 
@@ -106,7 +107,7 @@ TEST_F(LockstepReplay, TwoRunsGiveByteIdenticalOutputsWithEveryInputAndTheChains
   auto r = mcap::Reader::open(a);
   ASSERT_TRUE(r);
   std::set<std::string> committed;
-  for (const auto& m : r->messages()) {
+  for (const auto& m : earmag::testing::recorded_messages(*r).views) {
     if (r->channels().at(m.channel_id).topic != "calibration") continue;
     msg::Calibration c;
     ASSERT_TRUE(sdk::cdr_decode(m.data, m.size, c));
@@ -149,7 +150,7 @@ SwapOutcome swap_outcome(const std::string& path) {
   auto r = mcap::Reader::open(path);
   EXPECT_TRUE(r);
   if (!r) return s;
-  for (const auto& m : r->messages()) {
+  for (const auto& m : earmag::testing::recorded_messages(*r).views) {
     const std::string& topic = r->channels().at(m.channel_id).topic;
     if (topic == "calibration") {
       msg::Calibration c;

@@ -10,6 +10,7 @@
 // - Past capacity, the host refuses the extra devices by name, and says so on
 //   diagnostics/ingress, in `earmag status` and when it stops.
 #include "earmag/messages.hpp"
+#include "support/recorded_messages.h"
 #include "mcap/mcap_reader.h"
 #include "support/cli_runner.h"
 #include "support/test_env.h"
@@ -55,7 +56,7 @@ Published published_mag(const std::string& mcap_path) {
   EXPECT_TRUE(r) << (r ? "" : r.error().message);
   if (!r) return p;
   std::map<std::string, uint32_t> last;
-  for (const auto& m : r->messages()) {
+  for (const auto& m : earmag::testing::recorded_messages(*r).views) {
     if (r->channels().at(m.channel_id).topic != "raw/mag") continue;
     msg::MagBatch b;
     EXPECT_TRUE(sdk::cdr_decode(m.data, m.size, b));

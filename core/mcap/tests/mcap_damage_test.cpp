@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "mcap/crc32.h"
+#include "support/recorded_messages.h"
 #include "mcap/mcap_format.h"
 #include "mcap_test_support.h"
 #include "mcap/mcap_reader.h"
@@ -66,7 +67,7 @@ Sample make_sample(const ScratchDir& dir, std::size_t count = 36, std::uint64_t 
   auto r = Reader::from_memory(s.bytes, "sample.mcap");
   EXPECT_TRUE(r) << r.error().message;
   s.chunks = r->chunk_indexes();
-  for (const MessageView& m : r->messages()) s.messages.push_back(Message::copy_of(m));
+  for (const MessageView& m : earmag::testing::recorded_messages(*r).views) s.messages.push_back(Message::copy_of(m));
   // Messages are laid out in file order, chunk after chunk, so each chunk's message
   // count (the entries of its MessageIndex records) says which messages it holds.
   std::size_t next = 0;
@@ -99,7 +100,7 @@ TEST(McapDamage, IntactSampleIsComplete) {
   auto r = Reader::from_memory(s.bytes, "sample.mcap");
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_TRUE(r->complete());
-  EXPECT_EQ(r->messages().size(), 36u);
+  EXPECT_EQ(r->message_count(), 36u);
 }
 
 // Cut the file after every possible byte count: recovery keeps exactly the messages
@@ -122,8 +123,8 @@ TEST(McapDamage, TruncationAtEveryOffsetRecoversEveryCompleteChunk) {
     EXPECT_EQ(r->damage()->message, strict.error().message) << ctx;
     std::size_t expected = 0;
     while (expected < s.messages.size() && s.chunk_end[expected] <= cut) ++expected;
-    ASSERT_EQ(r->messages().size(), expected) << ctx << ": " << r->damage()->message;
-    expect_prefix(r->messages(), s.messages, ctx);
+    ASSERT_EQ(r->message_count(), expected) << ctx << ": " << r->damage()->message;
+    expect_prefix(earmag::testing::recorded_messages(*r).views, s.messages, ctx);
     EXPECT_FALSE(r->statistics()) << ctx << ": an unvalidated summary is not exposed";
   }
 }
@@ -177,11 +178,11 @@ TEST(McapDamage, EverySingleByteFlipIsDetectedAndRecoveryIsAPrefix) {
         continue;
       }
       ASSERT_TRUE(r->damage()) << ctx;
-      expect_prefix(r->messages(), s.messages, ctx);
+      expect_prefix(earmag::testing::recorded_messages(*r).views, s.messages, ctx);
       // Damage after the last chunk loses nothing.
       const ChunkIndex& last = s.chunks.back();
       if (pos >= last.chunk_start_offset + last.chunk_length + last.message_index_length) {
-        EXPECT_EQ(r->messages().size(), s.messages.size()) << ctx;
+        EXPECT_EQ(r->message_count(), s.messages.size()) << ctx;
       }
     }
   }
@@ -208,7 +209,7 @@ TEST(McapDamage, RandomMultiByteCorruptionNeverCrashesAndRecoversAPrefix) {
       ASSERT_TRUE(r->damage()) << ctx;
       EXPECT_TRUE(contains(r->damage()->message, "at byte ")) << r->damage()->message;
     }
-    expect_prefix(r->messages(), s.messages, ctx);
+    expect_prefix(earmag::testing::recorded_messages(*r).views, s.messages, ctx);
   }
 }
 
@@ -251,7 +252,7 @@ TEST(McapDamage, AbsurdLengthsAreRefusedWithoutAllocating) {
     EXPECT_TRUE(contains(r->damage()->message, "bad Channel record at byte " + std::to_string(p) +
                                                    ": field 'topic': needs 4294967295 bytes"))
         << r->damage()->message;
-    EXPECT_TRUE(r->messages().empty());
+    EXPECT_TRUE((r->message_count() == 0));
   }
 }
 
@@ -272,7 +273,7 @@ TEST(McapDamage, CrcFailuresAreReportedWithBothValues) {
     std::size_t in_first = 0;
     while (s.chunk_end[in_first] <= s.chunks[0].chunk_start_offset + s.chunks[0].chunk_length)
       ++in_first;
-    EXPECT_EQ(r->messages().size(), in_first) << "only the first chunk survives";
+    EXPECT_EQ(r->message_count(), in_first) << "only the first chunk survives";
   }
   {
     // Schema name changed: no chunk CRC covers it, the data section CRC does.
@@ -369,7 +370,7 @@ TEST(McapDamage, StructuralProblemsAreNamed) {
     auto r =
         Reader::from_memory(std::vector<std::uint8_t>(), "empty.mcap", ReadOptions::recovering());
     ASSERT_TRUE(r);
-    EXPECT_TRUE(r->messages().empty());
+    EXPECT_TRUE((r->message_count() == 0));
     ASSERT_TRUE(r->damage());
     EXPECT_EQ(r->damage()->message,
               "empty.mcap: truncated in the leading magic at byte 0 (file is 0 bytes)");

@@ -10,6 +10,7 @@
 // Needs node and npm on PATH (the test is skipped otherwise, and only then). The
 // package is installed once into <build dir>/npm-mcap; a failed install fails the test.
 #include "support/shell_command.h"
+#include "support/recorded_messages.h"
 
 #include <gtest/gtest.h>
 #include <stdlib.h>
@@ -244,21 +245,22 @@ TEST(McapNpmInterop, EarmagReaderAcceptsTheReferenceWriter) {
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_TRUE(r->complete());
   EXPECT_EQ(r->header().library, "reference");
-  ASSERT_EQ(r->messages().size(), 50u);
+  ASSERT_EQ(r->message_count(), 50u);
   ASSERT_EQ(r->channels().size(), 2u);
   ASSERT_TRUE(r->statistics());
   EXPECT_EQ(r->statistics()->attachment_count, 1u);
   EXPECT_EQ(r->statistics()->metadata_count, 1u);
   EXPECT_GE(r->chunk_count(), 2u);
+  const mcap::MessageCopies copies = earmag::testing::recorded_messages(*r);
   for (std::size_t i = 0; i < 50; ++i) {
-    const MessageView& m = r->messages()[i];
+    const MessageView& m = copies.views[i];
     EXPECT_EQ(m.sequence, i);
     EXPECT_EQ(m.log_time, 1000 - 7 * i);
     ASSERT_EQ(m.size, 3u);
     EXPECT_EQ(m.data[0], i);
     EXPECT_EQ(m.data[1], 255 - i);
   }
-  const std::vector<MessageView> sorted = r->messages_by_log_time();
+  const std::vector<MessageView> sorted = earmag::testing::recorded_messages_by_log_time(*r).views;
   EXPECT_EQ(sorted.front().sequence, 49u);
 }
 

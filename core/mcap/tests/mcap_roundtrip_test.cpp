@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "mcap/crc32.h"
+#include "support/recorded_messages.h"
 #include "mcap/mcap_format.h"
 #include "mcap_test_support.h"
 #include "mcap/mcap_reader.h"
@@ -130,12 +131,12 @@ TEST(McapRoundtrip, MessagesSchemasChannelsComeBackExactly) {
   for (const Channel& c : written.channels) EXPECT_EQ(r->channels().at(c.id), c);
 
   EXPECT_GT(r->chunk_count(), 5u) << "chunk_size 256 must split 120 messages";
-  EXPECT_EQ(copies(r->messages()), written.messages) << "file order is write order";
+  EXPECT_EQ(copies(earmag::testing::recorded_messages(*r).views), written.messages) << "file order is write order";
 
   std::vector<Message> by_time = written.messages;
   std::stable_sort(by_time.begin(), by_time.end(),
                    [](const Message& a, const Message& b) { return a.log_time < b.log_time; });
-  EXPECT_EQ(copies(r->messages_by_log_time()), by_time);
+  EXPECT_EQ(copies(earmag::testing::recorded_messages_by_log_time(*r).views), by_time);
   ASSERT_NE(by_time, written.messages) << "the test data must actually be out of order";
 
   auto rec = read_all(path);
@@ -289,7 +290,7 @@ TEST(McapRoundtrip, DefaultChunkSizeKeepsSmallRecordingsInOneChunk) {
   auto r = Reader::open(path);
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_EQ(r->chunk_count(), 1u);
-  EXPECT_EQ(r->messages().size(), 1000u);
+  EXPECT_EQ(r->message_count(), 1000u);
 }
 
 TEST(McapRoundtrip, MessageLargerThanChunkSizeIsWrittenWhole) {
@@ -308,9 +309,10 @@ TEST(McapRoundtrip, MessageLargerThanChunkSizeIsWrittenWhole) {
   }
   auto r = Reader::open(path);
   ASSERT_TRUE(r) << r.error().message;
-  ASSERT_EQ(r->messages().size(), 3u);
+  ASSERT_EQ(r->message_count(), 3u);
   EXPECT_EQ(r->chunk_count(), 2u);  // [ab, big] reaches the target, then [cd]
-  const MessageView& m = r->messages()[1];
+  const MessageCopies copies = earmag::testing::recorded_messages(*r);
+  const MessageView& m = copies.views[1];
   EXPECT_EQ(std::vector<std::uint8_t>(m.data, m.data + m.size), big);
 }
 
@@ -324,7 +326,7 @@ TEST(McapRoundtrip, EmptyRecordingIsValid) {
   }
   auto r = Reader::open(path);
   ASSERT_TRUE(r) << r.error().message;
-  EXPECT_TRUE(r->messages().empty());
+  EXPECT_TRUE((r->message_count() == 0));
   ASSERT_TRUE(r->statistics());
   EXPECT_EQ(r->statistics()->message_count, 0u);
   EXPECT_EQ(r->statistics()->message_start_time, 0u);
@@ -342,7 +344,7 @@ TEST(McapRoundtrip, DestructorFinalisesAForgottenWriter) {
   EXPECT_FALSE(exists(path + ".part"));
   auto r = Reader::open(path);
   ASSERT_TRUE(r) << r.error().message;
-  EXPECT_EQ(r->messages().size(), 30u);
+  EXPECT_EQ(r->message_count(), 30u);
 }
 
 TEST(McapRoundtrip, MovedWriterKeepsRecordingAndMovedFromIsClosed) {
@@ -368,7 +370,7 @@ TEST(McapRoundtrip, MovedWriterKeepsRecordingAndMovedFromIsClosed) {
   EXPECT_TRUE(exists(path));
   auto r = Reader::open(path);
   ASSERT_TRUE(r) << r.error().message;
-  EXPECT_EQ(r->messages().size(), 2u);
+  EXPECT_EQ(r->message_count(), 2u);
   ASSERT_TRUE(b.close());
   EXPECT_TRUE(Reader::open(other_path));
 }
@@ -396,7 +398,7 @@ TEST(McapRoundtrip, FlushChunkMakesTheRecordingRecoverableMidway) {
   ASSERT_TRUE(w->close());
   auto r = Reader::open(path);
   ASSERT_TRUE(r) << r.error().message;
-  EXPECT_EQ(r->messages().size(), 51u);
+  EXPECT_EQ(r->message_count(), 51u);
   EXPECT_EQ(r->chunk_count(), 2u);
 }
 
@@ -586,9 +588,10 @@ TEST(McapRoundtrip, UnknownRecordsAndExtraFieldsAreSkipped) {
 
   auto r = Reader::from_memory(f, "hand.mcap");
   ASSERT_TRUE(r) << r.error().message;
-  ASSERT_EQ(r->messages().size(), 1u);
-  EXPECT_EQ(r->messages()[0].sequence, 5u);
-  EXPECT_EQ(std::vector<std::uint8_t>(r->messages()[0].data, r->messages()[0].data + 3),
+  ASSERT_EQ(r->message_count(), 1u);
+  const MessageCopies copies = earmag::testing::recorded_messages(*r);
+  EXPECT_EQ(copies.views[0].sequence, 5u);
+  EXPECT_EQ(std::vector<std::uint8_t>(copies.views[0].data, copies.views[0].data + 3),
             std::vector<std::uint8_t>(body, body + 3));
   EXPECT_EQ(r->channels().at(1).topic, "/t");
   EXPECT_FALSE(r->statistics());
