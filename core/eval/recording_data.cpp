@@ -69,6 +69,12 @@ class Decoder {
     return true;
   }
 
+  // The enum as it came, in 16 bits; a value no release defines (CDR carries 32) is -1, "UNKNOWN".
+  static int16_t reason_of(msg::HeadingInvalidReason r) {
+    const auto v = static_cast<int64_t>(r);
+    return v >= 0 && v <= INT16_MAX ? static_cast<int16_t>(v) : int16_t{-1};
+  }
+
   bool heading(const uint8_t* data, size_t size) {
     if (!sdk::cdr_decode(data, size, h_) || h_.device_id().size() == 0) return false;
     DeviceData& dev = d_.devices[h_.device_id().to_string()];
@@ -77,7 +83,7 @@ class Decoder {
       return true;
     }
     dev.headings.push_back(EstimateSample{h_.sample_time_ns(), h_.heading_deg(), h_.valid(),
-                                          static_cast<int16_t>(h_.invalid_reason())});
+                                          reason_of(h_.invalid_reason())});
     return true;
   }
 

@@ -50,7 +50,7 @@ struct EstimateSample {
   int64_t t_ns = 0;
   float heading_deg = 0;       // may be NaN when !valid
   bool valid = false;
-  int16_t invalid_reason = 0;  // msg::HeadingInvalidReason; 0 for fused headings
+  int16_t invalid_reason = 0;  // msg::HeadingInvalidReason (-1: out of range); 0 for fused headings
 };
 
 struct MagSample {

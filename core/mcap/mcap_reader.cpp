@@ -127,10 +127,13 @@ class Scanner {
                      ", needs " + record_size_text(rec.length) + " bytes, " + std::to_string(left) +
                      " left)");
     if (rec.opcode == 0) return problem("invalid opcode 0x00 " + at(pos) + where);
-    if (rec.total() > Reader::kMaxRecordBytes)
+    if (rec.total() > Reader::kMaxRecordBytes) {
+      // An unknown record is skipped unread, whatever its size; a known one is read whole.
+      if (is_unknown_opcode(rec.opcode)) return Status::Ok();
       return problem("record " + at(pos) + where + " (opcode " + opcode_text(rec.opcode) + ") is " +
                      std::to_string(rec.total()) + " bytes, more than the " +
                      std::to_string(Reader::kMaxRecordBytes) + " this reader holds at once");
+    }
     // Inside a chunk this is within the chunk's bytes, which stay where they are.
     Result<const std::uint8_t*> all = w_.view(pos, rec.total());
     if (!all) return all.error();
@@ -338,8 +341,11 @@ class Scanner {
     const bool trusted = aligned_ && trusted_ == r_.segments_.size();
     open_run_ = false;
     if (contents.messages > 0) {
+      // A chunk written without a CRC gets one here, so that reading it again can tell a change.
+      const std::uint32_t crc = c.uncompressed_crc != 0 ? c.uncompressed_crc
+                                                        : crc32(c.records, static_cast<std::size_t>(c.records_size));
       r_.segments_.push_back(Reader::Segment{rec.pos, records_pos, c.records_size, contents.min_time,
-                                             contents.max_time, contents.messages, c.uncompressed_crc});
+                                             contents.max_time, contents.messages, crc});
       for (const auto& [channel, n] : contents.info.per_channel) all_.add(channel, n, contents.min_time, contents.max_time);
     }
     if (trusted) trust_all();
@@ -461,16 +467,21 @@ class Scanner {
     }
   }
 
-  // A Message record outside any chunk extends the run of them it follows.
+  // A Message record outside any chunk extends the run of them it follows, up to
+  // kMaxLooseRunBytes a segment (an unchunked file is held a piece at a time).
   void add_loose_message(const Record& rec, const MessageView& m) {
+    if (open_run_ && rec.end() - r_.segments_.back().pos > kMaxLooseRunBytes) open_run_ = false;
     if (!open_run_) {
       Reader::Segment seg;
       seg.record_pos = seg.pos = rec.pos;
       seg.min_time = seg.max_time = m.log_time;
       r_.segments_.push_back(seg);
+      run_crc_ = Crc32();
       open_run_ = true;
     }
     Reader::Segment& seg = r_.segments_.back();
+    run_crc_.update(rec.content - kRecordPrefixSize, static_cast<std::size_t>(rec.total()));
+    seg.crc = run_crc_.value();
     seg.size = rec.end() - seg.pos;
     seg.min_time = std::min(seg.min_time, m.log_time);
     seg.max_time = std::max(seg.max_time, m.log_time);
@@ -817,7 +828,9 @@ class Scanner {
   std::uint64_t pos_ = 0;
   bool not_mcap_ = false;
   bool index_run_open_ = false;
+  static constexpr std::uint64_t kMaxLooseRunBytes = std::uint64_t{4} << 20;
   bool open_run_ = false;    // the last segment is a run of Message records still growing
+  Crc32 run_crc_;            // of that run's bytes so far
   bool aligned_ = true;      // every record length so far was confirmed
   std::size_t trusted_ = 0;  // leading segments that survive damage
   Tally all_, trusted_counts_;
@@ -874,7 +887,7 @@ Status Reader::load(std::size_t index, bool by_log_time, std::vector<std::uint8_
     if (Status s = bytes_.read(seg.pos, seg.size, buffer); !s) return s;
     d = buffer->data();
   }
-  if (seg.crc != 0 && crc32(d, static_cast<std::size_t>(seg.size)) != seg.crc) return changed("fail their CRC");
+  if (crc32(d, static_cast<std::size_t>(seg.size)) != seg.crc) return changed("fail their CRC");
   messages->clear();
   messages->reserve(static_cast<std::size_t>(seg.messages));
   for (std::uint64_t p = 0; p < seg.size;) {

@@ -55,17 +55,18 @@
 // entry per chunk. for_each() reads the chunks again, one at a time in file order;
 // in log-time order it holds the chunks whose time ranges overlap the current time
 // (a k-way merge), which for a recording written in time order is one or two. So
-// memory is bounded by the chunk size, not the file size. Records larger than
-// kMaxRecordBytes are refused rather than held. read_all() copies every message and
+// memory is bounded by the chunk size, not the file size (Message records outside
+// chunks are held 4 MiB at a time). Known records larger than kMaxRecordBytes are
+// refused rather than held; unknown ones are skipped unread, as the spec says. read_all() copies every message and
 // is meant for tests and small files.
 //
 // Ownership: a Reader holds the open file (or, from from_memory, the image). The
 // MessageView payload pointers for_each() hands out are valid only during that call
 // of the visitor. Recording owns copies of everything. Times are uint64 ns as
 // recorded. A Reader is immutable after construction and may be shared between
-// threads: each for_each() reads into buffers of its own. Each chunk's CRC is checked
-// again when for_each() reads it, so a file changed since open() is an Error, not
-// different data.
+// threads: each for_each() reads into buffers of its own. What for_each() reads is
+// checked against a CRC taken at open() (a chunk's own, or one the reader computed),
+// so a file changed since open() is an Error, not different data.
 #pragma once
 
 #include <cstddef>
@@ -162,7 +163,7 @@ class Reader {
     std::uint64_t pos = 0, size = 0;  // the records' bytes in the file
     std::uint64_t min_time = 0, max_time = 0;
     std::uint64_t messages = 0;
-    std::uint32_t crc = 0;  // the chunk's uncompressed_crc; 0: none written, or no chunk
+    std::uint32_t crc = 0;  // of the records' bytes (a chunk's uncompressed_crc when it has one)
   };
   struct LoadedSegment;
 

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <fstream>
 #include <random>
 #include <string>
 #include <vector>
@@ -158,27 +159,82 @@ TEST(McapStreaming, AChunkChangedAfterOpenIsAnErrorNotOtherData) {
 }
 
 // A sparse file: a Header, then a record that claims 1.5 GiB, which the file has
-// (as a hole), but the reader will not hold.
-TEST(McapStreaming, ARecordLargerThanTheReaderHoldsIsRefused) {
+// (as a hole). A known record that size is refused, not held; an unknown one is
+// skipped unread, as the specification says (the parse then finds the file
+// ends without a DataEnd, past the hole).
+TEST(McapStreaming, AKnownRecordLargerThanTheReaderHoldsIsRefusedAnUnknownOneSkipped) {
   ScratchDir dir("stream");
-  const std::string path = dir.file("huge.mcap");
+  const std::uint64_t huge = (std::uint64_t{3} << 29);  // 1.5 GiB
+  for (std::uint8_t opcode : {std::uint8_t{0x09}, std::uint8_t{0x80}}) {
+    const std::string path = dir.file("huge.mcap");
+    std::vector<std::uint8_t> f;
+    encode_magic(f);
+    encode_header(Header{"", "hand"}, f);
+    const std::uint64_t at_byte = f.size();
+    f.push_back(opcode);
+    for (int i = 0; i < 8; ++i) f.push_back(static_cast<std::uint8_t>(huge >> (8 * i)));
+    {
+      std::ofstream out(path, std::ios::binary | std::ios::trunc);
+      out.write(reinterpret_cast<const char*>(f.data()), static_cast<std::streamsize>(f.size()));
+    }
+    ASSERT_EQ(::truncate(path.c_str(), static_cast<off_t>(f.size() + huge)), 0);
+    auto r = Reader::open(path);
+    ASSERT_FALSE(r);
+    if (opcode == 0x09) {
+      EXPECT_EQ(r.error().message, path + ": record at byte " + std::to_string(at_byte) +
+                                       " (opcode 0x09 Attachment) is " + std::to_string(huge + 9) +
+                                       " bytes, more than the " + std::to_string(Reader::kMaxRecordBytes) +
+                                       " this reader holds at once");
+    } else {
+      EXPECT_EQ(r.error().message, path + ": file ends at byte " + std::to_string(f.size() + huge) +
+                                       " without DataEnd, summary and Footer (the recording was not closed)");
+    }
+  }
+}
+
+// An unchunked file: Message records outside chunks, which no CRC of the writer's
+// covers. They are read back in pieces like chunks, and a payload rewritten after
+// open() (the structure intact) is still an Error, not other data.
+TEST(McapStreaming, MessagesOutsideChunksAreReadInPiecesAndCheckedAgain) {
+  ScratchDir dir("stream");
+  const std::string path = dir.file("loose.mcap");
   std::vector<std::uint8_t> f;
   encode_magic(f);
   encode_header(Header{"", "hand"}, f);
-  const std::uint64_t at_byte = f.size();
-  const std::uint64_t huge = (std::uint64_t{3} << 29);  // 1.5 GiB
-  f.push_back(0x80);                                    // an unknown opcode: skipped, had it fit
-  for (int i = 0; i < 8; ++i) f.push_back(static_cast<std::uint8_t>(huge >> (8 * i)));
+  encode_channel(Channel{1, 0, "/t", "cdr", {}}, f);
+  std::vector<Message> written;
+  std::uint64_t payload_at = 0;
+  for (std::uint32_t i = 0; i < 9000; ++i) {
+    std::vector<std::uint8_t> body(1 + i % 2000, static_cast<std::uint8_t>(i));
+    const std::uint64_t t = 5000 - (i * 7919u) % 5000;  // out of order
+    if (i == 2500) payload_at = f.size() + 9 + 2 + 4 + 8 + 8;  // opcode, length, then the fields before the data
+    encode_message(MessageView{1, i, t, t, body.data(), body.size()}, f);
+    written.push_back(Message{1, i, t, t, body});
+  }
+  encode_data_end({0}, f);
+  encode_footer({0, 0, 0}, f);
+  encode_magic(f);
   {
     std::ofstream out(path, std::ios::binary);
     out.write(reinterpret_cast<const char*>(f.data()), static_cast<std::streamsize>(f.size()));
   }
-  ASSERT_EQ(::truncate(path.c_str(), static_cast<off_t>(f.size() + huge)), 0);
-  auto r = Reader::open(path);
-  ASSERT_FALSE(r);
-  EXPECT_EQ(r.error().message, path + ": record at byte " + std::to_string(at_byte) + " (opcode 0x80 unknown) is " +
-                                   std::to_string(huge + 9) + " bytes, more than the " +
-                                   std::to_string(Reader::kMaxRecordBytes) + " this reader holds at once");
+  ASSERT_GT(f.size(), std::size_t{2} * 4 << 20) << "the run must span several 4 MiB pieces";
+  ReadOptions o;
+  o.read_block_bytes = 5;
+  auto r = Reader::open(path, o);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_EQ(r->chunk_count(), 0u);
+  EXPECT_EQ(owned(earmag::testing::recorded_messages(*r)), written);
+  EXPECT_EQ(owned(earmag::testing::recorded_messages_by_log_time(*r)), stable_by_time(written));
+
+  const int fd = ::open(path.c_str(), O_WRONLY);
+  ASSERT_GE(fd, 0);
+  const std::uint8_t junk = 0x5A;
+  ASSERT_EQ(::pwrite(fd, &junk, 1, static_cast<off_t>(payload_at)), 1);
+  ::close(fd);
+  const Status s = r->for_each(Reader::Order::kFile, [](const MessageView&) { return true; });
+  ASSERT_FALSE(s);
+  EXPECT_TRUE(contains(s.message(), "fail their CRC")) << s.message();
 }
 
 }  // namespace
