@@ -171,9 +171,14 @@ Result<bool> play(const ReplayOptions& o, const mcap::Reader& reader, Writers& w
       auto it = writers.find(m.channel_id);
       if (it == writers.end()) return true;
       const double at_s = static_cast<double>(m.log_time - t_start) * 1e-9;
-      if (o.rate > 0)
-        std::this_thread::sleep_until(wall0 + std::chrono::duration_cast<Clock::duration>(
-                                                  std::chrono::duration<double>(at_s / o.rate)));
+      // Waiting for the message's time (a gap in the recording may be minutes)
+      // in slices, so that a stop signal ends the replay within a second.
+      if (o.rate > 0) {
+        const auto due = wall0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(at_s / o.rate));
+        for (auto now = Clock::now(); now < due && !stopped; now = Clock::now())
+          stopped = wait_for_stop(std::min(0.25, std::chrono::duration<double>(due - now).count())) != 0;
+        if (stopped) return false;
+      }
       if (!it->second->write(m.data, m.size)) ++n.failed;
       ++n.sent;
       if (Clock::now() >= next_line) {

@@ -248,4 +248,24 @@ TEST_F(Cli, LockstepReplayEndsPromptlyOnSigint) {
   EXPECT_NE(test::read_file(dir.path() + "/stderr").find("earmag replay: interrupted"), std::string::npos);
 }
 
+// A timed replay waiting for its next message (a gap in the recording, here
+// stretched by --rate 0.001 to seconds) still ends within a second of SIGINT.
+TEST_F(Cli, TimedReplayEndsPromptlyOnSigintWhileWaitingForAMessage) {
+  test::TempDir dir;
+  const std::string in = dir.path() + "/in.mcap";
+  ASSERT_EQ(run_cli({"sim", "--scenario", "static", "--duration", "5", "--out", in, "-q"}, 60).exit_code, 0);
+  auto p = Subprocess::start({{test::earmag_binary(), "--log-level", "error", "replay", in, "--rate", "0.001",
+                               "--domain", std::to_string(test::kDomain), "--namespace", "timed-replay-sigint", "-q"},
+                              dir.path() + "/stdout", dir.path() + "/stderr"});
+  ASSERT_TRUE(p) << p.error().message;
+  std::this_thread::sleep_for(std::chrono::milliseconds(2000));
+  ASSERT_TRUE(p->running()) << test::read_file(dir.path() + "/stderr");
+  const auto sent = std::chrono::steady_clock::now();
+  p->signal(SIGINT);
+  const int rc = p->wait(30);
+  const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
+  EXPECT_EQ(rc, 130) << test::read_file(dir.path() + "/stderr");
+  EXPECT_LT(took_s, 1.0);
+}
+
 }  // namespace earmag
