@@ -163,8 +163,10 @@ class Scanner {
       return problem("truncated in the leading magic " + at(n_) + " (file is " +
                      std::to_string(n_) + " bytes)");
     if (n_ == kMagicSize) return problem("file ends " + at(n_) + ", before the Header record");
+    data_crc_.update(kMagic, kMagicSize);
     Record rec;
     Status s = record_at(kMagicSize, n_, "", rec);
+    if (s) s = fold_into_data_crc(rec);
     if (!s) return s;
     if (rec.opcode != op(Opcode::kHeader))
       return problem("first record " + at(rec.pos) + " is opcode " + opcode_text(rec.opcode) +
@@ -415,6 +417,7 @@ class Scanner {
                        " without DataEnd, summary and Footer (the recording was not closed)");
       Record rec;
       Status s = record_at(pos_, n_, "", rec);
+      if (s && rec.opcode != op(Opcode::kDataEnd)) s = fold_into_data_crc(rec);
       if (!s) return s;
       if (rec.opcode != op(Opcode::kMessageIndex)) {
         s = end_index_run();
@@ -465,6 +468,15 @@ class Scanner {
       if (!confirmed || used != rec.length) aligned_ = false;
       pos_ = rec.end();
     }
+  }
+
+  // The data section's CRC grows record by record as the pass reads them, so the
+  // file is not read a second time for it. A record skipped unread (an unknown
+  // one over kMaxRecordBytes) is read for it in blocks.
+  Status fold_into_data_crc(const Record& rec) {
+    if (rec.content == nullptr) return r_.bytes_.update_crc(&data_crc_, rec.pos, rec.end());
+    data_crc_.update(rec.content - kRecordPrefixSize, static_cast<std::size_t>(rec.total()));
+    return Status::Ok();
   }
 
   // A Message record outside any chunk extends the run of them it follows, up to
@@ -519,11 +531,10 @@ class Scanner {
     Result<DataEnd> de = decode_data_end(rec.content, rec.length);
     if (!de) return bad_record(rec, de.error());
     if (de->data_section_crc != 0) {
-      Result<std::uint32_t> actual = r_.bytes_.crc(0, rec.pos);
-      if (!actual) return actual.error();
-      if (*actual != de->data_section_crc)
+      const std::uint32_t actual = data_crc_.value();
+      if (actual != de->data_section_crc)
         return problem("data section CRC mismatch " + at(rec.pos) + " (DataEnd stores " +
-                       hex8(de->data_section_crc) + ", computed " + hex8(*actual) + ")");
+                       hex8(de->data_section_crc) + ", computed " + hex8(actual) + ")");
       // Every byte before DataEnd is now vouched for, whatever the parse went through.
       trust_all();
       untrusted_schemas_.clear();
@@ -831,6 +842,7 @@ class Scanner {
   static constexpr std::uint64_t kMaxLooseRunBytes = std::uint64_t{4} << 20;
   bool open_run_ = false;    // the last segment is a run of Message records still growing
   Crc32 run_crc_;            // of that run's bytes so far
+  Crc32 data_crc_;           // of every byte before the current record
   bool aligned_ = true;      // every record length so far was confirmed
   std::size_t trusted_ = 0;  // leading segments that survive damage
   Tally all_, trusted_counts_;
@@ -981,17 +993,17 @@ std::vector<Message> Recording::sorted_by_log_time() const {
   return sorted;
 }
 
-Recording Recording::copy_of(const Reader& reader) {
+Result<Recording> Recording::copy_of(const Reader& reader) {
   Recording rec;
   rec.header = reader.header();
   rec.schemas = reader.schemas();
   rec.channels = reader.channels();
   rec.messages.reserve(static_cast<std::size_t>(reader.message_count()));
-  // A failure to read the file again leaves a prefix; read_all reports it.
-  rec.read_error = reader.for_each(Reader::Order::kFile, [&](const MessageView& m) {
+  const Status read = reader.for_each(Reader::Order::kFile, [&](const MessageView& m) {
     rec.messages.push_back(Message::copy_of(m));
     return true;
   });
+  if (!read) return read.error();
   rec.statistics = reader.statistics();
   rec.damage = reader.damage();
   return rec;
@@ -1019,17 +1031,13 @@ Result<MessageCopies> copy_messages(const Reader& reader, Reader::Order order) {
 Result<Recording> read_all(const std::string& path, ReadOptions options) {
   Result<Reader> r = Reader::open(path, options);
   if (!r) return r.error();
-  Recording rec = Recording::copy_of(*r);
-  if (!rec.read_error) return rec.read_error.error();
-  return rec;
+  return Recording::copy_of(*r);
 }
 
 Result<Recording> read_all(std::vector<std::uint8_t> bytes, std::string name, ReadOptions options) {
   Result<Reader> r = Reader::from_memory(std::move(bytes), std::move(name), options);
   if (!r) return r.error();
-  Recording rec = Recording::copy_of(*r);
-  if (!rec.read_error) return rec.read_error.error();
-  return rec;
+  return Recording::copy_of(*r);
 }
 
 }  // namespace earmag::mcap

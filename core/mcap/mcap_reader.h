@@ -198,11 +198,11 @@ struct Recording {
   std::vector<Message> messages;  // file order
   std::optional<Statistics> statistics;
   std::optional<Error> damage;  // set only when read with recover and the file is damaged
-  Status read_error;            // copy_of: the file could not be read again (messages: a prefix)
 
   // Stable sort by log_time.
   std::vector<Message> sorted_by_log_time() const;
-  static Recording copy_of(const Reader& reader);
+  // An Error when the file cannot be read again as it validated.
+  static Result<Recording> copy_of(const Reader& reader);
 };
 
 // Every message a Reader kept, copied into one buffer, with views into it: for

@@ -86,16 +86,24 @@ Status RecordingBytes::read(std::uint64_t pos, std::uint64_t len, std::vector<st
   return read_into(pos, len, out->data());
 }
 
-Result<std::uint32_t> RecordingBytes::crc(std::uint64_t begin, std::uint64_t end) const {
-  if (fd_ < 0) return crc32(image_.data() + begin, static_cast<std::size_t>(end - begin));
-  Crc32 c;
+Status RecordingBytes::update_crc(Crc32* crc, std::uint64_t begin, std::uint64_t end) const {
+  if (fd_ < 0) {
+    crc->update(image_.data() + begin, static_cast<std::size_t>(end - begin));
+    return Status::Ok();
+  }
   std::vector<std::uint8_t> block(static_cast<std::size_t>(std::min<std::uint64_t>(end - begin, std::uint64_t{1} << 20)));
   for (std::uint64_t p = begin; p < end;) {
     const std::uint64_t n = std::min<std::uint64_t>(end - p, block.size());
-    if (Status s = read_into(p, n, block.data()); !s) return s.error();
-    c.update(block.data(), static_cast<std::size_t>(n));
+    if (Status s = read_into(p, n, block.data()); !s) return s;
+    crc->update(block.data(), static_cast<std::size_t>(n));
     p += n;
   }
+  return Status::Ok();
+}
+
+Result<std::uint32_t> RecordingBytes::crc(std::uint64_t begin, std::uint64_t end) const {
+  Crc32 c;
+  if (Status s = update_crc(&c, begin, end); !s) return s.error();
   return c.value();
 }
 

@@ -25,6 +25,7 @@
 #include <string>
 #include <vector>
 
+#include "mcap/crc32.h"
 #include "util/result.h"
 
 namespace earmag::mcap {
@@ -47,7 +48,8 @@ class RecordingBytes {
   // Bytes [pos, pos + len) into *out (resized to len). `pos + len` must not pass
   // size() (a programmer error); a failed or short read is an Error.
   Status read(std::uint64_t pos, std::uint64_t len, std::vector<std::uint8_t>* out) const;
-  // CRC-32 of bytes [begin, end), read in blocks.
+  // Folds bytes [begin, end) into *crc, read in blocks; CRC-32 of them alone.
+  Status update_crc(Crc32* crc, std::uint64_t begin, std::uint64_t end) const;
   Result<std::uint32_t> crc(std::uint64_t begin, std::uint64_t end) const;
   // The in-memory image, or nullptr for a file.
   const std::uint8_t* memory() const { return fd_ < 0 ? image_.data() : nullptr; }

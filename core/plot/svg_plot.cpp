@@ -14,7 +14,6 @@ namespace {
 
 constexpr int kLeft = 70, kRight = 20, kTop = 40, kGap = 50, kBottom = 45;
 
-std::string esc(const std::string& s) { return util::xml_escape(s); }
 
 std::string num(double v) {
   if (std::abs(v) < 1e-9) v = 0;  // no "-0.0" tick labels
@@ -95,7 +94,7 @@ void draw_axes(std::ostringstream& o, const Panel& p, const Scale& c) {
     o << "<text x=\"" << num(c.sx(x)) << "\" y=\"" << c.top + c.height + 16
       << "\" text-anchor=\"middle\">" << num(x) << "</text>\n";
   o << "<text transform=\"translate(16," << c.top + c.height / 2 << ") rotate(-90)\" "
-    << "text-anchor=\"middle\">" << esc(p.y_label) << "</text>\n";
+    << "text-anchor=\"middle\">" << util::xml_escape(p.y_label) << "</text>\n";
 }
 
 // Dots inside the y range only; a line clamped to it, broken at NaN.
@@ -128,13 +127,13 @@ void draw_panel_contents(std::ostringstream& o, const Panel& p, const Scale& c) 
     draw_series(o, s, c);
     o << "<rect x=\"" << legend_x << "\" y=\"" << c.top + 8 << "\" width=\"12\" height=\"4\" fill=\""
       << s.color << "\"/><text x=\"" << legend_x + 16 << "\" y=\"" << c.top + 14 << "\">"
-      << esc(s.label) << "</text>\n";
+      << util::xml_escape(s.label) << "</text>\n";
     legend_x += 28 + 8 * static_cast<int>(s.label.size());
   }
   if (!p.shaded.empty() && !p.shaded_label.empty())
     o << "<rect x=\"" << legend_x << "\" y=\"" << c.top + 6 << "\" width=\"12\" height=\"8\" fill=\"#2ca02c\" "
       << "fill-opacity=\"0.3\"/><text x=\"" << legend_x + 16 << "\" y=\"" << c.top + 14 << "\">"
-      << esc(p.shaded_label) << "</text>\n";
+      << util::xml_escape(p.shaded_label) << "</text>\n";
 }
 
 }  // namespace
@@ -148,7 +147,7 @@ std::string to_svg(const Figure& f) {
     << "\" font-family=\"sans-serif\" font-size=\"12\">\n"
     << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
     << "<text x=\"" << f.width / 2 << "\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">"
-    << esc(f.title) << "</text>\n";
+    << util::xml_escape(f.title) << "</text>\n";
   for (size_t pi = 0; pi < f.panels.size(); ++pi) {
     const Panel& p = f.panels[pi];
     const auto [y0, y1] = y_range(p);
@@ -159,7 +158,7 @@ std::string to_svg(const Figure& f) {
     draw_panel_contents(o, p, c);
   }
   o << "<text x=\"" << kLeft + plot_w / 2 << "\" y=\"" << height - 8 << "\" text-anchor=\"middle\">"
-    << esc(f.x_label) << "</text>\n</svg>\n";
+    << util::xml_escape(f.x_label) << "</text>\n</svg>\n";
   return o.str();
 }
 

@@ -8,6 +8,8 @@ namespace earmag::security {
 
 namespace {
 
+using util::xml_escape;
+
 constexpr const char* kDomains = "<domains><id_range><min>0</min><max>232</max></id_range></domains>";
 
 void topics_block(std::ostringstream& o, const char* element, const std::vector<std::string>& topics) {
@@ -18,8 +20,6 @@ void topics_block(std::ostringstream& o, const char* element, const std::vector<
 }
 
 }  // namespace
-
-std::string xml_escape(const std::string& s) { return util::xml_escape(s); }
 
 std::string governance_xml() {
   std::ostringstream o;

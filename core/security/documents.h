@@ -22,7 +22,4 @@ std::string governance_xml();
 std::string permissions_xml(const std::string& subject, const Role& role, const std::string& not_before,
                             const std::string& not_after);
 
-// Escapes &, <, >, " and ' for XML text.
-std::string xml_escape(const std::string& s);
-
 }  // namespace earmag::security

@@ -5,6 +5,7 @@
 #include "security/roles.h"
 #include "util/regular_file.h"
 #include "util/state_files.h"
+#include "util/xml_escape.h"
 
 #include <filesystem>
 
@@ -134,7 +135,7 @@ Result<ParticipantSecurity> load_identity(const std::string& identity_dir, std::
     return make_error(where + "permissions.p7s: " + s.message());
   auto info = certificate_info(*cert);
   if (!info) return make_error(where + "cert.pem: " + info.error().message);
-  if (permissions_text.find("<subject_name>" + xml_escape(info->subject) + "</subject_name>") == std::string::npos)
+  if (permissions_text.find("<subject_name>" + util::xml_escape(info->subject) + "</subject_name>") == std::string::npos)
     return make_error(where + "permissions.p7s grants another subject than cert.pem's " + info->subject +
                       " (re-issue with `earmag security add --replace`)");
 

@@ -23,6 +23,7 @@
 namespace earmag::mcap {
 namespace {
 
+using testing_support::copies;
 using testing_support::ScratchDir;
 using testing_support::slurp;
 
@@ -75,12 +76,6 @@ Written write_reference(Writer& w, std::size_t count) {
                                 m.data.size()));
     out.messages.push_back(std::move(m));
   }
-  return out;
-}
-
-std::vector<Message> copies(const std::vector<MessageView>& views) {
-  std::vector<Message> out;
-  for (const MessageView& v : views) out.push_back(Message::copy_of(v));
   return out;
 }
 

@@ -27,10 +27,14 @@ using testing_support::slurp;
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
-std::vector<Message> owned(const MessageCopies& c) {
-  std::vector<Message> out;
-  for (const MessageView& v : c.views) out.push_back(Message::copy_of(v));
-  return out;
+std::vector<Message> owned(const MessageCopies& c) { return testing_support::copies(c.views); }
+
+// Rewrites one byte of a file in place (as another process might, after open()).
+void overwrite_byte(const std::string& path, std::uint64_t offset, std::uint8_t value) {
+  const int fd = ::open(path.c_str(), O_WRONLY);
+  ASSERT_GE(fd, 0) << path;
+  ASSERT_EQ(::pwrite(fd, &value, 1, static_cast<off_t>(offset)), 1);
+  ::close(fd);
 }
 
 // `count` messages on two channels in chunks of about `chunk_size` bytes, their
@@ -147,11 +151,7 @@ TEST(McapStreaming, AChunkChangedAfterOpenIsAnErrorNotOtherData) {
   ASSERT_FALSE(r->chunk_indexes().empty());
   // A byte in the middle of the first chunk's records.
   const ChunkIndex& first = r->chunk_indexes().front();
-  const int fd = ::open(path.c_str(), O_WRONLY);
-  ASSERT_GE(fd, 0);
-  const std::uint8_t junk = 0xA5;
-  ASSERT_EQ(::pwrite(fd, &junk, 1, static_cast<off_t>(first.chunk_start_offset + first.chunk_length / 2)), 1);
-  ::close(fd);
+  overwrite_byte(path, first.chunk_start_offset + first.chunk_length / 2, 0xA5);
   const Status s = r->for_each(Reader::Order::kFile, [](const MessageView&) { return true; });
   ASSERT_FALSE(s);
   EXPECT_TRUE(contains(s.message(), "changed while being read")) << s.message();
@@ -227,11 +227,7 @@ TEST(McapStreaming, MessagesOutsideChunksAreReadInPiecesAndCheckedAgain) {
   EXPECT_EQ(owned(earmag::testing::recorded_messages(*r)), written);
   EXPECT_EQ(owned(earmag::testing::recorded_messages_by_log_time(*r)), stable_by_time(written));
 
-  const int fd = ::open(path.c_str(), O_WRONLY);
-  ASSERT_GE(fd, 0);
-  const std::uint8_t junk = 0x5A;
-  ASSERT_EQ(::pwrite(fd, &junk, 1, static_cast<off_t>(payload_at)), 1);
-  ::close(fd);
+  overwrite_byte(path, payload_at, 0x5A);
   const Status s = r->for_each(Reader::Order::kFile, [](const MessageView&) { return true; });
   ASSERT_FALSE(s);
   EXPECT_TRUE(contains(s.message(), "fail their CRC")) << s.message();

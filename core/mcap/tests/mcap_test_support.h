@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "mcap/mcap_format.h"
+
 namespace earmag::mcap::testing_support {
 
 // A directory under $TMPDIR (or /tmp) removed with everything in it at scope exit.
@@ -40,6 +42,13 @@ class ScratchDir {
 inline std::vector<std::uint8_t> slurp(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   return std::vector<std::uint8_t>(std::istreambuf_iterator<char>(in), {});
+}
+
+// Owned copies of messages a Reader handed out as views.
+inline std::vector<Message> copies(const std::vector<MessageView>& views) {
+  std::vector<Message> out;
+  for (const MessageView& v : views) out.push_back(Message::copy_of(v));
+  return out;
 }
 
 }  // namespace earmag::mcap::testing_support
