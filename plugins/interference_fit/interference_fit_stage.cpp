@@ -96,7 +96,7 @@ void InterferenceFitStage::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
     d->gyro.push_back({s.sample_time_ns(), w});
   }
   // Bounded by the gyro's own clock too: a bud whose magnetometer is silent must not grow it.
-  const int64_t keep = d->last_imu_ns - ns_of(o_.pre_s + o_.post_s + 1.0);
+  const int64_t keep = keep_from(*d, d->last_imu_ns);
   while (!d->gyro.empty() && d->gyro.front().t < keep) d->gyro.pop_front();
 }
 
@@ -113,6 +113,7 @@ void InterferenceFitStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
   }
   if (audio) d->volume = volume;
   bool edge = false;
+  const int64_t previous_ns = d->last_mag_ns;
   for (const auto& s : batch.samples()) {
     if (!finite3(s.x_ut(), s.y_ut(), s.z_ut())) {
       reject_("mag_not_finite");
@@ -141,8 +142,11 @@ void InterferenceFitStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
     d->level.advance(t, audio, volume, d->model);
     d->mag.push_back({t, v});
   }
+  if (previous_ns != INT64_MIN && d->last_mag_ns > previous_ns)
+    fit_tokens_ = std::min(o_.fit_burst, fit_tokens_ + s_of(d->last_mag_ns - previous_ns) * o_.fits_per_device_s);
   if (d->pending) advance_edge(id, *d, d->last_mag_ns, /*cut=*/false);
   trim(*d, d->last_mag_ns);
+  run_waiting();
 }
 
 void InterferenceFitStage::start_edge(const std::string& id, Device& d, int64_t t, bool audio_on) {
@@ -169,7 +173,10 @@ void InterferenceFitStage::advance_edge(const std::string& id, Device& d, int64_
   // Which profile plays is checked even for an edge too close to the
   // previous one for evidence (songs a few seconds apart): its fit is rougher
   // and only a clear match counts, but a session is not lost to a short gap.
-  if (!e.early_checked && !d.profiles.empty() && after_s >= o_.early_check_s) early_check(id, d, e, newest_ns);
+  if (!e.early_checked && !d.profiles.empty() && after_s >= o_.early_check_s) {
+    e.early_checked = true;
+    submit(id, d, e, newest_ns, /*early=*/true);
+  }
   if (e.skip) {
     if (cut || after_s >= o_.post_s) d.pending.reset();
     return;
@@ -181,6 +188,51 @@ void InterferenceFitStage::advance_edge(const std::string& id, Device& d, int64_
     reject_("edge_too_short");
     return;
   }
+  submit(id, d, done, newest_ns, /*early=*/false);
+}
+
+void InterferenceFitStage::submit(const std::string& id, Device& d, const Edge& e, int64_t end_ns, bool early) {
+  const FitJob job{id, e, end_ns, early};
+  if (fits_.empty() && fit_tokens_ >= 1.0) {
+    fit_tokens_ -= 1.0;
+    run(id, d, job);
+    return;
+  }
+  fits_.push_back(job);
+  d.waiting_from.push_back(e.t - ns_of(o_.pre_s));
+}
+
+void InterferenceFitStage::run_waiting() {
+  while (!fits_.empty() && fit_tokens_ >= 1.0) {
+    const FitJob job = fits_.front();
+    fits_.pop_front();
+    auto it = devices_.find(job.device);
+    if (it == devices_.end()) {
+      reject_("edge_fit_device_gone");
+      continue;
+    }
+    Device& d = it->second;
+    if (!d.waiting_from.empty()) d.waiting_from.pop_front();
+    if (s_of(d.last_mag_ns - job.end_ns) > o_.max_fit_wait_s) {
+      reject_("edge_fit_backlog");
+      continue;
+    }
+    fit_tokens_ -= 1.0;
+    // A newer edge started audio (and withdrew the model) since this one: its
+    // own early check decides what plays; this result only updates the profiles.
+    superseded_ = d.last_edge_ns > job.edge.t && d.level.audio_active();
+    run(job.device, d, job);
+    superseded_ = false;
+  }
+}
+
+void InterferenceFitStage::run(const std::string& id, Device& d, const FitJob& job) {
+  ++fits_run_;
+  if (job.early) early_check(id, d, job.edge, job.end_ns);
+  else full_fit(id, d, job.edge, job.end_ns);
+}
+
+void InterferenceFitStage::full_fit(const std::string& id, Device& d, const Edge& done, int64_t newest_ns) {
   const domain::EdgeFit f = domain::fit_edge(window(d, done, newest_ns), o_.fit);
   if (!f.ok) {
     reject_("edge_fit_failed");
@@ -220,8 +272,7 @@ double InterferenceFitStage::tolerance_ut(const domain::InterferenceModel& m, co
   return std::max(o_.agree_ut, o_.agree_fraction * m.full_offset_ut(e.volume).norm()) + 2.0 * e.sigma_ut;
 }
 
-void InterferenceFitStage::early_check(const std::string& id, Device& d, Edge& e, int64_t newest_ns) {
-  e.early_checked = true;
+void InterferenceFitStage::early_check(const std::string& id, Device& d, const Edge& e, int64_t newest_ns) {
   domain::EdgeFitOptions fixed = o_.fit;
   const domain::InterferenceModel& ref = d.profiles[static_cast<size_t>(d.active >= 0 ? d.active : 0)].model;
   const double tau = e.audio_on ? ref.build_tau_s : ref.recover_tau_s;
@@ -262,9 +313,10 @@ int InterferenceFitStage::matching_profile(const Device& d, const Evidence& e) c
 
 void InterferenceFitStage::activate(const std::string& id, Device& d, int profile, int64_t sample_ns,
                                     const std::string& reason, const Evidence* session) {
-  d.active = profile;
   Profile& p = d.profiles[static_cast<size_t>(profile)];
   p.last_used_ns = sample_ns;
+  if (superseded_) return;
+  d.active = profile;
   d.model = p.model;
   d.model.identified = true;
   if (session != nullptr && session->audio_on) {
@@ -434,8 +486,14 @@ void InterferenceFitStage::restore(const msg::InterferenceModel& m, int64_t now_
   activate(m.device_id().to_string(), *d, 0, m.sample_time_ns(), "restored from the state directory");
 }
 
-void InterferenceFitStage::trim(Device& d, int64_t newest_ns) {
+int64_t InterferenceFitStage::keep_from(const Device& d, int64_t newest_ns) const {
   const int64_t keep = newest_ns - ns_of(o_.pre_s + o_.post_s + 1.0);
+  // The gyro's samples from just before a window's start are part of it (window()).
+  return d.waiting_from.empty() ? keep : std::min(keep, d.waiting_from.front() - ns_of(0.2));
+}
+
+void InterferenceFitStage::trim(Device& d, int64_t newest_ns) {
+  const int64_t keep = keep_from(d, newest_ns);
   while (!d.mag.empty() && d.mag.front().t < keep) d.mag.pop_front();
   while (!d.gyro.empty() && d.gyro.front().t < keep) d.gyro.pop_front();
 }

@@ -27,6 +27,20 @@
 //      the full window. Why not guess: the wrong player's offset is up to
 //      2 x 10 uT of error (40 deg of heading), and a few seconds invalid at
 //      a change of song cost little.
+//   5. Fits are budgeted (an edge's fit and its early check, about 1 ms
+//      each): the budget grows by fits_per_device_s per second of every
+//      device's samples, up to fit_burst. A fit that falls due within the
+//      budget runs at once (what a lone user always sees); one beyond it
+//      waits, in order, until the budget allows, its samples kept meanwhile.
+//      Why: when many buds' edges fall due together (every user's music
+//      starting at one moment), fitting them all at once stalls the strand
+//      that drains the inputs until its queue overflows (inputs lost); spread
+//      out, the burst costs a few seconds' delay of the models instead. The
+//      budget is counted in sample time, so a replay makes the same choices.
+//      A fit that has waited longer than max_fit_wait_s is dropped
+//      (edge_fit_backlog). A waiting fit's result that would put a profile in
+//      force after a newer edge started audio only updates the profiles: the
+//      newer edge's own check says which one plays.
 // Bad input (NaN, out of range, time going backwards, a volume outside 0..1,
 // unknown device ids) is rejected and counted.
 #pragma once
@@ -66,6 +80,10 @@ struct StageOptions {
   double agree_fraction = 0.2;
   double min_volume_spread = 0.3;   // volumes this far apart give the audio part its own slope
   domain::EdgeFitOptions fit;
+  // Fit budget (5. above).
+  double fits_per_device_s = 0.5;  // fits earned per second of a device's samples
+  double fit_burst = 8.0;          // fits the budget holds at most
+  double max_fit_wait_s = 30.0;    // a fit waiting longer (sample time) is dropped
   // Input limits.
   double max_field_ut = 1000.0;
   double max_gyro_radps = 35.0;
@@ -96,6 +114,10 @@ class InterferenceFitStage {
   // Raw samples kept for a device's edge windows (magnetometer + gyro); for tests of the bound.
   size_t buffered(const std::string& device_id) const;
   size_t device_count() const { return devices_.size(); }
+  // Fits waiting for the budget (5. above).
+  size_t waiting_fits() const { return fits_.size(); }
+  // Edge fits and early checks run so far.
+  size_t fits_run() const { return fits_run_; }
 
  private:
   struct MagRecord {
@@ -127,6 +149,14 @@ class InterferenceFitStage {
     domain::InterferenceModel model;
     int64_t last_used_ns = 0;
   };
+  // A fit that fell due: the edge's window ends at end_ns; early: the check
+  // early_check_s in, else the edge's full fit.
+  struct FitJob {
+    std::string device;
+    Edge edge;
+    int64_t end_ns;
+    bool early;
+  };
   struct Device {
     std::deque<MagRecord> mag;
     std::deque<GyroRecord> gyro;
@@ -146,6 +176,7 @@ class InterferenceFitStage {
     int64_t last_mag_ns = INT64_MIN;
     int64_t last_imu_ns = INT64_MIN;
     int64_t last_seen_ns = 0;
+    std::deque<int64_t> waiting_from;  // window starts of this device's waiting fits, oldest first
   };
 
   Device* device(const std::string& id, int64_t now_ns);
@@ -155,7 +186,13 @@ class InterferenceFitStage {
   domain::EdgeWindow window(const Device& d, const Edge& e, int64_t end_ns) const;
   // Why a fit is not evidence (nullptr when it is).
   const char* check_fit(const domain::EdgeFit& f) const;
-  void early_check(const std::string& id, Device& d, Edge& e, int64_t newest_ns);
+  // A fit that fell due: run now if the budget allows and none waits, else wait.
+  void submit(const std::string& id, Device& d, const Edge& e, int64_t end_ns, bool early);
+  // Waiting fits, oldest first, while the budget allows.
+  void run_waiting();
+  void run(const std::string& id, Device& d, const FitJob& job);
+  void full_fit(const std::string& id, Device& d, const Edge& e, int64_t end_ns);
+  void early_check(const std::string& id, Device& d, const Edge& e, int64_t newest_ns);
   void add_evidence(const std::string& id, Device& d, const Edge& e, const domain::EdgeFit& f);
   // The profile an edge's offset agrees with best (-1: none).
   int matching_profile(const Device& d, const Evidence& e) const;
@@ -169,12 +206,18 @@ class InterferenceFitStage {
   // Stops applying the model in force (it stays in the library) and publishes UNKNOWN.
   void withdraw(const std::string& id, Device& d, int64_t sample_ns, const std::string& reason);
   void trim(Device& d, int64_t newest_ns);
+  // The oldest sample time a device must keep: its edge windows' and its waiting fits'.
+  int64_t keep_from(const Device& d, int64_t newest_ns) const;
 
   StageOptions o_;
   Reject reject_;
   std::map<std::string, Device> devices_;
   std::vector<msg::InterferenceModel> out_;
   int64_t now_ns_ = 0;
+  std::deque<FitJob> fits_;  // waiting for the budget, in the order they fell due
+  double fit_tokens_ = o_.fit_burst;
+  size_t fits_run_ = 0;
+  bool superseded_ = false;  // the fit running is of an edge a newer audio start followed
 };
 
 }  // namespace earmag::interference

@@ -11,9 +11,11 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -296,6 +298,158 @@ TEST(InterferenceFitSim, LearnsTheSimulatedBudsInterferenceWithoutAPhone) {
       }
     }
   }
+}
+
+// Many buds whose first edges fall due together (the preset starts every
+// user's music at one moment): with the budget, no quarter second of samples
+// runs more fits than the budget allows, the waiting fits catch up within
+// seconds, and what they identify is what fitting each at once identifies.
+struct BurstRun {
+  std::map<std::string, Eigen::Vector3d> first_offset;  // the first identified model's, per device
+  std::map<std::string, double> first_identified_s;
+  size_t most_fits_in_a_quarter_second = 0;
+  size_t most_waiting = 0;
+  std::map<std::string, int> rejects;
+};
+
+BurstRun run_burst(const StageOptions& options, int users, double duration_s) {
+  auto scenario = sim::preset("wild-outdoor");
+  EXPECT_TRUE(scenario.ok());
+  sim::SimOptions so;
+  so.seed = 21;
+  so.duration_s = duration_s;
+  so.users = users;
+  auto created = sim::Simulator::create(*scenario, so);
+  EXPECT_TRUE(created.ok());
+  sim::Simulator sim = std::move(*created);
+  BurstRun r;
+  InterferenceFitStage stage(options, [&](const char* why) { ++r.rejects[why]; });
+  std::deque<int64_t> fit_times;  // the fits of the last quarter second
+  sim::OutMessage m;
+  while (sim.next(&m)) {
+    const size_t before = stage.fits_run();
+    if (m.topic == "raw/mag") {
+      msg::MagBatch b;
+      EXPECT_TRUE(sdk::cdr_decode(m.cdr.data(), m.cdr.size(), b));
+      stage.on_mag(b, m.log_time_ns);
+    } else if (m.topic == "raw/imu") {
+      msg::ImuBatch b;
+      EXPECT_TRUE(sdk::cdr_decode(m.cdr.data(), m.cdr.size(), b));
+      stage.on_imu(b, m.log_time_ns);
+    }
+    for (size_t k = before; k < stage.fits_run(); ++k) fit_times.push_back(m.log_time_ns);
+    while (!fit_times.empty() && m.log_time_ns - fit_times.front() > 250'000'000) fit_times.pop_front();
+    r.most_fits_in_a_quarter_second = std::max(r.most_fits_in_a_quarter_second, fit_times.size());
+    r.most_waiting = std::max(r.most_waiting, stage.waiting_fits());
+    for (const auto& pub : stage.take()) {
+      const std::string id = pub.device_id().to_string();
+      if (pub.state() != msg::INTERFERENCE_IDENTIFIED || r.first_offset.count(id)) continue;
+      r.first_offset[id] = stage.model(id)->radio_offset_ut;
+      r.first_identified_s[id] = (m.log_time_ns - so.start_time_ns) * 1e-9;
+    }
+  }
+  return r;
+}
+
+TEST(InterferenceFitStage, ABurstOfEdgesIsFittedWithinTheBudgetAndLearnsTheSame) {
+  StageOptions unbudgeted;
+  unbudgeted.fit_burst = 1e6;
+  unbudgeted.fits_per_device_s = 100.0;
+  const int users = 20;
+  const BurstRun all_at_once = run_burst(unbudgeted, users, 90);
+  const BurstRun budgeted = run_burst(StageOptions{}, users, 90);
+  // The scenario is a burst: fitting as they fall due runs every bud's fit within a quarter second.
+  ASSERT_GE(all_at_once.most_fits_in_a_quarter_second, 2u * users);
+  // The budget: 8 at once, then 0.5 per bud-second (5 in a quarter second for 40 buds).
+  EXPECT_LE(budgeted.most_fits_in_a_quarter_second, 8u + 5u + 1u);
+  EXPECT_GT(budgeted.most_waiting, 0u);
+  EXPECT_EQ(budgeted.rejects.count("edge_fit_backlog"), 0u);
+  ASSERT_EQ(all_at_once.first_offset.size(), 2u * users);
+  ASSERT_EQ(budgeted.first_offset.size(), all_at_once.first_offset.size());
+  for (const auto& [id, offset] : all_at_once.first_offset) {
+    ASSERT_TRUE(budgeted.first_offset.count(id)) << id;
+    // Not bit for bit: a waiting fit also has the gyro samples up to its
+    // window's end that had not arrived yet when it fell due.
+    EXPECT_LT((budgeted.first_offset.at(id) - offset).norm(), 0.02) << id;
+    const double delay = budgeted.first_identified_s.at(id) - all_at_once.first_identified_s.at(id);
+    EXPECT_GE(delay, 0.0) << id;
+    // 40 buds at 0.5 fits per bud-second: 20 fits a second, 8 at once.
+    EXPECT_LT(delay, 3.0) << id;
+  }
+}
+
+// A 5 uT step with tau 1.5 s at each audio edge, the head still, and a gyro
+// at rest: exact edges for the stage.
+struct SyntheticBud {
+  InterferenceFitStage* stage;
+  int64_t t = kNow;
+  int64_t edge_ns = kNow;
+  bool audio = false;
+  const Eigen::Vector3d field{20.0, -5.0, -40.0}, offset{6.0, -4.0, 2.0};
+
+  void play(bool on, double seconds) {
+    if (on != audio) edge_ns = t;
+    audio = on;
+    for (double s = 0; s < seconds; s += 0.05) {
+      msg::MagBatch b;
+      b.device_id("u/left");
+      b.user_id("u");
+      b.audio_active(on);
+      b.radio_active(on);
+      b.audio_volume(0.5f);
+      msg::ImuBatch imu;
+      imu.device_id("u/left");
+      for (int i = 0; i < 4; ++i) {
+        const int64_t ts = t + i * 12'500'000LL;
+        const double since = (ts - edge_ns) * 1e-9, decay = std::exp(-since / 1.5);
+        const Eigen::Vector3d v = field + (on ? 1.0 - decay : decay) * offset;
+        msg::MagSample m;
+        m.sample_time_ns(ts);
+        m.x_ut(static_cast<float>(v.x()));
+        m.y_ut(static_cast<float>(v.y()));
+        m.z_ut(static_cast<float>(v.z()));
+        b.samples().push_back(m);
+      }
+      for (int i = 0; i < 5; ++i) {
+        msg::ImuSample g;
+        g.sample_time_ns(t + i * 10'000'000LL);
+        imu.samples().push_back(g);
+      }
+      stage->on_imu(imu, kNow);
+      stage->on_mag(b, kNow);
+      t += 50'000'000;
+    }
+  }
+};
+
+TEST(InterferenceFitStage, AWaitingFitDoesNotChooseTheProfileOfANewerSession) {
+  StageOptions o;
+  o.fit_burst = 1.0;
+  o.fits_per_device_s = 0.1;  // a fit every 10 s of samples
+  InterferenceFitStage stage(o, [](const char*) {});
+  SyntheticBud bud{&stage};
+  bud.play(false, 5);
+  bud.play(true, 15);  // its fit (due at 15 s) uses the one fit the budget holds
+  ASSERT_NE(stage.model("u/left"), nullptr);
+  ASSERT_TRUE(stage.model("u/left")->identified);
+  // Audio stops at 20 s: its early check (due 23 s) runs at 25 s; its fit,
+  // due at 30 s, waits for the budget (35 s).
+  bud.play(false, 12);
+  EXPECT_EQ(stage.waiting_fits(), 1u);
+  EXPECT_TRUE(stage.model("u/left")->identified);
+  bud.play(true, 2.5);  // a new session at 32 s: which profile plays is not known yet
+  EXPECT_FALSE(stage.model("u/left")->identified);
+  const size_t fits = stage.fits_run();
+  bud.play(true, 5);  // the waiting fit runs: it agrees with the profile but must not put it in force
+  EXPECT_EQ(stage.fits_run(), fits + 1);
+  EXPECT_FALSE(stage.model("u/left")->identified);
+  EXPECT_EQ(stage.waiting_fits(), 1u);  // the session's own early check, due at 35 s
+  bud.play(true, 10);  // ... runs at 45 s and says which profile plays
+  EXPECT_TRUE(stage.model("u/left")->identified);
+  EXPECT_EQ(stage.waiting_fits(), 1u);  // the session's full fit, due at 42 s
+  bud.play(true, 10);                   // ... runs at 55 s
+  EXPECT_EQ(stage.waiting_fits(), 0u);
+  EXPECT_TRUE(stage.model("u/left")->identified);
 }
 
 // ---------------------------------------------------------- state files

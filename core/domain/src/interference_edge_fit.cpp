@@ -81,34 +81,65 @@ double level_at(const EdgeWindow& w, double t_s, double tau_s) {
 }
 
 // Everything of the normal equations that does not depend on the time
-// constant, summed once per pass: per sample B_i = [I, C_i, J_i] (J_i zero
-// without the bias), and the sums of B_i^T B_i, B_i^T y_i, y_i^T y_i. A time
-// constant then only adds the level's column block, whose sums are scalars
-// and one 3 x 9 matrix per sample: the grid search costs a fraction of
-// rebuilding the 12 x 12 system per time constant.
+// constant, summed once per pass. Per sample the design is B_i = [I, C_i,
+// J_i] (J_i zero without the bias), so its sums B_i^T B_i, B_i^T y_i are
+// blocks of sums of C_i, J_i and their products, and y_i^T y_i. A time
+// constant then only adds the level's column block, sums of x_i, x_i C_i and
+// x_i J_i: the grid search costs a fraction of rebuilding the 12 x 12 system
+// per time constant. The per-sample rows are not stored (the rotations and
+// the bias Jacobians already are): a window's 3 x 9 rows would be 200 kB
+// written and read again per pass.
 struct Basis {
-  std::vector<BasisRow> b;
+  const std::vector<Eigen::Matrix3d>* c = nullptr;    // C_i
+  const std::vector<Eigen::Matrix3d>* jac = nullptr;  // J_i; null: bias not solved
   Eigen::Matrix<double, 9, 9> bb = Eigen::Matrix<double, 9, 9>::Zero();
   Eigen::Matrix<double, 9, 1> by = Eigen::Matrix<double, 9, 1>::Zero();
   double yy = 0.0;
-  bool with_bias = false;
+  bool with_bias() const { return jac != nullptr; }
+  // B_i theta_b, theta_b the 9 unknowns of the basis (h, e, bias).
+  Eigen::Vector3d times(size_t i, const Eigen::Matrix<double, 9, 1>& tb) const {
+    Eigen::Vector3d v = tb.head<3>() + (*c)[i] * tb.segment<3>(3);
+    if (jac != nullptr) v.noalias() += (*jac)[i] * tb.tail<3>();
+    return v;
+  }
 };
 
-// bias_jacobian: per sample, the field's change per unit residual bias (empty: bias not solved).
-Basis make_basis(const EdgeWindow& w, const Rotations& r, const std::vector<Eigen::Matrix3d>& bias_jacobian) {
+// bias_jacobian: per sample, the field's change per unit residual bias (null: bias not solved).
+Basis make_basis(const EdgeWindow& w, const Rotations& r, const std::vector<Eigen::Matrix3d>* bias_jacobian) {
   Basis basis;
-  basis.with_bias = !bias_jacobian.empty();
-  basis.b.resize(w.mag_t_s.size());
-  for (size_t i = 0; i < w.mag_t_s.size(); ++i) {
-    BasisRow& row = basis.b[i];
-    row.leftCols<3>().setIdentity();
-    row.middleCols<3>(3) = r.c[i];
-    if (basis.with_bias) row.rightCols<3>() = bias_jacobian[i];
-    else row.rightCols<3>().setZero();
-    basis.bb.noalias() += row.transpose() * row;
-    basis.by.noalias() += row.transpose() * w.mag_ut[i];
-    basis.yy += w.mag_ut[i].squaredNorm();
+  basis.c = &r.c;
+  basis.jac = bias_jacobian;
+  Eigen::Matrix3d sc = Eigen::Matrix3d::Zero(), sj = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d sctc = Eigen::Matrix3d::Zero(), sctj = Eigen::Matrix3d::Zero(), sjtj = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d sy = Eigen::Vector3d::Zero(), scty = Eigen::Vector3d::Zero(), sjty = Eigen::Vector3d::Zero();
+  const size_t n = w.mag_t_s.size();
+  for (size_t i = 0; i < n; ++i) {
+    const Eigen::Matrix3d& c = r.c[i];
+    const Eigen::Vector3d& y = w.mag_ut[i];
+    sc += c;
+    sctc.noalias() += c.transpose() * c;
+    sy += y;
+    scty.noalias() += c.transpose() * y;
+    if (bias_jacobian != nullptr) {
+      const Eigen::Matrix3d& j = (*bias_jacobian)[i];
+      sj += j;
+      sctj.noalias() += c.transpose() * j;
+      sjtj.noalias() += j.transpose() * j;
+      sjty.noalias() += j.transpose() * y;
+    }
+    basis.yy += y.squaredNorm();
   }
+  auto& bb = basis.bb;
+  bb.block<3, 3>(0, 0) = static_cast<double>(n) * Eigen::Matrix3d::Identity();
+  bb.block<3, 3>(0, 3) = sc;
+  bb.block<3, 3>(0, 6) = sj;
+  bb.block<3, 3>(3, 3) = sctc;
+  bb.block<3, 3>(3, 6) = sctj;
+  bb.block<3, 3>(6, 6) = sjtj;
+  bb.block<3, 3>(3, 0) = sc.transpose();
+  bb.block<3, 3>(6, 0) = sj.transpose();
+  bb.block<3, 3>(6, 3) = sctj.transpose();
+  basis.by << sy, scty, sjty;
   return basis;
 }
 
@@ -121,15 +152,19 @@ struct Solve {
 
 Solve solve_at(const EdgeWindow& w, const Basis& basis, double bias_weight, double tau_s) {
   Solve s;
-  double xx = 0.0;
-  BasisRow xb = BasisRow::Zero();
+  double xx = 0.0, sx = 0.0;
+  Eigen::Matrix3d sxc = Eigen::Matrix3d::Zero(), sxj = Eigen::Matrix3d::Zero();
   Eigen::Vector3d xy = Eigen::Vector3d::Zero();
   for (size_t i = 0; i < w.mag_t_s.size(); ++i) {
     const double x = level_at(w, w.mag_t_s[i], tau_s);
     xx += x * x;
-    xb.noalias() += x * basis.b[i];
+    sx += x;
+    sxc.noalias() += x * (*basis.c)[i];
+    if (basis.with_bias()) sxj.noalias() += x * (*basis.jac)[i];
     xy.noalias() += x * w.mag_ut[i];
   }
+  BasisRow xb;
+  xb << sx * Eigen::Matrix3d::Identity(), sxc, sxj;
   VectorN g = VectorN::Zero();
   for (int a = 0; a < 9; ++a) {
     g(kBasisIndex[a]) = basis.by(a);
@@ -143,7 +178,7 @@ Solve solve_at(const EdgeWindow& w, const Basis& basis, double bias_weight, doub
   s.ridged = s.normal;
   const double ridge = 1e-6 * s.normal.topLeftCorner<6, 6>().trace() / 6.0;
   for (int j = 0; j < 6; ++j) s.ridged(j, j) += ridge;
-  for (int j = 9; j < 12; ++j) s.ridged(j, j) += basis.with_bias ? bias_weight : 1.0;
+  for (int j = 9; j < 12; ++j) s.ridged(j, j) += basis.with_bias() ? bias_weight : 1.0;
   // Columns differ in scale by 10^3 (µT per rad/s of bias over seconds):
   // solve the equilibrated system.
   const VectorN d = s.ridged.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
@@ -168,7 +203,7 @@ double systematic_residual(const EdgeWindow& w, const Basis& basis, const Vector
   for (int a = 0; a < 9; ++a) tb(a) = theta(kBasisIndex[a]);
   std::vector<Eigen::Vector3d> res(n);
   for (size_t i = 0; i < n; ++i)
-    res[i] = w.mag_ut[i] - basis.b[i] * tb - level_at(w, w.mag_t_s[i], tau_s) * theta.segment<3>(6);
+    res[i] = w.mag_ut[i] - basis.times(i, tb) - level_at(w, w.mag_t_s[i], tau_s) * theta.segment<3>(6);
   double ss = 0.0;
   size_t count = 0, lo = 0;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
@@ -243,7 +278,7 @@ EdgeFit fit_edge(const EdgeWindow& w, const EdgeFitOptions& o) {
   const double dof = std::max<double>(1.0, 3.0 * static_cast<double>(n) - kN);
   // Pass 1 without the bias; pass 2 with it, its Jacobian from pass 1's Earth field.
   double tau = 0.0;
-  const Basis without_bias = make_basis(w, rot, {});
+  const Basis without_bias = make_basis(w, rot, nullptr);
   if (const std::string why = search_tau(w, without_bias, 0.0, o, &tau); !why.empty()) {
     out.why = why;
     return out;
@@ -253,7 +288,7 @@ EdgeFit fit_edge(const EdgeWindow& w, const EdgeFitOptions& o) {
   const std::vector<Eigen::Matrix3d> jac = bias_jacobians(rot, e, n);
   const double noise = std::max(0.1, std::sqrt(first.rss / dof));
   const double weight = noise * noise / (kBiasPriorRadps * kBiasPriorRadps);
-  const Basis with_bias = make_basis(w, rot, jac);
+  const Basis with_bias = make_basis(w, rot, &jac);
   if (const std::string why = search_tau(w, with_bias, weight, o, &tau); !why.empty()) {
     out.why = why;
     return out;
