@@ -82,6 +82,10 @@ earmag_add_dds_script_test(NAME discovery_server_test SCRIPT ${CMAKE_CURRENT_SOU
 # no accepted reference lost, versions never back (issue 15, item 8).
 earmag_add_dds_script_test(NAME crash_restart_test SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/host/crash_restart_test.sh
   ARGS $<TARGET_FILE:earmag> ${PROJECT_SOURCE_DIR} TIMEOUT 300 LABELS "process;dds")
+# Run alone: a reference counts as in flight (not yet the fitter's to persist)
+# for 1 s after reference_checks published it; acceptance tests loading both
+# cores beside it stretched that hand-over past a second once in CI (eb94ba8).
+set_tests_properties(crash_restart_test PROPERTIES RUN_SERIAL TRUE)
 
 # The dependency rule: no plugin includes another plugin's headers, core includes none.
 add_test(NAME plugin_boundaries_test

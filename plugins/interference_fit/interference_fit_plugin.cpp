@@ -58,11 +58,11 @@ const sdk::ParamSchema<PluginOptions> kParams =
         .number("max_tau_s", EARMAG_FIELD(fit.max_tau_s), 0.1, 1000.0, "s",
                 "Longest time constant searched.")
         .number("fits_per_device_s", EARMAG_FIELD(fits_per_device_s), 0.01, 100.0, "1/s",
-                "Fit budget: edge fits (about 1 ms each) earned per second of each device's samples; fits beyond the budget wait in order, so many buds' edges falling due together delay their models instead of stalling the inputs.")
+                "Fit budget: edge fits (about 1 ms each, an early check 0.4 ms) earned per second of each device's samples; fits beyond the budget wait in order, so many buds' edges falling due together delay their models instead of stalling the inputs.")
         .number("fit_burst", EARMAG_FIELD(fit_burst), 1.0, 1e6, "",
                 "Fits the budget holds at most: this many falling due together run at once.")
         .number("max_fit_wait_s", EARMAG_FIELD(max_fit_wait_s), 1.0, 3600.0, "s",
-                "A fit that has waited longer than this (sample time) is dropped (edge_fit_backlog); bounds the samples kept for waiting fits.")
+                "A fit that has waited longer than this (sample time) is dropped (edge_fit_backlog); a device keeps at most this much more of its samples than its windows need.")
         .text("state_dir", EARMAG_FIELD(state_dir),
               "Directory the identified models are kept in across restarts (one JSON file per device); empty: not kept.")
         .host_group(domain::kLimitsBlock, EARMAG_WHOLE, domain::field_limit_params<PluginOptions>())

@@ -47,7 +47,11 @@ InterferenceFitStage::Device* InterferenceFitStage::device(const std::string& id
   return util::find_or_admit(devices_, id, domain::is_valid_device_id(id), now_ns,
                              {o_.max_devices, o_.device_idle_timeout_s, "bad_device_id", "too_many_devices",
                               "device_evicted_idle"},
-                             reject_, [] { return Device{}; });
+                             reject_, [this] {
+                               Device d;
+                               d.generation = ++generations_;
+                               return d;
+                             });
 }
 
 bool InterferenceFitStage::plausible(int64_t sample_ns, int64_t now_ns) const {
@@ -95,8 +99,10 @@ void InterferenceFitStage::on_imu(const msg::ImuBatch& batch, int64_t now_ns) {
     d->last_imu_ns = s.sample_time_ns();
     d->gyro.push_back({s.sample_time_ns(), w});
   }
-  // Bounded by the gyro's own clock too: a bud whose magnetometer is silent must not grow it.
-  const int64_t keep = keep_from(*d, d->last_imu_ns);
+  // The windows follow the magnetometer's clock; bounded by the gyro's own
+  // too: a bud whose magnetometer is silent must not grow it.
+  const int64_t window_clock = d->last_mag_ns == INT64_MIN ? d->last_imu_ns : std::min(d->last_imu_ns, d->last_mag_ns);
+  const int64_t keep = keep_from(*d, window_clock, d->last_imu_ns);
   while (!d->gyro.empty() && d->gyro.front().t < keep) d->gyro.pop_front();
 }
 
@@ -173,7 +179,9 @@ void InterferenceFitStage::advance_edge(const std::string& id, Device& d, int64_
   // Which profile plays is checked even for an edge too close to the
   // previous one for evidence (songs a few seconds apart): its fit is rougher
   // and only a clear match counts, but a session is not lost to a short gap.
-  if (!e.early_checked && !d.profiles.empty() && after_s >= o_.early_check_s) {
+  // With a fit of this device still waiting (it may bring the first
+  // profile), the check waits behind it and runs if there is one by then.
+  if (!e.early_checked && (!d.profiles.empty() || !d.waiting_from.empty()) && after_s >= o_.early_check_s) {
     e.early_checked = true;
     submit(id, d, e, newest_ns, /*early=*/true);
   }
@@ -192,10 +200,10 @@ void InterferenceFitStage::advance_edge(const std::string& id, Device& d, int64_
 }
 
 void InterferenceFitStage::submit(const std::string& id, Device& d, const Edge& e, int64_t end_ns, bool early) {
-  const FitJob job{id, e, end_ns, early};
+  const FitJob job{id, d.generation, e, end_ns, early, d.gyro_bias};
   if (fits_.empty() && fit_tokens_ >= 1.0) {
     fit_tokens_ -= 1.0;
-    run(id, d, job);
+    run(d, job);
     return;
   }
   fits_.push_back(job);
@@ -207,13 +215,13 @@ void InterferenceFitStage::run_waiting() {
     const FitJob job = fits_.front();
     fits_.pop_front();
     auto it = devices_.find(job.device);
-    if (it == devices_.end()) {
-      reject_("edge_fit_device_gone");
+    if (it == devices_.end() || it->second.generation != job.generation) {
+      reject_("edge_fit_device_gone");  // evicted while it waited
       continue;
     }
     Device& d = it->second;
     if (!d.waiting_from.empty()) d.waiting_from.pop_front();
-    if (s_of(d.last_mag_ns - job.end_ns) > o_.max_fit_wait_s) {
+    if (s_of(std::max(d.last_mag_ns, d.last_imu_ns) - job.end_ns) > o_.max_fit_wait_s) {
       reject_("edge_fit_backlog");
       continue;
     }
@@ -221,19 +229,20 @@ void InterferenceFitStage::run_waiting() {
     // A newer edge started audio (and withdrew the model) since this one: its
     // own early check decides what plays; this result only updates the profiles.
     superseded_ = d.last_edge_ns > job.edge.t && d.level.audio_active();
-    run(job.device, d, job);
+    run(d, job);
     superseded_ = false;
   }
 }
 
-void InterferenceFitStage::run(const std::string& id, Device& d, const FitJob& job) {
+void InterferenceFitStage::run(Device& d, const FitJob& job) {
   ++fits_run_;
-  if (job.early) early_check(id, d, job.edge, job.end_ns);
-  else full_fit(id, d, job.edge, job.end_ns);
+  if (job.early) early_check(job.device, d, job);
+  else full_fit(job.device, d, job);
 }
 
-void InterferenceFitStage::full_fit(const std::string& id, Device& d, const Edge& done, int64_t newest_ns) {
-  const domain::EdgeFit f = domain::fit_edge(window(d, done, newest_ns), o_.fit);
+void InterferenceFitStage::full_fit(const std::string& id, Device& d, const FitJob& job) {
+  const Edge& done = job.edge;
+  const domain::EdgeFit f = domain::fit_edge(window(d, done, job.end_ns, job.gyro_bias), o_.fit);
   if (!f.ok) {
     reject_("edge_fit_failed");
     return;
@@ -245,7 +254,8 @@ void InterferenceFitStage::full_fit(const std::string& id, Device& d, const Edge
   add_evidence(id, d, done, f);
 }
 
-domain::EdgeWindow InterferenceFitStage::window(const Device& d, const Edge& e, int64_t end_ns) const {
+domain::EdgeWindow InterferenceFitStage::window(const Device& d, const Edge& e, int64_t end_ns,
+                                                const Eigen::Vector3d& gyro_bias) const {
   domain::EdgeWindow w;
   const int64_t start = e.t - ns_of(o_.pre_s);
   w.edge_s = s_of(e.t - start);
@@ -254,7 +264,7 @@ domain::EdgeWindow InterferenceFitStage::window(const Device& d, const Edge& e, 
   for (const auto& m : d.mag)
     if (m.t >= start && m.t <= end_ns) w.add_mag(s_of(m.t - start), m.raw);
   for (const auto& g : d.gyro)
-    if (g.t >= start - ns_of(0.1) && g.t <= end_ns) w.add_gyro(s_of(g.t - start), g.w - d.gyro_bias);
+    if (g.t >= start - ns_of(0.1) && g.t <= end_ns) w.add_gyro(s_of(g.t - start), g.w - gyro_bias);
   return w;
 }
 
@@ -272,13 +282,16 @@ double InterferenceFitStage::tolerance_ut(const domain::InterferenceModel& m, co
   return std::max(o_.agree_ut, o_.agree_fraction * m.full_offset_ut(e.volume).norm()) + 2.0 * e.sigma_ut;
 }
 
-void InterferenceFitStage::early_check(const std::string& id, Device& d, const Edge& e, int64_t newest_ns) {
+void InterferenceFitStage::early_check(const std::string& id, Device& d, const FitJob& job) {
+  const Edge& e = job.edge;
+  const int64_t newest_ns = job.end_ns;
+  if (d.profiles.empty()) return;  // the fit it waited behind brought none
   domain::EdgeFitOptions fixed = o_.fit;
   const domain::InterferenceModel& ref = d.profiles[static_cast<size_t>(d.active >= 0 ? d.active : 0)].model;
   const double tau = e.audio_on ? ref.build_tau_s : ref.recover_tau_s;
   fixed.min_tau_s = fixed.max_tau_s = tau;
   fixed.tau_steps = 1;
-  const domain::EdgeFit f = domain::fit_edge(window(d, e, newest_ns), fixed);
+  const domain::EdgeFit f = domain::fit_edge(window(d, e, newest_ns, job.gyro_bias), fixed);
   // A window so short may fail the fit's own checks: then the full window decides.
   if (!f.ok || f.rms_ut > o_.max_edge_rms_ut) return;
   const Evidence probe{e.t, e.audio_on, e.volume, f.offset_ut, f.offset_sigma_ut, tau};
@@ -486,14 +499,23 @@ void InterferenceFitStage::restore(const msg::InterferenceModel& m, int64_t now_
   activate(m.device_id().to_string(), *d, 0, m.sample_time_ns(), "restored from the state directory");
 }
 
-int64_t InterferenceFitStage::keep_from(const Device& d, int64_t newest_ns) const {
-  const int64_t keep = newest_ns - ns_of(o_.pre_s + o_.post_s + 1.0);
-  // The gyro's samples from just before a window's start are part of it (window()).
-  return d.waiting_from.empty() ? keep : std::min(keep, d.waiting_from.front() - ns_of(0.2));
+int64_t InterferenceFitStage::keep_from(const Device& d, int64_t window_clock_ns, int64_t newest_ns) const {
+  // What the windows need (on the magnetometer's clock, where edges are):
+  // pre_s before the edge followed and before each waiting fit's edge, with
+  // the gyro sample held at a window's start (window(): 0.1 s); with neither,
+  // pre_s before the next edge, which can come with any sample (1 s of slack
+  // for the gyro's clock running ahead).
+  const int64_t margin = ns_of(0.2);
+  int64_t keep = window_clock_ns - ns_of(o_.pre_s + 1.0);
+  if (d.pending) keep = std::min(keep, d.pending->t - ns_of(o_.pre_s) - margin);
+  if (!d.waiting_from.empty()) keep = std::min(keep, d.waiting_from.front() - margin);
+  // Bounded on the stream's own clock whatever stays pending or waits (a
+  // magnetometer gone silent): the longest window plus max_fit_wait_s.
+  return std::max(keep, newest_ns - ns_of(o_.pre_s + o_.post_s + 1.0 + o_.max_fit_wait_s));
 }
 
 void InterferenceFitStage::trim(Device& d, int64_t newest_ns) {
-  const int64_t keep = keep_from(d, newest_ns);
+  const int64_t keep = keep_from(d, newest_ns, newest_ns);
   while (!d.mag.empty() && d.mag.front().t < keep) d.mag.pop_front();
   while (!d.gyro.empty() && d.gyro.front().t < keep) d.gyro.pop_front();
 }

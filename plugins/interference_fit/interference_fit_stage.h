@@ -27,8 +27,8 @@
 //      the full window. Why not guess: the wrong player's offset is up to
 //      2 x 10 uT of error (40 deg of heading), and a few seconds invalid at
 //      a change of song cost little.
-//   5. Fits are budgeted (an edge's fit and its early check, about 1 ms
-//      each): the budget grows by fits_per_device_s per second of every
+//   5. Fits are budgeted (an edge's fit, about 1 ms, and its early check,
+//      0.4 ms): the budget grows by fits_per_device_s per second of every
 //      device's samples, up to fit_burst. A fit that falls due within the
 //      budget runs at once (what a lone user always sees); one beyond it
 //      waits, in order, until the budget allows, its samples kept meanwhile.
@@ -38,9 +38,10 @@
 //      out, the burst costs a few seconds' delay of the models instead. The
 //      budget is counted in sample time, so a replay makes the same choices.
 //      A fit that has waited longer than max_fit_wait_s is dropped
-//      (edge_fit_backlog). A waiting fit's result that would put a profile in
-//      force after a newer edge started audio only updates the profiles: the
-//      newer edge's own check says which one plays.
+//      (edge_fit_backlog), and a device keeps at most that much more than its
+//      windows need. A waiting fit's result that would put a profile in force
+//      while a newer audio session plays only updates the profiles: that
+//      session's own early check (it waits behind) says which one plays.
 // Bad input (NaN, out of range, time going backwards, a volume outside 0..1,
 // unknown device ids) is rejected and counted.
 #pragma once
@@ -153,9 +154,11 @@ class InterferenceFitStage {
   // early_check_s in, else the edge's full fit.
   struct FitJob {
     std::string device;
+    uint64_t generation;  // of the device's entry: one evicted and admitted again is another
     Edge edge;
     int64_t end_ns;
     bool early;
+    Eigen::Vector3d gyro_bias;  // as known when it fell due
   };
   struct Device {
     std::deque<MagRecord> mag;
@@ -177,22 +180,23 @@ class InterferenceFitStage {
     int64_t last_imu_ns = INT64_MIN;
     int64_t last_seen_ns = 0;
     std::deque<int64_t> waiting_from;  // window starts of this device's waiting fits, oldest first
+    uint64_t generation = 0;
   };
 
   Device* device(const std::string& id, int64_t now_ns);
   bool plausible(int64_t sample_ns, int64_t now_ns) const;
   void start_edge(const std::string& id, Device& d, int64_t t, bool audio_on);
   void advance_edge(const std::string& id, Device& d, int64_t newest_ns, bool cut);
-  domain::EdgeWindow window(const Device& d, const Edge& e, int64_t end_ns) const;
+  domain::EdgeWindow window(const Device& d, const Edge& e, int64_t end_ns, const Eigen::Vector3d& gyro_bias) const;
   // Why a fit is not evidence (nullptr when it is).
   const char* check_fit(const domain::EdgeFit& f) const;
   // A fit that fell due: run now if the budget allows and none waits, else wait.
   void submit(const std::string& id, Device& d, const Edge& e, int64_t end_ns, bool early);
   // Waiting fits, oldest first, while the budget allows.
   void run_waiting();
-  void run(const std::string& id, Device& d, const FitJob& job);
-  void full_fit(const std::string& id, Device& d, const Edge& e, int64_t end_ns);
-  void early_check(const std::string& id, Device& d, const Edge& e, int64_t newest_ns);
+  void run(Device& d, const FitJob& job);
+  void full_fit(const std::string& id, Device& d, const FitJob& job);
+  void early_check(const std::string& id, Device& d, const FitJob& job);
   void add_evidence(const std::string& id, Device& d, const Edge& e, const domain::EdgeFit& f);
   // The profile an edge's offset agrees with best (-1: none).
   int matching_profile(const Device& d, const Evidence& e) const;
@@ -206,8 +210,10 @@ class InterferenceFitStage {
   // Stops applying the model in force (it stays in the library) and publishes UNKNOWN.
   void withdraw(const std::string& id, Device& d, int64_t sample_ns, const std::string& reason);
   void trim(Device& d, int64_t newest_ns);
-  // The oldest sample time a device must keep: its edge windows' and its waiting fits'.
-  int64_t keep_from(const Device& d, int64_t newest_ns) const;
+  // The oldest sample time a device must keep for its edge windows (the edge
+  // followed, waiting fits, the next edge), window_clock_ns the
+  // magnetometer's newest, bounded behind newest_ns, the stream's own.
+  int64_t keep_from(const Device& d, int64_t window_clock_ns, int64_t newest_ns) const;
 
   StageOptions o_;
   Reject reject_;
@@ -217,6 +223,7 @@ class InterferenceFitStage {
   std::deque<FitJob> fits_;  // waiting for the budget, in the order they fell due
   double fit_tokens_ = o_.fit_burst;
   size_t fits_run_ = 0;
+  uint64_t generations_ = 0;
   bool superseded_ = false;  // the fit running is of an edge a newer audio start followed
 };
 

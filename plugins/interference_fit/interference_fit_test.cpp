@@ -199,9 +199,9 @@ TEST(InterferenceFitStage, BuffersStayBoundedWhateverStreamIsSilent) {
     }
     stage.on_imu(imu, kNow);
   }
-  // pre_s + post_s + 1 s of gyro at 100 Hz, no more.
-  EXPECT_LE(stage.buffered("u/left"), 1301u);  // both ends inclusive
-  EXPECT_GE(stage.buffered("u/left"), 1200u);
+  // With no edge to follow, what the next one needs: pre_s + 1 s of gyro at 100 Hz, no more.
+  EXPECT_LE(stage.buffered("u/left"), 301u);  // both ends inclusive
+  EXPECT_GE(stage.buffered("u/left"), 300u);
 }
 
 // ------------------------------------------------------- on simulated buds
@@ -369,7 +369,8 @@ TEST(InterferenceFitStage, ABurstOfEdgesIsFittedWithinTheBudgetAndLearnsTheSame)
   for (const auto& [id, offset] : all_at_once.first_offset) {
     ASSERT_TRUE(budgeted.first_offset.count(id)) << id;
     // Not bit for bit: a waiting fit also has the gyro samples up to its
-    // window's end that had not arrived yet when it fell due.
+    // window's end that had not arrived yet when it fell due (raw/imu and
+    // raw/mag are separate messages).
     EXPECT_LT((budgeted.first_offset.at(id) - offset).norm(), 0.02) << id;
     const double delay = budgeted.first_identified_s.at(id) - all_at_once.first_identified_s.at(id);
     EXPECT_GE(delay, 0.0) << id;
@@ -387,6 +388,20 @@ struct SyntheticBud {
   bool audio = false;
   const Eigen::Vector3d field{20.0, -5.0, -40.0}, offset{6.0, -4.0, 2.0};
 
+  // The magnetometer silent, the gyro streaming on.
+  void gyro_only(double seconds) {
+    for (double s = 0; s < seconds; s += 0.05, t += 50'000'000) stage->on_imu(imu(), kNow);
+  }
+  msg::ImuBatch imu() const {
+    msg::ImuBatch b;
+    b.device_id("u/left");
+    for (int i = 0; i < 5; ++i) {
+      msg::ImuSample g;
+      g.sample_time_ns(t + i * 10'000'000LL);
+      b.samples().push_back(g);
+    }
+    return b;
+  }
   void play(bool on, double seconds) {
     if (on != audio) edge_ns = t;
     audio = on;
@@ -397,8 +412,6 @@ struct SyntheticBud {
       b.audio_active(on);
       b.radio_active(on);
       b.audio_volume(0.5f);
-      msg::ImuBatch imu;
-      imu.device_id("u/left");
       for (int i = 0; i < 4; ++i) {
         const int64_t ts = t + i * 12'500'000LL;
         const double since = (ts - edge_ns) * 1e-9, decay = std::exp(-since / 1.5);
@@ -410,12 +423,7 @@ struct SyntheticBud {
         m.z_ut(static_cast<float>(v.z()));
         b.samples().push_back(m);
       }
-      for (int i = 0; i < 5; ++i) {
-        msg::ImuSample g;
-        g.sample_time_ns(t + i * 10'000'000LL);
-        imu.samples().push_back(g);
-      }
-      stage->on_imu(imu, kNow);
+      stage->on_imu(imu(), kNow);
       stage->on_mag(b, kNow);
       t += 50'000'000;
     }
@@ -450,6 +458,27 @@ TEST(InterferenceFitStage, AWaitingFitDoesNotChooseTheProfileOfANewerSession) {
   bud.play(true, 10);                   // ... runs at 55 s
   EXPECT_EQ(stage.waiting_fits(), 0u);
   EXPECT_TRUE(stage.model("u/left")->identified);
+}
+
+TEST(InterferenceFitStage, AFitWaitingOnASilentMagnetometerKeepsBoundedSamplesAndExpires) {
+  StageOptions o;
+  o.fit_burst = 1.0;
+  o.fits_per_device_s = 0.01;  // a fit every 100 s of samples
+  Counted c;
+  InterferenceFitStage stage(o, c.fn());
+  SyntheticBud bud{&stage};
+  bud.play(false, 5);
+  bud.play(true, 15);   // the one fit the budget holds
+  bud.play(false, 12);  // its early check (23 s) and fit (30 s) wait
+  EXPECT_EQ(stage.waiting_fits(), 2u);
+  bud.gyro_only(120);   // the magnetometer silent two minutes, the gyro on
+  // At most the windows' 13 s plus max_fit_wait_s of each stream (100 Hz gyro, 80 Hz magnetometer);
+  // holding everything since the waiting window's start would be 134 s of gyro.
+  const size_t most = static_cast<size_t>((o.pre_s + o.post_s + 1.0 + o.max_fit_wait_s) * 180.0) + 10;
+  EXPECT_LE(stage.buffered("u/left"), most);
+  bud.play(false, 1);  // back: both fits waited far longer than max_fit_wait_s
+  EXPECT_EQ(c.n["edge_fit_backlog"], 2);
+  EXPECT_EQ(stage.waiting_fits(), 0u);
 }
 
 // ---------------------------------------------------------- state files
