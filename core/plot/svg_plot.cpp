@@ -14,7 +14,6 @@ namespace {
 
 constexpr int kLeft = 70, kRight = 20, kTop = 40, kGap = 50, kBottom = 45;
 
-
 std::string num(double v) {
   if (std::abs(v) < 1e-9) v = 0;  // no "-0.0" tick labels
   char b[32];

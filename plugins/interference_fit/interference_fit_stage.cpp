@@ -220,24 +220,25 @@ void InterferenceFitStage::run_waiting() {
       continue;
     }
     Device& d = it->second;
-    if (!d.waiting_from.empty()) d.waiting_from.pop_front();
+    d.waiting_from.pop_front();  // this job's: a device's waiting fits are queued in order
     if (s_of(std::max(d.last_mag_ns, d.last_imu_ns) - job.end_ns) > o_.max_fit_wait_s) {
       reject_("edge_fit_backlog");
       continue;
     }
     fit_tokens_ -= 1.0;
-    // A newer edge started audio (and withdrew the model) since this one: its
-    // own early check decides what plays; this result only updates the profiles.
-    superseded_ = d.last_edge_ns > job.edge.t && d.level.audio_active();
     run(d, job);
-    superseded_ = false;
   }
 }
 
 void InterferenceFitStage::run(Device& d, const FitJob& job) {
   ++fits_run_;
+  // A newer edge started audio (and withdrew the model) since this one: its
+  // own early check decides what plays; this result only updates the
+  // profiles. Never so for a fit run as it falls due (its edge is the newest).
+  superseded_ = d.last_edge_ns > job.edge.t && d.level.audio_active();
   if (job.early) early_check(job.device, d, job);
   else full_fit(job.device, d, job);
+  superseded_ = false;
 }
 
 void InterferenceFitStage::full_fit(const std::string& id, Device& d, const FitJob& job) {

@@ -36,7 +36,8 @@
 //      starting at one moment), fitting them all at once stalls the strand
 //      that drains the inputs until its queue overflows (inputs lost); spread
 //      out, the burst costs a few seconds' delay of the models instead. The
-//      budget is counted in sample time, so a replay makes the same choices.
+//      budget is counted in sample time, so a lockstep replay makes the
+//      same choices.
 //      A fit that has waited longer than max_fit_wait_s is dropped
 //      (edge_fit_backlog), and a device keeps at most that much more than its
 //      windows need. A waiting fit's result that would put a profile in force

@@ -206,6 +206,40 @@ TEST(InterferenceFitStage, BuffersStayBoundedWhateverStreamIsSilent) {
 
 // ------------------------------------------------------- on simulated buds
 
+// A simulator run of `users` users of a preset (its scenario as `tweak`
+// leaves it), every raw/mag and raw/imu message fed to the stage at its log
+// time; after each message `after(m, mag)`, mag the decoded batch when it was
+// one (else null), with the stage as the message left it. Sample times
+// start at sim::SimOptions{}.start_time_ns.
+template <class Tweak, class After>
+void feed_sim(const std::string& preset, uint64_t seed, double duration_s, int users, Tweak tweak,
+                 InterferenceFitStage& stage, After after) {
+  auto scenario = sim::preset(preset);
+  EXPECT_TRUE(scenario.ok());
+  tweak(*scenario);
+  sim::SimOptions so;
+  so.seed = seed;
+  so.duration_s = duration_s;
+  so.users = users;
+  auto created = sim::Simulator::create(*scenario, so);
+  EXPECT_TRUE(created.ok());
+  sim::Simulator sim = std::move(*created);
+  sim::OutMessage m;
+  while (sim.next(&m)) {
+    msg::MagBatch mag;
+    const bool is_mag = m.topic == "raw/mag";
+    if (is_mag) {
+      EXPECT_TRUE(sdk::cdr_decode(m.cdr.data(), m.cdr.size(), mag));
+      stage.on_mag(mag, m.log_time_ns);
+    } else if (m.topic == "raw/imu") {
+      msg::ImuBatch b;
+      EXPECT_TRUE(sdk::cdr_decode(m.cdr.data(), m.cdr.size(), b));
+      stage.on_imu(b, m.log_time_ns);
+    }
+    after(m, is_mag ? &mag : nullptr);
+  }
+}
+
 struct SimRun {
   std::map<std::string, domain::InterferenceModel> model;  // the last identified one
   std::map<std::string, Eigen::Vector3d> truth_offset;     // the simulator's, at full level
@@ -216,61 +250,47 @@ struct SimRun {
 // The simulator's offset includes level · radio_offset: its plateau late in a
 // long session minus its value late in a long silence is the truth.
 SimRun run_sim(const std::string& preset, uint64_t seed, double duration_s) {
-  auto scenario = sim::preset(preset);
-  EXPECT_TRUE(scenario.ok());
   // One source per bud, so that the truth is one vector (several players,
   // calls and the volume's part: tests/replay/interference_acceptance_test.cpp).
-  scenario->interference.players = 1;
-  scenario->interference.call_own_offset = false;
-  scenario->interference.volume_offset_ut = 0.0;
-  scenario->interference.tau_spread = 0.0;
-  sim::SimOptions so;
-  so.seed = seed;
-  so.duration_s = duration_s;
-  so.users = 1;
-  auto created = sim::Simulator::create(*scenario, so);
-  EXPECT_TRUE(created.ok());
-  sim::Simulator sim = std::move(*created);
+  const auto one_source = [](sim::Scenario& sc) {
+    sc.interference.players = 1;
+    sc.interference.call_own_offset = false;
+    sc.interference.volume_offset_ut = 0.0;
+    sc.interference.tau_spread = 0.0;
+  };
   SimRun r;
   InterferenceFitStage stage(StageOptions{}, [&](const char* why) { ++r.rejects[why]; });
   std::map<std::string, std::pair<int64_t, bool>> audio_since;  // device -> (since, audio)
   std::map<std::string, Eigen::Vector3d> quiet, streaming;
-  sim::OutMessage m;
-  while (sim.next(&m)) {
+  const int64_t start_ns = sim::SimOptions{}.start_time_ns;
+  feed_sim(preset, seed, duration_s, 1, one_source, stage, [&](const sim::OutMessage& m, const msg::MagBatch* b) {
     const int64_t now = m.log_time_ns;
-    if (m.topic == "raw/mag") {
-      msg::MagBatch b;
-      EXPECT_TRUE(sdk::cdr_decode(m.cdr.data(), m.cdr.size(), b));
-      const std::string id = b.device_id().to_string();
-      auto& a = audio_since[id];
-      if (a.first == 0 || a.second != b.audio_active()) a = {now, b.audio_active()};
-      stage.on_mag(b, now);
-    } else if (m.topic == "raw/imu") {
-      msg::ImuBatch b;
-      EXPECT_TRUE(sdk::cdr_decode(m.cdr.data(), m.cdr.size(), b));
-      stage.on_imu(b, now);
+    if (b != nullptr) {
+      auto& a = audio_since[b->device_id().to_string()];
+      if (a.first == 0 || a.second != b->audio_active()) a = {now, b->audio_active()};
     } else if (m.topic == "truth") {
       msg::GroundTruth g;
       EXPECT_TRUE(sdk::cdr_decode(m.cdr.data(), m.cdr.size(), g));
       const std::string id = g.entity_id().to_string();
-      if (!audio_since.count(id)) continue;
-      const auto& a = audio_since[id];
-      const Eigen::Vector3d off(g.offset_x_ut(), g.offset_y_ut(), g.offset_z_ut());
-      // 15 s in: > 5 time constants of build-up; quiet: past the radio's tail too.
-      if ((now - a.first) * 1e-9 > 15.0) (a.second ? streaming : quiet)[id] = off;
+      if (audio_since.count(id)) {
+        const auto& a = audio_since[id];
+        const Eigen::Vector3d off(g.offset_x_ut(), g.offset_y_ut(), g.offset_z_ut());
+        // 15 s in: > 5 time constants of build-up; quiet: past the radio's tail too.
+        if ((now - a.first) * 1e-9 > 15.0) (a.second ? streaming : quiet)[id] = off;
+      }
     }
     for (const auto& pub : stage.take()) {
       const std::string id = pub.device_id().to_string();
       if (std::getenv("EARMAG_TEST_VERBOSE"))
         std::printf("%s %s t=%.1f v%u %s edges %u o=(%.2f %.2f %.2f) tau %.2f/%.2f: %s\n", preset.c_str(), id.c_str(),
-                    (now - so.start_time_ns) * 1e-9, pub.version(), pub.state() ? "ID" : "--", pub.edge_count(),
+                    (now - start_ns) * 1e-9, pub.version(), pub.state() ? "ID" : "--", pub.edge_count(),
                     pub.radio_offset_x_ut(), pub.radio_offset_y_ut(), pub.radio_offset_z_ut(), pub.build_tau_s(),
                     pub.recover_tau_s(), pub.reason().c_str());
       if (pub.state() != msg::INTERFERENCE_IDENTIFIED) continue;
       r.model[id] = *stage.model(id);
-      if (!r.first_identified_s.count(id)) r.first_identified_s[id] = (now - so.start_time_ns) * 1e-9;
+      if (!r.first_identified_s.count(id)) r.first_identified_s[id] = (now - start_ns) * 1e-9;
     }
-  }
+  });
   for (const auto& [id, s] : streaming)
     if (quiet.count(id)) r.truth_offset[id] = s - quiet[id];
   if (std::getenv("EARMAG_TEST_VERBOSE"))
@@ -313,41 +333,24 @@ struct BurstRun {
 };
 
 BurstRun run_burst(const StageOptions& options, int users, double duration_s) {
-  auto scenario = sim::preset("wild-outdoor");
-  EXPECT_TRUE(scenario.ok());
-  sim::SimOptions so;
-  so.seed = 21;
-  so.duration_s = duration_s;
-  so.users = users;
-  auto created = sim::Simulator::create(*scenario, so);
-  EXPECT_TRUE(created.ok());
-  sim::Simulator sim = std::move(*created);
   BurstRun r;
   InterferenceFitStage stage(options, [&](const char* why) { ++r.rejects[why]; });
   std::deque<int64_t> fit_times;  // the fits of the last quarter second
-  sim::OutMessage m;
-  while (sim.next(&m)) {
-    const size_t before = stage.fits_run();
-    if (m.topic == "raw/mag") {
-      msg::MagBatch b;
-      EXPECT_TRUE(sdk::cdr_decode(m.cdr.data(), m.cdr.size(), b));
-      stage.on_mag(b, m.log_time_ns);
-    } else if (m.topic == "raw/imu") {
-      msg::ImuBatch b;
-      EXPECT_TRUE(sdk::cdr_decode(m.cdr.data(), m.cdr.size(), b));
-      stage.on_imu(b, m.log_time_ns);
-    }
-    for (size_t k = before; k < stage.fits_run(); ++k) fit_times.push_back(m.log_time_ns);
-    while (!fit_times.empty() && m.log_time_ns - fit_times.front() > 250'000'000) fit_times.pop_front();
-    r.most_fits_in_a_quarter_second = std::max(r.most_fits_in_a_quarter_second, fit_times.size());
-    r.most_waiting = std::max(r.most_waiting, stage.waiting_fits());
-    for (const auto& pub : stage.take()) {
-      const std::string id = pub.device_id().to_string();
-      if (pub.state() != msg::INTERFERENCE_IDENTIFIED || r.first_offset.count(id)) continue;
-      r.first_offset[id] = stage.model(id)->radio_offset_ut;
-      r.first_identified_s[id] = (m.log_time_ns - so.start_time_ns) * 1e-9;
-    }
-  }
+  size_t fits = 0;
+  const int64_t start_ns = sim::SimOptions{}.start_time_ns;
+  feed_sim("wild-outdoor", 21, duration_s, users, [](sim::Scenario&) {}, stage,
+           [&](const sim::OutMessage& m, const msg::MagBatch*) {
+             for (; fits < stage.fits_run(); ++fits) fit_times.push_back(m.log_time_ns);
+             while (!fit_times.empty() && m.log_time_ns - fit_times.front() > 250'000'000) fit_times.pop_front();
+             r.most_fits_in_a_quarter_second = std::max(r.most_fits_in_a_quarter_second, fit_times.size());
+             r.most_waiting = std::max(r.most_waiting, stage.waiting_fits());
+             for (const auto& pub : stage.take()) {
+               const std::string id = pub.device_id().to_string();
+               if (pub.state() != msg::INTERFERENCE_IDENTIFIED || r.first_offset.count(id)) continue;
+               r.first_offset[id] = stage.model(id)->radio_offset_ut;
+               r.first_identified_s[id] = (m.log_time_ns - start_ns) * 1e-9;
+             }
+           });
   return r;
 }
 
