@@ -38,6 +38,7 @@ add_library(earmag_dds STATIC
   dds/capacity.cpp
   dds/cdr_header.cpp
   dds/cdr_passthrough_type.cpp
+  dds/user_shard.cpp
   dds/dds_context.cpp
   dds/qos.cpp
   dds/topic_names.cpp
@@ -86,6 +87,7 @@ if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME ingress_test SOURCES host/ingress_test.cpp LIBS earmag_host LABELS unit)
   earmag_add_gtest(NAME executor_test SOURCES host/executor_test.cpp LIBS earmag_host LABELS unit)
   earmag_add_gtest(NAME writer_tags_test SOURCES dds/writer_tags_test.cpp LIBS earmag_dds LABELS unit)
+  earmag_add_gtest(NAME user_shard_test SOURCES dds/user_shard_test.cpp LIBS earmag_dds earmag_msgs earmag_sdk_headers LABELS unit)
   earmag_add_gtest(NAME security_test SOURCES security/security_test.cpp LIBS earmag_security LABELS unit)
 endif()
 

@@ -39,6 +39,12 @@ earmag_add_gtest(NAME gateway_capacity_test SOURCES scale/gateway_capacity_test.
   LIBS earmag_mcap earmag_msgs earmag_sdk_headers earmag_util earmag_test_support nlohmann_json::nlohmann_json
   LABELS "dds;process;scale")
 
+# Three hosts, a discovery server and 60 users; loads both cores, so it runs alone.
+earmag_add_gtest(NAME scale_out_test SOURCES scale/scale_out_test.cpp
+  LIBS earmag_dds earmag_mcap earmag_msgs earmag_sdk_headers earmag_util earmag_test_support nlohmann_json::nlohmann_json
+  LABELS "dds;process;scale")
+set_tests_properties(scale_out_test PROPERTIES RUN_SERIAL TRUE)
+
 # DDS Security by role: the gateway, the simulator and this test's probes in a
 # network namespace of their own, where the test may capture lo.
 earmag_add_gtest(NAME security_process_test SOURCES security/security_process_test.cpp

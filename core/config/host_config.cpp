@@ -66,6 +66,38 @@ std::string default_instance_name(const std::string& plugin) {
   return n;
 }
 
+// A remap block (a plugin's, or host.remap): logical topic -> DDS topic.
+Status parse_remap(const YamlChecker& y, const YAML::Node& node, const std::string& label,
+                   std::map<std::string, std::string>& out, std::map<std::string, std::string>* where) {
+  auto r = y.string_map(node, label);
+  if (!r) return r.error();
+  if (r->size() > kMaxListEntries)
+    return y.error_at(node, label + " has more than " + std::to_string(kMaxListEntries) + " entries");
+  for (const auto& kv : node) {
+    const std::string target = kv.second.Scalar();
+    const std::string bare = !target.empty() && target.front() == '/' ? target.substr(1) : target;
+    if (bare.empty() || bare.back() == '/' || bare.find_first_of(" \t") != std::string::npos ||
+        target.size() > kMaxTopicChars)
+      return y.error_at(kv.second, "remap target '" + target + "' is not a topic name");
+    if (where != nullptr) (*where)[kv.first.Scalar()] = y.where(kv.first);
+  }
+  out = *r;
+  return Status::Ok();
+}
+
+// host.shard: { index, count } (dds/user_shard.h).
+Status parse_shard(const YamlChecker& y, const YAML::Node& node, HostConfig& cfg) {
+  if (!node.IsMap()) return y.error_at(node, "host.shard must be a map { index, count }");
+  if (auto s = y.only_keys(node, "host.shard", {"index", "count"}); !s) return s;
+  if (!node["count"] || !node["index"]) return y.error_at(node, "host.shard needs both index and count");
+  auto count = y.int_value(node["count"], "host.shard.count", 1, dds::kMaxShards);
+  if (!count) return count.error();
+  auto index = y.int_value(node["index"], "host.shard.index", 0, *count - 1);
+  if (!index) return index.error();
+  cfg.shard = dds::Shard{static_cast<uint32_t>(*index), static_cast<uint32_t>(*count)};
+  return Status::Ok();
+}
+
 // host.capacity: { devices, users, diagnostics, idle_timeout_s }. Users
 // default to half the devices (two buds each) when only devices are given.
 Status parse_capacity(const YamlChecker& y, const YAML::Node& node, HostConfig& cfg) {
@@ -101,7 +133,7 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
   if (auto s = y.only_keys(host, "host", {"id", "domain_id", "profile_file", "profile", "namespace",
                                             "diagnostics_period_s", "queue_capacity",
                                             "workers", "watchdog_s", "capacity", "plugin_path", "authority",
-                                            "security"});
+                                            "security", "shard", "ownership_strength", "remap"});
       !s)
     return s;
   if (host["id"]) {
@@ -202,6 +234,17 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
   if (host["capacity"]) {
     if (Status st = parse_capacity(y, host["capacity"], cfg); !st) return st;
   }
+  if (host["shard"]) {
+    if (Status st = parse_shard(y, host["shard"], cfg); !st) return st;
+  }
+  if (host["ownership_strength"]) {
+    auto v = y.int_value(host["ownership_strength"], "host.ownership_strength", 1, 1000000);
+    if (!v) return v.error();
+    cfg.ownership_strength = static_cast<uint32_t>(*v);
+  }
+  if (host["remap"]) {
+    if (Status st = parse_remap(y, host["remap"], "host.remap", cfg.remaps, nullptr); !st) return st;
+  }
   if (host["plugin_path"]) {
     auto v = y.string_list(host["plugin_path"], "host.plugin_path");
     if (!v) return v.error();
@@ -290,19 +333,7 @@ Status parse_plugin(const YamlChecker& y, const YAML::Node& node, size_t index,
     p.params = node["params"];
   }
   if (node["remap"]) {
-    auto r = y.string_map(node["remap"], label + ".remap");
-    if (!r) return r.error();
-    if (r->size() > kMaxListEntries)
-      return y.error_at(node["remap"], label + ".remap has more than " + std::to_string(kMaxListEntries) + " entries");
-    p.remaps = *r;
-    for (const auto& kv : node["remap"]) {
-      const std::string target = kv.second.Scalar();
-      const std::string bare = target.front() == '/' ? target.substr(1) : target;
-      if (bare.empty() || bare.back() == '/' || bare.find_first_of(" \t") != std::string::npos ||
-          target.size() > kMaxTopicChars)
-        return y.error_at(kv.second, "remap target '" + target + "' is not a topic name");
-      p.remap_where[kv.first.Scalar()] = y.where(kv.first);
-    }
+    if (Status st = parse_remap(y, node["remap"], label + ".remap", p.remaps, &p.remap_where); !st) return st;
   }
   cfg.plugins.push_back(std::move(p));
   return Status::Ok();

@@ -21,6 +21,7 @@
 #pragma once
 
 #include "dds/capacity.h"
+#include "dds/user_shard.h"
 #include "earmag/plugin_abi.h"
 #include "util/result.h"
 
@@ -71,6 +72,16 @@ struct HostConfig {
   // DDS endpoint (dds/capacity.h) and the host's admission (host/capacity_gate.h).
   dds::Capacity capacity;
   double capacity_idle_timeout_s = 600.0;  // a silent id's place goes to a newcomer after this
+  // host.shard: the users this host serves when several share the domain
+  // (dds/user_shard.h); default: every user.
+  dds::Shard shard;
+  // host.ownership_strength: the strength of this host's heading and
+  // heading/fused writers (EXCLUSIVE ownership, msgs::Ownership): readers see
+  // the strongest live host's. A hot standby runs below its primary.
+  uint32_t ownership_strength = 100;
+  // host.remap: logical topic -> DDS topic for every plugin of the host
+  // (under each plugin's own remap); a standby's private pipeline topics.
+  std::map<std::string, std::string> remaps;
   std::vector<std::string> plugin_path;  // absolute directories searched for plugins
   std::vector<PluginConfig> plugins;
   // site: and limits: (earmag/domain/host_settings.h): every declared setting

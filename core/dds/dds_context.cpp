@@ -15,6 +15,7 @@
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/ContentFilteredTopic.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
@@ -247,6 +248,12 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
                       options.profile_name + "' from " + options.profile_file +
                       (security_summary.empty() ? "" : " and DDS Security " + security_summary +
                                                              " (see the Fast DDS log above)"));
+  // Every participant knows the shard filter, so its writers send a sample
+  // only to the host whose shard it is in (dds/user_shard.h).
+  if (!register_user_shard_filter(ctx->participant_))
+    return make_error("cannot register the user shard content filter with the DDS participant");
+  if (options.shard.index >= options.shard.count)
+    return make_error("shard " + shard_expression(options.shard) + " is not a shard (index must be below count)");
   ctx->publisher_ = ctx->participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
   // Readers start disabled when asked (DdsReader::enable), so a host can open
   // a plugin's inputs at configure and let samples in only once it is active.
@@ -305,6 +312,21 @@ Result<fdds::Topic*> DdsContext::topic_for(const std::string& topic, const std::
   return t;
 }
 
+Result<fdds::TopicDescription*> DdsContext::read_view(const std::string& topic, const std::string& type_name) {
+  auto t = topic_for(topic, type_name);
+  if (!t) return t.error();
+  const std::string key = msgs::find_type(type_name)->key;
+  if (options_.shard.everyone() || (key != "device_id" && key != "user_id")) return *t;
+  auto it = shard_views_.find(topic);
+  if (it != shard_views_.end()) return it->second;
+  fdds::ContentFilteredTopic* view = participant_->create_contentfilteredtopic(
+      topic + "#shard" + shard_expression(options_.shard), *t, shard_expression(options_.shard), {},
+      kUserShardFilter);
+  if (view == nullptr) return make_error("cannot create the shard's view of DDS topic '" + topic + "'");
+  shard_views_[topic] = view;
+  return view;
+}
+
 Result<std::unique_ptr<DdsWriter>> DdsContext::create_writer(const std::string& topic,
                                                              const std::string& type_name,
                                                              const std::string& writer_tag) {
@@ -312,7 +334,7 @@ Result<std::unique_ptr<DdsWriter>> DdsContext::create_writer(const std::string& 
   auto t = topic_for(topic, type_name);
   if (!t) return t.error();
   auto qos = writer_qos(*msgs::find_type(type_name), options_.capacity,
-                        publisher_->get_default_datawriter_qos());
+                        publisher_->get_default_datawriter_qos(), options_.ownership_strength);
   if (!writer_tag.empty()) qos.user_data().data_vec(writer_user_data(writer_tag));
   fdds::DataWriter* w = publisher_->create_datawriter(*t, qos);
   if (w == nullptr)
@@ -330,7 +352,7 @@ Result<std::unique_ptr<DdsReader>> DdsContext::create_reader(const std::string& 
   std::unique_ptr<DdsReader> reader;
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    auto t = topic_for(topic, type_name);
+    auto t = read_view(topic, type_name);
     if (!t) return t.error();
     reader.reset(new DdsReader(this, topic, std::move(callback), identify_writers));
     const auto qos = reader_qos(*msgs::find_type(type_name), options_.capacity,

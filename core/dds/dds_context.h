@@ -17,6 +17,7 @@
 #pragma once
 
 #include "dds/capacity.h"
+#include "dds/user_shard.h"
 #include "dds/writer_tags.h"
 #include "util/result.h"
 
@@ -34,6 +35,8 @@ class DomainParticipant;
 class Publisher;
 class Subscriber;
 class Topic;
+class ContentFilteredTopic;
+class TopicDescription;
 class DataWriter;
 class DataReader;
 }  // namespace eprosima::fastdds::dds
@@ -49,6 +52,13 @@ struct ParticipantOptions {
   // DDS Security: the identity directory to join as (`earmag security add`,
   // security/identity_store.h); checked and loaded by create(); empty: not secured.
   std::string security_dir;
+  // The users this participant's readers take (dds/user_shard.h): a reader of
+  // a type keyed by a user or device id reads only this shard's samples.
+  Shard shard;
+  // The strength of this participant's writers of exclusively owned types
+  // (heading, heading/fused): the strongest live writer's samples are the ones
+  // read. Tools write at 0; a host at host.ownership_strength (default 100).
+  uint32_t ownership_strength = 0;
 };
 
 class DdsContext;
@@ -165,6 +175,9 @@ class DdsContext {
   explicit DdsContext(ParticipantOptions options);
   Result<eprosima::fastdds::dds::Topic*> topic_for(const std::string& topic,
                                                    const std::string& type_name);
+  // What a reader of the topic reads: the topic, or its shard's view of it.
+  Result<eprosima::fastdds::dds::TopicDescription*> read_view(const std::string& topic,
+                                                              const std::string& type_name);
   void delete_writer(eprosima::fastdds::dds::DataWriter* w);
   void delete_reader(eprosima::fastdds::dds::DataReader* r);
 
@@ -179,6 +192,8 @@ class DdsContext {
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
   std::mutex mutex_;  // guards topics_ and entity creation/deletion
   std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
+  // The shard's filtered view of each topic read (dds/user_shard.h).
+  std::map<std::string, eprosima::fastdds::dds::ContentFilteredTopic*> shard_views_;
   int live_endpoints_ = 0;
   WriterTags writer_tags_;               // local writers at creation, remote ones by discovery
   std::unique_ptr<Discovery> discovery_;  // outlives the participant (deleted in ~DdsContext)

@@ -35,7 +35,7 @@ Result<std::unique_ptr<Host>> Host::prepare(const config::HostConfig& config,
     return e;
   };
   std::unique_ptr<Host> host(new Host(config));
-  const dds::TopicNames names(config.topic_namespace);
+  const dds::TopicNames names(config.topic_namespace, config.remaps);
   for (const auto& [topic, instance] : config.authority) host->authority_[names.resolve(topic)] = instance;
   bool warned_site = false;
   for (const auto& p : config.plugins) {
@@ -63,14 +63,20 @@ Status Host::start() {
   opts.participant_name = "earmag host " + config_.host_id;
   opts.capacity = config_.capacity;
   opts.security_dir = config_.security_dir;
+  opts.shard = config_.shard;
+  opts.ownership_strength = config_.ownership_strength;
   auto ctx = dds::DdsContext::create(opts);
   if (!ctx) {
     failure_ = StartFailure::kDds;
     return ctx.error();
   }
   dds_ = std::move(*ctx);
-  spdlog::info("host '{}': DDS participant on {}; capacity {} devices, {} users", config_.host_id,
-               dds_->description(), config_.capacity.devices, config_.capacity.users);
+  spdlog::info("host '{}': DDS participant on {}; capacity {} devices, {} users; {}; heading ownership strength {}",
+               config_.host_id, dds_->description(), config_.capacity.devices, config_.capacity.users,
+               config_.shard.everyone() ? std::string("serving every user")
+                                        : "serving shard " + std::to_string(config_.shard.index) + " of " +
+                                              std::to_string(config_.shard.count),
+               config_.ownership_strength);
   std::set<std::string> identified;
   for (const auto& [topic, instance] : authority_) identified.insert(topic);
   dds_transport_ = std::make_unique<DdsTransport>(*dds_, config_.capacity_idle_timeout_s, std::move(identified));
@@ -96,7 +102,7 @@ Status Host::start_plugins(const HostRuntime& runtime) {
   timers_ = runtime.timers;
   started_ns_ = clock_->now_ns();
 
-  const dds::TopicNames names(config_.topic_namespace);
+  const dds::TopicNames names(config_.topic_namespace, config_.remaps);
   auto diag = runtime.transport->open_writer(names.resolve("diagnostics"), "earmag::msg::Diagnostics",
                                              "host:" + config_.host_id);
   if (!diag) {

@@ -26,8 +26,9 @@ Result<nlohmann::json> decode_json(const uint8_t* cdr, size_t size) {
   return to_json(msg);
 }
 
-#define EARMAG_TYPE(T, file, qos, key) \
-  MessageType { "earmag::msg::" #T, file, qos, key, &make<msg::T##PubSubType>, &decode_json<msg::T> }
+#define EARMAG_TYPE_OWNED(T, file, qos, key, ownership) \
+  MessageType { "earmag::msg::" #T, file, qos, key, ownership, &make<msg::T##PubSubType>, &decode_json<msg::T> }
+#define EARMAG_TYPE(T, file, qos, key) EARMAG_TYPE_OWNED(T, file, qos, key, Ownership::kShared)
 
 }  // namespace
 
@@ -42,8 +43,8 @@ const std::vector<MessageType>& all_types() {
       EARMAG_TYPE(Calibration, "calibration", QosClass::kDurable, "device_id"),
       EARMAG_TYPE(CalibrationHealth, "calibration", QosClass::kReliable, "device_id"),
       EARMAG_TYPE(InterferenceModel, "calibration", QosClass::kDurable, "device_id"),
-      EARMAG_TYPE(Heading, "heading", QosClass::kSensor, "device_id"),
-      EARMAG_TYPE(FusedHeading, "heading", QosClass::kSensor, "user_id"),
+      EARMAG_TYPE_OWNED(Heading, "heading", QosClass::kSensor, "device_id", Ownership::kExclusive),
+      EARMAG_TYPE_OWNED(FusedHeading, "heading", QosClass::kSensor, "user_id", Ownership::kExclusive),
       EARMAG_TYPE(Orientation, "heading", QosClass::kSensor, "device_id"),
       EARMAG_TYPE(GroundTruth, "truth", QosClass::kSensor, "entity_id"),
       EARMAG_TYPE(Diagnostics, "diagnostics", QosClass::kReliable, "host_id, plugin"),

@@ -29,11 +29,22 @@ enum class QosClass {
   kDurable,   // reliable, transient local, keep last 1 per instance: calibration
 };
 
+// Who a reader hears when several writers publish the same instance.
+enum class Ownership {
+  kShared,     // every writer (DDS SHARED): inputs, the pipeline's own topics
+  // Only the strongest live writer of each instance (DDS EXCLUSIVE, strength
+  // host.ownership_strength): what applications read, so that a hot standby
+  // host publishes beside its primary and takes over when it dies
+  // (docs/deployment.md). Readers and writers of these topics must all say so.
+  kExclusive,
+};
+
 struct MessageType {
   const char* type_name;  // IDL name, "earmag::msg::MagBatch"
   const char* idl_file;   // base name of the IDL file defining it
   QosClass qos;
   const char* key;        // key field(s), for documentation and status output
+  Ownership ownership;
   // A fresh generated type support; the caller owns it.
   std::unique_ptr<eprosima::fastdds::dds::TopicDataType> (*make_type_support)();
   // Decodes CDR bytes into JSON; an error for malformed bytes.

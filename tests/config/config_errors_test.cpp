@@ -89,7 +89,12 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"capacity_not_a_map.yaml", ":3: host.capacity must be a map (devices, users, ...)"},
         BadCase{"capacity_unknown_key.yaml", ":4: unknown key 'device' in host.capacity (allowed: devices, users, diagnostics, idle_timeout_s)"},
         BadCase{"capacity_out_of_range.yaml", ":4: host.capacity.devices = 0 is out of range [1, 100000]"},
-        BadCase{"capacity_not_integer.yaml", ":5: host.capacity.users must be an integer, got 'many'"}),
+        BadCase{"capacity_not_integer.yaml", ":5: host.capacity.users must be an integer, got 'many'"},
+        BadCase{"shard_not_a_map.yaml", ":3: host.shard must be a map { index, count }"},
+        BadCase{"shard_incomplete.yaml", ":3: host.shard needs both index and count"},
+        BadCase{"shard_index_out_of_range.yaml", ":3: host.shard.index = 2 is out of range [0, 1]"},
+        BadCase{"ownership_strength_out_of_range.yaml", ":3: host.ownership_strength = 0 is out of range [1, 1000000]"},
+        BadCase{"host_remap_bad_target.yaml", ":3: remap target '/' is not a topic name"}),
     [](const ::testing::TestParamInfo<BadCase>& param_info) {
       std::string n = param_info.param.file;
       return n.substr(0, n.find('.'));
@@ -109,7 +114,7 @@ TEST(BadConfigDetail, EveryBadFileHasACase) {
   size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(test::source_dir() + "/tests/config/bad"))
     files += e.path().extension() == ".yaml";
-  EXPECT_EQ(files, 44u);
+  EXPECT_EQ(files, 49u);
 }
 
 // site: and limits: are the host's: every declared setting kept with the
@@ -198,7 +203,10 @@ TEST(GoodConfig, EveryKeyIsRead) {
   EXPECT_EQ(p.name, "heading-left");
   EXPECT_EQ(p.library_path, test::plugin_dir() + "/libearmag_heading.so");
   EXPECT_EQ(p.remaps.at("raw/mag"), "bridge/raw/mag");
-  EXPECT_EQ(p.where, test::source_dir() + "/tests/config/good/full.yaml:13");
+  EXPECT_EQ(p.where, test::source_dir() + "/tests/config/good/full.yaml:16");
+  EXPECT_EQ(cfg->shard, (dds::Shard{1, 3}));
+  EXPECT_EQ(cfg->ownership_strength, 40u);
+  EXPECT_EQ(cfg->remaps.at("raw/imu"), "/bridge/raw/imu");
 
   auto lib = host::PluginLibrary::open(p.library_path);
   ASSERT_TRUE(lib) << lib.error().message;
@@ -226,6 +234,9 @@ TEST(ConfigText, DefaultsApply) {
   EXPECT_EQ(cfg->plugins.at(0).name, "heading");
   EXPECT_EQ(cfg->capacity.devices, 1024u);
   EXPECT_EQ(cfg->capacity.users, 512u);
+  EXPECT_TRUE(cfg->shard.everyone());
+  EXPECT_EQ(cfg->ownership_strength, 100u);
+  EXPECT_TRUE(cfg->remaps.empty());
 }
 
 TEST(ConfigText, CapacityDevicesAloneGivesTwoBudsPerUser) {

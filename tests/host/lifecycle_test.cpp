@@ -73,9 +73,9 @@ class Lifecycle : public ::testing::Test {
     for (auto& [k, v] : over) p[k] = v;
     return {p.begin(), p.end()};
   }
-  static std::vector<uint8_t> batch(uint32_t seq, int samples = 1) {
+  static std::vector<uint8_t> batch(uint32_t seq, int samples = 1, const std::string& device = "u/left") {
     msg::MagBatch b;
-    b.device_id("u/left");
+    b.device_id(device);
     b.packet_sequence(seq);
     for (int i = 0; i < samples; ++i) b.samples().push_back(msg::MagSample());
     return sdk::cdr_encode(b);
@@ -154,7 +154,9 @@ TEST_F(Lifecycle, HostSettingsReachThePluginThroughItsContext) {
   ASSERT_TRUE(test::wait_until([&] { return reader_->matched_writers() > 0; }, 10));
   p.deliver(kProbeReader, batch(1), 0);
   ASSERT_TRUE(test::wait_until([&] { return outputs() == 1; }, 10));
-  q.deliver(kProbeReader, batch(2), 0);
+  // Another device: heading is exclusively owned (docs/topics.md), and of two
+  // writers of one device at the same strength a reader hears only one.
+  q.deliver(kProbeReader, batch(2, 1, "v/left"), 0);
   ASSERT_TRUE(test::wait_until([&] { return outputs() == 2; }, 10));
   std::lock_guard<std::mutex> lock(m_);
   EXPECT_EQ(outputs_[0].user_id().to_string(), "-33.9");

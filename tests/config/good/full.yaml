@@ -9,6 +9,9 @@ host:
   queue_capacity: 128
   capacity: { devices: 300, users: 120, diagnostics: 64, idle_timeout_s: 90 }
   plugin_path: [ ../../plugins ]
+  shard: { index: 1, count: 3 }
+  ownership_strength: 40
+  remap: { raw/imu: /bridge/raw/imu }
 plugins:
   - name: heading-left
     plugin: heading

@@ -1,0 +1,5 @@
+host:
+  profile_file: ../../../deploy/profiles/udp_loopback.xml
+  shard: 2
+plugins:
+  - plugin: heading
