@@ -210,6 +210,9 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
   if (options.domain_id > 232)
     return make_error("DDS domain id " + std::to_string(options.domain_id) +
                       " is out of range (0..232)");
+  if (options.shard.count < 1 || options.shard.count > kMaxShards || options.shard.index >= options.shard.count)
+    return make_error("shard " + shard_expression(options.shard) + " is not a shard (1 <= count <= " +
+                      std::to_string(kMaxShards) + ", index below count)");
   if (options.profile_file.empty())
     return make_error("no DDS profile file given (deploy/profiles/udp_loopback.xml is the default)");
   std::error_code ec;
@@ -252,8 +255,6 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
   // only to the host whose shard it is in (dds/user_shard.h).
   if (!register_user_shard_filter(ctx->participant_))
     return make_error("cannot register the user shard content filter with the DDS participant");
-  if (options.shard.index >= options.shard.count)
-    return make_error("shard " + shard_expression(options.shard) + " is not a shard (index must be below count)");
   ctx->publisher_ = ctx->participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
   // Readers start disabled when asked (DdsReader::enable), so a host can open
   // a plugin's inputs at configure and let samples in only once it is active.
