@@ -211,7 +211,10 @@ class Bench {
     if (secured_) a.insert(a.end(), {"--security", identity("sim")});
     return a;
   }
-  std::string profile() const { return o_.profile.empty() ? default_profile_file() : o_.profile; }
+  std::string profile() const {
+    // Absolute: the generated configs live in a scratch directory and resolve relative paths from there.
+    return o_.profile.empty() ? default_profile_file() : fs::absolute(o_.profile).lexically_normal().string();
+  }
   // This process's own DDS options: the same domain, profile and sizing.
   DdsOptions bench_dds(const std::string& ns) const {
     DdsOptions d;

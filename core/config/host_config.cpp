@@ -133,7 +133,7 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
   if (auto s = y.only_keys(host, "host", {"id", "domain_id", "profile_file", "profile", "namespace",
                                             "diagnostics_period_s", "queue_capacity",
                                             "workers", "watchdog_s", "capacity", "plugin_path", "authority",
-                                            "security", "shard", "ownership_strength", "remap"});
+                                            "security", "shard", "ownership_strength", "lease_s", "remap"});
       !s)
     return s;
   if (host["id"]) {
@@ -241,6 +241,11 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
     auto v = y.int_value(host["ownership_strength"], "host.ownership_strength", 1, 1000000);
     if (!v) return v.error();
     cfg.ownership_strength = static_cast<uint32_t>(*v);
+  }
+  if (host["lease_s"]) {
+    auto v = y.double_value(host["lease_s"], "host.lease_s", 0.5, 3600.0);
+    if (!v) return v.error();
+    cfg.lease_s = *v;
   }
   if (host["remap"]) {
     if (Status st = parse_remap(y, host["remap"], "host.remap", cfg.remaps, nullptr); !st) return st;

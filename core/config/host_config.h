@@ -79,6 +79,10 @@ struct HostConfig {
   // heading/fused writers (EXCLUSIVE ownership, msgs::Ownership): readers see
   // the strongest live host's. A hot standby runs below its primary.
   uint32_t ownership_strength = 100;
+  // host.lease_s: how long after its last message the domain takes this host
+  // for dead, and its headings pass to a standby (dds::ParticipantOptions::lease_s);
+  // 0: the profile's (10 s in udp_loopback.xml).
+  double lease_s = 0;
   // host.remap: logical topic -> DDS topic for every plugin of the host
   // (under each plugin's own remap); a standby's private pipeline topics.
   std::map<std::string, std::string> remaps;

@@ -230,6 +230,11 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
     return make_error("DDS profile file " + options.profile_file +
                       " has no participant profile named '" + options.profile_name + "'");
   qos.name(options.participant_name.empty() ? "earmag" : options.participant_name);
+  if (options.lease_s > 0) {
+    auto& discovery = qos.wire_protocol().builtin.discovery_config;
+    discovery.leaseDuration = eprosima::fastrtps::Duration_t(options.lease_s);
+    discovery.leaseDuration_announcementperiod = eprosima::fastrtps::Duration_t(options.lease_s / 4);
+  }
   std::string security_summary;
   if (!options.security_dir.empty()) {
     // Checked here, before Fast DDS sees the files: an expired or foreign

@@ -59,6 +59,11 @@ struct ParticipantOptions {
   // (heading, heading/fused): the strongest live writer's samples are the ones
   // read. Tools write at 0; a host at host.ownership_strength (default 100).
   uint32_t ownership_strength = 0;
+  // How long after its last message the other participants take this one
+  // for dead (its DDS participant lease; it announces itself every quarter
+  // of it); 0: the profile's. When a host dies its exclusively owned
+  // headings pass to the next strongest writer at this moment.
+  double lease_s = 0;
 };
 
 class DdsContext;

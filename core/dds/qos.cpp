@@ -57,32 +57,11 @@ DataWriterQos writer_qos(const msgs::MessageType& type, const Capacity& capacity
     // other shard's sample. The reader filters them on arrival instead.
     q.writer_resource_limits().reader_filters_allocation = eprosima::fastrtps::ResourceLimitedContainerConfig(0, 0, 0);
   }
-  if (type.ownership == msgs::Ownership::kExclusive) {
-    q.ownership_strength().value = ownership_strength;
-    // Ownership passes on when the owner's liveliness is lost; DDS's default
-    // lease is infinite, so a killed primary would own its instances for ever.
-    // MANUAL_BY_TOPIC: every write asserts the writer's own liveliness. With
-    // AUTOMATIC, Fast DDS 2.9 takes any participant's liveliness message as
-    // an assertion of every automatic writer it knows (LivelinessManager::
-    // assert_liveliness(kind)), so a dead primary stays alive as long as its
-    // standby lives, and ownership only moved at the participant's lease.
-    q.liveliness().kind = MANUAL_BY_TOPIC_LIVELINESS_QOS;
-    q.liveliness().lease_duration = eprosima::fastrtps::Duration_t(kOwnerLeaseMs / 1000.0);
-    q.liveliness().announcement_period = eprosima::fastrtps::Duration_t(kOwnerAssertMs / 1000.0);
-  }
+  if (type.ownership == msgs::Ownership::kExclusive) q.ownership_strength().value = ownership_strength;
   return q;
 }
 DataReaderQos reader_qos(const msgs::MessageType& type, const Capacity& capacity, DataReaderQos base) {
-  DataReaderQos q = apply(type, capacity, std::move(base));
-  if (type.ownership == msgs::Ownership::kExclusive) {
-    // Fast DDS watches a writer's lease only for a reader that asks for a
-    // finite one (StatelessReader::matched_writer_add), and only then hands
-    // a dead owner's instances to the next writer; before that, only the
-    // participant's lease (10 s in udp_loopback.xml) would.
-    q.liveliness().kind = MANUAL_BY_TOPIC_LIVELINESS_QOS;
-    q.liveliness().lease_duration = eprosima::fastrtps::Duration_t(kOwnerLeaseMs / 1000.0);
-  }
-  return q;
+  return apply(type, capacity, std::move(base));
 }
 
 }  // namespace earmag::dds

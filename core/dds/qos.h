@@ -15,18 +15,10 @@ namespace earmag::dds {
 constexpr int kSensorDepth = 32;
 constexpr int kReliableDepth = 256;
 
-// A writer of an exclusively owned type (msgs::Ownership::kExclusive) asserts
-// its liveliness this often and is taken for dead this long after its last
-// assertion: then the next strongest writer's samples reach the readers. A
-// standby takes over within about kOwnerLeaseMs of its primary's death.
-constexpr int kOwnerLeaseMs = 1000;
-constexpr int kOwnerAssertMs = 250;
-
 // The QoS of an endpoint of `type`: its class's reliability, durability and
 // history, and resource limits sized for `capacity` (instances from
 // instance_limit, samples = instances x depth, so no instance starves another);
-// for an exclusively owned type, EXCLUSIVE ownership with `ownership_strength`
-// and the lease above.
+// for an exclusively owned type, EXCLUSIVE ownership with `ownership_strength`.
 eprosima::fastdds::dds::DataWriterQos writer_qos(const msgs::MessageType& type,
                                                  const Capacity& capacity,
                                                  eprosima::fastdds::dds::DataWriterQos base,

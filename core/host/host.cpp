@@ -65,6 +65,7 @@ Status Host::start() {
   opts.security_dir = config_.security_dir;
   opts.shard = config_.shard;
   opts.ownership_strength = config_.ownership_strength;
+  opts.lease_s = config_.lease_s;
   auto ctx = dds::DdsContext::create(opts);
   if (!ctx) {
     failure_ = StartFailure::kDds;

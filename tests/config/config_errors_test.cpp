@@ -94,6 +94,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"shard_incomplete.yaml", ":3: host.shard needs both index and count"},
         BadCase{"shard_index_out_of_range.yaml", ":3: host.shard.index = 2 is out of range [0, 1]"},
         BadCase{"ownership_strength_out_of_range.yaml", ":3: host.ownership_strength = 0 is out of range [1, 1000000]"},
+        BadCase{"lease_out_of_range.yaml", ":3: host.lease_s = 0.1 is out of range [0.5, 3600]"},
         BadCase{"host_remap_bad_target.yaml", ":3: remap target '/' is not a topic name"}),
     [](const ::testing::TestParamInfo<BadCase>& param_info) {
       std::string n = param_info.param.file;
@@ -114,7 +115,7 @@ TEST(BadConfigDetail, EveryBadFileHasACase) {
   size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(test::source_dir() + "/tests/config/bad"))
     files += e.path().extension() == ".yaml";
-  EXPECT_EQ(files, 49u);
+  EXPECT_EQ(files, 50u);
 }
 
 // site: and limits: are the host's: every declared setting kept with the
@@ -203,9 +204,10 @@ TEST(GoodConfig, EveryKeyIsRead) {
   EXPECT_EQ(p.name, "heading-left");
   EXPECT_EQ(p.library_path, test::plugin_dir() + "/libearmag_heading.so");
   EXPECT_EQ(p.remaps.at("raw/mag"), "bridge/raw/mag");
-  EXPECT_EQ(p.where, test::source_dir() + "/tests/config/good/full.yaml:16");
+  EXPECT_EQ(p.where, test::source_dir() + "/tests/config/good/full.yaml:17");
   EXPECT_EQ(cfg->shard, (dds::Shard{1, 3}));
   EXPECT_EQ(cfg->ownership_strength, 40u);
+  EXPECT_DOUBLE_EQ(cfg->lease_s, 2.5);
   EXPECT_EQ(cfg->remaps.at("raw/imu"), "/bridge/raw/imu");
 
   auto lib = host::PluginLibrary::open(p.library_path);
@@ -236,6 +238,7 @@ TEST(ConfigText, DefaultsApply) {
   EXPECT_EQ(cfg->capacity.users, 512u);
   EXPECT_TRUE(cfg->shard.everyone());
   EXPECT_EQ(cfg->ownership_strength, 100u);
+  EXPECT_EQ(cfg->lease_s, 0.0);
   EXPECT_TRUE(cfg->remaps.empty());
 }
 

@@ -29,6 +29,7 @@
 #include <algorithm>
 #include <chrono>
 #include <csignal>
+#include <cstdio>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -64,7 +65,7 @@ std::string host_config(const test::TempDir& dir, const std::string& id, const s
   std::string text = "host:\n  id: " + id + "\n  domain_id: " + kDomain + "\n  profile_file: " + profile +
                      "\n  namespace: " + (standby ? kNs + "/standby" : kNs) +
                      "\n  capacity: { devices: 160, users: 80 }\n  shard: { index: " + std::to_string(shard) +
-                     ", count: 2 }\n  ownership_strength: " + std::to_string(strength) + "\n" +
+                     ", count: 2 }\n  ownership_strength: " + std::to_string(strength) + "\n  lease_s: 1\n" +
                      "  authority: { calibration: offset_fit, calibration/interference: interference_fit }\n";
   if (standby) {
     text += "  remap:\n";
@@ -249,6 +250,7 @@ TEST_F(ScaleOut, ThreeHostsServeEachUserOnceAndTheStandbyTakesOverWithinTwoSecon
   }
 
   std::lock_guard<std::mutex> lock(m_);
+  double worst_of_shard[2] = {0, 0};
   // Every user had valid fused headings, from one host at a time: with both
   // B and C heard (no exclusive ownership) every sample would come twice. B's
   // users went on after B died, from C, with no gap longer than 2 s, and as
@@ -276,8 +278,11 @@ TEST_F(ScaleOut, ThreeHostsServeEachUserOnceAndTheStandbyTakesOverWithinTwoSecon
       ASSERT_TRUE(valid_after) << user << ": no fused heading 2 s after host b died";
       if (valid_before && *valid_before) EXPECT_TRUE(*valid_after) << user << " was valid before host b died, not after";
       EXPECT_GT(f.arrivals.back(), killed_at + 10) << user << ": no fused heading after host b died";
+      worst_of_shard[s] = std::max(worst_of_shard[s], worst);
       EXPECT_LE(worst, 2.0) << user << " (shard " << s << "): " << worst << " s without a fused heading after host b died";
     }
+  std::printf("scale_out_test: longest silence of a fused heading after host b died: %.2f s (its users), %.2f s (host a's)\n",
+              worst_of_shard[1], worst_of_shard[0]);
   // No reference lost: every reference B accepted, C had accepted itself.
   size_t b_refs = 0;
   for (const auto& [key, when] : primary_refs_) {

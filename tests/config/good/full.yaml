@@ -11,6 +11,7 @@ host:
   plugin_path: [ ../../plugins ]
   shard: { index: 1, count: 3 }
   ownership_strength: 40
+  lease_s: 2.5
   remap: { raw/imu: /bridge/raw/imu }
 plugins:
   - name: heading-left
