@@ -321,8 +321,7 @@ Result<fdds::Topic*> DdsContext::topic_for(const std::string& topic, const std::
 Result<fdds::TopicDescription*> DdsContext::read_view(const std::string& topic, const std::string& type_name) {
   auto t = topic_for(topic, type_name);
   if (!t) return t.error();
-  const std::string key = msgs::find_type(type_name)->key;
-  if (options_.shard.everyone() || (key != "device_id" && key != "user_id")) return *t;
+  if (options_.shard.everyone() || !split_by_shard(msgs::find_type(type_name)->key)) return *t;
   auto it = shard_views_.find(topic);
   if (it != shard_views_.end()) return it->second;
   fdds::ContentFilteredTopic* view = participant_->create_contentfilteredtopic(

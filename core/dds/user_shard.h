@@ -32,6 +32,10 @@ struct Shard {
   bool operator==(const Shard& o) const { return index == o.index && count == o.count; }
 };
 
+// Whether a type with this key (msgs::MessageType::key) is split by shard:
+// those keyed by a device or a user id; diagnostics and ground truth are not.
+inline bool split_by_shard(std::string_view key) { return key == "device_id" || key == "user_id"; }
+
 // The user an id names: a device id's part before '/', else the id itself.
 std::string_view user_of(std::string_view id);
 // The shard (0..count-1) of a user or device id; count must be >= 1.

@@ -51,7 +51,7 @@ Result<LockstepReport> run_lockstep(const config::HostConfig& config, const Lock
                                           : span->last;
   host::ManualClock clock;
   clock.advance_to(static_cast<int64_t>(t_begin));
-  LockstepTransport transport(clock);
+  LockstepTransport transport(clock, config.shard);
 
   auto out = recording::RecordingWriter::open(o.output, "earmag replay --lockstep", config.topic_namespace);
   if (!out) return fail(host::StartFailure::kNone, out.error());

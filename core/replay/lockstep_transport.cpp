@@ -1,5 +1,7 @@
 #include "replay/lockstep_transport.h"
 
+#include "msgs/message_catalog.h"
+
 #include <algorithm>
 
 namespace earmag::replay {
@@ -69,6 +71,10 @@ size_t LockstepTransport::deliver(const std::string& topic, const std::vector<ui
   for (size_t i = 0; i < subs.size(); ++i) {
     const auto sub = subs[i];
     if (!sub->enabled || sub->closed) continue;
+    if (!shard_.everyone()) {
+      const msgs::MessageType* type = msgs::find_type(sub->type_name);
+      if (type != nullptr && dds::split_by_shard(type->key) && !dds::in_shard(cdr.data(), cdr.size(), shard_)) continue;
+    }
     sub->delivery(cdr, source_time_ns, writer);
     ++n;
   }

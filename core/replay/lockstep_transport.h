@@ -12,6 +12,7 @@
 // thread (plugins run inline on it).
 #pragma once
 
+#include "dds/user_shard.h"
 #include "host/clock.h"
 #include "host/transport.h"
 
@@ -27,8 +28,10 @@ namespace earmag::replay {
 
 class LockstepTransport final : public host::Transport {
  public:
-  // clock (not owned) stamps what plugins publish.
-  explicit LockstepTransport(const host::Clock& clock) : clock_(clock) {}
+  // clock (not owned) stamps what plugins publish. shard: the host's
+  // (host.shard): a reader of a type keyed by a user or device id gets only
+  // that shard's samples, as the host's DDS readers would (dds/user_shard.h).
+  explicit LockstepTransport(const host::Clock& clock, dds::Shard shard = {}) : clock_(clock), shard_(shard) {}
   LockstepTransport(const LockstepTransport&) = delete;
   LockstepTransport& operator=(const LockstepTransport&) = delete;
 
@@ -68,6 +71,7 @@ class LockstepTransport final : public host::Transport {
 
  private:
   const host::Clock& clock_;
+  const dds::Shard shard_;
   std::map<std::string, std::vector<std::shared_ptr<Subscriber>>> readers_;
   std::map<std::string, std::string> writer_types_;
   std::deque<Published> outbox_;

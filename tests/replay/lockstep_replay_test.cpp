@@ -3,6 +3,7 @@
 // run, every input kept, the calibration chain doing its work, recorded
 // outputs not replayed twice, and clear errors for bad recordings and types.
 #include "config/host_config.h"
+#include "dds/user_shard.h"
 #include "support/recorded_messages.h"
 #include "earmag/messages.hpp"
 #include "mcap/mcap_reader.h"
@@ -136,6 +137,41 @@ TEST_F(LockstepReplay, OutputsOnlyLeavesTheInputsOutAndRecordedOutputsAreNotRepl
   EXPECT_TRUE(skipped.count("heading (produced by the replayed plugins)")) << r->skipped_topics.size();
   EXPECT_TRUE(skipped.count("calibration (produced by the replayed plugins)"));
   EXPECT_EQ(per_topic(again), per_topic(full));
+}
+
+// A host that serves one shard (host.shard, docs/deployment.md) replays as it
+// runs: its stages see only its shard's users, the others produce nothing.
+TEST_F(LockstepReplay, AShardedHostReplaysOnlyItsShardsUsers) {
+  sim::SimOptions so;
+  so.seed = 5;
+  so.duration_s = 40;
+  so.users = 6;
+  const std::string in = dir_->path() + "/six.mcap";
+  ASSERT_TRUE(test::write_simulation(in, "large-angles", so));
+  std::set<std::string> served[2];
+  for (uint32_t index = 0; index < 2; ++index) {
+    config::HostConfig cfg = gateway();
+    cfg.shard = dds::Shard{index, 2};
+    const std::string out = dir_->path() + "/shard" + std::to_string(index) + ".mcap";
+    ASSERT_TRUE(replay::run_lockstep(cfg, options(in, out), nullptr));
+    auto r = mcap::Reader::open(out);
+    ASSERT_TRUE(r);
+    for (const auto& m : earmag::testing::recorded_messages(*r).views) {
+      if (r->channels().at(m.channel_id).topic != "heading") continue;
+      msg::Heading h;
+      ASSERT_TRUE(sdk::cdr_decode(m.data, m.size, h));
+      served[index].insert(std::string(dds::user_of(h.device_id().to_string())));
+    }
+  }
+  std::set<std::string> all;
+  for (uint32_t index = 0; index < 2; ++index)
+    for (const auto& user : served[index]) {
+      EXPECT_EQ(dds::shard_of(user, 2), index) << user << " had headings from shard " << index;
+      all.insert(user);
+    }
+  EXPECT_EQ(all.size(), 6u) << "every user is served by one shard or the other";
+  EXPECT_FALSE(served[0].empty());
+  EXPECT_FALSE(served[1].empty());
 }
 
 // Swapping a stage is a config change only: the same recording through
