@@ -152,22 +152,6 @@ Result<std::string> converter_for(const std::string& path, const PlotOptions& o)
 
 }  // namespace
 
-Result<std::string> find_on_path(const std::string& program) {
-  if (program.find('/') != std::string::npos) {
-    if (access(program.c_str(), X_OK) == 0) return program;
-    return make_error(program + ": not found or not executable");
-  }
-  const char* path = std::getenv("PATH");
-  std::stringstream dirs(path != nullptr ? path : "/usr/local/bin:/usr/bin:/bin");
-  std::string dir;
-  while (std::getline(dirs, dir, ':')) {
-    if (dir.empty()) continue;
-    const std::string candidate = dir + "/" + program;
-    if (access(candidate.c_str(), X_OK) == 0) return candidate;
-  }
-  return make_error(program + ": not found on PATH");
-}
-
 plot::Figure make_figure(const RecordingMetrics& m, const PlotOptions& o) {
   plot::Figure f;
   f.title = "earmag eval: " + m.recording + (m.damage ? " (damaged: complete prefix)" : "");

@@ -43,7 +43,4 @@ plot::Figure make_figure(const RecordingMetrics& metrics, const PlotOptions& opt
 // Writes .svg, or .png through rsvg-convert; any other extension is an error.
 Status write_plot(const RecordingMetrics& metrics, const std::string& path, const PlotOptions& options = {});
 
-// The full path of an executable on PATH, or an error.
-Result<std::string> find_on_path(const std::string& program);
-
 }  // namespace earmag::eval

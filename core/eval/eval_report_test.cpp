@@ -4,6 +4,7 @@
 #include "eval/eval_report.h"
 
 #include "eval/eval_test_support.h"
+#include "util/subprocess.h"
 
 #include <gtest/gtest.h>
 

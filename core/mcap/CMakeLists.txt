@@ -23,7 +23,7 @@ if(EARMAG_BUILD_TESTS)
   # first use) over an earmag recording; skipped when node/npm are not on PATH.
   earmag_add_gtest(NAME mcap_npm_interop_test
     SOURCES tests/mcap_npm_interop_test.cpp
-    LIBS earmag_mcap nlohmann_json::nlohmann_json earmag_test_support
+    LIBS earmag_mcap nlohmann_json::nlohmann_json earmag_test_support earmag_util
     LABELS npm
     TIMEOUT 600)
 endif()

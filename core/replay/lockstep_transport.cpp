@@ -56,6 +56,8 @@ Result<std::unique_ptr<host::TransportReader>> LockstepTransport::open_reader(co
   auto sub = std::make_shared<Subscriber>();
   sub->type_name = type_name;
   sub->delivery = std::move(delivery);
+  const msgs::MessageType* type = msgs::find_type(type_name);
+  sub->in_shard_only = !shard_.everyone() && type != nullptr && dds::split_by_shard(type->key);
   readers_[topic].push_back(sub);
   return std::unique_ptr<host::TransportReader>(new Reader(sub));
 }
@@ -71,10 +73,7 @@ size_t LockstepTransport::deliver(const std::string& topic, const std::vector<ui
   for (size_t i = 0; i < subs.size(); ++i) {
     const auto sub = subs[i];
     if (!sub->enabled || sub->closed) continue;
-    if (!shard_.everyone()) {
-      const msgs::MessageType* type = msgs::find_type(sub->type_name);
-      if (type != nullptr && dds::split_by_shard(type->key) && !dds::in_shard(cdr.data(), cdr.size(), shard_)) continue;
-    }
+    if (sub->in_shard_only && !dds::in_shard(cdr.data(), cdr.size(), shard_)) continue;
     sub->delivery(cdr, source_time_ns, writer);
     ++n;
   }

@@ -67,6 +67,7 @@ class LockstepTransport final : public host::Transport {
     Delivery delivery;
     bool enabled = false;
     bool closed = false;
+    bool in_shard_only = false;  // a type split by shard, under a host.shard: only that shard's samples
   };
 
  private:

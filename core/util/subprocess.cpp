@@ -10,9 +10,27 @@
 #include <chrono>
 #include <cstring>
 #include <filesystem>
+#include <string>
+#include <sstream>
+#include <cstdlib>
 #include <thread>
 
 namespace earmag {
+
+Result<std::string> find_on_path(const std::string& program) {
+  if (program.find('/') != std::string::npos) {
+    if (access(program.c_str(), X_OK) == 0) return program;
+    return make_error(program + ": not found or not executable");
+  }
+  const char* path = std::getenv("PATH");
+  std::stringstream dirs(path != nullptr ? path : "/usr/local/bin:/usr/bin:/bin");
+  for (std::string dir; std::getline(dirs, dir, ':');) {
+    if (dir.empty()) continue;
+    const std::string candidate = dir + "/" + program;
+    if (access(candidate.c_str(), X_OK) == 0) return candidate;
+  }
+  return make_error(program + ": not found on PATH");
+}
 
 std::string self_executable() {
   std::error_code ec;

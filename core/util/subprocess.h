@@ -45,6 +45,12 @@ class Subprocess {
   int status_ = -1;
 };
 
+// The full path of `program`: itself when it names a path (it must be
+// executable), else the first executable of that name in $PATH's directories
+// (/usr/local/bin:/usr/bin:/bin when PATH is unset); an error saying which.
+// Subprocess::start takes a path, not a name.
+Result<std::string> find_on_path(const std::string& program);
+
 // The path of the running executable (/proc/self/exe).
 std::string self_executable();
 

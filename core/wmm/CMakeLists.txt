@@ -64,7 +64,7 @@ if(EARMAG_BUILD_TESTS)
   # only when node/npm are missing.
   earmag_add_gtest(NAME wmm_magvar_test
     SOURCES wmm_magvar_test.cpp
-    LIBS earmag_wmm nlohmann_json::nlohmann_json earmag_test_support
+    LIBS earmag_wmm nlohmann_json::nlohmann_json earmag_test_support earmag_util
     LABELS npm
     TIMEOUT 600)
   target_compile_definitions(wmm_magvar_test PRIVATE

@@ -236,12 +236,13 @@ void InterferenceFitStage::run(Device& d, const FitJob& job) {
   // own early check decides what plays; this result only updates the
   // profiles. Never so for a fit run as it falls due (its edge is the newest).
   superseded_ = d.last_edge_ns > job.edge.t && d.level.audio_active();
-  if (job.early) early_check(job.device, d, job);
-  else full_fit(job.device, d, job);
+  if (job.early) early_check(d, job);
+  else full_fit(d, job);
   superseded_ = false;
 }
 
-void InterferenceFitStage::full_fit(const std::string& id, Device& d, const FitJob& job) {
+void InterferenceFitStage::full_fit(Device& d, const FitJob& job) {
+  const std::string& id = job.device;
   const Edge& done = job.edge;
   const domain::EdgeFit f = domain::fit_edge(window(d, done, job.end_ns, job.gyro_bias), o_.fit);
   if (!f.ok) {
@@ -283,7 +284,8 @@ double InterferenceFitStage::tolerance_ut(const domain::InterferenceModel& m, co
   return std::max(o_.agree_ut, o_.agree_fraction * m.full_offset_ut(e.volume).norm()) + 2.0 * e.sigma_ut;
 }
 
-void InterferenceFitStage::early_check(const std::string& id, Device& d, const FitJob& job) {
+void InterferenceFitStage::early_check(Device& d, const FitJob& job) {
+  const std::string& id = job.device;
   const Edge& e = job.edge;
   const int64_t newest_ns = job.end_ns;
   if (d.profiles.empty()) return;  // the fit it waited behind brought none

@@ -196,8 +196,8 @@ class InterferenceFitStage {
   // Waiting fits, oldest first, while the budget allows.
   void run_waiting();
   void run(Device& d, const FitJob& job);
-  void full_fit(const std::string& id, Device& d, const FitJob& job);
-  void early_check(const std::string& id, Device& d, const FitJob& job);
+  void full_fit(Device& d, const FitJob& job);
+  void early_check(Device& d, const FitJob& job);
   void add_evidence(const std::string& id, Device& d, const Edge& e, const domain::EdgeFit& f);
   // The profile an edge's offset agrees with best (-1: none).
   int matching_profile(const Device& d, const Evidence& e) const;

@@ -9,6 +9,6 @@
 # needs the registry; the timeout leaves room for that first install.
 earmag_add_gtest(NAME recording_npm_interop_test
   SOURCES recording_npm_interop_test.cpp
-  LIBS earmag_recording earmag_sim earmag_msgs_catalog earmag_test_support
+  LIBS earmag_recording earmag_sim earmag_msgs_catalog earmag_test_support earmag_util
   LABELS "interop;npm"
   TIMEOUT 600)

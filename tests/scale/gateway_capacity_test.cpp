@@ -10,9 +10,8 @@
 // - Past capacity, the host refuses the extra devices by name, and says so on
 //   diagnostics/ingress, in `earmag status` and when it stops.
 #include "earmag/messages.hpp"
-#include "support/recorded_messages.h"
-#include "mcap/mcap_reader.h"
 #include "support/cli_runner.h"
+#include "support/gateway_observations.h"
 #include "support/test_env.h"
 #include "util/subprocess.h"
 
@@ -42,45 +41,7 @@ std::string gateway_config(const test::TempDir& dir, const std::string& ns, int 
                        "  - plugin: lr_fusion\n");
 }
 
-// Per device: raw/mag batches and the packet numbers missing between them,
-// as the simulator published them.
-struct Published {
-  std::map<std::string, uint64_t> batches;
-  uint64_t total = 0;
-  uint64_t missing = 0;
-};
-
-Published published_mag(const std::string& mcap_path) {
-  Published p;
-  auto r = mcap::Reader::open(mcap_path);
-  EXPECT_TRUE(r) << (r ? "" : r.error().message);
-  if (!r) return p;
-  std::map<std::string, uint32_t> last;
-  for (const auto& m : earmag::testing::recorded_messages(*r).views) {
-    if (r->channels().at(m.channel_id).topic != "raw/mag") continue;
-    msg::MagBatch b;
-    EXPECT_TRUE(sdk::cdr_decode(m.data, m.size, b));
-    const std::string id = b.device_id().to_string();
-    ++p.batches[id];
-    ++p.total;
-    auto it = last.find(id);
-    if (it != last.end() && b.packet_sequence() > it->second) p.missing += b.packet_sequence() - it->second - 1;
-    last[id] = b.packet_sequence();
-  }
-  return p;
-}
-
-// The host's ingress entries from `earmag status --json`, by topic.
-std::map<std::string, nlohmann::json> ingress(const std::string& ns) {
-  const auto st = run_cli({"status", "--domain", kDomain, "--namespace", ns, "--wait", "3", "--json"});
-  EXPECT_EQ(st.exit_code, 0) << st.err;
-  std::map<std::string, nlohmann::json> by_topic;
-  const auto j = nlohmann::json::parse(st.out, nullptr, false);
-  EXPECT_FALSE(j.is_discarded()) << st.out;
-  if (j.is_discarded()) return by_topic;
-  for (const auto& e : j["ingress"]) by_topic[e["topic"].get<std::string>()] = e;
-  return by_topic;
-}
+std::map<std::string, nlohmann::json> ingress(const std::string& ns) { return test::ingress_by_topic(kDomain, ns); }
 
 class GatewayScale : public ::testing::Test {
  protected:
@@ -111,7 +72,7 @@ TEST_F(GatewayScale, FortyUsersWithinCapacityLoseNothingInDds) {
                       "--rate", "3", "--live", "--out", rec, "--wait-for", "1", "--domain", kDomain,
                       "--namespace", ns, "-q"}, 120);
   ASSERT_EQ(sim.exit_code, 0) << sim.err;
-  const Published sent = published_mag(rec);
+  const test::PublishedMag sent = test::published_mag(rec);
   ASSERT_EQ(sent.batches.size(), 80u);
   ASSERT_GT(sent.missing, 0u) << "the scenario should model packet loss";
 

@@ -1,7 +1,8 @@
 // A gateway split over hosts on DDS itself (docs/deployment.md): three
 // `earmag run` processes and a Fast DDS discovery server
 // (fast-discovery-server, Debian package fastdds-tools), every participant a
-// client of it, `earmag sim --live` playing 60 users into the domain.
+// client of it, `earmag sim --live` playing 60 users into the domain
+// (wild-outdoor: walking, music from 30 s in, the radio link's packet loss).
 //
 // - Host A serves shard 0 of 2, host B shard 1 of 2, host C is B's hot
 //   standby: the same shard at a lower ownership strength, its pipeline on
@@ -15,16 +16,13 @@
 #include "dds/typed_endpoints.h"
 #include "dds/user_shard.h"
 #include "earmag/messages.hpp"
-#include "mcap/mcap_reader.h"
 #include "support/cli_runner.h"
-#include "support/recorded_messages.h"
+#include "support/gateway_observations.h"
 #include "support/test_env.h"
 #include "util/subprocess.h"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
-
-#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -49,14 +47,6 @@ const std::string kNs = "so";
 
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-std::string which(const std::string& program) {
-  for (const char* dir : {"/usr/bin", "/usr/local/bin", "/bin"}) {
-    const std::string p = std::string(dir) + "/" + program;
-    if (access(p.c_str(), X_OK) == 0) return p;
-  }
-  return {};
-}
-
 // A host of the pipeline of deploy/gateway.yaml. A standby's pipeline runs
 // under a namespace of its own; the inputs and the headings it shares are
 // remapped to the domain's (docs/deployment.md, "Hot standby").
@@ -79,47 +69,14 @@ std::string host_config(const test::TempDir& dir, const std::string& id, const s
   return dir.write(id + ".yaml", text);
 }
 
-// `earmag status --json`'s ingress entries of one host, by topic.
-std::map<std::string, nlohmann::json> ingress_of(const std::string& ns, const std::string& host,
-                                                 const std::string& profile) {
-  std::map<std::string, nlohmann::json> by_topic;
-  const auto st = test::run_cli({"status", "--domain", kDomain, "--namespace", ns, "--profile", profile,
-                                 "--wait", "4", "--json"});
-  EXPECT_EQ(st.exit_code, 0) << st.err;
-  const auto j = nlohmann::json::parse(st.out, nullptr, false);
-  EXPECT_FALSE(j.is_discarded()) << st.out;
-  if (j.is_discarded()) return by_topic;
-  for (const auto& e : j["ingress"])
-    if (e["host_id"] == host) by_topic[e["topic"].get<std::string>()] = e;
-  return by_topic;
-}
-
-struct Published {
-  std::map<std::string, uint64_t> mag_batches;  // per device
-};
-
-Published published(const std::string& mcap_path) {
-  Published p;
-  auto r = mcap::Reader::open(mcap_path);
-  EXPECT_TRUE(r) << (r ? "" : r.error().message);
-  if (!r) return p;
-  for (const auto& m : earmag::testing::recorded_messages(*r).views) {
-    if (r->channels().at(m.channel_id).topic != "raw/mag") continue;
-    msg::MagBatch b;
-    EXPECT_TRUE(sdk::cdr_decode(m.data, m.size, b));
-    ++p.mag_batches[b.device_id().to_string()];
-  }
-  return p;
-}
-
 // Accepted references as (device, phone sample time), with when they arrived.
 using RefKey = std::tuple<std::string, int64_t>;
 
 class ScaleOut : public ::testing::Test {
  protected:
   void SetUp() override {
-    const std::string server_bin = which("fast-discovery-server");
-    ASSERT_FALSE(server_bin.empty()) << "fast-discovery-server (Debian package fastdds-tools) is not installed";
+    const auto server_bin = find_on_path("fast-discovery-server");
+    ASSERT_TRUE(server_bin) << server_bin.error().message << " (Debian package fastdds-tools, scripts/deps.txt)";
     // Below the RTPS ports of every domain, one per test domain (as discovery_server_test.sh).
     const std::string port = std::to_string(7399 - static_cast<int>(test::kDomain));
     std::string profile = test::read_file(test::source_dir() + "/deploy/profiles/discovery_client.xml");
@@ -127,7 +84,7 @@ class ScaleOut : public ::testing::Test {
     ASSERT_NE(at, std::string::npos) << "the client profile names no server port";
     profile.replace(at, 18, "<port>" + port + "</port>");
     profile_ = dir_.write("client.xml", profile);
-    auto server = Subprocess::start({{server_bin, "-i", "0", "-l", "127.0.0.1", "-p", port},
+    auto server = Subprocess::start({{*server_bin, "-i", "0", "-l", "127.0.0.1", "-p", port},
                                      dir_.path() + "/server.out", dir_.path() + "/server.err"});
     ASSERT_TRUE(server) << server.error().message;
     server_.emplace(std::move(*server));
@@ -210,7 +167,7 @@ TEST_F(ScaleOut, ThreeHostsServeEachUserOnceAndTheStandbyTakesOverWithinTwoSecon
 
   // 60 users, 70 simulated seconds at 2x: 35 s; B dies 20 s in.
   const std::string rec = dir_.path() + "/sim.mcap";
-  auto sim = Subprocess::start({{test::earmag_binary(), "sim", "--scenario", "large-angles", "--users",
+  auto sim = Subprocess::start({{test::earmag_binary(), "sim", "--scenario", "wild-outdoor", "--users",
                                  std::to_string(kUsers), "--duration", "70", "--rate", "2", "--live", "--out", rec,
                                  "--wait-for", "3", "--domain", kDomain, "--namespace", kNs, "--profile", profile_,
                                  "-q"},
@@ -218,7 +175,7 @@ TEST_F(ScaleOut, ThreeHostsServeEachUserOnceAndTheStandbyTakesOverWithinTwoSecon
   ASSERT_TRUE(sim) << sim.error().message;
   std::this_thread::sleep_for(std::chrono::seconds(14));
   // What B reads, while it lives.
-  const auto b_in = ingress_of(kNs, "b", profile_);
+  const auto b_in = test::ingress_by_topic(kDomain, kNs, "b", profile_);
   ASSERT_TRUE(b_in.count(kNs + "/raw/mag")) << "no ingress diagnostics from host b";
   EXPECT_EQ(b_in.at(kNs + "/raw/mag")["admitted"].get<uint64_t>(), 2 * shard_users[1].size());
   std::this_thread::sleep_for(std::chrono::seconds(2));
@@ -229,13 +186,13 @@ TEST_F(ScaleOut, ThreeHostsServeEachUserOnceAndTheStandbyTakesOverWithinTwoSecon
   ASSERT_EQ(sim->wait(120), 0) << test::read_file(dir_.path() + "/sim.err");
 
   // Every device of a shard reached its hosts, and only those.
-  const Published sent = published(rec);
-  ASSERT_EQ(sent.mag_batches.size(), 2u * kUsers);
+  const test::PublishedMag sent = test::published_mag(rec);
+  ASSERT_EQ(sent.batches.size(), 2u * kUsers);
   uint64_t sent_to[2] = {0, 0};
-  for (const auto& [device, n] : sent.mag_batches) sent_to[dds::shard_of(device, 2)] += n;
+  for (const auto& [device, n] : sent.batches) sent_to[dds::shard_of(device, 2)] += n;
   for (const auto& [ns, host, shard] : {std::tuple{kNs, std::string("a"), 0}, std::tuple{kNs + "/standby", std::string("c"), 1}}) {
-    auto in = ingress_of(ns, host, profile_);
-    for (int i = 0; i < 5 && in.count(ns + "/raw/mag") == 0; ++i) in = ingress_of(ns, host, profile_);
+    auto in = test::ingress_by_topic(kDomain, ns, host, profile_);
+    for (int i = 0; i < 5 && in.count(ns + "/raw/mag") == 0; ++i) in = test::ingress_by_topic(kDomain, ns, host, profile_);
     // The inputs of the standby are the domain's topics.
     const std::string mag = kNs + "/raw/mag";
     ASSERT_TRUE(in.count(mag)) << "no ingress diagnostics of " << mag << " from host " << host;

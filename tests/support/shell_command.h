@@ -4,6 +4,8 @@
 // report exactly what a failing command printed.
 #pragma once
 
+#include "util/subprocess.h"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -15,16 +17,7 @@
 namespace earmag::test {
 
 // True when an executable `program` is in one of $PATH's directories.
-inline bool on_path(const std::string& program) {
-  const char* path = std::getenv("PATH");
-  if (path == nullptr) return false;
-  std::istringstream dirs(path);
-  for (std::string dir; std::getline(dirs, dir, ':');) {
-    if (dir.empty()) dir = ".";
-    if (::access((dir + "/" + program).c_str(), X_OK) == 0) return true;
-  }
-  return false;
-}
+inline bool on_path(const std::string& program) { return static_cast<bool>(find_on_path(program)); }
 
 // s as one /bin/sh word.
 inline std::string shell_quote(const std::string& s) {
