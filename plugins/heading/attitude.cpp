@@ -43,7 +43,8 @@ class CompassAttitude final : public Attitude {
   bool initialized() const override { return gravity_.initialized(); }
   int64_t last_imu_ns() const override { return gravity_.last_time_ns(); }
 
-  AttitudeSample mag(int64_t t_ns, const Eigen::Vector3d& field, double max_age_s, double min_level) override {
+  AttitudeSample mag(int64_t t_ns, const Eigen::Vector3d& field, double max_age_s, double min_level,
+                     bool /*learn: a per-sample compass keeps nothing of the field*/) override {
     AttitudeSample s;
     s.tilt_known = gravity_.initialized() && fresh(t_ns, gravity_.last_time_ns(), max_age_s);
     if (!s.tilt_known) return s;
@@ -103,11 +104,12 @@ class FilterAttitude final : public Attitude {
   bool initialized() const override { return have_imu_; }
   int64_t last_imu_ns() const override { return filter_.last_imu_ns(); }
 
-  AttitudeSample mag(int64_t t_ns, const Eigen::Vector3d& field, double max_age_s, double min_level) override {
+  AttitudeSample mag(int64_t t_ns, const Eigen::Vector3d& field, double max_age_s, double min_level,
+                     bool learn) override {
     AttitudeSample s;
     // A sample the filter cannot take (older than its IMU history, or before
     // any IMU) still gets a heading from the current state when the tilt is fresh.
-    filter_.update_mag(t_ns, field);
+    if (learn) filter_.update_mag(t_ns, field);
     Eigen::Quaterniond q6;
     // Past the newest IMU sample the filter extrapolates with its rate for at
     // most max_imu_gap_s: a sample further ahead waits for no heading.
@@ -135,6 +137,15 @@ class FilterAttitude final : public Attitude {
   }
 
   void calibration_changed() override { filter_.restart_heading(); }
+  // Keep the heading when the gyro carried it better than one magnetometer
+  // heading would start it (its 1 sigma within mag_heading_noise_deg): after a
+  // few seconds of coasting it is, after minutes it is not.
+  void field_changed() override {
+    if (filter_.heading_initialized() && filter_.heading_sigma_deg() <= filter_.options().mag_heading_noise_deg)
+      filter_.relearn_field();
+    else
+      filter_.restart_heading();
+  }
   void restart() override {
     filter_.reset();
     have_imu_ = false;

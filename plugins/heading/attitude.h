@@ -15,7 +15,10 @@
 // calibrated, to mag(), which says what the estimator knows at that sample's
 // time. calibration_changed() tells the estimator that the calibration moved
 // the field (the filter then learns the new field instead of coasting through
-// it as a disturbance). restart() forgets everything (a clock reset).
+// it as a disturbance); field_changed() that the corrected field may have
+// stepped while the heading did not (the filter keeps a heading the gyro
+// carried well and learns only the field). restart() forgets everything (a
+// clock reset).
 //
 // Units: ns, µT, m/s², rad/s, degrees. Body frame FLU.
 #pragma once
@@ -72,9 +75,16 @@ class Attitude {
   virtual bool initialized() const = 0;  // an IMU sample was taken
   virtual int64_t last_imu_ns() const = 0;
   // max_gravity_age_s and min_forward_level: the stage's rules for a usable tilt.
+  // learn false: the field is known to be wrong (the drift monitor holds the
+  // calibration INVALID): the estimator reports from it but learns nothing from
+  // it, so the heading coasts on the gyro instead of following it.
   virtual AttitudeSample mag(int64_t t_ns, const Eigen::Vector3d& field_ut, double max_gravity_age_s,
-                             double min_forward_level) = 0;
+                             double min_forward_level, bool learn = true) = 0;
   virtual void calibration_changed() = 0;
+  // The corrected field may have stepped but the heading did not (an interference
+  // model applied, an INVALID verdict lifted): keep a heading the gyro carried
+  // well, learn the field anew.
+  virtual void field_changed() { calibration_changed(); }
   virtual void restart() = 0;
   virtual AttitudeState state() const = 0;
 };

@@ -185,11 +185,10 @@ void HeadingStage::on_health(const msg::CalibrationHealth& health, int64_t now_n
   }
   Device* d = device(health.device_id().to_string(), now_ns);
   if (d == nullptr) return;
-  // INVALID lifted for the same calibration (a phone or gyro check cleared it):
-  // what the filter learned of the field meanwhile goes.
-  if (d->calibration && d->health == msg::HEALTH_INVALID && health.state() != msg::HEALTH_INVALID &&
-      d->health_version >= d->calibration->version())
-    d->attitude->calibration_changed();
+  // INVALID lifted for the same calibration (a phone or gyro check cleared
+  // it, the interference model applies again): the filter did not learn the
+  // field meanwhile; it learns it anew and keeps a heading the gyro carried well.
+  if (held_invalid(*d) && health.state() != msg::HEALTH_INVALID) d->attitude->field_changed();
   d->health = health.state();
   d->health_version = health.calibration_version();
   if (health.confirmed() && health.state() == msg::HEALTH_VALID && d->calibration &&
@@ -209,11 +208,12 @@ void HeadingStage::on_interference(const msg::InterferenceModel& m, int64_t now_
   // One publisher per device on a keep-last topic: the newest message is the
   // model, whatever its version (a fitter restarted without its state counts from 1).
   if (m.version() == d->interference_version && d->interference.identified == model.identified) return;
-  // A change of what is subtracted now is a step of the corrected field: the
-  // filter learns it anew instead of coasting through it.
+  // A change of what is subtracted now is a step of the corrected field, not
+  // of the heading: the filter learns the field anew instead of coasting
+  // through it, and keeps a heading the gyro carried well.
   const Eigen::Vector3d before = d->interference_level.offset_ut(d->interference);
   const Eigen::Vector3d after = d->interference_level.offset_ut(model);
-  if ((after - before).norm() > options_.filter_restart_offset_ut) d->attitude->calibration_changed();
+  if ((after - before).norm() > options_.filter_restart_offset_ut) d->attitude->field_changed();
   d->interference = model;
   d->interference_version = m.version();
 }
@@ -317,6 +317,11 @@ double HeadingStage::calibration_sigma_deg(const Device& d) const {
   return options_.default_calibration_uncertainty_deg;
 }
 
+// Health judged this calibration (or a newer one the stage has not seen yet) INVALID.
+bool HeadingStage::held_invalid(const Device& d) {
+  return d.calibration && d.health == msg::HEALTH_INVALID && d.health_version >= d.calibration->version();
+}
+
 bool HeadingStage::usable_provisional(const Device& d) {
   return d.calibration && domain::usable_provisional(*d.calibration);
 }
@@ -328,9 +333,7 @@ msg::HeadingInvalidReason HeadingStage::validity(const Device& d, const Attitude
   if (d.calibration->state() == msg::CALIBRATION_DROPPED) return msg::HEADING_CALIBRATION_DROPPED;
   if (!domain::headings_may_use(*d.calibration) || (usable_provisional(d) && d.provisional_expired))
     return msg::HEADING_CALIBRATION_PROVISIONAL;
-  // Health judged this calibration (or a newer one the stage has not seen yet).
-  if (d.health == msg::HEALTH_INVALID && d.health_version >= d.calibration->version())
-    return msg::HEADING_HEALTH_INVALID;
+  if (held_invalid(d)) return msg::HEADING_HEALTH_INVALID;
   if (!a.converged) return msg::HEADING_CONVERGING;
   if (a.field_anomaly) return msg::HEADING_FIELD_ANOMALY;
   return msg::HEADING_OK;
@@ -362,8 +365,11 @@ msg::Heading HeadingStage::make_heading(Device& d, const msg::MagBatch& batch, c
   const Eigen::Vector3d raw =
       Eigen::Vector3d(s.x_ut(), s.y_ut(), s.z_ut()) - d.interference_level.offset_ut(d.interference);
   const Eigen::Vector3d field = domain::apply_calibration(raw, cal);
-  const AttitudeSample a =
-      d.attitude->mag(s.sample_time_ns(), field, options_.rules.max_gravity_age_s, options_.rules.min_forward_level());
+  // A field the drift monitor holds wrong (an audio edge before the model
+  // applies, a magnet, a jump) is not learned: the heading coasts on the gyro.
+  const bool learn = !held_invalid(d);
+  const AttitudeSample a = d.attitude->mag(s.sample_time_ns(), field, options_.rules.max_gravity_age_s,
+                                           options_.rules.min_forward_level(), learn);
   const msg::HeadingInvalidReason reason = validity(d, a);
   h.invalid_reason(reason);
   if (!a.tilt_known || !a.tilt) return h;

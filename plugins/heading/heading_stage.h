@@ -145,6 +145,7 @@ class HeadingStage {
   double calibration_sigma_deg(const Device& d) const;
   // A PROVISIONAL calibration its fitter vouches for (Calibration.usable): headings valid, marked provisional.
   static bool usable_provisional(const Device& d);
+  static bool held_invalid(const Device& d);
   // The uncertainty a heading of d is published with (Heading and Orientation alike).
   double heading_sigma_deg(const Device& d, double estimator_sigma_deg) const;
   void restart_timeline(Device& d);

@@ -656,6 +656,41 @@ TEST_F(FilterStageTest, ADisturbanceLongerThanTheCoastingBoundIsAnAnomaly) {
   EXPECT_LT(bud_.worst_valid_error(), 2.0);
 }
 
+msg::CalibrationHealth health(uint32_t version, msg::HealthState state) {
+  msg::CalibrationHealth h;
+  h.device_id("u/left");
+  h.state(state);
+  h.calibration_version(version);
+  return h;
+}
+
+// While the drift monitor holds the calibration INVALID (an audio edge before
+// the interference model applies: the field is off by a few uT, within the
+// filter's own norm and dip gates), the filter does not learn the field: the
+// heading coasts on the gyro instead of following the wrong field, and when
+// the verdict lifts the heading carries on, right and valid at once.
+TEST_F(FilterStageTest, AFieldHeldInvalidIsNotLearnedAndTheHeadingCarriesOnWhenItLifts) {
+  stage_.on_calibration(committed(1, Eigen::Vector3d::Zero()), 0);
+  bud_.run(stage_, 30);
+  ASSERT_LT(bud_.worst_valid_error(), 1.0);
+  stage_.on_health(health(1, msg::HEALTH_INVALID), 0);
+  bud_.extra = [](double) { return Eigen::Vector3d(0, 7, 0).eval(); };  // ~20 deg of heading, |B| +1 %
+  bud_.run(stage_, 38);
+  ASSERT_EQ(bud_.count(msg::HEADING_HEALTH_INVALID), static_cast<int>(bud_.headings.size()));
+  double worst = 0, worst_mag = 0;
+  for (size_t i = 0; i < bud_.headings.size(); ++i) {
+    worst = std::max(worst, std::abs(domain::angle_diff_deg(bud_.headings[i].heading_deg(), bud_.truth[i])));
+    worst_mag = std::max(worst_mag, std::abs(domain::angle_diff_deg(bud_.headings[i].mag_heading_deg(), bud_.truth[i])));
+  }
+  EXPECT_GT(worst_mag, 15.0);  // the field was that wrong...
+  EXPECT_LT(worst, 1.5);       // ...and the heading did not follow it
+  bud_.extra = [](double) { return Eigen::Vector3d::Zero().eval(); };
+  stage_.on_health(health(1, msg::HEALTH_VALID), 0);
+  bud_.run(stage_, 45);
+  EXPECT_EQ(bud_.count(msg::HEADING_OK), static_cast<int>(bud_.headings.size()));
+  EXPECT_LT(bud_.worst_valid_error(), 1.5);
+}
+
 // A new calibration that moves the offsets: the corrected field is learned
 // at once, not coasted through as a disturbance on the old heading.
 TEST_F(FilterStageTest, ANewCalibrationIsLearnedAtOnce) {

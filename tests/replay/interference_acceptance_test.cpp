@@ -3,8 +3,8 @@
 // compensation, the drift monitor judging the compensated field):
 //  - interference and wild-outdoor, 1200 s, seeds not used while building
 //    it (see the seeds below): fused valid >= 90 % of the samples after the first commit, fused
-//    mean |error| while streaming <= 2 deg (and <= 1.25 x the same run's
-//    while quiet in wild-outdoor; see the test for interference),
+//    mean |error| while streaming <= 2 deg and <= 1.25 x the same run's
+//    while quiet,
 //    wild-outdoor's first commit within 300 s;
 //  - the music player changing mid-run (a new radio vector): the bud leaves
 //    VALID within seconds, never scores silent error, and is VALID again on
@@ -139,13 +139,10 @@ TEST_P(StreamingFloors, FusedValidWhileStreamingAndAsGoodAsQuiet) {
               100 * f.streaming.valid_fraction.value_or(0), *f.quiet.mean_abs_deg,
               100 * f.errors.silent_error_fraction.value_or(1));
   EXPECT_GE(valid, 0.90) << name;
-  // The ratio floor (streaming <= 1.25 x quiet) holds in wild-outdoor;
-  // in interference, whose head is nearly still (quiet error 0.5-1 deg), one
-  // edge's estimate of a new session's offset (~0.3 uT) shows: measured
-  // 1.27-1.30 on these seeds, printed above and reported, not asserted.
-  if (std::string(preset) == "wild-outdoor") {
-    EXPECT_LE(*f.streaming.mean_abs_deg, 1.25 * *f.quiet.mean_abs_deg) << name;
-  }
+  // The ratio floor. In interference (head nearly still, quiet error
+  // 0.5-1 deg) it held only once the heading stopped learning the field the
+  // drift monitor holds INVALID at each audio start (1.27-1.30 before).
+  EXPECT_LE(*f.streaming.mean_abs_deg, 1.25 * *f.quiet.mean_abs_deg) << name;
   EXPECT_LE(*f.streaming.mean_abs_deg, 2.0) << name;
   EXPECT_LT(f.errors.silent_error_fraction.value_or(1), 0.01) << name;
   if (std::string(preset) == "wild-outdoor") {
@@ -155,7 +152,9 @@ TEST_P(StreamingFloors, FusedValidWhileStreamingAndAsGoodAsQuiet) {
 
 // Seeds not used while interference_fit was built (that used 5, 11, 12); their
 // figures were looked at once it worked, while choosing the session blend
-// and the window (post_s 20 s was tried on them and rejected).
+// and the window (post_s 20 s was tried on them and rejected), and 41-42
+// again while the heading stage's INVALID handling was changed. Seeds 51-53,
+// never used while building, are measured in the closing note of that change.
 INSTANTIATE_TEST_SUITE_P(Presets, StreamingFloors,
                          ::testing::Values(std::make_pair("interference", 41), std::make_pair("interference", 42),
                                            std::make_pair("interference", 43), std::make_pair("wild-outdoor", 41),

@@ -47,6 +47,7 @@ bool set_option(earmag::domain::OrientationFilterOptions* o, const std::string& 
       {"adaptive_tau_mag", &o->adaptive_tau_mag}, {"mag_bias_estimation", &o->mag_bias_estimation},
       {"estimate_mag_latency", &o->estimate_mag_latency}, {"mag_latency_huber", &o->mag_latency_huber},
       {"mag_first_field_at_rest", &o->mag_first_field_at_rest},
+      {"mag_first_field_in_motion", &o->mag_first_field_in_motion},
   };
   for (auto& e : flags)
     if (k == e.name) { *e.p = v != 0; return true; }

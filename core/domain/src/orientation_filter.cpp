@@ -199,7 +199,7 @@ bool OrientationFilter::orientation_at(int64_t t_ns, Quat* q) const {
   return true;
 }
 
-void OrientationFilter::forget_field() {
+void OrientationFilter::forget_field_reference() {
   mag_ref_norm_ = mag_ref_dip_ = 0;
   mag_cand_norm_ = -1;
   mag_cand_dip_ = mag_cand_t_ = 0;
@@ -208,9 +208,20 @@ void OrientationFilter::forget_field() {
   mag_dist_ = true;
   mag_state_ = MagState::kReconverging;
   last_innov_ = 0;
+}
+
+void OrientationFilter::forget_field() {
+  forget_field_reference();
   k_mag_init_ = 1;
   heading_init_ = false;
   heading_init_t_ = 0;
+}
+
+void OrientationFilter::relearn_field() {
+  forget_field_reference();
+  mag_nd_lp_.clear();
+  lat_hp_init_ = false;  // the innovation may step with the field
+  pend_n_ = pend_head_ = 0;
 }
 
 void OrientationFilter::restart_heading() {
@@ -629,12 +640,14 @@ void OrientationFilter::detect_disturbance(const Vec3& m6, double norm, double d
   if (std::fabs(nd[0] - mag_cand_norm_) < opt_.mag_norm_threshold * mag_cand_norm_ &&
       std::fabs(nd[1] - mag_cand_dip_) < dip_th) {
     // Rotation tells a body-fixed disturbance (its world-frame field changes as the head
-    // turns) from a field of the place [VQF]. For the very first field, rest also counts
-    // when its norm is one the Earth has (the input is calibrated, so a body-fixed offset
-    // would be a new magnet, which rotation later reveals as a disturbance).
-    const bool first_at_rest = opt_.mag_first_field_at_rest && mag_ref_norm_ == 0.0 && rest_ &&
-                               nd[0] >= opt_.earth_field_min_ut && nd[0] <= opt_.earth_field_max_ut;
-    if (last_gyr_lp_.norm() >= opt_.mag_new_min_gyro_dps * kDeg || first_at_rest) mag_cand_t_ += dt;
+    // turns) from a field of the place [VQF]. For the very first field, rest or motion
+    // without turning also counts when its norm is one the Earth has (the input is
+    // calibrated, so a body-fixed offset would be a new magnet, which rotation later
+    // reveals as a disturbance).
+    const bool first_earthlike = mag_ref_norm_ == 0.0 && nd[0] >= opt_.earth_field_min_ut &&
+                                 nd[0] <= opt_.earth_field_max_ut &&
+                                 (rest_ ? opt_.mag_first_field_at_rest : opt_.mag_first_field_in_motion);
+    if (last_gyr_lp_.norm() >= opt_.mag_new_min_gyro_dps * kDeg || first_earthlike) mag_cand_t_ += dt;
     mag_cand_norm_ += k_ref * (nd[0] - mag_cand_norm_);
     mag_cand_dip_ += k_ref * (nd[1] - mag_cand_dip_);
     if (mag_dist_ && (mag_cand_t_ >= opt_.mag_new_time_s ||

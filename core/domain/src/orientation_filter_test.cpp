@@ -400,6 +400,68 @@ TEST(OrientationFilter, AcceptsANewHomogeneousField) {
   EXPECT_LT(std::fabs(wrap180(f.heading_deg() - heading_of(truth.back().second))), 1.5);
 }
 
+// A head that moves without turning (a walk straight on: |ω| well below
+// mag_new_min_gyro_dps, never at rest) after the field was forgotten (a new
+// calibration): the first field is learned within mag_new_first_time_s, not
+// left at the reduced re-converging gain for as long as the walk lasts.
+TEST(OrientationFilter, LearnsTheFirstFieldWhileMovingWithoutTurning) {
+  auto disturbed_after_restart = [](bool in_motion) {
+    SimConfig c;
+    c.duration_s = 40;
+    Motion m;
+    m.yaw_amp_deg = 3;
+    m.yaw_drift_dps = 0;
+    m.tilt_amp_deg = 4;
+    std::vector<std::pair<double, Quat>> truth;
+    const auto s = simulate(c, m, &truth);
+    OrientationFilterOptions o;
+    o.mag_first_field_in_motion = in_motion;
+    OrientationFilter f(o);
+    bool restarted = false, rested = false;
+    run(f, s, truth, 0.0, [&](double t, const OrientationFilter& g, const Quat&) {
+      if (t >= 20 && !restarted) {
+        const_cast<OrientationFilter&>(g).restart_heading();
+        restarted = true;
+      }
+      if (t >= 20) rested = rested || g.at_rest();
+    });
+    EXPECT_FALSE(rested);
+    return f.mag_disturbed();  // no field learned yet counts as disturbed
+  };
+  EXPECT_FALSE(disturbed_after_restart(true));
+  EXPECT_TRUE(disturbed_after_restart(false));  // VQF's rule: waits for a turn
+}
+
+// relearn_field() forgets the field and keeps the heading: with a noisy
+// magnetometer, the gyro-carried heading stays right where restart_heading()
+// starts again from the magnetometer's first samples.
+TEST(OrientationFilter, RelearningTheFieldKeepsTheHeading) {
+  auto worst_after = [](bool relearn) {
+    SimConfig c;
+    c.duration_s = 70;
+    c.mag_noise_ut = 4.0;  // ~10 deg of heading per sample
+    Motion m;
+    std::vector<std::pair<double, Quat>> truth;
+    const auto s = simulate(c, m, &truth);
+    OrientationFilter f;
+    bool done = false;
+    double worst = 0;
+    run(f, s, truth, 0.0, [&](double t, const OrientationFilter& g, const Quat& q) {
+      if (t >= 60 && !done) {
+        auto& h = const_cast<OrientationFilter&>(g);
+        relearn ? h.relearn_field() : h.restart_heading();
+        done = true;
+      }
+      if (t >= 60 && t < 62) worst = std::max(worst, std::fabs(wrap180(g.heading_deg() - heading_of(q))));
+    });
+    EXPECT_TRUE(f.heading_initialized());
+    return worst;
+  };
+  const double kept = worst_after(true), restarted = worst_after(false);
+  EXPECT_LT(kept, 1.5);
+  EXPECT_GT(restarted, 2.0 * kept);
+}
+
 class Latency : public ::testing::TestWithParam<double> {};
 
 TEST_P(Latency, RecoversInjectedMagnetometerLatency) {

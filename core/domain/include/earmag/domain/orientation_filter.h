@@ -85,9 +85,10 @@
 //           mean heading-correction rate over 20 s (an innovation-based adaptive estimate,
 //           cf. [Mehra]). Clamped to [3, 30] s: ~27 s once rest phases know the bias,
 //           shorter while the bias is unknown or the gyro is seen to drift;
-//         - the very first field may also be accepted at rest (norm within the Earth's
-//           22–67 µT), not only while rotating: the input is calibrated, and an earbud
-//           user often starts still; VQF runs at half gain until the head has turned;
+//         - the very first field may also be accepted at rest or while the head moves
+//           without turning (norm within the Earth's 22–67 µT), not only while rotating:
+//           the input is calibrated, and an earbud user often starts still or walks
+//           straight on; VQF runs at half gain until the head has turned;
 //         - the motion bias updates run to the rest updates' steady state (0.03 °/s, VQF
 //           0.1 °/s): a consumer gyro's turn-on bias is otherwise left to tilt the inertial
 //           low-pass (see bias_sigma_motion_dps for the figures); an optional update of the
@@ -102,7 +103,8 @@
 //           uncertainty, so the σ grows linearly while coasting on the gyro; the gravity
 //           reference's variance scales with the measured specific-force disturbance;
 //         - an IMU gap longer than restart_gap_s restarts tilt and heading (the rotation in
-//           it is unknown), and restart_heading() relearns the field after a calibration change;
+//           it is unknown), and restart_heading() relearns the field after a calibration change
+//           (relearn_field() the field only, keeping a heading the gyro carried);
 //         - input validation with rejection reasons; the motion bias update waits for the
 //           tilt low-pass to initialise (VQF clips the first, large, correction instead).
 //   [Mehra] R. K. Mehra, "On the identification of variances and adaptive Kalman
@@ -206,6 +208,15 @@ struct OrientationFilterOptions {
   // magnetic poles): the very first field may also be accepted at rest within this range
   // (a departure from [VQF], which waits for rotation: an earbud user often sits still).
   bool mag_first_field_at_rest = true;
+  // ...and also while the head moves without turning much (a further departure): a
+  // listener who walks straight on keeps |ω| below mag_new_min_gyro_dps for minutes,
+  // and every new calibration (restart_heading) forgets the field, so VQF's rule left
+  // the heading at half gain behind a 0.5 °/s vertical bias for most of a walk (sim
+  // wild-outdoor seed 9: 60 % of samples "reconverging", fused error 7–9° behind a
+  // compass that was within 3°). The input is calibrated, so an Earth-like norm held
+  // for mag_new_first_time_s is the same evidence as at rest; a body-fixed magnet is
+  // still revealed as a disturbance once the head turns.
+  bool mag_first_field_in_motion = true;
   double earth_field_min_ut = 22.0;
   double earth_field_max_ut = 67.0;
   double mag_new_min_gyro_dps = 20.0;
@@ -326,6 +337,13 @@ class OrientationFilter {
   // learned anew rather than taken for a disturbance and coasted through. Magnetometer
   // samples waiting for the IMU (calibrated the old way) are dropped.
   void restart_heading();
+  // Forgets the learned field only (norm, dip, a candidate new field) and keeps the
+  // heading, its σ, tilt, gyro bias and latency: for a corrected field that may have
+  // stepped while the heading did not, e.g. an interference model applied while the gyro
+  // carried the heading. The field is learned anew as a first field (mag_new_first_time_s);
+  // meanwhile the heading is corrected at the reduced re-converging gain. Magnetometer
+  // samples waiting for the IMU (corrected the old way) are dropped.
+  void relearn_field();
   // The latest magnetometer sample departed from the learned norm or dip (or no field is
   // learned yet): while true the heading coasts on the gyro (mag_state()).
   bool mag_disturbed() const { return mag_dist_; }
@@ -402,6 +420,7 @@ class OrientationFilter {
   void heading_sigma_step(const MagGain& g, double dt);
   void latency_step(const Quat& qg0, const Vec3& w0, const Vec3& mag, double norm, double dt);
   void drain_pending_mag();
+  void forget_field_reference();  // the learned field and its candidate
   void forget_field();  // the learned field, its candidate, the heading's initialisation
   bool too_far_ahead(int64_t t_ns, int64_t previous_ns) const;
   double heading_tau_s() const;
