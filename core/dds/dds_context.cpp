@@ -210,7 +210,7 @@ Result<std::unique_ptr<DdsContext>> DdsContext::create(const ParticipantOptions&
   if (options.domain_id > 232)
     return make_error("DDS domain id " + std::to_string(options.domain_id) +
                       " is out of range (0..232)");
-  if (options.shard.count < 1 || options.shard.count > kMaxShards || options.shard.index >= options.shard.count)
+  if (!options.shard.valid())
     return make_error("shard " + shard_expression(options.shard) + " is not a shard (1 <= count <= " +
                       std::to_string(kMaxShards) + ", index below count)");
   if (options.profile_file.empty())

@@ -78,6 +78,8 @@ bool in_shard(const uint8_t* cdr, size_t size, const Shard& shard) {
   return !id || shard_of(*id, shard.count) == shard.index;
 }
 
+bool Shard::valid() const { return count >= 1 && count <= kMaxShards && index < count; }
+
 std::string shard_expression(const Shard& shard) {
   return std::to_string(shard.index) + "/" + std::to_string(shard.count);
 }
@@ -90,7 +92,7 @@ std::optional<Shard> parse_shard_expression(std::string_view e) {
   const auto b = std::from_chars(e.data() + slash + 1, e.data() + e.size(), s.count);
   if (a.ec != std::errc() || a.ptr != e.data() + slash || b.ec != std::errc() || b.ptr != e.data() + e.size())
     return std::nullopt;
-  if (s.count < 1 || s.count > kMaxShards || s.index >= s.count) return std::nullopt;
+  if (!s.valid()) return std::nullopt;
   return s;
 }
 

@@ -29,6 +29,7 @@ struct Shard {
   uint32_t index = 0;
   uint32_t count = 1;  // 1: every user (no split)
   bool everyone() const { return count <= 1; }
+  bool valid() const;  // 1 <= count <= kMaxShards and index < count
   bool operator==(const Shard& o) const { return index == o.index && count == o.count; }
 };
 

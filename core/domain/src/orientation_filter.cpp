@@ -225,18 +225,17 @@ void OrientationFilter::relearn_field() {
 }
 
 void OrientationFilter::restart_heading() {
-  forget_field();
-  mag_nd_lp_.clear();
+  relearn_field();
+  k_mag_init_ = 1;
+  heading_init_ = false;
   // The tilt is known already: the first sample's running mean is the magnetometer's own
   // heading, as good as a compass's, so the heading counts as initialised at once.
   heading_init_t_ = 0.5;
   drift_rate_ = 0;
   mb_init_ = false;
-  lat_hp_init_ = false;
   P_hh_ = sq(kPi);
   P_hb_ = 0;
   have_mag_ = false;
-  pend_n_ = pend_head_ = 0;
 }
 
 double OrientationFilter::heading_sigma_deg() const { return std::sqrt(std::max(P_hh_, 0.0)) / kDeg; }
