@@ -11,17 +11,13 @@ prev="$(cd "${1:?previous build dir}" && pwd)"; seeds="${2:-7 8 9}"; duration="$
 new="${EARMAG_BUILD_DIR:-$root/build}"
 work="$(mktemp -d)"; trap 'rm -rf "$work"' EXIT
 presets="static small-angles large-angles wild-indoor wild-outdoor interference adversarial commute bad-first-unlock"
-config_of() {  # build_dir: its own source tree's deploy/gateway.yaml (a release reads its own config format)
-  local src
-  src="$(sed -n 's/^CMAKE_HOME_DIRECTORY:INTERNAL=//p' "$1/CMakeCache.txt" 2>/dev/null || true)"
-  if [ -n "$src" ] && [ -f "$src/deploy/gateway.yaml" ]; then echo "$src/deploy/gateway.yaml"; else echo "$root/deploy/gateway.yaml"; fi
-}
+. "$root/scripts/lib/build_tree.sh"
 run() {  # build_dir scenario seed out.json; its own sim, replay and eval (each release reads its own IDL)
   local bin="$1/bin/earmag"
   EARMAG_PLUGIN_PATH="$1/plugins" "$bin" sim --scenario "$2" --duration "$duration" --seed "$3" --out "$work/in.mcap" -q \
     > /dev/null 2>&1 || { echo '{}' > "$4"; return; }
   EARMAG_PLUGIN_PATH="$1/plugins" "$bin" --log-level error replay "$work/in.mcap" --lockstep \
-    --config "$(config_of "$1")" --out "$work/out.mcap" -q > /dev/null
+    --config "$(gateway_config_of "$1")" --out "$work/out.mcap" -q > /dev/null
   "$bin" eval "$work/out.mcap" --json > "$4" 2> /dev/null || true
 }
 echo "| scenario | seed | previous: refs to first commit | previous: first commit (s) | previous after 5 | whole run mean \\|e\\| | + 0.3° bound met | silent % | refs to first valid | first valid (s) | refs to first commit | first commit (s) | after 5 |"
