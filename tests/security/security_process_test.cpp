@@ -398,10 +398,14 @@ TEST_F(SecurityProcess, UnsecuredTheSameProbesGetThrough) {
   ASSERT_TRUE(test::wait_until([&] { return viewed.valid() >= 50 || !host_->running(); }, 90) &&
               host_->running())
       << test::read_file(host_log_);
-  for (uint32_t i = 0; i < 150 && !viewed.saw_version(kForgedVersion); ++i) {
+  // Until both have shown: the forged calibration can take effect before the
+  // probe writer has matched the host's reader (its first samples then go
+  // nowhere) or before the capture thread has read the probe's frame.
+  const auto both_seen = [&] { return viewed.saw_version(kForgedVersion) && capture.contains(kProbeDevice); };
+  for (uint32_t i = 0; i < 150 && !both_seen(); ++i) {
     EXPECT_TRUE(cal->write(forged()));
     EXPECT_TRUE(probe->write(probe_batch(i)));
-    test::wait_until([&] { return viewed.saw_version(kForgedVersion); }, 0.2);
+    test::wait_until(both_seen, 0.2);
   }
   EXPECT_TRUE(viewed.saw_version(kForgedVersion));
   EXPECT_TRUE(capture.contains(kProbeDevice));
