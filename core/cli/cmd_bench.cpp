@@ -5,7 +5,8 @@
 // duration) twice over DDS:
 //   1. plumbing: a bare Fast DDS subscriber of the gateway's input topics
 //      (same QoS, no plugins: `earmag bench subscriber`) and a host running
-//      only the null_sink stage, side by side on the same samples;
+//      only the null_sink stage (with the pipeline config's host settings:
+//      workers, wake-up coalescing, queues), side by side on the same samples;
 //   2. pipeline: a host running the configured pipeline (deploy/gateway.yaml
 //      by default), with this process reading heading and heading/fused as an
 //      application would, for latency.
@@ -192,6 +193,7 @@ class Bench {
   Result<std::map<std::string, uint64_t>> published_per_topic(const std::string& scenario_file);
   std::string write_scenario();
   std::string write_null_sink_config();
+  std::string pipeline_config() const { return o_.config.empty() ? deploy_dir() + "/gateway.yaml" : o_.config; }
   Result<Subprocess> start(const std::vector<std::string>& args, const std::string& name);
   bool wait_for_line(const std::string& file, const std::string& text, Subprocess& p, double timeout_s);
   Result<double> run_sim(const std::string& scenario_file, const std::string& ns, int readers);
@@ -258,9 +260,15 @@ std::string Bench::write_scenario() {
 }
 
 std::string Bench::write_null_sink_config() {
+  // The pipeline config's own host settings (workers, wake-up coalescing,
+  // queues): the plumbing host differs from the pipeline host by its plugins only.
+  config::HostConfig host;
+  if (auto cfg = config::load_host_config(pipeline_config())) host = *cfg;
   const std::string path = dir_ + "/null_sink.yaml";
   std::ofstream(path) << "host:\n  id: bench-null-sink\n  domain_id: " << o_.domain_id
                       << "\n  profile_file: " << profile() << "\n  namespace: bench-plumbing\n"
+                      << "  workers: " << host.workers << "\n  wake_coalesce_us: " << host.wake_coalesce_us
+                      << "\n  queue_capacity: " << host.queue_capacity << "\n"
                       << "  capacity: { devices: " << capacity_devices() << ", users: " << o_.users + 8
                       << " }\nplugins:\n  - plugin: null_sink\n";
   return path;
@@ -385,7 +393,7 @@ Result<PhaseResult> Bench::plumbing(const std::string& scenario_file) {
 }
 
 Result<PhaseResult> Bench::pipeline(const std::string& scenario_file) {
-  const std::string config = o_.config.empty() ? deploy_dir() + "/gateway.yaml" : o_.config;
+  const std::string config = pipeline_config();
   auto cfg = config::load_host_config(config);
   if (!cfg) return cfg.error();
   const std::string ns = cfg->topic_namespace;

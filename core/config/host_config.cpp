@@ -132,7 +132,7 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
                           HostConfig& cfg) {
   if (auto s = y.only_keys(host, "host", {"id", "domain_id", "profile_file", "profile", "namespace",
                                             "diagnostics_period_s", "queue_capacity",
-                                            "workers", "watchdog_s", "capacity", "plugin_path", "authority",
+                                            "workers", "wake_coalesce_us", "watchdog_s", "capacity", "plugin_path", "authority",
                                             "security", "shard", "ownership_strength", "lease_s", "remap"});
       !s)
     return s;
@@ -209,6 +209,11 @@ Status parse_host_section(const YamlChecker& y, const YAML::Node& host, const st
     auto v = y.int_value(host["workers"], "host.workers", 0, 64);
     if (!v) return v.error();
     cfg.workers = static_cast<uint32_t>(*v);
+  }
+  if (host["wake_coalesce_us"]) {
+    auto v = y.int_value(host["wake_coalesce_us"], "host.wake_coalesce_us", 0, 100000);
+    if (!v) return v.error();
+    cfg.wake_coalesce_us = static_cast<uint32_t>(*v);
   }
   if (host["authority"]) {
     auto r = y.string_map(host["authority"], "host.authority");

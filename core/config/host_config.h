@@ -61,6 +61,10 @@ struct HostConfig {
   // host.workers: threads the plugin instances' strands share (host/executor.h);
   // 0 gives every instance a thread of its own.
   uint32_t workers = 2;
+  // host.wake_coalesce_us: how long work may wait for a worker that has just
+  // been busy and looks again, instead of waking one per sample
+  // (host/executor.h); 0 wakes a worker every time.
+  uint32_t wake_coalesce_us = 1000;
   // host.watchdog_s: a plugin callback running longer than this is hung: the
   // instance goes to ERROR with the callback named and its thread is given up
   // (host/plugin_instance.h, PluginInstance::watchdog). 0: never.

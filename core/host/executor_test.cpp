@@ -27,8 +27,11 @@ bool wait_until(const std::function<bool()>& cond, std::chrono::milliseconds tim
   return cond();
 }
 
-TEST(PooledStrand, EachStrandRunsInOrderAndNeverConcurrentlyOnManyWorkers) {
-  Executor executor(4);
+class PooledStrandOrder : public ::testing::TestWithParam<int> {};
+
+// With and without wake-up coalescing (a worker dozing 1 ms between looks).
+TEST_P(PooledStrandOrder, EachStrandRunsInOrderAndNeverConcurrentlyOnManyWorkers) {
+  Executor executor(4, std::chrono::microseconds(GetParam()));
   constexpr int kStrands = 6, kTasks = 2000;
   std::vector<std::unique_ptr<Strand>> strands;
   std::vector<std::vector<int>> seen(kStrands);
@@ -61,6 +64,9 @@ TEST(PooledStrand, EachStrandRunsInOrderAndNeverConcurrentlyOnManyWorkers) {
     for (int i = 0; i < kTasks; ++i) ASSERT_EQ(seen[s][i], i) << "strand " << s;
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Coalescing, PooledStrandOrder, ::testing::Values(0, 1000),
+                         [](const ::testing::TestParamInfo<int>& p) { return "coalesce_" + std::to_string(p.param) + "us"; });
 
 TEST(PooledStrand, AFullStrandRefusesAndStopDiscardsWhatIsLeft) {
   Executor executor(1);
@@ -119,6 +125,69 @@ TEST(PooledStrand, RunSyncRunsOnTheStrandAndReturnsAfterIt) {
   int after = 0;
   strand.run_sync([&] { after = 1; });  // a stopped strand runs it on the caller
   EXPECT_EQ(after, 1);
+}
+
+// Posts `n` tasks `gap` apart after a first one has run; returns the wake-ups
+// they cost the executor. Every task must run.
+uint64_t wakeups_for_a_stream(Executor& executor, int n, std::chrono::microseconds gap) {
+  Strand strand(1024, Strand::Mode::kPooled, &executor);
+  std::atomic<int> ran{0};
+  EXPECT_TRUE(strand.post([&] { ++ran; }));
+  EXPECT_TRUE(wait_until([&] { return ran.load() == 1; }));
+  const uint64_t before = executor.wakeups();
+  for (int i = 0; i < n; ++i) {
+    EXPECT_TRUE(strand.post([&] { ++ran; }));
+    std::this_thread::sleep_for(gap);
+  }
+  EXPECT_TRUE(wait_until([&] { return ran.load() == n + 1; })) << ran.load() << " of " << n + 1 << " ran";
+  const uint64_t cost = executor.wakeups() - before;
+  strand.stop();
+  return cost;
+}
+
+TEST(Coalescing, TasksArrivingWhileAWorkerDozesCostNoWakeUp) {
+  // A stream 2 ms apart: without coalescing the worker sleeps between tasks
+  // and every one wakes it; dozing 50 ms, it finds them when it looks again.
+  Executor woken(1), dozing(1, std::chrono::milliseconds(50));
+  EXPECT_GE(wakeups_for_a_stream(woken, 20, 2ms), 15u);
+  // One wake-up at most per 50 ms doze that found nothing (a stalled test thread).
+  EXPECT_LE(wakeups_for_a_stream(dozing, 20, 2ms), 2u);
+}
+
+TEST(Coalescing, AfterAQuietDozeTheNextTaskWakesAWorkerAtOnce) {
+  // The doze (20 ms) ends with nothing found: the worker waits to be woken, so
+  // the next task does not wait for a look that is not coming.
+  Executor executor(1, std::chrono::milliseconds(20));
+  Strand strand(16, Strand::Mode::kPooled, &executor);
+  std::atomic<int> ran{0};
+  ASSERT_TRUE(strand.post([&] { ++ran; }));
+  ASSERT_TRUE(wait_until([&] { return ran.load() == 1; }));
+  std::this_thread::sleep_for(200ms);
+  const uint64_t before = executor.wakeups();
+  ASSERT_TRUE(strand.post([&] { ++ran; }));
+  ASSERT_TRUE(wait_until([&] { return ran.load() == 2; }));
+  EXPECT_EQ(executor.wakeups() - before, 1u);
+  strand.stop();
+}
+
+TEST(Coalescing, ABlockedStageDoesNotHoldUpTheOthers) {
+  // Two workers: one is held inside a task that blocks; work for other strands
+  // still runs on the second, whether it finds it dozing or is woken for it.
+  Executor executor(2, std::chrono::milliseconds(5));
+  Strand blocked(16, Strand::Mode::kPooled, &executor), other(1024, Strand::Mode::kPooled, &executor);
+  std::atomic<bool> release{false};
+  std::atomic<int> ran{0};
+  ASSERT_TRUE(blocked.post([&] {
+    while (!release) std::this_thread::sleep_for(1ms);
+  }));
+  for (int i = 0; i < 50; ++i) {
+    ASSERT_TRUE(other.post([&] { ++ran; }));
+    std::this_thread::sleep_for(std::chrono::microseconds(i % 2 == 0 ? 100 : 8000));
+  }
+  EXPECT_TRUE(wait_until([&] { return ran.load() == 50; })) << ran.load() << " of 50 ran";
+  release = true;
+  blocked.stop();
+  other.stop();
 }
 
 }  // namespace

@@ -82,7 +82,8 @@ Status Host::start() {
   for (const auto& [topic, instance] : authority_) identified.insert(topic);
   dds_transport_ = std::make_unique<DdsTransport>(*dds_, config_.capacity_idle_timeout_s, std::move(identified));
   live_timers_ = std::make_unique<LiveTimerService>(system_clock_);
-  if (config_.workers > 0) executor_ = std::make_unique<Executor>(config_.workers);
+  if (config_.workers > 0)
+    executor_ = std::make_unique<Executor>(config_.workers, std::chrono::microseconds(config_.wake_coalesce_us));
   HostRuntime runtime;
   runtime.transport = dds_transport_.get();
   runtime.clock = &system_clock_;

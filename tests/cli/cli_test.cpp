@@ -58,7 +58,7 @@ TEST_F(Cli, RunWithUnknownKeyFailsWithOneLine) {
   EXPECT_EQ(r.exit_code, 3);
   EXPECT_EQ(r.err, "earmag run: " + bad("unknown_host_key.yaml") +
                        ":3: unknown key 'domian_id' in host (allowed: id, domain_id, profile_file, "
-                       "profile, namespace, diagnostics_period_s, queue_capacity, workers, watchdog_s, capacity, plugin_path, authority, "
+                       "profile, namespace, diagnostics_period_s, queue_capacity, workers, wake_coalesce_us, watchdog_s, capacity, plugin_path, authority, "
             "security, shard, ownership_strength, lease_s, remap)\n");
 }
 

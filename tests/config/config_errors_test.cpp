@@ -71,6 +71,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"invalid_yaml.yaml", ":6: invalid YAML: "},
         BadCase{"period_not_number.yaml", ":3: host.diagnostics_period_s must be a number, got 'often'"},
         BadCase{"watchdog_out_of_range.yaml", ":3: host.watchdog_s = -1 is out of range [0, 3600]"},
+        BadCase{"wake_coalesce_out_of_range.yaml", ":3: host.wake_coalesce_us = 200000 is out of range [0, 100000]"},
         BadCase{"authority_not_an_instance.yaml", ":3: host.authority.calibration: 'offset fit' is not a plugin instance name (1..64 characters without spaces or '/')"},
         BadCase{"namespace_slash.yaml", ":3: host.namespace must not start or end with '/'"},
         BadCase{"remap_not_a_map.yaml", ":5: plugins[0].remap must be a map"},
@@ -115,7 +116,7 @@ TEST(BadConfigDetail, EveryBadFileHasACase) {
   size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(test::source_dir() + "/tests/config/bad"))
     files += e.path().extension() == ".yaml";
-  EXPECT_EQ(files, 50u);
+  EXPECT_EQ(files, 51u);
 }
 
 // site: and limits: are the host's: every declared setting kept with the
@@ -193,6 +194,7 @@ TEST(GoodConfig, EveryKeyIsRead) {
   EXPECT_EQ(cfg->topic_namespace, "site-a");
   EXPECT_DOUBLE_EQ(cfg->diagnostics_period_s, 0.5);
   EXPECT_EQ(cfg->queue_capacity, 128u);
+  EXPECT_EQ(cfg->wake_coalesce_us, 250u);
   EXPECT_EQ(cfg->capacity.devices, 300u);
   EXPECT_EQ(cfg->capacity.users, 120u);
   EXPECT_EQ(cfg->capacity.diagnostics, 64u);
@@ -204,7 +206,7 @@ TEST(GoodConfig, EveryKeyIsRead) {
   EXPECT_EQ(p.name, "heading-left");
   EXPECT_EQ(p.library_path, test::plugin_dir() + "/libearmag_heading.so");
   EXPECT_EQ(p.remaps.at("raw/mag"), "bridge/raw/mag");
-  EXPECT_EQ(p.where, test::source_dir() + "/tests/config/good/full.yaml:17");
+  EXPECT_EQ(p.where, test::source_dir() + "/tests/config/good/full.yaml:18");
   EXPECT_EQ(cfg->shard, (dds::Shard{1, 3}));
   EXPECT_EQ(cfg->ownership_strength, 40u);
   EXPECT_DOUBLE_EQ(cfg->lease_s, 2.5);
@@ -236,6 +238,8 @@ TEST(ConfigText, DefaultsApply) {
   EXPECT_EQ(cfg->plugins.at(0).name, "heading");
   EXPECT_EQ(cfg->capacity.devices, 1024u);
   EXPECT_EQ(cfg->capacity.users, 512u);
+  EXPECT_EQ(cfg->workers, 2u);
+  EXPECT_EQ(cfg->wake_coalesce_us, 1000u);
   EXPECT_TRUE(cfg->shard.everyone());
   EXPECT_EQ(cfg->ownership_strength, 100u);
   EXPECT_EQ(cfg->lease_s, 0.0);

@@ -7,6 +7,7 @@ host:
   namespace: site-a
   diagnostics_period_s: 0.5
   queue_capacity: 128
+  wake_coalesce_us: 250
   capacity: { devices: 300, users: 120, diagnostics: 64, idle_timeout_s: 90 }
   plugin_path: [ ../../plugins ]
   shard: { index: 1, count: 3 }
