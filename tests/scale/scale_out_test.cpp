@@ -208,10 +208,15 @@ TEST_F(ScaleOut, ThreeHostsServeEachUserOnceAndTheStandbyTakesOverWithinTwoSecon
 
   std::lock_guard<std::mutex> lock(m_);
   double worst_of_shard[2] = {0, 0};
+  size_t after[2] = {0, 0}, valid_after_n[2] = {0, 0};
   // Every user had valid fused headings, from one host at a time: with both
   // B and C heard (no exclusive ownership) every sample would come twice. B's
   // users went on after B died, from C, with no gap longer than 2 s, and as
-  // valid as they were: C had its own calibrations.
+  // valid as they were: C had its own calibrations. "As valid" is judged
+  // against A's users over the same seconds, not sample by sample: the music
+  // of wild-outdoor starts for every user about when B dies, and the few
+  // seconds before its interference model holds every host's headings INVALID
+  // alike (a user valid before and invalid just after says nothing about C).
   for (int s = 0; s < 2; ++s)
     for (const auto& user : shard_users[s]) {
       ASSERT_TRUE(fused_.count(user)) << user << " had no fused heading";
@@ -219,7 +224,8 @@ TEST_F(ScaleOut, ThreeHostsServeEachUserOnceAndTheStandbyTakesOverWithinTwoSecon
       EXPECT_GT(std::count(f.valid_at.begin(), f.valid_at.end(), true), 0) << user;
       std::set<int64_t> seen;
       size_t twice = 0;
-      std::optional<bool> valid_before, valid_after;
+      std::optional<bool> valid_before;
+      bool valid_after = false;
       double worst = 0;
       for (size_t i = 0; i < f.arrivals.size(); ++i) {
         // At a user's start the first writer heard owns the instance until a
@@ -228,18 +234,29 @@ TEST_F(ScaleOut, ThreeHostsServeEachUserOnceAndTheStandbyTakesOverWithinTwoSecon
             !seen.insert(f.sample_times[i]).second)
           ++twice;
         if (f.arrivals[i] < killed_at) valid_before = f.valid_at[i];
-        if (f.arrivals[i] > killed_at + 2 && !valid_after) valid_after = f.valid_at[i];
+        if (f.arrivals[i] > killed_at + 2) {
+          ++after[s];
+          valid_after_n[s] += f.valid_at[i];
+          valid_after = valid_after || f.valid_at[i];
+        }
         if (i > 0 && f.arrivals[i] > killed_at - 1) worst = std::max(worst, f.arrivals[i] - f.arrivals[i - 1]);
       }
       EXPECT_EQ(twice, 0u) << user << ": fused headings of one sample time from two hosts";
-      ASSERT_TRUE(valid_after) << user << ": no fused heading 2 s after host b died";
-      if (valid_before && *valid_before) EXPECT_TRUE(*valid_after) << user << " was valid before host b died, not after";
+      if (valid_before && *valid_before) EXPECT_TRUE(valid_after) << user << " was valid before host b died, never after";
       EXPECT_GT(f.arrivals.back(), killed_at + 10) << user << ": no fused heading after host b died";
       worst_of_shard[s] = std::max(worst_of_shard[s], worst);
       EXPECT_LE(worst, 2.0) << user << " (shard " << s << "): " << worst << " s without a fused heading after host b died";
     }
   std::printf("scale_out_test: longest silence of a fused heading after host b died: %.2f s (its users), %.2f s (host a's)\n",
               worst_of_shard[1], worst_of_shard[0]);
+  ASSERT_GT(after[0], 0u);
+  ASSERT_GT(after[1], 0u);
+  const double share_a = double(valid_after_n[0]) / after[0], share_b = double(valid_after_n[1]) / after[1];
+  std::printf("scale_out_test: valid fused headings from 2 s after host b died: %.1f %% (its users, from c), %.1f %% (host a's)\n",
+              100 * share_b, 100 * share_a);
+  // Without calibrations of its own C would publish NO_CALIBRATION until new
+  // references came: a share near zero, far outside this margin.
+  EXPECT_GT(share_b, share_a - 0.15) << "host c's users were less valid than host a's after b died";
   // No reference lost: every reference B accepted, C had accepted itself.
   size_t b_refs = 0;
   for (const auto& [key, when] : primary_refs_) {
