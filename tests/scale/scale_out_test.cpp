@@ -242,7 +242,9 @@ TEST_F(ScaleOut, ThreeHostsServeEachUserOnceAndTheStandbyTakesOverWithinTwoSecon
         if (i > 0 && f.arrivals[i] > killed_at - 1) worst = std::max(worst, f.arrivals[i] - f.arrivals[i - 1]);
       }
       EXPECT_EQ(twice, 0u) << user << ": fused headings of one sample time from two hosts";
-      if (valid_before && *valid_before) EXPECT_TRUE(valid_after) << user << " was valid before host b died, never after";
+      if (valid_before && *valid_before) {
+        EXPECT_TRUE(valid_after) << user << " was valid before host b died, never after";
+      }
       EXPECT_GT(f.arrivals.back(), killed_at + 10) << user << ": no fused heading after host b died";
       worst_of_shard[s] = std::max(worst_of_shard[s], worst);
       EXPECT_LE(worst, 2.0) << user << " (shard " << s << "): " << worst << " s without a fused heading after host b died";
