@@ -39,12 +39,15 @@ class UserShardFilterFactory final : public fdds::IContentFilterFactory {
     if (filter_expression == nullptr) return filter_instance ? ReturnCode::RETCODE_OK : ReturnCode::RETCODE_BAD_PARAMETER;
     const auto shard = parse_shard_expression(filter_expression);
     if (!shard) return ReturnCode::RETCODE_BAD_PARAMETER;
-    delete filter_instance;  // an update replaces the filter it had made
+    // An update replaces the filter it had made. Every filter_instance Fast
+    // DDS hands back is one of ours, and IContentFilter has no virtual
+    // destructor: delete it as what it is.
+    delete static_cast<UserShardFilter*>(filter_instance);
     filter_instance = new UserShardFilter(*shard);
     return ReturnCode::RETCODE_OK;
   }
   ReturnCode delete_content_filter(const char*, fdds::IContentFilter* filter_instance) override {
-    delete filter_instance;
+    delete static_cast<UserShardFilter*>(filter_instance);
     return ReturnCode::RETCODE_OK;
   }
 };
