@@ -199,6 +199,8 @@ class DriftMonitor {
   // Current verdict on a device (VALID if unknown); for tests and diagnostics.
   msg::HealthState state(const std::string& device_id) const;
   size_t device_count() const { return devices_.size(); }
+  // Calibrated-field records the field-drift check keeps for a device (tests).
+  size_t field_records(const std::string& device) const;
 
  private:
   // kRadio: streaming now; kRadioUnverified: streaming over, the interference

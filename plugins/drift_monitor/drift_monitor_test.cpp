@@ -575,6 +575,38 @@ TEST_F(MonitorTest, StreamingIsARadioCauseAndQuietLeavesItUnverifiedUntilThePhon
   EXPECT_EQ(last()->cause(), msg::HEALTH_CAUSE_NONE);
 }
 
+TEST_F(MonitorTest, TheFieldWindowStaysBoundedWhileNothingJudgesIt) {
+  // Two minutes of music no interference model covers: the calibration is held
+  // INVALID and the field-drift check does not judge, but the magnetometer
+  // goes on. Its window keeps field_drift_window_s (4 s) of 100 Hz samples,
+  // not all 12,000 of them.
+  SyntheticBud bud(BudModel{});
+  monitor_->on_calibration(calibration("u/left", 1), bud.t_ns());
+  run(bud, 3);
+  int64_t t = bud.t_ns();
+  size_t largest = 0;
+  for (int i = 0; i < 2400; ++i) {  // 50 ms batches of 5 samples
+    msg::MagBatch b;
+    b.device_id("u/left");
+    b.audio_active(i > 0);  // music starts after a first quiet batch: an edge
+    b.radio_active(i > 0);
+    for (int k = 0; k < 5; ++k) {
+      msg::MagSample m;
+      m.sample_time_ns(t + k * 10 * kMs);
+      m.x_ut(20);
+      m.z_ut(-45);
+      b.samples().push_back(m);
+    }
+    monitor_->on_mag(b, t);
+    collect(t);
+    largest = std::max(largest, monitor_->field_records("u/left"));
+    t += 50 * kMs;
+  }
+  EXPECT_EQ(monitor_->state("u/left"), msg::HEALTH_INVALID);
+  EXPECT_GT(largest, 300u);  // the window was filled
+  EXPECT_LE(largest, 410u) << largest;
+}
+
 TEST_F(MonitorTest, FieldMagnitudeStepWithoutHeadingChangeIsInvalid) {
   // An offset jump along the field: the heading holds, |B| steps by 8 uT.
   BudModel m;
