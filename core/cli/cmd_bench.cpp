@@ -192,7 +192,7 @@ class Bench {
  private:
   Result<std::map<std::string, uint64_t>> published_per_topic(const std::string& scenario_file);
   std::string write_scenario();
-  std::string write_null_sink_config();
+  Result<std::string> write_null_sink_config();
   std::string pipeline_config() const { return o_.config.empty() ? deploy_dir() + "/gateway.yaml" : o_.config; }
   Result<Subprocess> start(const std::vector<std::string>& args, const std::string& name);
   bool wait_for_line(const std::string& file, const std::string& text, Subprocess& p, double timeout_s);
@@ -259,11 +259,12 @@ std::string Bench::write_scenario() {
   return path;
 }
 
-std::string Bench::write_null_sink_config() {
+Result<std::string> Bench::write_null_sink_config() {
   // The pipeline config's own host settings (workers, wake-up coalescing,
   // queues): the plumbing host differs from the pipeline host by its plugins only.
-  config::HostConfig host;
-  if (auto cfg = config::load_host_config(pipeline_config())) host = *cfg;
+  auto cfg = config::load_host_config(pipeline_config());
+  if (!cfg) return cfg.error();
+  const config::HostConfig& host = *cfg;
   const std::string path = dir_ + "/null_sink.yaml";
   std::ofstream(path) << "host:\n  id: bench-null-sink\n  domain_id: " << o_.domain_id
                       << "\n  profile_file: " << profile() << "\n  namespace: bench-plumbing\n"
@@ -353,7 +354,9 @@ std::map<std::string, msg::IngressDiagnostics> Bench::host_ingress(dds::DdsConte
 
 Result<PhaseResult> Bench::plumbing(const std::string& scenario_file) {
   const std::string ns = "bench-plumbing";
-  auto host = start({"run", "--config", write_null_sink_config()}, "host-null-sink");
+  auto null_sink_config = write_null_sink_config();
+  if (!null_sink_config) return null_sink_config.error();
+  auto host = start({"run", "--config", *null_sink_config}, "host-null-sink");
   if (!host) return host.error();
   std::vector<std::string> sub_args = {"bench", "subscriber"};
   for (const auto& a : dds_args(ns)) sub_args.push_back(a);

@@ -253,14 +253,7 @@ void DriftMonitor::take_mag_sample(Device& d, const msg::MagSample& s, const msg
   const MagRecord record{s.sample_time_ns(), c.norm(), d.version,
                          up_fresh ? c.dot(d.up_body) : std::numeric_limits<double>::quiet_NaN()};
   d.magnitudes.push_back(record);
-  d.field_window.add(record);
-  // Trimmed here too, not only when the field-drift check judges: it does not
-  // while the calibration is held INVALID, during interference no model
-  // covers, or when the check is off, and the window grew by 100 records a
-  // second for as long as that lasted (an hour of music without
-  // interference_fit: 11 MB a bud). field_means trims to the same window, so
-  // what it judges is unchanged.
-  d.field_window.keep_from(s.sample_time_ns() - seconds_to_ns(o_.field_drift_window_s));
+  d.field_window.add(record, seconds_to_ns(o_.field_drift_window_s));
 }
 
 size_t DriftMonitor::field_records(const std::string& device) const {

@@ -220,7 +220,11 @@ class DriftMonitor {
   };
   // The calibrated |B| and vertical component of the newest samples of one
   // calibration version, with running sums: their means over the field-drift
-  // window cost nothing per batch.
+  // window cost nothing per batch. add() keeps it to the window itself: the
+  // check does not judge while the calibration is held INVALID, during
+  // interference no model covers, or when it is off, and a window trimmed
+  // only by the check grew by 100 records a second per bud meanwhile (an hour
+  // of music without interference_fit: 11 MB a bud).
   struct FieldWindow {
     std::deque<MagRecord> records;
     double sum_b = 0, sum_v = 0;
@@ -230,10 +234,12 @@ class DriftMonitor {
       sum_b = sum_v = 0;
       n_v = 0;
     }
-    void add(const MagRecord& m) {
+    // Appends m and drops the records more than window_ns older than it.
+    void add(const MagRecord& m, int64_t window_ns) {
       records.push_back(m);
       sum_b += m.magnitude_ut;
       if (std::isfinite(m.vertical_ut)) sum_v += m.vertical_ut, ++n_v;
+      keep_from(m.t - window_ns);
     }
     void keep_from(int64_t t) {
       while (!records.empty() && records.front().t < t) {
