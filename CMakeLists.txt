@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(earmag VERSION 1.1.0 LANGUAGES C CXX)
+project(earmag VERSION 2.0.0 LANGUAGES C CXX)
 
 # earmag: automatic, user-transparent earbud magnetometer calibration over DDS.
 # Layout and decisions: docs/architecture.md. Dependencies come from Debian 12

@@ -1,4 +1,4 @@
-# The installed SDK: find_package(earmag 1.x) gives earmag::sdk (the plugin SDK,
+# The installed SDK: find_package(earmag 2.x) gives earmag::sdk (the plugin SDK,
 # the message types), earmag::domain and earmag::domain_msgs (the domain
 # library), the stage test harness (header-only, earmag/testing/) and
 # earmag_add_plugin. Layout under the prefix:
@@ -8,7 +8,7 @@
 #   lib/cmake/earmag/   the package: config, version, targets, EarmagPlugin.cmake
 #   lib/pkgconfig/earmag-sdk.pc
 #   lib/earmag/plugins/ the plugins an installed host loads by name
-# Compatibility (docs/plugins.md, "Compatibility"): a plugin built against 1.x
+# Compatibility (docs/plugins.md, "Compatibility"): a plugin built against 2.x
 # loads in any host of the same plugin ABI; the package version's major follows
 # releases that change what a plugin must be rebuilt for.
 include(CMakePackageConfigHelpers)

@@ -75,7 +75,7 @@ set(CPACK_DEBIAN_DEV_PACKAGE_DEPENDS
     "earmag (= ${PROJECT_VERSION}), libfastcdr-dev, libfastrtps-dev, libeigen3-dev, cmake (>= 3.25)")
 string(CONCAT CPACK_DEBIAN_DEV_DESCRIPTION
     "earmag partner SDK: build stage plugins out of tree\n"
-    "find_package(earmag 1) and earmag_add_plugin(): the plugin ABI, the message\n"
+    "find_package(earmag 2) and earmag_add_plugin(): the plugin ABI, the message\n"
     "types, the domain library and the stage test harness (docs/plugins.md).")
 
 include(CPack)

@@ -415,7 +415,7 @@ Result<PhaseResult> Bench::pipeline(const std::string& scenario_file) {
   std::mutex m;
   BatchLatency latency;
   const dds::TopicNames names(ns);
-  auto hr = dds::make_typed_reader<msg::Heading>(**ctx, names.resolve("heading"),
+  auto hr = dds::make_heading_reader(**ctx, names.resolve("heading"),
                                                  [&](const msg::Heading& h, int64_t) {
                                                    const int64_t now = wall_ns();
                                                    std::lock_guard<std::mutex> lock(m);

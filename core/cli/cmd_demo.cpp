@@ -282,7 +282,7 @@ int demo(const DemoOptions& o) {
     return kExitDds;
   }
   DemoScores scores;
-  auto heading_r = dds::make_typed_reader<msg::Heading>(
+  auto heading_r = dds::make_heading_reader(
       *ctx, o.dds.topics().resolve("heading"), [&](const msg::Heading& h, int64_t) { scores.on_heading(h); });
   if (!heading_r) {
     std::cerr << "earmag demo: " << heading_r.error().message << "\n";

@@ -173,7 +173,7 @@ bool subscribe(dds::DdsContext& ctx, const dds::TopicNames& names, Watch& w, Rea
   };
   bool ok = add(dds::make_typed_reader<msg::GroundTruth>(ctx, names.resolve("truth"),
                                                          [&w](const msg::GroundTruth& g, int64_t) { w.on_truth(g); }));
-  ok = ok && add(dds::make_typed_reader<msg::Heading>(ctx, names.resolve("heading"),
+  ok = ok && add(dds::make_heading_reader(ctx, names.resolve("heading"),
                                                       [&w](const msg::Heading& h, int64_t) { w.on_heading(h); }));
   ok = ok && add(dds::make_typed_reader<msg::FusedHeading>(
                  ctx, names.resolve("heading/fused"), [&w](const msg::FusedHeading& f, int64_t) { w.on_fused(f); }));

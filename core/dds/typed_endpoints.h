@@ -48,4 +48,18 @@ Result<std::unique_ptr<DdsReader>> make_typed_reader(
                            });
 }
 
+// Reads topic `heading` (one HeadingBatch per magnetometer packet) and calls
+// on_heading with each heading of each batch, in order: for the tools and
+// tests that look at headings one at a time.
+inline Result<std::unique_ptr<DdsReader>> make_heading_reader(
+    DdsContext& ctx, const std::string& topic, std::function<void(const msg::Heading&, int64_t)> on_heading,
+    std::function<void()> on_malformed = [] {}) {
+  return make_typed_reader<msg::HeadingBatch>(
+      ctx, topic,
+      [on_heading = std::move(on_heading)](const msg::HeadingBatch& b, int64_t source_time_ns) {
+        for (const auto& h : b.headings()) on_heading(h, source_time_ns);
+      },
+      std::move(on_malformed));
+}
+
 }  // namespace earmag::dds

@@ -67,6 +67,8 @@ class SyntheticRecording {
 
   // Maps a sample time to the log time written (default: the same).
   std::function<int64_t(int64_t)> log_time = [](int64_t t) { return t; };
+  // heading() writes single Headings, as recordings before IDL 4 carry them.
+  bool legacy_headings = false;
 
   void truth(const std::string& entity, int64_t t, double heading_deg, bool unscored = false) {
     msg::GroundTruth g;
@@ -103,7 +105,16 @@ class SyntheticRecording {
     h.heading_deg(static_cast<float>(std::isfinite(deg) ? wrap360(deg) : deg));
     h.valid(valid);
     h.invalid_reason(valid ? msg::HEADING_OK : reason);
-    write("heading", h, t);
+    if (legacy_headings) {
+      write("heading", h, t);  // one Heading per message, as recordings before IDL 4
+      return;
+    }
+    msg::HeadingBatch b;
+    b.device_id(h.device_id());
+    b.user_id(h.user_id());
+    b.receive_time_ns(t);
+    b.headings().push_back(h);
+    write("heading", b, t);
   }
   void fused(const std::string& user, int64_t t, double deg, bool valid) {
     msg::FusedHeading f;

@@ -8,7 +8,7 @@
 namespace earmag::eval {
 namespace {
 
-enum class Topic { kTruth, kHeading, kFused, kCalibration, kReference, kMag, kImu };
+enum class Topic { kTruth, kHeadingBatch, kHeading, kFused, kCalibration, kReference, kMag, kImu };
 
 struct TopicSpec {
   const char* topic;
@@ -16,10 +16,12 @@ struct TopicSpec {
   Topic kind;
 };
 
-// The topics eval reads, with the type each must carry (docs/topics.md).
+// The topics eval reads, with the type each must carry (docs/topics.md); a
+// topic listed twice takes either, the first being today's.
 const TopicSpec kTopics[] = {
     {"truth", sdk::MsgTraits<msg::GroundTruth>::type_name, Topic::kTruth},
-    {"heading", sdk::MsgTraits<msg::Heading>::type_name, Topic::kHeading},
+    {"heading", sdk::MsgTraits<msg::HeadingBatch>::type_name, Topic::kHeadingBatch},
+    {"heading", sdk::MsgTraits<msg::Heading>::type_name, Topic::kHeading},  // recordings before IDL 4
     {"heading/fused", sdk::MsgTraits<msg::FusedHeading>::type_name, Topic::kFused},
     {"calibration", sdk::MsgTraits<msg::Calibration>::type_name, Topic::kCalibration},
     {"calibration/reference", sdk::MsgTraits<msg::CalibrationReference>::type_name, Topic::kReference},
@@ -40,7 +42,8 @@ class Decoder {
   bool decode(Topic kind, const uint8_t* data, size_t size) {
     switch (kind) {
       case Topic::kTruth: return truth(data, size);
-      case Topic::kHeading: return heading(data, size);
+      case Topic::kHeadingBatch: return heading_batch(data, size);
+      case Topic::kHeading: return sdk::cdr_decode(data, size, h_) && heading(h_);
       case Topic::kFused: return fused(data, size);
       case Topic::kCalibration: return calibration(data, size);
       case Topic::kReference: return reference(data, size);
@@ -75,15 +78,24 @@ class Decoder {
     return v >= 0 && v <= INT16_MAX ? static_cast<int16_t>(v) : int16_t{-1};
   }
 
-  bool heading(const uint8_t* data, size_t size) {
-    if (!sdk::cdr_decode(data, size, h_) || h_.device_id().size() == 0) return false;
-    DeviceData& dev = d_.devices[h_.device_id().to_string()];
-    if (h_.valid() && !std::isfinite(h_.heading_deg())) {
+  // A batch is used whole or not at all: one heading without a device makes it undecodable.
+  bool heading_batch(const uint8_t* data, size_t size) {
+    if (!sdk::cdr_decode(data, size, hb_)) return false;
+    for (const auto& h : hb_.headings())
+      if (h.device_id().size() == 0) return false;
+    for (const auto& h : hb_.headings()) heading(h);
+    return true;
+  }
+
+  bool heading(const msg::Heading& h) {
+    if (h.device_id().size() == 0) return false;
+    DeviceData& dev = d_.devices[h.device_id().to_string()];
+    if (h.valid() && !std::isfinite(h.heading_deg())) {
       ++dev.rejected_headings;
       return true;
     }
-    dev.headings.push_back(EstimateSample{h_.sample_time_ns(), h_.heading_deg(), h_.valid(),
-                                          reason_of(h_.invalid_reason())});
+    dev.headings.push_back(EstimateSample{h.sample_time_ns(), h.heading_deg(), h.valid(),
+                                          reason_of(h.invalid_reason())});
     return true;
   }
 
@@ -135,6 +147,7 @@ class Decoder {
   // Reused across messages: decoding into a fresh object per message would
   // allocate its sequences every time.
   msg::GroundTruth gt_;
+  msg::HeadingBatch hb_;
   msg::Heading h_;
   msg::FusedHeading f_;
   msg::Calibration c_;
@@ -156,17 +169,21 @@ Result<RecordingData> load_recording(const mcap::Reader& reader) {
   std::map<uint16_t, const TopicSpec*> used;
   std::map<uint16_t, std::string> wrong_type;  // known topic, unusable schema or encoding
   for (const auto& [id, ch] : reader.channels()) {
+    const auto s = reader.schemas().find(ch.schema_id);
+    const std::string schema = s == reader.schemas().end() ? std::string("(none)") : s->second.name;
+    const TopicSpec* known = nullptr;  // the topic's first (today's) spec
     for (const TopicSpec& t : kTopics) {
       if (ch.topic != t.topic) continue;
-      const auto s = reader.schemas().find(ch.schema_id);
-      const std::string schema = s == reader.schemas().end() ? std::string("(none)") : s->second.name;
+      if (known == nullptr) known = &t;
       if (schema == t.type_name && ch.message_encoding == "cdr") {
         used[id] = &t;
-      } else {
-        wrong_type[id] = t.topic;
-        d.warnings.push_back("topic '" + ch.topic + "' carries " + schema + " (" + ch.message_encoding +
-                             "), not " + t.type_name + " (cdr): its messages are not used");
+        break;
       }
+    }
+    if (known != nullptr && used.count(id) == 0) {
+      wrong_type[id] = known->topic;
+      d.warnings.push_back("topic '" + ch.topic + "' carries " + schema + " (" + ch.message_encoding +
+                           "), not " + known->type_name + " (cdr): its messages are not used");
     }
   }
 

@@ -334,7 +334,7 @@ TEST(RecordingMetrics, LogTimeOrderDoesNotMatter) {
 TEST(RecordingMetrics, BadMessagesAreCountedNotFatal) {
   SyntheticRecording r(temp_path("bad.mcap"));
   write_device(r, DeviceSpec{});
-  for (int i = 0; i < 3; ++i) r.bytes("heading", "earmag::msg::Heading", at(10.0), {0, 1, 0, 0, 7});
+  for (int i = 0; i < 3; ++i) r.bytes("heading", "earmag::msg::HeadingBatch", at(10.0), {0, 1, 0, 0, 7});
   r.heading("u0/left", at(10.00625), NAN, true);   // valid without a value: rejected
   r.heading("u0/left", at(10.00125), NAN, false);  // invalid without a value: an invalid sample
   msg::PhoneEvent e;
@@ -353,6 +353,24 @@ TEST(RecordingMetrics, BadMessagesAreCountedNotFatal) {
   EXPECT_EQ(d.errors.samples, 1281u);
   EXPECT_EQ(d.errors.valid, 1280u);
   EXPECT_NEAR(*d.errors.rmse_deg, 2.0, kTol);
+}
+
+// Before IDL 4 topic heading carried one Heading per message; eval reads those
+// recordings as it reads today's batches.
+TEST(RecordingMetrics, HeadingsOfARecordingBeforeIdl4AreScored) {
+  SyntheticRecording batches(temp_path("batches.mcap")), singles(temp_path("singles.mcap"));
+  singles.legacy_headings = true;
+  write_device(batches, DeviceSpec{});
+  write_device(singles, DeviceSpec{});
+  ASSERT_TRUE(batches.close() && singles.close());
+  auto a = evaluate_file(batches.path(), {});
+  auto b = evaluate_file(singles.path(), {});
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_TRUE(b->warnings.empty());
+  const EntityMetrics &da = a->devices.at("u0/left"), &db = b->devices.at("u0/left");
+  EXPECT_EQ(da.errors.samples, 1280u);
+  EXPECT_EQ(db.errors.samples, da.errors.samples);
+  EXPECT_DOUBLE_EQ(*db.errors.rmse_deg, *da.errors.rmse_deg);
 }
 
 TEST(RecordingMetrics, KnownTopicWithTheWrongTypeIsAWarning) {

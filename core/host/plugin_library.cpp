@@ -40,6 +40,9 @@ earmag_plugin_entry_fn find_entry(void* handle) {
   return entry;
 }
 
+// Versions asked of a plugin that refuses this host's, to name its own.
+constexpr uint32_t kMaxProbedAbi = 64;
+
 // The table's ABI version and size: "" or why this host cannot use it. A table
 // from an older SDK of this ABI is shorter (it lacks the newer fields at the end).
 std::string abi_problem(const earmag_plugin_v1& t, const std::string& path) {
@@ -165,9 +168,16 @@ std::shared_ptr<PluginLibrary> PluginLibrary::open(const std::string& path, Load
     return fail(LoadFailure::kNotAPlugin,
                 path + " is not an earmag plugin: it does not export " + EARMAG_PLUGIN_ENTRY_NAME);
   const earmag_plugin_v1* table = entry(EARMAG_PLUGIN_ABI_VERSION);
-  if (table == nullptr)
+  if (table == nullptr) {
+    // An SDK plugin answers only its own version: asking for the others finds
+    // which one it was built for, so the message can name both.
+    for (uint32_t v = 1; v <= kMaxProbedAbi; ++v) {
+      const earmag_plugin_v1* other = v == EARMAG_PLUGIN_ABI_VERSION ? nullptr : entry(v);
+      if (other != nullptr && other->abi_version == v) return fail(LoadFailure::kAbiMismatch, abi_problem(*other, path));
+    }
     return fail(LoadFailure::kAbiMismatch,
                 path + ": the plugin refused plugin ABI version " + std::to_string(EARMAG_PLUGIN_ABI_VERSION));
+  }
   if (const std::string why = abi_problem(*table, path); !why.empty()) return fail(LoadFailure::kAbiMismatch, why);
   const earmag_plugin_v1 full = full_table(table);
   if (const std::string why = table_problem(full, path); !why.empty()) return fail(LoadFailure::kMissingSymbols, why);

@@ -43,6 +43,8 @@ const std::vector<MessageType>& all_types() {
       EARMAG_TYPE(Calibration, "calibration", QosClass::kDurable, "device_id"),
       EARMAG_TYPE(CalibrationHealth, "calibration", QosClass::kReliable, "device_id"),
       EARMAG_TYPE(InterferenceModel, "calibration", QosClass::kDurable, "device_id"),
+      EARMAG_TYPE_OWNED(HeadingBatch, "heading", QosClass::kSensor, "device_id", Ownership::kExclusive),
+      // A single heading: what a batch holds, and what recordings before IDL 4 carry on `heading`.
       EARMAG_TYPE_OWNED(Heading, "heading", QosClass::kSensor, "device_id", Ownership::kExclusive),
       EARMAG_TYPE_OWNED(FusedHeading, "heading", QosClass::kSensor, "user_id", Ownership::kExclusive),
       EARMAG_TYPE(Orientation, "heading", QosClass::kSensor, "device_id"),
@@ -71,7 +73,7 @@ const std::vector<StandardTopic>& standard_topics() {
       {"calibration/health", "earmag::msg::CalibrationHealth", "drift_monitor", "fitting, heading, lr_fusion"},
       {"calibration/interference", "earmag::msg::InterferenceModel", "interference_fit",
        "heading, drift_monitor, reference_checks"},
-      {"heading", "earmag::msg::Heading", "heading", "lr_fusion, drift_monitor, applications"},
+      {"heading", "earmag::msg::HeadingBatch", "heading", "lr_fusion, drift_monitor, applications"},
       {"heading/fused", "earmag::msg::FusedHeading", "lr_fusion", "applications"},
       {"orientation", "earmag::msg::Orientation", "heading", "reference_checks, applications"},
       {"truth", "earmag::msg::GroundTruth", "simulator, importer", "eval, demo"},

@@ -178,6 +178,13 @@ nlohmann::json to_json(const msg::Heading& m) {
           {"provisional", m.provisional()}};
 }
 
+nlohmann::json to_json(const msg::HeadingBatch& m) {
+  nlohmann::json headings = nlohmann::json::array();
+  for (const auto& h : m.headings()) headings.push_back(to_json(h));
+  return {{"device_id", str(m.device_id())}, {"user_id", str(m.user_id())},
+          {"receive_time_ns", m.receive_time_ns()}, {"headings", std::move(headings)}};
+}
+
 nlohmann::json to_json(const msg::Orientation& m) {
   return {{"device_id", str(m.device_id())}, {"user_id", str(m.user_id())},
           {"sample_time_ns", m.sample_time_ns()}, {"receive_time_ns", m.receive_time_ns()},

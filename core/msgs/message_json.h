@@ -21,6 +21,7 @@ nlohmann::json to_json(const msg::Calibration& m);
 nlohmann::json to_json(const msg::CalibrationHealth& m);
 nlohmann::json to_json(const msg::InterferenceModel& m);
 nlohmann::json to_json(const msg::Heading& m);
+nlohmann::json to_json(const msg::HeadingBatch& m);
 nlohmann::json to_json(const msg::Orientation& m);
 nlohmann::json to_json(const msg::FusedHeading& m);
 nlohmann::json to_json(const msg::GroundTruth& m);

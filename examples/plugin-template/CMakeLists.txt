@@ -12,7 +12,7 @@ project(earmag_plugin_template VERSION 1.0.0 LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 
-find_package(earmag 1 REQUIRED)
+find_package(earmag 2 REQUIRED)
 
 # The stage's logic, a plain library the unit test can also reach directly.
 add_library(heading_smoother_core STATIC src/heading_smoother.cpp)

@@ -119,7 +119,7 @@ const earmag_port_decl kInputs[] = {
     {"raw/imu", "earmag::msg::ImuBatch", "gyro (yaw rotation) and accelerometer (up axis) per device"},
     {"raw/mag", "earmag::msg::MagBatch",
      "raw field (calibrated magnitude for step detection) and the radio/audio flags"},
-    {"heading", "earmag::msg::Heading", "per-device headings, valid or not"},
+    {"heading", "earmag::msg::HeadingBatch", "per-device headings, valid or not"},
     {"calibration", "earmag::msg::Calibration", "the calibration version under judgement"},
     {"calibration/reference", "earmag::msg::CalibrationReference", "phone references: the absolute check"},
     {"orientation", "earmag::msg::Orientation", "the heading stage's attitude: the up axis of the gyro's yaw"},
@@ -154,8 +154,12 @@ class DriftMonitorPlugin : public sdk::Plugin {
       monitor_->on_mag(m, ctx_->now_ns());
       flush();
     });
-    ctx.subscribe<msg::Heading>("heading", [this](const msg::Heading& m, const sdk::SampleInfo&) {
-      monitor_->on_heading(m, ctx_->now_ns());
+    ctx.subscribe<msg::HeadingBatch>("heading", [this](const msg::HeadingBatch& m, const sdk::SampleInfo&) {
+      if (!sdk::headings_match_batch(m)) {
+        ctx_->reject("heading_batch_mixed_devices");
+        return;
+      }
+      for (const auto& h : m.headings()) monitor_->on_heading(h, ctx_->now_ns());
       flush();
     });
     ctx.subscribe<msg::Calibration>("calibration",
@@ -192,7 +196,7 @@ class DriftMonitorPlugin : public sdk::Plugin {
 }  // namespace
 }  // namespace earmag::drift
 
-EARMAG_PLUGIN(earmag::drift::DriftMonitorPlugin, "drift_monitor", "1.0.0",
+EARMAG_PLUGIN(earmag::drift::DriftMonitorPlugin, "drift_monitor", "2.0.0",
               "Judges each earbud's current calibration between phone unlocks (gyro vs magnetometer "
               "rotation, heading and field jumps, radio changes, gaps) and at them (phone vs earbud), "
               "and publishes VALID / SUSPECT / INVALID per calibration version.",

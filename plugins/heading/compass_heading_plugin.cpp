@@ -40,7 +40,7 @@ using CompassHeadingPlugin = HeadingSlotPlugin<kParams>;
 }  // namespace
 }  // namespace earmag::heading
 
-EARMAG_PLUGIN(earmag::heading::CompassHeadingPlugin, "compass_heading", "1.0.0",
+EARMAG_PLUGIN(earmag::heading::CompassHeadingPlugin, "compass_heading", "2.0.0",
               "Baseline heading: applies the latest calibration and tilt-compensates each magnetometer "
               "sample with IMU gravity (a per-sample compass).",
               earmag::heading::kParams, earmag::heading::kHeadingSlotInputs,

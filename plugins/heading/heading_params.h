@@ -45,7 +45,8 @@ inline constexpr earmag_port_decl kHeadingSlotInputs[] = {
      "the radio/audio interference model per device, subtracted while the buds play"},
 };
 inline constexpr earmag_port_decl kHeadingSlotOutputs[] = {
-    {"heading", "earmag::msg::Heading", "calibrated heading per magnetometer sample"},
+    {"heading", "earmag::msg::HeadingBatch",
+     "calibrated heading per magnetometer sample, one batch per magnetometer batch"},
     {"orientation", "earmag::msg::Orientation", "attitude per device (at most one per orientation_period_s)"},
 };
 
@@ -59,7 +60,7 @@ class HeadingSlotPlugin : public sdk::Plugin {
     const StageOptions o = Schema.read(p);
     ctx_ = &ctx;
     stage_ = std::make_unique<HeadingStage>(o, [&ctx](const char* r) { ctx.reject(r); });
-    out_ = ctx.advertise<msg::Heading>("heading");
+    out_ = ctx.advertise<msg::HeadingBatch>("heading");
     orientation_ = ctx.advertise<msg::Orientation>("orientation");
     ctx.subscribe<msg::ImuBatch>("raw/imu", [this](const msg::ImuBatch& m, const sdk::SampleInfo&) {
       if (auto att = stage_->on_imu(m, ctx_->now_ns())) orientation_.publish(*att);
@@ -76,14 +77,23 @@ class HeadingSlotPlugin : public sdk::Plugin {
                                             stage_->on_interference(m, ctx_->now_ns());
                                           });
     ctx.subscribe<msg::MagBatch>("raw/mag", [this](const msg::MagBatch& m, const sdk::SampleInfo&) {
-      for (const auto& h : stage_->on_mag(m, ctx_->now_ns())) out_.publish(h);
+      // One message per packet, not per sample: a DDS write and its delivery
+      // to every reader cost more than the heading (docs/performance.md).
+      std::vector<msg::Heading> headings = stage_->on_mag(m, ctx_->now_ns());
+      if (headings.empty()) return;
+      batch_.device_id(m.device_id());
+      batch_.user_id(m.user_id());
+      batch_.receive_time_ns(headings.front().receive_time_ns());
+      batch_.headings(std::move(headings));
+      out_.publish(batch_);
     });
   }
 
  private:
   sdk::Context* ctx_ = nullptr;
   std::unique_ptr<HeadingStage> stage_;
-  sdk::Publisher<msg::Heading> out_;
+  sdk::Publisher<msg::HeadingBatch> out_;
+  msg::HeadingBatch batch_;  // reused: its strings keep their storage
   sdk::Publisher<msg::Orientation> orientation_;
 };
 

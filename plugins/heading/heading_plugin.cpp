@@ -39,7 +39,7 @@ using HeadingPlugin = HeadingSlotPlugin<kParams>;
 }  // namespace
 }  // namespace earmag::heading
 
-EARMAG_PLUGIN(earmag::heading::HeadingPlugin, "heading", "2.0.0",
+EARMAG_PLUGIN(earmag::heading::HeadingPlugin, "heading", "3.0.0",
               "Orientation filter per earbud (gyro, accelerometer, calibrated magnetometer with disturbance "
               "coasting and online latency): publishes each earbud's heading with uncertainty and validity, "
               "and its orientation.",

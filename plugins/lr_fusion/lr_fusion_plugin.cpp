@@ -66,7 +66,7 @@ const sdk::ParamSchema<FusionOptions> kParams =
               [](const FusionOptions& o) { return o.unflag_threshold_deg <= o.flag_threshold_deg; });
 
 const earmag_port_decl kInputs[] = {
-    {"heading", "earmag::msg::Heading", "per-device headings (facing direction fused)"},
+    {"heading", "earmag::msg::HeadingBatch", "per-device headings (facing direction fused)"},
     {"calibration/health", "earmag::msg::CalibrationHealth", "drift monitor verdicts per device"},
     {"raw/imu", "earmag::msg::ImuBatch", "gyro for the per-bud heading/gyro agreement (optional)"},
 };
@@ -82,8 +82,13 @@ class LrFusionPlugin : public sdk::Plugin {
     ctx_ = &ctx;
     fusion_ = std::make_unique<LrFusion>(o, [&ctx](const char* r) { ctx.reject(r); });
     out_ = ctx.advertise<msg::FusedHeading>("heading/fused");
-    ctx.subscribe<msg::Heading>("heading", [this](const msg::Heading& m, const sdk::SampleInfo&) {
-      if (auto f = fusion_->on_heading(m, ctx_->now_ns())) out_.publish(*f);
+    ctx.subscribe<msg::HeadingBatch>("heading", [this](const msg::HeadingBatch& m, const sdk::SampleInfo&) {
+      if (!sdk::headings_match_batch(m)) {
+        ctx_->reject("heading_batch_mixed_devices");
+        return;
+      }
+      for (const auto& h : m.headings())
+        if (auto f = fusion_->on_heading(h, ctx_->now_ns())) out_.publish(*f);
     });
     ctx.subscribe<msg::CalibrationHealth>(
         "calibration/health", [this](const msg::CalibrationHealth& m, const sdk::SampleInfo&) {
@@ -103,7 +108,7 @@ class LrFusionPlugin : public sdk::Plugin {
 }  // namespace
 }  // namespace earmag::fusion
 
-EARMAG_PLUGIN(earmag::fusion::LrFusionPlugin, "lr_fusion", "1.0.0",
+EARMAG_PLUGIN(earmag::fusion::LrFusionPlugin, "lr_fusion", "2.0.0",
               "Fuses each user's left and right earbud headings (weighted circular mean, health-aware), "
               "carries on with one bud, and flags the bud that disagrees while the other agrees with its gyro.",
               earmag::fusion::kParams, earmag::fusion::kInputs, earmag::fusion::kOutputs)

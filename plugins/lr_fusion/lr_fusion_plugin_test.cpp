@@ -17,7 +17,8 @@ using testing::StageHarness;
 constexpr int64_t kStart = 1'767'225'600'000'000'000LL;  // 2026-01-01
 constexpr int64_t kMs = 1'000'000LL;
 
-msg::Heading heading(const std::string& dev, int64_t t, float deg) {
+// A batch of one heading (the heading stage publishes one per magnetometer batch).
+msg::HeadingBatch heading(const std::string& dev, int64_t t, float deg) {
   msg::Heading h;
   h.device_id(dev);
   h.user_id(dev.substr(0, dev.find('/')));
@@ -29,7 +30,12 @@ msg::Heading heading(const std::string& dev, int64_t t, float deg) {
   h.valid(true);
   h.invalid_reason(msg::HEADING_OK);
   h.calibration_version(1);
-  return h;
+  msg::HeadingBatch b;
+  b.device_id(h.device_id());
+  b.user_id(h.user_id());
+  b.receive_time_ns(t);
+  b.headings().push_back(h);
+  return b;
 }
 
 // Left and right every 5 ms for 100 ms: how many fused headings come out.
@@ -61,6 +67,32 @@ TEST(LrFusionPlugin, FusesBothBudsAtMostOncePerPeriod) {
   const auto limited = run(lib, "0.025");
   EXPECT_GE(limited.size(), 4u);
   EXPECT_LE(limited.size(), 5u);
+}
+
+// Every heading of a batch is fused, in order; a batch whose headings are not
+// all the batch's device is refused whole and counted.
+TEST(LrFusionPlugin, FusesEachHeadingOfABatchAndRefusesAMixedOne) {
+  PluginLibrary lib = PluginLibrary::open(test::plugin_dir() + "/libearmag_lr_fusion.so");
+  StageHarness h(lib.table());
+  h.set_time(kStart);
+  h.set("min_period_s", "0");
+  ASSERT_EQ(h.configure(), "");
+  ASSERT_EQ(h.activate(), "");
+  ASSERT_EQ(h.deliver("heading", heading("u0/right", kStart, 10.0f)), "");
+  msg::HeadingBatch left = heading("u0/left", kStart, 350.0f);
+  for (int i = 1; i < 4; ++i) left.headings().push_back(heading("u0/left", kStart + i * 12 * kMs, 350.0f).headings()[0]);
+  ASSERT_EQ(h.set_time(kStart + 40 * kMs), "");
+  ASSERT_EQ(h.deliver("heading", left), "");
+  const auto fused = h.published<msg::FusedHeading>("heading/fused");
+  ASSERT_EQ(fused.size(), 5u);  // the right bud's alone, then one per left heading
+  EXPECT_EQ(fused.back().sample_time_ns(), kStart + 36 * kMs);
+  EXPECT_TRUE(fused.back().left_used() && fused.back().right_used());
+
+  msg::HeadingBatch mixed = heading("u0/left", kStart + 48 * kMs, 350.0f);
+  mixed.headings().push_back(heading("u1/left", kStart + 60 * kMs, 350.0f).headings()[0]);
+  ASSERT_EQ(h.deliver("heading", mixed), "");
+  EXPECT_EQ(h.rejects("heading_batch_mixed_devices"), 1u);
+  EXPECT_EQ(h.published<msg::FusedHeading>("heading/fused").size(), 5u);
 }
 
 }  // namespace

@@ -30,7 +30,7 @@ class Cli : public ::testing::Test {
 TEST_F(Cli, VersionAndHelp) {
   auto v = run_cli({"--version"});
   EXPECT_EQ(v.exit_code, 0);
-  EXPECT_EQ(v.out.rfind("earmag 1.1.0 (plugin ABI 3)", 0), 0u) << v.out;
+  EXPECT_EQ(v.out.rfind("earmag 2.0.0 (plugin ABI 4)", 0), 0u) << v.out;
   for (const char* sub : {"run", "plugins", "echo", "status", "demo", "field"}) {
     auto h = run_cli({sub, "--help"});
     EXPECT_EQ(h.exit_code, 0) << sub;
@@ -73,7 +73,7 @@ TEST_F(Cli, RunWithWrongAbiPluginFailsWithOneLine) {
   auto r = run_cli({"run", "--config", bad("plugin_wrong_abi.yaml")});
   EXPECT_EQ(r.exit_code, 4);
   EXPECT_NE(r.err.find(":4: plugin 'abi_wrong_version': "), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("plugin ABI mismatch: built for ABI 99, this host speaks ABI 3"), std::string::npos);
+  EXPECT_NE(r.err.find("plugin ABI mismatch: built for ABI 99, this host speaks ABI 4"), std::string::npos);
   EXPECT_EQ(test::line_count(r.err), 1u) << r.err;
 }
 
@@ -110,10 +110,10 @@ TEST_F(Cli, PluginsListsNameVersionAbiAndPorts) {
     if (p.contains("name") && p["name"] == "heading") j = p;
   }
   ASSERT_FALSE(j.is_null()) << r.out;
-  EXPECT_EQ(j["version"], "2.0.0");  // 2: the orientation filter, with the orientation output
-  EXPECT_EQ(j["abi"], 3);  // 3: Calibration.usable and heading_sigma_deg, Heading.provisional
+  EXPECT_EQ(j["version"], "3.0.0");  // 3: one HeadingBatch per magnetometer batch on `heading`
+  EXPECT_EQ(j["abi"], 4);  // 4: HeadingBatch
   EXPECT_EQ(j["inputs"][0]["topic"], "raw/mag");
-  EXPECT_EQ(j["outputs"][0]["type"], "earmag::msg::Heading");
+  EXPECT_EQ(j["outputs"][0]["type"], "earmag::msg::HeadingBatch");
 
   // A directory named with --dir is what the caller asked about: one plugin
   // in it that does not load fails the command (exit 4), the listing still complete.
@@ -123,7 +123,7 @@ TEST_F(Cli, PluginsListsNameVersionAbiAndPorts) {
   int errors = 0, ok = 0;
   for (const auto& p : b) (p.contains("error") ? errors : ok)++;
   EXPECT_EQ(ok, 2);      // probe, throwing_configure
-  EXPECT_EQ(errors, 6);  // the deliberately broken ones, each with its reason
+  EXPECT_EQ(errors, 7);  // the deliberately broken ones, each with its reason
 
   auto cfg = run_cli({"plugins", "--config", bad("plugin_missing_symbols.yaml")});
   EXPECT_EQ(cfg.exit_code, 4);

@@ -104,7 +104,7 @@ INSTANTIATE_TEST_SUITE_P(
 
 TEST(BadConfigDetail, LoaderReasonsReachTheMessage) {
   test::add_test_plugins_to_search_path();
-  EXPECT_NE(first_error(bad("plugin_wrong_abi.yaml")).find("plugin ABI mismatch: built for ABI 99, this host speaks ABI 3"),
+  EXPECT_NE(first_error(bad("plugin_wrong_abi.yaml")).find("plugin ABI mismatch: built for ABI 99, this host speaks ABI 4"),
             std::string::npos);
   EXPECT_NE(first_error(bad("plugin_missing_symbols.yaml")).find("missing: activate, on_data, on_timer"),
             std::string::npos);

@@ -36,11 +36,20 @@ class Lifecycle : public ::testing::Test {
         });
     ASSERT_TRUE(reader) << reader.error().message;
     reader_ = std::move(*reader);
+    // The heading stages publish a HeadingBatch per magnetometer batch: the
+    // tests running them remap their output here (the probe's is a Heading).
+    auto stage = dds::make_heading_reader(*ctx_, "t/stage/heading", [this](const msg::Heading& h, int64_t) {
+      std::lock_guard<std::mutex> lock(m_);
+      outputs_.push_back(h);
+    });
+    ASSERT_TRUE(stage) << stage.error().message;
+    stage_reader_ = std::move(*stage);
   }
   void TearDown() override {
     instances_.clear();
     executor_.reset();  // after the instances whose strands run on it
     reader_.reset();
+    stage_reader_.reset();
     timers_.reset();
     transport_.reset();
     ctx_.reset();
@@ -92,6 +101,7 @@ class Lifecycle : public ::testing::Test {
   std::unique_ptr<DdsTransport> transport_;
   std::unique_ptr<TimerService> timers_;
   std::unique_ptr<dds::DdsReader> reader_;
+  std::unique_ptr<dds::DdsReader> stage_reader_;  // t/stage/heading
   std::unique_ptr<Executor> executor_;  // set before make(): pooled strands; none: a thread each
   std::vector<std::unique_ptr<PluginInstance>> instances_;
   std::map<PluginInstance*, std::vector<std::pair<std::string, std::string>>> params_;
@@ -232,7 +242,7 @@ TEST_F(Lifecycle, DurableInputPublishedBeforeActivationArrives) {
   s.clock = &clock_;
   s.timers = timers_.get();
   s.topics = dds::TopicNames("t");
-  PluginInstance heading("h", *lib, s, {});
+  PluginInstance heading("h", *lib, s, {{"heading", "stage/heading"}});
   std::vector<std::pair<std::string, std::string>> params;
   for (uint32_t i = 0; i < (*lib)->table().param_count; ++i)
     params.emplace_back((*lib)->table().params[i].name, (*lib)->table().params[i].default_value);
@@ -246,7 +256,8 @@ TEST_F(Lifecycle, DurableInputPublishedBeforeActivationArrives) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   ASSERT_TRUE(heading.activate());
   ASSERT_TRUE(test::wait_until([&] {
-    return imu->raw().matched_readers() == 1 && mag->raw().matched_readers() == 1 && reader_->matched_writers() > 0;
+    return imu->raw().matched_readers() == 1 && mag->raw().matched_readers() == 1 &&
+           stage_reader_->matched_writers() > 0;
   }, 10));
   std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the durable sample's delivery
   const int64_t t0 = clock_.now_ns();
@@ -430,7 +441,7 @@ TEST_F(Lifecycle, RemapsApplyToDeclaredTopics) {
   s.transport = transport_.get();
   s.clock = &clock_;
   s.topics = dds::TopicNames("t");
-  PluginInstance heading("h", *lib, s, {{"raw/mag", "other/raw/mag"}});
+  PluginInstance heading("h", *lib, s, {{"raw/mag", "other/raw/mag"}, {"heading", "stage/heading"}});
   std::vector<std::pair<std::string, std::string>> params;
   for (uint32_t i = 0; i < (*lib)->table().param_count; ++i)
     params.emplace_back((*lib)->table().params[i].name, (*lib)->table().params[i].default_value);

@@ -45,14 +45,24 @@ TEST(PluginLoader, AbiMismatch) {
   const auto e = load_error(test::test_plugin("abi_wrong_version"));
   EXPECT_EQ(e.kind, LoadFailure::kAbiMismatch);
   EXPECT_EQ(e.message, test::test_plugin("abi_wrong_version") +
-                           ": plugin ABI mismatch: built for ABI 99, this host speaks ABI 3; "
+                           ": plugin ABI mismatch: built for ABI 99, this host speaks ABI 4; "
                            "rebuild the plugin against the earmag SDK of this host");
 }
 
 TEST(PluginLoader, PluginRefusesAbi) {
   const auto e = load_error(test::test_plugin("abi_refuses"));
   EXPECT_EQ(e.kind, LoadFailure::kAbiMismatch);
-  EXPECT_NE(e.message.find("refused plugin ABI version 3"), std::string::npos) << e.message;
+  EXPECT_NE(e.message.find("refused plugin ABI version 4"), std::string::npos) << e.message;
+}
+
+// What a plugin built against an older SDK does: it answers only its own
+// ABI. The host asks for the others to say which one that is.
+TEST(PluginLoader, APluginOfAnOlderAbiIsRefusedNamingBoth) {
+  const auto e = load_error(test::test_plugin("abi_older"));
+  EXPECT_EQ(e.kind, LoadFailure::kAbiMismatch);
+  EXPECT_EQ(e.message, test::test_plugin("abi_older") +
+                           ": plugin ABI mismatch: built for ABI 3, this host speaks ABI 4; "
+                           "rebuild the plugin against the earmag SDK of this host");
 }
 
 TEST(PluginLoader, AllMissingSymbolsInOneMessage) {

@@ -77,7 +77,7 @@ class HostProcess : public ::testing::Test {
         std::move(*dds::TypedWriter<msg::ImuBatch>::create(*ctx_, "it/raw/imu")));
     cal_ = std::make_unique<dds::TypedWriter<msg::Calibration>>(
         std::move(*dds::TypedWriter<msg::Calibration>::create(*ctx_, "it/calibration", "fitter")));
-    headings_ = std::move(*dds::make_typed_reader<msg::Heading>(
+    headings_ = std::move(*dds::make_heading_reader(
         *ctx_, "it/heading", [this](const msg::Heading& h, int64_t) {
           std::lock_guard<std::mutex> lock(m_);
           by_time_[h.sample_time_ns()] = h;

@@ -627,6 +627,16 @@ msg::Heading invalid_heading() {
   return m;
 }
 
+// What topic heading carries: the headings of one magnetometer batch.
+msg::HeadingBatch heading_batch() {
+  msg::HeadingBatch m;
+  m.device_id(valid_heading().device_id());
+  m.user_id(valid_heading().user_id());
+  m.receive_time_ns(valid_heading().receive_time_ns());
+  m.headings({valid_heading(), invalid_heading()});
+  return m;
+}
+
 msg::FusedHeading fused_heading() {
   msg::FusedHeading m;
   m.user_id(kUser);
@@ -798,8 +808,10 @@ TEST(RecordingNpmInterop, EveryTypeDecodesFieldForField) {
   rec.add("calibration", calibration());
   rec.add("calibration/health", calibration_health());
   rec.add("calibration/interference", interference_model());
-  rec.add("heading", valid_heading());
-  rec.add("heading", invalid_heading());
+  rec.add("heading", heading_batch());
+  rec.add("heading", msg::HeadingBatch());             // an empty sequence of structs
+  rec.add("legacy/heading", valid_heading());          // a single Heading, as before IDL 4
+  rec.add("legacy/heading", invalid_heading());
   rec.add("heading/fused", fused_heading());
   rec.add("orientation", orientation());
   rec.add("truth", ground_truth());

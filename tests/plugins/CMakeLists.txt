@@ -15,11 +15,12 @@ function(earmag_add_c_test_plugin name)
 endfunction()
 earmag_add_c_test_plugin(abi_wrong_version)
 earmag_add_c_test_plugin(abi_refuses)
+earmag_add_c_test_plugin(abi_older)
 earmag_add_c_test_plugin(missing_symbols)
 earmag_add_c_test_plugin(not_a_plugin)
 earmag_add_c_test_plugin(bad_declarations)
 earmag_add_c_test_plugin(unresolved_symbol)  # linked without --no-undefined on purpose
 
 add_custom_target(earmag_test_plugins DEPENDS earmag_probe earmag_throwing_configure
-  earmag_abi_wrong_version earmag_abi_refuses earmag_bad_declarations earmag_missing_symbols earmag_not_a_plugin
+  earmag_abi_wrong_version earmag_abi_refuses earmag_abi_older earmag_bad_declarations earmag_missing_symbols earmag_not_a_plugin
   earmag_unresolved_symbol)

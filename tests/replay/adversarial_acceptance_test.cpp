@@ -16,6 +16,7 @@
 // with the first accepted reference, and the bad one costs no silent error
 // beyond 1 % before the second reference or the gyro check catches it.
 #include "config/host_config.h"
+#include "support/recorded_headings.h"
 #include "support/recorded_messages.h"
 #include "earmag/messages.hpp"
 #include "eval/recording_metrics.h"
@@ -101,17 +102,17 @@ ChainRun run_chain(uint64_t seed, const test::TempDir& dir, const std::string& p
         out.truth[id].push_back({g.sample_time_ns(), g.heading_deg(),
                                  Eigen::Vector3d(g.offset_x_ut(), g.offset_y_ut(), g.offset_z_ut())});
     } else if (topic == "heading") {
-      msg::Heading h;
-      EXPECT_TRUE(sdk::cdr_decode(m.data, m.size, h));
-      // Headings computed with a calibration that follow the head (not those
-      // without gravity or at a vertical x axis, whose value means nothing).
-      const auto why = h.invalid_reason();
-      const bool follows = why == msg::HEADING_OK || why == msg::HEADING_HEALTH_INVALID ||
-                           why == msg::HEADING_CALIBRATION_PROVISIONAL || why == msg::HEADING_FIELD_ANOMALY ||
-                           why == msg::HEADING_CALIBRATION_DROPPED;
-      if (h.calibration_version() > 0 && follows) {
-        out.heading[h.device_id().to_string()].emplace_back(h.sample_time_ns(), h.heading_deg());
-        out.mag_heading[h.device_id().to_string()].emplace_back(h.sample_time_ns(), h.mag_heading_deg());
+      for (const msg::Heading& h : earmag::testing::recorded_headings(m)) {
+        // Headings computed with a calibration that follow the head (not those
+        // without gravity or at a vertical x axis, whose value means nothing).
+        const auto why = h.invalid_reason();
+        const bool follows = why == msg::HEADING_OK || why == msg::HEADING_HEALTH_INVALID ||
+                             why == msg::HEADING_CALIBRATION_PROVISIONAL || why == msg::HEADING_FIELD_ANOMALY ||
+                             why == msg::HEADING_CALIBRATION_DROPPED;
+        if (h.calibration_version() > 0 && follows) {
+          out.heading[h.device_id().to_string()].emplace_back(h.sample_time_ns(), h.heading_deg());
+          out.mag_heading[h.device_id().to_string()].emplace_back(h.sample_time_ns(), h.mag_heading_deg());
+        }
       }
     }
   }

@@ -13,6 +13,7 @@
 //    an overshoot, a square-law volume response): silent error < 1 %, the
 //    bud says INVALID where the model does not fit.
 #include "config/host_config.h"
+#include "support/recorded_headings.h"
 #include "support/recorded_messages.h"
 #include "eval/recording_metrics.h"
 #include "mcap/mcap_reader.h"
@@ -81,16 +82,16 @@ ChainRun run(const sim::Scenario& scenario, uint64_t seed, double duration_s, co
       if (c.state() == msg::CALIBRATION_COMMITTED && !out.first_commit_ns.count(c.device_id().to_string()))
         out.first_commit_ns[c.device_id().to_string()] = c.sample_time_ns();
     } else if (topic == "heading") {
-      msg::Heading h;
-      EXPECT_TRUE(sdk::cdr_decode(m.data, m.size, h));
-      const auto& t = truth[h.device_id().to_string()];
-      if (t.empty() || h.calibration_version() == 0) continue;
-      // The newest truth at or before the heading (20 Hz; the head turns little in 50 ms).
-      auto it = std::upper_bound(t.begin(), t.end(), h.sample_time_ns(),
-                                 [](int64_t x, const std::pair<int64_t, double>& p) { return x < p.first; });
-      if (it == t.begin()) continue;
-      out.headings[h.device_id().to_string()].push_back(
-          {h.sample_time_ns(), wrap180(h.heading_deg() - (it - 1)->second), h.valid()});
+      for (const msg::Heading& h : earmag::testing::recorded_headings(m)) {
+        const auto& t = truth[h.device_id().to_string()];
+        if (t.empty() || h.calibration_version() == 0) continue;
+        // The newest truth at or before the heading (20 Hz; the head turns little in 50 ms).
+        auto it = std::upper_bound(t.begin(), t.end(), h.sample_time_ns(),
+                                   [](int64_t x, const std::pair<int64_t, double>& p) { return x < p.first; });
+        if (it == t.begin()) continue;
+        out.headings[h.device_id().to_string()].push_back(
+            {h.sample_time_ns(), wrap180(h.heading_deg() - (it - 1)->second), h.valid()});
+      }
     }
   }
   auto metrics = eval::evaluate_file(result, eval::EvalOptions{});

@@ -4,6 +4,7 @@
 // outputs not replayed twice, and clear errors for bad recordings and types.
 #include "config/host_config.h"
 #include "dds/user_shard.h"
+#include "support/recorded_headings.h"
 #include "support/recorded_messages.h"
 #include "earmag/messages.hpp"
 #include "mcap/mcap_reader.h"
@@ -80,9 +81,18 @@ TEST_F(LockstepReplay, TwoRunsGiveByteIdenticalOutputsWithEveryInputAndTheChains
   const auto in = per_topic(input_);
   const auto out = per_topic(a);
   for (const auto& [topic, n] : in) EXPECT_EQ(out.count(topic) ? out.at(topic) : 0, n) << topic;
-  // One heading per magnetometer sample (4 per packet in the simulator), fused
-  // headings, both buds calibrated, diagnostics every second of sample time.
-  EXPECT_EQ(out.at("heading"), 4 * in.at("raw/mag"));
+  // One heading batch per magnetometer batch, with one heading per sample (4
+  // per packet in the simulator); fused headings, both buds calibrated,
+  // diagnostics every second of sample time.
+  EXPECT_EQ(out.at("heading"), in.at("raw/mag"));
+  {
+    auto r = mcap::Reader::open(a);
+    ASSERT_TRUE(r);
+    uint64_t headings = 0;
+    for (const auto& m : earmag::testing::recorded_messages(*r).views)
+      if (r->channels().at(m.channel_id).topic == "heading") headings += earmag::testing::recorded_headings(m).size();
+    EXPECT_EQ(headings, 4 * in.at("raw/mag"));
+  }
   EXPECT_GT(out.at("heading/fused"), in.at("raw/mag"));
   EXPECT_GE(out.at("calibration/reference"), 4u);
   EXPECT_GE(out.at("calibration"), 2u);
@@ -158,9 +168,8 @@ TEST_F(LockstepReplay, AShardedHostReplaysOnlyItsShardsUsers) {
     ASSERT_TRUE(r);
     for (const auto& m : earmag::testing::recorded_messages(*r).views) {
       if (r->channels().at(m.channel_id).topic != "heading") continue;
-      msg::Heading h;
-      ASSERT_TRUE(sdk::cdr_decode(m.data, m.size, h));
-      served[index].insert(std::string(dds::user_of(h.device_id().to_string())));
+      for (const msg::Heading& h : earmag::testing::recorded_headings(m))
+        served[index].insert(std::string(dds::user_of(h.device_id().to_string())));
     }
   }
   std::set<std::string> all;

@@ -80,6 +80,15 @@ std::map<std::string, std::function<std::vector<uint8_t>()>> bad_inputs() {
          h.heading_deg(kNaN);
          return sdk::cdr_encode(h);
        }},
+      {"earmag::msg::HeadingBatch", [] {
+         msg::Heading h;
+         h.device_id("somebody/left");  // not the batch's device
+         h.heading_deg(kNaN);
+         msg::HeadingBatch b;
+         b.device_id("nobody");
+         b.headings().push_back(h);
+         return sdk::cdr_encode(b);
+       }},
       {"earmag::msg::Orientation", [] {
          msg::Orientation o;
          o.device_id("nobody");

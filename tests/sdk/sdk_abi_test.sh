@@ -32,6 +32,21 @@ cmake -S "$src/tests/sdk/abi" -B "$work/abi" -G Ninja -DPREV_SRC="$work/prev" > 
   { cat "$work/cfg.log"; fail "configure"; }
 cmake --build "$work/abi" > "$work/build.log" 2>&1 || { cat "$work/build.log"; fail "build against the previous SDK"; }
 
+# A commit that bumps EARMAG_PLUGIN_ABI_VERSION breaks the promise on purpose
+# (docs/plugins.md, "Compatibility"): then what is checked is the other half of
+# it, that this host refuses the older plugin with a message naming both ABIs.
+abi_of() { sed -n 's/^#define EARMAG_PLUGIN_ABI_VERSION \([0-9]*\)u.*/\1/p' "$1/core/sdk/include/earmag/plugin_abi.h"; }
+prev_abi="$(abi_of "$work/prev")"; this_abi="$(abi_of "$src")"
+[ -n "$prev_abi" ] && [ -n "$this_abi" ] || fail "no EARMAG_PLUGIN_ABI_VERSION in plugin_abi.h"
+if [ "$prev_abi" != "$this_abi" ]; then
+  set +e; "$earmag" plugins --dir "$work/abi/plugins" > "$work/list.txt" 2>&1; rc=$?; set -e
+  [ "$rc" -eq 4 ] || { cat "$work/list.txt"; fail "a plugin of ABI $prev_abi listed with exit $rc, not 4"; }
+  grep -q "plugin ABI mismatch: built for ABI $prev_abi, this host speaks ABI $this_abi" "$work/list.txt" ||
+    { cat "$work/list.txt"; fail "the refusal does not name both ABIs"; }
+  echo "sdk_abi_test: this commit bumps the plugin ABI $prev_abi -> $this_abi: the previous SDK's plugin is refused, naming both"
+  exit 0
+fi
+
 "$earmag" plugins --dir "$work/abi/plugins" --json > "$work/list.json" || { cat "$work/list.json"; fail "this host does not load it"; }
 
 cat > "$work/host.yaml" <<YAML

@@ -66,7 +66,7 @@ set +e; "$prefix/bin/earmag" plugins --dir "$work/broken" > /dev/null 2>&1; rc=$
 "$prefix/bin/earmag" --log-level warn run --config "$tpl/host.yaml" --domain "$domain" --duration 120 \
   > "$work/host.log" 2>&1 &
 pids+=($!)
-"$prefix/bin/earmag" echo heading/smoothed --type earmag::msg::Heading --domain "$domain" --profile "$prefix/share/earmag/profiles/udp_loopback.xml" \
+"$prefix/bin/earmag" echo heading/smoothed --type earmag::msg::HeadingBatch --domain "$domain" --profile "$prefix/share/earmag/profiles/udp_loopback.xml" \
   --timeout 12 > "$work/echo.jsonl" 2> "$work/echo.err" &
 echo_pid=$!
 pids+=($echo_pid)
@@ -76,14 +76,16 @@ pids+=($!)
 wait "$echo_pid" || { cat "$work/host.log" "$work/echo.err" "$work/sim.log"; fail "no output on heading/smoothed"; }
 python3 - "$work/echo.jsonl" <<'PY' || fail "heading/smoothed output"
 import json, sys
-rows = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+batches = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+assert all(b["headings"] and all(h["device_id"] == b["device_id"] for h in b["headings"]) for b in batches), batches[0]
+rows = [h for b in batches for h in b["headings"]]
 assert len(rows) >= 400, len(rows)  # 10 s of a 50 Hz pair at 10x, less the start
 assert all(r["device_id"].startswith("u0/") for r in rows), rows[0]
 valid = [r for r in rows if r["valid"]]
 # The pipeline commits from the sim's unlocks; the stage smooths what is valid.
 assert valid, "no valid smoothed heading: the pipeline never calibrated"
 assert all(0 <= r["heading_deg"] < 360 for r in valid), valid[0]
-print(f"heading/smoothed: {len(rows)} samples, {len(valid)} valid")
+print(f"heading/smoothed: {len(batches)} batches, {len(rows)} samples, {len(valid)} valid")
 PY
 # An installed service config (/etc/earmag/gateway.yaml in deploy/systemd/earmag.service) names
 # its profile relatively, as the tree's deploy/gateway.yaml does: the install's profiles serve it.

@@ -222,7 +222,7 @@ class SecurityProcess : public ::testing::Test {
 
   // Headings into log through a reader on ctx.
   static std::unique_ptr<dds::DdsReader> read_headings(dds::DdsContext& ctx, HeadingLog& log) {
-    auto r = dds::make_typed_reader<msg::Heading>(ctx, "earmag/heading",
+    auto r = dds::make_heading_reader(ctx, "earmag/heading",
                                                   [&log](const msg::Heading& h, int64_t) { log.add(h); });
     return r ? std::move(*r) : nullptr;
   }

@@ -18,30 +18,36 @@ const earmag::sdk::ParamSchema<smoother::Options> kParams =
                 "A device silent for longer restarts from its next heading.")
         .integer("max_devices", EARMAG_FIELD(max_devices), 1, 100000, "",
                  "Devices tracked at most; more are refused (counted too_many_devices).");
-const earmag_port_decl kInputs[] = {{"heading", "earmag::msg::Heading", "per-bud headings"}};
+// `heading` carries one HeadingBatch per magnetometer packet (a Heading per
+// sample); the stage publishes the same shape.
+const earmag_port_decl kInputs[] = {{"heading", "earmag::msg::HeadingBatch", "per-bud headings"}};
 const earmag_port_decl kOutputs[] = {
-    {"heading/smoothed", "earmag::msg::Heading", "the same headings, smoothed on the circle"}};
+    {"heading/smoothed", "earmag::msg::HeadingBatch", "the same headings, smoothed on the circle"}};
 
 class HeadingSmootherPlugin : public earmag::sdk::Plugin {
  public:
   void on_configure(earmag::sdk::Context& ctx, const earmag::sdk::Params& p) override {
     smoother_.emplace(kParams.read(p));
-    out_ = ctx.advertise<earmag::msg::Heading>("heading/smoothed");
-    ctx.subscribe<earmag::msg::Heading>(
-        "heading", [this, &ctx](const earmag::msg::Heading& h, const earmag::sdk::SampleInfo&) {
-          const char* reject = nullptr;
-          auto out = smoother_->update(h, &reject);
-          if (!out) {
-            ctx.reject(reject);
-            return;
+    out_ = ctx.advertise<earmag::msg::HeadingBatch>("heading/smoothed");
+    ctx.subscribe<earmag::msg::HeadingBatch>(
+        "heading", [this, &ctx](const earmag::msg::HeadingBatch& in, const earmag::sdk::SampleInfo&) {
+          batch_.device_id(in.device_id());
+          batch_.user_id(in.user_id());
+          batch_.receive_time_ns(in.receive_time_ns());
+          batch_.headings().clear();
+          for (const auto& h : in.headings()) {
+            const char* reject = nullptr;
+            if (auto out = smoother_->update(h, &reject)) batch_.headings().push_back(*out);
+            else ctx.reject(reject);
           }
-          out_.publish(*out);
+          if (!batch_.headings().empty()) out_.publish(batch_);
         });
   }
 
  private:
   std::optional<smoother::HeadingSmoother> smoother_;
-  earmag::sdk::Publisher<earmag::msg::Heading> out_;
+  earmag::sdk::Publisher<earmag::msg::HeadingBatch> out_;
+  earmag::msg::HeadingBatch batch_;  // reused across batches
 };
 
 }  // namespace

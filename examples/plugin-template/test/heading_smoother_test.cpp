@@ -12,7 +12,8 @@ namespace {
 using earmag::testing::PluginLibrary;
 using earmag::testing::StageHarness;
 
-earmag::msg::Heading heading(const std::string& dev, int64_t t_ns, float deg, bool valid = true) {
+// A batch of one heading, as the heading stage publishes them (one per packet).
+earmag::msg::HeadingBatch heading(const std::string& dev, int64_t t_ns, float deg, bool valid = true) {
   earmag::msg::Heading h;
   h.device_id(dev);
   h.sample_time_ns(t_ns);
@@ -20,7 +21,18 @@ earmag::msg::Heading heading(const std::string& dev, int64_t t_ns, float deg, bo
   h.facing_heading_deg(deg);
   h.valid(valid);
   h.calibration_version(1);
-  return h;
+  earmag::msg::HeadingBatch b;
+  b.device_id(dev);
+  b.headings().push_back(h);
+  return b;
+}
+
+// Every heading the stage published, batches flattened.
+std::vector<earmag::msg::Heading> smoothed(StageHarness& h) {
+  std::vector<earmag::msg::Heading> out;
+  for (const auto& b : h.published<earmag::msg::HeadingBatch>("heading/smoothed"))
+    out.insert(out.end(), b.headings().begin(), b.headings().end());
+  return out;
 }
 
 class Smoother : public ::testing::Test {
@@ -36,7 +48,7 @@ class Smoother : public ::testing::Test {
 TEST_F(Smoother, AveragesAcrossNorthOnTheCircle) {
   ASSERT_EQ(h_.deliver("heading", heading("u/left", 0, 359.0f)), "");
   ASSERT_EQ(h_.deliver("heading", heading("u/left", 1'000'000'000, 1.0f)), "");
-  const auto out = h_.published<earmag::msg::Heading>("heading/smoothed");
+  const auto out = smoothed(h_);
   ASSERT_EQ(out.size(), 2u);
   EXPECT_FLOAT_EQ(out[0].heading_deg(), 359.0f);
   // After one time constant 63 % of the 2° step: 359 + 1.26 = 0.26°, never near 180°.
@@ -47,7 +59,7 @@ TEST_F(Smoother, InvalidHeadingsPassThroughAndRestart) {
   ASSERT_EQ(h_.deliver("heading", heading("u/left", 0, 10.0f)), "");
   ASSERT_EQ(h_.deliver("heading", heading("u/left", 100'000'000, 50.0f, false)), "");
   ASSERT_EQ(h_.deliver("heading", heading("u/left", 200'000'000, 90.0f)), "");
-  const auto out = h_.published<earmag::msg::Heading>("heading/smoothed");
+  const auto out = smoothed(h_);
   ASSERT_EQ(out.size(), 3u);
   EXPECT_FALSE(out[1].valid());
   EXPECT_FLOAT_EQ(out[2].heading_deg(), 90.0f);  // restarted, not pulled towards 10°

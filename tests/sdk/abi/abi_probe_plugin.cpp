@@ -1,6 +1,6 @@
 // The ABI test's plugin (tests/sdk/sdk_abi_test.sh): built against the
 // previous commit's SDK and message types, loaded by this commit's host. It
-// uses only what every 1.x SDK has (Plugin, Context, Params, Publisher), so it
+// uses only what every SDK since 1.0 has (Plugin, Context, Params, Publisher), so it
 // compiles against either, and it exercises the boundary both ways: it decodes
 // the host's MagBatch and encodes a Heading the host must decode, with values
 // the test recomputes from the recording.

@@ -41,6 +41,7 @@ EARMAG_MSG_TRAIT(Calibration);
 EARMAG_MSG_TRAIT(CalibrationHealth);
 EARMAG_MSG_TRAIT(InterferenceModel);
 EARMAG_MSG_TRAIT(Heading);
+EARMAG_MSG_TRAIT(HeadingBatch);
 EARMAG_MSG_TRAIT(FusedHeading);
 EARMAG_MSG_TRAIT(Orientation);
 EARMAG_MSG_TRAIT(GroundTruth);
@@ -49,15 +50,25 @@ EARMAG_MSG_TRAIT(IngressDiagnostics);
 #undef EARMAG_MSG_TRAIT
 
 // Sequence bounds of the IDL, which the generated code does not enforce on
-// decode (idl/sensors.idl, idl/diagnostics.idl).
+// decode (idl/sensors.idl, idl/heading.idl, idl/diagnostics.idl).
 inline bool within_sequence_bounds(const msg::MagBatch& m) { return m.samples().size() <= 32; }
 inline bool within_sequence_bounds(const msg::ImuBatch& m) { return m.samples().size() <= 32; }
+inline bool within_sequence_bounds(const msg::HeadingBatch& m) { return m.headings().size() <= 32; }
 inline bool within_sequence_bounds(const msg::Diagnostics& m) { return m.rejected().size() <= 32; }
 inline bool within_sequence_bounds(const msg::IngressDiagnostics& m) {
   return m.refused().size() <= 16 && m.worst().size() <= 16;
 }
 template <typename T>
 bool within_sequence_bounds(const T&) { return true; }
+
+// Whether every heading of a batch belongs to the batch's device and user, as
+// the heading stage writes them. A reader refuses (and counts) a batch that
+// mixes devices: ownership and content filters act on the batch's key only.
+inline bool headings_match_batch(const msg::HeadingBatch& b) {
+  for (const auto& h : b.headings())
+    if (h.device_id() != b.device_id() || h.user_id() != b.user_id()) return false;
+  return true;
+}
 
 // Serializes msg as XCDR1 with the encapsulation header into out (resized).
 template <typename T>

@@ -13,17 +13,17 @@
 //    public:
 //     void on_configure(earmag::sdk::Context& ctx, const earmag::sdk::Params& p) override {
 //       gain_ = p.get_double("gain");
-//       out_ = ctx.advertise<earmag::msg::Heading>("heading");
+//       out_ = ctx.advertise<earmag::msg::HeadingBatch>("heading");
 //       ctx.subscribe<earmag::msg::MagBatch>("raw/mag",
 //           [this](const earmag::msg::MagBatch& m, const earmag::sdk::SampleInfo&) { ... });
 //     }
 //    private:
-//     earmag::sdk::Publisher<earmag::msg::Heading> out_;
+//     earmag::sdk::Publisher<earmag::msg::HeadingBatch> out_;
 //     double gain_ = 1;
 //   };
 //   static const earmag_param_decl kParams[] = {{"gain", EARMAG_PARAM_DOUBLE, "1.0", 0, 10, "", "..."}};
 //   static const earmag_port_decl kInputs[] = {{"raw/mag", "earmag::msg::MagBatch", "..."}};
-//   static const earmag_port_decl kOutputs[] = {{"heading", "earmag::msg::Heading", "..."}};
+//   static const earmag_port_decl kOutputs[] = {{"heading", "earmag::msg::HeadingBatch", "..."}};
 //   EARMAG_PLUGIN(Echo, "echo", "1.0.0", "What it does", kParams, kInputs, kOutputs)
 //
 // Errors: throw from a callback (any std::exception) and the SDK reports it to

@@ -45,7 +45,7 @@ extern "C" {
 #endif
 
 /* Bumped on any incompatible change of the tables below or of the IDL types. */
-#define EARMAG_PLUGIN_ABI_VERSION 3u
+#define EARMAG_PLUGIN_ABI_VERSION 4u
 #define EARMAG_PLUGIN_ENTRY_NAME "earmag_plugin_entry"
 
 #define EARMAG_OK 0

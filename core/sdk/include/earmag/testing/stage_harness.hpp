@@ -19,7 +19,7 @@
 //   ASSERT_EQ(h.activate(), "");
 //   h.deliver("raw/mag", batch);             // a declared input the plugin subscribed to
 //   h.advance(500'000'000);                   // timers due meanwhile fire, in time order
-//   auto out = h.published<earmag::msg::Heading>("heading");
+//   auto out = h.published<earmag::msg::HeadingBatch>("heading");
 //   EXPECT_EQ(h.rejects("nan"), 1u);
 //
 // Topics are the plugin's logical port names (no namespace or remap: those are
