@@ -255,7 +255,10 @@ std::string Bench::write_scenario() {
   // No radio latency: a batch goes out at its last sample's time, so latency
   // is measured from publication (burst_latency.h).
   const std::string path = dir_ + "/bench-scenario.yaml";
-  std::ofstream(path) << "base: " << o_.scenario << "\nradio:\n  latency_ms: 0\n";
+  // Packets spread over the period, as independent buds' radios send them: with
+  // the simulator's default every bud's packet ends in the same 12.5 ms of each
+  // 50 ms, and at 200 users the bursts alone made the median 14 ms.
+  std::ofstream(path) << "base: " << o_.scenario << "\nradio:\n  latency_ms: 0\n  spread_packet_phase: true\n";
   return path;
 }
 
@@ -422,7 +425,7 @@ Result<PhaseResult> Bench::pipeline(const std::string& scenario_file) {
                                                    latency.on_heading(h.device_id().to_string(), h.user_id().to_string(),
                                                                       h.sample_time_ns(), h.receive_time_ns(), now);
                                                  });
-  auto fr = dds::make_typed_reader<msg::FusedHeading>(**ctx, names.resolve("heading/fused"),
+  auto fr = dds::make_fused_reader(**ctx, names.resolve("heading/fused"),
                                                       [&](const msg::FusedHeading& f, int64_t) {
                                                         const int64_t now = wall_ns();
                                                         std::lock_guard<std::mutex> lock(m);

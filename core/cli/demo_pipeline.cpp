@@ -175,7 +175,7 @@ bool subscribe(dds::DdsContext& ctx, const dds::TopicNames& names, Watch& w, Rea
                                                          [&w](const msg::GroundTruth& g, int64_t) { w.on_truth(g); }));
   ok = ok && add(dds::make_heading_reader(ctx, names.resolve("heading"),
                                                       [&w](const msg::Heading& h, int64_t) { w.on_heading(h); }));
-  ok = ok && add(dds::make_typed_reader<msg::FusedHeading>(
+  ok = ok && add(dds::make_fused_reader(
                  ctx, names.resolve("heading/fused"), [&w](const msg::FusedHeading& f, int64_t) { w.on_fused(f); }));
   ok = ok && add(dds::make_typed_reader<msg::Calibration>(
                  ctx, names.resolve("calibration"), [&w](const msg::Calibration& c, int64_t) { w.on_calibration(c); }));

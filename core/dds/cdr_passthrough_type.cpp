@@ -21,7 +21,9 @@ CdrPassthroughType::CdrPassthroughType(
   auto_fill_type_information(false);
 }
 
-CdrPassthroughType::~CdrPassthroughType() = default;
+CdrPassthroughType::~CdrPassthroughType() {
+  if (key_object_ != nullptr) generated_->deleteData(key_object_);
+}
 
 bool CdrPassthroughType::serialize(void* data, SerializedPayload_t* payload) {
   const auto* sample = static_cast<const CdrSample*>(data);
@@ -51,20 +53,25 @@ void CdrPassthroughType::deleteData(void* data) { delete static_cast<CdrSample*>
 bool CdrPassthroughType::getKey(void* data, InstanceHandle_t* handle, bool force_md5) {
   if (!m_isGetKeyDefined) return false;
   const auto* sample = static_cast<const CdrSample*>(data);
-  SerializedPayload_t payload(static_cast<uint32_t>(sample->bytes.size()));
-  std::memcpy(payload.data, sample->bytes.data(), sample->bytes.size());
-  payload.length = static_cast<uint32_t>(sample->bytes.size());
-  payload.encapsulation = sample->bytes.size() > 1 && sample->bytes[1] == 1 ? CDR_LE : CDR_BE;
+  // Every keyed write and many receptions come here (a sixth of a loaded
+  // host's writes' cost was a payload allocated, copied and freed, and a
+  // message created and destroyed, per call): the payload borrows the
+  // sample's bytes, and one decoded message per type is reused.
+  struct Borrowed {
+    SerializedPayload_t payload;
+    ~Borrowed() { payload.data = nullptr; }  // not ours to free
+  } b;
+  b.payload.data = const_cast<uint8_t*>(sample->bytes.data());  // only read
+  b.payload.length = static_cast<uint32_t>(sample->bytes.size());
+  b.payload.max_size = b.payload.length;
+  b.payload.encapsulation = sample->bytes.size() > 1 && sample->bytes[1] == 1 ? CDR_LE : CDR_BE;
   std::lock_guard<std::mutex> lock(key_mutex_);
-  void* object = generated_->createData();
-  bool ok = false;
+  if (key_object_ == nullptr) key_object_ = generated_->createData();
   try {
-    ok = generated_->deserialize(&payload, object) && generated_->getKey(object, handle, force_md5);
+    return generated_->deserialize(&b.payload, key_object_) && generated_->getKey(key_object_, handle, force_md5);
   } catch (...) {
-    ok = false;  // malformed bytes: no key, the write is refused
+    return false;  // malformed bytes: no key, the write is refused
   }
-  generated_->deleteData(object);
-  return ok;
 }
 
 }  // namespace earmag::dds

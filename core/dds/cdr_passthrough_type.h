@@ -41,6 +41,7 @@ class CdrPassthroughType : public eprosima::fastdds::dds::TopicDataType {
   // The generated getKey writes into a shared member buffer; Fast DDS may call
   // it from a writer thread and a reader thread at once.
   std::mutex key_mutex_;
+  void* key_object_ = nullptr;  // the generated type's message getKey decodes into, under key_mutex_
 };
 
 }  // namespace earmag::dds

@@ -62,4 +62,16 @@ inline Result<std::unique_ptr<DdsReader>> make_heading_reader(
       std::move(on_malformed));
 }
 
+// The same for topic `heading/fused` (one FusedHeadingBatch per heading batch).
+inline Result<std::unique_ptr<DdsReader>> make_fused_reader(
+    DdsContext& ctx, const std::string& topic, std::function<void(const msg::FusedHeading&, int64_t)> on_fused,
+    std::function<void()> on_malformed = [] {}) {
+  return make_typed_reader<msg::FusedHeadingBatch>(
+      ctx, topic,
+      [on_fused = std::move(on_fused)](const msg::FusedHeadingBatch& b, int64_t source_time_ns) {
+        for (const auto& f : b.headings()) on_fused(f, source_time_ns);
+      },
+      std::move(on_malformed));
+}
+
 }  // namespace earmag::dds

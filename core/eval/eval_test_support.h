@@ -67,7 +67,8 @@ class SyntheticRecording {
 
   // Maps a sample time to the log time written (default: the same).
   std::function<int64_t(int64_t)> log_time = [](int64_t t) { return t; };
-  // heading() writes single Headings, as recordings before IDL 4 carry them.
+  // heading() and fused() write single Headings and FusedHeadings, as
+  // recordings before IDL 4 carry them.
   bool legacy_headings = false;
 
   void truth(const std::string& entity, int64_t t, double heading_deg, bool unscored = false) {
@@ -123,7 +124,15 @@ class SyntheticRecording {
     f.receive_time_ns(t);
     f.heading_deg(static_cast<float>(wrap360(deg)));
     f.valid(valid);
-    write("heading/fused", f, t);
+    if (legacy_headings) {
+      write("heading/fused", f, t);
+      return;
+    }
+    msg::FusedHeadingBatch b;
+    b.user_id(user);
+    b.receive_time_ns(t);
+    b.headings().push_back(f);
+    write("heading/fused", b, t);
   }
   void calibration(const std::string& device, int64_t t, msg::CalibrationState state, uint32_t version,
                    int64_t published = 0) {

@@ -8,7 +8,7 @@
 namespace earmag::eval {
 namespace {
 
-enum class Topic { kTruth, kHeadingBatch, kHeading, kFused, kCalibration, kReference, kMag, kImu };
+enum class Topic { kTruth, kHeadingBatch, kHeading, kFusedBatch, kFused, kCalibration, kReference, kMag, kImu };
 
 struct TopicSpec {
   const char* topic;
@@ -22,7 +22,8 @@ const TopicSpec kTopics[] = {
     {"truth", sdk::MsgTraits<msg::GroundTruth>::type_name, Topic::kTruth},
     {"heading", sdk::MsgTraits<msg::HeadingBatch>::type_name, Topic::kHeadingBatch},
     {"heading", sdk::MsgTraits<msg::Heading>::type_name, Topic::kHeading},  // recordings before IDL 4
-    {"heading/fused", sdk::MsgTraits<msg::FusedHeading>::type_name, Topic::kFused},
+    {"heading/fused", sdk::MsgTraits<msg::FusedHeadingBatch>::type_name, Topic::kFusedBatch},
+    {"heading/fused", sdk::MsgTraits<msg::FusedHeading>::type_name, Topic::kFused},  // recordings before IDL 4
     {"calibration", sdk::MsgTraits<msg::Calibration>::type_name, Topic::kCalibration},
     {"calibration/reference", sdk::MsgTraits<msg::CalibrationReference>::type_name, Topic::kReference},
     {"raw/mag", sdk::MsgTraits<msg::MagBatch>::type_name, Topic::kMag},
@@ -44,7 +45,8 @@ class Decoder {
       case Topic::kTruth: return truth(data, size);
       case Topic::kHeadingBatch: return heading_batch(data, size);
       case Topic::kHeading: return sdk::cdr_decode(data, size, h_) && heading(h_);
-      case Topic::kFused: return fused(data, size);
+      case Topic::kFusedBatch: return fused_batch(data, size);
+      case Topic::kFused: return sdk::cdr_decode(data, size, f_) && fused(f_);
       case Topic::kCalibration: return calibration(data, size);
       case Topic::kReference: return reference(data, size);
       case Topic::kMag: return mag(data, size);
@@ -99,14 +101,22 @@ class Decoder {
     return true;
   }
 
-  bool fused(const uint8_t* data, size_t size) {
-    if (!sdk::cdr_decode(data, size, f_) || f_.user_id().size() == 0) return false;
-    UserData& u = d_.users[f_.user_id().to_string()];
-    if (f_.valid() && !std::isfinite(f_.heading_deg())) {
+  bool fused_batch(const uint8_t* data, size_t size) {
+    if (!sdk::cdr_decode(data, size, fb_)) return false;
+    for (const auto& f : fb_.headings())
+      if (f.user_id().size() == 0) return false;
+    for (const auto& f : fb_.headings()) fused(f);
+    return true;
+  }
+
+  bool fused(const msg::FusedHeading& f) {
+    if (f.user_id().size() == 0) return false;
+    UserData& u = d_.users[f.user_id().to_string()];
+    if (f.valid() && !std::isfinite(f.heading_deg())) {
       ++u.rejected_headings;
       return true;
     }
-    u.fused.push_back(EstimateSample{f_.sample_time_ns(), f_.heading_deg(), f_.valid(), 0});
+    u.fused.push_back(EstimateSample{f.sample_time_ns(), f.heading_deg(), f.valid(), 0});
     return true;
   }
 
@@ -149,6 +159,7 @@ class Decoder {
   msg::GroundTruth gt_;
   msg::HeadingBatch hb_;
   msg::Heading h_;
+  msg::FusedHeadingBatch fb_;
   msg::FusedHeading f_;
   msg::Calibration c_;
   msg::CalibrationReference r_;

@@ -373,6 +373,24 @@ TEST(RecordingMetrics, HeadingsOfARecordingBeforeIdl4AreScored) {
   EXPECT_DOUBLE_EQ(*db.errors.rmse_deg, *da.errors.rmse_deg);
 }
 
+TEST(RecordingMetrics, FusedHeadingsOfARecordingBeforeIdl4AreRead) {
+  SyntheticRecording batches(temp_path("fused_batches.mcap")), singles(temp_path("fused_singles.mcap"));
+  singles.legacy_headings = true;
+  for (SyntheticRecording* r : {&batches, &singles})
+    for (int i = 0; i < 3; ++i) r->fused("u0", at(1.0 + 0.0125 * i), 10.0 * i, i != 1);
+  ASSERT_TRUE(batches.close() && singles.close());
+  for (const std::string& path : {batches.path(), singles.path()}) {
+    auto reader = mcap::Reader::open(path);
+    ASSERT_TRUE(reader);
+    auto d = load_recording(*reader);
+    ASSERT_TRUE(d.ok()) << path;
+    EXPECT_TRUE(d->warnings.empty()) << path;
+    ASSERT_EQ(d->users["u0"].fused.size(), 3u) << path;
+    EXPECT_FALSE(d->users["u0"].fused[1].valid);
+    EXPECT_FLOAT_EQ(d->users["u0"].fused[2].heading_deg, 20.0f);
+  }
+}
+
 TEST(RecordingMetrics, KnownTopicWithTheWrongTypeIsAWarning) {
   SyntheticRecording r(temp_path("wrongtype.mcap"));
   write_device(r, DeviceSpec{}, "u0/left");

@@ -46,6 +46,8 @@ const std::vector<MessageType>& all_types() {
       EARMAG_TYPE_OWNED(HeadingBatch, "heading", QosClass::kSensor, "device_id", Ownership::kExclusive),
       // A single heading: what a batch holds, and what recordings before IDL 4 carry on `heading`.
       EARMAG_TYPE_OWNED(Heading, "heading", QosClass::kSensor, "device_id", Ownership::kExclusive),
+      EARMAG_TYPE_OWNED(FusedHeadingBatch, "heading", QosClass::kSensor, "user_id", Ownership::kExclusive),
+      // What a batch holds, and what recordings before IDL 4 carry on `heading/fused`.
       EARMAG_TYPE_OWNED(FusedHeading, "heading", QosClass::kSensor, "user_id", Ownership::kExclusive),
       EARMAG_TYPE(Orientation, "heading", QosClass::kSensor, "device_id"),
       EARMAG_TYPE(GroundTruth, "truth", QosClass::kSensor, "entity_id"),
@@ -74,7 +76,7 @@ const std::vector<StandardTopic>& standard_topics() {
       {"calibration/interference", "earmag::msg::InterferenceModel", "interference_fit",
        "heading, drift_monitor, reference_checks"},
       {"heading", "earmag::msg::HeadingBatch", "heading", "lr_fusion, drift_monitor, applications"},
-      {"heading/fused", "earmag::msg::FusedHeading", "lr_fusion", "applications"},
+      {"heading/fused", "earmag::msg::FusedHeadingBatch", "lr_fusion", "applications"},
       {"orientation", "earmag::msg::Orientation", "heading", "reference_checks, applications"},
       {"truth", "earmag::msg::GroundTruth", "simulator, importer", "eval, demo"},
       {"diagnostics", "earmag::msg::Diagnostics", "every host", "earmag status, monitoring"},

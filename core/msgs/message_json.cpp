@@ -209,6 +209,12 @@ nlohmann::json to_json(const msg::FusedHeading& m) {
           {"flagged_device", str(m.flagged_device())}, {"provisional", m.provisional()}};
 }
 
+nlohmann::json to_json(const msg::FusedHeadingBatch& m) {
+  nlohmann::json headings = nlohmann::json::array();
+  for (const auto& f : m.headings()) headings.push_back(to_json(f));
+  return {{"user_id", str(m.user_id())}, {"receive_time_ns", m.receive_time_ns()}, {"headings", std::move(headings)}};
+}
+
 nlohmann::json to_json(const msg::GroundTruth& m) {
   return {{"entity_id", str(m.entity_id())}, {"sample_time_ns", m.sample_time_ns()},
           {"heading_deg", m.heading_deg()}, {"qw", m.qw()}, {"qx", m.qx()}, {"qy", m.qy()},

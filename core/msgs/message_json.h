@@ -24,6 +24,7 @@ nlohmann::json to_json(const msg::Heading& m);
 nlohmann::json to_json(const msg::HeadingBatch& m);
 nlohmann::json to_json(const msg::Orientation& m);
 nlohmann::json to_json(const msg::FusedHeading& m);
+nlohmann::json to_json(const msg::FusedHeadingBatch& m);
 nlohmann::json to_json(const msg::GroundTruth& m);
 nlohmann::json to_json(const msg::Diagnostics& m);
 nlohmann::json to_json(const msg::IngressDiagnostics& m);

@@ -47,13 +47,19 @@ class BudStream : public Stream {
         noise_(seed, u.device_ids[bud] + (kMag ? "/mag-noise" : "/imu-noise")),
         link_(seed, u.device_ids[bud] + (kMag ? "/mag-link" : "/imu-link")) {
     samples_ = sample_clock(clock, kMag ? s.mag.rate_hz : s.imu.rate_hz, link_);
+    // Where in its packet cycle the bud starts (radio.spread_packet_phase): a
+    // packet boundary at any of its samples, so a gateway's packets spread over
+    // the packet period. A stream of its own: no other draw moves.
+    if (s.radio.spread_packet_phase)
+      first_sample_ =
+          Rng(seed, u.device_ids[bud] + (kMag ? "/mag-packet-phase" : "/imu-packet-phase")).index(per_packet_);
     msg_.device_id(u.device_ids[bud]);
     msg_.user_id(u.user_id);
   }
 
   bool advance() override {
     for (;;) {
-      const uint64_t first = packet_ * per_packet_;
+      const uint64_t first = first_sample_ + packet_ * per_packet_;
       const int64_t last_ns = samples_.at(first + per_packet_ - 1);
       if (last_ns >= clock_.end_ns) return false;
       ++packet_;
@@ -99,6 +105,7 @@ class BudStream : public Stream {
   Rng noise_;
   Rng link_;
   SampleClock samples_{};
+  uint64_t first_sample_ = 0;  // of the first packet, in [0, per_packet_)
   uint64_t packet_ = 0;
   uint32_t sequence_ = 0;  // wraps, like a bridge's counter
   Batch msg_;

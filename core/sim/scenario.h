@@ -177,6 +177,12 @@ struct RadioParams {
   // connection interval of 7.5-15 ms plus the bridge).
   Range latency_ms{8.0, 25.0};
   double packet_loss = 0.0;  // chosen: lossless by default; the wild and adversarial presets lose 0.5-1 %
+  // Each bud's first packet boundary at a random one of its first samples, so
+  // many buds' packets spread over the packet period as independent radios'
+  // do. Off by default: every bud's packets then end at its 4th (5th) sample
+  // and a gateway's arrive within the same quarter of each 50 ms; kept so that
+  // the recorded figures reproduce. `earmag bench gateway` turns it on.
+  bool spread_packet_phase = false;
 };
 
 // --------------------------------------------------------- vehicle vibration

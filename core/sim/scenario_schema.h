@@ -138,6 +138,7 @@ void describe(V& v, S& s) {
     v.integer("imu_samples_per_packet", r.imu_samples_per_packet, 1, 32);
     v.range("latency_ms", r.latency_ms, 0.0, 2000.0);
     v.number("packet_loss", r.packet_loss, 0.0, 0.9);
+    v.boolean("spread_packet_phase", r.spread_packet_phase);
   });
 
   v.section("vibration", [&] {

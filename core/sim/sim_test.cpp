@@ -20,6 +20,7 @@
 #include <map>
 #include <memory>
 #include <numeric>
+#include <set>
 
 namespace earmag::sim {
 namespace {
@@ -154,6 +155,45 @@ TEST(Simulator, RatesAndPacketsAreAsConfigured) {
   EXPECT_EQ(decode_all<msg::GroundTruth>(msgs, "truth").size(), 3u * 60 * 20);
   const auto& s = mags[0].samples();
   EXPECT_EQ(s[1].sample_time_ns() - s[0].sample_time_ns(), 12500000);
+}
+
+// Where in the 50 ms packet period each bud's packets end, over 40 buds:
+// bunched within one sample period (12.5 ms) by default, spread over the whole
+// period with radio.spread_packet_phase; the samples themselves are the same.
+TEST(Simulator, SpreadPacketPhaseSpreadsPacketsOverThePeriodAndKeepsTheSamples) {
+  auto scenario = preset("static");
+  ASSERT_TRUE(scenario.ok());
+  scenario->radio.latency_ms = Range{0.0, 0.0};
+  auto phases_ms = [](const std::vector<OutMessage>& msgs) {
+    std::vector<double> out;
+    std::map<std::string, bool> seen;
+    for (const auto& b : decode_all<msg::MagBatch>(msgs, "raw/mag"))
+      if (!seen[b.device_id().to_string()]) {
+        seen[b.device_id().to_string()] = true;
+        out.push_back(static_cast<double>(b.samples().back().sample_time_ns() % 50'000'000) * 1e-6);
+      }
+    return out;
+  };
+  auto span_ms = [](std::vector<double> v) {
+    // The shortest arc of the 50 ms circle holding every phase.
+    std::sort(v.begin(), v.end());
+    double widest_gap = v.front() + 50.0 - v.back();
+    for (size_t i = 1; i < v.size(); ++i) widest_gap = std::max(widest_gap, v[i] - v[i - 1]);
+    return 50.0 - widest_gap;
+  };
+  const auto bunched = run(*scenario, 5.0, 1, 20);
+  scenario->radio.spread_packet_phase = true;
+  const auto spread = run(*scenario, 5.0, 1, 20);
+  ASSERT_EQ(phases_ms(bunched).size(), 40u);
+  EXPECT_LT(span_ms(phases_ms(bunched)), 12.5);
+  EXPECT_GT(span_ms(phases_ms(spread)), 30.0);
+  std::map<std::string, std::set<int64_t>> a, b;
+  for (const auto& m : decode_all<msg::MagBatch>(bunched, "raw/mag"))
+    for (const auto& x : m.samples()) a[m.device_id().to_string()].insert(x.sample_time_ns());
+  for (const auto& m : decode_all<msg::MagBatch>(spread, "raw/mag"))
+    for (const auto& x : m.samples()) b[m.device_id().to_string()].insert(x.sample_time_ns());
+  for (const auto& [id, times] : b)
+    for (int64_t t : times) ASSERT_TRUE(a[id].count(t)) << id << ": a sample time the default run does not have";
 }
 
 TEST(Simulator, AccelerometerReadsGravityAndGyroMatchesTheTruth) {

@@ -72,7 +72,8 @@ const earmag_port_decl kInputs[] = {
 };
 
 const earmag_port_decl kOutputs[] = {
-    {"heading/fused", "earmag::msg::FusedHeading", "one heading per user, with disagreement and flagged bud"},
+    {"heading/fused", "earmag::msg::FusedHeadingBatch",
+     "one heading per user, with disagreement and flagged bud; a batch per heading batch"},
 };
 
 class LrFusionPlugin : public sdk::Plugin {
@@ -81,14 +82,20 @@ class LrFusionPlugin : public sdk::Plugin {
     const FusionOptions o = kParams.read(p);
     ctx_ = &ctx;
     fusion_ = std::make_unique<LrFusion>(o, [&ctx](const char* r) { ctx.reject(r); });
-    out_ = ctx.advertise<msg::FusedHeading>("heading/fused");
+    out_ = ctx.advertise<msg::FusedHeadingBatch>("heading/fused");
     ctx.subscribe<msg::HeadingBatch>("heading", [this](const msg::HeadingBatch& m, const sdk::SampleInfo&) {
       if (!sdk::headings_match_batch(m)) {
         ctx_->reject("heading_batch_mixed_devices");
         return;
       }
+      // One message per heading batch, as the headings came (docs/topics.md).
+      batch_.headings().clear();
       for (const auto& h : m.headings())
-        if (auto f = fusion_->on_heading(h, ctx_->now_ns())) out_.publish(*f);
+        if (auto f = fusion_->on_heading(h, ctx_->now_ns())) batch_.headings().push_back(std::move(*f));
+      if (batch_.headings().empty()) return;
+      batch_.user_id(batch_.headings().front().user_id());
+      batch_.receive_time_ns(batch_.headings().front().receive_time_ns());
+      out_.publish(batch_);
     });
     ctx.subscribe<msg::CalibrationHealth>(
         "calibration/health", [this](const msg::CalibrationHealth& m, const sdk::SampleInfo&) {
@@ -102,7 +109,8 @@ class LrFusionPlugin : public sdk::Plugin {
  private:
   sdk::Context* ctx_ = nullptr;
   std::unique_ptr<LrFusion> fusion_;
-  sdk::Publisher<msg::FusedHeading> out_;
+  sdk::Publisher<msg::FusedHeadingBatch> out_;
+  msg::FusedHeadingBatch batch_;  // reused across batches
 };
 
 }  // namespace

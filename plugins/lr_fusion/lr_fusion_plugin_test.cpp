@@ -38,6 +38,14 @@ msg::HeadingBatch heading(const std::string& dev, int64_t t, float deg) {
   return b;
 }
 
+// Every fused heading the stage published, batches flattened.
+std::vector<msg::FusedHeading> fused_of(StageHarness& h) {
+  std::vector<msg::FusedHeading> out;
+  for (const auto& b : h.published<msg::FusedHeadingBatch>("heading/fused"))
+    out.insert(out.end(), b.headings().begin(), b.headings().end());
+  return out;
+}
+
 // Left and right every 5 ms for 100 ms: how many fused headings come out.
 std::vector<msg::FusedHeading> run(const PluginLibrary& lib, const char* min_period_s) {
   StageHarness h(lib.table());
@@ -51,7 +59,7 @@ std::vector<msg::FusedHeading> run(const PluginLibrary& lib, const char* min_per
     EXPECT_EQ(h.deliver("heading", heading("u0/left", t, 350.0f)), "");
     EXPECT_EQ(h.deliver("heading", heading("u0/right", t, 10.0f)), "");
   }
-  return h.published<msg::FusedHeading>("heading/fused");
+  return fused_of(h);
 }
 
 TEST(LrFusionPlugin, FusesBothBudsAtMostOncePerPeriod) {
@@ -69,7 +77,7 @@ TEST(LrFusionPlugin, FusesBothBudsAtMostOncePerPeriod) {
   EXPECT_LE(limited.size(), 5u);
 }
 
-// Every heading of a batch is fused, in order; a batch whose headings are not
+// Every heading of a batch is fused, in order, into one fused batch; a batch whose headings are not
 // all the batch's device is refused whole and counted.
 TEST(LrFusionPlugin, FusesEachHeadingOfABatchAndRefusesAMixedOne) {
   PluginLibrary lib = PluginLibrary::open(test::plugin_dir() + "/libearmag_lr_fusion.so");
@@ -83,8 +91,9 @@ TEST(LrFusionPlugin, FusesEachHeadingOfABatchAndRefusesAMixedOne) {
   for (int i = 1; i < 4; ++i) left.headings().push_back(heading("u0/left", kStart + i * 12 * kMs, 350.0f).headings()[0]);
   ASSERT_EQ(h.set_time(kStart + 40 * kMs), "");
   ASSERT_EQ(h.deliver("heading", left), "");
-  const auto fused = h.published<msg::FusedHeading>("heading/fused");
+  const auto fused = fused_of(h);
   ASSERT_EQ(fused.size(), 5u);  // the right bud's alone, then one per left heading
+  EXPECT_EQ(h.publication_count("heading/fused"), 2u);  // one message per heading batch
   EXPECT_EQ(fused.back().sample_time_ns(), kStart + 36 * kMs);
   EXPECT_TRUE(fused.back().left_used() && fused.back().right_used());
 
@@ -92,7 +101,7 @@ TEST(LrFusionPlugin, FusesEachHeadingOfABatchAndRefusesAMixedOne) {
   mixed.headings().push_back(heading("u1/left", kStart + 60 * kMs, 350.0f).headings()[0]);
   ASSERT_EQ(h.deliver("heading", mixed), "");
   EXPECT_EQ(h.rejects("heading_batch_mixed_devices"), 1u);
-  EXPECT_EQ(h.published<msg::FusedHeading>("heading/fused").size(), 5u);
+  EXPECT_EQ(fused_of(h).size(), 5u);
 }
 
 }  // namespace

@@ -32,8 +32,9 @@ host=$!
 "$bin" sim --live --users 3 --scenario large-angles --duration 120 --rate 10 --domain "$domain" \
   --profile "$work/client.xml" --wait-for 1 -q > "$work/sim.log" 2>&1 &
 sim=$!
-"$bin" echo heading/fused --domain "$domain" --profile "$work/client.xml" -n 6000 --timeout 60 \
-  > "$work/fused.jsonl" 2> "$work/echo.log" || fail "fewer than 6000 fused headings through the server: $(tail -2 "$work/echo.log")"
+# One line per FusedHeadingBatch (about 4 fused headings each).
+"$bin" echo heading/fused --domain "$domain" --profile "$work/client.xml" -n 1500 --timeout 60 \
+  > "$work/fused.jsonl" 2> "$work/echo.log" || fail "fewer than 1500 fused batches through the server: $(tail -2 "$work/echo.log")"
 wait "$sim" || fail "the simulator failed: $(tail -3 "$work/sim.log")"
 sim=""
 valid=$(grep -c '"valid":true' "$work/fused.jsonl" || true)
@@ -41,4 +42,4 @@ valid=$(grep -c '"valid":true' "$work/fused.jsonl" || true)
 kill -TERM "$host"; wait "$host" || fail "the host did not stop cleanly: $(tail -5 "$work/host.log")"
 host=""
 grep -q "data was lost" "$work/host.log" && fail "the host lost data: $(grep -A8 'data was lost' "$work/host.log")"
-echo "discovery_server_test: server on 127.0.0.1:$port; $(wc -l < "$work/fused.jsonl") fused headings read, $valid valid; the host lost nothing"
+echo "discovery_server_test: server on 127.0.0.1:$port; $(wc -l < "$work/fused.jsonl") fused batches read, $valid with a valid heading; the host lost nothing"

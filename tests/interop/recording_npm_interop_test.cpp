@@ -637,6 +637,8 @@ msg::HeadingBatch heading_batch() {
   return m;
 }
 
+msg::FusedHeadingBatch fused_heading_batch();
+
 msg::FusedHeading fused_heading() {
   msg::FusedHeading m;
   m.user_id(kUser);
@@ -649,6 +651,18 @@ msg::FusedHeading fused_heading() {
   m.right_used(false);
   m.disagreement_deg(-1.0f);
   m.flagged_device(kRight);
+  return m;
+}
+
+// What topic heading/fused carries: the fused headings of one heading batch.
+msg::FusedHeadingBatch fused_heading_batch() {
+  msg::FusedHeading second = fused_heading();
+  second.sample_time_ns(second.sample_time_ns() + 12'500'000);
+  second.valid(false);
+  msg::FusedHeadingBatch m;
+  m.user_id(fused_heading().user_id());
+  m.receive_time_ns(fused_heading().receive_time_ns());
+  m.headings({fused_heading(), second});
   return m;
 }
 
@@ -812,7 +826,8 @@ TEST(RecordingNpmInterop, EveryTypeDecodesFieldForField) {
   rec.add("heading", msg::HeadingBatch());             // an empty sequence of structs
   rec.add("legacy/heading", valid_heading());          // a single Heading, as before IDL 4
   rec.add("legacy/heading", invalid_heading());
-  rec.add("heading/fused", fused_heading());
+  rec.add("heading/fused", fused_heading_batch());
+  rec.add("legacy/heading/fused", fused_heading());  // a single FusedHeading, as before IDL 4
   rec.add("orientation", orientation());
   rec.add("truth", ground_truth());
   rec.add("diagnostics", full_diagnostics());

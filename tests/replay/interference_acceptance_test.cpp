@@ -109,11 +109,11 @@ double fused_valid_after_commit(const std::string& result_path, const std::strin
   uint64_t n = 0, valid = 0;
   for (const auto& m : earmag::testing::recorded_messages(*r).views) {
     if (r->channels().at(m.channel_id).topic != "heading/fused") continue;
-    msg::FusedHeading f;
-    if (!sdk::cdr_decode(m.data, m.size, f) || f.user_id().to_string() != user || f.sample_time_ns() < commit_ns)
-      continue;
-    ++n;
-    valid += f.valid() ? 1 : 0;
+    for (const msg::FusedHeading& f : earmag::testing::recorded_fused(m)) {
+      if (f.user_id().to_string() != user || f.sample_time_ns() < commit_ns) continue;
+      ++n;
+      valid += f.valid() ? 1 : 0;
+    }
   }
   return n == 0 ? 0.0 : static_cast<double>(valid) / static_cast<double>(n);
 }

@@ -88,12 +88,18 @@ TEST_F(LockstepReplay, TwoRunsGiveByteIdenticalOutputsWithEveryInputAndTheChains
   {
     auto r = mcap::Reader::open(a);
     ASSERT_TRUE(r);
-    uint64_t headings = 0;
-    for (const auto& m : earmag::testing::recorded_messages(*r).views)
-      if (r->channels().at(m.channel_id).topic == "heading") headings += earmag::testing::recorded_headings(m).size();
+    uint64_t headings = 0, fused = 0;
+    for (const auto& m : earmag::testing::recorded_messages(*r).views) {
+      const std::string& topic = r->channels().at(m.channel_id).topic;
+      if (topic == "heading") headings += earmag::testing::recorded_headings(m).size();
+      if (topic == "heading/fused") fused += earmag::testing::recorded_fused(m).size();
+    }
     EXPECT_EQ(headings, 4 * in.at("raw/mag"));
+    EXPECT_GT(fused, in.at("raw/mag"));
   }
-  EXPECT_GT(out.at("heading/fused"), in.at("raw/mag"));
+  // One fused batch per 50 ms per user (the first bud's heading batch gives
+  // the period's fused headings), 80 fused headings a second per user.
+  EXPECT_GT(out.at("heading/fused"), in.at("raw/mag") / 2 - 20);
   EXPECT_GE(out.at("calibration/reference"), 4u);
   EXPECT_GE(out.at("calibration"), 2u);
   // Seven plugins in deploy/gateway.yaml, one diagnostics message each per second.

@@ -97,7 +97,7 @@ class ScaleOut : public ::testing::Test {
     auto ctx = dds::DdsContext::create(o);
     ASSERT_TRUE(ctx) << ctx.error().message;
     ctx_ = std::move(*ctx);
-    auto fused = dds::make_typed_reader<msg::FusedHeading>(*ctx_, kNs + "/heading/fused", [this](const msg::FusedHeading& f, int64_t) {
+    auto fused = dds::make_fused_reader(*ctx_, kNs + "/heading/fused", [this](const msg::FusedHeading& f, int64_t) {
       std::lock_guard<std::mutex> lock(m_);
       auto& u = fused_[f.user_id().to_string()];
       u.arrivals.push_back(since(t0_));

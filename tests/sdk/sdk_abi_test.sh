@@ -62,7 +62,8 @@ YAML
 "$earmag" --log-level error replay "$work/in.mcap" --lockstep --config "$work/host.yaml" --out "$work/out.mcap" -q \
   > "$work/replay.log" 2>&1 || { cat "$work/replay.log"; fail "lockstep replay with the plugin"; }
 "$earmag" echo raw/mag --from "$work/in.mcap" > "$work/mag.jsonl"
-"$earmag" echo heading --from "$work/out.mcap" > "$work/heading.jsonl"
+# The probe writes single Headings (what every SDK has), not the pipeline's HeadingBatch.
+"$earmag" echo heading --type earmag::msg::Heading --from "$work/out.mcap" > "$work/heading.jsonl"
 python3 - "$work/mag.jsonl" "$work/heading.jsonl" <<'PY' || fail "messages across the boundary"
 import json, math, sys
 mags = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]

@@ -43,6 +43,7 @@ EARMAG_MSG_TRAIT(InterferenceModel);
 EARMAG_MSG_TRAIT(Heading);
 EARMAG_MSG_TRAIT(HeadingBatch);
 EARMAG_MSG_TRAIT(FusedHeading);
+EARMAG_MSG_TRAIT(FusedHeadingBatch);
 EARMAG_MSG_TRAIT(Orientation);
 EARMAG_MSG_TRAIT(GroundTruth);
 EARMAG_MSG_TRAIT(Diagnostics);
@@ -54,6 +55,7 @@ EARMAG_MSG_TRAIT(IngressDiagnostics);
 inline bool within_sequence_bounds(const msg::MagBatch& m) { return m.samples().size() <= 32; }
 inline bool within_sequence_bounds(const msg::ImuBatch& m) { return m.samples().size() <= 32; }
 inline bool within_sequence_bounds(const msg::HeadingBatch& m) { return m.headings().size() <= 32; }
+inline bool within_sequence_bounds(const msg::FusedHeadingBatch& m) { return m.headings().size() <= 32; }
 inline bool within_sequence_bounds(const msg::Diagnostics& m) { return m.rejected().size() <= 32; }
 inline bool within_sequence_bounds(const msg::IngressDiagnostics& m) {
   return m.refused().size() <= 16 && m.worst().size() <= 16;
