@@ -28,7 +28,9 @@ import bisect, json, math, statistics, sys
 work, out = sys.argv[1], sys.argv[2]
 dev, t_from, t_to = "u0/left", 190.0, 330.0
 def lines(name):
-    return [json.loads(l) for l in open(f"{work}/{name}")]
+    rows = [json.loads(l) for l in open(f"{work}/{name}")]
+    # heading carries one HeadingBatch per packet (IDL 4): its headings, in order.
+    return [h for r in rows for h in r["headings"]] if rows and "headings" in rows[0] else rows
 truth = sorted((int(m["sample_time_ns"]), m["heading_deg"]) for m in lines("truth.jsonl") if m["entity_id"] == dev)
 t0 = truth[0][0]
 tt = [t for t, _ in truth]
