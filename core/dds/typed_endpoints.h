@@ -7,6 +7,8 @@
 
 #include <functional>
 #include <memory>
+#include <type_traits>
+#include <utility>
 
 namespace earmag::dds {
 
@@ -48,30 +50,35 @@ Result<std::unique_ptr<DdsReader>> make_typed_reader(
                            });
 }
 
-// Reads topic `heading` (one HeadingBatch per magnetometer packet) and calls
-// on_heading with each heading of each batch, in order: for the tools and
-// tests that look at headings one at a time.
-inline Result<std::unique_ptr<DdsReader>> make_heading_reader(
-    DdsContext& ctx, const std::string& topic, std::function<void(const msg::Heading&, int64_t)> on_heading,
+// Reads a topic of batches (HeadingBatch, FusedHeadingBatch) and calls
+// on_element with each element of each batch, in order: for the tools and tests
+// that look at headings one at a time.
+template <typename Batch>
+Result<std::unique_ptr<DdsReader>> make_flat_reader(
+    DdsContext& ctx, const std::string& topic,
+    std::function<void(const typename std::decay_t<decltype(std::declval<Batch>().headings())>::value_type&, int64_t)>
+        on_element,
     std::function<void()> on_malformed = [] {}) {
-  return make_typed_reader<msg::HeadingBatch>(
+  return make_typed_reader<Batch>(
       ctx, topic,
-      [on_heading = std::move(on_heading)](const msg::HeadingBatch& b, int64_t source_time_ns) {
-        for (const auto& h : b.headings()) on_heading(h, source_time_ns);
+      [on_element = std::move(on_element)](const Batch& b, int64_t source_time_ns) {
+        for (const auto& e : b.headings()) on_element(e, source_time_ns);
       },
       std::move(on_malformed));
 }
 
-// The same for topic `heading/fused` (one FusedHeadingBatch per heading batch).
+// Topic `heading`: one HeadingBatch per magnetometer packet.
+inline Result<std::unique_ptr<DdsReader>> make_heading_reader(
+    DdsContext& ctx, const std::string& topic, std::function<void(const msg::Heading&, int64_t)> on_heading,
+    std::function<void()> on_malformed = [] {}) {
+  return make_flat_reader<msg::HeadingBatch>(ctx, topic, std::move(on_heading), std::move(on_malformed));
+}
+
+// Topic `heading/fused`: one FusedHeadingBatch per heading batch.
 inline Result<std::unique_ptr<DdsReader>> make_fused_reader(
     DdsContext& ctx, const std::string& topic, std::function<void(const msg::FusedHeading&, int64_t)> on_fused,
     std::function<void()> on_malformed = [] {}) {
-  return make_typed_reader<msg::FusedHeadingBatch>(
-      ctx, topic,
-      [on_fused = std::move(on_fused)](const msg::FusedHeadingBatch& b, int64_t source_time_ns) {
-        for (const auto& f : b.headings()) on_fused(f, source_time_ns);
-      },
-      std::move(on_malformed));
+  return make_flat_reader<msg::FusedHeadingBatch>(ctx, topic, std::move(on_fused), std::move(on_malformed));
 }
 
 }  // namespace earmag::dds

@@ -43,9 +43,9 @@ class Decoder {
   bool decode(Topic kind, const uint8_t* data, size_t size) {
     switch (kind) {
       case Topic::kTruth: return truth(data, size);
-      case Topic::kHeadingBatch: return heading_batch(data, size);
+      case Topic::kHeadingBatch: return batch(data, size, &hb_, &Decoder::heading);
       case Topic::kHeading: return sdk::cdr_decode(data, size, h_) && heading(h_);
-      case Topic::kFusedBatch: return fused_batch(data, size);
+      case Topic::kFusedBatch: return batch(data, size, &fb_, &Decoder::fused);
       case Topic::kFused: return sdk::cdr_decode(data, size, f_) && fused(f_);
       case Topic::kCalibration: return calibration(data, size);
       case Topic::kReference: return reference(data, size);
@@ -80,14 +80,18 @@ class Decoder {
     return v >= 0 && v <= INT16_MAX ? static_cast<int16_t>(v) : int16_t{-1};
   }
 
-  // A batch is used whole or not at all: one heading without a device makes it undecodable.
-  bool heading_batch(const uint8_t* data, size_t size) {
-    if (!sdk::cdr_decode(data, size, hb_)) return false;
-    for (const auto& h : hb_.headings())
-      if (h.device_id().size() == 0) return false;
-    for (const auto& h : hb_.headings()) heading(h);
+  // A batch is used whole or not at all: one element without its entity id
+  // makes it undecodable. Decoded into *into, reused across messages.
+  template <typename Batch, typename Take>
+  bool batch(const uint8_t* data, size_t size, Batch* into, Take take) {
+    if (!sdk::cdr_decode(data, size, *into)) return false;
+    for (const auto& e : into->headings())
+      if (id_of(e).size() == 0) return false;
+    for (const auto& e : into->headings()) (this->*take)(e);
     return true;
   }
+  static const auto& id_of(const msg::Heading& h) { return h.device_id(); }
+  static const auto& id_of(const msg::FusedHeading& f) { return f.user_id(); }
 
   bool heading(const msg::Heading& h) {
     if (h.device_id().size() == 0) return false;
@@ -98,14 +102,6 @@ class Decoder {
     }
     dev.headings.push_back(EstimateSample{h.sample_time_ns(), h.heading_deg(), h.valid(),
                                           reason_of(h.invalid_reason())});
-    return true;
-  }
-
-  bool fused_batch(const uint8_t* data, size_t size) {
-    if (!sdk::cdr_decode(data, size, fb_)) return false;
-    for (const auto& f : fb_.headings())
-      if (f.user_id().size() == 0) return false;
-    for (const auto& f : fb_.headings()) fused(f);
     return true;
   }
 

@@ -13,24 +13,22 @@
 
 namespace earmag::testing {
 
-// The batch's headings, in order; a test failure when it does not decode.
-inline std::vector<msg::Heading> recorded_headings(const mcap::MessageView& m) {
-  msg::HeadingBatch b;
+// A recorded batch's elements, in order; a test failure when it does not decode.
+template <typename Batch>
+auto recorded_batch(const mcap::MessageView& m) {
+  Batch b;
   if (!sdk::cdr_decode(m.data, m.size, b)) {
-    ADD_FAILURE() << "a heading message of " << m.size << " bytes does not decode as HeadingBatch";
-    return {};
+    ADD_FAILURE() << "a message of " << m.size << " bytes does not decode as " << sdk::MsgTraits<Batch>::type_name;
+    b.headings().clear();
   }
   return std::move(b.headings());
 }
 
-// The same for a recorded `heading/fused` message (a FusedHeadingBatch).
+inline std::vector<msg::Heading> recorded_headings(const mcap::MessageView& m) {
+  return recorded_batch<msg::HeadingBatch>(m);
+}
 inline std::vector<msg::FusedHeading> recorded_fused(const mcap::MessageView& m) {
-  msg::FusedHeadingBatch b;
-  if (!sdk::cdr_decode(m.data, m.size, b)) {
-    ADD_FAILURE() << "a heading/fused message of " << m.size << " bytes does not decode as FusedHeadingBatch";
-    return {};
-  }
-  return std::move(b.headings());
+  return recorded_batch<msg::FusedHeadingBatch>(m);
 }
 
 }  // namespace earmag::testing
