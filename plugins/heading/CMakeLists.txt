@@ -13,6 +13,9 @@ earmag_add_plugin(NAME compass_heading SOURCES compass_heading_plugin.cpp LIBS e
 if(EARMAG_BUILD_TESTS)
   earmag_add_gtest(NAME heading_stage_test SOURCES heading_stage_test.cpp
     LIBS earmag_heading_core LABELS unit)
+  earmag_add_gtest(NAME heading_plugin_test SOURCES heading_plugin_test.cpp
+    LIBS earmag::sdk earmag_test_support ${CMAKE_DL_LIBS} LABELS unit)
+  add_dependencies(heading_plugin_test earmag_heading earmag_compass_heading)
 endif()
 
 if(EARMAG_BUILD_BENCHMARKS)
