@@ -93,7 +93,8 @@ class Context {
   Context& operator=(const Context&) = delete;
 
   // Subscribes to a declared input. Malformed samples are counted as rejected
-  // ("malformed_cdr") and never reach the handler.
+  // ("malformed_cdr") and never reach the handler. The message the handler
+  // gets is valid only during the call: copy what must outlive it.
   template <typename T>
   void subscribe(const std::string& topic,
                  std::function<void(const T&, const SampleInfo&)> handler);
@@ -165,9 +166,12 @@ template <typename T>
 void Context::subscribe(const std::string& topic,
                         std::function<void(const T&, const SampleInfo&)> handler) {
   const earmag_handle id = open(false, topic, MsgTraits<T>::type_name);
-  readers_[id] = [this, h = std::move(handler)](const uint8_t* data, size_t size,
-                                                const SampleInfo& info) {
-    T msg;
+  // One message per subscription, decoded into again and again: its sequences
+  // keep their storage, so a batch costs no allocation. Safe because an
+  // instance's callbacks never run at once; the handler's reference is valid
+  // only during the call.
+  readers_[id] = [this, h = std::move(handler), msg = T()](const uint8_t* data, size_t size,
+                                                           const SampleInfo& info) mutable {
     if (!cdr_decode(data, size, msg)) {
       reject("malformed_cdr");
       return;
