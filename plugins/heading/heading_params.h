@@ -79,12 +79,12 @@ class HeadingSlotPlugin : public sdk::Plugin {
     ctx.subscribe<msg::MagBatch>("raw/mag", [this](const msg::MagBatch& m, const sdk::SampleInfo&) {
       // One message per packet, not per sample: a DDS write and its delivery
       // to every reader cost more than the heading (docs/performance.md).
-      std::vector<msg::Heading> headings = stage_->on_mag(m, ctx_->now_ns());
-      if (headings.empty()) return;
+      batch_.headings().clear();
+      stage_->on_mag(m, ctx_->now_ns(), batch_.headings());
+      if (batch_.headings().empty()) return;
       batch_.device_id(m.device_id());
       batch_.user_id(m.user_id());
-      batch_.receive_time_ns(headings.front().receive_time_ns());
-      batch_.headings(std::move(headings));
+      batch_.receive_time_ns(batch_.headings().front().receive_time_ns());
       out_.publish(batch_);
     });
   }
@@ -93,7 +93,7 @@ class HeadingSlotPlugin : public sdk::Plugin {
   sdk::Context* ctx_ = nullptr;
   std::unique_ptr<HeadingStage> stage_;
   sdk::Publisher<msg::HeadingBatch> out_;
-  msg::HeadingBatch batch_;  // reused: its strings keep their storage
+  msg::HeadingBatch batch_;  // reused: its sequence keeps its storage
   sdk::Publisher<msg::Orientation> orientation_;
 };
 

@@ -18,12 +18,6 @@ using testing::StageHarness;
 constexpr int64_t kStart = 1'767'225'600'000'000'000LL;  // 2026-01-01
 constexpr int64_t kMs = 1'000'000LL;
 
-uint64_t total(const std::map<std::string, uint64_t>& rejects) {
-  uint64_t n = 0;
-  for (const auto& [reason, count] : rejects) n += count;
-  return n;
-}
-
 msg::MagBatch mag_batch(int64_t first_ns, int samples, int nan_at = -1) {
   msg::MagBatch b;
   b.device_id("u0/left");
@@ -65,9 +59,9 @@ TEST_P(HeadingSlot, PublishesOneBatchPerMagnetometerBatchWithItsAcceptedSamples)
   ASSERT_EQ(h.set_time(kStart + 50 * kMs), "");
   ASSERT_EQ(h.deliver("raw/imu", imu), "");
 
-  const uint64_t rejects = total(h.all_rejects());
+  const uint64_t rejects = h.total_rejects();
   ASSERT_EQ(h.deliver("raw/mag", mag_batch(kStart + 5 * kMs, 4, 2)), "");  // its 3rd sample NaN
-  EXPECT_GT(total(h.all_rejects()), rejects);
+  EXPECT_GT(h.total_rejects(), rejects);
   const auto batches = h.published<msg::HeadingBatch>("heading");
   ASSERT_EQ(batches.size(), 1u);
   const msg::HeadingBatch& b = batches[0];

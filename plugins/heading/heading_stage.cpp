@@ -218,12 +218,11 @@ void HeadingStage::on_interference(const msg::InterferenceModel& m, int64_t now_
   d->interference_version = m.version();
 }
 
-std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64_t now_ns) {
-  std::vector<msg::Heading> out;
+void HeadingStage::on_mag(const msg::MagBatch& batch, int64_t now_ns, std::vector<msg::Heading>& out) {
   const std::string id = batch.device_id().to_string();
   Device* d = device(id, now_ns);
-  if (d == nullptr || !user_matches(id, batch.user_id().to_string())) return out;
-  out.reserve(batch.samples().size());
+  if (d == nullptr || !user_matches(id, batch.user_id().to_string())) return;
+  out.reserve(out.size() + batch.samples().size());
   const double volume = batch.audio_volume();
   if (batch.audio_active() && !(std::isfinite(volume) && volume >= 0.0 && volume <= 1.0))
     reject_("mag_volume_out_of_range");  // headed with the last good volume
@@ -251,7 +250,6 @@ std::vector<msg::Heading> HeadingStage::on_mag(const msg::MagBatch& batch, int64
     out.push_back(make_heading(*d, batch, s, now_ns, &tilt));
     if (tilt) gate_field(*d, *tilt, out.back());
   }
-  return out;
 }
 
 void HeadingStage::gate_field(Device& d, const domain::TiltCompensated& tilt, msg::Heading& h) {

@@ -95,8 +95,14 @@ class HeadingStage {
   void on_calibration(const msg::Calibration& cal, int64_t now_ns);
   void on_health(const msg::CalibrationHealth& health, int64_t now_ns);
   void on_interference(const msg::InterferenceModel& model, int64_t now_ns);
-  // Headings for every accepted sample of the batch, in order.
-  std::vector<msg::Heading> on_mag(const msg::MagBatch& batch, int64_t now_ns);
+  // Headings for every accepted sample of the batch, in order, appended to out
+  // (the plugin passes its reused HeadingBatch's sequence: no allocation per batch).
+  void on_mag(const msg::MagBatch& batch, int64_t now_ns, std::vector<msg::Heading>& out);
+  std::vector<msg::Heading> on_mag(const msg::MagBatch& batch, int64_t now_ns) {
+    std::vector<msg::Heading> out;
+    on_mag(batch, now_ns, out);
+    return out;
+  }
 
   size_t device_count() const { return devices_.size(); }
 

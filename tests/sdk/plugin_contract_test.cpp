@@ -105,12 +105,6 @@ std::map<std::string, std::function<std::vector<uint8_t>()>> bad_inputs() {
   };
 }
 
-uint64_t total(const std::map<std::string, uint64_t>& rejects) {
-  uint64_t n = 0;
-  for (const auto& [reason, count] : rejects) n += count;
-  return n;
-}
-
 TEST(EveryPlugin, RefusesMalformedInputWithACounter) {
   const auto bad = bad_inputs();
   int plugins = 0;
@@ -128,9 +122,9 @@ TEST(EveryPlugin, RefusesMalformedInputWithACounter) {
     for (uint32_t i = 0; i < t->input_count; ++i) {
       const std::string type = t->inputs[i].type_name, topic = t->inputs[i].topic;
       ASSERT_TRUE(bad.count(type)) << "no malformed " << type << " for " << topic;
-      const uint64_t before = total(h.all_rejects());
+      const uint64_t before = h.total_rejects();
       EXPECT_EQ(h.deliver_cdr(topic, bad.at(type)()), "") << topic;
-      EXPECT_GT(total(h.all_rejects()), before) << t->name << " took a malformed " << type << " on " << topic
+      EXPECT_GT(h.total_rejects(), before) << t->name << " took a malformed " << type << " on " << topic
                                                 << " without counting it";
     }
   }

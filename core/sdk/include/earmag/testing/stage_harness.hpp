@@ -240,6 +240,11 @@ class StageHarness {
     return it == rejects_.end() ? 0 : it->second;
   }
   const std::map<std::string, uint64_t>& all_rejects() const { return rejects_; }
+  uint64_t total_rejects() const {
+    uint64_t n = 0;
+    for (const auto& [reason, count] : rejects_) n += count;
+    return n;
+  }
   const std::vector<std::pair<int, std::string>>& log() const { return log_; }
   // The parameters as configure() passed them (every declared one, defaults filled in).
   const std::map<std::string, std::string>& resolved_params() const { return resolved_; }
