@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
 # Sweeps `earmag bench gateway` over the user count and writes the table and
 # the figure of docs/performance.md.
-# Usage: scripts/bench-gateway.sh [DURATION_S] [USERS...]   (default: 20 s; 10 50 100 200 500)
+# Usage: scripts/bench-gateway.sh [DURATION_S] [USERS...]   (default: 60 s; 10 50 100 200 500)
+#   60 s, not less: at 200 users a minute costs the host more than its first 20 s (the buds
+#   calibrate 18-23 s in; docs/performance.md, "Results"), so shorter phases understate it.
 #   EARMAG_BENCH_PROFILE=deploy/profiles/shm.xml scripts/bench-gateway.sh   (another transport)
 # Each N runs the same simulated users twice (plumbing, then the pipeline) in real time, so a
-# sweep takes about 2.5 x DURATION per N. Figures go to build/bench-gateway/ and the table to
+# sweep takes about 2.5 x DURATION per N (12.5 min at the defaults). Figures go to build/bench-gateway/ and the table to
 # stdout; docs/performance.md keeps the table between its bench-gateway markers.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${EARMAG_BUILD_DIR:-$root/build}"
-duration="${1:-20}"
+duration="${1:-60}"
 shift || true
 users=("$@")
 [ ${#users[@]} -gt 0 ] || users=(10 50 100 200 500)
