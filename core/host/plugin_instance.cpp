@@ -339,8 +339,11 @@ void PluginInstance::refuse_unauthorized(const std::string& topic, const std::st
                name_, topic, writer, authority);
 }
 
-void PluginInstance::deliver(earmag_handle reader, const std::vector<uint8_t>& cdr,
-                             int64_t source_time_ns) {
+void PluginInstance::deliver(earmag_handle reader, const std::vector<uint8_t>& cdr, int64_t source_time_ns) {
+  deliver(reader, std::make_shared<const std::vector<uint8_t>>(cdr), source_time_ns);
+}
+
+void PluginInstance::deliver(earmag_handle reader, Payload cdr, int64_t source_time_ns) {
   const int s = state_.load();
   if (s != msg::PLUGIN_ACTIVE) {
     ++dropped_;
@@ -348,7 +351,7 @@ void PluginInstance::deliver(earmag_handle reader, const std::vector<uint8_t>& c
     return;
   }
   const int64_t received_at = services_.clock->now_ns();
-  const bool queued = strand_.post([this, reader, bytes = cdr, source_time_ns, received_at] {
+  const bool queued = strand_.post([this, reader, bytes = std::move(cdr), source_time_ns, received_at] {
     if (state_.load() != msg::PLUGIN_ACTIVE) {
       ++dropped_;
       count(state_.load() == msg::PLUGIN_ERROR ? "host:in_error" : "host:inactive");
@@ -357,7 +360,7 @@ void PluginInstance::deliver(earmag_handle reader, const std::vector<uint8_t>& c
     ++received_;
     const earmag_sample_info info{source_time_ns, received_at};
     if (call_plugin("on_data", [&] {
-          return table_.on_data(plugin_, reader, bytes.data(), bytes.size(), &info);
+          return table_.on_data(plugin_, reader, bytes->data(), bytes->size(), &info);
         }) != EARMAG_OK)
       on_callback_failure("on_data");
   });
@@ -415,7 +418,7 @@ int PluginInstance::api_open_reader(void* ctx, const char* topic, const char* ty
         authority = a->second;
     auto reader = self->services_.transport->open_reader(
         resolved, type,
-        [self, id, resolved, authority](const std::vector<uint8_t>& cdr, int64_t t, const std::string& writer) {
+        [self, id, resolved, authority](const Payload& cdr, int64_t t, const std::string& writer) {
           if (!authority.empty() && writer != authority) {
             self->refuse_unauthorized(resolved, writer, authority);
             return;

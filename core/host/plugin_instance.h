@@ -106,8 +106,9 @@ class PluginInstance {
   std::vector<std::string> output_topics() const;
 
   // Queue one sample for reader as if it came from the transport (used by
-  // lockstep replay and tests; live samples arrive through the transport).
+  // tests; samples arrive through the transport, shared between the readers).
   void deliver(earmag_handle reader, const std::vector<uint8_t>& cdr, int64_t source_time_ns);
+  void deliver(earmag_handle reader, Payload cdr, int64_t source_time_ns);
 
  private:
   struct ReaderSlot {

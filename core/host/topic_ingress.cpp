@@ -124,17 +124,18 @@ void TopicIngress::on_sample(const std::vector<uint8_t>& cdr, int64_t source_tim
   std::lock_guard<std::mutex> lock(mutex_);
   ++received_;
   if (!admit(cdr, monotonic_ns())) return;
+  const Payload payload = std::make_shared<const std::vector<uint8_t>>(cdr);
   if (durable_) {
     if (const auto key = dds::cdr_leading_string(cdr.data(), cdr.size())) {
       const size_t bound = 4 * static_cast<size_t>(gate_ ? gate_->capacity(IdKind::kDevice) : 1024);
       auto it = durable_latest_.find(*key);
-      if (it != durable_latest_.end()) it->second = Kept{cdr, source_time_ns, writer};
-      else if (durable_latest_.size() < bound) durable_latest_.emplace(std::string(*key), Kept{cdr, source_time_ns, writer});
+      if (it != durable_latest_.end()) it->second = Kept{payload, source_time_ns, writer};
+      else if (durable_latest_.size() < bound) durable_latest_.emplace(std::string(*key), Kept{payload, source_time_ns, writer});
     }
   }
   for (auto& [id, sub] : subscriptions_) {
     if (!sub.enabled) continue;
-    sub.delivery(cdr, source_time_ns, writer);
+    sub.delivery(payload, source_time_ns, writer);
     ++delivered_;
   }
 }

@@ -84,7 +84,7 @@ class TopicIngress {
   SubscriptionId next_id_ = 1;
   bool reader_enabled_ = false;
   struct Kept {
-    std::vector<uint8_t> cdr;
+    Payload cdr;
     int64_t source_time_ns;
     std::string writer;
   };

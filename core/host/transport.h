@@ -30,13 +30,19 @@ class TransportReader {
   virtual Status enable() = 0;
 };
 
+// One sample's CDR bytes, shared by every reader it is delivered to: a host
+// fans a sample out to each plugin instance that reads its topic, and each
+// queues it until its strand runs; sharing makes that one copy per sample,
+// not one per instance (docs/performance.md: the copies were most of the
+// loaded host's allocation). Immutable once delivered.
+using Payload = std::shared_ptr<const std::vector<uint8_t>>;
+
 class Transport {
  public:
   // Called for every sample, possibly on a transport thread; must be quick.
   // writer: who wrote it — the tag its writer was opened with (a plugin
   // instance's name), or dds/writer_tags.h's kForeignWriter / kUndiscoveredWriter.
-  using Delivery =
-      std::function<void(const std::vector<uint8_t>& cdr, int64_t source_time_ns, const std::string& writer)>;
+  using Delivery = std::function<void(const Payload& cdr, int64_t source_time_ns, const std::string& writer)>;
   virtual ~Transport() = default;
   // topic is the resolved (namespaced, remapped) name. Readers open paused.
   // writer_tag: what readers are told wrote its samples (host.authority).

@@ -69,12 +69,14 @@ size_t LockstepTransport::deliver(const std::string& topic, const std::vector<ui
   auto& subs = it->second;
   subs.erase(std::remove_if(subs.begin(), subs.end(), [](const auto& s) { return s->closed; }), subs.end());
   size_t n = 0;
+  host::Payload payload;  // one copy for every reader, made when the first takes it
   // By index: a delivery may not open readers, but stay safe if one does.
   for (size_t i = 0; i < subs.size(); ++i) {
     const auto sub = subs[i];
     if (!sub->enabled || sub->closed) continue;
     if (sub->in_shard_only && !dds::in_shard(cdr.data(), cdr.size(), shard_)) continue;
-    sub->delivery(cdr, source_time_ns, writer);
+    if (!payload) payload = std::make_shared<const std::vector<uint8_t>>(cdr);
+    sub->delivery(payload, source_time_ns, writer);
     ++n;
   }
   return n;
